@@ -1,0 +1,138 @@
+"""UAV dynamics models.
+
+Chapter 4's idealized UAV (section 4.5): constant pre-set speed v_M, instantaneous heading
+changes in fixed increments, or zero speed.  Between controller ticks a UAV flies straight.
+
+State convention: positions (U, 2) m, heading (U,) rad from +x counter-clockwise, speed (U,)
+m/s.  ``velocity = speed * (cos heading, sin heading)`` as in design.md.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+MotionFn = Callable[[FloatArray], tuple[FloatArray, FloatArray]]
+
+
+@dataclass(frozen=True)
+class UavState:
+    """Kinematic state of all UAVs at one time.
+
+    Attributes
+    ----------
+    pos : (U, 2) float array, m
+    heading : (U,) float array, rad
+    speed : (U,) float array, m/s (0 when stopped)
+    """
+
+    pos: FloatArray
+    heading: FloatArray
+    speed: FloatArray
+
+    @property
+    def vel(self) -> FloatArray:
+        """(U, 2) velocity, m/s."""
+        return velocity(self.heading, self.speed)
+
+
+def velocity(heading: FloatArray, speed: FloatArray) -> FloatArray:
+    """Velocity vectors (..., 2) in m/s from heading (rad) and speed (m/s)."""
+    h = np.asarray(heading, dtype=float)
+    v = np.asarray(speed, dtype=float)
+    return np.stack([v * np.cos(h), v * np.sin(h)], axis=-1)
+
+
+@dataclass(frozen=True)
+class ControlOptions:
+    """The control options of every UAV at one tick.
+
+    Attributes
+    ----------
+    heading : (U, P) float array, rad
+    speed : (U, P) float array, m/s
+    """
+
+    heading: FloatArray
+    speed: FloatArray
+
+    @property
+    def vel(self) -> FloatArray:
+        """(U, P, 2) option velocities, m/s."""
+        return velocity(self.heading, self.speed)
+
+
+class DynamicsModel(Protocol):
+    """What the simulation and the controllers need from a UAV model."""
+
+    name: str
+
+    def options(self, state: UavState) -> ControlOptions:
+        """All control options of every UAV."""
+        ...
+
+    def advance(self, state: UavState, dt: float) -> UavState:
+        """The state ``dt`` seconds later under the currently applied control."""
+        ...
+
+    def motion(self, state: UavState, t0: float) -> MotionFn:
+        """Position and velocity of every UAV at times ``t`` (any shape (..., U)) from ``t0``."""
+        ...
+
+
+@dataclass(frozen=True)
+class IdealizedDynamics:
+    """Chapter 4 idealized UAV (section 4.5).
+
+    Attributes
+    ----------
+    cruise_speed : (U,) float array, m/s
+        The pre-set speed v_M of each UAV.
+    heading_increment : float, rad
+        Heading-change options are k * heading_increment over the full circle.
+    allow_stop : bool
+        Whether zero speed is an option.
+    """
+
+    cruise_speed: FloatArray
+    heading_increment: float
+    allow_stop: bool = True
+    name: str = "idealized"
+
+    @property
+    def heading_changes(self) -> FloatArray:
+        """(P_h,) heading changes, rad, from 0 anticlockwise in increments (no duplicates)."""
+        n = max(1, int(round(2 * np.pi / self.heading_increment)))
+        k = np.arange(n)
+        return np.asarray(np.where(k <= n // 2, k, k - n) * self.heading_increment)
+
+    def options(self, state: UavState) -> ControlOptions:
+        """Headings ``heading + k * increment`` at cruise speed, plus (optionally) stop."""
+        dh = self.heading_changes
+        heading = state.heading[:, None] + dh[None, :]
+        speed = np.broadcast_to(self.cruise_speed[:, None], heading.shape)
+        if self.allow_stop:
+            heading = np.concatenate([heading, state.heading[:, None]], axis=1)
+            speed = np.concatenate([speed, np.zeros((len(state.heading), 1))], axis=1)
+        return ControlOptions(heading=np.asarray(heading), speed=np.asarray(speed, dtype=float))
+
+    def advance(self, state: UavState, dt: float) -> UavState:
+        """Straight-line motion for ``dt`` s."""
+        return replace(state, pos=state.pos + state.vel * dt)
+
+    def motion(self, state: UavState, t0: float) -> MotionFn:
+        """Straight-line motion from ``t0``: returns ``f(t) -> (pos (..., U, 2), vel (..., U, 2))``."""
+        p0 = state.pos
+        v0 = state.vel
+
+        def f(t: FloatArray) -> tuple[FloatArray, FloatArray]:
+            dt = np.asarray(t, dtype=float) - t0
+            pos = p0 + v0 * dt[..., None]
+            return pos, np.broadcast_to(v0, pos.shape)
+
+        return f

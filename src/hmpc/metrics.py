@@ -1,0 +1,189 @@
+"""Run metrics: position errors, time to localize, path lengths, ranges, intrusions, trapping.
+
+All functions take the column arrays of a :class:`hmpc.recorder.Recording`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hmpc.geometry import Zones, distance_to_zones, segments_intersect
+from hmpc.recorder import Columns, Recording
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ErrorCurve:
+    """True position error of one emitter's track at the recorder's sample times.
+
+    Attributes
+    ----------
+    t : (N,) float array, s
+    error : (N,) float array, m
+    """
+
+    t: FloatArray
+    error: FloatArray
+
+
+def error_curves(rec: Recording) -> dict[int, ErrorCurve]:
+    """Position error |estimate - truth| (m) per emitter id, at sample times (not updates)."""
+    trk = rec.tracks
+    emi = rec.emitters
+    out: dict[int, ErrorCurve] = {}
+    sample = ~trk["update"]
+    for eid in np.unique(emi["emitter"]):
+        sel = sample & (trk["emitter"] == eid)
+        tt = trk["t"][sel]
+        truth_sel = emi["emitter"] == eid
+        t_truth = emi["t"][truth_sel]
+        # Truth rows exist at every sample time; match by time.
+        idx = np.searchsorted(t_truth, tt)
+        idx = np.clip(idx, 0, len(t_truth) - 1)
+        ok = np.isclose(t_truth[idx], tt, rtol=0, atol=1e-9)
+        ex = trk["x"][sel][ok] - emi["x"][truth_sel][idx[ok]]
+        ey = trk["y"][sel][ok] - emi["y"][truth_sel][idx[ok]]
+        out[int(eid)] = ErrorCurve(t=tt[ok], error=np.hypot(ex, ey))
+    return out
+
+
+def time_to_localize(curve: ErrorCurve, threshold: float) -> float | None:
+    """First time (s) after which the error stays below ``threshold`` (m) to the end.
+
+    None if the error is at or above the threshold at the last sample (or there is none).
+    """
+    if len(curve.t) == 0 or curve.error[-1] >= threshold:
+        return None
+    above = np.nonzero(curve.error >= threshold)[0]
+    if len(above) == 0:
+        return float(curve.t[0])
+    return float(curve.t[above[-1] + 1])
+
+
+def rms_last(curve: ErrorCurve, end: float, window: float = 300.0) -> float | None:
+    """RMS error (m) over samples with ``t >= end - window``; None without samples."""
+    sel = curve.t >= end - window
+    if not np.any(sel):
+        return None
+    return float(np.sqrt(np.mean(curve.error[sel] ** 2)))
+
+
+def _per_uav(uavs: Columns, uid: int) -> tuple[FloatArray, FloatArray]:
+    sel = uavs["uav"] == uid
+    return uavs["t"][sel], np.stack([uavs["x"][sel], uavs["y"][sel]], axis=-1)
+
+
+def path_length(uavs: Columns, uid: int) -> float:
+    """Length (m) of a UAV's recorded path (exact: samples include every course change)."""
+    _, p = _per_uav(uavs, uid)
+    return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=-1)))
+
+
+def emitter_positions_at(emitters: Columns, t: FloatArray) -> FloatArray:
+    """Truth (E, N, 2) of every emitter at sample times ``t`` (which are recorded times)."""
+    ids = np.unique(emitters["emitter"])
+    out = np.empty((len(ids), len(t), 2))
+    for k, eid in enumerate(ids):
+        sel = emitters["emitter"] == eid
+        te = emitters["t"][sel]
+        idx = np.clip(np.searchsorted(te, t), 0, len(te) - 1)
+        out[k, :, 0] = emitters["x"][sel][idx]
+        out[k, :, 1] = emitters["y"][sel][idx]
+    return out
+
+
+def min_emitter_range(rec: Recording, uid: int) -> float:
+    """Smallest distance (m) between the UAV and any emitter over the recorded samples."""
+    t, p = _per_uav(rec.uavs, uid)
+    e = emitter_positions_at(rec.emitters, t)
+    return float(np.min(np.linalg.norm(e - p[None], axis=-1)))
+
+
+def trapped_uavs(
+    rec: Recording, zones: Zones, end: float, window: float = 300.0, near: float = 2000.0
+) -> list[int]:
+    """UAV ids trapped behind a no-fly zone.
+
+    Definition: over the final ``window`` seconds, at every sample the UAV is within
+    ``near`` metres of a zone boundary and the straight line from it to the nearest emitter
+    (truth) crosses a no-fly zone.  That is a UAV held in a local minimum by the zone: it is
+    pressed against the zone while the emitter it seeks lies behind it.
+    """
+    if zones.empty:
+        return []
+    trapped = []
+    for uid in np.unique(rec.uavs["uav"]):
+        t, p = _per_uav(rec.uavs, int(uid))
+        sel = t >= end - window
+        if not np.any(sel):
+            continue
+        t, p = t[sel], p[sel]
+        e = emitter_positions_at(rec.emitters, t)  # (E, N, 2)
+        nearest = e[np.argmin(np.linalg.norm(e - p[None], axis=-1), axis=0), np.arange(len(t))]
+        blocked = segments_intersect(zones, p, nearest)
+        close = distance_to_zones(zones, p) <= near
+        if np.all(blocked & close):
+            trapped.append(int(uid))
+    return trapped
+
+
+def summarize(
+    rec: Recording,
+    *,
+    scenario: str,
+    seed: int,
+    planner: str,
+    controller: str,
+    dynamics: str,
+    sim_time_s: float,
+    wall_time_s: float,
+    localize_threshold_m: float,
+    zones: Zones,
+) -> dict[str, Any]:
+    """The ``summary.json`` contents (design.md contract)."""
+    curves = error_curves(rec)
+    first_det: dict[int, float] = {}
+    for eid in np.unique(rec.detections["emitter"]):
+        first_det[int(eid)] = float(rec.detections["t"][rec.detections["emitter"] == eid].min())
+    emitters = []
+    for eid, c in curves.items():
+        emitters.append(
+            {
+                "id": eid,
+                "first_detection_s": first_det.get(eid),
+                "time_to_localize_s": time_to_localize(c, localize_threshold_m),
+                "final_error_m": float(c.error[-1]) if len(c.error) else None,
+                "rms_error_last_300s_m": rms_last(c, sim_time_s),
+            }
+        )
+    uavs = []
+    for uid in np.unique(rec.uavs["uav"]):
+        sel = rec.uavs["uav"] == uid
+        last = int(rec.uavs["assigned_emitter"][sel][-1])
+        uavs.append(
+            {
+                "id": int(uid),
+                "path_length_m": path_length(rec.uavs, int(uid)),
+                "min_emitter_range_m": min_emitter_range(rec, int(uid)),
+                "final_assignment": None if last < 0 else last,
+            }
+        )
+    return {
+        "scenario": scenario,
+        "seed": seed,
+        "planner": planner,
+        "controller": controller,
+        "dynamics": dynamics,
+        "sim_time_s": sim_time_s,
+        "wall_time_s": wall_time_s,
+        "nfz_intrusions": int(np.count_nonzero(rec.uavs["in_zone"])),
+        "trapped_uavs": trapped_uavs(rec, zones, sim_time_s),
+        "localize_threshold_m": localize_threshold_m,
+        "emitters": emitters,
+        "uavs": uavs,
+    }

@@ -1,0 +1,126 @@
+"""The recorder: samples UAVs, emitters and tracks, and logs detections, during a run.
+
+Rows are appended as small numpy arrays and stacked once at the end into columns
+(:class:`Recording`), which :mod:`hmpc.outputs` writes as Parquet and :mod:`hmpc.metrics`
+reduces to the summary.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+Columns = dict[str, np.ndarray]
+
+
+@dataclass
+class Recording:
+    """Everything recorded in one run, as column arrays (the Parquet file contents).
+
+    ``uavs``: t, uav, x, y, vx, vy, heading, assigned_emitter (-1: none), in_zone.
+    ``emitters``: t, emitter, x, y.
+    ``tracks``: t, emitter, x, y, vx, vy, pxx, pxy, pyy, update (True: right after an update,
+    False: a sample, i.e. the prediction to a recorder time).
+    ``detections``: t, uav, emitter, bearing, range, zx, zy.
+    Ids are the scenario's UAV and emitter ids.
+    """
+
+    uavs: Columns
+    emitters: Columns
+    tracks: Columns
+    detections: Columns
+
+
+@dataclass
+class Recorder:
+    """Accumulates rows during a run (see :class:`Recording` for the columns)."""
+
+    uav_ids: NDArray[np.int64]
+    emitter_ids: NDArray[np.int64]
+    _uav: list[FloatArray] = field(default_factory=list)
+    _emi: list[FloatArray] = field(default_factory=list)
+    _trk: list[FloatArray] = field(default_factory=list)
+    _det: list[tuple[float, int, int, float, float, float, float]] = field(default_factory=list)
+    _last_sample_t: float = -np.inf
+
+    def sample(
+        self,
+        t: float,
+        pos: FloatArray,
+        vel: FloatArray,
+        heading: FloatArray,
+        assigned: NDArray[np.int64],
+        in_zone: NDArray[np.bool_],
+        emitter_pos: FloatArray,
+    ) -> None:
+        """Record UAVs (U rows) and emitter truth (E rows) at time ``t`` (s).
+
+        A second sample at the same time replaces the first (a controller tick that falls
+        on a recorder time yields one row, with the newly applied velocity).
+        """
+        n_u = len(pos)
+        n_e = len(emitter_pos)
+        if t == self._last_sample_t:
+            del self._uav[-1]
+            del self._emi[-1]
+        u = np.empty((n_u, 9))
+        u[:, 0] = t
+        u[:, 1] = self.uav_ids
+        u[:, 2:4] = pos
+        u[:, 4:6] = vel
+        u[:, 6] = heading
+        u[:, 7] = assigned
+        u[:, 8] = in_zone
+        self._uav.append(u)
+        e = np.empty((n_e, 4))
+        e[:, 0] = t
+        e[:, 1] = self.emitter_ids
+        e[:, 2:4] = emitter_pos
+        self._emi.append(e)
+        self._last_sample_t = t
+
+    def track(self, t: float, emitter: int, x: FloatArray, p: FloatArray, update: bool) -> None:
+        """Record one track estimate (state x (4,), covariance p (4, 4)) of emitter index."""
+        self._trk.append(
+            np.array(
+                [t, self.emitter_ids[emitter], x[0], x[2], x[1], x[3],
+                 p[0, 0], p[0, 2], p[2, 2], float(update)]
+            )
+        )
+
+    def detection(
+        self, t: float, uav: int, emitter: int, bearing: float, rng: float, z: FloatArray
+    ) -> None:
+        """Record one ES detection (indices are converted to ids)."""
+        self._det.append(
+            (t, int(self.uav_ids[uav]), int(self.emitter_ids[emitter]), bearing, rng,
+             float(z[0]), float(z[1]))
+        )
+
+    def finish(self) -> Recording:
+        """Stack everything into columns."""
+        u = np.concatenate(self._uav) if self._uav else np.zeros((0, 9))
+        e = np.concatenate(self._emi) if self._emi else np.zeros((0, 4))
+        k = np.stack(self._trk) if self._trk else np.zeros((0, 10))
+        d = np.array(self._det, dtype=float).reshape(-1, 7)
+        return Recording(
+            uavs={
+                "t": u[:, 0], "uav": u[:, 1].astype(np.int64), "x": u[:, 2], "y": u[:, 3],
+                "vx": u[:, 4], "vy": u[:, 5], "heading": u[:, 6],
+                "assigned_emitter": u[:, 7].astype(np.int64), "in_zone": u[:, 8].astype(bool),
+            },
+            emitters={"t": e[:, 0], "emitter": e[:, 1].astype(np.int64), "x": e[:, 2],
+                      "y": e[:, 3]},
+            tracks={
+                "t": k[:, 0], "emitter": k[:, 1].astype(np.int64), "x": k[:, 2], "y": k[:, 3],
+                "vx": k[:, 4], "vy": k[:, 5], "pxx": k[:, 6], "pxy": k[:, 7], "pyy": k[:, 8],
+                "update": k[:, 9].astype(bool),
+            },
+            detections={
+                "t": d[:, 0], "uav": d[:, 1].astype(np.int64), "emitter": d[:, 2].astype(np.int64),
+                "bearing": d[:, 3], "range": d[:, 4], "zx": d[:, 5], "zy": d[:, 6],
+            },
+        )

@@ -1,0 +1,151 @@
+"""ES (electronic support) measurement model of thesis section 4.3.
+
+An ES sensor measures the bearing of an emitter accurately and its range coarsely (from
+received power).  Converted to Cartesian coordinates the measurement is
+``z = p_emitter + w`` with ``w ~ N(0, R)`` and
+
+    R = Rot(theta) diag(sigma_r^2, r^2 sigma_theta^2) Rot(theta)^T ,
+
+the covariance of section 4.3.  (The thesis prints the off-diagonal as
+``0.5 (sigma_r^2 - sigma_theta^2) sin 2 theta``; dimensional consistency and the diagonal
+terms require ``r^2 sigma_theta^2`` there, which is what is implemented.)
+
+As in the thesis, the simulated "actual" measurements follow this linear-Gaussian model
+(section 4.3: "the 'actual' measurements that are simulated also follow this model"); the
+reported bearing and range are those of ``z`` seen from the UAV.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """ES sensor parameters in SI units.
+
+    Attributes
+    ----------
+    detection_range : float, m
+    bearing_sigma : float, rad
+        1-sigma bearing error (thesis: 5 deg).
+    range_sigma_frac : float
+        1-sigma range error as a fraction of range.
+    """
+
+    detection_range: float
+    bearing_sigma: float
+    range_sigma_frac: float
+
+
+def measurement_covariance(
+    delta: FloatArray, bearing_sigma: float, range_sigma_frac: float, min_range: float = 1.0
+) -> FloatArray:
+    """Cartesian covariance R (m^2) of an ES measurement, thesis section 4.3.
+
+    Parameters
+    ----------
+    delta : (..., 2) float array, m
+        Emitter position minus sensor position (gives range r and bearing theta).
+    bearing_sigma : float, rad
+    range_sigma_frac : float
+        sigma_r = range_sigma_frac * r.
+    min_range : float, m
+        Range floor, keeps R positive definite when the two points coincide.
+
+    Returns
+    -------
+    (..., 2, 2) float array, m^2
+    """
+    d = np.asarray(delta, dtype=float)
+    r = np.maximum(np.hypot(d[..., 0], d[..., 1]), min_range)
+    c = d[..., 0] / r
+    s = d[..., 1] / r
+    var_r = (range_sigma_frac * r) ** 2
+    var_t = (r * bearing_sigma) ** 2
+    out = np.empty(d.shape[:-1] + (2, 2))
+    out[..., 0, 0] = var_r * c * c + var_t * s * s
+    out[..., 1, 1] = var_r * s * s + var_t * c * c
+    out[..., 0, 1] = out[..., 1, 0] = (var_r - var_t) * c * s
+    return out
+
+
+def information_matrix(
+    delta: FloatArray, bearing_sigma: float, range_sigma_frac: float, min_range: float = 1.0
+) -> FloatArray:
+    """R^-1 (1/m^2) of :func:`measurement_covariance`, computed in closed form."""
+    d = np.asarray(delta, dtype=float)
+    r = np.maximum(np.hypot(d[..., 0], d[..., 1]), min_range)
+    c = d[..., 0] / r
+    s = d[..., 1] / r
+    inv_r = 1.0 / (range_sigma_frac * r) ** 2
+    inv_t = 1.0 / (r * bearing_sigma) ** 2
+    out = np.empty(d.shape[:-1] + (2, 2))
+    out[..., 0, 0] = inv_r * c * c + inv_t * s * s
+    out[..., 1, 1] = inv_r * s * s + inv_t * c * c
+    out[..., 0, 1] = out[..., 1, 0] = (inv_r - inv_t) * c * s
+    return out
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One ES detection.
+
+    Attributes
+    ----------
+    t : float, s
+    uav, emitter : int
+        Indices (not ids) of the detecting UAV and of the true emitter (perfect association).
+    z : (2,) float array, m
+        Cartesian position measurement.
+    R : (2, 2) float array, m^2
+        Its covariance, evaluated at the measured range and bearing (what a tracker knows).
+    bearing : float, rad
+        Bearing of z from the UAV, from +x counter-clockwise.
+    range : float, m
+        Range of z from the UAV.
+    """
+
+    t: float
+    uav: int
+    emitter: int
+    z: FloatArray
+    R: FloatArray
+    bearing: float
+    range: float
+
+
+def measure(
+    t: float,
+    uav: int,
+    emitter: int,
+    uav_pos: FloatArray,
+    emitter_pos: FloatArray,
+    model: SensorModel,
+    rng: np.random.Generator,
+) -> Measurement:
+    """Simulate one ES detection of the emitter at ``emitter_pos`` from ``uav_pos`` (m).
+
+    The noise is drawn from ``N(0, R(true geometry))``; the tracker receives R evaluated at
+    the *measured* geometry, since it does not know the truth.
+    """
+    delta = np.asarray(emitter_pos, float) - np.asarray(uav_pos, float)
+    r_true = measurement_covariance(delta, model.bearing_sigma, model.range_sigma_frac)
+    w = np.linalg.cholesky(r_true) @ rng.standard_normal(2)
+    z = np.asarray(emitter_pos, float) + w
+    dz = z - np.asarray(uav_pos, float)
+    r_meas = measurement_covariance(dz, model.bearing_sigma, model.range_sigma_frac)
+    return Measurement(
+        t=t,
+        uav=uav,
+        emitter=emitter,
+        z=z,
+        R=r_meas,
+        bearing=float(np.arctan2(dz[1], dz[0])),
+        range=float(np.hypot(dz[0], dz[1])),
+    )

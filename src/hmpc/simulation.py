@@ -1,0 +1,287 @@
+"""The event loop: truth, asynchronous ES detections, tracker, planner and controller.
+
+Events, in time order: an ES detection (an emitter's main beam sweeping over a UAV within
+range, found analytically by :func:`hmpc.emitters.next_crossings` for the current
+straight-line UAV motion), a recorder sample, a controller tick, the end.  Between events
+nothing changes course, so the loop jumps from event to event and never steps finely.
+
+Order of work at one time: detections (tracker updates), then the recorder sample, then,
+at a controller tick, the planner (when due) and the controller, whose new velocities take
+effect immediately and are recorded.
+
+The controller ticks at every measurement (thesis 4.5) and at least every
+``controller.max_interval_s``.  The planner runs at the first tick after the set of active
+tracks changes (first detection of an emitter, a track going stale) and every ``T_P``.
+
+Randomness follows design.md: the master seed is split with ``numpy.random.SeedSequence``
+into independent streams per subsystem and per emitter or (UAV, emitter) pair, so changing
+the controller changes neither the emitters' motion nor their beams' phases, and the n-th
+measurement of a given UAV-emitter pair draws the same noise.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hmpc.control.one_step import ControllerParams, TargetPrediction, decide
+from hmpc.dynamics import IdealizedDynamics, UavState
+from hmpc.emitters import EmitterTrajectories, next_crossings, simulate_trajectories
+from hmpc.geometry import Zones, contains
+from hmpc.planning.planner import Plan, get_shortest_path, make_plan
+from hmpc.recorder import Recorder, Recording
+from hmpc.scenario import Scenario
+from hmpc.sensing import SensorModel, measure
+from hmpc.tracking import TrackTable
+
+FloatArray = NDArray[np.float64]
+
+#: Subsystem keys of the random streams (part of the reproducibility contract).
+STREAM_EMITTER_MOTION = 0
+STREAM_BEAM_PHASE = 1
+STREAM_MEASUREMENT = 2
+
+
+def stream(seed: int, *key: int) -> np.random.Generator:
+    """The independent random stream ``key`` of the master ``seed``."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What one run produced."""
+
+    scenario: Scenario
+    recording: Recording
+    plans: list[Plan]
+    wall_time_s: float
+    trajectories: EmitterTrajectories
+    sim_time_s: float
+    interrupted: bool = False
+
+
+ProgressFn = Callable[[float], None]
+
+
+class _Run:
+    """Mutable state of one run; :func:`simulate` is the public entry point."""
+
+    def __init__(self, scn: Scenario) -> None:
+        self.scn = scn
+        self.zones: Zones = scn.zones()
+        self.uav_ids = np.array([u.id for u in scn.uavs], dtype=np.int64)
+        self.emitter_ids = np.array([e.id for e in scn.emitters], dtype=np.int64)
+        n_e = len(scn.emitters)
+        em = scn.emitters
+        self.traj = simulate_trajectories(
+            np.array([[e.x, e.y] for e in em]),
+            np.array([[e.vx, e.vy] for e in em]),
+            np.array([e.accel_sigma for e in em]),
+            scn.duration_s + 10.0,
+            scn.truth_accel_interval_s,
+            [stream(scn.seed, STREAM_EMITTER_MOTION, k) for k in range(n_e)],
+        )
+        self.phase0 = np.array(
+            [stream(scn.seed, STREAM_BEAM_PHASE, k).uniform(0, 2 * np.pi) for k in range(n_e)]
+        )
+        self.omega = np.deg2rad([e.scan_rate_deg_s for e in em])
+        self.on_s = np.array([e.on_s for e in em])
+        self.off_s = np.array([np.inf if e.off_s is None else e.off_s for e in em])
+        self.meas_rng = [
+            [stream(scn.seed, STREAM_MEASUREMENT, i, k) for k in range(n_e)]
+            for i in range(len(scn.uavs))
+        ]
+        self.sensor = SensorModel(
+            detection_range=scn.sensor.detection_range_m,
+            bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
+            range_sigma_frac=scn.sensor.range_sigma_frac,
+        )
+        self.cruise = np.array([u.speed for u in scn.uavs], dtype=float)
+        self.dyn = IdealizedDynamics(
+            cruise_speed=self.cruise,
+            heading_increment=np.deg2rad(scn.dynamics.heading_increment_deg),
+            allow_stop=scn.dynamics.allow_stop,
+        )
+        self.state = UavState(
+            pos=np.array([[u.x, u.y] for u in scn.uavs], dtype=float),
+            heading=np.deg2rad([u.heading_deg for u in scn.uavs]),
+            speed=self.cruise.copy(),
+        )
+        c = scn.controller
+        self.params = ControllerParams(
+            horizon=c.horizon_s, k_lambda=c.k_lambda, k_d=c.k_d, k_v=c.k_v,
+            min_range=c.min_range_m, nfz_margin=c.nfz_margin_m,
+            guided=c.name == "hierarchical",
+        )
+        p = scn.planner
+        self.shortest_path = get_shortest_path(
+            p.name, step=p.step_m, heading_step_deg=p.heading_step_deg
+        )
+        self.tracks = TrackTable(scn.tracker.accel_sigma)
+        self.rec = Recorder(self.uav_ids, self.emitter_ids)
+        self.plans: list[Plan] = []
+        self.plan: Plan | None = None
+        self.plan_ids: list[int] = []  # emitter indices of the plan's targets
+        self.next_plan_t = np.inf
+        self.active_prev: tuple[int, ...] = ()
+        self.t = 0.0
+
+    # -- events ---------------------------------------------------------------------------
+    def next_detection(self, t: float) -> tuple[float, FloatArray]:
+        """Time of the next in-range detection and the (E, U) crossing times."""
+        motion = self.dyn.motion(self.state, t)
+        tc = next_crossings(t, self.phase0, self.omega, self.traj.state, motion)
+        e_pos, _ = self.traj.state(tc)
+        u_pos, _ = motion(tc)
+        dist = np.linalg.norm(e_pos - u_pos, axis=-1)
+        on = (tc >= self.on_s[:, None]) & (tc < self.off_s[:, None])
+        tc = np.where(on & (dist <= self.sensor.detection_range), tc, np.inf)
+        return float(tc.min()), tc
+
+    def detect(self, t: float, tc: FloatArray) -> None:
+        """Measure and track every (emitter, UAV) pair whose crossing is at ``t``."""
+        for k, i in zip(*np.nonzero(tc == t), strict=True):
+            e_pos = self.traj.positions_at(t)[k]
+            m = measure(t, int(i), int(k), self.state.pos[i], e_pos, self.sensor,
+                        self.meas_rng[i][k])
+            self.rec.detection(t, int(i), int(k), m.bearing, m.range, m.z)
+            if k in self.tracks.tracks:
+                self.tracks.update(int(k), t, m.z, m.R)
+            else:
+                self.tracks.initiate(int(k), t, m.z, m.R, self.scn.tracker.init_velocity_sigma)
+            tr = self.tracks.tracks[int(k)]
+            self.rec.track(t, int(k), tr.x, tr.P, update=True)
+
+    def sample(self, t: float) -> None:
+        """Recorder sample of UAVs, emitter truth and track predictions at ``t``."""
+        s = self.state
+        self.rec.sample(t, s.pos, s.vel, s.heading, self.assigned_ids(),
+                        contains(self.zones, s.pos), self.traj.positions_at(t))
+
+    def sample_tracks(self, t: float) -> None:
+        """Record every track predicted to ``t``."""
+        for k in sorted(self.tracks.tracks):
+            x, p = self.tracks.predicted(k, t)
+            self.rec.track(t, k, x, p, update=False)
+
+    def assigned_ids(self) -> NDArray[np.int64]:
+        """Emitter id assigned to each UAV, -1 if none."""
+        if self.plan is None:
+            return np.full(len(self.uav_ids), -1, dtype=np.int64)
+        a = self.plan.assignment
+        ids = np.array(self.plan_ids, dtype=np.int64)
+        return np.where(a >= 0, self.emitter_ids[ids[np.maximum(a, 0)]] if len(ids) else -1, -1)
+
+    # -- control --------------------------------------------------------------------------
+    def tick(self, t: float) -> None:
+        """Planner (when due) and controller at time ``t``."""
+        active = tuple(sorted(self.tracks.active(t, self.scn.tracker.track_timeout_s)))
+        if self.params.guided:
+            if active != self.active_prev or t >= self.next_plan_t:
+                self.replan(t, active)
+            self.active_prev = active
+        tau = t + self.params.horizon
+        preds = [self.tracks.predicted(k, tau) for k in active]
+        targets = TargetPrediction(
+            pos=np.array([x[[0, 2]] for x, _ in preds]).reshape(-1, 2),
+            pos_cov=np.array([p[np.ix_([0, 2], [0, 2])] for _, p in preds]).reshape(-1, 2, 2),
+        )
+        n_u = len(self.uav_ids)
+        assignment = np.full(n_u, -1, dtype=np.int64)
+        legs = np.full((n_u, 2, 2), np.nan)
+        if self.plan is not None and self.params.guided:
+            for i in range(n_u):
+                a = self.plan.assignment[i]
+                if a >= 0 and self.plan_ids[a] in active:
+                    assignment[i] = active.index(self.plan_ids[a])
+                    legs[i] = self.plan.legs[i]
+        opts = self.dyn.options(self.state)
+        d = decide(self.state, opts, targets, assignment, legs, self.cruise, self.zones,
+                   self.sensor, self.params)
+        self.state = UavState(pos=self.state.pos, heading=d.heading, speed=d.speed)
+
+    def replan(self, t: float, active: tuple[int, ...]) -> None:
+        """Run the planner on the active tracks' current estimates."""
+        self.next_plan_t = t + self.scn.planner.interval_s
+        if not active:
+            self.plan, self.plan_ids = None, []
+            return
+        est = np.array([self.tracks.predicted(k, t)[0][[0, 2]] for k in active])
+        self.plan = make_plan(t, self.state.pos, est, self.zones, self.shortest_path,
+                              team_size=self.scn.planner.team_size)
+        self.plan_ids = list(active)
+        self.plans.append(self.plan)
+
+    # -- loop -----------------------------------------------------------------------------
+    def run(self, progress: ProgressFn | None = None) -> None:
+        """Advance from 0 to the scenario's duration."""
+        scn = self.scn
+        end = scn.duration_s
+        rec_dt = scn.record_interval_s
+        max_dt = scn.controller.max_interval_s
+        # Never jump further than half the fastest scan period, so a crossing found invalid
+        # (out of range, emitter off) is looked at again before the next one.
+        max_step = 0.5 * float(np.min(2 * np.pi / self.omega))
+        t = self.t = 0.0
+        self.tick(t)
+        self.sample(t)
+        self.sample_tracks(t)
+        k_rec = 1
+        t_tick = t
+        while t < end:
+            t_det, tc = self.next_detection(t)
+            t_rec = min(k_rec * rec_dt, end)
+            t_next = min(t_det, t_rec, t_tick + max_dt, t + max_step, end)
+            self.state = self.dyn.advance(self.state, t_next - t)
+            t = self.t = t_next
+            ticked = False
+            if t_det <= t:
+                self.detect(t, tc)
+                ticked = True
+            if t >= t_rec:
+                self.sample(t)
+                self.sample_tracks(t)
+                k_rec += 1
+                if progress is not None:
+                    progress(t)
+            if ticked or t >= t_tick + max_dt:
+                self.tick(t)
+                self.sample(t)
+                t_tick = t
+
+
+def simulate(scn: Scenario, progress: ProgressFn | None = None) -> RunResult:
+    """Run one scenario to its end.
+
+    Parameters
+    ----------
+    scn : Scenario
+    progress : callable, optional
+        Called with the simulated time (s) at every recorder sample.
+
+    A KeyboardInterrupt ends the run early; the result then holds everything up to that
+    time and ``interrupted`` is True.
+    """
+    t0 = _time.perf_counter()
+    run = _Run(scn)
+    interrupted = False
+    try:
+        run.run(progress)
+    except KeyboardInterrupt:
+        # Keep what was simulated: the caller writes it out, marked as interrupted.
+        interrupted = True
+        run.sample(run.t)
+        run.sample_tracks(run.t)
+    return RunResult(
+        scenario=scn,
+        recording=run.rec.finish(),
+        plans=run.plans,
+        wall_time_s=_time.perf_counter() - t0,
+        trajectories=run.traj,
+        sim_time_s=run.t,
+        interrupted=interrupted,
+    )
