@@ -114,13 +114,13 @@ def _out_dir(args: argparse.Namespace, scn: Scenario) -> Path:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    # Heavy imports only for `run`, so `scenarios` and `schema` answer at once.
+    scn = _resolve(args)
+    # Heavy imports only once the input is known good, so errors answer at once.
     from hmpc.metrics import error_curves, summarize
     from hmpc.outputs import write_json, write_tables
     from hmpc.plots import plot_errors, plot_trajectories
     from hmpc.simulation import simulate
 
-    scn = _resolve(args)
     out = _out_dir(args, scn)
     write_json(out / "scenario.json", scn.model_dump(mode="json"))
     result = _simulate_with_progress(simulate, scn, quiet=args.quiet)

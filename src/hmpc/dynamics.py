@@ -126,7 +126,7 @@ class IdealizedDynamics:
         return replace(state, pos=state.pos + state.vel * dt)
 
     def motion(self, state: UavState, t0: float) -> MotionFn:
-        """Straight-line motion from ``t0``: returns ``f(t) -> (pos (..., U, 2), vel (..., U, 2))``."""
+        """Straight-line motion from ``t0``: ``f(t) -> (pos (..., U, 2), vel (..., U, 2))``."""
         p0 = state.pos
         v0 = state.vel
 

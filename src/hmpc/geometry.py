@@ -156,7 +156,7 @@ def _cross(u: FloatArray, v: FloatArray) -> FloatArray:
 def segment_segment_distance(
     a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray
 ) -> FloatArray:
-    """Distance (m) between segments ``a-b`` and ``c-d`` (all (..., 2), broadcast); 0 if they cross."""
+    """Distance (m) between segments ``a-b`` and ``c-d`` (all (..., 2)); 0 if they cross."""
     r = b - a
     s = d - c
     denom = _cross(r, s)
@@ -178,7 +178,9 @@ def contains(zones: Zones, points: ArrayLike, margin: float = 0.0) -> BoolArray:
     Parameters
     ----------
     zones : Zones
-    points : (..., 2) float array, m
+        The compiled no-fly zones.
+    points : (..., 2) float array
+        Points, m.
     margin : float, m
         Inflation of every zone (0: the zones themselves).
 
@@ -210,6 +212,7 @@ def segments_intersect(
     Parameters
     ----------
     zones : Zones
+        The compiled no-fly zones.
     a, b : (..., 2) float arrays, m
         Segment end points (broadcast against each other).
     margin : float, m

@@ -1,5 +1,6 @@
 """Figures of a run: trajectories with no-fly zones (thesis figures 4.4, 4.6) and position
-errors against time (figures 4.5, 4.7)."""
+errors against time (figures 4.5, 4.7).
+"""
 
 from __future__ import annotations
 

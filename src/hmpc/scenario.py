@@ -53,7 +53,9 @@ class NoFlyZone(_Model):
 
     @field_validator("polygons")
     @classmethod
-    def _simple_polygons(cls, v: list[list[tuple[float, float]]]) -> list[list[tuple[float, float]]]:
+    def _simple_polygons(
+        cls, v: list[list[tuple[float, float]]]
+    ) -> list[list[tuple[float, float]]]:
         for k, verts in enumerate(v):
             if len(verts) < 3:
                 raise ValueError(f"polygon {k} has {len(verts)} vertices, at least 3 needed")
@@ -112,10 +114,11 @@ class Sensor(_Model):
     detection_range_m: Positive = Field(40000.0, description="detection range, m (thesis: 40 km)")
     bearing_sigma_deg: Positive = Field(5.0, description="bearing error 1-sigma, deg (thesis: 5)")
     range_sigma_frac: Positive = Field(
-        0.35,
+        0.2,
         description=(
             "1-sigma range error from received power, as a fraction of range (thesis: 'coarse', "
-            "no value; 0.35 = a 3 dB power uncertainty, since range ~ power^-1/2)"
+            "'much better accuracy in angle than in range', no value; 0.2 is 2.3 times the "
+            "5 deg cross-range error, about a 1.7 dB power uncertainty since range ~ power^-1/2)"
         ),
     )
 

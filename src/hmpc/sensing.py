@@ -52,7 +52,8 @@ def measurement_covariance(
     ----------
     delta : (..., 2) float array, m
         Emitter position minus sensor position (gives range r and bearing theta).
-    bearing_sigma : float, rad
+    bearing_sigma : float
+        1-sigma bearing error, rad.
     range_sigma_frac : float
         sigma_r = range_sigma_frac * r.
     min_range : float, m

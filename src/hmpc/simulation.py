@@ -35,7 +35,7 @@ from hmpc.geometry import Zones, contains
 from hmpc.planning.planner import Plan, get_shortest_path, make_plan
 from hmpc.recorder import Recorder, Recording
 from hmpc.scenario import Scenario
-from hmpc.sensing import SensorModel, measure
+from hmpc.sensing import SensorModel, measure, measurement_covariance
 from hmpc.tracking import TrackTable
 
 FloatArray = NDArray[np.float64]
@@ -134,7 +134,8 @@ class _Run:
     def next_detection(self, t: float) -> tuple[float, FloatArray]:
         """Time of the next in-range detection and the (E, U) crossing times."""
         motion = self.dyn.motion(self.state, t)
-        tc = next_crossings(t, self.phase0, self.omega, self.traj.state, motion)
+        tc = next_crossings(t, self.phase0, self.omega, self.traj.state, motion,
+                            n_uavs=len(self.uav_ids))
         e_pos, _ = self.traj.state(tc)
         u_pos, _ = motion(tc)
         dist = np.linalg.norm(e_pos - u_pos, axis=-1)
@@ -150,7 +151,14 @@ class _Run:
                         self.meas_rng[i][k])
             self.rec.detection(t, int(i), int(k), m.bearing, m.range, m.z)
             if k in self.tracks.tracks:
-                self.tracks.update(int(k), t, m.z, m.R)
+                # R at the predicted geometry, not the measured one: with a coarse range a
+                # short measured range would shrink R and pull the estimate toward the UAV.
+                x_pred, _ = self.tracks.predicted(int(k), t)
+                r_pred = measurement_covariance(
+                    x_pred[[0, 2]] - self.state.pos[i], self.sensor.bearing_sigma,
+                    self.sensor.range_sigma_frac,
+                )
+                self.tracks.update(int(k), t, m.z, r_pred)
             else:
                 self.tracks.initiate(int(k), t, m.z, m.R, self.scn.tracker.init_velocity_sigma)
             tr = self.tracks.tracks[int(k)]
@@ -260,6 +268,7 @@ def simulate(scn: Scenario, progress: ProgressFn | None = None) -> RunResult:
     Parameters
     ----------
     scn : Scenario
+        The validated scenario.
     progress : callable, optional
         Called with the simulated time (s) at every recorder sample.
 

@@ -112,6 +112,12 @@ def option_costs(
         Current planner leg of each UAV (NaN for unassigned).
     cruise_speed : (U,) float array, m/s
         v_M of each UAV.
+    zones : Zones
+        No-fly zones (options whose segment enters one, inflated by the margin, are excluded).
+    sensor : SensorModel
+        ES sensor model (R of the expected measurements, detection range).
+    params : ControllerParams
+        Weights, horizon, minimum range.
 
     Returns
     -------

@@ -1,0 +1,69 @@
+"""Wall time of full closed-loop runs (thesis 4.6.1, both controllers) and of one planner run.
+
+Usage: ``python benchmarks/bench_run.py [--repeats N] [--json PATH]``.  The thesis reports,
+in Matlab on a 2.4 GHz Core Duo: 313 s (hierarchical) and 273 s (myopic) for the 25-minute
+4.6.1 run, and 0.21 s for the heuristic planner on 4.4.4.  Numbers are the best of N runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+from hmpc.planning.planner import get_shortest_path, make_plan
+from hmpc.scenario import load_scenario
+from hmpc.simulation import simulate
+
+THESIS = {"4.6.1 hierarchical": 313.0, "4.6.1 myopic": 273.0, "4.4.4 heuristic plan": 0.21}
+
+
+def _best(fn, repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def bench_runs(repeats: int) -> dict[str, float]:
+    out = {}
+    for ctrl in ("hierarchical", "myopic"):
+        scn = load_scenario("thesis-4.6.1").with_overrides(**{"controller.name": ctrl})
+        out[f"4.6.1 {ctrl}"] = _best(lambda scn=scn: simulate(scn), repeats)
+    return out
+
+
+def bench_planner(repeats: int) -> dict[str, float]:
+    import numpy as np
+
+    scn = load_scenario("thesis-4.4.4")
+    zones = scn.zones()
+    sp = get_shortest_path("heuristic", step=scn.planner.step_m,
+                           heading_step_deg=scn.planner.heading_step_deg)
+    uavs = np.array([[u.x, u.y] for u in scn.uavs])
+    targets = np.array([[e.x, e.y] for e in scn.emitters])
+    return {"4.4.4 heuristic plan": _best(lambda: make_plan(0.0, uavs, targets, zones, sp),
+                                         max(repeats, 20))}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args()
+    res = {**bench_runs(args.repeats), **bench_planner(args.repeats)}
+    print(f"{'case':28s} {'hmpc (s)':>10} {'thesis Matlab (s)':>18}")
+    for k, v in res.items():
+        print(f"{k:28s} {v:10.4f} {THESIS[k]:18.2f}")
+    if args.json:
+        args.json.write_text(json.dumps({"machine": platform.platform(),
+                                         "python": platform.python_version(),
+                                         "best_of": args.repeats, "seconds": res}, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,216 @@
+"""Assignment of teams of UAVs to targets: thesis section 4.4.1, by exhaustive search.
+
+Thesis rule.  With d_ik the shortest distance (m) of UAV i to target k, a pair of UAVs
+(i, j) sent to target k costs C_ijk = max(d_ik, d_jk); among all assignments A_m of
+disjoint pairs to all targets (N_U even, N_U >= 2 N_T: N_A of them, :func:`n_assignments`)
+the one with the least total cost C_Am = sum C_ijk is chosen, excess UAVs unassigned.
+
+Our design for the cases the thesis leaves open (any N_U, N_T, team size, unreachable
+targets):
+
+- Teams have ``team_size`` members (thesis: 2) and cost the largest d_ik of their members.
+  P = min(N_T, floor(N_U / team_size)) full teams can go to P distinct targets.
+- When UAVs are left over (N_U mod team_size of them) and targets remain uncovered
+  (P < N_T), the leftover UAVs may form one partial team, of exactly that size, sent to one
+  uncovered target with cost the largest d_ik of its members.  With P = N_T the excess
+  UAVs stay unassigned, as in the thesis.
+- A team with infinite cost (a member cannot reach the target) is never formed; its UAVs
+  stay unassigned.  The team structure above is fixed by N_U, N_T and ``team_size``;
+  unreachability only removes teams.
+- The search minimises, lexicographically, (number of targets covered, descending; total
+  cost).  Ties are broken by the lexicographically smallest target vector with
+  "unassigned" ranked after every target: lower-index UAVs are assigned first, and to
+  lower-index targets.
+
+The search recurses over targets (full team, partial team or none for each) with branch
+and bound: a branch stops when even covering every target it still can would not beat the
+best coverage, or when its cost plus a lower bound on the cost of the targets it still has
+to cover exceeds the best cost.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True, eq=False)
+class Assignment:
+    """Targets of the UAVs and the cost of the assignment.
+
+    Attributes
+    ----------
+    target : (N_U,) int array
+        Target index of each UAV, -1 for an unassigned UAV.
+    cost : float, m
+        Total cost C_Am: sum over the teams of the largest shortest distance of a member.
+    """
+
+    target: IntArray
+    cost: float
+
+    @property
+    def n_covered(self) -> int:
+        """Number of targets with a team."""
+        return len(np.unique(self.target[self.target >= 0]))
+
+    def team(self, k: int) -> IntArray:
+        """Indices of the UAVs assigned to target ``k`` (empty if none)."""
+        return np.flatnonzero(self.target == k)
+
+
+def n_assignments(n_u: int, n_t: int, team_size: int = 2) -> int:
+    """Number N_A of ways to send disjoint teams to all targets (thesis section 4.4.1).
+
+    N_A = prod_{k=1}^{N_T} C(N_U - team_size (k - 1), team_size); with team_size 2 this is
+    the thesis formula.
+
+    Parameters
+    ----------
+    n_u : int
+        Number of UAVs N_U.
+    n_t : int
+        Number of targets N_T.
+    team_size : int
+        UAVs per team (thesis: 2).
+
+    Returns
+    -------
+    int
+        N_A; 0 when there are too few UAVs (N_U < team_size N_T).
+    """
+    if n_u < 0 or n_t < 0 or team_size < 1:
+        raise ValueError(f"need n_u, n_t >= 0 and team_size >= 1, got {n_u}, {n_t}, {team_size}")
+    out = 1
+    for k in range(1, n_t + 1):
+        out *= math.comb(max(n_u - team_size * (k - 1), 0), team_size)
+    return out
+
+
+def _teams(d: NDArray[np.float64], size: int) -> list[list[tuple[float, int, tuple[int, ...]]]]:
+    """Per target, every finite-cost team of ``size`` UAVs as (cost, bit mask, members).
+
+    Sorted by cost, then by members, so the cheapest available team comes first.
+    """
+    n_u, n_t = d.shape
+    out: list[list[tuple[float, int, tuple[int, ...]]]] = [[] for _ in range(n_t)]
+    if size < 1 or size > n_u:
+        return out
+    for members in combinations(range(n_u), size):
+        cost = d[list(members)].max(axis=0)
+        mask = sum(1 << i for i in members)
+        for k in np.flatnonzero(np.isfinite(cost)):
+            out[k].append((float(cost[k]), mask, members))
+    for teams in out:
+        teams.sort()
+    return out
+
+
+class _Search:
+    """Branch and bound over targets: for each target a full team, the partial team, or none."""
+
+    def __init__(self, d: NDArray[np.float64], team_size: int) -> None:
+        self.n_u, self.n_t = d.shape
+        p = min(self.n_t, self.n_u // team_size)
+        self.partial_size = self.n_u - p * team_size if p < self.n_t else 0
+        self.team_size = team_size
+        self.full = _teams(d, team_size)
+        self.partial = _teams(d, self.partial_size) if self.partial_size else []
+        self.target = [-1] * self.n_u
+        self.best: tuple[int, float, tuple[int, ...]] | None = None
+        self.best_target: list[int] = list(self.target)
+
+    def _cheapest(self, k: int, free: int, partial_free: bool) -> float:
+        """Least cost of any team for target ``k`` from the free UAVs (inf if none)."""
+        best = math.inf
+        for cost, mask, _ in self.full[k]:
+            if mask & free == mask:
+                best = cost
+                break
+        if partial_free:
+            for cost, mask, _ in self.partial[k]:
+                if mask & free == mask:
+                    return min(best, cost)
+        return best
+
+    def _prune(self, k: int, free: int, partial_free: bool, covered: int, cost: float) -> bool:
+        if self.best is None:
+            return False
+        n_free = bin(free).count("1")
+        n_teams = n_free // self.team_size
+        if partial_free and n_free >= self.partial_size:
+            n_teams = (n_free - self.partial_size) // self.team_size + 1
+        reach = covered + min(self.n_t - k, n_teams)
+        if reach < self.best[0]:
+            return True
+        if reach > self.best[0]:
+            return False
+        need = self.best[0] - covered
+        if need <= 0:
+            return cost > self.best[1]
+        lows = sorted(self._cheapest(j, free, partial_free) for j in range(k, self.n_t))
+        return sum(lows[:need]) + cost > self.best[1]
+
+    def run(self, k: int, free: int, partial_free: bool, covered: int, cost: float) -> None:
+        if self._prune(k, free, partial_free, covered, cost):
+            return
+        if k == self.n_t:
+            key = tuple(t if t >= 0 else self.n_t for t in self.target)
+            cand = (covered, cost, key)
+            if self.best is None or (-cand[0], cand[1], cand[2]) < (
+                -self.best[0],
+                self.best[1],
+                self.best[2],
+            ):
+                self.best = cand
+                self.best_target = list(self.target)
+            return
+        options = [(c, m, mem, False) for c, m, mem in self.full[k]]
+        if partial_free:
+            options += [(c, m, mem, True) for c, m, mem in self.partial[k]]
+        options.sort(key=lambda o: o[0])
+        for c, mask, members, is_partial in options:
+            if mask & free != mask:
+                continue
+            for i in members:
+                self.target[i] = k
+            self.run(k + 1, free & ~mask, partial_free and not is_partial, covered + 1, cost + c)
+            for i in members:
+                self.target[i] = -1
+        self.run(k + 1, free, partial_free, covered, cost)
+
+
+def assign_teams(d: ArrayLike, team_size: int = 2) -> Assignment:
+    """Optimal assignment of teams of UAVs to targets (thesis section 4.4.1).
+
+    Parameters
+    ----------
+    d : (N_U, N_T) float array, m
+        Shortest distance d_ik of UAV i to target k; ``inf`` where unreachable.
+    team_size : int
+        UAVs per team (thesis: 2).
+
+    Returns
+    -------
+    Assignment
+        The assignment that covers the most targets and, among those, has the least total
+        cost C_Am = sum over teams of max d_ik over the members (see the module docstring
+        for the partial team and the tie-break).
+    """
+    dist = np.asarray(d, dtype=float)
+    if dist.ndim != 2:
+        raise ValueError(f"d must be an (N_U, N_T) array, got shape {dist.shape}")
+    if np.isnan(dist).any() or (dist < 0).any():
+        raise ValueError("d must hold distances >= 0 m or inf, without NaN")
+    if team_size < 1:
+        raise ValueError(f"team_size must be >= 1, got {team_size}")
+    search = _Search(dist, int(team_size))
+    search.run(0, (1 << search.n_u) - 1, search.partial_size > 0, 0, 0.0)
+    cost = search.best[1] if search.best is not None else 0.0
+    return Assignment(target=np.array(search.best_target, dtype=np.int64), cost=float(cost))

@@ -1,0 +1,548 @@
+"""Heuristic shortest path around no-fly zones: thesis Algorithm 4.1 (section 4.4.2).
+
+Algorithm 4.1 walks from the UAV toward the target in fixed steps (StraightToTarget).
+Whenever the next step would enter a no-fly zone the walk branches in two: one branch
+bypasses the zone anticlockwise (BypassAnticlockwise), the other clockwise
+(BypassClockwise).  A bypass step goes at the smallest multiple of the heading increment,
+anticlockwise (resp. clockwise) from the direction of the target, whose step is clear;
+after each bypass step, as soon as a step straight toward the target is clear, the branch
+takes it and goes straight again, and may branch again at the next obstacle.  Every branch
+that reaches the target gives a candidate path; the shortest is the heuristic shortest path.
+
+"A step is in obstacle" means that the straight segment of the step enters a zone (inflated
+by ``margin``), as tested by :func:`hmpc.geometry.segments_intersect`, so no returned path
+crosses a zone.
+
+Implementation.  The recursion is unrolled into a front of live branches that advance in lock
+step, all start-target pairs of a call together: each round costs one vectorized geometric
+test over every branch's candidate steps (the thesis reports that the cost of the algorithm
+is O(N_S 2^N_NFZ) for N_S steps and N_NFZ zones met; here the number of rounds is about
+N_S).  Vertices live in a tree of parent pointers, so branching copies nothing.  A straight
+run tests at most ``_STRAIGHT_CHUNK`` steps per round, plus the whole line to the target (a
+clear line has clear steps).  A bypass step first tests the headings up to a little beyond
+the one the branch used last, and the remaining headings only when none of those is clear;
+the result is the same as testing all headings at once.
+
+Termination.  A branch that takes more than ``max_steps`` steps is dropped (it is circling,
+e.g. in a deep concavity), and once ``max_branches`` branches have been created for a pair,
+a branch that would branch again is dropped.  A pair whose start or target is inside a zone
+has no path and is rejected at once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from hmpc.geometry import Zones, contains, segments_intersect
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+_STRAIGHT = 0
+_ANTICLOCKWISE = 1
+_CLOCKWISE = -1
+# Straight steps tested per round.
+_STRAIGHT_CHUNK = 8
+# Headings tested beyond the one used last before falling back to all of them.
+_WINDOW_SLACK = 4
+
+
+@dataclass(frozen=True)
+class _Setup:
+    """Parameters shared by every branch of one call."""
+
+    zones: Zones
+    targets: FloatArray
+    step: float
+    margin: float
+    max_steps: list[int]
+    max_branches: int
+    cos_k: FloatArray
+    sin_k: FloatArray
+
+    @property
+    def n_head(self) -> int:
+        return len(self.cos_k)
+
+
+class _Branch:
+    """One live branch: its last vertex in the tree, position (m), mode, steps, window."""
+
+    __slots__ = ("mode", "n_steps", "node", "pair", "window", "x", "y")
+
+    def __init__(
+        self, pair: int, x: float, y: float, node: int, mode: int, n_steps: int, window: int
+    ) -> None:
+        self.pair, self.x, self.y, self.node = pair, x, y, node
+        self.mode, self.n_steps, self.window = mode, n_steps, window
+
+    def fork(self, mode: int, window: int) -> _Branch:
+        return _Branch(self.pair, self.x, self.y, self.node, mode, self.n_steps, window)
+
+
+class _Tree:
+    """Vertices of all branches with the index of the previous vertex, so forks copy nothing.
+
+    ``length[v]`` is the length (m) of the path from its start to vertex ``v``.
+    """
+
+    def __init__(self) -> None:
+        self.xy: list[tuple[float, float]] = []
+        self.parent: list[int] = []
+        self.length: list[float] = []
+
+    def add(self, x: float, y: float, parent: int) -> int:
+        if parent >= 0:
+            px, py = self.xy[parent]
+            self.length.append(self.length[parent] + math.hypot(x - px, y - py))
+        else:
+            self.length.append(0.0)
+        self.xy.append((x, y))
+        self.parent.append(parent)
+        return len(self.parent) - 1
+
+    def path(self, leaf: int) -> FloatArray:
+        """The path (K, 2) from a start to ``leaf``."""
+        chain = []
+        node = leaf
+        while node >= 0:
+            chain.append(self.xy[node])
+            node = self.parent[node]
+        return np.array(chain[::-1], dtype=float)
+
+
+def _check_points(name: str, value: ArrayLike) -> FloatArray:
+    p = np.asarray(value, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2 or not np.all(np.isfinite(p)):
+        raise ValueError(f"{name} must be finite (N, 2) points in metres, got shape {p.shape}")
+    return p
+
+
+def _check_params(step: float, heading_step_deg: float, margin: float, max_branches: int) -> None:
+    if not step > 0:
+        raise ValueError(f"step must be > 0 m, got {step}")
+    if not 0 < heading_step_deg <= 180:
+        raise ValueError(f"heading_step_deg must be in (0, 180], got {heading_step_deg}")
+    if not margin >= 0:
+        raise ValueError(f"margin must be >= 0 m, got {margin}")
+    if max_branches < 1:
+        raise ValueError(f"max_branches must be >= 1, got {max_branches}")
+
+
+def _unit_toward(p: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Unit vectors from ``p`` toward ``t`` (B, 2) (zero where they coincide) and distances (B,)."""
+    delta = t - p
+    dist = np.hypot(delta[:, 0], delta[:, 1])
+    return delta / np.where(dist > 0, dist, 1.0)[:, None], dist
+
+
+def _straight_ends(p: FloatArray, t: FloatArray, step: float) -> tuple[FloatArray, IntArray]:
+    """Ends of the straight steps from ``p`` to ``t`` (B, n_max, 2) and their number n (B,).
+
+    Row b has ``n[b]`` steps of length ``step`` but the last, which ends on the target.
+    """
+    unit, dist = _unit_toward(p, t)
+    n = np.maximum(1, np.ceil(dist / step).astype(np.int64))
+    along = np.minimum(np.arange(1, int(n.max()) + 1) * step, dist[:, None])
+    ends = p[:, None, :] + along[..., None] * unit[:, None, :]
+    ends[np.arange(len(n)), n - 1] = t
+    return ends, n
+
+
+def _heading_ends(
+    p: FloatArray, t: FloatArray, mode: FloatArray, s: _Setup
+) -> tuple[FloatArray, FloatArray]:
+    """Ends of every candidate bypass step (B, H, 2) and distances to target (B,), m.
+
+    Heading k is ``k * heading_step`` from the direction of the target on the side given by
+    ``mode`` (+1 anticlockwise, -1 clockwise); k = 0 is the straight step, shortened to land
+    on the target when it is within one step.
+    """
+    unit, dist = _unit_toward(p, t)
+    sin = mode[:, None] * s.sin_k
+    ux, uy = unit[:, 0, None], unit[:, 1, None]
+    length = np.full(sin.shape, s.step)
+    length[:, 0] = np.minimum(s.step, dist)
+    dx = (ux * s.cos_k - uy * sin) * length
+    dy = (ux * sin + uy * s.cos_k) * length
+    return p[:, None, :] + np.stack([dx, dy], axis=-1), dist
+
+
+def _first_true(a: BoolArray) -> IntArray:
+    """Index of the first True per row of ``a`` (B, H), -1 where none."""
+    return np.where(a.any(axis=1), np.argmax(a, axis=1), -1)
+
+
+@dataclass
+class _Round:
+    """The segments tested in one round, as lists of (n_i, 2) start and end parts, m."""
+
+    a: list[FloatArray] = field(default_factory=list)
+    b: list[FloatArray] = field(default_factory=list)
+
+    def add(self, a: FloatArray, b: FloatArray) -> None:
+        self.a.append(a)
+        self.b.append(b)
+
+    def test(self, s: _Setup) -> BoolArray:
+        return segments_intersect(s.zones, np.concatenate(self.a), np.concatenate(self.b), s.margin)
+
+
+def _straight(
+    branches: list[_Branch],
+    hit: list[bool],
+    ends: FloatArray,
+    n: list[int],
+    s: _Setup,
+    tree: _Tree,
+    n_created: list[int],
+    found: list[tuple[int, int]],
+) -> list[_Branch]:
+    """StraightToTarget for each branch from its tested steps (``hit``: steps, then lines).
+
+    A branch reaches the target, goes on next round (first ``_STRAIGHT_CHUNK`` steps clear,
+    line blocked further on) or branches in two at the start of its first blocked step.
+    """
+    out: list[_Branch] = []
+    i = 0
+    lines = hit[sum(min(k, _STRAIGHT_CHUNK) for k in n) :]
+    for j, b in enumerate(branches):
+        m = min(n[j], _STRAIGHT_CHUNK)
+        steps = hit[i : i + m]
+        i += m
+        blocked = True in steps
+        reached = not blocked and (m == n[j] or not lines[j])
+        n_free = steps.index(True) if blocked else n[j] if reached else m
+        for x, y in ends[j, :n_free].tolist():
+            b.node = tree.add(x, y, b.node)
+            b.x, b.y = x, y
+        b.n_steps += n_free
+        if reached:
+            found.append((b.pair, b.node))
+        elif not blocked:
+            out.append(b)
+        elif b.n_steps <= s.max_steps[b.pair] and n_created[b.pair] + 2 <= s.max_branches:
+            n_created[b.pair] += 2
+            w0 = s.n_head // 4 + 1
+            out += [b.fork(_ANTICLOCKWISE, w0), b.fork(_CLOCKWISE, w0)]
+    return out
+
+
+def _round(
+    front: list[_Branch],
+    s: _Setup,
+    tree: _Tree,
+    n_created: list[int],
+    found: list[tuple[int, int]],
+) -> list[_Branch]:
+    """Advance every live branch by one StraightToTarget run or one bypass step.
+
+    The straight runs (their first ``_STRAIGHT_CHUNK`` steps and the line to the target) and
+    the bypass headings in each bypassing branch's window share one
+    :func:`segments_intersect` call; a second call tests the remaining headings of the
+    bypassing branches with no clear heading in their window.
+    """
+    straight = [b for b in front if b.mode == _STRAIGHT]
+    bypass = [b for b in front if b.mode != _STRAIGHT]
+    r = _Round()
+    if straight:
+        p = np.array([(b.x, b.y) for b in straight])
+        t = s.targets[[b.pair for b in straight]]
+        ends, n = _straight_ends(p, t, s.step)
+        cols = np.arange(min(ends.shape[1], _STRAIGHT_CHUNK))
+        tested = cols < np.minimum(n, _STRAIGHT_CHUNK)[:, None]
+        prev = np.concatenate([p[:, None, :], ends[:, : len(cols) - 1]], axis=1)
+        r.add(prev[tested], ends[:, : len(cols)][tested])
+        r.add(p, t)
+    if bypass:
+        pb = np.array([(b.x, b.y) for b in bypass])
+        tb = s.targets[[b.pair for b in bypass]]
+        win = np.array([b.window for b in bypass])
+        heads, dist = _heading_ends(pb, tb, np.array([float(b.mode) for b in bypass]), s)
+        in_win = np.arange(s.n_head) < win[:, None]
+        r.add(np.repeat(pb, win, axis=0), heads[in_win])
+    hit = r.test(s)
+    out: list[_Branch] = []
+    n_straight = 0
+    if straight:
+        n_straight = len(r.a[0]) + len(straight)
+        out += _straight(
+            straight, hit[:n_straight].tolist(), ends, n.tolist(), s, tree, n_created, found
+        )
+    if not bypass:
+        return out
+
+    # BypassAnticlockwise / BypassClockwise: the smallest clear heading; k = 0 goes straight.
+    free = np.zeros(in_win.shape, dtype=bool)
+    free[in_win] = ~hit[n_straight:]
+    k = _first_true(free)
+    rest = np.flatnonzero((k < 0) & (win < s.n_head))
+    if len(rest):
+        out_win = ~in_win[rest]
+        a = np.repeat(pb[rest], s.n_head - win[rest], axis=0)
+        free_rest = np.zeros(out_win.shape, dtype=bool)
+        free_rest[out_win] = ~segments_intersect(s.zones, a, heads[rest][out_win], s.margin)
+        k[rest] = _first_true(free_rest)
+    end = heads[np.arange(len(k)), k].tolist()
+    for b, kb, (x, y), d in zip(bypass, k.tolist(), end, dist.tolist(), strict=True):
+        if kb < 0:
+            continue
+        b.n_steps += 1
+        if kb == 0 and d <= s.step:
+            x, y = s.targets[b.pair].tolist()
+            found.append((b.pair, tree.add(x, y, b.node)))
+            continue
+        b.node = tree.add(x, y, b.node)
+        b.x, b.y = x, y
+        if kb == 0:
+            b.mode = _STRAIGHT
+        else:
+            b.window = min(s.n_head, kb + 1 + _WINDOW_SLACK)
+        if b.n_steps <= s.max_steps[b.pair]:
+            out.append(b)
+    return out
+
+
+def _walk(
+    starts: ArrayLike,
+    targets: ArrayLike,
+    zones: Zones,
+    step: float,
+    heading_step_deg: float,
+    margin: float,
+    max_steps: int | None,
+    max_branches: int,
+) -> tuple[FloatArray, FloatArray, _Tree, list[tuple[int, int]]]:
+    """Run Algorithm 4.1 on all pairs: starts, targets, the vertex tree, (pair, leaf) found."""
+    p0 = _check_points("starts", starts)
+    t = _check_points("targets", targets)
+    if p0.shape != t.shape:
+        raise ValueError(f"starts {p0.shape} and targets {t.shape} must have the same shape")
+    _check_params(step, heading_step_deg, margin, max_branches)
+    n_head = int(np.ceil(360.0 / heading_step_deg - 1e-9))
+    angles = np.deg2rad(np.arange(n_head) * heading_step_deg)
+    cos_k, sin_k = np.cos(angles), np.sin(angles)
+    cos_k[0], sin_k[0] = 1.0, 0.0
+    if max_steps is None:
+        limit = ((4 * np.hypot(*(t - p0).T) / step).astype(np.int64) + 50).tolist()
+    else:
+        limit = [int(max_steps)] * len(t)
+    s = _Setup(zones, t, float(step), float(margin), limit, int(max_branches), cos_k, sin_k)
+
+    tree = _Tree()
+    inside = np.asarray(contains(zones, np.stack([p0, t]), margin).any(axis=0)).tolist()
+    front = [
+        _Branch(i, x, y, tree.add(x, y, -1), _STRAIGHT, 0, 1)
+        for i, (x, y) in enumerate(p0.tolist())
+        if not inside[i]
+    ]
+    n_created = [1] * len(p0)
+    found: list[tuple[int, int]] = []
+    while front:
+        front = _round(front, s, tree, n_created, found)
+    return p0, t, tree, found
+
+
+def heuristic_paths_many(
+    starts: ArrayLike,
+    targets: ArrayLike,
+    zones: Zones,
+    step: float = 2000.0,
+    heading_step_deg: float = 5.0,
+    margin: float = 0.0,
+    max_steps: int | None = None,
+    max_branches: int = 64,
+) -> list[list[FloatArray]]:
+    """All paths of Algorithm 4.1 for many start-target pairs at once.
+
+    Parameters
+    ----------
+    starts, targets : (P, 2) float arrays, m
+        Pair ``p`` goes from ``starts[p]`` to ``targets[p]``.
+    zones, step, heading_step_deg, margin, max_steps, max_branches
+        As in :func:`heuristic_paths` (the default ``max_steps`` is per pair).
+
+    Returns
+    -------
+    list of P lists of (K, 2) float arrays, m
+        ``result[p]`` is what :func:`heuristic_paths` returns for pair ``p``.
+    """
+    p0, t, tree, found = _walk(
+        starts, targets, zones, step, heading_step_deg, margin, max_steps, max_branches
+    )
+    paths: list[list[FloatArray]] = [[] for _ in range(len(p0))]
+    for pair, leaf in found:
+        paths[pair].append(tree.path(leaf))
+    return paths
+
+
+def heuristic_paths(
+    start: ArrayLike,
+    target: ArrayLike,
+    zones: Zones,
+    step: float = 2000.0,
+    heading_step_deg: float = 5.0,
+    margin: float = 0.0,
+    max_steps: int | None = None,
+    max_branches: int = 64,
+) -> list[FloatArray]:
+    """All paths found by Algorithm 4.1 (heuristic shortest path) from ``start`` to ``target``.
+
+    Parameters
+    ----------
+    start, target : (2,) float array, m
+        UAV position and target position.
+    zones : Zones
+        No-fly zones to avoid.
+    step : float, m
+        Step length; every step but the last of a path has this length.
+    heading_step_deg : float, deg
+        Heading increment of the bypass steps (thesis section 4.4.4: 5 deg).
+    margin : float, m
+        Inflation of every zone (safety buffer).
+    max_steps : int, optional
+        A branch that takes more steps than this is dropped.  Default
+        ``4 * |target - start| / step + 50``.
+    max_branches : int
+        Most branches created in total; a branch that would branch beyond it is dropped.
+
+    Returns
+    -------
+    list of (K, 2) float arrays, m
+        One path per branch of Algorithm 4.1 that reached the target, in the order they
+        arrived; each starts at ``start`` and ends exactly at ``target``, and no segment
+        enters a zone.  Empty when no branch reaches the target (in particular when the
+        start or the target is inside a zone).
+    """
+    p0 = np.asarray(start, dtype=float)
+    t = np.asarray(target, dtype=float)
+    if p0.shape != (2,) or t.shape != (2,):
+        raise ValueError(f"start and target must be (2,) points, got {p0.shape} and {t.shape}")
+    return heuristic_paths_many(
+        p0[None], t[None], zones, step, heading_step_deg, margin, max_steps, max_branches
+    )[0]
+
+
+def path_length(path: ArrayLike) -> float:
+    """Length of a polyline path, m.
+
+    Parameters
+    ----------
+    path : (K, 2) float array, m
+        Vertices.
+
+    Returns
+    -------
+    float, m
+        Sum of the segment lengths (0 for a single vertex).
+    """
+    v = np.asarray(path, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 2:
+        raise ValueError(f"path must be a (K, 2) array, got shape {v.shape}")
+    return float(np.sum(np.hypot(*np.diff(v, axis=0).T)))
+
+
+def _shortest_many(
+    starts: ArrayLike,
+    targets: ArrayLike,
+    zones: Zones,
+    step: float,
+    heading_step_deg: float,
+    margin: float,
+    max_steps: int | None,
+    max_branches: int,
+) -> list[tuple[FloatArray | None, float]]:
+    """Shortest Algorithm 4.1 path and its length per pair; only those paths are built."""
+    p0, _, tree, found = _walk(
+        starts, targets, zones, step, heading_step_deg, margin, max_steps, max_branches
+    )
+    best: list[int] = [-1] * len(p0)
+    for pair, leaf in found:
+        if best[pair] < 0 or tree.length[leaf] < tree.length[best[pair]]:
+            best[pair] = leaf
+    out: list[tuple[FloatArray | None, float]] = []
+    for leaf in best:
+        path = tree.path(leaf) if leaf >= 0 else None
+        out.append((path, path_length(path)) if path is not None else (None, math.inf))
+    return out
+
+
+def shortest_heuristic_path(
+    start: ArrayLike,
+    target: ArrayLike,
+    zones: Zones,
+    step: float = 2000.0,
+    heading_step_deg: float = 5.0,
+    margin: float = 0.0,
+    max_steps: int | None = None,
+    max_branches: int = 64,
+) -> tuple[FloatArray | None, float]:
+    """Heuristic shortest path: the shortest of the Algorithm 4.1 paths.
+
+    Parameters are those of :func:`heuristic_paths`.
+
+    Returns
+    -------
+    path : (K, 2) float array, m, or None
+        The shortest path found (the first on ties); None when the target is unreachable.
+    length : float, m
+        Its length; ``inf`` when unreachable.
+    """
+    p0 = np.asarray(start, dtype=float)
+    t = np.asarray(target, dtype=float)
+    if p0.shape != (2,) or t.shape != (2,):
+        raise ValueError(f"start and target must be (2,) points, got {p0.shape} and {t.shape}")
+    return _shortest_many(
+        p0[None], t[None], zones, step, heading_step_deg, margin, max_steps, max_branches
+    )[0]
+
+
+def shortest_heuristic_path_matrix(
+    starts: ArrayLike,
+    targets: ArrayLike,
+    zones: Zones,
+    step: float = 2000.0,
+    heading_step_deg: float = 5.0,
+    margin: float = 0.0,
+    max_steps: int | None = None,
+    max_branches: int = 64,
+) -> tuple[list[list[FloatArray | None]], FloatArray]:
+    """Heuristic shortest path (Algorithm 4.1) for every start-target combination at once.
+
+    Parameters
+    ----------
+    starts : (N_U, 2) float array, m
+        UAV positions.
+    targets : (N_T, 2) float array, m
+        Target positions.
+    zones, step, heading_step_deg, margin, max_steps, max_branches
+        As in :func:`heuristic_paths`.
+
+    Returns
+    -------
+    paths : N_U lists of N_T (K, 2) float arrays (m) or None
+        ``paths[i][k]`` is the shortest path of UAV ``i`` to target ``k``.
+    lengths : (N_U, N_T) float array, m
+        Their lengths d_ik (``inf`` where unreachable).
+    """
+    u = _check_points("starts", starts)
+    t = _check_points("targets", targets)
+    n_u, n_t = len(u), len(t)
+    best = _shortest_many(
+        np.repeat(u, n_t, axis=0),
+        np.tile(t, (n_u, 1)),
+        zones,
+        step,
+        heading_step_deg,
+        margin,
+        max_steps,
+        max_branches,
+    )
+    paths = [[best[i * n_t + k][0] for k in range(n_t)] for i in range(n_u)]
+    lengths = np.array([b[1] for b in best], dtype=float).reshape(n_u, n_t)
+    return paths, lengths

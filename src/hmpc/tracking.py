@@ -1,0 +1,389 @@
+"""The section 4.3 tracker: one Kalman filter per emitter, fed asynchronous Cartesian fixes.
+
+Model (thesis section 4.3, piecewise-constant white-noise acceleration over each interval):
+
+    x(k+1) = F(T) x(k) + Gamma(T) a(k),   a(k) ~ N(0, sigma_a^2 I),   T = t(k+1) - t(k)
+    z(k)   = H x(k) + w(k),               w(k) ~ N(0, R(k))
+
+with the state ``x = [x, x', y, y']`` (m, m/s; x east, y north) and ``z = [z_x, z_y]`` (m).
+The interval ``T`` is the time between successive measurements of the track (any ``T >= 0``;
+the detections are asynchronous).  The core is pure functions (:func:`predict`,
+:func:`update`); :class:`TrackTable` is a thin stateful wrapper holding one :class:`Track`
+per emitter.  Data association is behind the :class:`Associator` protocol; the thesis assumes
+it perfect (:class:`PerfectAssociator`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+H: FloatArray = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+"""Measurement matrix (2, 4): the filter observes position ``[x, y]`` (section 4.3)."""
+H.setflags(write=False)
+
+_POS = np.array([0, 2])
+_I4 = np.eye(4)
+
+
+def _check_dt(dt: float) -> float:
+    dt = float(dt)
+    if not (np.isfinite(dt) and dt >= 0):
+        raise ValueError(f"dt must be finite and >= 0 s, got {dt}")
+    return dt
+
+
+def cv_transition(dt: float) -> FloatArray:
+    """Constant-velocity transition matrix ``F(T)`` of section 4.3.
+
+    Parameters
+    ----------
+    dt : float, s
+        Prediction interval ``T >= 0``.
+
+    Returns
+    -------
+    (4, 4) float array
+        For the state ``[x, x', y, y']``.
+    """
+    dt = _check_dt(dt)
+    f = np.eye(4)
+    f[0, 1] = f[2, 3] = dt
+    return f
+
+
+def noise_gain(dt: float) -> FloatArray:
+    """Noise gain ``Gamma(T)`` of section 4.3: (4, 2) float array (s^2 and s entries)."""
+    dt = _check_dt(dt)
+    g = np.zeros((4, 2))
+    g[0, 0] = g[2, 1] = 0.5 * dt * dt
+    g[1, 0] = g[3, 1] = dt
+    return g
+
+
+def process_noise(dt: float, sigma_a: float) -> FloatArray:
+    """Process noise covariance ``Q = Gamma Q_a Gamma^T``, ``Q_a = sigma_a^2 I`` (section 4.3).
+
+    Parameters
+    ----------
+    dt : float, s
+        Prediction interval ``T >= 0``.
+    sigma_a : float, m/s^2
+        Standard deviation of each acceleration component, held over the interval.
+
+    Returns
+    -------
+    (4, 4) float array, (m, m/s)^2
+    """
+    if not (np.isfinite(sigma_a) and sigma_a >= 0):
+        raise ValueError(f"sigma_a must be finite and >= 0 m/s^2, got {sigma_a}")
+    g = noise_gain(dt)
+    return np.asarray((sigma_a * sigma_a) * (g @ g.T))
+
+
+def predict(x: ArrayLike, P: ArrayLike, dt: float, sigma_a: float) -> tuple[FloatArray, FloatArray]:
+    """Kalman prediction over ``dt``: ``x <- F x``, ``P <- F P F^T + Q``.
+
+    Parameters
+    ----------
+    x : (4,) float array
+        State ``[x, x', y, y']``, m and m/s.
+    P : (4, 4) float array
+        State covariance, (m, m/s)^2.
+    dt : float, s
+        Interval ``>= 0`` (0 returns the inputs unchanged, up to symmetrisation).
+    sigma_a : float, m/s^2
+        Acceleration noise standard deviation.
+
+    Returns
+    -------
+    x : (4,) float array
+    P : (4, 4) float array, symmetric
+    """
+    f = cv_transition(dt)
+    xp = f @ np.asarray(x, dtype=float)
+    pp = f @ np.asarray(P, dtype=float) @ f.T + process_noise(dt, sigma_a)
+    return xp, 0.5 * (pp + pp.T)
+
+
+def update(
+    x: ArrayLike, P: ArrayLike, z: ArrayLike, R: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Kalman measurement update with a Cartesian position fix (Figure 3.1, section 4.3).
+
+    The covariance uses the Joseph form ``(I - W H) P (I - W H)^T + W R W^T``, which stays
+    symmetric positive semi-definite under rounding even for badly conditioned ``R``
+    (bearing-only-like fixes), and is symmetrised explicitly.
+
+    Parameters
+    ----------
+    x : (4,) float array
+        Predicted state ``[x, x', y, y']``, m and m/s.
+    P : (4, 4) float array
+        Predicted covariance, (m, m/s)^2.
+    z : (2,) float array, m
+        Measured position ``[z_x, z_y]``.
+    R : (2, 2) float array, m^2
+        Measurement noise covariance (symmetric positive definite).
+
+    Returns
+    -------
+    x : (4,) float array
+        Updated state.
+    P : (4, 4) float array
+        Updated covariance, symmetric.
+    nu : (2,) float array, m
+        Innovation ``z - H x``.
+    S : (2, 2) float array, m^2
+        Innovation covariance ``H P H^T + R``.
+    """
+    xv = np.asarray(x, dtype=float)
+    pm = np.asarray(P, dtype=float)
+    rm = np.asarray(R, dtype=float)
+    zv = np.asarray(z, dtype=float)
+    if rm.shape != (2, 2) or zv.shape != (2,):
+        raise ValueError(f"z must have shape (2,) and R (2, 2), got {zv.shape} and {rm.shape}")
+    nu = zv - xv[_POS]
+    ph_t = pm[:, _POS]  # P H^T, (4, 2)
+    s = ph_t[_POS] + rm
+    s = 0.5 * (s + s.T)
+    gain = np.linalg.solve(s, ph_t.T).T  # W = P H^T S^-1 (S symmetric)
+    a = _I4 - gain @ H
+    pu = a @ pm @ a.T + gain @ rm @ gain.T
+    return xv + gain @ nu, 0.5 * (pu + pu.T), nu, s
+
+
+def nees(x_true: ArrayLike, x: ArrayLike, P: ArrayLike) -> FloatArray:
+    """Normalised estimation error squared ``(x_true - x)^T P^-1 (x_true - x)``.
+
+    Parameters
+    ----------
+    x_true : (..., n) float array
+        True states.
+    x : (..., n) float array
+        Estimates.
+    P : (..., n, n) float array
+        Estimate covariances.
+
+    Returns
+    -------
+    (...) float array
+        Chi-square with n degrees of freedom for a consistent filter.
+    """
+    e = np.asarray(x_true, dtype=float) - np.asarray(x, dtype=float)
+    sol = np.linalg.solve(np.asarray(P, dtype=float), e[..., None])[..., 0]
+    return np.asarray(np.sum(e * sol, axis=-1))
+
+
+@dataclass
+class Track:
+    """One emitter's Kalman filter state.
+
+    Attributes
+    ----------
+    emitter_id : int
+        The emitter this track follows.
+    t : float, s
+        Time of ``x`` and ``P``.
+    x : (4,) float array
+        State ``[x, x', y, y']``, m and m/s.
+    P : (4, 4) float array
+        Covariance, (m, m/s)^2.
+    n_updates : int
+        Measurements incorporated, the initiating one included.
+    t_first : float, s
+        Time of the initiating measurement.
+    t_last_update : float, s
+        Time of the latest measurement.
+    """
+
+    emitter_id: int
+    t: float
+    x: FloatArray
+    P: FloatArray
+    n_updates: int
+    t_first: float
+    t_last_update: float
+
+    @property
+    def position(self) -> FloatArray:
+        """Estimated position ``[x, y]``: (2,) float array, m."""
+        return np.asarray(self.x[_POS])
+
+    @property
+    def position_covariance(self) -> FloatArray:
+        """Covariance of :attr:`position`: (2, 2) float array, m^2."""
+        return np.asarray(self.P[np.ix_(_POS, _POS)])
+
+
+@dataclass
+class TrackTable:
+    """The centralized tracker: one :class:`Track` per emitter, keyed by emitter id.
+
+    Each track is initiated from its first measurement (:meth:`initiate`) and then updated
+    in time order (:meth:`update`) with the pure :func:`predict` and :func:`update`.
+
+    Attributes
+    ----------
+    sigma_a : float, m/s^2
+        Acceleration noise of the filter model (thesis: 1 m/s^2).
+    tracks : dict of int to Track
+    """
+
+    sigma_a: float
+    tracks: dict[int, Track] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.sigma_a) and self.sigma_a >= 0):
+            raise ValueError(f"sigma_a must be finite and >= 0 m/s^2, got {self.sigma_a}")
+
+    def __contains__(self, emitter_id: object) -> bool:
+        return emitter_id in self.tracks
+
+    def __len__(self) -> int:
+        return len(self.tracks)
+
+    def __getitem__(self, emitter_id: int) -> Track:
+        return self.tracks[emitter_id]
+
+    def initiate(
+        self, emitter_id: int, t: float, z: ArrayLike, R: ArrayLike, velocity_sigma: float
+    ) -> Track:
+        """Start the track of ``emitter_id`` from a single position fix.
+
+        Single-point initiation (the thesis does not specify one): ``x = [z_x, 0, z_y, 0]``;
+        the position block of ``P`` is ``R`` (the fix's own error) and the velocity block
+        ``velocity_sigma^2 I``, uncorrelated with position, i.e. the emitter's velocity is a
+        priori zero-mean with standard deviation ``velocity_sigma`` per axis.  This is the
+        exact posterior after one fix for a target whose velocity is drawn from
+        ``N(0, velocity_sigma^2 I)`` under a flat position prior.
+
+        Parameters
+        ----------
+        emitter_id : int
+            Key of the new track; must not exist yet.
+        t : float, s
+            Time of the fix.
+        z : (2,) float array, m
+            Measured position.
+        R : (2, 2) float array, m^2
+            Its covariance.
+        velocity_sigma : float, m/s
+            Prior velocity standard deviation per axis (> 0); e.g. the largest plausible
+            emitter speed.
+
+        Returns
+        -------
+        Track
+        """
+        if emitter_id in self.tracks:
+            raise ValueError(f"emitter {emitter_id} already has a track")
+        if not (np.isfinite(velocity_sigma) and velocity_sigma > 0):
+            raise ValueError(f"velocity_sigma must be > 0 m/s, got {velocity_sigma}")
+        zv = np.asarray(z, dtype=float)
+        rm = np.asarray(R, dtype=float)
+        if zv.shape != (2,) or rm.shape != (2, 2):
+            raise ValueError("z must have shape (2,) and R shape (2, 2)")
+        x = np.array([zv[0], 0.0, zv[1], 0.0])
+        p = np.diag([0.0, velocity_sigma**2, 0.0, velocity_sigma**2])
+        p[np.ix_(_POS, _POS)] = 0.5 * (rm + rm.T)
+        track = Track(emitter_id, float(t), x, p, 1, float(t), float(t))
+        self.tracks[emitter_id] = track
+        return track
+
+    def update(
+        self, emitter_id: int, t: float, z: ArrayLike, R: ArrayLike
+    ) -> tuple[FloatArray, FloatArray]:
+        """Predict the track from its time to ``t``, then update it with the fix ``z``.
+
+        Parameters
+        ----------
+        emitter_id : int
+            An existing track.
+        t : float, s
+            Time of the fix, not before the track's time (same time allowed).
+        z : (2,) float array, m
+            Measured position.
+        R : (2, 2) float array, m^2
+            Its covariance.
+
+        Returns
+        -------
+        nu : (2,) float array, m
+            Innovation.
+        S : (2, 2) float array, m^2
+            Innovation covariance.
+        """
+        track = self._get(emitter_id)
+        if t < track.t:
+            raise ValueError(
+                f"measurement at t = {t} s is before emitter {emitter_id}'s track time "
+                f"{track.t} s; measurements must come in time order per track"
+            )
+        x, p = predict(track.x, track.P, t - track.t, self.sigma_a)
+        x, p, nu, s = update(x, p, z, R)
+        track.t = track.t_last_update = float(t)
+        track.x, track.P = x, p
+        track.n_updates += 1
+        return nu, s
+
+    def predicted(self, emitter_id: int, t: float) -> tuple[FloatArray, FloatArray]:
+        """State and covariance of a track predicted to ``t`` (>= the track's time); no change.
+
+        Parameters
+        ----------
+        emitter_id : int
+            An existing track.
+        t : float, s
+            Prediction time.
+
+        Returns
+        -------
+        x : (4,) float array
+        P : (4, 4) float array
+        """
+        track = self._get(emitter_id)
+        if t < track.t:
+            raise ValueError(f"cannot predict emitter {emitter_id}'s track back to t = {t} s")
+        return predict(track.x, track.P, t - track.t, self.sigma_a)
+
+    def active(self, t: float, timeout_s: float) -> list[int]:
+        """Ids (sorted) of the tracks updated within ``timeout_s`` (s) before time ``t`` (s)."""
+        return sorted(k for k, tr in self.tracks.items() if t - tr.t_last_update <= timeout_s)
+
+    def _get(self, emitter_id: int) -> Track:
+        try:
+            return self.tracks[emitter_id]
+        except KeyError:
+            raise ValueError(f"no track for emitter {emitter_id}") from None
+
+
+class Detection(Protocol):
+    """What an associator needs from a detection: at least its (true) emitter label."""
+
+    @property
+    def emitter(self) -> int:
+        """Index of the emitter that caused the detection (truth, known in simulation)."""
+        ...
+
+
+class Associator(Protocol):
+    """Data association: which emitter's track a detection belongs to (None: no track)."""
+
+    def associate(self, detection: Detection) -> int | None:
+        """Emitter id of the track that ``detection`` updates, or None to discard it."""
+        ...
+
+
+@dataclass(frozen=True)
+class PerfectAssociator:
+    """Perfect data association, as assumed in thesis section 4.3: the true emitter label."""
+
+    def associate(self, detection: Detection) -> int | None:
+        """Return ``detection.emitter``."""
+        return int(detection.emitter)

@@ -1,0 +1,185 @@
+"""Team assignment (thesis section 4.4.1) against an independent brute force."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hmpc.planning.assignment import assign_teams, n_assignments
+
+
+def brute_force(d: np.ndarray, team_size: int) -> tuple[tuple[int, ...], float, int]:
+    """Best (target vector, cost, covered) over every map UAV -> target or -1 that obeys
+    the documented rules, by plain enumeration."""
+    n_u, n_t = d.shape
+    p = min(n_t, n_u // team_size)
+    partial = n_u - p * team_size if p < n_t else 0
+    best_key = None
+    best = None
+    for target in itertools.product(range(-1, n_t), repeat=n_u):
+        sizes = [target.count(k) for k in range(n_t)]
+        n_partial = sum(1 for s in sizes if s and s != team_size)
+        if any(s not in (0, team_size, partial) for s in sizes) or n_partial > 1:
+            continue
+        if partial == 0 and n_partial:
+            continue
+        cost = 0.0
+        for k in range(n_t):
+            members = [i for i in range(n_u) if target[i] == k]
+            if members:
+                cost += max(d[i, k] for i in members)
+        if math.isinf(cost):
+            continue
+        covered = sum(1 for s in sizes if s)
+        key = (-covered, cost, tuple(t if t >= 0 else n_t for t in target))
+        if best_key is None or key < best_key:
+            best_key, best = key, (target, cost, covered)
+    assert best is not None
+    return best
+
+
+def random_matrix(rng: np.random.Generator, n_u: int, n_t: int) -> np.ndarray:
+    # Small integers (exact sums, many ties) and some unreachable entries.
+    d = rng.integers(1, 8, size=(n_u, n_t)).astype(float)
+    d[rng.random((n_u, n_t)) < 0.2] = np.inf
+    return d
+
+
+@pytest.mark.parametrize("team_size", [1, 2, 3])
+def test_matches_brute_force_seeded(team_size):
+    rng = np.random.default_rng(team_size)
+    for _ in range(60):
+        n_u = int(rng.integers(1, 7))
+        n_t = int(rng.integers(1, 4))
+        d = random_matrix(rng, n_u, n_t)
+        target, cost, covered = brute_force(d, team_size)
+        got = assign_teams(d, team_size)
+        np.testing.assert_array_equal(got.target, target, err_msg=f"d=\n{d}")
+        assert got.cost == cost
+        assert got.n_covered == covered
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(1, 6).flatmap(
+        lambda n_u: st.integers(1, 3).flatmap(
+            lambda n_t: st.lists(
+                st.one_of(st.floats(0.0, 1e5), st.just(math.inf)),
+                min_size=n_u * n_t,
+                max_size=n_u * n_t,
+            ).map(lambda v: np.array(v).reshape(n_u, n_t))
+        )
+    )
+)
+def test_matches_brute_force_hypothesis(d):
+    target, cost, covered = brute_force(d, 2)
+    got = assign_teams(d, 2)
+    # Real-valued costs: compare the objective; the target vector where it is unique.
+    assert got.n_covered == covered
+    assert got.cost == pytest.approx(cost, rel=1e-12, abs=1e-9)
+    for k in range(d.shape[1]):
+        members = got.team(k)
+        if len(members):
+            assert np.isfinite(d[members, k]).all()
+
+
+@pytest.mark.parametrize(("n_u", "n_t"), [(2, 1), (4, 1), (4, 2), (6, 2), (6, 3), (8, 2), (8, 3)])
+def test_count_matches_thesis_formula(n_u, n_t):
+    # Every target gets exactly one pair, the others stay unassigned.
+    count = sum(
+        1
+        for target in itertools.product(range(-1, n_t), repeat=n_u)
+        if all(target.count(k) == 2 for k in range(n_t))
+    )
+    assert n_assignments(n_u, n_t) == count
+    expected = math.factorial(n_u) // (2**n_t * math.factorial(n_u - 2 * n_t))
+    assert n_assignments(n_u, n_t) == expected
+
+
+def test_count_values():
+    assert n_assignments(4, 2) == 6
+    assert n_assignments(8, 4) == 2520
+    assert n_assignments(3, 2) == 0
+    assert n_assignments(6, 2, team_size=3) == 20
+
+
+def test_thesis_case_section_4_4_4():
+    # Heuristic lengths of this implementation for the section 4.4.4 scenario (m).
+    d = np.array([[46616.1, 45851.0], [47999.5, 45026.9], [50060.9, 44315.7], [50664.3, 43503.0]])
+    a = assign_teams(d)
+    np.testing.assert_array_equal(a.target, [0, 0, 1, 1])
+    assert a.cost == pytest.approx(47999.5 + 44315.7)
+
+
+def test_three_uavs_two_targets_pair_and_single():
+    d = np.array([[1.0, 10.0], [2.0, 10.0], [10.0, 3.0]])
+    a = assign_teams(d)
+    np.testing.assert_array_equal(a.target, [0, 0, 1])
+    assert a.cost == 5.0
+    np.testing.assert_array_equal(a.team(0), [0, 1])
+    np.testing.assert_array_equal(a.team(1), [2])
+
+
+def test_excess_uav_unassigned():
+    d = np.array([[1.0], [2.0], [9.0]])
+    a = assign_teams(d)
+    np.testing.assert_array_equal(a.target, [0, 0, -1])
+    assert a.cost == 2.0
+
+
+def test_unreachable_uav_stays_unassigned():
+    d = np.array([[1.0, 2.0], [np.inf, np.inf], [3.0, 1.0], [2.0, 2.0], [4.0, 4.0]])
+    a = assign_teams(d)
+    assert a.target[1] == -1
+    assert a.n_covered == 2
+    assert np.isfinite(a.cost)
+
+
+def test_all_unreachable():
+    a = assign_teams(np.full((3, 2), np.inf))
+    np.testing.assert_array_equal(a.target, [-1, -1, -1])
+    assert a.cost == 0.0
+
+
+def test_ties_go_to_lowest_indices():
+    a = assign_teams(np.ones((4, 2)))
+    np.testing.assert_array_equal(a.target, [0, 0, 1, 1])
+    b = assign_teams(np.ones((5, 1)))
+    np.testing.assert_array_equal(b.target, [0, 0, -1, -1, -1])
+
+
+def test_team_size_one_is_classic_assignment():
+    d = np.array([[4.0, 1.0, 3.0], [2.0, 0.0, 5.0], [3.0, 2.0, 2.0]])
+    a = assign_teams(d, team_size=1)
+    best = min(itertools.permutations(range(3)), key=lambda p: sum(d[i, p[i]] for i in range(3)))
+    np.testing.assert_array_equal(a.target, best)
+
+
+def test_empty():
+    assert assign_teams(np.zeros((0, 2))).target.shape == (0,)
+    np.testing.assert_array_equal(assign_teams(np.zeros((3, 0))).target, [-1, -1, -1])
+
+
+def test_fast_enough_for_thesis_sizes():
+    rng = np.random.default_rng(7)
+    d = rng.uniform(1e4, 6e4, size=(8, 4))
+    t0 = time.perf_counter()
+    a = assign_teams(d)
+    assert time.perf_counter() - t0 < 0.1
+    assert a.n_covered == 4
+    assert sorted(np.bincount(a.target[a.target >= 0])) == [2, 2, 2, 2]
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="N_U, N_T"):
+        assign_teams(np.zeros(3))
+    with pytest.raises(ValueError, match="NaN"):
+        assign_teams(np.array([[np.nan]]))
+    with pytest.raises(ValueError, match="team_size"):
+        assign_teams(np.zeros((2, 1)), team_size=0)

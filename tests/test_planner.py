@@ -1,0 +1,139 @@
+"""The planner step on the thesis section 4.4.4 scenario and edge cases."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from shapely.geometry import LineString, Point
+from shapely.ops import unary_union
+
+from hmpc.geometry import Zones, make_zones
+from hmpc.planning.heuristic import path_length, shortest_heuristic_path
+from hmpc.planning.planner import (
+    SHORTEST_PATHS,
+    HeuristicShortestPath,
+    Plan,
+    ShortestPathMatrix,
+    get_shortest_path,
+    make_plan,
+)
+
+CIRCLES = [(13000.0, 17000.0, 5000.0), (20000.0, 17000.0, 5000.0), (8500.0, 28000.0, 4000.0)]
+UAVS = np.array([(16000, 5000), (17000, 5000), (18000, 5000), (19000, 5000)], dtype=float)
+TARGETS = np.array([(10000, 45000), (35000, 45000)], dtype=float)
+# Thesis section 4.4.4, heuristic planner: path lengths of UAVs 1 to 4 (m).
+THESIS_LENGTHS = [46288.0, 47772.0, 44115.0, 43445.0]
+
+
+def zones() -> Zones:
+    return make_zones([("NFZ1", CIRCLES[:2], []), ("NFZ2", CIRCLES[2:], [])])
+
+
+def clear(path: np.ndarray) -> bool:
+    shapes = unary_union([Point(cx, cy).buffer(r - 0.5, quad_segs=256) for cx, cy, r in CIRCLES])
+    return not LineString(path).intersects(shapes)
+
+
+def test_section_4_4_4_plan():
+    plan = make_plan(0.0, UAVS, TARGETS, zones(), get_shortest_path("heuristic"))
+    lengths = [path_length(p) for p in plan.paths if p is not None]
+    print("\nSection 4.4.4 heuristic plan: targets", plan.assignment.tolist())
+    print("  lengths (m):", [round(x) for x in lengths], "thesis:", THESIS_LENGTHS)
+    # UAVs 1, 2 -> T1 and 3, 4 -> T2 (also the only reading under which the thesis's
+    # rollout lengths are not below the true shortest distances).
+    np.testing.assert_array_equal(plan.assignment, [0, 0, 1, 1])
+    assert len(lengths) == 4
+    for i, (path, thesis) in enumerate(zip(plan.paths, THESIS_LENGTHS, strict=True)):
+        assert path is not None
+        np.testing.assert_array_equal(path[0], UAVS[i])
+        np.testing.assert_array_equal(path[-1], TARGETS[plan.assignment[i]])
+        assert clear(path)
+        length = path_length(path)
+        assert length == pytest.approx(plan.lengths[i, plan.assignment[i]])
+        assert abs(length - thesis) <= 0.05 * thesis or length < thesis
+    assert plan.cost == pytest.approx(max(lengths[:2]) + max(lengths[2:]))
+
+
+def test_plan_legs():
+    plan = make_plan(60.0, UAVS, TARGETS, zones(), HeuristicShortestPath())
+    assert isinstance(plan, Plan)
+    assert plan.time == 60.0
+    assert plan.legs.shape == (4, 2, 2)
+    assert plan.lengths.shape == (4, 2)
+    for i in range(4):
+        leg = plan.leg(i)
+        np.testing.assert_array_equal(leg[0], UAVS[i])
+        assert np.hypot(*(leg[1] - leg[0])) == pytest.approx(2000.0)
+        path = plan.paths[i]
+        assert path is not None
+        np.testing.assert_array_equal(leg, path[:2])
+
+
+def test_plain_callable_gives_same_plan():
+    def heuristic(start, target, z):
+        return shortest_heuristic_path(start, target, z)
+
+    assert not isinstance(heuristic, ShortestPathMatrix)
+    assert isinstance(HeuristicShortestPath(), ShortestPathMatrix)
+    a = make_plan(0.0, UAVS, TARGETS, zones(), heuristic)
+    b = make_plan(0.0, UAVS, TARGETS, zones(), HeuristicShortestPath())
+    np.testing.assert_array_equal(a.assignment, b.assignment)
+    np.testing.assert_allclose(a.lengths, b.lengths)
+    np.testing.assert_array_equal(a.legs, b.legs)
+
+
+def test_unreachable_target_leaves_uavs_unassigned():
+    # T2 inside a zone: nobody can reach it; a pair goes to T1, the others stay unassigned.
+    z = make_zones(
+        [("NFZ1", CIRCLES[:2], []), ("NFZ2", CIRCLES[2:], []), ("T2", [(35000, 45000, 3000)], [])]
+    )
+    t0 = time.perf_counter()
+    plan = make_plan(0.0, UAVS, TARGETS, z, HeuristicShortestPath())
+    assert time.perf_counter() - t0 < 1.0
+    assert np.isinf(plan.lengths[:, 1]).all()
+    assert sorted(plan.assignment.tolist()) == [-1, -1, 0, 0]
+    for i in np.flatnonzero(plan.assignment < 0):
+        assert plan.paths[i] is None
+        assert np.isnan(plan.leg(i)).all()
+
+
+def test_uav_at_target_gets_zero_length_leg():
+    uavs = np.array([(10000.5, 45000.0), (12000.0, 45000.0)])
+    plan = make_plan(0.0, uavs, TARGETS[:1], zones(), HeuristicShortestPath())
+    np.testing.assert_array_equal(plan.assignment, [0, 0])
+    np.testing.assert_array_equal(plan.leg(0), [uavs[0], uavs[0]])
+    np.testing.assert_array_equal(plan.leg(1), [uavs[1], TARGETS[0]])
+
+
+def test_excess_and_partial_teams():
+    # 5 UAVs, 2 targets: two pairs, one spare. 3 UAVs, 2 targets: a pair and a single.
+    uavs5 = np.vstack([UAVS, [(25000.0, 5000.0)]])
+    plan = make_plan(0.0, uavs5, TARGETS, zones(), HeuristicShortestPath())
+    assert sorted(np.bincount(plan.assignment[plan.assignment >= 0]).tolist()) == [2, 2]
+    assert (plan.assignment == -1).sum() == 1
+    plan3 = make_plan(0.0, UAVS[:3], TARGETS, zones(), HeuristicShortestPath())
+    assert sorted(np.bincount(plan3.assignment).tolist()) == [1, 2]
+
+
+def test_no_targets():
+    plan = make_plan(0.0, UAVS, np.zeros((0, 2)), zones(), HeuristicShortestPath())
+    np.testing.assert_array_equal(plan.assignment, [-1] * 4)
+    assert plan.lengths.shape == (4, 0)
+    assert np.isnan(plan.legs).all()
+    assert plan.paths == (None,) * 4
+
+
+def test_registry():
+    assert "heuristic" in SHORTEST_PATHS
+    sp = get_shortest_path("heuristic", step=1000.0, margin=100.0)
+    assert isinstance(sp, HeuristicShortestPath)
+    assert sp.step == 1000.0
+    path, length = sp(UAVS[0], TARGETS[0], zones())
+    assert path is not None and math.isfinite(length)
+    with pytest.raises(ValueError, match="known: heuristic"):
+        get_shortest_path("dijkstra")
+    with pytest.raises(ValueError, match="bad parameters"):
+        get_shortest_path("heuristic", stride=3.0)
