@@ -185,7 +185,11 @@ class Controller(_Model):
         ),
     )
     k_lambda: Positive = Field(
-        2e-4, description="C_E weight per m^2 of lambda_max (thesis: not given)"
+        1e-3,
+        description=(
+            "C_E weight per m^2 of lambda_max (thesis: not given; 1e-3 keeps C_E below C_P in "
+            "transit, so planner guidance holds, while still shaping the terminal geometry)"
+        ),
     )
     k_d: Positive = Field(0.001, description="C_d weight, 1/m^2 (thesis ch. 6: 0.001)")
     k_v: Positive = Field(3.6, description="C_v weight, s^2/m^2 (thesis ch. 6: 3.6)")
