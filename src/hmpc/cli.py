@@ -53,7 +53,22 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar or table")
     sub.add_parser("scenarios", help="list the built-in scenarios")
     sub.add_parser("schema", help="print the scenario JSON schema")
+    for module in _command_modules():
+        module.register(sub)
     return p
+
+
+def _command_modules() -> list[Any]:
+    """Modules of ``hmpc.commands``; each has ``register(subparsers)``, which adds its
+    subcommand with ``set_defaults(func=...)``, ``func(args) -> exit code``.
+    """
+    import importlib
+    import pkgutil
+
+    import hmpc.commands as pkg
+
+    names = sorted(m.name for m in pkgutil.iter_modules(pkg.__path__))
+    return [importlib.import_module(f"hmpc.commands.{n}") for n in names]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -65,7 +80,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "schema":
             print(json.dumps(schema(), indent=2))
             return 0
-        return _cmd_run(args)
+        if args.command == "run":
+            return _cmd_run(args)
+        return int(args.func(args))
     except ScenarioError as err:
         if args.debug:
             traceback.print_exc()

@@ -136,3 +136,64 @@ class IdealizedDynamics:
             return pos, np.broadcast_to(v0, pos.shape)
 
         return f
+
+
+#: The 11 transverse-acceleration options of section 5.1, m/s^2.
+FIXED_WING_ACCELERATIONS = np.array(
+    [-5.0, -5 / 2, -5 / 4, -5 / 8, -5 / 16, 0.0, 5 / 16, 5 / 8, 5 / 4, 5 / 2, 5.0]
+)
+#: The look-ahead subset of Algorithm 5.1 (straight, hard left, hard right), m/s^2.
+LOOKAHEAD_ACCELERATIONS = np.array([0.0, 5.0, -5.0])
+
+#: Below this |omega T| (rad) the series form of equation 5.1 is used (exact limit at 0).
+_SMALL_TURN = 1e-4
+
+
+def turn_coefficients(omega_t: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``sin(wT)/(wT)`` and ``(1 - cos(wT))/(wT)``, with their series near wT = 0."""
+    wt = np.asarray(omega_t, dtype=float)
+    small = np.abs(wt) < _SMALL_TURN
+    safe = np.where(small, 1.0, wt)
+    s = np.where(small, 1.0 - wt**2 / 6.0, np.sin(safe) / safe)
+    c = np.where(small, wt / 2.0 - wt**3 / 24.0, (1.0 - np.cos(safe)) / safe)
+    return np.asarray(s), np.asarray(c)
+
+
+def coordinated_turn(
+    pos: FloatArray, vel: FloatArray, accel: FloatArray, dt: FloatArray | float
+) -> tuple[FloatArray, FloatArray]:
+    """Equation 5.1: the coordinated turn at constant speed, vectorized.
+
+    The UAV turns at ``omega = a_t / v`` (equation 5.2, positive: anticlockwise, i.e. a left
+    turn).  As ``omega -> 0`` the transition tends to the straight line, which is used
+    exactly there (series expansion below |omega T| = 1e-4).
+
+    Parameters
+    ----------
+    pos, vel : (..., 2) float arrays
+        Position (m) and velocity (m/s), broadcast together with ``accel`` and ``dt``.
+    accel : (...) float array
+        Transverse acceleration a_t, m/s^2.
+    dt : float or (...) float array
+        Time T, s.
+
+    Returns
+    -------
+    pos, vel : (..., 2) float arrays
+        State after ``dt``.
+    """
+    p = np.asarray(pos, dtype=float)
+    v = np.asarray(vel, dtype=float)
+    a = np.asarray(accel, dtype=float)
+    t = np.asarray(dt, dtype=float)
+    speed = np.hypot(v[..., 0], v[..., 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        omega = np.where(speed > 0, a / np.where(speed > 0, speed, 1.0), 0.0)
+    wt = omega * t
+    s, c = turn_coefficients(wt)
+    vx, vy = v[..., 0], v[..., 1]
+    x = p[..., 0] + t * (s * vx - c * vy)
+    y = p[..., 1] + t * (c * vx + s * vy)
+    cw, sw = np.cos(wt), np.sin(wt)
+    new_v = np.stack([cw * vx - sw * vy, sw * vx + cw * vy], axis=-1)
+    return np.stack([x, y], axis=-1), new_v

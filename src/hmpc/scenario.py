@@ -142,11 +142,35 @@ class Tracker(_Model):
 class Planner(_Model):
     """The planner, run every interval_s (thesis 4.4)."""
 
-    name: Literal["heuristic"] = Field("heuristic", description="shortest-path algorithm")
+    name: Literal["heuristic", "rollout", "exact"] = Field(
+        "heuristic",
+        description=(
+            "shortest-path algorithm: heuristic (Algorithm 4.1), rollout (section 4.4.3, "
+            "Algorithm 4.1 as base policy), exact (tangent visibility graph, not in the thesis)"
+        ),
+    )
     interval_s: Positive = Field(60.0, description="planner update interval T_P, s (thesis: 60)")
     step_m: Positive = Field(2000.0, description="path step, m (thesis: 2000)")
-    heading_step_deg: Positive = Field(5.0, description="bypass heading increment, deg (thesis: 5)")
+    heading_step_deg: Positive = Field(5.0, description="heading increment, deg (thesis: 5)")
     team_size: int = Field(2, ge=1, le=3, description="UAVs per emitter (thesis: 2)")
+    rollout_variant: Literal["best", "all", "assigned"] = Field(
+        "best",
+        description=(
+            "rollout on the best heuristic path per UAV-emitter pair (the thesis's choice), on "
+            "every heuristic branch, or only on the paths of the final assignment"
+        ),
+    )
+    variable_last_step: bool = Field(
+        False,
+        description=(
+            "the thesis's untested remedy for rollout 'kinks': the last step before a zone "
+            "just reaches it instead of changing heading"
+        ),
+    )
+    assignment: Literal["exhaustive", "milp"] = Field(
+        "exhaustive",
+        description="team assignment: exhaustive enumeration (section 4.4.1) or integer program",
+    )
 
 
 class Dynamics(_Model):

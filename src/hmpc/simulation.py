@@ -32,11 +32,11 @@ from hmpc.control.one_step import ControllerParams, TargetPrediction, decide
 from hmpc.dynamics import IdealizedDynamics, UavState
 from hmpc.emitters import EmitterTrajectories, next_crossings, simulate_trajectories
 from hmpc.geometry import Zones, contains
-from hmpc.planning.planner import Plan, get_shortest_path, make_plan
+from hmpc.planning.planner import Plan, build_planner
 from hmpc.recorder import Recorder, Recording
-from hmpc.scenario import Scenario
+from hmpc.scenario import Scenario, ScenarioError
 from hmpc.sensing import SensorModel, measure, measurement_covariance
-from hmpc.tracking import TrackTable
+from hmpc.tracking import Associator, PerfectAssociator, TrackTable
 
 FloatArray = NDArray[np.float64]
 
@@ -117,11 +117,12 @@ class _Run:
             min_range=c.min_range_m, nfz_margin=c.nfz_margin_m,
             guided=c.name == "hierarchical",
         )
-        p = scn.planner
-        self.shortest_path = get_shortest_path(
-            p.name, step=p.step_m, heading_step_deg=p.heading_step_deg
-        )
+        try:
+            self.planner = build_planner(scn.planner)
+        except ValueError as err:
+            raise ScenarioError(f"{scn.name}: planner: {err}") from None
         self.tracks = TrackTable(scn.tracker.accel_sigma)
+        self.associator: Associator = PerfectAssociator()
         self.rec = Recorder(self.uav_ids, self.emitter_ids)
         self.plans: list[Plan] = []
         self.plan: Plan | None = None
@@ -145,11 +146,14 @@ class _Run:
 
     def detect(self, t: float, tc: FloatArray) -> None:
         """Measure and track every (emitter, UAV) pair whose crossing is at ``t``."""
-        for k, i in zip(*np.nonzero(tc == t), strict=True):
-            e_pos = self.traj.positions_at(t)[k]
-            m = measure(t, int(i), int(k), self.state.pos[i], e_pos, self.sensor,
-                        self.meas_rng[i][k])
-            self.rec.detection(t, int(i), int(k), m.bearing, m.range, m.z)
+        for k_true, i in zip(*np.nonzero(tc == t), strict=True):
+            e_pos = self.traj.positions_at(t)[k_true]
+            m = measure(t, int(i), int(k_true), self.state.pos[i], e_pos, self.sensor,
+                        self.meas_rng[i][k_true])
+            self.rec.detection(t, int(i), int(k_true), m.bearing, m.range, m.z)
+            k = self.associator.associate(m)
+            if k is None:
+                continue
             if k in self.tracks.tracks:
                 # R at the predicted geometry, not the measured one: with a coarse range a
                 # short measured range would shrink R and pull the estimate toward the UAV.
@@ -219,8 +223,7 @@ class _Run:
             self.plan, self.plan_ids = None, []
             return
         est = np.array([self.tracks.predicted(k, t)[0][[0, 2]] for k in active])
-        self.plan = make_plan(t, self.state.pos, est, self.zones, self.shortest_path,
-                              team_size=self.scn.planner.team_size)
+        self.plan = self.planner(t, self.state.pos, est, self.zones)
         self.plan_ids = list(active)
         self.plans.append(self.plan)
 

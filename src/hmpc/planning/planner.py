@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -24,6 +24,9 @@ from numpy.typing import ArrayLike, NDArray
 from hmpc.geometry import Zones
 from hmpc.planning.assignment import assign_teams
 from hmpc.planning.heuristic import shortest_heuristic_path, shortest_heuristic_path_matrix
+
+if TYPE_CHECKING:
+    from hmpc.scenario import Planner as PlannerConfig
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -226,3 +229,27 @@ def make_plan(
         legs=legs,
         cost=result.cost,
     )
+
+
+#: The planner step as the simulation calls it: ``(time, uav_positions, targets, zones)``.
+PlannerFn = Callable[[float, ArrayLike, ArrayLike, Zones], Plan]
+
+
+def build_planner(cfg: PlannerConfig) -> PlannerFn:
+    """The planner step configured by a scenario's ``[planner]`` table.
+
+    Raises
+    ------
+    ValueError
+        For a planner or option not implemented (the message says which).
+    """
+    if cfg.name != "heuristic" or cfg.assignment != "exhaustive":
+        raise ValueError(
+            f"planner {cfg.name!r} with assignment {cfg.assignment!r} is not implemented yet"
+        )
+    sp = get_shortest_path(cfg.name, step=cfg.step_m, heading_step_deg=cfg.heading_step_deg)
+
+    def step(time: float, uavs: ArrayLike, targets: ArrayLike, zones: Zones) -> Plan:
+        return make_plan(time, uavs, targets, zones, sp, team_size=cfg.team_size)
+
+    return step
