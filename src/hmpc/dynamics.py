@@ -29,11 +29,19 @@ class UavState:
     pos : (U, 2) float array, m
     heading : (U,) float array, rad
     speed : (U,) float array, m/s (0 when stopped)
+    accel : (U,) float array, m/s^2, or None
+        Transverse acceleration being applied (fixed-wing UAVs; None: all zero).
     """
 
     pos: FloatArray
     heading: FloatArray
     speed: FloatArray
+    accel: FloatArray | None = None
+
+    @property
+    def turn_accel(self) -> FloatArray:
+        """(U,) applied transverse acceleration, m/s^2 (zeros if none)."""
+        return np.zeros(len(self.pos)) if self.accel is None else self.accel
 
     @property
     def vel(self) -> FloatArray:
@@ -145,28 +153,25 @@ FIXED_WING_ACCELERATIONS = np.array(
 #: The look-ahead subset of Algorithm 5.1 (straight, hard left, hard right), m/s^2.
 LOOKAHEAD_ACCELERATIONS = np.array([0.0, 5.0, -5.0])
 
-#: Below this |omega T| (rad) the series form of equation 5.1 is used (exact limit at 0).
-_SMALL_TURN = 1e-4
-
-
 def turn_coefficients(omega_t: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """``sin(wT)/(wT)`` and ``(1 - cos(wT))/(wT)``, with their series near wT = 0."""
+    """``sin(wT)/(wT)`` and ``(1 - cos(wT))/(wT)``, exact and smooth through wT = 0.
+
+    Written with ``numpy.sinc`` (``sin(pi x)/(pi x)``, 1 at 0) and
+    ``1 - cos x = 2 sin^2(x/2)``, so the straight-line limit needs no special case.
+    """
     wt = np.asarray(omega_t, dtype=float)
-    small = np.abs(wt) < _SMALL_TURN
-    safe = np.where(small, 1.0, wt)
-    s = np.where(small, 1.0 - wt**2 / 6.0, np.sin(safe) / safe)
-    c = np.where(small, wt / 2.0 - wt**3 / 24.0, (1.0 - np.cos(safe)) / safe)
-    return np.asarray(s), np.asarray(c)
+    half = np.sinc(wt / (2 * np.pi))
+    return np.asarray(np.sinc(wt / np.pi)), np.asarray(0.5 * wt * half * half)
 
 
 def coordinated_turn(
-    pos: FloatArray, vel: FloatArray, accel: FloatArray, dt: FloatArray | float
+    pos: FloatArray, vel: FloatArray, accel: FloatArray | float, dt: FloatArray | float
 ) -> tuple[FloatArray, FloatArray]:
     """Equation 5.1: the coordinated turn at constant speed, vectorized.
 
     The UAV turns at ``omega = a_t / v`` (equation 5.2, positive: anticlockwise, i.e. a left
-    turn).  As ``omega -> 0`` the transition tends to the straight line, which is used
-    exactly there (series expansion below |omega T| = 1e-4).
+    turn).  As ``omega -> 0`` the transition tends to the straight line; the coefficients
+    are evaluated in a form that is exact there (:func:`turn_coefficients`).
 
     Parameters
     ----------
@@ -192,8 +197,63 @@ def coordinated_turn(
     wt = omega * t
     s, c = turn_coefficients(wt)
     vx, vy = v[..., 0], v[..., 1]
-    x = p[..., 0] + t * (s * vx - c * vy)
-    y = p[..., 1] + t * (c * vx + s * vy)
+    shape = np.broadcast_shapes(p.shape, v.shape, wt.shape + (2,))
+    new_p = np.empty(shape)
+    new_v = np.empty(shape)
+    new_p[..., 0] = p[..., 0] + t * (s * vx - c * vy)
+    new_p[..., 1] = p[..., 1] + t * (c * vx + s * vy)
     cw, sw = np.cos(wt), np.sin(wt)
-    new_v = np.stack([cw * vx - sw * vy, sw * vx + cw * vy], axis=-1)
-    return np.stack([x, y], axis=-1), new_v
+    new_v[..., 0] = cw * vx - sw * vy
+    new_v[..., 1] = sw * vx + cw * vy
+    return new_p, new_v
+
+
+def heading_of(vel: FloatArray) -> FloatArray:
+    """Heading (rad, from +x counter-clockwise) of velocity vectors (..., 2)."""
+    v = np.asarray(vel, dtype=float)
+    return np.asarray(np.arctan2(v[..., 1], v[..., 0]))
+
+
+@dataclass(frozen=True)
+class FixedWingDynamics:
+    """Chapter 5 fixed-wing UAV: constant speed, coordinated turns (equation 5.1).
+
+    Attributes
+    ----------
+    cruise_speed : (U,) float array, m/s
+    accelerations : (P,) float array, m/s^2
+        Transverse-acceleration options (section 5.1: 0, +-5/16, ..., +-5).
+    update_interval : float, s
+        Controller update interval T (section 5.2: 3 s).
+    """
+
+    cruise_speed: FloatArray
+    accelerations: FloatArray
+    update_interval: float
+    name: str = "fixed-wing"
+
+    @property
+    def max_turn_rate(self) -> FloatArray:
+        """(U,) largest turn rate a_max / v, rad/s (0.1667 at 5 m/s^2 and 30 m/s)."""
+        return np.asarray(np.max(np.abs(self.accelerations)) / self.cruise_speed)
+
+    def option_states(self, state: UavState, dt: float) -> tuple[FloatArray, FloatArray]:
+        """Position and velocity (U, P, 2) after ``dt`` under every acceleration option."""
+        return coordinated_turn(
+            state.pos[:, None, :], state.vel[:, None, :], self.accelerations[None, :], dt
+        )
+
+    def advance(self, state: UavState, dt: float) -> UavState:
+        """The coordinated turn of the applied accelerations for ``dt`` s."""
+        pos, vel = coordinated_turn(state.pos, state.vel, state.turn_accel, dt)
+        return replace(state, pos=pos, heading=heading_of(vel))
+
+    def motion(self, state: UavState, t0: float) -> MotionFn:
+        """Arcs from ``t0``: ``f(t) -> (pos (..., U, 2), vel (..., U, 2))``."""
+        p0, v0, a = state.pos, state.vel, state.turn_accel
+
+        def f(t: FloatArray) -> tuple[FloatArray, FloatArray]:
+            dt = np.asarray(t, dtype=float) - t0
+            return coordinated_turn(p0, v0, a, dt)
+
+        return f

@@ -187,3 +187,48 @@ def summarize(
         "emitters": emitters,
         "uavs": uavs,
     }
+
+
+@dataclass(frozen=True)
+class PairGeometry:
+    """Geometry of the UAVs assigned to one emitter over time (thesis figure 5.5).
+
+    Attributes
+    ----------
+    t : (N,) float array, s
+        Sample times at which exactly two UAVs were assigned to the emitter.
+    uavs : (N, 2) int array
+        Their ids.
+    ranges : (N, 2) float array, m
+        True UAV-emitter distances.
+    angle : (N,) float array, rad
+        Angle subtended at the (true) emitter by the two UAVs, in [0, pi].
+    """
+
+    t: FloatArray
+    uavs: NDArray[np.int64]
+    ranges: FloatArray
+    angle: FloatArray
+
+
+def pair_geometry(rec: Recording, emitter_id: int) -> PairGeometry:
+    """Ranges and subtended angle of the pair assigned to ``emitter_id`` at each sample."""
+    u, e = rec.uavs, rec.emitters
+    sel_e = e["emitter"] == emitter_id
+    te, ex, ey = e["t"][sel_e], e["x"][sel_e], e["y"][sel_e]
+    sel = u["assigned_emitter"] == emitter_id
+    t, uid, x, y = u["t"][sel], u["uav"][sel], u["x"][sel], u["y"][sel]
+    times, counts = np.unique(t, return_counts=True)
+    keep = times[counts == 2]
+    rows = np.isin(t, keep)
+    t, uid, x, y = t[rows], uid[rows], x[rows], y[rows]
+    order = np.lexsort((uid, t))
+    t, uid, x, y = t[order], uid[order], x[order], y[order]
+    idx = np.clip(np.searchsorted(te, keep), 0, len(te) - 1)
+    ep = np.stack([ex[idx], ey[idx]], axis=-1)  # (N, 2)
+    d = np.stack([x, y], axis=-1).reshape(-1, 2, 2) - ep[:, None, :]
+    r = np.linalg.norm(d, axis=-1)
+    cosang = np.sum(d[:, 0] * d[:, 1], axis=-1) / np.maximum(r[:, 0] * r[:, 1], 1e-9)
+    return PairGeometry(
+        t=keep, uavs=uid.reshape(-1, 2), ranges=r, angle=np.arccos(np.clip(cosang, -1, 1))
+    )

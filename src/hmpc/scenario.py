@@ -176,7 +176,10 @@ class Planner(_Model):
 class Dynamics(_Model):
     """UAV dynamics model and its parameters."""
 
-    model: Literal["idealized"] = Field("idealized", description="chapter 4 idealized UAV")
+    model: Literal["idealized", "fixed-wing"] = Field(
+        "idealized",
+        description="idealized (chapter 4) or fixed-wing coordinated-turn UAV (chapter 5)",
+    )
     heading_increment_deg: Positive = Field(
         5.0,
         description=(
@@ -185,6 +188,36 @@ class Dynamics(_Model):
         ),
     )
     allow_stop: bool = Field(True, description="idealized UAV: zero speed is an option")
+    accelerations: list[float] = Field(
+        default_factory=lambda: [-5.0, -2.5, -1.25, -0.625, -0.3125, 0.0, 0.3125, 0.625, 1.25,
+                                 2.5, 5.0],
+        min_length=1,
+        description="fixed-wing: transverse-acceleration options, m/s^2 (section 5.1)",
+    )
+    update_interval_s: Positive = Field(
+        3.0, description="fixed-wing: controller update interval T, s (section 5.2: 3)"
+    )
+    lookahead: Literal["dfs", "hard-turns", "none"] = Field(
+        "dfs",
+        description=(
+            "fixed-wing no-fly-zone look-ahead: Algorithm 5.1 depth-first search, its simple "
+            "variant (hard left or hard right only), or none (first step only)"
+        ),
+    )
+    lookahead_steps: int = Field(
+        7, ge=1, le=12, description="N_s, updates looked ahead including the first (thesis: 7)"
+    )
+    lookahead_accelerations: list[float] = Field(
+        default_factory=lambda: [0.0, 5.0, -5.0],
+        min_length=1,
+        description="Algorithm 5.1's subset of controls for steps 2..N_s, m/s^2",
+    )
+
+    @model_validator(mode="after")
+    def _accelerations_bounded(self) -> Dynamics:
+        if self.model == "fixed-wing" and 0.0 not in self.accelerations:
+            raise ValueError("accelerations: a fixed-wing UAV needs the zero-turn option 0.0")
+        return self
 
     @field_validator("heading_increment_deg")
     @classmethod
@@ -226,6 +259,35 @@ class Controller(_Model):
     )
     nfz_margin_m: NonNegative = Field(
         10.0, description="safety buffer around no-fly zones for the controller, m"
+    )
+    min_range_mode: Literal["auto", "exclude", "cost"] = Field(
+        "auto",
+        description=(
+            "exclude options inside min_range (section 4.5) or add the range cost C_R "
+            "(section 5.4); auto: exclude for idealized, cost for fixed-wing UAVs"
+        ),
+    )
+    k_r: Positive = Field(
+        1e5,
+        description=(
+            "K_R of C_R = K_R (R_min - R)/R_min (thesis: 'sufficiently large'; 1e5 makes 10 % "
+            "inside R_min cost as much as reversing course, k_v (2 v_M)^2 = 13 000)"
+        ),
+    )
+    approximation: Literal["auto", "hold", "extrapolate"] = Field(
+        "auto",
+        description=(
+            "other UAVs during one UAV's option evaluation: held at their current states "
+            "(chapter 4) or extrapolated with zero turn and replaced by each UAV's choice in "
+            "turn (Algorithm 5.2); auto: hold for idealized, Algorithm 5.2 for fixed-wing"
+        ),
+    )
+    terminal_range_m: NonNegative = Field(
+        0.0,
+        description=(
+            "inside this range of its assigned emitter's estimate a UAV drops the path cost "
+            "C_P and optimizes C_E (+ C_R) alone (not in the thesis; 0: never)"
+        ),
     )
 
 
@@ -343,7 +405,7 @@ def builtin_text(name: str) -> str:
     return (resources.files("hmpc") / "scenarios" / f"{name}.toml").read_text(encoding="utf-8")
 
 
-DEFAULT_SCENARIO = "thesis-4.6.1"
+DEFAULT_SCENARIO = "thesis-5.5"
 
 
 def load_scenario(spec: str | Path | None = None) -> Scenario:

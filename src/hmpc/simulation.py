@@ -23,13 +23,14 @@ from __future__ import annotations
 
 import time as _time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.control.fixed_wing import LookaheadParams, decide_fixed_wing
 from hmpc.control.one_step import ControllerParams, TargetPrediction, decide
-from hmpc.dynamics import IdealizedDynamics, UavState
+from hmpc.dynamics import FixedWingDynamics, IdealizedDynamics, UavState
 from hmpc.emitters import EmitterTrajectories, next_crossings, simulate_trajectories
 from hmpc.geometry import Zones, contains
 from hmpc.planning.planner import Plan, build_planner
@@ -101,21 +102,50 @@ class _Run:
             range_sigma_frac=scn.sensor.range_sigma_frac,
         )
         self.cruise = np.array([u.speed for u in scn.uavs], dtype=float)
-        self.dyn = IdealizedDynamics(
-            cruise_speed=self.cruise,
-            heading_increment=np.deg2rad(scn.dynamics.heading_increment_deg),
-            allow_stop=scn.dynamics.allow_stop,
-        )
+        dm = scn.dynamics
+        self.fixed_wing = dm.model == "fixed-wing"
+        self.dyn: IdealizedDynamics | FixedWingDynamics
+        if self.fixed_wing:
+            self.dyn = FixedWingDynamics(
+                cruise_speed=self.cruise,
+                accelerations=np.array(dm.accelerations, dtype=float),
+                update_interval=dm.update_interval_s,
+            )
+            self.look = LookaheadParams(
+                variant=dm.lookahead, n_steps=dm.lookahead_steps,
+                subset=np.array(dm.lookahead_accelerations, dtype=float),
+            )
+        else:
+            self.dyn = IdealizedDynamics(
+                cruise_speed=self.cruise,
+                heading_increment=np.deg2rad(dm.heading_increment_deg),
+                allow_stop=dm.allow_stop,
+            )
         self.state = UavState(
             pos=np.array([[u.x, u.y] for u in scn.uavs], dtype=float),
             heading=np.deg2rad([u.heading_deg for u in scn.uavs]),
             speed=self.cruise.copy(),
+            accel=np.zeros(len(scn.uavs)),
         )
         c = scn.controller
+        mode = c.min_range_mode if c.min_range_mode != "auto" else (
+            "cost" if self.fixed_wing else "exclude")
+        approx = c.approximation if c.approximation != "auto" else (
+            "extrapolate" if self.fixed_wing else "hold")
+        self.extrapolate = approx == "extrapolate"
+        if self.extrapolate and not self.fixed_wing:
+            raise ScenarioError(
+                f"{scn.name}: controller.approximation: 'extrapolate' (Algorithm 5.2) needs "
+                "dynamics.model = 'fixed-wing'"
+            )
         self.params = ControllerParams(
-            horizon=c.horizon_s, k_lambda=c.k_lambda, k_d=c.k_d, k_v=c.k_v,
+            # The fixed-wing controller evaluates options where they lead after one update.
+            horizon=dm.update_interval_s if self.fixed_wing else c.horizon_s,
+            k_lambda=c.k_lambda, k_d=c.k_d, k_v=c.k_v,
             min_range=c.min_range_m, nfz_margin=c.nfz_margin_m,
             guided=c.name == "hierarchical",
+            range_cost_k=c.k_r if mode == "cost" else 0.0,
+            terminal_range=c.terminal_range_m,
         )
         try:
             self.planner = build_planner(scn.planner)
@@ -211,10 +241,15 @@ class _Run:
                 if a >= 0 and self.plan_ids[a] in active:
                     assignment[i] = active.index(self.plan_ids[a])
                     legs[i] = self.plan.legs[i]
-        opts = self.dyn.options(self.state)
-        d = decide(self.state, opts, targets, assignment, legs, self.cruise, self.zones,
-                   self.sensor, self.params)
-        self.state = UavState(pos=self.state.pos, heading=d.heading, speed=d.speed)
+        if isinstance(self.dyn, FixedWingDynamics):
+            fw = decide_fixed_wing(self.state, self.dyn, targets, assignment, legs, self.zones,
+                                   self.sensor, self.params, self.look, self.extrapolate)
+            self.state = replace(self.state, accel=fw.accel)
+        else:
+            opts = self.dyn.options(self.state)
+            d = decide(self.state, opts, targets, assignment, legs, self.cruise, self.zones,
+                       self.sensor, self.params)
+            self.state = replace(self.state, heading=d.heading, speed=d.speed)
 
     def replan(self, t: float, active: tuple[int, ...]) -> None:
         """Run the planner on the active tracks' current estimates."""
@@ -233,7 +268,11 @@ class _Run:
         scn = self.scn
         end = scn.duration_s
         rec_dt = scn.record_interval_s
-        max_dt = scn.controller.max_interval_s
+        # Chapter 4: a tick at every measurement and at least every max_interval_s.
+        # Chapter 5: ticks at fixed multiples of T only.
+        tick_dt = scn.dynamics.update_interval_s if self.fixed_wing else (
+            scn.controller.max_interval_s)
+        tick_on_detection = not self.fixed_wing
         # Never jump further than half the fastest scan period, so a crossing found invalid
         # (out of range, emitter off) is looked at again before the next one.
         max_step = 0.5 * float(np.min(2 * np.pi / self.omega))
@@ -243,26 +282,30 @@ class _Run:
         self.sample_tracks(t)
         k_rec = 1
         t_tick = t
+        k_tick = 1
         while t < end:
             t_det, tc = self.next_detection(t)
             t_rec = min(k_rec * rec_dt, end)
-            t_next = min(t_det, t_rec, t_tick + max_dt, t + max_step, end)
+            t_due = k_tick * tick_dt if self.fixed_wing else t_tick + tick_dt
+            t_next = min(t_det, t_rec, t_due, t + max_step, end)
             self.state = self.dyn.advance(self.state, t_next - t)
             t = self.t = t_next
             ticked = False
             if t_det <= t:
                 self.detect(t, tc)
-                ticked = True
+                ticked = tick_on_detection
             if t >= t_rec:
                 self.sample(t)
                 self.sample_tracks(t)
                 k_rec += 1
                 if progress is not None:
                     progress(t)
-            if ticked or t >= t_tick + max_dt:
+            if ticked or t >= t_due:
                 self.tick(t)
                 self.sample(t)
                 t_tick = t
+                if t >= t_due:
+                    k_tick += 1
 
 
 def simulate(scn: Scenario, progress: ProgressFn | None = None) -> RunResult:

@@ -50,6 +50,11 @@ class ControllerParams:
     nfz_margin : float, m
     guided : bool
         True: hierarchical (planner legs, assignment); False: myopic.
+    range_cost_k : float
+        K_R of the range cost C_R (section 5.4); 0: options closer than ``min_range`` are
+        excluded instead (section 4.5).
+    terminal_range : float, m
+        Inside this range of its assigned target a UAV drops C_P (0: never, the thesis).
     """
 
     horizon: float
@@ -59,6 +64,8 @@ class ControllerParams:
     min_range: float
     nfz_margin: float
     guided: bool = True
+    range_cost_k: float = 0.0
+    terminal_range: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -85,6 +92,126 @@ class Decision:
     cost: FloatArray
 
 
+@dataclass(frozen=True)
+class OptionSet:
+    """Where each option of each evaluated UAV leads, and what the caller already excluded.
+
+    Attributes
+    ----------
+    q : (N, P, 2) float array, m
+        Position at the evaluation time (the measurement the option buys is taken there).
+    v : (N, P, 2) float array, m/s
+        Velocity there (C_v).
+    deviation : (N, P) float array
+        How far each option departs from the current path (used by the idle rule only).
+    admissible : (N, P) bool array
+        False for options the caller excluded (no-fly zones).
+    """
+
+    q: FloatArray
+    v: FloatArray
+    deviation: FloatArray
+    admissible: NDArray[np.bool_]
+
+
+def evaluate_options(
+    rows: IntArray,
+    opts: OptionSet,
+    sensor_pos: FloatArray,
+    targets: TargetPrediction,
+    assignment: IntArray,
+    legs: FloatArray,
+    cruise_speed: FloatArray,
+    sensor: SensorModel,
+    params: ControllerParams,
+) -> FloatArray:
+    """C = C_d + C_v + sum_{j in S} C_E (+ C_R) for the options of UAVs ``rows``.
+
+    Parameters
+    ----------
+    rows : (N,) int array
+        Indices of the UAVs whose options are evaluated.
+    opts : OptionSet
+        Their (N, P) options.
+    sensor_pos : (U, 2) float array, m
+        Where every UAV's expected measurement is taken when it is *not* the one being
+        varied: current positions (chapter 4) or the reference states of Algorithm 5.2.
+    targets : TargetPrediction
+        J active tracks predicted to the evaluation time.
+    assignment : (U,) int array
+        Index into the J targets of each UAV's assigned target, -1 if unassigned.
+    legs : (U, 2, 2) float array, m
+        Current planner leg of each UAV (NaN for unassigned).
+    cruise_speed : (U,) float array, m/s
+        v_M of each UAV.
+    sensor : SensorModel
+        ES sensor model (R of the expected measurements, detection range).
+    params : ControllerParams
+        Weights, minimum range and its mode.
+
+    Returns
+    -------
+    (N, P) float array, ``inf`` where excluded.
+    """
+    q, v = opts.q, opts.v
+    n_p = q.shape[1]
+    admissible = opts.admissible.copy()
+    m = targets.pos
+    cost = np.zeros((len(rows), n_p))
+    own = sensor_pos[rows]
+    in_range_now = _in_range(own, m, sensor.detection_range)  # (N, J)
+    if len(m):
+        rng_opt = np.linalg.norm(m[None, None, :, :] - q[:, :, None, :], axis=-1)  # (N,P,J)
+        if params.range_cost_k > 0:
+            # Section 5.4: C_R = K_R (R_min - R_t) / R_min inside R_min, R_t to the nearest.
+            r_t = rng_opt.min(axis=-1)
+            cost += range_cost(r_t, params.min_range, params.range_cost_k)
+        else:
+            admissible &= np.all(rng_opt >= params.min_range, axis=-1)
+        cost += _estimation_cost(rows, q, rng_opt, sensor_pos, in_range_now, targets,
+                                 assignment, sensor, params)
+    has_leg = np.zeros(len(rows), dtype=bool)
+    if params.guided:
+        leg = legs[rows]
+        has_leg = ~np.isnan(leg[:, 0, 0])
+        if params.terminal_range > 0 and len(m):
+            # Inside the terminal range of its assigned target the planner's path has done
+            # its job: the UAV optimizes C_E (and C_R) alone.
+            a = assignment[rows]
+            d_t = np.where(
+                a >= 0, np.linalg.norm(m[np.maximum(a, 0)] - own, axis=-1), np.inf
+            )
+            has_leg &= d_t > params.terminal_range
+        leg0 = np.where(np.isnan(leg), 0.0, leg)
+        cp = path_cost(q, v, leg0[:, None, :, :], cruise_speed[rows, None], params.k_d,
+                       params.k_v)
+        cost += np.where(has_leg[:, None], cp, 0.0)
+    # Thesis rule: no assignment (or no leg) and nothing in range -> keep the current path.
+    idle = ~has_leg & ~np.any(in_range_now, axis=1)
+    if params.guided:
+        idle &= assignment[rows] < 0
+    if np.any(idle):
+        cost = np.where(idle[:, None], _KEEP_HEADING_WEIGHT * opts.deviation, cost)
+    return np.where(admissible, cost, np.inf)
+
+
+def range_cost(r_t: FloatArray, r_min: float, k_r: float) -> FloatArray:
+    """C_R = K_R (R_min - R_t) / R_min for R_t < R_min, else 0 (section 5.4)."""
+    return np.asarray(k_r * np.clip((r_min - r_t) / r_min, 0.0, None))
+
+
+def idealized_options(
+    state: UavState, opts: ControlOptions, zones: Zones, params: ControllerParams
+) -> OptionSet:
+    """Chapter 4 options: straight for ``horizon`` s at each option's velocity."""
+    v = opts.vel
+    q = state.pos[:, None, :] + v * params.horizon
+    admissible = ~segments_intersect(zones, state.pos[:, None, :], q, params.nfz_margin)
+    dh = np.abs(np.angle(np.exp(1j * (opts.heading - state.heading[:, None]))))
+    deviation = dh + np.where(opts.speed > 0, 0.0, 2 * np.pi)
+    return OptionSet(q=q, v=v, deviation=deviation, admissible=admissible)
+
+
 def option_costs(
     state: UavState,
     opts: ControlOptions,
@@ -96,7 +223,10 @@ def option_costs(
     sensor: SensorModel,
     params: ControllerParams,
 ) -> FloatArray:
-    """Cost of every option of every UAV, ``inf`` where excluded.
+    """Chapter 4 cost of every option of every UAV (all UAVs at once), ``inf`` where excluded.
+
+    The other UAVs are held at their current positions (the thesis's approximation), so all
+    UAVs are evaluated in one vectorized step.
 
     Parameters
     ----------
@@ -123,33 +253,11 @@ def option_costs(
     -------
     (U, P) float array
     """
-    tau = params.horizon
-    v_opt = opts.vel  # (U, P, 2)
-    q = state.pos[:, None, :] + v_opt * tau  # (U, P, 2)
-    n_u, n_p = opts.heading.shape
-    admissible = ~segments_intersect(zones, state.pos[:, None, :], q, params.nfz_margin)
-    m = targets.pos
-    n_t = len(m)
-    cost = np.zeros((n_u, n_p))
-    if n_t:
-        rng_opt = np.linalg.norm(m[None, None, :, :] - q[:, :, None, :], axis=-1)  # (U,P,J)
-        admissible &= np.all(rng_opt >= params.min_range, axis=-1)
-        cost += _estimation_cost(state, q, rng_opt, targets, assignment, sensor, params)
-    if params.guided:
-        leg = np.where(np.isnan(legs), 0.0, legs)
-        has_leg = ~np.isnan(legs[:, 0, 0])
-        cp = path_cost(q, v_opt, leg[:, None, :, :], cruise_speed[:, None], params.k_d, params.k_v)
-        cost += np.where(has_leg[:, None], cp, 0.0)
-    else:
-        has_leg = np.zeros(n_u, dtype=bool)
-    # Thesis rule: no assignment (or no leg) and nothing in range -> keep the current path.
-    in_range_now = _in_range(state.pos, m, sensor.detection_range)  # (U, J)
-    idle = ~has_leg & ~np.any(in_range_now, axis=1)
-    if np.any(idle):
-        dh = np.abs(np.angle(np.exp(1j * (opts.heading - state.heading[:, None]))))
-        keep = _KEEP_HEADING_WEIGHT * dh + np.where(opts.speed > 0, 0.0, 2 * np.pi)
-        cost = np.where(idle[:, None], keep, cost)
-    return np.where(admissible, cost, np.inf)
+    rows = np.arange(len(state.pos))
+    return evaluate_options(
+        rows, idealized_options(state, opts, zones, params), state.pos, targets, assignment,
+        legs, cruise_speed, sensor, params,
+    )
 
 
 def _in_range(pos: FloatArray, m: FloatArray, detection_range: float) -> NDArray[np.bool_]:
@@ -159,32 +267,35 @@ def _in_range(pos: FloatArray, m: FloatArray, detection_range: float) -> NDArray
 
 
 def _estimation_cost(
-    state: UavState,
+    rows: IntArray,
     q: FloatArray,
     rng_opt: FloatArray,
+    sensor_pos: FloatArray,
+    in_range_own: NDArray[np.bool_],
     targets: TargetPrediction,
     assignment: IntArray,
     sensor: SensorModel,
     params: ControllerParams,
 ) -> FloatArray:
-    """sum_{j in S} k_lambda lambda_max(P_pij(k+1|k+1)), (U, P)."""
+    """sum_{j in S} k_lambda lambda_max(P_pij(k+1|k+1)), (N, P)."""
     m = targets.pos
     bs, rf = sensor.bearing_sigma, sensor.range_sigma_frac
     prior_info = np.linalg.inv(targets.pos_cov)  # (J, 2, 2)
-    # Information from every UAV at its current (held fixed) position, if in range.
-    in_now = _in_range(state.pos, m, sensor.detection_range)  # (U, J)
-    info_now = information_matrix(m[None, :, :] - state.pos[:, None, :], bs, rf)  # (U,J,2,2)
-    info_now = np.where(in_now[..., None, None], info_now, 0.0)
-    others = prior_info[None] + info_now.sum(axis=0)[None] - info_now  # (U, J, 2, 2)
-    info_opt = information_matrix(m[None, None, :, :] - q[:, :, None, :], bs, rf)  # (U,P,J,2,2)
+    # Information from every UAV at its fixed position, if in range.
+    in_all = _in_range(sensor_pos, m, sensor.detection_range)  # (U, J)
+    info_all = information_matrix(m[None, :, :] - sensor_pos[:, None, :], bs, rf)  # (U,J,2,2)
+    info_all = np.where(in_all[..., None, None], info_all, 0.0)
+    others = prior_info[None] + info_all.sum(axis=0)[None] - info_all[rows]  # (N, J, 2, 2)
+    info_opt = information_matrix(m[None, None, :, :] - q[:, :, None, :], bs, rf)  # (N,P,J,2,2)
     info_opt = np.where((rng_opt <= sensor.detection_range)[..., None, None], info_opt, 0.0)
-    lam = posterior_lambda_max(others[:, None] + info_opt)  # (U, P, J)
+    lam = posterior_lambda_max(others[:, None] + info_opt)  # (N, P, J)
     # The set S: assigned target only (hierarchical, assigned), else all targets in range.
-    s_mask = in_now.copy()
+    s_mask = in_range_own.copy()
     if params.guided:
-        assigned = assignment >= 0
+        a = assignment[rows]
+        assigned = a >= 0
         only = np.zeros_like(s_mask)
-        only[np.nonzero(assigned)[0], assignment[assigned]] = True
+        only[np.nonzero(assigned)[0], a[assigned]] = True
         s_mask = np.where(assigned[:, None], s_mask & only, s_mask)
     return np.asarray(params.k_lambda * np.sum(np.where(s_mask[:, None, :], lam, 0.0), axis=-1))
 

@@ -1,0 +1,165 @@
+"""The fixed-wing one-step-ahead controller (thesis chapter 5).
+
+Every ``T`` = 3 s each UAV picks one of its transverse accelerations (section 5.1).  A
+first-step control is admissible only if Algorithm 5.1 finds a zone-free continuation
+(:mod:`hmpc.control.lookahead`).  Costs are those of section 4.5 evaluated at the state the
+control reaches after ``T``, plus the range cost C_R of section 5.4 (by default).
+
+Algorithm 5.2 (the improved approximation to one-step-ahead dynamic programming): the other
+UAVs are not held at their current states but extrapolated over ``T`` with zero turn rate,
+and as the loop over UAVs proceeds each UAV's chosen state replaces its reference.  With
+``extrapolate=False`` the chapter 4 approximation (others held at their current states,
+all UAVs evaluated at once) is used instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hmpc.control.lookahead import Variant, arc_clear, can_avoid
+from hmpc.control.one_step import (
+    ControllerParams,
+    OptionSet,
+    TargetPrediction,
+    evaluate_options,
+)
+from hmpc.dynamics import FixedWingDynamics, UavState, coordinated_turn
+from hmpc.geometry import Zones, distance_to_zones
+from hmpc.sensing import SensorModel
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class LookaheadParams:
+    """Algorithm 5.1 settings.
+
+    Attributes
+    ----------
+    variant : {"dfs", "hard-turns", "none"}
+    n_steps : int
+        N_s, updates looked ahead including the first (thesis: 7).
+    subset : (K,) float array, m/s^2
+        Controls tried at steps 2..N_s (thesis: 0, +5, -5).
+    """
+
+    variant: Variant
+    n_steps: int
+    subset: FloatArray
+
+
+@dataclass(frozen=True)
+class FixedWingDecision:
+    """Chosen acceleration per UAV (m/s^2), option index, and the cost table (U, P)."""
+
+    accel: FloatArray
+    choice: IntArray
+    cost: FloatArray
+    admissible: NDArray[np.bool_]
+
+
+def admissible_options(
+    state: UavState, dyn: FixedWingDynamics, zones: Zones, margin: float, look: LookaheadParams
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """Option end states (U, P, 2) after T and which pass Algorithm 5.1, all UAVs at once.
+
+    UAVs farther from every zone than they can fly in N_s updates skip the search: every
+    option of theirs is admissible.
+    """
+    n_u, n_p = len(state.pos), len(dyn.accelerations)
+    t = dyn.update_interval
+    q, v = dyn.option_states(state, t)
+    ok = np.ones((n_u, n_p), dtype=bool)
+    if zones.empty:
+        return q, v, ok
+    reach = state.speed * t * look.n_steps + margin
+    near = np.flatnonzero(distance_to_zones(zones, state.pos) <= reach)
+    if len(near) == 0:
+        return q, v, ok
+    pos0 = np.broadcast_to(state.pos[near, None, :], (len(near), n_p, 2))
+    vel0 = np.broadcast_to(state.vel[near, None, :], (len(near), n_p, 2))
+    acc = np.broadcast_to(dyn.accelerations[None, :], (len(near), n_p))
+    first, _, _ = arc_clear(zones, pos0, vel0, acc, t, margin)
+    sub = first.copy()
+    idx = np.flatnonzero(first.ravel())
+    sub.ravel()[idx] = can_avoid(
+        zones, q[near].reshape(-1, 2)[idx], v[near].reshape(-1, 2)[idx], look.subset,
+        look.n_steps - 1, t, margin, look.variant,
+    )
+    ok[near] = sub
+    return q, v, ok
+
+
+def decide_fixed_wing(
+    state: UavState,
+    dyn: FixedWingDynamics,
+    targets: TargetPrediction,
+    assignment: IntArray,
+    legs: FloatArray,
+    zones: Zones,
+    sensor: SensorModel,
+    params: ControllerParams,
+    look: LookaheadParams,
+    extrapolate: bool = True,
+) -> FixedWingDecision:
+    """Algorithm 5.2 (or the chapter 4 approximation) with Algorithm 5.1's admissibility.
+
+    A UAV none of whose options passes the look-ahead (which a zone the look-ahead was not
+    designed for can cause) takes the option ending farthest from every zone.
+
+    Parameters
+    ----------
+    state : UavState
+        Current states (with the applied accelerations).
+    dyn : FixedWingDynamics
+        Speeds, acceleration options and T.
+    targets : TargetPrediction
+        Active tracks predicted to t + T.
+    assignment : (U,) int array
+        Index of each UAV's assigned target among ``targets``, -1 if none.
+    legs : (U, 2, 2) float array, m
+        Planner legs (NaN for unassigned).
+    zones : Zones
+        No-fly zones.
+    sensor : SensorModel
+        ES sensor model.
+    params : ControllerParams
+        Cost weights, minimum range, margin.
+    look : LookaheadParams
+        Algorithm 5.1 settings.
+    extrapolate : bool
+        Algorithm 5.2 (True) or others held at their current states (False).
+    """
+    q, v, ok = admissible_options(state, dyn, zones, params.nfz_margin, look)
+    deviation = np.broadcast_to(np.abs(dyn.accelerations)[None, :], ok.shape)
+    n_u = len(state.pos)
+    cost = np.empty(ok.shape)
+    if extrapolate:
+        sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
+        for i in range(n_u):
+            rows = np.array([i])
+            opts = OptionSet(q=q[rows], v=v[rows], deviation=deviation[rows], admissible=ok[rows])
+            cost[i] = evaluate_options(rows, opts, sensor_pos, targets, assignment, legs,
+                                       dyn.cruise_speed, sensor, params)[0]
+            sensor_pos[i] = q[i, _pick(cost[i], q[i], zones)]
+    else:
+        rows = np.arange(n_u)
+        opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
+        cost = evaluate_options(rows, opts, state.pos, targets, assignment, legs,
+                                dyn.cruise_speed, sensor, params)
+    choice = np.array([_pick(cost[i], q[i], zones) for i in range(n_u)], dtype=np.int64)
+    return FixedWingDecision(
+        accel=dyn.accelerations[choice], choice=choice, cost=cost, admissible=ok
+    )
+
+
+def _pick(cost: FloatArray, q: FloatArray, zones: Zones) -> int:
+    """Lowest finite cost, else the option ending farthest from every zone."""
+    j = int(np.argmin(cost))
+    if np.isfinite(cost[j]):
+        return j
+    return int(np.argmax(distance_to_zones(zones, q))) if not zones.empty else j
