@@ -135,7 +135,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # Heavy imports only once the input is known good, so errors answer at once.
     from hmpc.metrics import error_curves, summarize
     from hmpc.outputs import write_json, write_tables
-    from hmpc.plots import plot_errors, plot_trajectories
     from hmpc.simulation import simulate
 
     out = _out_dir(args, scn)
@@ -159,14 +158,33 @@ def _cmd_run(args: argparse.Namespace) -> int:
     write_tables(out, rec)
     write_json(out / "summary.json", summary)
     if not args.no_plots:
-        title = f"{scn.name}: {scn.controller.name} controller"
-        plot_trajectories(out / "plots" / "trajectories.png", rec, zones, title)
-        plot_errors(out / "plots" / "errors.png", error_curves(rec), scn.localize_threshold_m,
-                    title)
+        _plots(out / "plots", scn, rec, error_curves(rec))
     if not args.quiet:
         print(format_summary(summary))
         print(f"outputs in {out}")
     return 130 if result.interrupted else 0
+
+
+def _plots(folder: Path, scn: Scenario, rec: Any, curves: Any) -> None:
+    """Trajectories, errors, pair geometry and the terminal phase of emitter 1's pair."""
+    import numpy as np
+
+    from hmpc.metrics import pair_geometry
+    from hmpc.plots import plot_errors, plot_pair_geometry, plot_terminal, plot_trajectories
+
+    zones = scn.zones()
+    title = f"{scn.name}: {scn.controller.name} controller, {scn.dynamics.model} UAVs"
+    plot_trajectories(folder / "trajectories.png", rec, zones, title)
+    plot_errors(folder / "errors.png", curves, scn.localize_threshold_m, title)
+    geometry = {e.id: pair_geometry(rec, e.id) for e in scn.emitters}
+    if any(len(g.t) for g in geometry.values()):
+        plot_pair_geometry(folder / "pair_geometry.png", geometry, scn.controller.min_range_m,
+                           title)
+    first = scn.emitters[0].id
+    if np.any(rec.uavs["assigned_emitter"] == first):
+        start = max(0.0, float(rec.uavs["t"].max()) - 600.0)
+        plot_terminal(folder / "terminal.png", rec, zones, first, start,
+                      f"{scn.name}: last 10 minutes around emitter {first}")
 
 
 def _simulate_with_progress(simulate: Any, scn: Scenario, quiet: bool) -> Any:
