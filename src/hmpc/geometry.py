@@ -172,6 +172,25 @@ def segment_segment_distance(
     return np.asarray(np.where(crossing, 0.0, dist))
 
 
+def _segments_hit_circles(c: FloatArray, a: FloatArray, b: FloatArray, margin: float) -> BoolArray:
+    """Whether segments a-b (..., 2) pass within ``r + margin`` of any circle centre.
+
+    The hot path of every planner and controller: squared distances, per-component
+    arithmetic, one circle at a time (few circles, many segments).
+    """
+    ax, ay = a[..., 0], a[..., 1]
+    dx, dy = b[..., 0] - ax, b[..., 1] - ay
+    dd = dx * dx + dy * dy
+    inv = np.divide(1.0, dd, out=np.zeros_like(dd), where=dd > 0)
+    hit = np.zeros(ax.shape, dtype=bool)
+    for cx, cy, r in c:
+        fx, fy = ax - cx, ay - cy
+        s = np.clip(-(fx * dx + fy * dy) * inv, 0.0, 1.0)
+        px, py = fx + s * dx, fy + s * dy
+        hit |= px * px + py * py < (r + margin) ** 2
+    return hit
+
+
 def contains(zones: Zones, points: ArrayLike, margin: float = 0.0) -> BoolArray:
     """Whether each point lies strictly inside any zone inflated by ``margin``.
 
@@ -228,9 +247,7 @@ def segments_intersect(
     a, b = np.broadcast_arrays(a, b)
     out = np.zeros(a.shape[:-1], dtype=bool)
     if len(zones.circles):
-        c = zones.circles
-        dist = point_segment_distance(c[:, :2], a[..., None, :], b[..., None, :])
-        out |= np.any(dist < c[:, 2] + margin, axis=-1)
+        out |= _segments_hit_circles(zones.circles, a, b, margin)
     if zones.polygons:
         ea, eb = zones.edges
         # Interior entry: a proper crossing of an edge, or an end point (or midpoint) inside.

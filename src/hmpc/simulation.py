@@ -160,19 +160,28 @@ class _Run:
         self.next_plan_t = np.inf
         self.active_prev: tuple[int, ...] = ()
         self.t = 0.0
+        self._crossings: tuple[FloatArray, FloatArray] | None = None
 
     # -- events ---------------------------------------------------------------------------
     def next_detection(self, t: float) -> tuple[float, FloatArray]:
-        """Time of the next in-range detection and the (E, U) crossing times."""
-        motion = self.dyn.motion(self.state, t)
-        tc = next_crossings(t, self.phase0, self.omega, self.traj.state, motion,
-                            n_uavs=len(self.uav_ids))
-        e_pos, _ = self.traj.state(tc)
-        u_pos, _ = motion(tc)
-        dist = np.linalg.norm(e_pos - u_pos, axis=-1)
-        on = (tc >= self.on_s[:, None]) & (tc < self.off_s[:, None])
-        tc = np.where(on & (dist <= self.sensor.detection_range), tc, np.inf)
-        return float(tc.min()), tc
+        """Time of the next in-range detection and the (E, U) crossing times (inf: none).
+
+        The crossings hold until the UAVs' motion changes (a controller tick clears them)
+        or one of them is passed (detected, or found out of range or off); only then are
+        they solved again.
+        """
+        if self._crossings is None or np.any(self._crossings[0] <= t):
+            motion = self.dyn.motion(self.state, t)
+            tc = next_crossings(t, self.phase0, self.omega, self.traj.state, motion,
+                                n_uavs=len(self.uav_ids))
+            e_pos, _ = self.traj.state(tc)
+            u_pos, _ = motion(tc)
+            dist = np.linalg.norm(e_pos - u_pos, axis=-1)
+            on = (tc >= self.on_s[:, None]) & (tc < self.off_s[:, None])
+            valid = np.where(on & (dist <= self.sensor.detection_range), tc, np.inf)
+            self._crossings = (tc, valid)
+        valid = self._crossings[1]
+        return float(valid.min()), valid
 
     def detect(self, t: float, tc: FloatArray) -> None:
         """Measure and track every (emitter, UAV) pair whose crossing is at ``t``."""
@@ -241,6 +250,7 @@ class _Run:
                 if a >= 0 and self.plan_ids[a] in active:
                     assignment[i] = active.index(self.plan_ids[a])
                     legs[i] = self.plan.legs[i]
+        self._crossings = None  # the motion changes
         if isinstance(self.dyn, FixedWingDynamics):
             fw = decide_fixed_wing(self.state, self.dyn, targets, assignment, legs, self.zones,
                                    self.sensor, self.params, self.look, self.extrapolate)
