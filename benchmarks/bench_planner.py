@@ -1,51 +1,181 @@
-"""Time one planner step (make_plan) on the thesis section 4.4.4 scenario.
+"""Planner benchmark: shortest paths on thesis section 4.4.4, assignment at scale, and the
+closed-loop thesis-4.6.2 with the heuristic and the rollout planner.
 
-The thesis reports 0.21 s in Matlab (2.4 GHz Core Duo) for the heuristic planner on this
-scenario: 4 UAVs, 2 targets, 2 no-fly zones, step 2000 m, heading increment 5 deg.
+- 4.4.4 (4 UAVs, 2 targets, 2 zones, 2000 m steps, 5 deg): one whole planner step
+  (``make_plan``: all 8 UAV-target paths and the assignment) with the heuristic, rollout
+  (each variant, with and without the thesis's kink remedy, and with string pulling) and
+  exact planners; path
+  lengths against the thesis's (heuristic 46288, 47772, 44115, 43445; rollout 44975, 44844,
+  43789, 43304 m; 0.21 s and 4.55 s in Matlab on a 2.4 GHz Core Duo), and the end-point
+  step test that reproduces the thesis's numbers.
+- Assignment of pairs at 8 UAVs / 4 targets, 32 / 16 and 64 / 32 (UAVs and targets at
+  random in a 60 km square, Euclidean distances): the exhaustive search where it finishes,
+  the integer program always.
+- thesis-4.6.2 closed loop with the heuristic and the rollout planner (and the exact one):
+  the summaries.
 
-Run: ``.venv/bin/python benchmarks/bench_planner.py [repeats]``.
+Run: ``.venv/bin/python benchmarks/bench_planner.py [--repeats N] [--json PATH]`` (default
+record ``benchmarks/results-planner.json``).  Times are the best of N (wall clock).
 """
 
 from __future__ import annotations
 
-import sys
+import argparse
+import json
+import math
+import platform
 import time
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from hmpc.geometry import make_zones
-from hmpc.planning.heuristic import path_length
-from hmpc.planning.planner import get_shortest_path, make_plan
+from hmpc.planning.assignment import assign_teams, assign_teams_milp
+from hmpc.planning.planner import build_planner
+from hmpc.scenario import load_scenario
 
-UAVS = np.array([(16000, 5000), (17000, 5000), (18000, 5000), (19000, 5000)], dtype=float)
-TARGETS = np.array([(10000, 45000), (35000, 45000)], dtype=float)
-ZONES = make_zones(
-    [
-        ("NFZ1", [(13000, 17000, 5000), (20000, 17000, 5000)], []),
-        ("NFZ2", [(8500, 28000, 4000)], []),
-    ]
-)
-THESIS_LENGTHS = [46288, 47772, 44115, 43445]
+THESIS_HEURISTIC = [46288, 47772, 44115, 43445]
+THESIS_ROLLOUT = [44975, 44844, 43789, 43304]
+THESIS_SECONDS = {"heuristic": 0.21, "rollout": 4.55}
+PLANNERS = {
+    "heuristic": {"name": "heuristic"},
+    "heuristic+vls": {"name": "heuristic", "variable_last_step": True},
+    "rollout": {"name": "rollout"},
+    "rollout+vls": {"name": "rollout", "variable_last_step": True},
+    "rollout-all": {"name": "rollout", "rollout_variant": "all"},
+    "rollout-all+vls": {"name": "rollout", "rollout_variant": "all", "variable_last_step": True},
+    "rollout-assigned": {"name": "rollout", "rollout_variant": "assigned"},
+    "rollout+shortcut": {"name": "rollout", "shortcut": True},
+    "exact": {"name": "exact"},
+}
 
 
-def main(repeats: int = 200) -> None:
-    planner = get_shortest_path("heuristic", step=2000.0, heading_step_deg=5.0)
-    plan = make_plan(0.0, UAVS, TARGETS, ZONES, planner)  # warm-up
-    times = []
+def _best(fn: Any, repeats: int) -> tuple[float, Any]:
+    best, out = math.inf, None
     for _ in range(repeats):
         t0 = time.perf_counter()
-        plan = make_plan(0.0, UAVS, TARGETS, ZONES, planner)
-        times.append(time.perf_counter() - t0)
-    best, median = min(times) * 1e3, float(np.median(times)) * 1e3
-    print(
-        f"make_plan, section 4.4.4 (4 UAVs x 2 targets): best {best:.2f} ms, "
-        f"median {median:.2f} ms over {repeats} repeats (thesis, Matlab: 210 ms)"
-    )
-    for i, path in enumerate(plan.paths):
-        k = int(plan.assignment[i])
-        length = path_length(path) if path is not None else float("inf")
-        print(f"  UAV {i + 1} -> T{k + 1}: {length:8.0f} m (thesis {THESIS_LENGTHS[i]} m)")
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def bench_4_4_4(repeats: int) -> dict[str, Any]:
+    scn = load_scenario("thesis-4.4.4")
+    zones = scn.zones()
+    uavs = np.array([[u.x, u.y] for u in scn.uavs])
+    targets = np.array([[e.x, e.y] for e in scn.emitters])
+    out: dict[str, Any] = {}
+    for label, over in PLANNERS.items():
+        fields = {f"planner.{k}": v for k, v in over.items() if k != "shortcut"}
+        cfg = scn.with_overrides(**fields).planner
+        step = build_planner(cfg, shortcut=bool(over.get("shortcut", False)))
+        step(0.0, uavs, targets, zones)  # warm-up (imports, the zones' graph cache)
+        seconds, plan = _best(lambda step=step: step(0.0, uavs, targets, zones), repeats)
+        lengths = [float(plan.lengths[i, plan.assignment[i]]) for i in range(len(uavs))]
+        out[label] = {"seconds": seconds, "assignment": plan.assignment.tolist(),
+                      "lengths_m": [round(x, 1) for x in lengths], "cost_m": round(plan.cost, 1)}
+    # The thesis's own step test (end points only): reproduces its published lengths.
+    from hmpc.planning.heuristic import shortest_heuristic_path_matrix
+    from hmpc.planning.rollout import rollout_paths
+
+    goals = targets[[0, 0, 1, 1]]
+    _, h = shortest_heuristic_path_matrix(uavs, targets, zones, step_test="endpoint")
+    r = rollout_paths(uavs, goals, zones, step_test="endpoint", fortified=False)
+    _, hv = shortest_heuristic_path_matrix(uavs, targets, zones, step_test="endpoint",
+                                           variable_last_step=True)
+    rv = rollout_paths(uavs, goals, zones, step_test="endpoint", fortified=False,
+                       variable_last_step=True)
+    out["thesis step test (end points)"] = {
+        "heuristic_m": [round(float(h[i, [0, 0, 1, 1][i]]), 1) for i in range(4)],
+        "rollout_m": [round(x.length, 1) for x in r],
+        "heuristic+vls_m": [round(float(hv[i, [0, 0, 1, 1][i]]), 1) for i in range(4)],
+        "rollout+vls_m": [round(x.length, 1) for x in rv],
+    }
+    return out
+
+
+def _instance(rng: np.random.Generator, n_u: int, n_t: int) -> np.ndarray:
+    u, e = rng.uniform(0, 6e4, (n_u, 2)), rng.uniform(0, 6e4, (n_t, 2))
+    return np.asarray(np.hypot(*(u[:, None, :] - e[None, :, :]).transpose(2, 0, 1)))
+
+
+def bench_assignment(instances: int) -> dict[str, Any]:
+    rng = np.random.default_rng(2024)
+    out: dict[str, Any] = {}
+    for n_u, n_t in ((8, 4), (32, 16), (64, 32)):
+        milp_s, exh_s = [], []
+        for _ in range(instances):
+            d = _instance(rng, n_u, n_t)
+            t0 = time.perf_counter()
+            m = assign_teams_milp(d, 2, time_limit_s=300.0)
+            milp_s.append(time.perf_counter() - t0)
+            if n_u <= 8:  # the exhaustive search does not finish at 32 / 16 in minutes
+                t0 = time.perf_counter()
+                a = assign_teams(d, 2)
+                exh_s.append(time.perf_counter() - t0)
+                assert abs(a.cost - m.cost) <= 1e-6 * a.cost
+        out[f"{n_u}/{n_t}"] = {
+            "milp_seconds": {"median": float(np.median(milp_s)), "max": float(np.max(milp_s)),
+                             "min": float(np.min(milp_s))},
+            "exhaustive_seconds": ({"median": float(np.median(exh_s)),
+                                    "max": float(np.max(exh_s))} if exh_s else None),
+            "instances": instances,
+        }
+    return out
+
+
+def bench_closed_loop() -> dict[str, Any]:
+    from hmpc.metrics import summarize
+    from hmpc.simulation import simulate
+
+    out: dict[str, Any] = {}
+    for planner in ("heuristic", "rollout", "exact"):
+        scn = load_scenario("thesis-4.6.2").with_overrides(**{"planner.name": planner})
+        res = simulate(scn)
+        out[planner] = summarize(
+            res.recording, scenario=scn.name, seed=scn.seed, planner=scn.planner.name,
+            controller=scn.controller.name, dynamics=scn.dynamics.model,
+            sim_time_s=res.sim_time_s, wall_time_s=res.wall_time_s,
+            localize_threshold_m=scn.localize_threshold_m, zones=scn.zones(),
+        )
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--instances", type=int, default=3, help="assignment instances per size")
+    ap.add_argument("--json", type=Path, default=Path(__file__).with_name("results-planner.json"))
+    ap.add_argument("--no-closed-loop", action="store_true")
+    args = ap.parse_args()
+    rec: dict[str, Any] = {"machine": platform.platform(), "python": platform.python_version(),
+                           "best_of": args.repeats}
+    rec["thesis_4_4_4"] = bench_4_4_4(args.repeats)
+    print(f"section 4.4.4, whole problem (4 UAVs x 2 targets), best of {args.repeats}")
+    print(f"{'planner':22s} {'ms':>8}   lengths UAV 1-4 (m)")
+    for k, v in rec["thesis_4_4_4"].items():
+        if "seconds" in v:
+            print(f"{k:22s} {v['seconds'] * 1e3:8.1f}   {[round(x) for x in v['lengths_m']]}")
+    print(f"{'thesis heuristic':22s} {210.0:8.1f}   {THESIS_HEURISTIC}")
+    print(f"{'thesis rollout':22s} {4550.0:8.1f}   {THESIS_ROLLOUT}")
+    print("end-point step test:", rec["thesis_4_4_4"]["thesis step test (end points)"])
+    rec["assignment"] = bench_assignment(args.instances)
+    for k, v in rec["assignment"].items():
+        ex = v["exhaustive_seconds"]
+        print(f"assignment {k:6s} milp median {v['milp_seconds']['median']:.3f} s "
+              f"(max {v['milp_seconds']['max']:.3f})"
+              + (f", exhaustive {ex['median']:.4f} s" if ex else ", exhaustive: not run"))
+    if not args.no_closed_loop:
+        rec["thesis_4_6_2"] = bench_closed_loop()
+        for k, s in rec["thesis_4_6_2"].items():
+            em = [(e["id"], e["time_to_localize_s"], round(e["final_error_m"] or 0))
+                  for e in s["emitters"]]
+            paths = [round(u["path_length_m"]) for u in s["uavs"]]
+            print(f"4.6.2 {k:9s} wall {s['wall_time_s']:.1f} s  (emitter, localized s, final "
+                  f"err m) {em}  paths {paths}  intrusions {s['nfz_intrusions']}")
+    args.json.write_text(json.dumps(rec, indent=2, default=float))
+    print(f"record: {args.json}")
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 200)
+    main()

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hmpc.planning.assignment import assign_teams, n_assignments
+from hmpc.planning.assignment import assign_teams, assign_teams_milp, n_assignments
 
 
 def brute_force(d: np.ndarray, team_size: int) -> tuple[tuple[int, ...], float, int]:
@@ -183,3 +183,74 @@ def test_bad_input():
         assign_teams(np.array([[np.nan]]))
     with pytest.raises(ValueError, match="team_size"):
         assign_teams(np.zeros((2, 1)), team_size=0)
+
+
+# -- the integer program (not in the thesis) against the exhaustive search -------------------
+
+
+@pytest.mark.parametrize("team_size", [1, 2, 3])
+def test_milp_equals_exhaustive_seeded(team_size):
+    rng = np.random.default_rng(100 + team_size)
+    for _ in range(40):
+        n_u = int(rng.integers(1, 8))
+        n_t = int(rng.integers(1, 4))
+        d = random_matrix(rng, n_u, n_t)
+        ref = assign_teams(d, team_size)
+        got = assign_teams_milp(d, team_size)
+        assert got.n_covered == ref.n_covered, f"d=\n{d}"
+        assert got.cost == ref.cost, f"d=\n{d}"
+        _check_rules(d, got.target, team_size)
+
+
+def _check_rules(d, target, team_size):
+    """The team structure of the module docstring, checked directly."""
+    n_u, n_t = d.shape
+    p = min(n_t, n_u // team_size)
+    partial = n_u - p * team_size if p < n_t else 0
+    sizes = [int((target == k).sum()) for k in range(n_t)]
+    assert all(s in (0, team_size, partial) for s in sizes)
+    assert sum(1 for s in sizes if s and s != team_size) <= 1
+    for k in range(n_t):
+        assert np.isfinite(d[target == k, k]).all()
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.integers(1, 3).flatmap(
+        lambda team: st.integers(1, 7).flatmap(
+            lambda n_u: st.integers(1, 3).flatmap(
+                lambda n_t: st.tuples(
+                    st.just(team),
+                    st.lists(
+                        st.one_of(st.floats(0.0, 1e5), st.just(math.inf)),
+                        min_size=n_u * n_t,
+                        max_size=n_u * n_t,
+                    ).map(lambda v: np.array(v).reshape(n_u, n_t)),
+                )
+            )
+        )
+    )
+)
+def test_milp_equals_exhaustive_hypothesis(case):
+    team_size, d = case
+    ref = assign_teams(d, team_size)
+    got = assign_teams_milp(d, team_size)
+    assert got.n_covered == ref.n_covered
+    assert got.cost == pytest.approx(ref.cost, rel=1e-9, abs=1e-6)
+    _check_rules(d, got.target, team_size)
+
+
+def test_milp_larger_case_matches_exhaustive():
+    # 10 UAVs, 4 targets in the plane: 18,900 pair assignments for the exhaustive search.
+    rng = np.random.default_rng(5)
+    u, e = rng.uniform(0, 6e4, (10, 2)), rng.uniform(0, 6e4, (4, 2))
+    d = np.hypot(*(u[:, None, :] - e[None, :, :]).transpose(2, 0, 1))
+    assert assign_teams_milp(d).cost == pytest.approx(assign_teams(d).cost, rel=1e-12)
+
+
+def test_milp_edge_cases():
+    assert assign_teams_milp(np.zeros((3, 0))).target.tolist() == [-1, -1, -1]
+    a = assign_teams_milp(np.full((3, 2), np.inf))
+    assert a.target.tolist() == [-1, -1, -1] and a.cost == 0.0
+    with pytest.raises(ValueError, match="team_size"):
+        assign_teams_milp(np.ones((2, 1)), 0)

@@ -11,15 +11,20 @@ from shapely.geometry import LineString, Point
 from shapely.ops import unary_union
 
 from hmpc.geometry import Zones, make_zones
+from hmpc.planning.assignment import assign_teams_milp
 from hmpc.planning.heuristic import path_length, shortest_heuristic_path
 from hmpc.planning.planner import (
     SHORTEST_PATHS,
+    ExactShortestPath,
     HeuristicShortestPath,
     Plan,
+    RolloutShortestPath,
     ShortestPathMatrix,
+    build_planner,
     get_shortest_path,
     make_plan,
 )
+from hmpc.scenario import Planner as PlannerConfig
 
 CIRCLES = [(13000.0, 17000.0, 5000.0), (20000.0, 17000.0, 5000.0), (8500.0, 28000.0, 4000.0)]
 UAVS = np.array([(16000, 5000), (17000, 5000), (18000, 5000), (19000, 5000)], dtype=float)
@@ -133,7 +138,88 @@ def test_registry():
     assert sp.step == 1000.0
     path, length = sp(UAVS[0], TARGETS[0], zones())
     assert path is not None and math.isfinite(length)
-    with pytest.raises(ValueError, match="known: heuristic"):
+    with pytest.raises(ValueError, match="known: exact, heuristic, rollout"):
         get_shortest_path("dijkstra")
     with pytest.raises(ValueError, match="bad parameters"):
         get_shortest_path("heuristic", stride=3.0)
+
+
+def test_every_planner_on_section_4_4_4():
+    """Rollout never longer than the heuristic; exact never longer than either; all clear."""
+    z = zones()
+    plans = {
+        name: make_plan(0.0, UAVS, TARGETS, z, get_shortest_path(name))
+        for name in ("heuristic", "rollout", "exact")
+    }
+    for plan in plans.values():
+        np.testing.assert_array_equal(plan.assignment, [0, 0, 1, 1])
+        for path in plan.paths:
+            assert path is not None and clear(path)
+    idx = (np.arange(4), [0, 0, 1, 1])
+    h, r, e = (plans[n].lengths[idx] for n in ("heuristic", "rollout", "exact"))
+    print("\nheuristic", h.round(), "rollout", r.round(), "exact", e.round())
+    assert (r <= h).all() and (e <= r).all()
+    assert (plans["exact"].lengths <= plans["rollout"].lengths + 1e-6).all()
+    assert (plans["rollout"].lengths <= plans["heuristic"].lengths + 1e-6).all()
+
+
+COMBINATIONS = [
+    (name, variant, assignment)
+    for name in ("heuristic", "rollout", "exact")
+    for variant in (("best", "all", "assigned") if name == "rollout" else ("best",))
+    for assignment in ("exhaustive", "milp")
+]
+
+
+@pytest.mark.parametrize(("name", "variant", "assignment"), COMBINATIONS)
+def test_build_planner_every_combination(name, variant, assignment):
+    cfg = PlannerConfig(name=name, rollout_variant=variant, assignment=assignment,
+                        variable_last_step=variant == "all")
+    step = build_planner(cfg)
+    uavs, targets = UAVS[[0, 1, 3]], TARGETS
+    plan = step(30.0, uavs, targets, zones())
+    assert plan.time == 30.0
+    assert sorted(np.bincount(plan.assignment).tolist()) == [1, 2]  # a pair and a single
+    for i in range(3):
+        path = plan.paths[i]
+        assert path is not None and clear(path)
+        assert plan.lengths[i, plan.assignment[i]] == pytest.approx(path_length(path), rel=2e-5)
+
+
+def test_assigned_variant_rolls_out_only_the_assigned_paths():
+    cfg = PlannerConfig(name="rollout", rollout_variant="assigned")
+    plan = build_planner(cfg)(0.0, UAVS, TARGETS, zones())
+    heuristic = make_plan(0.0, UAVS, TARGETS, zones(), HeuristicShortestPath())
+    idx = (np.arange(4), plan.assignment)
+    assert (plan.lengths[idx] < heuristic.lengths[idx]).all()
+    other = (np.arange(4), 1 - plan.assignment)
+    np.testing.assert_array_equal(plan.lengths[other], heuristic.lengths[other])
+    assert plan.cost == pytest.approx(max(plan.lengths[idx][:2]) + max(plan.lengths[idx][2:]))
+
+
+def test_milp_plan_matches_exhaustive_plan():
+    a = make_plan(0.0, UAVS, TARGETS, zones(), ExactShortestPath())
+    b = make_plan(0.0, UAVS, TARGETS, zones(), ExactShortestPath(), assign=assign_teams_milp)
+    assert b.cost == pytest.approx(a.cost)
+
+
+def test_unreachable_targets_are_reported():
+    z = make_zones([("NFZ1", CIRCLES[:2], []), ("T2", [(35000, 45000, 3000)], [])])
+    plan = make_plan(0.0, UAVS, TARGETS, z, HeuristicShortestPath())
+    assert plan.unreachable == (1,)
+    exact = make_plan(0.0, UAVS, TARGETS, z, ExactShortestPath())  # reaches the zone's edge
+    assert exact.unreachable == ()
+    end = exact.paths[int(np.flatnonzero(exact.assignment == 1)[0])]
+    assert end is not None
+    assert math.hypot(*(end[-1] - TARGETS[1])) == pytest.approx(3000.0, abs=1e-3)
+
+
+def test_rollout_and_exact_registry_parameters():
+    r = get_shortest_path("rollout", step=1000.0, variant="all", variable_last_step=True)
+    assert isinstance(r, RolloutShortestPath) and r.variant == "all"
+    with pytest.raises(ValueError, match="variant"):
+        RolloutShortestPath(variant="some")
+    e = get_shortest_path("exact", step=2000.0, heading_step_deg=5.0, margin=10.0)
+    assert isinstance(e, ExactShortestPath) and isinstance(e, ShortestPathMatrix)
+    path, length = e(UAVS[0], TARGETS[0], zones())
+    assert path is not None and length > 43803.5  # the 10 m margin lengthens the path

@@ -45,7 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=None,
                    help="output directory (default: runs/<scenario>-<timestamp>)")
     r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
-    r.add_argument("--planner", default=None, help="override planner.name (heuristic)")
+    r.add_argument("--planner", default=None,
+                   help="override planner.name (heuristic, rollout, exact)")
     r.add_argument("--controller", default=None,
                    help="override controller.name (hierarchical, myopic)")
     r.add_argument("--duration", type=float, default=None, help="override duration_s, s")

@@ -203,6 +203,183 @@ def assign_teams(d: ArrayLike, team_size: int = 2) -> Assignment:
         cost C_Am = sum over teams of max d_ik over the members (see the module docstring
         for the partial team and the tie-break).
     """
+    dist = _check(d, team_size)
+    search = _Search(dist, int(team_size))
+    search.run(0, (1 << search.n_u) - 1, search.partial_size > 0, 0, 0.0)
+    cost = search.best[1] if search.best is not None else 0.0
+    return Assignment(target=np.array(search.best_target, dtype=np.int64), cost=float(cost))
+
+
+def _team_structure(n_u: int, n_t: int, team_size: int) -> tuple[int, int]:
+    """P full teams at most and the size of the partial team (0: none), as in the module
+    docstring.
+    """
+    p = min(n_t, n_u // team_size)
+    return p, (n_u - p * team_size if p < n_t else 0)
+
+
+def assign_teams_milp(d: ArrayLike, team_size: int = 2, time_limit_s: float = 60.0) -> Assignment:
+    """The assignment of :func:`assign_teams` as an integer program (not in the thesis).
+
+    The same objective and rules (covered targets first, then the least total cost; the
+    partial team; unreachable teams never formed) for any size, solved with HiGHS through
+    :func:`scipy.optimize.milp`.  A team's cost is its *leader*'s distance, the member
+    ranked last in target k's order of UAVs by (d_ik, index); the others are *helpers*
+    ranked before it.  Binary variables, for UAV i and target k: l_ik (leader), h_ik
+    (helper), fixed to 0 where d_ik is infinite; z_k (full team), w_k (partial team).
+    Constraints:
+
+    - sum_k (l_ik + h_ik) <= 1 (a UAV serves one target);
+    - sum_i l_ik = z_k + w_k; sum_i h_ik = (team_size - 1) z_k + (partial - 1) w_k;
+    - z_k + w_k <= 1; sum_k w_k <= 1 (0 without a partial team);
+    - staircase: for each rank r, helpers ranked r or later <= (team_size - 1) times
+      leaders ranked after r (cumulative sums as continuous variables keep it sparse).
+
+    Cost sum_ik d_ik l_ik.  Per target the staircase polytope is that of the target's
+    teams, so the LP bound equals that of one variable per (team, target), with
+    O(N_U N_T) variables instead of O(N_U^team_size N_T).  Two solves: the most targets
+    that can be covered (skipped when every d_ik is finite: then P plus the partial
+    team), then the least cost with that many covered.  Ties may pick a different
+    assignment of equal cost than :func:`assign_teams`.
+
+    Parameters
+    ----------
+    d : (N_U, N_T) float array, m
+        Shortest distances; ``inf`` where unreachable.
+    team_size : int
+        UAVs per team (thesis: 2).
+    time_limit_s : float, s
+        HiGHS time limit per solve; a solve that stops before proving optimality raises
+        RuntimeError.
+
+    Returns
+    -------
+    Assignment
+    """
+    from scipy.optimize import LinearConstraint, milp
+
+    dist = _check(d, team_size)
+    n_u, n_t = dist.shape
+    p, partial = _team_structure(n_u, n_t, team_size)
+    finite = np.isfinite(dist)
+    if n_u == 0 or n_t == 0 or not finite.any():
+        return Assignment(np.full(n_u, -1, dtype=np.int64), 0.0)
+    model = _LeaderModel(dist, team_size, partial)
+    opts = {"disp": False, "mip_rel_gap": 0.0, "time_limit": float(time_limit_s)}
+    cons = [model.constraint()]
+    if finite.all():
+        covered = p + (1 if partial else 0)
+    else:
+        res = milp(-model.cover, constraints=cons, bounds=model.bounds(),
+                   integrality=model.integrality, options=opts)
+        _ok(res)
+        covered = int(round(-res.fun))
+    cons.append(LinearConstraint(model.cover[None, :], covered, covered))
+    res = milp(model.cost, constraints=cons, bounds=model.bounds(),
+               integrality=model.integrality, options=opts)
+    _ok(res)
+    x = model.members(res.x)
+    target = np.where(x.any(axis=1), np.argmax(x, axis=1), -1).astype(np.int64)
+    cost = sum(float(dist[target == k, k].max()) for k in range(n_t) if (target == k).any())
+    return Assignment(target=target, cost=cost)
+
+
+class _LeaderModel:
+    """Variables and constraints of :func:`assign_teams_milp`.
+
+    Layout: l (N_U N_T), h (N_U N_T), z (N_T), w (N_T), then per target the cumulative
+    helper counts H_r (N_U + 1) and leader counts L_r (N_U + 1).
+    """
+
+    def __init__(self, d: NDArray[np.float64], team_size: int, partial: int) -> None:
+        n_u, n_t = d.shape
+        self.shape = (n_u, n_t)
+        nx = n_u * n_t
+        self.il, self.ih, self.iz, self.iw = 0, nx, 2 * nx, 2 * nx + n_t
+        self.ic = 2 * nx + 2 * n_t
+        self.n_var = self.ic + 2 * n_t * (n_u + 1)
+        self.finite = np.isfinite(d)
+        rows: list[NDArray[np.int64]] = []
+        cols: list[NDArray[np.int64]] = []
+        vals: list[NDArray[np.float64]] = []
+        lo: list[float] = []
+        hi: list[float] = []
+
+        def add(c: list[int], v: list[float], lb: float, ub: float) -> None:
+            rows.append(np.full(len(c), len(lo), dtype=np.int64))
+            cols.append(np.asarray(c, dtype=np.int64))
+            vals.append(np.asarray(v, dtype=float))
+            lo.append(lb)
+            hi.append(ub)
+
+        li = lambda i, k: self.il + i * n_t + k  # noqa: E731
+        hj = lambda i, k: self.ih + i * n_t + k  # noqa: E731
+        hc = lambda k, r: self.ic + k * (n_u + 1) + r  # noqa: E731
+        lc = lambda k, r: self.ic + (n_t + k) * (n_u + 1) + r  # noqa: E731
+        for i in range(n_u):
+            add([li(i, k) for k in range(n_t)] + [hj(i, k) for k in range(n_t)], [1.0] * 2 * n_t,
+                -np.inf, 1.0)
+        t1 = float(team_size - 1)
+        for k in range(n_t):
+            add([li(i, k) for i in range(n_u)] + [self.iz + k, self.iw + k],
+                [1.0] * n_u + [-1.0, -1.0], 0.0, 0.0)
+            add([hj(i, k) for i in range(n_u)] + [self.iz + k, self.iw + k],
+                [1.0] * n_u + [-t1, -float(max(partial - 1, 0))], 0.0, 0.0)
+            add([self.iz + k, self.iw + k], [1.0, 1.0], -np.inf, 1.0)
+            order = sorted(range(n_u), key=lambda i: (d[i, k], i))
+            add([hc(k, n_u)], [1.0], 0.0, 0.0)
+            add([lc(k, n_u)], [1.0], 0.0, 0.0)
+            add([lc(k, n_u - 1)], [1.0], 0.0, 0.0)
+            for r in range(n_u):  # H_r = sum of helpers ranked >= r; L_r: leaders ranked > r
+                add([hc(k, r), hc(k, r + 1), hj(order[r], k)], [1.0, -1.0, -1.0], 0.0, 0.0)
+                if r < n_u - 1:
+                    add([lc(k, r), lc(k, r + 1), li(order[r + 1], k)], [1.0, -1.0, -1.0],
+                        0.0, 0.0)
+                add([hc(k, r), lc(k, r)], [1.0, -t1], -np.inf, 0.0)
+        add(list(range(self.iw, self.iw + n_t)), [1.0] * n_t, -np.inf, 1.0 if partial else 0.0)
+        from scipy.sparse import coo_matrix
+
+        self.matrix = coo_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(len(lo), self.n_var),
+        ).tocsr()
+        self.lo, self.hi = np.array(lo), np.array(hi)
+        self.cost = np.zeros(self.n_var)
+        self.cost[: nx] = np.where(self.finite, d, 0.0).ravel()
+        self.cover = np.zeros(self.n_var)
+        self.cover[self.iz : self.iw + n_t] = 1.0
+        self.integrality = np.zeros(self.n_var)
+        self.integrality[: self.ic] = 1.0
+
+    def constraint(self) -> object:
+        """All constraints as one :class:`scipy.optimize.LinearConstraint`."""
+        from scipy.optimize import LinearConstraint
+
+        return LinearConstraint(self.matrix, self.lo, self.hi)
+
+    def bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Variable bounds: binaries in [0, 1] (0 where unreachable), counts in [0, N_U]."""
+        nx = self.shape[0] * self.shape[1]
+        ub = np.full(self.n_var, float(self.shape[0]))
+        ub[: self.ic] = 1.0
+        ub[:nx] = self.finite.ravel()
+        ub[nx : 2 * nx] = self.finite.ravel()
+        return np.zeros(self.n_var), ub
+
+    def members(self, sol: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """UAV-target membership (N_U, N_T) of a solution."""
+        nx = self.shape[0] * self.shape[1]
+        x = np.round(sol[:nx]) + np.round(sol[nx : 2 * nx])
+        return np.asarray(x.reshape(self.shape) > 0.5)
+
+
+def _ok(res: object) -> None:
+    if getattr(res, "status", 1) != 0:
+        msg = getattr(res, "message", "")
+        raise RuntimeError(f"assignment MILP did not solve to optimality: {msg}")
+
+
+def _check(d: ArrayLike, team_size: int) -> NDArray[np.float64]:
     dist = np.asarray(d, dtype=float)
     if dist.ndim != 2:
         raise ValueError(f"d must be an (N_U, N_T) array, got shape {dist.shape}")
@@ -210,7 +387,4 @@ def assign_teams(d: ArrayLike, team_size: int = 2) -> Assignment:
         raise ValueError("d must hold distances >= 0 m or inf, without NaN")
     if team_size < 1:
         raise ValueError(f"team_size must be >= 1, got {team_size}")
-    search = _Search(dist, int(team_size))
-    search.run(0, (1 << search.n_u) - 1, search.partial_size > 0, 0, 0.0)
-    cost = search.best[1] if search.best is not None else 0.0
-    return Assignment(target=np.array(search.best_target, dtype=np.int64), cost=float(cost))
+    return dist

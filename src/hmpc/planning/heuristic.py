@@ -11,7 +11,11 @@ that reaches the target gives a candidate path; the shortest is the heuristic sh
 
 "A step is in obstacle" means that the straight segment of the step enters a zone (inflated
 by ``margin``), as tested by :func:`hmpc.geometry.segments_intersect`, so no returned path
-crosses a zone.
+crosses a zone.  ``step_test="endpoint"`` tests only the step's end point instead, which
+reproduces the thesis's published section 4.4.4 lengths to the metre (46288, 47772, 44115,
+43445 m): the thesis's implementation evidently tested end points, so its paths cut across
+the edges of zones (by up to about 100 m with 2000 m steps and 4-5 km radii).  It exists to
+reproduce the thesis; its paths are not admissible.
 
 Implementation.  The recursion is unrolled into a front of live branches that advance in lock
 step, all start-target pairs of a call together: each round costs one vectorized geometric
@@ -27,6 +31,18 @@ Termination.  A branch that takes more than ``max_steps`` steps is dropped (it i
 e.g. in a deep concavity), and once ``max_branches`` branches have been created for a pair,
 a branch that would branch again is dropped.  A pair whose start or target is inside a zone
 has no path and is rejected at once.
+
+Variable last step (``variable_last_step=True``, not in the thesis's results).  Section
+4.4.4 suggests, untested, that the rollout's "kinks" come from the fixed step: "making the
+size of the last step in the heuristic algorithm just prior to hitting a no-fly zone
+variable, i.e., making this step just reach the no-fly-zone without a change in heading".
+With the option, a StraightToTarget run whose next step is blocked first takes a shorter
+step straight on, ending :data:`LAST_STEP_BACKOFF_M` before the zone boundary, and branches
+there.  It is off by default (the thesis's algorithm).
+
+Branch labels.  Each path carries the sequence of bypass directions it took at its
+branchings (+1 anticlockwise, -1 clockwise), as :func:`heuristic_search` reports; the
+rollout planner's "all" variant uses it to follow one branch.
 """
 
 from __future__ import annotations
@@ -38,6 +54,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.geometry import Zones, contains, segments_intersect
+from hmpc.planning.exact import Obstacles
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -50,6 +67,8 @@ _CLOCKWISE = -1
 _STRAIGHT_CHUNK = 8
 # Headings tested beyond the one used last before falling back to all of them.
 _WINDOW_SLACK = 4
+#: Variable last step: it ends this far (m) before the zone it would otherwise enter.
+LAST_STEP_BACKOFF_M = 1e-3
 
 
 @dataclass(frozen=True)
@@ -64,6 +83,19 @@ class _Setup:
     max_branches: int
     cos_k: FloatArray
     sin_k: FloatArray
+    obstacles: Obstacles | None = None
+    endpoint: bool = False
+
+    @property
+    def chunk(self) -> int:
+        """Straight steps tested per round (all of them when testing end points)."""
+        return 1 << 30 if self.endpoint else _STRAIGHT_CHUNK
+
+    def hits(self, a: FloatArray, b: FloatArray) -> BoolArray:
+        """Whether each step ``a``-``b`` is "in obstacle"."""
+        if self.endpoint:
+            return np.asarray(contains(self.zones, b, self.margin))
+        return segments_intersect(self.zones, a, b, self.margin)
 
     @property
     def n_head(self) -> int:
@@ -73,16 +105,27 @@ class _Setup:
 class _Branch:
     """One live branch: its last vertex in the tree, position (m), mode, steps, window."""
 
-    __slots__ = ("mode", "n_steps", "node", "pair", "window", "x", "y")
+    __slots__ = ("label", "mode", "n_steps", "node", "pair", "window", "x", "y")
 
     def __init__(
-        self, pair: int, x: float, y: float, node: int, mode: int, n_steps: int, window: int
+        self,
+        pair: int,
+        x: float,
+        y: float,
+        node: int,
+        mode: int,
+        n_steps: int,
+        window: int,
+        label: tuple[int, ...] = (),
     ) -> None:
         self.pair, self.x, self.y, self.node = pair, x, y, node
         self.mode, self.n_steps, self.window = mode, n_steps, window
+        self.label = label
 
     def fork(self, mode: int, window: int) -> _Branch:
-        return _Branch(self.pair, self.x, self.y, self.node, mode, self.n_steps, window)
+        return _Branch(
+            self.pair, self.x, self.y, self.node, mode, self.n_steps, window, (*self.label, mode)
+        )
 
 
 class _Tree:
@@ -114,6 +157,10 @@ class _Tree:
             chain.append(self.xy[node])
             node = self.parent[node]
         return np.array(chain[::-1], dtype=float)
+
+
+#: A branch that reached its target: (pair index, leaf vertex, branch label).
+_Found = tuple[int, int, tuple[int, ...]]
 
 
 def _check_points(name: str, value: ArrayLike) -> FloatArray:
@@ -190,7 +237,7 @@ class _Round:
         self.b.append(b)
 
     def test(self, s: _Setup) -> BoolArray:
-        return segments_intersect(s.zones, np.concatenate(self.a), np.concatenate(self.b), s.margin)
+        return s.hits(np.concatenate(self.a), np.concatenate(self.b))
 
 
 def _straight(
@@ -201,7 +248,7 @@ def _straight(
     s: _Setup,
     tree: _Tree,
     n_created: list[int],
-    found: list[tuple[int, int]],
+    found: list[_Found],
 ) -> list[_Branch]:
     """StraightToTarget for each branch from its tested steps (``hit``: steps, then lines).
 
@@ -210,27 +257,59 @@ def _straight(
     """
     out: list[_Branch] = []
     i = 0
-    lines = hit[sum(min(k, _STRAIGHT_CHUNK) for k in n) :]
-    for j, b in enumerate(branches):
-        m = min(n[j], _STRAIGHT_CHUNK)
+    lines = hit[sum(min(k, s.chunk) for k in n) :]
+    outcome: list[tuple[bool, bool, int]] = []
+    for j in range(len(branches)):
+        m = min(n[j], s.chunk)
         steps = hit[i : i + m]
         i += m
         blocked = True in steps
         reached = not blocked and (m == n[j] or not lines[j])
-        n_free = steps.index(True) if blocked else n[j] if reached else m
+        outcome.append((blocked, reached, steps.index(True) if blocked else n[j] if reached else m))
+    partial = _partial_steps(branches, outcome, ends, s)
+    for j, b in enumerate(branches):
+        blocked, reached, n_free = outcome[j]
         for x, y in ends[j, :n_free].tolist():
             b.node = tree.add(x, y, b.node)
             b.x, b.y = x, y
         b.n_steps += n_free
         if reached:
-            found.append((b.pair, b.node))
+            found.append((b.pair, b.node, b.label))
         elif not blocked:
             out.append(b)
         elif b.n_steps <= s.max_steps[b.pair] and n_created[b.pair] + 2 <= s.max_branches:
+            if j in partial:
+                b.x, b.y = partial[j]
+                b.node = tree.add(b.x, b.y, b.node)
+                b.n_steps += 1
             n_created[b.pair] += 2
             w0 = s.n_head // 4 + 1
             out += [b.fork(_ANTICLOCKWISE, w0), b.fork(_CLOCKWISE, w0)]
     return out
+
+
+def _partial_steps(
+    branches: list[_Branch], outcome: list[tuple[bool, bool, int]], ends: FloatArray, s: _Setup
+) -> dict[int, tuple[float, float]]:
+    """Variable last step: for each blocked straight run, the end of a step straight on that
+    stops :data:`LAST_STEP_BACKOFF_M` short of the zone (omitted when shorter than that).
+    """
+    if s.obstacles is None:
+        return {}
+    rows = [j for j, (blocked, _, _) in enumerate(outcome) if blocked]
+    if not rows:
+        return {}
+    k = np.array([outcome[j][2] for j in rows])
+    r = np.array(rows)
+    own = np.array([(branches[j].x, branches[j].y) for j in rows])
+    a = np.where((k > 0)[:, None], ends[r, np.maximum(k - 1, 0)], own)
+    b = ends[r, k]
+    t = s.obstacles.first_entry(a, b)
+    length = np.hypot(*(b - a).T)
+    go = np.isfinite(t) & (t * length > 2 * LAST_STEP_BACKOFF_M)
+    u = (b - a) / np.maximum(length, 1e-300)[:, None]
+    p = a + (t * length - LAST_STEP_BACKOFF_M)[:, None] * u
+    return {j: (float(p[q, 0]), float(p[q, 1])) for q, j in enumerate(rows) if go[q]}
 
 
 def _round(
@@ -238,7 +317,7 @@ def _round(
     s: _Setup,
     tree: _Tree,
     n_created: list[int],
-    found: list[tuple[int, int]],
+    found: list[_Found],
 ) -> list[_Branch]:
     """Advance every live branch by one StraightToTarget run or one bypass step.
 
@@ -254,8 +333,8 @@ def _round(
         p = np.array([(b.x, b.y) for b in straight])
         t = s.targets[[b.pair for b in straight]]
         ends, n = _straight_ends(p, t, s.step)
-        cols = np.arange(min(ends.shape[1], _STRAIGHT_CHUNK))
-        tested = cols < np.minimum(n, _STRAIGHT_CHUNK)[:, None]
+        cols = np.arange(min(ends.shape[1], s.chunk))
+        tested = cols < np.minimum(n, s.chunk)[:, None]
         prev = np.concatenate([p[:, None, :], ends[:, : len(cols) - 1]], axis=1)
         r.add(prev[tested], ends[:, : len(cols)][tested])
         r.add(p, t)
@@ -286,7 +365,7 @@ def _round(
         out_win = ~in_win[rest]
         a = np.repeat(pb[rest], s.n_head - win[rest], axis=0)
         free_rest = np.zeros(out_win.shape, dtype=bool)
-        free_rest[out_win] = ~segments_intersect(s.zones, a, heads[rest][out_win], s.margin)
+        free_rest[out_win] = ~s.hits(a, heads[rest][out_win])
         k[rest] = _first_true(free_rest)
     end = heads[np.arange(len(k)), k].tolist()
     for b, kb, (x, y), d in zip(bypass, k.tolist(), end, dist.tolist(), strict=True):
@@ -295,7 +374,7 @@ def _round(
         b.n_steps += 1
         if kb == 0 and d <= s.step:
             x, y = s.targets[b.pair].tolist()
-            found.append((b.pair, tree.add(x, y, b.node)))
+            found.append((b.pair, tree.add(x, y, b.node), b.label))
             continue
         b.node = tree.add(x, y, b.node)
         b.x, b.y = x, y
@@ -317,13 +396,17 @@ def _walk(
     margin: float,
     max_steps: int | None,
     max_branches: int,
-) -> tuple[FloatArray, FloatArray, _Tree, list[tuple[int, int]]]:
-    """Run Algorithm 4.1 on all pairs: starts, targets, the vertex tree, (pair, leaf) found."""
+    variable_last_step: bool = False,
+    step_test: str = "segment",
+) -> tuple[FloatArray, FloatArray, _Tree, list[_Found]]:
+    """Run Algorithm 4.1 on all pairs: starts, targets, the vertex tree, what was found."""
     p0 = _check_points("starts", starts)
     t = _check_points("targets", targets)
     if p0.shape != t.shape:
         raise ValueError(f"starts {p0.shape} and targets {t.shape} must have the same shape")
     _check_params(step, heading_step_deg, margin, max_branches)
+    if step_test not in ("segment", "endpoint"):
+        raise ValueError(f"step_test must be 'segment' or 'endpoint', got {step_test!r}")
     n_head = int(np.ceil(360.0 / heading_step_deg - 1e-9))
     angles = np.deg2rad(np.arange(n_head) * heading_step_deg)
     cos_k, sin_k = np.cos(angles), np.sin(angles)
@@ -332,7 +415,11 @@ def _walk(
         limit = ((4 * np.hypot(*(t - p0).T) / step).astype(np.int64) + 50).tolist()
     else:
         limit = [int(max_steps)] * len(t)
-    s = _Setup(zones, t, float(step), float(margin), limit, int(max_branches), cos_k, sin_k)
+    obstacles = Obstacles.from_zones(zones, margin) if variable_last_step else None
+    s = _Setup(
+        zones, t, float(step), float(margin), limit, int(max_branches), cos_k, sin_k, obstacles,
+        step_test == "endpoint",
+    )
 
     tree = _Tree()
     inside = np.asarray(contains(zones, np.stack([p0, t]), margin).any(axis=0)).tolist()
@@ -342,7 +429,7 @@ def _walk(
         if not inside[i]
     ]
     n_created = [1] * len(p0)
-    found: list[tuple[int, int]] = []
+    found: list[_Found] = []
     while front:
         front = _round(front, s, tree, n_created, found)
     return p0, t, tree, found
@@ -357,6 +444,8 @@ def heuristic_paths_many(
     margin: float = 0.0,
     max_steps: int | None = None,
     max_branches: int = 64,
+    variable_last_step: bool = False,
+    step_test: str = "segment",
 ) -> list[list[FloatArray]]:
     """All paths of Algorithm 4.1 for many start-target pairs at once.
 
@@ -364,8 +453,11 @@ def heuristic_paths_many(
     ----------
     starts, targets : (P, 2) float arrays, m
         Pair ``p`` goes from ``starts[p]`` to ``targets[p]``.
-    zones, step, heading_step_deg, margin, max_steps, max_branches
-        As in :func:`heuristic_paths` (the default ``max_steps`` is per pair).
+    zones, step, heading_step_deg, margin, max_steps, max_branches, variable_last_step
+        As in :func:`heuristic_paths`.
+    step_test
+        As in :func:`heuristic_paths`.
+        (the default ``max_steps`` is per pair).
 
     Returns
     -------
@@ -373,12 +465,76 @@ def heuristic_paths_many(
         ``result[p]`` is what :func:`heuristic_paths` returns for pair ``p``.
     """
     p0, t, tree, found = _walk(
-        starts, targets, zones, step, heading_step_deg, margin, max_steps, max_branches
+        starts, targets, zones, step, heading_step_deg, margin, max_steps, max_branches,
+        variable_last_step, step_test,
     )
     paths: list[list[FloatArray]] = [[] for _ in range(len(p0))]
-    for pair, leaf in found:
+    for pair, leaf, _ in found:
         paths[pair].append(tree.path(leaf))
     return paths
+
+
+@dataclass(frozen=True, eq=False)
+class HeuristicSearch:
+    """Every path Algorithm 4.1 found for many start-target pairs, without building them.
+
+    Attributes
+    ----------
+    pair : (L,) int array
+        Pair index of each path (leaf).
+    length : (L,) float array, m
+        Path lengths.
+    label : list of L tuples of int
+        Bypass directions taken at the path's branchings (+1 anticlockwise, -1 clockwise).
+    """
+
+    pair: IntArray
+    length: FloatArray
+    label: list[tuple[int, ...]]
+    _tree: _Tree
+    _leaf: list[int]
+
+    def path(self, i: int) -> FloatArray:
+        """Path (K, 2) m of leaf ``i``."""
+        return self._tree.path(self._leaf[i])
+
+    def best(self, n_pairs: int) -> IntArray:
+        """Index of the shortest leaf of each pair (first found on ties), -1 where none."""
+        out = np.full(n_pairs, -1, dtype=np.int64)
+        best = np.full(n_pairs, np.inf)
+        for i, (p, length) in enumerate(zip(self.pair.tolist(), self.length.tolist(), strict=True)):
+            if length < best[p]:
+                best[p], out[p] = length, i
+        return out
+
+
+def heuristic_search(
+    starts: ArrayLike,
+    targets: ArrayLike,
+    zones: Zones,
+    step: float = 2000.0,
+    heading_step_deg: float = 5.0,
+    margin: float = 0.0,
+    max_steps: int | None = None,
+    max_branches: int = 64,
+    variable_last_step: bool = False,
+    step_test: str = "segment",
+) -> HeuristicSearch:
+    """Algorithm 4.1 for many pairs at once, as leaves with lengths and branch labels.
+
+    Parameters are those of :func:`heuristic_paths_many`.
+    """
+    _, _, tree, found = _walk(
+        starts, targets, zones, step, heading_step_deg, margin, max_steps, max_branches,
+        variable_last_step, step_test,
+    )
+    return HeuristicSearch(
+        pair=np.array([f[0] for f in found], dtype=np.int64),
+        length=np.array([tree.length[f[1]] for f in found], dtype=float),
+        label=[f[2] for f in found],
+        _tree=tree,
+        _leaf=[f[1] for f in found],
+    )
 
 
 def heuristic_paths(
@@ -390,6 +546,8 @@ def heuristic_paths(
     margin: float = 0.0,
     max_steps: int | None = None,
     max_branches: int = 64,
+    variable_last_step: bool = False,
+    step_test: str = "segment",
 ) -> list[FloatArray]:
     """All paths found by Algorithm 4.1 (heuristic shortest path) from ``start`` to ``target``.
 
@@ -410,6 +568,12 @@ def heuristic_paths(
         ``4 * |target - start| / step + 50``.
     max_branches : int
         Most branches created in total; a branch that would branch beyond it is dropped.
+    variable_last_step : bool
+        The thesis's untested remedy for rollout kinks (module docstring); off: the
+        thesis's Algorithm 4.1.
+    step_test : {"segment", "endpoint"}
+        What "a step is in obstacle" tests: the step's segment (default; paths never cross
+        a zone) or only its end point (reproduces the thesis's numbers; module docstring).
 
     Returns
     -------
@@ -424,7 +588,8 @@ def heuristic_paths(
     if p0.shape != (2,) or t.shape != (2,):
         raise ValueError(f"start and target must be (2,) points, got {p0.shape} and {t.shape}")
     return heuristic_paths_many(
-        p0[None], t[None], zones, step, heading_step_deg, margin, max_steps, max_branches
+        p0[None], t[None], zones, step, heading_step_deg, margin, max_steps, max_branches,
+        variable_last_step, step_test,
     )[0]
 
 
@@ -456,13 +621,16 @@ def _shortest_many(
     margin: float,
     max_steps: int | None,
     max_branches: int,
+    variable_last_step: bool = False,
+    step_test: str = "segment",
 ) -> list[tuple[FloatArray | None, float]]:
     """Shortest Algorithm 4.1 path and its length per pair; only those paths are built."""
     p0, _, tree, found = _walk(
-        starts, targets, zones, step, heading_step_deg, margin, max_steps, max_branches
+        starts, targets, zones, step, heading_step_deg, margin, max_steps, max_branches,
+        variable_last_step, step_test,
     )
     best: list[int] = [-1] * len(p0)
-    for pair, leaf in found:
+    for pair, leaf, _ in found:
         if best[pair] < 0 or tree.length[leaf] < tree.length[best[pair]]:
             best[pair] = leaf
     out: list[tuple[FloatArray | None, float]] = []
@@ -481,6 +649,8 @@ def shortest_heuristic_path(
     margin: float = 0.0,
     max_steps: int | None = None,
     max_branches: int = 64,
+    variable_last_step: bool = False,
+    step_test: str = "segment",
 ) -> tuple[FloatArray | None, float]:
     """Heuristic shortest path: the shortest of the Algorithm 4.1 paths.
 
@@ -498,7 +668,8 @@ def shortest_heuristic_path(
     if p0.shape != (2,) or t.shape != (2,):
         raise ValueError(f"start and target must be (2,) points, got {p0.shape} and {t.shape}")
     return _shortest_many(
-        p0[None], t[None], zones, step, heading_step_deg, margin, max_steps, max_branches
+        p0[None], t[None], zones, step, heading_step_deg, margin, max_steps, max_branches,
+        variable_last_step, step_test,
     )[0]
 
 
@@ -511,6 +682,8 @@ def shortest_heuristic_path_matrix(
     margin: float = 0.0,
     max_steps: int | None = None,
     max_branches: int = 64,
+    variable_last_step: bool = False,
+    step_test: str = "segment",
 ) -> tuple[list[list[FloatArray | None]], FloatArray]:
     """Heuristic shortest path (Algorithm 4.1) for every start-target combination at once.
 
@@ -520,7 +693,9 @@ def shortest_heuristic_path_matrix(
         UAV positions.
     targets : (N_T, 2) float array, m
         Target positions.
-    zones, step, heading_step_deg, margin, max_steps, max_branches
+    zones, step, heading_step_deg, margin, max_steps, max_branches, variable_last_step
+        As in :func:`heuristic_paths`.
+    step_test
         As in :func:`heuristic_paths`.
 
     Returns
@@ -542,6 +717,7 @@ def shortest_heuristic_path_matrix(
         margin,
         max_steps,
         max_branches,
+        variable_last_step, step_test,
     )
     paths = [[best[i * n_t + k][0] for k in range(n_t)] for i in range(n_u)]
     lengths = np.array([b[1] for b in best], dtype=float).reshape(n_u, n_t)

@@ -7,7 +7,10 @@ each assigned UAV; the one-step-ahead controller (section 4.5) follows the first
 the next planner step.
 
 Shortest-path algorithms are callables ``(start, target, zones) -> (path | None, length)``
-(:class:`ShortestPath`) chosen by name from :data:`SHORTEST_PATHS`.  One that also has a
+(:class:`ShortestPath`) chosen by name from :data:`SHORTEST_PATHS`: ``heuristic``
+(Algorithm 4.1), ``rollout`` (section 4.4.3) and ``exact`` (tangent visibility graph, not in
+the thesis); the assignment by name from :data:`ASSIGNERS`: ``exhaustive`` (section 4.4.1)
+and ``milp`` (integer program, not in the thesis).  One that also has a
 ``matrix(starts, targets, zones)`` method (:class:`ShortestPathMatrix`) computes all
 UAV-target combinations in one call, which :func:`make_plan` then uses.
 """
@@ -16,14 +19,16 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.geometry import Zones
-from hmpc.planning.assignment import assign_teams
+from hmpc.planning.assignment import Assignment, assign_teams, assign_teams_milp
+from hmpc.planning.exact import ExactField, zone_graph
 from hmpc.planning.heuristic import shortest_heuristic_path, shortest_heuristic_path_matrix
+from hmpc.planning.rollout import RolloutResult, rollout_all_branches, rollout_paths
 
 if TYPE_CHECKING:
     from hmpc.scenario import Planner as PlannerConfig
@@ -74,6 +79,115 @@ class HeuristicShortestPath:
         Heading increment of the bypass steps (thesis: 5 deg).
     margin : float, m
         Inflation of every zone.
+    variable_last_step : bool
+        The thesis's untested remedy for kinks (:mod:`hmpc.planning.heuristic`).
+    step_test : {"segment", "endpoint"}
+        "In obstacle" tests the step's segment, or only its end point (the thesis's
+        implementation, for reproducing its numbers; its paths cut zone edges).
+    """
+
+    step: float = 2000.0
+    heading_step_deg: float = 5.0
+    margin: float = 0.0
+    variable_last_step: bool = False
+    step_test: str = "segment"
+
+    def __call__(
+        self, start: FloatArray, target: FloatArray, zones: Zones
+    ) -> tuple[FloatArray | None, float]:
+        """Shortest Algorithm 4.1 path and its length (m); (None, inf) if unreachable."""
+        return shortest_heuristic_path(
+            start, target, zones, self.step, self.heading_step_deg, self.margin,
+            variable_last_step=self.variable_last_step, step_test=self.step_test,
+        )
+
+    def matrix(
+        self, starts: FloatArray, targets: FloatArray, zones: Zones
+    ) -> tuple[list[list[FloatArray | None]], FloatArray]:
+        """Algorithm 4.1 for every UAV-target combination in one vectorized run."""
+        return shortest_heuristic_path_matrix(
+            starts, targets, zones, self.step, self.heading_step_deg, self.margin,
+            variable_last_step=self.variable_last_step, step_test=self.step_test,
+        )
+
+
+@dataclass(frozen=True)
+class RolloutShortestPath:
+    """Policy rollout shortest path, thesis section 4.4.3 (equations 4.5-4.7), Algorithm 4.1
+    as the base policy.
+
+    Attributes
+    ----------
+    step, heading_step_deg, margin, variable_last_step, step_test
+        As in :class:`HeuristicShortestPath`; the rollout's own heading options are every
+        ``heading_step_deg`` over the circle, its steps ``step`` except the last.
+    variant : {"best", "all"}
+        Rollout on the best heuristic path per pair (the thesis's choice) or on every
+        heuristic branch (:mod:`hmpc.planning.rollout`).  The third variant, rollout on the
+        assigned paths only, is a planner setting (:func:`build_planner`).
+    fortified : bool
+        Never return a path longer than the base policy's (:mod:`hmpc.planning.rollout`).
+    shortcut : bool
+        Shorten the finished paths by string pulling (not in the thesis; removes the
+        kinks, gives up the fixed steps).
+    """
+
+    step: float = 2000.0
+    heading_step_deg: float = 5.0
+    margin: float = 0.0
+    variable_last_step: bool = False
+    step_test: str = "segment"
+    variant: str = "best"
+    fortified: bool = True
+    shortcut: bool = False
+
+    def __post_init__(self) -> None:
+        if self.variant not in ("best", "all"):
+            raise ValueError(f"rollout variant must be 'best' or 'all', got {self.variant!r}")
+
+    def pairs(self, starts: FloatArray, targets: FloatArray, zones: Zones) -> list[RolloutResult]:
+        """Rollout results for start-target pairs ``(P, 2)``, all in lock step."""
+        fn = rollout_paths if self.variant == "best" else rollout_all_branches
+        return fn(
+            starts, targets, zones, self.step, self.heading_step_deg, self.margin,
+            variable_last_step=self.variable_last_step, step_test=self.step_test,
+            fortified=self.fortified, shortcut=self.shortcut,
+        )
+
+    def __call__(
+        self, start: FloatArray, target: FloatArray, zones: Zones
+    ) -> tuple[FloatArray | None, float]:
+        """Rollout path and its length (m); (None, inf) if the base policy finds none."""
+        r = self.pairs(np.asarray(start, float)[None], np.asarray(target, float)[None], zones)[0]
+        return r.path, r.length
+
+    def matrix(
+        self, starts: FloatArray, targets: FloatArray, zones: Zones
+    ) -> tuple[list[list[FloatArray | None]], FloatArray]:
+        """Rollout for every UAV-target combination, all in lock step."""
+        u = np.asarray(starts, dtype=float).reshape(-1, 2)
+        t = np.asarray(targets, dtype=float).reshape(-1, 2)
+        res = self.pairs(np.repeat(u, len(t), axis=0), np.tile(t, (len(u), 1)), zones)
+        paths = [[res[i * len(t) + k].path for k in range(len(t))] for i in range(len(u))]
+        lengths = np.array([r.length for r in res], dtype=float).reshape(len(u), len(t))
+        return paths, lengths
+
+
+@dataclass(frozen=True)
+class ExactShortestPath:
+    """Exact shortest path: tangent visibility graph and Dijkstra (not in the thesis,
+    :mod:`hmpc.planning.exact`).
+
+    Paths are polylines whose arcs are drawn by circumscribed chords (never inside a zone);
+    lengths are the true lengths (arcs as arcs).  A target inside a zone is reached at the
+    nearest admissible point.
+
+    Attributes
+    ----------
+    step, heading_step_deg : float
+        Accepted for a uniform interface and ignored.
+    margin : float, m
+        Inflation of every zone.
     """
 
     step: float = 2000.0
@@ -83,25 +197,40 @@ class HeuristicShortestPath:
     def __call__(
         self, start: FloatArray, target: FloatArray, zones: Zones
     ) -> tuple[FloatArray | None, float]:
-        """Shortest Algorithm 4.1 path and its length (m); (None, inf) if unreachable."""
-        return shortest_heuristic_path(
-            start, target, zones, self.step, self.heading_step_deg, self.margin
-        )
+        """Shortest path and its true length (m); (None, inf) if unreachable."""
+        return ExactField(zone_graph(zones, self.margin), target).path(start)
 
     def matrix(
         self, starts: FloatArray, targets: FloatArray, zones: Zones
     ) -> tuple[list[list[FloatArray | None]], FloatArray]:
-        """Algorithm 4.1 for every UAV-target combination in one vectorized run."""
-        return shortest_heuristic_path_matrix(
-            starts, targets, zones, self.step, self.heading_step_deg, self.margin
-        )
+        """One Dijkstra per target, then every UAV's path to it."""
+        u = np.asarray(starts, dtype=float).reshape(-1, 2)
+        t = np.asarray(targets, dtype=float).reshape(-1, 2)
+        graph = zone_graph(zones, self.margin)
+        paths: list[list[FloatArray | None]] = [[None] * len(t) for _ in range(len(u))]
+        lengths = np.full((len(u), len(t)), np.inf)
+        for k, tk in enumerate(t):
+            field = ExactField(graph, tk)
+            for i, ui in enumerate(u):
+                paths[i][k], lengths[i, k] = field.path(ui)
+        return paths, lengths
 
 
 #: Shortest-path algorithms by name: factories taking the algorithm's parameters.
-SHORTEST_PATHS: dict[str, Callable[..., ShortestPath]] = {"heuristic": HeuristicShortestPath}
+SHORTEST_PATHS: dict[str, Callable[..., ShortestPath]] = {
+    "heuristic": HeuristicShortestPath,
+    "rollout": RolloutShortestPath,
+    "exact": ExactShortestPath,
+}
+
+#: Team assignments by name: ``(d, team_size) -> Assignment``.
+ASSIGNERS: dict[str, Callable[[ArrayLike, int], Assignment]] = {
+    "exhaustive": assign_teams,
+    "milp": assign_teams_milp,
+}
 
 
-def get_shortest_path(name: str, **params: float) -> ShortestPath:
+def get_shortest_path(name: str, **params: Any) -> ShortestPath:
     """The shortest-path algorithm registered as ``name``, built with ``params``.
 
     Raises
@@ -153,6 +282,13 @@ class Plan:
         """First leg (2, 2) m of UAV ``i``: start and end; NaN when the UAV is unassigned."""
         return self.legs[i]
 
+    @property
+    def unreachable(self) -> tuple[int, ...]:
+        """Targets that no UAV can reach (every d_ik infinite): reported, never assigned."""
+        if self.lengths.size == 0:
+            return ()
+        return tuple(int(k) for k in np.flatnonzero(~np.isfinite(self.lengths).any(axis=0)))
+
 
 def _all_paths(
     uavs: FloatArray, targets: FloatArray, zones: Zones, shortest_path: ShortestPath
@@ -178,6 +314,8 @@ def make_plan(
     zones: Zones,
     shortest_path: ShortestPath,
     team_size: int = 2,
+    assign: Callable[[ArrayLike, int], Assignment] = assign_teams,
+    refine: ShortestPath | None = None,
 ) -> Plan:
     """One planner step: shortest paths, team assignment, paths and first legs.
 
@@ -195,6 +333,12 @@ def make_plan(
         Shortest-path algorithm (see :func:`get_shortest_path`).
     team_size : int
         UAVs per target team (thesis: 2).
+    assign : callable
+        ``(d, team_size) -> Assignment`` (:data:`ASSIGNERS`; default exhaustive, 4.4.1).
+    refine : ShortestPath, optional
+        Recompute only the assigned UAVs' paths with this algorithm after the assignment
+        (thesis section 4.4.3's "rollout just on the paths of the final assignments"); their
+        lengths in ``lengths`` and ``cost`` are the refined ones.
 
     Returns
     -------
@@ -209,7 +353,10 @@ def make_plan(
         all_paths, lengths = _all_paths(uavs, targets, zones, shortest_path)
     else:
         all_paths, lengths = [[] for _ in range(n_u)], np.zeros((n_u, 0))
-    result = assign_teams(lengths, team_size)
+    result = assign(lengths, team_size)
+    cost = result.cost
+    if refine is not None:
+        cost = _refine(refine, uavs, targets, zones, result.target, all_paths, lengths)
     paths: list[FloatArray | None] = [None] * n_u
     legs = np.full((n_u, 2, 2), np.nan)
     for i in np.flatnonzero(result.target >= 0):
@@ -227,7 +374,33 @@ def make_plan(
         lengths=lengths,
         paths=tuple(paths),
         legs=legs,
-        cost=result.cost,
+        cost=cost,
+    )
+
+
+def _refine(
+    refine: ShortestPath,
+    uavs: FloatArray,
+    targets: FloatArray,
+    zones: Zones,
+    target: IntArray,
+    all_paths: list[list[FloatArray | None]],
+    lengths: FloatArray,
+) -> float:
+    """Replace the assigned pairs' paths and lengths (in place) by ``refine``'s; new cost."""
+    idx = np.flatnonzero(target >= 0)
+    if len(idx):
+        if isinstance(refine, RolloutShortestPath):  # all pairs in lock step
+            res = refine.pairs(uavs[idx], targets[target[idx]], zones)
+            new = [(r.path, r.length) for r in res]
+        else:
+            new = [refine(uavs[i], targets[target[i]], zones) for i in idx]
+        for i, (path, length) in zip(idx, new, strict=True):
+            if path is not None and length <= lengths[i, target[i]]:
+                all_paths[i][target[i]] = path
+                lengths[i, target[i]] = length
+    return sum(
+        float(lengths[target == k, k].max()) for k in range(lengths.shape[1]) if (target == k).any()
     )
 
 
@@ -235,21 +408,49 @@ def make_plan(
 PlannerFn = Callable[[float, ArrayLike, ArrayLike, Zones], Plan]
 
 
-def build_planner(cfg: PlannerConfig) -> PlannerFn:
+def build_planner(cfg: PlannerConfig, shortcut: bool = False) -> PlannerFn:
     """The planner step configured by a scenario's ``[planner]`` table.
+
+    ``name``: heuristic (Algorithm 4.1), rollout (section 4.4.3; ``rollout_variant`` best,
+    all, or assigned: heuristic lengths for the assignment, then rollout on the assigned
+    paths), exact (tangent visibility graph).  ``variable_last_step`` applies to the
+    heuristic and to the rollout's base policy (the exact planner has no steps).
+    ``assignment``: exhaustive (section 4.4.1) or milp.  ``shortcut`` (not a scenario
+    field) shortens the rollout's paths by string pulling (:func:`hmpc.planning.rollout.
+    shortcut_path`).
 
     Raises
     ------
     ValueError
-        For a planner or option not implemented (the message says which).
+        For an unknown planner, variant or assignment (the message says which).
     """
-    if cfg.name != "heuristic" or cfg.assignment != "exhaustive":
+    common = {"step": cfg.step_m, "heading_step_deg": cfg.heading_step_deg}
+    refine: ShortestPath | None = None
+    if cfg.name == "heuristic":
+        sp = get_shortest_path("heuristic", **common, variable_last_step=cfg.variable_last_step)
+    elif cfg.name == "rollout":
+        if cfg.rollout_variant not in ("best", "all", "assigned"):
+            raise ValueError(f"unknown rollout_variant {cfg.rollout_variant!r}")
+        vls = {"variable_last_step": cfg.variable_last_step}
+        if cfg.rollout_variant == "assigned":
+            sp = get_shortest_path("heuristic", **common, **vls)
+            refine = get_shortest_path("rollout", **common, **vls, variant="best",
+                                       shortcut=shortcut)
+        else:
+            sp = get_shortest_path("rollout", **common, **vls, variant=cfg.rollout_variant,
+                                   shortcut=shortcut)
+    else:
+        sp = get_shortest_path(cfg.name, **common)
+    try:
+        assign = ASSIGNERS[cfg.assignment]
+    except KeyError:
         raise ValueError(
-            f"planner {cfg.name!r} with assignment {cfg.assignment!r} is not implemented yet"
-        )
-    sp = get_shortest_path(cfg.name, step=cfg.step_m, heading_step_deg=cfg.heading_step_deg)
+            f"unknown assignment {cfg.assignment!r}; known: {', '.join(sorted(ASSIGNERS))}"
+        ) from None
+    team_size = cfg.team_size
 
     def step(time: float, uavs: ArrayLike, targets: ArrayLike, zones: Zones) -> Plan:
-        return make_plan(time, uavs, targets, zones, sp, team_size=cfg.team_size)
+        return make_plan(time, uavs, targets, zones, sp, team_size=team_size, assign=assign,
+                         refine=refine)
 
     return step
