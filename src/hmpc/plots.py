@@ -29,6 +29,20 @@ def draw_zones(ax: plt.Axes, zones: Zones) -> None:
         ax.add_patch(PolygonPatch(poly / 1e3, closed=True, **_ZONE_STYLE))
 
 
+def save_map(fig: plt.Figure, ax: plt.Axes, path: Path, title: str) -> None:
+    """Finish a plan-view figure (equal axes in km, grid, legend) and write it to ``path``."""
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (km)")
+    ax.set_ylabel("y (km)")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def plot_trajectories(path: Path, rec: Recording, zones: Zones, title: str) -> None:
     """UAV and emitter trajectories (km) with the no-fly zones; circles mark the ends."""
     fig, ax = plt.subplots(figsize=(7, 7))
@@ -47,15 +61,7 @@ def plot_trajectories(path: Path, rec: Recording, zones: Zones, title: str) -> N
         ax.plot(x, y, "k-", lw=2)
         ax.plot(x[-1], y[-1], "k^", ms=7)
         ax.annotate(f"E{eid}", (x[-1], y[-1]), textcoords="offset points", xytext=(5, 5))
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (km)")
-    ax.set_ylabel("y (km)")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_map(fig, ax, path, title)
 
 
 def plot_errors(path: Path, curves: dict[int, ErrorCurve], threshold: float, title: str) -> None:
@@ -103,15 +109,7 @@ def plot_terminal(path: Path, rec: Recording, zones: Zones, emitter_id: int, sta
     pad = 0.5
     ax.set_xlim(allx.min() - pad, allx.max() + pad)
     ax.set_ylim(ally.min() - pad, ally.max() + pad)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (km)")
-    ax.set_ylabel("y (km)")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_map(fig, ax, path, title)
 
 
 def plot_pair_geometry(path: Path, geometry: dict[int, PairGeometry], min_range: float,

@@ -15,7 +15,7 @@ import numpy as np  # noqa: E402
 from numpy.typing import NDArray  # noqa: E402
 
 from hmpc.geometry import Zones  # noqa: E402
-from hmpc.plots import draw_zones  # noqa: E402
+from hmpc.plots import draw_zones, save_map  # noqa: E402
 
 
 def plot_plan(
@@ -60,13 +60,4 @@ def plot_plan(
         ax.plot(t[0] / 1e3, t[1] / 1e3, "k^", ms=8)
         ax.annotate(target_labels[k], (t[0] / 1e3, t[1] / 1e3), textcoords="offset points",
                     xytext=(5, 5))
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (km)")
-    ax.set_ylabel("y (km)")
-    ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_map(fig, ax, path, title)
