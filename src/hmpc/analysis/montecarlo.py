@@ -1,0 +1,507 @@
+"""Monte Carlo campaigns on Dask: run every (scenario, variant, seed), keep every result.
+
+Execution
+---------
+The driver resolves the campaign (:mod:`hmpc.analysis.campaign`), lists the runs already in
+the output directory, and submits the others to a Dask cluster: an embedded
+``distributed.LocalCluster`` (one single-threaded worker process per core) by default, or an
+existing cluster given by its scheduler address.  Both go through the same code path.  Each
+worker runs :func:`run_one` and *returns* its result; the driver writes it.  The driver
+writes because then the workers need no access to the output directory (a cluster's
+machines rarely share a file system with the laptop that started the campaign), there is a
+single writer, and a result is a few kilobytes.
+
+Storage (the output directory ``DIR``)
+-------------------------------------
+- ``DIR/summary/<run_id>.parquet``: one row per run: the configuration (campaign, scenario,
+  variant, seed, overrides), ``status`` (``ok`` or ``error``), ``error`` and ``traceback``,
+  and every ``summary.json`` figure flattened (``emitter_1.time_to_localize_s``,
+  ``uav_3.path_length_m``, ...), plus run-level aggregates (:func:`flatten_summary`).
+- ``DIR/curves/<run_id>.parquet``: ``run_id, emitter, t, error_m``: each emitter's true
+  position error on a fixed grid (``campaign.curve_interval_s``), NaN before its track
+  exists.
+- ``DIR/campaign.json`` (the resolved campaign and its run ids), ``DIR/campaign.toml`` (the
+  spec as given), ``DIR/scenarios/<scenario>__<variant>.json`` (resolved scenarios:
+  ``hmpc run FILE --seed N`` repeats one run exactly), ``DIR/commands.log``.
+
+Each file is written to a temporary name, flushed to disk and renamed (``os.replace``), the
+curve file before the row: a run is done exactly when its summary file exists.  A killed
+sweep therefore loses at most the runs in flight and never leaves a half-written file that
+counts; running it again skips every run id already present.  A run that raises is recorded
+with ``status = "error"`` and does not stop the campaign (``retry_failed`` runs it again).
+A lock file keeps two sweeps from writing one directory at once.
+
+Common random numbers: :func:`hmpc.simulation.simulate` splits each run's seed into streams
+per subsystem and per emitter or UAV-emitter pair, so variants that share a seed share the
+emitters' motion, the beams' phases and the measurement-noise streams.  Each row carries
+``emitter_truth_digest``, a hash of the emitters' truth trajectories, so this can be checked.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import logging
+import os
+import signal
+import sys
+import time
+import traceback
+import uuid
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from hashlib import sha256
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+import hmpc
+from hmpc.analysis.campaign import Campaign, RunTask
+from hmpc.scenario import ScenarioError
+
+#: Row columns that differ between identical runs (timings, where it ran).
+NONDETERMINISTIC_COLUMNS = ("wall_time_s", "worker", "worker_pid", "finished_utc")
+_STRING_COLUMNS = {"error", "traceback", "planner", "controller", "dynamics", "worker"}
+SUMMARY_DIR = "summary"
+CURVES_DIR = "curves"
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What a worker sends back for one run.
+
+    Attributes
+    ----------
+    run_id : str
+    status : str
+        ``"ok"``, ``"error"`` or ``"interrupted"`` (never written).
+    row : dict
+        The summary row (:func:`flatten_summary` plus configuration columns).
+    curves : dict of arrays
+        ``emitter`` (int), ``t`` (s), ``error_m`` (m), all (K,); empty for a failed run.
+    """
+
+    run_id: str
+    status: str
+    row: dict[str, Any]
+    curves: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def _config_row(task: RunTask) -> dict[str, Any]:
+    return {
+        "run_id": task.run_id,
+        "campaign": task.campaign,
+        "scenario": task.scenario,
+        "variant": task.variant,
+        "seed": task.seed,
+        "overrides": json.dumps(task.overrides, sort_keys=True),
+        "duration_s": float(task.scenario_json["duration_s"]),
+    }
+
+
+def _where() -> tuple[str, int]:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address), os.getpid()
+    except (ImportError, ValueError):
+        return "local", os.getpid()
+
+
+def _nanmean(values: list[float | None]) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.mean(v)) if v else None
+
+
+def flatten_summary(summary: dict[str, Any]) -> dict[str, Any]:
+    """A ``summary.json`` as one flat row, with run-level aggregates.
+
+    Per emitter ``emitter_<id>.<field>``, per UAV ``uav_<id>.<field>``; ``trapped_uavs`` as
+    a JSON list.  Aggregates: ``localized_all`` (every emitter localized),
+    ``time_to_localize_all_s`` (the last emitter's time to localize; None unless every
+    emitter is localized), ``final_error_mean_m`` and ``rms_error_last_300s_mean_m`` (means
+    over emitters), ``path_length_total_m`` (sum over UAVs), ``n_trapped_uavs``.
+    """
+    row: dict[str, Any] = {}
+    for key, value in summary.items():
+        if key in ("emitters", "uavs", "trapped_uavs", "scenario", "seed"):
+            continue
+        row[key] = value
+    for e in summary["emitters"]:
+        for k, v in e.items():
+            if k != "id":
+                row[f"emitter_{e['id']}.{k}"] = v
+    for u in summary["uavs"]:
+        for k, v in u.items():
+            if k != "id":
+                row[f"uav_{u['id']}.{k}"] = v
+    ttl = [e["time_to_localize_s"] for e in summary["emitters"]]
+    row["trapped_uavs"] = json.dumps(summary["trapped_uavs"])
+    row["n_trapped_uavs"] = len(summary["trapped_uavs"])
+    row["localized_all"] = all(t is not None for t in ttl)
+    done = [t for t in ttl if t is not None]
+    row["time_to_localize_all_s"] = max(done) if row["localized_all"] and done else None
+    row["final_error_mean_m"] = _nanmean([e["final_error_m"] for e in summary["emitters"]])
+    row["rms_error_last_300s_mean_m"] = _nanmean(
+        [e["rms_error_last_300s_m"] for e in summary["emitters"]]
+    )
+    row["path_length_total_m"] = float(sum(u["path_length_m"] for u in summary["uavs"]))
+    return row
+
+
+def resample_curve(t: np.ndarray, error: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """The error at each grid time: the latest sample at or before it; NaN before the first.
+
+    Parameters
+    ----------
+    t : (N,) float array, s
+        Sample times, increasing.
+    error : (N,) float array, m
+        The error at ``t``.
+    grid : (K,) float array, s
+        The times to resample at.
+
+    Returns
+    -------
+    (K,) float array, m
+    """
+    idx = np.searchsorted(t, grid + 1e-9, side="right") - 1
+    out = np.full(len(grid), np.nan)
+    ok = idx >= 0
+    out[ok] = error[idx[ok]]
+    return out
+
+
+def run_one(task: RunTask) -> RunOutcome:
+    """Simulate one run of a campaign and summarize it (executed on a Dask worker).
+
+    Never raises for a failing run: the exception is returned as ``status = "error"``.
+    """
+    from hmpc.metrics import error_curves, summarize
+    from hmpc.scenario import parse_scenario
+    from hmpc.simulation import simulate
+
+    row = _config_row(task)
+    row["worker"], row["worker_pid"] = _where()
+    row["hmpc_version"] = hmpc.__version__
+    try:
+        scn = parse_scenario(task.scenario_json, source=f"{task.scenario}/{task.variant}")
+        result = simulate(scn)
+        rec = result.recording
+        summary = summarize(
+            rec, scenario=scn.name, seed=scn.seed,
+            planner=scn.planner.name if scn.controller.name == "hierarchical" else "none",
+            controller=scn.controller.name, dynamics=scn.dynamics.model,
+            sim_time_s=result.sim_time_s, wall_time_s=result.wall_time_s,
+            localize_threshold_m=scn.localize_threshold_m, zones=scn.zones(),
+        )
+        if result.interrupted:
+            # A worker interrupted by Ctrl-C: a truncated run must never count as done.
+            return RunOutcome(task.run_id, "interrupted", row)
+        grid = np.arange(0.0, scn.duration_s + 1e-9, task.curve_interval_s)
+        ids, ts, errs = [], [], []
+        for eid, c in error_curves(rec).items():
+            ids.append(np.full(len(grid), eid, dtype=np.int64))
+            ts.append(grid)
+            errs.append(resample_curve(c.t, c.error, grid))
+        curves = {"emitter": np.concatenate(ids), "t": np.concatenate(ts),
+                  "error_m": np.concatenate(errs)}
+        digest = sha256(np.ascontiguousarray(result.trajectories.positions).tobytes())
+        row.update(status="ok", error=None, traceback=None)
+        row.update(flatten_summary(summary))
+        row["emitter_truth_digest"] = digest.hexdigest()[:16]
+        return RunOutcome(task.run_id, "ok", row, curves)
+    except Exception as err:  # noqa: BLE001 - every failure is recorded, none stops a campaign
+        row.update(status="error", error=f"{type(err).__name__}: {err}",
+                   traceback=traceback.format_exc())
+        return RunOutcome(task.run_id, "error", row)
+
+
+def failed_outcome(task: RunTask, err: BaseException) -> RunOutcome:
+    """The outcome of a run whose worker could not return one (e.g. it died)."""
+    row = _config_row(task)
+    row.update(worker="?", worker_pid=-1, hmpc_version=hmpc.__version__, status="error",
+               error=f"{type(err).__name__}: {err}", traceback="".join(
+                   traceback.format_exception(err)))
+    return RunOutcome(task.run_id, "error", row)
+
+
+# -- storage ------------------------------------------------------------------------------
+
+def _pa_type(name: str, value: Any) -> pa.DataType:
+    if isinstance(value, bool):
+        return pa.bool_()
+    if isinstance(value, int):
+        return pa.int64()
+    if isinstance(value, str) or name in _STRING_COLUMNS:
+        return pa.string()
+    if name.endswith("final_assignment"):
+        return pa.int64()
+    return pa.float64()
+
+
+def row_table(row: dict[str, Any]) -> pa.Table:
+    """One summary row as a one-row Arrow table (None: null of the column's type)."""
+    return pa.table({k: pa.array([v], type=_pa_type(k, v)) for k, v in row.items()})
+
+
+def _write_atomic(table: pa.Table, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as f:
+        pq.write_table(table, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+class ResultStore:
+    """The Parquet datasets of one campaign directory (see the module docstring)."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        self.summary_dir = self.root / SUMMARY_DIR
+        self.curves_dir = self.root / CURVES_DIR
+
+    def prepare(self) -> None:
+        """Create the directories; raise :class:`ScenarioError` if that is impossible."""
+        try:
+            for d in (self.summary_dir, self.curves_dir, self.root / "scenarios"):
+                d.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise ScenarioError(f"--out: cannot create {self.root} ({err})") from None
+
+    @contextlib.contextmanager
+    def lock(self) -> Iterator[None]:
+        """Hold the directory's lock (released even if the process is killed)."""
+        with open(self.root / ".lock", "w") as f:
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise ScenarioError(
+                    f"--out: another sweep is writing {self.root}"
+                ) from None
+            for stale in (*self.summary_dir.glob(".*.tmp"), *self.curves_dir.glob(".*.tmp")):
+                stale.unlink(missing_ok=True)
+            yield
+
+    def completed(self) -> dict[str, str]:
+        """Status (``ok``/``error``) of every run id written."""
+        out = {}
+        for p in self.summary_dir.glob("*.parquet"):
+            status = pq.read_table(p, columns=["status"]).column("status")[0].as_py()
+            out[p.stem] = str(status)
+        return out
+
+    def write(self, outcome: RunOutcome) -> None:
+        """Write one run: its curves (if any), then its row, each atomically."""
+        if outcome.curves:
+            c = outcome.curves
+            n = len(c["t"])
+            _write_atomic(pa.table({
+                "run_id": pa.array([outcome.run_id] * n, type=pa.string()),
+                "emitter": pa.array(c["emitter"], type=pa.int64()),
+                "t": pa.array(c["t"], type=pa.float64()),
+                "error_m": pa.array(c["error_m"], type=pa.float64()),
+            }), self.curves_dir / f"{outcome.run_id}.parquet")
+        row = {**outcome.row, "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+        _write_atomic(row_table(row), self.summary_dir / f"{outcome.run_id}.parquet")
+
+    def write_campaign(self, campaign: Campaign, command: str | None) -> None:
+        """campaign.json, campaign.toml, the resolved scenarios and the command log."""
+        meta = {
+            "name": campaign.name,
+            "description": campaign.spec.campaign.description,
+            "source": campaign.source,
+            "spec": campaign.spec.model_dump(mode="json"),
+            "baseline": campaign.spec.baseline,
+            "scenarios": campaign.scenario_names,
+            "variants": campaign.variant_names,
+            "seeds": campaign.spec.seed_list(),
+            "hmpc_version": hmpc.__version__,
+            "runs": [{"run_id": t.run_id, "scenario": t.scenario, "variant": t.variant,
+                      "seed": t.seed} for t in campaign.tasks],
+        }
+        _write_text(self.root / "campaign.json", json.dumps(meta, indent=1) + "\n")
+        if campaign.text:
+            _write_text(self.root / "campaign.toml", campaign.text)
+        for (s, v), scn in campaign.configs.items():
+            _write_text(self.root / "scenarios" / f"{s}__{v}.json",
+                        json.dumps(scn.model_dump(mode="json"), indent=2) + "\n")
+        if command:
+            with open(self.root / "commands.log", "a", encoding="utf-8") as f:
+                f.write(f"{time.strftime('%Y-%m-%dT%H:%M:%S')}\t{command}\n")
+
+
+def _write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def load_summary(root: Path, run_ids: list[str] | None = None) -> pa.Table:
+    """Every summary row of a campaign directory (one table; columns unioned).
+
+    Parameters
+    ----------
+    root : Path
+        The campaign directory.
+    run_ids : list of str, optional
+        Keep only these runs (e.g. those of the current spec).
+    """
+    paths = sorted((Path(root) / SUMMARY_DIR).glob("*.parquet"))
+    if run_ids is not None:
+        keep = set(run_ids)
+        paths = [p for p in paths if p.stem in keep]
+    if not paths:
+        return pa.table({"run_id": pa.array([], type=pa.string())})
+    tables = [pq.read_table(p) for p in paths]
+    table = pa.concat_tables(tables, promote_options="permissive")
+    return table.sort_by([("scenario", "ascending"), ("variant", "ascending"),
+                          ("seed", "ascending")])
+
+
+def load_curves(root: Path, run_ids: list[str]) -> pa.Table:
+    """The stored error curves of the given runs (``run_id, emitter, t, error_m``)."""
+    d = Path(root) / CURVES_DIR
+    paths = [d / f"{r}.parquet" for r in run_ids if (d / f"{r}.parquet").exists()]
+    if not paths:
+        return pa.table({"run_id": pa.array([], pa.string()), "emitter": pa.array([], pa.int64()),
+                         "t": pa.array([], pa.float64()), "error_m": pa.array([], pa.float64())})
+    return pa.concat_tables([pq.read_table(p) for p in paths])
+
+
+# -- execution ----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What a sweep did: runs in the campaign, already done, run now, failed (in total)."""
+
+    total: int
+    skipped: int
+    ran: int
+    failed: int
+    wall_s: float
+    workers: int
+
+
+@contextlib.contextmanager
+def dask_client(workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
+    """A ``distributed.Client`` on an embedded or an existing cluster.
+
+    An embedded ``LocalCluster`` of ``workers`` single-threaded processes (default: one per
+    core), or, given ``scheduler``, a connection to that scheduler.
+    """
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as err:
+            raise ScenarioError(f"--scheduler: cannot connect to {scheduler} ({err})") from None
+        with client:
+            yield client
+        return
+    n = workers or os.cpu_count() or 1
+    # Worker processes start with SIGINT ignored (inherited), so Ctrl-C reaches only the
+    # driver, which then shuts the cluster down in order.
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                               dashboard_address=":0", silence_logs=logging.ERROR)
+    finally:
+        signal.signal(signal.SIGINT, old)
+    with cluster, Client(cluster) as client:
+        yield client
+
+
+def run_sweep(
+    campaign: Campaign,
+    out: Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client: Any = None,
+    retry_failed: bool = False,
+    progress: bool = True,
+    command: str | None = None,
+) -> SweepResult:
+    """Run every run of ``campaign`` not yet in ``out``.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        From :func:`hmpc.analysis.campaign.load_campaign`.
+    out : Path
+        The campaign directory (created if needed).
+    workers : int, optional
+        Worker processes of the embedded LocalCluster (default: one per core).
+    scheduler : str, optional
+        Address of an existing Dask scheduler (its workers must have hmpc installed).
+    client : distributed.Client, optional
+        Use this client instead (it is not closed).
+    retry_failed : bool
+        Run again the runs recorded with ``status = "error"``.
+    progress : bool
+        Show a progress bar (runs done, failures, time left) on stderr.
+    command : str, optional
+        Appended to ``commands.log``.
+
+    KeyboardInterrupt propagates once the cluster is shut down; what was written stays.
+    """
+    t0 = time.perf_counter()
+    store = ResultStore(out)
+    store.prepare()
+    with store.lock():
+        store.write_campaign(campaign, command)
+        done = store.completed()
+        todo = [t for t in campaign.tasks
+                if t.run_id not in done or (retry_failed and done[t.run_id] == "error")]
+        skipped = len(campaign.tasks) - len(todo)
+        n_workers = 0
+        if todo:
+            ctx = contextlib.nullcontext(client) if client is not None else dask_client(
+                workers, scheduler)
+            with ctx as c:
+                n_workers = len(c.nthreads())
+                _execute(c, todo, store, campaign.name, skipped, progress)
+        status = store.completed()
+        failed = sum(1 for t in campaign.tasks if status.get(t.run_id) == "error")
+    return SweepResult(total=len(campaign.tasks), skipped=skipped, ran=len(todo), failed=failed,
+                       wall_s=time.perf_counter() - t0, workers=n_workers)
+
+
+def _execute(client: Any, todo: list[RunTask], store: ResultStore, name: str, skipped: int,
+             progress: bool) -> None:
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    nonce = uuid.uuid4().hex[:8]
+    pending = {}
+    for t in todo:
+        fut = client.submit(run_one, t, key=f"hmpc-run-{t.run_id}-{nonce}", pure=False)
+        pending[fut.key] = (fut, t)
+    n_failed = 0
+    bar = tqdm(total=len(todo), unit="run", desc=f"{name} ({skipped} done before)",
+               file=sys.stderr, disable=not progress, dynamic_ncols=True)
+    try:
+        bar.set_postfix_str("failed 0")
+        for fut in as_completed([f for f, _ in pending.values()]):
+            _, task = pending.pop(fut.key)
+            try:
+                outcome = fut.result()
+            except Exception as err:  # noqa: BLE001 - a dead worker: record, keep going
+                outcome = failed_outcome(task, err)
+            if outcome.status == "interrupted":
+                continue
+            store.write(outcome)
+            n_failed += outcome.status == "error"
+            bar.set_postfix_str(f"failed {n_failed}", refresh=False)
+            bar.update(1)
+    finally:
+        bar.close()
+        if pending:
+            client.cancel([f for f, _ in pending.values()])
