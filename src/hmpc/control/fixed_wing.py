@@ -138,6 +138,7 @@ def decide_fixed_wing(
     deviation = np.broadcast_to(np.abs(dyn.accelerations)[None, :], ok.shape)
     n_u = len(state.pos)
     cost = np.empty(ok.shape)
+    choice = np.empty(n_u, dtype=np.int64)
     if extrapolate:
         sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
         for i in range(n_u):
@@ -145,13 +146,14 @@ def decide_fixed_wing(
             opts = OptionSet(q=q[rows], v=v[rows], deviation=deviation[rows], admissible=ok[rows])
             cost[i] = evaluate_options(rows, opts, sensor_pos, targets, assignment, legs,
                                        dyn.cruise_speed, sensor, params)[0]
-            sensor_pos[i] = q[i, _pick(cost[i], q[i], zones)]
+            choice[i] = _pick(cost[i], q[i], zones)
+            sensor_pos[i] = q[i, choice[i]]
     else:
         rows = np.arange(n_u)
         opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
         cost = evaluate_options(rows, opts, state.pos, targets, assignment, legs,
                                 dyn.cruise_speed, sensor, params)
-    choice = np.array([_pick(cost[i], q[i], zones) for i in range(n_u)], dtype=np.int64)
+        choice[:] = [_pick(cost[i], q[i], zones) for i in range(n_u)]
     return FixedWingDecision(
         accel=dyn.accelerations[choice], choice=choice, cost=cost, admissible=ok
     )

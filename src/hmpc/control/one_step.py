@@ -317,19 +317,20 @@ def decide(
     zone-admissible option farthest from the nearest estimated target is taken, so the
     minimum-range rule degrades gracefully and no-fly zones stay inviolable.
     """
-    cost = option_costs(
-        state, opts, targets, assignment, legs, cruise_speed, zones, sensor, params
+    option_set = idealized_options(state, opts, zones, params)
+    cost = evaluate_options(
+        np.arange(len(state.pos)), option_set, state.pos, targets, assignment, legs,
+        cruise_speed, sensor, params,
     )
     choice = np.argmin(cost, axis=1)
     stuck = ~np.isfinite(cost[np.arange(len(choice)), choice])
     if np.any(stuck):
-        q = state.pos[:, None, :] + opts.vel * params.horizon
-        free = ~segments_intersect(zones, state.pos[:, None, :], q, params.nfz_margin)
+        q = option_set.q
         if len(targets.pos):
             d = np.linalg.norm(targets.pos[None, None] - q[:, :, None], axis=-1).min(axis=-1)
         else:
             d = np.zeros(q.shape[:2])
-        fallback = np.argmax(np.where(free, d, -np.inf), axis=1)
+        fallback = np.argmax(np.where(option_set.admissible, d, -np.inf), axis=1)
         choice = np.where(stuck, fallback, choice)
     idx = np.arange(len(choice))
     return Decision(
