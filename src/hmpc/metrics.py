@@ -40,16 +40,23 @@ def error_curves(rec: Recording) -> dict[int, ErrorCurve]:
     for eid in np.unique(emi["emitter"]):
         sel = sample & (trk["emitter"] == eid)
         tt = trk["t"][sel]
-        truth_sel = emi["emitter"] == eid
-        t_truth = emi["t"][truth_sel]
-        # Truth rows exist at every sample time; match by time.
-        idx = np.searchsorted(t_truth, tt)
-        idx = np.clip(idx, 0, len(t_truth) - 1)
-        ok = np.isclose(t_truth[idx], tt, rtol=0, atol=1e-9)
-        ex = trk["x"][sel][ok] - emi["x"][truth_sel][idx[ok]]
-        ey = trk["y"][sel][ok] - emi["y"][truth_sel][idx[ok]]
+        truth, ok = _truth_at(emi, int(eid), tt)
+        ex = trk["x"][sel][ok] - truth[ok, 0]
+        ey = trk["y"][sel][ok] - truth[ok, 1]
         out[int(eid)] = ErrorCurve(t=tt[ok], error=np.hypot(ex, ey))
     return out
+
+
+def _truth_at(emitters: Columns, eid: int, t: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Recorded truth (N, 2) of emitter ``eid`` at times ``t``, and where a row matches exactly.
+
+    Truth rows exist at every sample time, so a sample time finds its own row.
+    """
+    sel = emitters["emitter"] == eid
+    te = emitters["t"][sel]
+    idx = np.clip(np.searchsorted(te, t), 0, len(te) - 1)
+    pos = np.stack([emitters["x"][sel][idx], emitters["y"][sel][idx]], axis=-1)
+    return pos, np.asarray(np.isclose(te[idx], t, rtol=0, atol=1e-9))
 
 
 def time_to_localize(curve: ErrorCurve, threshold: float) -> float | None:
@@ -87,14 +94,7 @@ def path_length(uavs: Columns, uid: int) -> float:
 def emitter_positions_at(emitters: Columns, t: FloatArray) -> FloatArray:
     """Truth (E, N, 2) of every emitter at sample times ``t`` (which are recorded times)."""
     ids = np.unique(emitters["emitter"])
-    out = np.empty((len(ids), len(t), 2))
-    for k, eid in enumerate(ids):
-        sel = emitters["emitter"] == eid
-        te = emitters["t"][sel]
-        idx = np.clip(np.searchsorted(te, t), 0, len(te) - 1)
-        out[k, :, 0] = emitters["x"][sel][idx]
-        out[k, :, 1] = emitters["y"][sel][idx]
-    return out
+    return np.stack([_truth_at(emitters, int(eid), t)[0] for eid in ids]).reshape(-1, len(t), 2)
 
 
 def min_emitter_range(rec: Recording, uid: int) -> float:
@@ -213,9 +213,7 @@ class PairGeometry:
 
 def pair_geometry(rec: Recording, emitter_id: int) -> PairGeometry:
     """Ranges and subtended angle of the pair assigned to ``emitter_id`` at each sample."""
-    u, e = rec.uavs, rec.emitters
-    sel_e = e["emitter"] == emitter_id
-    te, ex, ey = e["t"][sel_e], e["x"][sel_e], e["y"][sel_e]
+    u = rec.uavs
     sel = u["assigned_emitter"] == emitter_id
     t, uid, x, y = u["t"][sel], u["uav"][sel], u["x"][sel], u["y"][sel]
     times, counts = np.unique(t, return_counts=True)
@@ -224,8 +222,7 @@ def pair_geometry(rec: Recording, emitter_id: int) -> PairGeometry:
     t, uid, x, y = t[rows], uid[rows], x[rows], y[rows]
     order = np.lexsort((uid, t))
     t, uid, x, y = t[order], uid[order], x[order], y[order]
-    idx = np.clip(np.searchsorted(te, keep), 0, len(te) - 1)
-    ep = np.stack([ex[idx], ey[idx]], axis=-1)  # (N, 2)
+    ep, _ = _truth_at(rec.emitters, emitter_id, keep)  # (N, 2)
     d = np.stack([x, y], axis=-1).reshape(-1, 2, 2) - ep[:, None, :]
     r = np.linalg.norm(d, axis=-1)
     cosang = np.sum(d[:, 0] * d[:, 1], axis=-1) / np.maximum(r[:, 0] * r[:, 1], 1e-9)
