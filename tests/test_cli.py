@@ -94,3 +94,153 @@ def test_another_process_gives_identical_tables(
         assert pq.read_table(here / f"{name}.parquet").equals(
             pq.read_table(there / f"{name}.parquet")
         )
+
+
+# ---------------------------------------------------------------- output directories
+
+
+def _siblings(out: Path) -> list[str]:
+    """Names beside ``out`` other than the scenario file (leftover temporary folders)."""
+    return sorted(p.name for p in out.parent.iterdir() if p.name != "scn.json")
+
+
+def test_existing_non_empty_out_refused_without_force(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any], capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "o"
+    (out / "plots").mkdir(parents=True)
+    (out / "plots" / "terminal.png").write_bytes(b"old")
+    assert _run([str(write_json(minimal)), "--out", str(out), "--duration", "10"]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "not empty" in err and "--force" in err
+    assert (out / "plots" / "terminal.png").read_bytes() == b"old"  # untouched
+    assert _siblings(out) == ["o"]
+
+
+def test_force_replaces_out_whole(tmp_path: Path, write_json: Any,
+                                  minimal: dict[str, Any]) -> None:
+    out = tmp_path / "o"
+    (out / "plots").mkdir(parents=True)
+    (out / "plots" / "terminal.png").write_bytes(b"old")  # from an older run
+    (out / "notes.txt").write_text("stale")
+    assert _run([str(write_json(minimal)), "--out", str(out), "--duration", "10", "--no-plots",
+                 "--force"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        "detections.parquet", "emitters.parquet", "plots", "scenario.json", "summary.json",
+        "tracks.parquet", "uavs.parquet",
+    ]
+    assert list((out / "plots").iterdir()) == []
+    assert _siblings(out) == ["o"]
+
+
+def test_empty_out_accepted_and_file_refused(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any], capsys: pytest.CaptureFixture[str]
+) -> None:
+    src = str(write_json(minimal))
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert _run([src, "--out", str(empty), "--duration", "10", "--no-plots"]) == 0
+    assert (empty / "summary.json").exists()
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    assert _run([src, "--out", str(afile), "--duration", "10", "--no-plots", "--force"]) == 2
+    assert "exists and is not a directory" in capsys.readouterr().err
+    assert afile.read_text() == "x"
+
+
+def test_failure_while_writing_leaves_no_directory(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any], monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """An error after scenario.json was written: no DIR and no temporary folder remain."""
+    import hmpc.outputs
+
+    def broken(out: Path, rec: Any) -> None:
+        (out / "uavs.parquet").write_bytes(b"half")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(hmpc.outputs, "write_tables", broken)
+    out = tmp_path / "o"
+    assert _run([str(write_json(minimal)), "--out", str(out), "--duration", "10"]) == 1
+    err = capsys.readouterr().err
+    assert err.strip().splitlines()[-1] == ("hmpc: error: unexpected OSError: disk full "
+                                            "(--debug shows the traceback)")
+    assert "Traceback" not in err
+    assert _siblings(out) == []
+    # The same failure over an existing DIR with --force leaves the old DIR as it was.
+    out.mkdir()
+    (out / "keep.txt").write_text("old")
+    assert _run([str(write_json(minimal)), "--out", str(out), "--duration", "10",
+                 "--force"]) == 1
+    assert [p.name for p in out.iterdir()] == ["keep.txt"] and _siblings(out) == ["o"]
+
+
+# ---------------------------------------------------------------- unexpected errors
+
+
+def test_unexpected_error_is_one_line_exit_1(monkeypatch: pytest.MonkeyPatch,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    import hmpc.cli
+
+    def boom() -> int:
+        raise RuntimeError("boom\nsecond line")
+
+    monkeypatch.setattr(hmpc.cli, "_cmd_scenarios", boom)
+    assert main(["scenarios"]) == 1
+    err = capsys.readouterr().err
+    assert err == "hmpc: error: unexpected RuntimeError: boom (--debug shows the traceback)\n"
+    assert main(["--debug", "scenarios"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "RuntimeError: boom" in err
+
+
+def test_unexpected_error_in_a_subcommand_module(monkeypatch: pytest.MonkeyPatch,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    import hmpc.commands.plan
+
+    def boom(args: Any) -> int:
+        raise IndexError("index 0 is out of bounds")
+
+    monkeypatch.setattr(hmpc.commands.plan, "run", boom)
+    assert main(["plan", "thesis-4.4.4"]) == 1
+    err = capsys.readouterr().err
+    assert "unexpected IndexError: index 0 is out of bounds" in err and "Traceback" not in err
+
+
+def test_current_directory_never_replaced(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any], monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    src = str(write_json(minimal))
+    monkeypatch.chdir(tmp_path)
+    for out in (".", str(tmp_path.parent)):
+        assert _run([src, "--out", out, "--duration", "10", "--no-plots", "--force"]) == 2
+        assert "current directory or one of its parents" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scn.json"]
+
+
+def test_stability_refuses_a_non_empty_out_before_working(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "st"
+    out.mkdir()
+    (out / "figure_6_1.png").write_bytes(b"old")
+    assert main(["stability", "--out", str(out)]) == 2
+    assert "not empty; use --force" in capsys.readouterr().err
+    assert [p.name for p in out.iterdir()] == ["figure_6_1.png"]
+
+
+def test_run_warns_about_narrow_passages(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any], capsys: Any
+) -> None:
+    minimal["dynamics"] = {"model": "fixed-wing"}
+    minimal["no_fly_zones"] = [{"name": "twin", "circles": [
+        {"x": 5000.0, "y": 15000.0, "radius": 2000.0},
+        {"x": 8000.0, "y": 15000.0, "radius": 2000.0}]}]
+    out = tmp_path / "w"
+    assert _run([str(write_json(minimal)), "--out", str(out), "--duration", "30",
+                 "--no-plots"]) == 0
+    err = capsys.readouterr().err
+    assert "hmpc: warning: no_fly_zones: 2 concavities of no-fly zone 'twin'" in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["warnings"]) == 1 and "'twin'" in summary["warnings"][0]

@@ -158,6 +158,7 @@ def test_shortcut_removes_kinks_below_the_thesis(rollout_4_4_4):
     np.testing.assert_array_equal(shortcut_path(p, zones()), p[[0, 2]])
 
 
+@pytest.mark.slow
 def test_variable_last_step_with_polygons_stays_clear():
     """The kink remedy's partial step stops just short of a polygon zone (with a margin
     too); the rollout on polygons (the general base policy) stays clear."""

@@ -185,3 +185,148 @@ def test_cli_scenarios_lists_builtins(capsys: pytest.CaptureFixture[str]) -> Non
     assert main(["scenarios"]) == 0
     out = capsys.readouterr().out
     assert "thesis-4.6.1" in out and "thesis-4.4.4" in out
+
+
+def _set(data: dict[str, Any], path: tuple[Any, ...], value: Any) -> None:
+    target: Any = data
+    for p in path[:-1]:
+        target = target.setdefault(p, {}) if isinstance(p, str) else target[p]
+    target[path[-1]] = value
+
+
+NON_FINITE_FIELDS = [
+    ("uavs", 0, "x"),
+    ("uavs", 1, "y"),
+    ("uavs", 0, "heading_deg"),
+    ("uavs", 0, "speed"),
+    ("emitters", 0, "vx"),
+    ("emitters", 0, "y"),
+    ("emitters", 0, "accel_sigma"),
+    ("duration_s",),
+    ("record_interval_s",),
+    ("controller", "k_v"),
+    ("sensor", "detection_range_m"),
+    ("no_fly_zones", 0, "circles", 0, "radius"),
+]
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), float("-inf")])
+@pytest.mark.parametrize("path", NON_FINITE_FIELDS)
+def test_non_finite_rejected(minimal: dict[str, Any], path: tuple[Any, ...],
+                             value: float) -> None:
+    _set(minimal, path, value)
+    msg = _err(minimal)
+    assert f"{'.'.join(str(p) for p in path)}: Input should be a finite number" in msg
+
+
+@pytest.mark.parametrize(
+    ("mutate", "needle"),
+    [
+        (lambda d: _set(d, ("dynamics", "accelerations"), [0.0, float("nan")]),
+         "dynamics.accelerations.1: Input should be a finite number"),
+        (lambda d: d["no_fly_zones"].append(
+            {"name": "P", "polygons": [[[0, 9000], [10, 9000], [5, float("inf")]]]}),
+         "no_fly_zones.1.polygons.0.2.1: Input should be a finite number"),
+        (lambda d: d["emitters"][0].update(windows=[[0.0, float("nan")]]),
+         "emitters.0.windows.0.1: Input should be a finite number"),
+        (lambda d: d["emitters"][0].update(off_s=float("nan")),
+         "emitters.0: off_s: must be a finite"),
+        (lambda d: d["emitters"][0].update(on_s=float("inf")),
+         "emitters.0: on_s: must be a finite"),
+    ],
+)
+def test_non_finite_in_lists_and_shorthands(minimal: dict[str, Any], mutate: Any,
+                                            needle: str) -> None:
+    mutate(minimal)
+    assert needle in _err(minimal)
+
+
+def test_toml_inf_and_nan_literals(tmp_path: Path) -> None:
+    p = tmp_path / "s.toml"
+    p.write_text(
+        "duration_s = inf\n[[uavs]]\nid = 1\nx = nan\ny = 0\n"
+        "[[emitters]]\nid = 1\nx = 0\ny = 3e4\noff_s = nan\n"
+    )
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(p)
+    msg = str(info.value)
+    assert "duration_s: Input should be a finite number" in msg
+    assert "uavs.0.x: Input should be a finite number" in msg
+    assert "emitters.0: off_s: must be a finite number" in msg
+
+
+@pytest.mark.parametrize(
+    ("changes", "needles"),
+    [
+        ({"duration_s": 1e12}, ("recorder samples", "record_interval_s", "GiB")),
+        ({"truth_accel_interval_s": 1e-9}, ("emitter truth steps", "truth_accel_interval_s")),
+        ({"duration_s": 1e5, "record_interval_s": 1e-4},
+         ("1e+09 recorder samples", "lengthen record_interval_s")),
+        ({"controller": {"max_interval_s": 1e-6}}, ("controller.max_interval_s",)),
+        ({"dynamics": {"heading_increment_deg": 1e-6}},
+         ("heading options", "raise dynamics.heading_increment_deg")),
+    ],
+)
+def test_sizes_that_exhaust_memory_rejected(minimal: dict[str, Any], changes: dict[str, Any],
+                                            needles: tuple[str, ...]) -> None:
+    minimal.update(changes)
+    msg = _err(minimal)
+    assert "more than the 2 GiB limit" in msg
+    for n in needles:
+        assert n in msg
+
+
+def test_memory_estimate_accepts_long_realistic_runs(minimal: dict[str, Any]) -> None:
+    from hmpc.scenario import MAX_RUN_BYTES, memory_estimate
+
+    for n in builtin_names():
+        assert sum(b for b, *_ in memory_estimate(load_scenario(n))) < 50e6
+    minimal["duration_s"] = 86400.0  # a day, recorded every second
+    scn = parse_scenario(minimal)
+    assert sum(b for b, *_ in memory_estimate(scn)) < MAX_RUN_BYTES
+
+
+def test_duration_override_inf_rejected() -> None:
+    scn = load_scenario("thesis-4.6.1")
+    with pytest.raises(ScenarioError, match="duration_s: Input should be a finite number"):
+        scn.with_overrides(duration_s=float("inf"))
+
+
+@pytest.mark.parametrize(
+    ("mutate", "needle"),
+    [
+        (lambda d: _set(d, ("uavs", 0, "x"), float("nan")), "uavs.0.x"),
+        (lambda d: _set(d, ("uavs", 0, "heading_deg"), float("inf")), "uavs.0.heading_deg"),
+        (lambda d: _set(d, ("uavs", 1, "speed"), float("nan")), "uavs.1.speed"),
+        (lambda d: _set(d, ("emitters", 0, "vx"), float("inf")), "emitters.0.vx"),
+        (lambda d: _set(d, ("emitters", 0, "y"), float("nan")), "emitters.0.y"),
+        (lambda d: _set(d, ("dynamics", "accelerations"), [0.0, float("inf")]),
+         "dynamics.accelerations.1"),
+        (lambda d: _set(d, ("duration_s",), float("inf")), "duration_s"),
+        (lambda d: _set(d, ("duration_s",), 1e12), "duration_s"),
+        (lambda d: _set(d, ("truth_accel_interval_s",), 1e-9), "truth_accel_interval_s"),
+        (lambda d: d["emitters"][0].update(off_s=float("nan")), "off_s"),
+    ],
+)
+def test_cli_crash_list_exit_2_no_output(
+    write_json: Any, minimal: dict[str, Any], capsys: pytest.CaptureFixture[str], mutate: Any,
+    needle: str, tmp_path: Path,
+) -> None:
+    """Each input of issue 9's crash list: exit 2 naming the field, no traceback, no DIR."""
+    mutate(minimal)
+    out = tmp_path / "o"
+    code = main(["run", str(write_json(minimal)), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert needle in err and "Traceback" not in err
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["scn.json"]
+
+
+@pytest.mark.parametrize("value", ["inf", "nan", "-inf", "1e12"])
+def test_cli_duration_override_exit_2(capsys: pytest.CaptureFixture[str], tmp_path: Path,
+                                      value: str) -> None:
+    out = tmp_path / "o"
+    code = main(["run", "thesis-4.6.1", f"--duration={value}", "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and "duration_s" in err and "Traceback" not in err
+    assert not out.exists()

@@ -1,7 +1,9 @@
 """Command-line interface: ``hmpc run``, ``hmpc scenarios``, ``hmpc schema``.
 
-Bad input (scenario or arguments) ends with exit code 2 and a message naming the field and
-what is wrong; ``--debug`` shows the traceback instead.
+Exit codes: 0 done; 1 an unexpected error (one line; ``--debug`` shows the traceback);
+2 bad input (scenario, arguments, an output directory that cannot be used), with a message
+naming the field and what is wrong; 130 stopped by SIGINT (Ctrl-C), 143 by SIGTERM.  An
+interrupted ``hmpc run`` still writes its outputs, with ``"interrupted": true``.
 """
 
 from __future__ import annotations
@@ -9,10 +11,14 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import json
+import signal
 import sys
+import threading
 import traceback
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from hmpc.scenario import (
@@ -24,7 +30,15 @@ from hmpc.scenario import (
     schema,
 )
 
+EXIT_ERROR = 1
 EXIT_USAGE = 2
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised the way Ctrl-C raises KeyboardInterrupt.
+
+    A simulation therefore stops (and writes what it has) the same way on either.
+    """
 
 
 class _Parser(argparse.ArgumentParser):
@@ -39,11 +53,21 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="hmpc", description=__doc__.splitlines()[0] if __doc__ else None)
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    r = sub.add_parser("run", help="run one scenario and write its outputs")
+    r = sub.add_parser(
+        "run", help="run one scenario and write its outputs",
+        epilog=("exit codes: 0 done; 1 unexpected error; 2 bad scenario, argument or --out; "
+                "130 stopped by SIGINT (Ctrl-C), 143 by SIGTERM: the outputs so far are "
+                "written, with \"interrupted\": true in summary.json"),
+    )
     r.add_argument("scenario", nargs="?", default=None,
                    help=f"a scenario file or built-in name (default: {DEFAULT_SCENARIO})")
-    r.add_argument("--out", type=Path, default=None,
-                   help="output directory (default: runs/<scenario>-<timestamp>)")
+    r.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output directory (default: runs/<scenario>-<timestamp>); written "
+                        "in a temporary folder beside it and renamed at the end, so it is "
+                        "never half-written; an existing non-empty DIR is refused (exit 2) "
+                        "unless --force")
+    r.add_argument("--force", action="store_true",
+                   help="replace an existing --out directory whole (no older file survives)")
     r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     r.add_argument("--planner", default=None,
                    help="override planner.name (heuristic, rollout, exact)")
@@ -75,23 +99,68 @@ def _command_modules() -> list[Any]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit code."""
     args = build_parser().parse_args(argv)
+    from hmpc.outputs import OutputDirError
+
+    with _stop_signals() as received:
+        try:
+            if args.command == "scenarios":
+                return _cmd_scenarios()
+            if args.command == "schema":
+                print(json.dumps(schema(), indent=2))
+                return 0
+            if args.command == "run":
+                return _cmd_run(args, received)
+            return int(args.func(args))
+        except (ScenarioError, OutputDirError) as err:
+            if args.debug:
+                traceback.print_exc()
+            print(f"hmpc: error: {err}", file=sys.stderr)
+            return EXIT_USAGE
+        except KeyboardInterrupt:
+            print("hmpc: interrupted", file=sys.stderr)
+            return _signal_exit(received)
+        except Exception as err:  # the promise: one line, no traceback without --debug
+            if args.debug:
+                traceback.print_exc()
+            first = str(err).strip().splitlines()
+            detail = f": {first[0]}" if first else ""
+            print(f"hmpc: error: unexpected {type(err).__name__}{detail} (--debug shows the "
+                  "traceback)", file=sys.stderr)
+            return EXIT_ERROR
+
+
+@contextmanager
+def _stop_signals() -> Iterator[list[int]]:
+    """While the block runs, SIGINT raises KeyboardInterrupt and SIGTERM :class:`Terminated`.
+
+    Installed explicitly, so that a run started in the background by a shell (which starts
+    it with SIGINT ignored) still stops on SIGINT.  Yields the signals received, in order;
+    the previous handlers are restored afterwards.  Outside the main thread (where Python
+    cannot set handlers) nothing is installed.
+    """
+    received: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield received
+        return
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        received.append(signum)
+        raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        if args.command == "scenarios":
-            return _cmd_scenarios()
-        if args.command == "schema":
-            print(json.dumps(schema(), indent=2))
-            return 0
-        if args.command == "run":
-            return _cmd_run(args)
-        return int(args.func(args))
-    except ScenarioError as err:
-        if args.debug:
-            traceback.print_exc()
-        print(f"hmpc: error: {err}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("hmpc: interrupted", file=sys.stderr)
-        return 130
+        yield received
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _signal_exit(received: list[int]) -> int:
+    """128 + the first stopping signal: 130 for SIGINT, 143 for SIGTERM.
+
+    A KeyboardInterrupt raised without a signal counts as SIGINT.
+    """
+    return 128 + (received[0] if received else int(signal.SIGINT))
 
 
 def _cmd_scenarios() -> int:
@@ -117,29 +186,49 @@ def _resolve(args: argparse.Namespace) -> Scenario:
 def _out_dir(args: argparse.Namespace, scn: Scenario) -> Path:
     if args.out is not None:
         out: Path = args.out
-    else:
-        stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-        out = Path("runs") / f"{scn.name}-{stamp}"
-        k = 1
-        while out.exists():
-            out = Path("runs") / f"{scn.name}-{stamp}-{k}"
-            k += 1
-    try:
-        (out / "plots").mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise ScenarioError(f"--out: cannot create {out} ({err})") from None
+        return out
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = Path("runs") / f"{scn.name}-{stamp}"
+    k = 1
+    while out.exists():
+        out = Path("runs") / f"{scn.name}-{stamp}-{k}"
+        k += 1
     return out
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
+def _cmd_run(args: argparse.Namespace, received: list[int]) -> int:
     scn = _resolve(args)
-    # Heavy imports only once the input is known good, so errors answer at once.
-    from hmpc.metrics import error_curves, summarize
-    from hmpc.outputs import write_json, write_tables
-    from hmpc.simulation import simulate
+    from hmpc.outputs import check_out_dir, staged_dir
 
     out = _out_dir(args, scn)
-    write_json(out / "scenario.json", scn.model_dump(mode="json"))
+    check_out_dir(out, args.force)
+    # Heavy imports only once the input is known good, so errors answer at once.
+    from hmpc.safety import narrow_passages
+    from hmpc.simulation import simulate
+
+    warnings = narrow_passages(scn)
+    for warning in warnings:
+        print(f"hmpc: warning: {warning}", file=sys.stderr)
+    with staged_dir(out, args.force) as tmp:
+        summary = _run_into(tmp, scn, simulate, args, warnings)
+    if not args.quiet:
+        print(format_summary(summary))
+        print(f"outputs in {out}")
+    if summary["interrupted"]:
+        print(f"hmpc: interrupted at {summary['sim_time_s']:.0f} s simulated; the outputs so "
+              f"far are in {out}", file=sys.stderr)
+        return _signal_exit(received)
+    return 0
+
+
+def _run_into(folder: Path, scn: Scenario, simulate: Any, args: argparse.Namespace,
+              warnings: list[str]) -> dict[str, Any]:
+    """Simulate and write every output into ``folder``; returns the summary."""
+    from hmpc.metrics import error_curves, summarize
+    from hmpc.outputs import write_json, write_tables
+
+    (folder / "plots").mkdir()
+    write_json(folder / "scenario.json", scn.model_dump(mode="json"))
     result = _simulate_with_progress(simulate, scn, quiet=args.quiet)
     rec = result.recording
     zones = scn.zones()
@@ -156,14 +245,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
         zones=zones,
     )
     summary["interrupted"] = result.interrupted
-    write_tables(out, rec)
-    write_json(out / "summary.json", summary)
+    summary["warnings"] = warnings  # narrow passages (hmpc.safety), also printed at the start
+    # Pairs whose path came from the exact planner (planner.fallback, hmpc.planning.planner).
+    summary["planner_fallbacks"] = sum(p.n_fallbacks for p in result.plans)
+    write_tables(folder, rec)
+    write_json(folder / "summary.json", summary)
     if not args.no_plots:
-        _plots(out / "plots", scn, rec, error_curves(rec))
-    if not args.quiet:
-        print(format_summary(summary))
-        print(f"outputs in {out}")
-    return 130 if result.interrupted else 0
+        _plots(folder / "plots", scn, rec, error_curves(rec))
+    return summary
 
 
 def _plots(folder: Path, scn: Scenario, rec: Any, curves: Any) -> None:

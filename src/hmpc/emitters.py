@@ -264,6 +264,29 @@ def is_on(t: ArrayLike, on_s: ArrayLike, off_s: ArrayLike, offset_s: ArrayLike =
     return np.asarray((off == 0) | (phase < on))
 
 
+def in_windows(t: ArrayLike, starts: ArrayLike, ends: ArrayLike) -> BoolArray:
+    """Whether an emitter with on windows ``[starts[j], ends[j])`` radiates at time ``t``.
+
+    Parameters
+    ----------
+    t : float or array, s
+        Query times (inf or NaN: never on).
+    starts : (J,) float array, s
+        Window starts, sorted ascending.
+    ends : (J,) float array, s
+        Window ends (inf: open); ``ends[j] <= starts[j + 1]`` (disjoint windows).
+
+    Returns
+    -------
+    bool array, the shape of ``t``
+    """
+    tt = np.asarray(t, dtype=float)
+    s = np.asarray(starts, dtype=float)
+    e = np.asarray(ends, dtype=float)
+    j = np.searchsorted(s, tt, side="right") - 1  # the last window starting at or before t
+    return np.asarray((j >= 0) & (tt < e[np.maximum(j, 0)]))
+
+
 def _wrap(a: FloatArray) -> FloatArray:
     """Angle wrapped to [-pi, pi), rad."""
     return np.asarray(np.remainder(a + np.pi, TWO_PI) - np.pi)

@@ -228,6 +228,15 @@ def segments_intersect(
 ) -> BoolArray:
     """Whether each straight segment ``a``-``b`` enters the interior of any zone.
 
+    Exact for polygons, vertex cases included: a segment that crosses no edge properly
+    meets a polygon's boundary only at vertices lying on it, at its own end points or along
+    edges it runs on, so the segment enters the interior exactly when a piece between
+    consecutive touched vertices has its midpoint strictly inside (a piece on an edge is on
+    the boundary, hence outside).  So a segment along a square's diagonal (entering and
+    leaving through two vertices) is caught; one that grazes a vertex, runs along an edge
+    or ends on the boundary is not.  Tolerances: :data:`_PARAM_EPS` on the crossing
+    parameters and :data:`_TOUCH_M` (m) for "on a vertex" and "on the boundary".
+
     Parameters
     ----------
     zones : Zones
@@ -249,25 +258,136 @@ def segments_intersect(
     if len(zones.circles):
         out |= _segments_hit_circles(zones.circles, a, b, margin)
     if zones.polygons:
-        ea, eb = zones.edges
-        # Interior entry: a proper crossing of an edge, or an end point (or midpoint) inside.
-        r = (b - a)[..., None, :]
-        s = eb - ea
-        denom = _cross(r, s)
-        ca = ea - a[..., None, :]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = _cross(ca, s) / denom
-            u = _cross(ca, r) / denom
-        eps = 1e-12
-        proper = (denom != 0) & (t > eps) & (t < 1 - eps) & (u > eps) & (u < 1 - eps)
-        out |= np.any(proper, axis=-1)
-        mid = 0.5 * (a + b)
-        for poly in zones.polygons:
-            out |= _point_in_polygon(a, poly) | _point_in_polygon(b, poly)
-            out |= _point_in_polygon(mid, poly)
+        table = _edge_table(zones)
+        flat = out.reshape(-1)
+        af, bf = a.reshape(-1, 2), b.reshape(-1, 2)
+        todo = np.flatnonzero(~flat & table.near(af, bf, 0.0))
+        if len(todo):
+            flat[todo] = _segments_enter_polygons(table, af[todo], bf[todo])
         if margin > 0:
-            dist = segment_segment_distance(a[..., None, :], b[..., None, :], ea, eb)
-            out |= np.any(dist < margin, axis=-1)
+            todo = np.flatnonzero(~flat & table.near(af, bf, margin))
+            if len(todo):
+                ea, eb = table.a, table.a + table.d
+                dist = segment_segment_distance(af[todo, None, :], bf[todo, None, :], ea, eb)
+                flat[todo] = np.any(dist < margin, axis=-1)
+        out = flat.reshape(out.shape)
+    return out
+
+
+#: Relative tolerance on the segment and edge parameters of a proper crossing.
+_PARAM_EPS = 1e-12
+#: Distance (m) within which a vertex counts as on a segment, a point as on an edge.
+_TOUCH_M = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class _EdgeTable:
+    """All polygon edges of a :class:`Zones` as flat component arrays (E,), m.
+
+    ``start`` holds the index of each polygon's first edge (for ``np.*.reduceat``),
+    ``box`` each polygon's bounding box ``(xmin, ymin, xmax, ymax)`` (P, 4).
+    """
+
+    ax: FloatArray
+    ay: FloatArray
+    dx: FloatArray
+    dy: FloatArray
+    start: NDArray[np.intp]
+    box: FloatArray
+
+    def near(self, a: FloatArray, b: FloatArray, margin: float) -> BoolArray:
+        """Whether each segment's bounding box meets some polygon's box grown by ``margin``
+        (a segment that does not can neither enter nor come within ``margin`` of one).
+        """
+        lo = np.minimum(a, b)[:, None, :]
+        hi = np.maximum(a, b)[:, None, :]
+        box = self.box
+        hit = (hi[..., 0] >= box[:, 0] - margin) & (lo[..., 0] <= box[:, 2] + margin)
+        hit &= (hi[..., 1] >= box[:, 1] - margin) & (lo[..., 1] <= box[:, 3] + margin)
+        return np.asarray(hit.any(axis=1))
+
+    @property
+    def a(self) -> FloatArray:
+        return np.stack([self.ax, self.ay], axis=-1)
+
+    @property
+    def d(self) -> FloatArray:
+        return np.stack([self.dx, self.dy], axis=-1)
+
+
+def _edge_table(zones: Zones) -> _EdgeTable:
+    """The zones' polygon edges, built once per :class:`Zones` and kept on it."""
+    table = zones.__dict__.get("_edge_table")
+    if table is None:
+        ea, eb = _edges(zones.polygons)
+        d = eb - ea
+        start = np.cumsum([0] + [len(p) for p in zones.polygons[:-1]]).astype(np.intp)
+        box = np.array([[*p.min(axis=0), *p.max(axis=0)] for p in zones.polygons])
+        table = _EdgeTable(ea[:, 0].copy(), ea[:, 1].copy(), d[:, 0].copy(), d[:, 1].copy(),
+                           start, box)
+        object.__setattr__(zones, "_edge_table", table)  # a cache, not a field
+    return table
+
+
+def _segments_enter_polygons(e: _EdgeTable, a: FloatArray, b: FloatArray) -> BoolArray:
+    """Whether segments ``a``-``b`` (S, 2) enter the interior of any polygon (margin 0).
+
+    A proper crossing of an edge enters; otherwise the segment is cut at the vertices on it
+    and each piece's midpoint is tested with :func:`_strictly_inside_polygons`.
+    """
+    rx, ry = (b[:, 0] - a[:, 0])[:, None], (b[:, 1] - a[:, 1])[:, None]
+    cx, cy = e.ax - a[:, 0, None], e.ay - a[:, 1, None]  # (S, E): a to each vertex
+    denom = rx * e.dy - ry * e.dx
+    tn = cx * e.dy - cy * e.dx
+    un = cx * ry - cy * rx  # |un| / |r|: distance of the vertex from the segment's line
+    eps = _PARAM_EPS
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = tn / denom
+        u = un / denom
+        proper = (t > eps) & (t < 1 - eps) & (u > eps) & (u < 1 - eps)
+        rr = rx * rx + ry * ry
+        tv = (cx * rx + cy * ry) / rr
+    out: BoolArray = np.asarray(proper.any(axis=1))
+    touch = (np.abs(un) <= _TOUCH_M * np.sqrt(rr)) & (tv > eps) & (tv < 1 - eps)
+    touch &= ~out[:, None]
+    cut = touch.any(axis=1)
+    plain = np.flatnonzero(~out & ~cut)
+    if len(plain):  # no vertex on the segment: one piece
+        out[plain] = _strictly_inside_polygons(e, 0.5 * (a[plain] + b[plain]))
+    rows = np.flatnonzero(cut)
+    if len(rows):
+        n_cut = int(touch[rows].sum(axis=1).max())
+        ts = np.sort(np.where(touch[rows], tv[rows], 1.0), axis=1)[:, :n_cut]
+        ts = np.concatenate([np.zeros((len(rows), 1)), ts, np.ones((len(rows), 1))], axis=1)
+        tm = 0.5 * (ts[:, :-1] + ts[:, 1:])  # padding pieces sit at b: harmless
+        r = b[rows] - a[rows]
+        pts = a[rows, None, :] + tm[..., None] * r[:, None, :]
+        hit = _strictly_inside_polygons(e, pts.reshape(-1, 2))
+        out[rows] = hit.reshape(len(rows), -1).any(axis=1)
+    return out
+
+
+def _strictly_inside_polygons(e: _EdgeTable, p: FloatArray) -> BoolArray:
+    """Whether points (N, 2) lie inside some polygon farther than :data:`_TOUCH_M` from its
+    boundary (even-odd ray casting per polygon, then a distance check on the candidates).
+    """
+    x, y = p[:, 0, None], p[:, 1, None]
+    ya, yb = e.ay, e.ay + e.dy
+    straddle = (ya > y) != (yb > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xcross = e.ax + (y - ya) * (e.dx / e.dy)
+    crossings = (straddle & (x < xcross)).astype(np.int8)
+    pip = (np.add.reduceat(crossings, e.start, axis=1) & 1).astype(bool)  # (N, P)
+    cand = np.flatnonzero(pip.any(axis=1))
+    if not len(cand):
+        return np.zeros(len(p), dtype=bool)
+    qx, qy = x[cand] - e.ax, y[cand] - e.ay
+    dd = e.dx * e.dx + e.dy * e.dy
+    s = np.clip((qx * e.dx + qy * e.dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    ox, oy = qx - s * e.dx, qy - s * e.dy
+    dist2 = np.minimum.reduceat(ox * ox + oy * oy, e.start, axis=1)
+    out = np.zeros(len(p), dtype=bool)
+    out[cand] = np.any(pip[cand] & (dist2 > _TOUCH_M**2), axis=1)
     return out
 
 

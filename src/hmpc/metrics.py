@@ -105,29 +105,115 @@ def min_emitter_range(rec: Recording, uid: int) -> float:
 
 
 def trapped_uavs(
-    rec: Recording, zones: Zones, end: float, window: float = 300.0, near: float = 2000.0
+    rec: Recording,
+    zones: Zones,
+    end: float,
+    window: float = 300.0,
+    near: float = 2000.0,
+    min_progress: float = 1000.0,
+    useful_range: float = 5000.0,
 ) -> list[int]:
-    """UAV ids trapped behind a no-fly zone.
+    """UAV ids trapped behind a no-fly zone: held by it, short of a goal it could reach.
 
-    Definition: over the final ``window`` seconds, at every sample the UAV is within
-    ``near`` metres of a zone boundary and the straight line from it to the nearest emitter
-    (truth) crosses a no-fly zone.  That is a UAV held in a local minimum by the zone: it is
-    pressed against the zone while the emitter it seeks lies behind it.
+    Definition.  Over the final ``window`` seconds (the run must cover it), a UAV is
+    trapped when all of these hold:
+
+    1. *Held by a zone*: at every sample it is within ``near`` metres of a zone boundary.
+    2. *No progress*: toward each of its goals, its shortest path around the zones (exact,
+       :class:`hmpc.planning.exact.ExactField`, to the goal emitter's truth at the last
+       sample) is less than ``min_progress`` metres shorter at the last sample than at the
+       first sample of the window.  Both ends are measured to the same, final, emitter
+       position, so the emitter's own motion neither hides nor fakes progress.
+    3. *It could get closer*: toward each goal a path exists, its range to the emitter
+       exceeds by more than ``useful_range`` the least range any admissible point has (0
+       for an emitter in the open; for an emitter inside a zone, the distance from it to
+       the nearest point outside every zone), and the straight line to the emitter crosses
+       a zone.
+
+    Its goals are the emitters assigned to it at any sample of the window (hierarchical
+    controller).  A UAV left unassigned while the planner assigned others in the window is
+    idle: it seeks nothing and is never trapped.  With no assignment in the run's window at
+    all (myopic controller) every emitter is a goal, so a UAV that progresses toward any
+    of them is not trapped.
+
+    What this excludes, and why.  A pair holding at the edge of a zone that contains its
+    emitter is not trapped (3: it is as close as an admissible point can be).  A UAV still
+    skirting a large zone when a short run ends is not trapped (2: its path distance falls
+    at nearly its speed).  A UAV near its emitter is not trapped (3), nor is an idle one
+    sliding along a zone.  What remains is the
+    local minimum of thesis section 4.6.1: a UAV pressed into a zone's notch, not moving
+    along the path around it, with its emitter far behind the zone.
+
+    Parameters
+    ----------
+    rec : Recording
+        The run's recording (UAV samples, emitter truth).
+    zones : Zones
+        The no-fly zones.
+    end : float, s
+        End of the run (the window is ``[end - window, end]``).
+    window : float, s
+        Length of the final window judged.
+    near : float, m
+        Largest distance from a zone boundary that counts as held by the zone.
+    min_progress : float, m
+        Path-distance decrease over the window that counts as progress (a UAV at 30 m/s
+        flies 9 km in 300 s; 1 km is an average closing speed of 3.3 m/s).
+    useful_range : float, m
+        Range beyond the least reachable one within which a UAV is where it should be
+        (5 km: 5 deg bearings give ~440 m cross-range; the thesis's pairs settle at 2 km).
+
+    Returns
+    -------
+    list of int
+        Trapped UAV ids, ascending.
     """
-    if zones.empty:
+    if zones.empty or len(rec.uavs["t"]) == 0:
         return []
+    from hmpc.planning.exact import ExactField, zone_graph
+
+    emitter_ids = [int(e) for e in np.unique(rec.emitters["emitter"])]
+    in_window = rec.uavs["t"] >= end - window - 1e-9
+    planned = bool(np.any(rec.uavs["assigned_emitter"][in_window] >= 0))
+    fields: dict[tuple[int, float], tuple[ExactField, FloatArray, float]] = {}
+
+    def goal_field(eid: int, t: float) -> tuple[ExactField, FloatArray, float]:
+        """Exact distance field to emitter ``eid``'s truth at ``t``, that truth, least range."""
+        if (eid, t) not in fields:
+            target = _truth_at(rec.emitters, eid, np.array([t]))[0][0]
+            f = ExactField(zone_graph(zones, 0.0), target)
+            least = float(np.hypot(*(f.goal - target))) if f.goal is not None else np.inf
+            fields[(eid, t)] = (f, target, least)
+        return fields[(eid, t)]
+
     trapped = []
     for uid in np.unique(rec.uavs["uav"]):
         t, p = _per_uav(rec.uavs, int(uid))
-        sel = t >= end - window
-        if not np.any(sel):
-            continue
+        if len(t) < 2 or t[0] > end - window + 1e-9:
+            continue  # the run does not cover the window: no verdict
+        sel = t >= end - window - 1e-9
         t, p = t[sel], p[sel]
-        e = emitter_positions_at(rec.emitters, t)  # (E, N, 2)
-        nearest = e[np.argmin(np.linalg.norm(e - p[None], axis=-1), axis=0), np.arange(len(t))]
-        blocked = segments_intersect(zones, p, nearest)
-        close = distance_to_zones(zones, p) <= near
-        if np.all(blocked & close):
+        if not np.all(distance_to_zones(zones, p) <= near):
+            continue
+        assigned = rec.uavs["assigned_emitter"][rec.uavs["uav"] == uid][sel]
+        goals = sorted({int(a) for a in assigned if a >= 0})
+        if not goals and planned:
+            continue  # idle: the planner assigned others, not this one; it seeks nothing
+        goals = goals or emitter_ids
+        stuck = True
+        for eid in goals:
+            # errstate: the planner's polygon test divides 0/0 for a zero-length segment
+            # (harmlessly: the comparisons with NaN come out False).
+            with np.errstate(invalid="ignore", divide="ignore"):
+                f, target, least = goal_field(eid, float(t[-1]))
+                d_first, d_last = f.path(p[0])[1], f.path(p[-1])[1]
+            progress = d_first - d_last
+            far = float(np.hypot(*(p[-1] - target))) > least + useful_range
+            behind = bool(segments_intersect(zones, p[-1], target))
+            if not (np.isfinite(d_last) and progress < min_progress and far and behind):
+                stuck = False
+                break
+        if stuck:
             trapped.append(int(uid))
     return trapped
 

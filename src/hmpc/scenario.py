@@ -11,6 +11,7 @@ descriptions, which also appear in ``hmpc schema``).
 from __future__ import annotations
 
 import json
+import math
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -31,7 +32,9 @@ class ScenarioError(ValueError):
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # allow_inf_nan=False: every float field, nested ones (lists, polygon vertices) included,
+    # rejects NaN and +-inf as "Input should be a finite number", naming the field.
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Circle(_Model):
@@ -98,14 +101,69 @@ class Emitter(_Model):
     )
     scan_rate_deg_s: Positive = Field(72.0, description="mechanical scan rate, deg/s (thesis: 72)")
     beamwidth_deg: Positive = Field(4.0, description="main-beam width, deg (thesis: 4)")
-    on_s: NonNegative = Field(0.0, description="time the emitter switches on, s")
-    off_s: float | None = Field(None, description="time the emitter switches off, s (none: never)")
+    windows: list[tuple[NonNegative, float | None]] = Field(
+        default_factory=lambda: _ALWAYS_ON.copy(),
+        min_length=1,
+        description=(
+            "times the emitter radiates, s: sorted, non-overlapping [start, end) pairs, e.g. "
+            "[[0, 600], [900, 1800]]; the last end may be omitted ([900]) or null: on until "
+            "the end of the run (default [[0, null]]: always on)"
+        ),
+    )
+    on_s: NonNegative | None = Field(
+        None, exclude=True,
+        description="shorthand for windows = [[on_s, off_s]]: switch-on time, s (default 0)",
+    )
+    off_s: float | None = Field(
+        None, exclude=True,
+        description="shorthand for windows = [[on_s, off_s]]: switch-off time, s (none: never)",
+    )
 
-    @model_validator(mode="after")
-    def _on_before_off(self) -> Emitter:
-        if self.off_s is not None and self.off_s <= self.on_s:
-            raise ValueError(f"off_s ({self.off_s}) must be after on_s ({self.on_s})")
-        return self
+    @model_validator(mode="before")
+    @classmethod
+    def _resolve_windows(cls, data: Any) -> Any:
+        """Resolve the shorthand on_s/off_s, and ``[start]``, into ``windows``.
+
+        scenario.json keeps only ``windows``, so it reproduces the run.
+        """
+        if not isinstance(data, dict):
+            return data
+        data = dict(data)
+        on, off = data.pop("on_s", None), data.pop("off_s", None)
+        if on is not None or off is not None:
+            if data.get("windows") is not None:
+                raise ValueError(
+                    "give either windows or on_s/off_s (the one-window shorthand), not both"
+                )
+            start = 0.0 if on is None else _finite_seconds("on_s", on)
+            end = None if off is None else _finite_seconds("off_s", off)
+            if end is not None and end <= start:
+                raise ValueError(f"off_s ({end}) must be after on_s ({start})")
+            data["windows"] = [[start, end]]
+        elif isinstance(data.get("windows"), list):
+            data["windows"] = [
+                [*w, None] if isinstance(w, list | tuple) and len(w) == 1 else w
+                for w in data["windows"]
+            ]
+        return data
+
+    @field_validator("windows")
+    @classmethod
+    def _windows_ordered(
+        cls, v: list[tuple[float, float | None]]
+    ) -> list[tuple[float, float | None]]:
+        for k, (start, end) in enumerate(v):
+            if end is None and k < len(v) - 1:
+                raise ValueError(f"window {k} has no end, only the last one may be open")
+            if end is not None and end <= start:
+                raise ValueError(f"window {k}: end ({end}) must be after start ({start})")
+            prev_end = v[k - 1][1] if k else None
+            if prev_end is not None and start < prev_end:
+                raise ValueError(
+                    f"window {k} starts at {start}, before window {k - 1} ends ({prev_end}): "
+                    "windows must be sorted and must not overlap"
+                )
+        return v
 
 
 class Sensor(_Model):
@@ -171,6 +229,24 @@ class Planner(_Model):
         "exhaustive",
         description="team assignment: exhaustive enumeration (section 4.4.1) or integer program",
     )
+    fallback: Literal["exact", "none"] = Field(
+        "exact",
+        description=(
+            "where the heuristic or rollout finds no path although UAV and emitter are outside "
+            "every zone (or runs out of time_budget_s): exact takes the exact planner's path "
+            "(not in the thesis; counted as planner_fallbacks in the summary), none leaves the "
+            "pair without a path as the thesis does"
+        ),
+    )
+    time_budget_s: Positive | None = Field(
+        5.0,
+        description=(
+            "wall-clock budget of one planner step's heuristic or rollout paths, s; when spent "
+            "each pair keeps the best complete path found so far (then the fallback). Not in "
+            "the thesis; it binds only on pathological fields (results then depend on the "
+            "machine's speed); null: no budget"
+        ),
+    )
 
 
 class Dynamics(_Model):
@@ -212,11 +288,33 @@ class Dynamics(_Model):
         min_length=1,
         description="Algorithm 5.1's subset of controls for steps 2..N_s, m/s^2",
     )
+    terminal: Literal["loiter", "none"] = Field(
+        "loiter",
+        description=(
+            "fixed-wing: safe terminal set of the look-ahead. loiter: a continuation counts "
+            "only if it ends on a hardest-turn loiter circle clear of every zone, which makes "
+            "the look-ahead recursively feasible (never entering a zone is guaranteed, "
+            "docs/safety.md); none: Algorithm 5.1 as written (N_s updates of clearance only)"
+        ),
+    )
 
     @model_validator(mode="after")
     def _accelerations_bounded(self) -> Dynamics:
         if self.model == "fixed-wing" and 0.0 not in self.accelerations:
             raise ValueError("accelerations: a fixed-wing UAV needs the zero-turn option 0.0")
+        if self.model == "fixed-wing" and self.terminal == "loiter":
+            missing = sorted(set(self.lookahead_accelerations) - set(self.accelerations))
+            if missing:
+                raise ValueError(
+                    f"lookahead_accelerations: {missing} not among accelerations; with "
+                    "terminal = 'loiter' every look-ahead control must also be a first-step "
+                    "option (the shifted plan of the safety argument flies it next tick)"
+                )
+            if max(abs(a) for a in self.lookahead_accelerations) <= 0:
+                raise ValueError(
+                    "lookahead_accelerations: with terminal = 'loiter' a turning control is "
+                    "needed (the loiter circle is flown at the hardest of them)"
+                )
         return self
 
     @field_validator("heading_increment_deg")
@@ -340,6 +438,24 @@ class Scenario(_Model):
                         f"uavs[{k}] (id {u.id}) starts inside no-fly zone {z.name!r} at "
                         f"({u.x}, {u.y})"
                     )
+        from hmpc.safety import start_problems  # the controllers' own admissibility test
+
+        problems = start_problems(self)
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
+
+    @model_validator(mode="after")
+    def _fits_in_memory(self) -> Scenario:
+        terms = memory_estimate(self)
+        total = sum(b for b, *_ in terms)
+        if total > MAX_RUN_BYTES:
+            nbytes, why, fix = max(terms)
+            raise ValueError(
+                f"the run would need about {total / 2**30:.3g} GiB of memory, more than the "
+                f"{MAX_RUN_BYTES / 2**30:.0f} GiB limit; the largest part, "
+                f"{nbytes / 2**30:.3g} GiB, is {why}: {fix}"
+            )
         return self
 
     def zones(self) -> Zones:
@@ -363,6 +479,75 @@ class Scenario(_Model):
                 target = target[p]
             target[leaf] = value
         return parse_scenario(data, source=self.name)
+
+
+#: The default on windows of an emitter: from 0 to the end of the run, s.
+_ALWAYS_ON: list[tuple[float, float | None]] = [(0.0, None)]
+
+#: Validation rejects a scenario whose run is estimated (:func:`memory_estimate`) to need
+#: more memory than this, bytes.  A 30-minute thesis scenario needs about 20 MB; the limit
+#: only stops sizes that would exhaust memory (``duration_s = 1e12``,
+#: ``truth_accel_interval_s = 1e-9``) before they allocate.
+MAX_RUN_BYTES = 2 * 2**30
+
+#: Bytes per emitter truth step: position, velocity and acceleration with their
+#: temporaries, and the evaluation table of :class:`hmpc.emitters.EmitterTrajectories`.
+_TRUTH_STEP_BYTES = 200
+#: Bytes per recorded row (a UAV, emitter or track sample, a detection): the recorder's
+#: buffers, the stacked columns and the Parquet copy.
+_ROW_BYTES = 300
+#: Bytes per heading option of one UAV in one idealized-controller tick (end points, zone
+#: tests, costs; measured about 160).
+_OPTION_BYTES = 200
+
+
+def memory_estimate(scn: Scenario) -> list[tuple[float, str, str]]:
+    """Rough memory of one run, as (bytes, what needs them, which field to change) terms.
+
+    An upper-bound estimate from counts alone: emitter truth steps, recorder samples,
+    controller ticks (each recorded) and detections (every beam crossing, in range or not),
+    and the peak of one idealized-controller tick over its heading options.
+    """
+    n_u, n_e = len(scn.uavs), len(scn.emitters)
+    dur = scn.duration_s
+    truth = n_e * (dur + 10.0) / scn.truth_accel_interval_s
+    samples = dur / scn.record_interval_s
+    fixed_wing = scn.dynamics.model == "fixed-wing"
+    tick_field = "dynamics.update_interval_s" if fixed_wing else "controller.max_interval_s"
+    tick_dt = scn.dynamics.update_interval_s if fixed_wing else scn.controller.max_interval_s
+    ticks = dur / tick_dt
+    detections = dur * n_u * sum(e.scan_rate_deg_s for e in scn.emitters) / 360.0
+    options = 360.0 / scn.dynamics.heading_increment_deg
+    # Chapter 4: every detection is also a controller tick, recorded for all UAVs and emitters.
+    det_rows = 2 + (0 if fixed_wing else n_u + n_e)
+    return [
+        (truth * _TRUTH_STEP_BYTES,
+         f"{truth:.3g} emitter truth steps ({n_e} emitters x (duration_s + 10 s) / "
+         "truth_accel_interval_s)", "shorten duration_s or lengthen truth_accel_interval_s"),
+        (samples * (n_u + 2 * n_e) * _ROW_BYTES,
+         f"{samples:.3g} recorder samples (duration_s / record_interval_s)",
+         "shorten duration_s or lengthen record_interval_s"),
+        (ticks * (n_u + n_e) * _ROW_BYTES,
+         f"{ticks:.3g} controller ticks (duration_s / {tick_field})",
+         f"shorten duration_s or lengthen {tick_field}"),
+        (detections * det_rows * _ROW_BYTES,
+         f"{detections:.3g} detections (duration_s x {n_u} UAVs x scans per second, "
+         "emitters[].scan_rate_deg_s / 360)",
+         "shorten duration_s or lower emitters[].scan_rate_deg_s"),
+        # Not accumulated: the idealized controller's options of one tick, all UAVs at once.
+        (0.0 if fixed_wing else n_u * options * _OPTION_BYTES,
+         f"{options:.3g} heading options per UAV and tick (360 deg / "
+         "dynamics.heading_increment_deg)", "raise dynamics.heading_increment_deg"),
+    ]
+
+
+def _finite_seconds(field: str, v: Any) -> float:
+    """A time given by a shorthand field: a finite number >= 0, s."""
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ValueError(f"{field}: must be a finite number of seconds (got {v!r})")
+    if v < 0:
+        raise ValueError(f"{field}: must be >= 0 (got {v})")
+    return float(v)
 
 
 def _zone_contains(z: NoFlyZone, x: float, y: float) -> bool:

@@ -28,13 +28,19 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.control.fixed_wing import LookaheadParams, decide_fixed_wing
+from hmpc.control.fixed_wing import decide_fixed_wing
 from hmpc.control.one_step import ControllerParams, TargetPrediction, decide
 from hmpc.dynamics import FixedWingDynamics, IdealizedDynamics, UavState
-from hmpc.emitters import EmitterTrajectories, next_crossings, simulate_trajectories
+from hmpc.emitters import (
+    EmitterTrajectories,
+    in_windows,
+    next_crossings,
+    simulate_trajectories,
+)
 from hmpc.geometry import Zones, contains
 from hmpc.planning.planner import Plan, build_planner
 from hmpc.recorder import Recorder, Recording
+from hmpc.safety import build_lookahead
 from hmpc.scenario import Scenario, ScenarioError
 from hmpc.sensing import SensorModel, measure, measurement_covariance
 from hmpc.tracking import Associator, PerfectAssociator, TrackTable
@@ -90,8 +96,12 @@ class _Run:
             [stream(scn.seed, STREAM_BEAM_PHASE, k).uniform(0, 2 * np.pi) for k in range(n_e)]
         )
         self.omega = np.deg2rad([e.scan_rate_deg_s for e in em])
-        self.on_s = np.array([e.on_s for e in em])
-        self.off_s = np.array([np.inf if e.off_s is None else e.off_s for e in em])
+        # On windows per emitter: (starts, ends) arrays, s; an open end is inf.
+        self.windows = [
+            (np.array([w[0] for w in e.windows]),
+             np.array([np.inf if w[1] is None else w[1] for w in e.windows]))
+            for e in em
+        ]
         self.meas_rng = [
             [stream(scn.seed, STREAM_MEASUREMENT, i, k) for k in range(n_e)]
             for i in range(len(scn.uavs))
@@ -111,10 +121,7 @@ class _Run:
                 accelerations=np.array(dm.accelerations, dtype=float),
                 update_interval=dm.update_interval_s,
             )
-            self.look = LookaheadParams(
-                variant=dm.lookahead, n_steps=dm.lookahead_steps,
-                subset=np.array(dm.lookahead_accelerations, dtype=float),
-            )
+            self.look = build_lookahead(dm)
         else:
             self.dyn = IdealizedDynamics(
                 cruise_speed=self.cruise,
@@ -146,6 +153,7 @@ class _Run:
             guided=c.name == "hierarchical",
             range_cost_k=c.k_r if mode == "cost" else 0.0,
             terminal_range=c.terminal_range_m,
+            nfz_check_time=0.0 if self.fixed_wing else c.max_interval_s,
         )
         try:
             self.planner = build_planner(scn.planner)
@@ -177,7 +185,7 @@ class _Run:
             e_pos, _ = self.traj.state(tc)
             u_pos, _ = motion(tc)
             dist = np.linalg.norm(e_pos - u_pos, axis=-1)
-            on = (tc >= self.on_s[:, None]) & (tc < self.off_s[:, None])
+            on = np.stack([in_windows(tc[k], *w) for k, w in enumerate(self.windows)])
             valid = np.where(on & (dist <= self.sensor.detection_range), tc, np.inf)
             self._crossings = (tc, valid)
         valid = self._crossings[1]

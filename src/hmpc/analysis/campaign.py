@@ -41,6 +41,7 @@ from __future__ import annotations
 import hashlib
 import json
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -155,6 +156,10 @@ class RunTask:
         The fully resolved scenario (``Scenario.model_dump(mode="json")``), seed included.
     curve_interval_s : float, s
         Grid step of the stored error curves.
+    extra : callable, optional
+        ``extra(scenario, result) -> dict``, called on the worker after a run that
+        succeeded; its columns join the run's row (a campaign's own per-run figures, e.g.
+        the safety benchmark's intrusion oracle).  A module-level function, so it pickles.
     """
 
     run_id: str
@@ -165,6 +170,7 @@ class RunTask:
     overrides: dict[str, Any]
     scenario_json: dict[str, Any]
     curve_interval_s: float
+    extra: Callable[[Any, Any], dict[str, Any]] | None = None
 
 
 @dataclass(frozen=True)

@@ -213,6 +213,8 @@ def run_one(task: RunTask) -> RunOutcome:
         digest = sha256(np.ascontiguousarray(result.trajectories.positions).tobytes())
         row.update(status="ok", error=None, traceback=None)
         row.update(flatten_summary(summary))
+        if task.extra is not None:
+            row.update(task.extra(scn, result))
         row["emitter_truth_digest"] = digest.hexdigest()[:16]
         return RunOutcome(task.run_id, "ok", row, curves)
     except Exception as err:  # noqa: BLE001 - every failure is recorded, none stops a campaign

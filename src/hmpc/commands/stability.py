@@ -346,18 +346,20 @@ def register(subparsers: Any) -> None:
     """Add ``hmpc stability`` to the CLI."""
     p = subparsers.add_parser("stability", help="chapter 6 stability analysis (figures 6.1-6.7)")
     p.add_argument("--out", type=Path, default=Path("stability"),
-                   help="output directory (default: stability/)")
+                   help="output directory (default: stability/); written in a temporary folder "
+                        "beside it and renamed at the end; an existing non-empty DIR is refused "
+                        "(exit 2) unless --force")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing --out directory whole")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the analysis with the thesis's parameters; returns the exit code."""
+    from hmpc.outputs import check_out_dir, staged_dir
+
     out: Path = args.out
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        print(f"hmpc: error: --out: cannot create {out} ({err})", file=sys.stderr)
-        return 2
+    check_out_dir(out, args.force)  # before the analysis, so the error answers at once
     cfg = StabilityConfig()
     t0 = time.perf_counter()
 
@@ -372,9 +374,10 @@ def run(args: argparse.Namespace) -> int:
 
     summary, data = analyse(cfg, say, bar)
     say("figures")
-    write_figures(out, data, cfg.params.dt_fixed_wing, cfg.idealized_increment_deg)
-    summary["wall_time_s"] = round(time.perf_counter() - t0, 2)
-    (out / "stability.json").write_text(json.dumps(summary, indent=2) + "\n")
+    with staged_dir(out, args.force) as tmp:
+        write_figures(tmp, data, cfg.params.dt_fixed_wing, cfg.idealized_increment_deg)
+        summary["wall_time_s"] = round(time.perf_counter() - t0, 2)
+        (tmp / "stability.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(format_table(summary))
     print(f"outputs in {out} ({summary['wall_time_s']:.1f} s)")
     return 0

@@ -14,7 +14,7 @@ all UAVs evaluated at once) is used instead.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,6 +26,7 @@ from hmpc.control.one_step import (
     TargetPrediction,
     evaluate_options,
 )
+from hmpc.control.terminal import LoiterSet, loiter_reach
 from hmpc.dynamics import FixedWingDynamics, UavState, coordinated_turn
 from hmpc.geometry import Zones, distance_to_zones
 from hmpc.sensing import SensorModel
@@ -45,11 +46,16 @@ class LookaheadParams:
         N_s, updates looked ahead including the first (thesis: 7).
     subset : (K,) float array, m/s^2
         Controls tried at steps 2..N_s (thesis: 0, +5, -5).
+    terminal : LoiterSet or None
+        The safe terminal set (:mod:`hmpc.control.terminal`): every continuation must end
+        on a clear loiter circle, which makes the look-ahead recursively feasible.  None:
+        Algorithm 5.1 as written.
     """
 
     variant: Variant
     n_steps: int
     subset: FloatArray
+    terminal: LoiterSet | None = None
 
 
 @dataclass(frozen=True)
@@ -77,6 +83,8 @@ def admissible_options(
     if zones.empty:
         return q, v, ok
     reach = state.speed * t * look.n_steps + margin
+    if look.terminal is not None:
+        reach = reach + loiter_reach(state.speed, look.terminal)
     near = np.flatnonzero(distance_to_zones(zones, state.pos) <= reach)
     if len(near) == 0:
         return q, v, ok
@@ -88,7 +96,7 @@ def admissible_options(
     idx = np.flatnonzero(first.ravel())
     sub.ravel()[idx] = can_avoid(
         zones, q[near].reshape(-1, 2)[idx], v[near].reshape(-1, 2)[idx], look.subset,
-        look.n_steps - 1, t, margin, look.variant,
+        look.n_steps - 1, t, margin, look.variant, look.terminal,
     )
     ok[near] = sub
     return q, v, ok
@@ -108,8 +116,12 @@ def decide_fixed_wing(
 ) -> FixedWingDecision:
     """Algorithm 5.2 (or the chapter 4 approximation) with Algorithm 5.1's admissibility.
 
-    A UAV none of whose options passes the look-ahead (which a zone the look-ahead was not
-    designed for can cause) takes the option ending farthest from every zone.
+    An option excluded by the minimum range only (``min_range_mode = "exclude"``) is never
+    preferred to a zone-admissible one: a UAV whose admissible options all violate the
+    minimum range takes the admissible option ending farthest from the nearest target.
+    Only a UAV none of whose options passes the look-ahead (impossible with the terminal
+    set once the start is admissible; possible with Algorithm 5.1 as written) takes the
+    option ending farthest from every zone.
 
     Parameters
     ----------
@@ -135,6 +147,15 @@ def decide_fixed_wing(
         Algorithm 5.2 (True) or others held at their current states (False).
     """
     q, v, ok = admissible_options(state, dyn, zones, params.nfz_margin, look)
+    none = np.flatnonzero(~ok.any(axis=1))
+    if len(none) and look.terminal is not None and params.nfz_margin > 0:
+        # Numerical slack: the shifted plan of the last tick was admitted with the full
+        # margin from a state that rounding has moved by ~1e-12 m; half the margin admits it.
+        sub = UavState(pos=state.pos[none], heading=state.heading[none],
+                       speed=state.speed[none], accel=state.turn_accel[none])
+        sub_dyn = replace(dyn, cruise_speed=dyn.cruise_speed[none])
+        ok = ok.copy()
+        ok[none] = admissible_options(sub, sub_dyn, zones, 0.5 * params.nfz_margin, look)[2]
     deviation = np.broadcast_to(np.abs(dyn.accelerations)[None, :], ok.shape)
     n_u = len(state.pos)
     cost = np.empty(ok.shape)
@@ -146,22 +167,33 @@ def decide_fixed_wing(
             opts = OptionSet(q=q[rows], v=v[rows], deviation=deviation[rows], admissible=ok[rows])
             cost[i] = evaluate_options(rows, opts, sensor_pos, targets, assignment, legs,
                                        dyn.cruise_speed, sensor, params)[0]
-            choice[i] = _pick(cost[i], q[i], zones)
+            choice[i] = _pick(cost[i], ok[i], q[i], zones, targets)
             sensor_pos[i] = q[i, choice[i]]
     else:
         rows = np.arange(n_u)
         opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
         cost = evaluate_options(rows, opts, state.pos, targets, assignment, legs,
                                 dyn.cruise_speed, sensor, params)
-        choice[:] = [_pick(cost[i], q[i], zones) for i in range(n_u)]
+        choice[:] = [_pick(cost[i], ok[i], q[i], zones, targets) for i in range(n_u)]
     return FixedWingDecision(
         accel=dyn.accelerations[choice], choice=choice, cost=cost, admissible=ok
     )
 
 
-def _pick(cost: FloatArray, q: FloatArray, zones: Zones) -> int:
-    """Lowest finite cost, else the option ending farthest from every zone."""
+def _pick(
+    cost: FloatArray, ok: NDArray[np.bool_], q: FloatArray, zones: Zones,
+    targets: TargetPrediction,
+) -> int:
+    """Lowest finite cost; else the admissible option farthest from the nearest target;
+    else (no admissible option) the option ending farthest from every zone.
+    """
     j = int(np.argmin(cost))
     if np.isfinite(cost[j]):
         return j
+    if np.any(ok):
+        if len(targets.pos):
+            d = np.linalg.norm(q[:, None, :] - targets.pos[None], axis=-1).min(axis=-1)
+        else:
+            d = np.zeros(len(q))
+        return int(np.argmax(np.where(ok, d, -np.inf)))
     return int(np.argmax(distance_to_zones(zones, q))) if not zones.empty else j

@@ -55,6 +55,10 @@ class ControllerParams:
         excluded instead (section 4.5).
     terminal_range : float, m
         Inside this range of its assigned target a UAV drops C_P (0: never, the thesis).
+    nfz_check_time : float, s
+        Idealized UAVs: an option's straight segment is checked against the zones over
+        ``max(horizon, nfz_check_time)``, the longest it can be flown before the next tick
+        (the controller's ``max_interval_s``), so a UAV never flies past what was checked.
     """
 
     horizon: float
@@ -66,6 +70,7 @@ class ControllerParams:
     guided: bool = True
     range_cost_k: float = 0.0
     terminal_range: float = 0.0
+    nfz_check_time: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -206,7 +211,8 @@ def idealized_options(
     """Chapter 4 options: straight for ``horizon`` s at each option's velocity."""
     v = opts.vel
     q = state.pos[:, None, :] + v * params.horizon
-    admissible = ~segments_intersect(zones, state.pos[:, None, :], q, params.nfz_margin)
+    reach = state.pos[:, None, :] + v * max(params.horizon, params.nfz_check_time)
+    admissible = ~segments_intersect(zones, state.pos[:, None, :], reach, params.nfz_margin)
     dh = np.abs(np.angle(np.exp(1j * (opts.heading - state.heading[:, None]))))
     deviation = dh + np.where(opts.speed > 0, 0.0, 2 * np.pi)
     return OptionSet(q=q, v=v, deviation=deviation, admissible=admissible)
@@ -315,7 +321,9 @@ def decide(
 
     If every option of a UAV is excluded (e.g. a target drifts onto a stopped UAV), the
     zone-admissible option farthest from the nearest estimated target is taken, so the
-    minimum-range rule degrades gracefully and no-fly zones stay inviolable.
+    minimum-range rule degrades gracefully.  If no option is zone-admissible at all (every
+    segment enters a zone inflated by the margin), the UAV stops where it is, whether or not
+    stopping is among its options: it never moves into a zone.
     """
     option_set = idealized_options(state, opts, zones, params)
     cost = evaluate_options(
@@ -333,10 +341,13 @@ def decide(
         fallback = np.argmax(np.where(option_set.admissible, d, -np.inf), axis=1)
         choice = np.where(stuck, fallback, choice)
     idx = np.arange(len(choice))
-    return Decision(
-        heading=opts.heading[idx, choice],
-        speed=opts.speed[idx, choice],
-        choice=choice.astype(np.int64),
-        cost=cost,
-    )
+    heading = opts.heading[idx, choice]
+    speed = opts.speed[idx, choice]
+    blocked = ~option_set.admissible[idx, choice]
+    if np.any(blocked):
+        # Nothing is zone-admissible: an emergency stop (choice -1), heading kept.
+        heading = np.where(blocked, state.heading, heading)
+        speed = np.where(blocked, 0.0, speed)
+        choice = np.where(blocked, -1, choice)
+    return Decision(heading=heading, speed=speed, choice=choice.astype(np.int64), cost=cost)
 

@@ -30,7 +30,10 @@ the result is the same as testing all headings at once.
 Termination.  A branch that takes more than ``max_steps`` steps is dropped (it is circling,
 e.g. in a deep concavity), and once ``max_branches`` branches have been created for a pair,
 a branch that would branch again is dropped.  A pair whose start or target is inside a zone
-has no path and is rejected at once.
+has no path and is rejected at once.  With a ``deadline`` (a :func:`time.perf_counter`
+value, s; not in the thesis) the walk stops at the first round that starts after it, and
+what was found by then is returned (possibly nothing for some pairs: the planner then
+falls back to the exact planner, :mod:`hmpc.planning.planner`).
 
 Variable last step (``variable_last_step=True``, not in the thesis's results).  Section
 4.4.4 suggests, untested, that the rollout's "kinks" come from the fixed step: "making the
@@ -48,6 +51,7 @@ rollout planner's "all" variant uses it to follow one branch.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -398,6 +402,7 @@ def _walk(
     max_branches: int,
     variable_last_step: bool = False,
     step_test: str = "segment",
+    deadline: float | None = None,
 ) -> tuple[FloatArray, FloatArray, _Tree, list[_Found]]:
     """Run Algorithm 4.1 on all pairs: starts, targets, the vertex tree, what was found."""
     p0 = _check_points("starts", starts)
@@ -431,6 +436,8 @@ def _walk(
     n_created = [1] * len(p0)
     found: list[_Found] = []
     while front:
+        if deadline is not None and time.perf_counter() > deadline:
+            break
         front = _round(front, s, tree, n_created, found)
     return p0, t, tree, found
 
@@ -519,14 +526,16 @@ def heuristic_search(
     max_branches: int = 64,
     variable_last_step: bool = False,
     step_test: str = "segment",
+    deadline: float | None = None,
 ) -> HeuristicSearch:
     """Algorithm 4.1 for many pairs at once, as leaves with lengths and branch labels.
 
-    Parameters are those of :func:`heuristic_paths_many`.
+    Parameters are those of :func:`heuristic_paths_many`; ``deadline`` (s, a
+    :func:`time.perf_counter` value) stops the walk early (module docstring).
     """
     _, _, tree, found = _walk(
         starts, targets, zones, step, heading_step_deg, margin, max_steps, max_branches,
-        variable_last_step, step_test,
+        variable_last_step, step_test, deadline,
     )
     return HeuristicSearch(
         pair=np.array([f[0] for f in found], dtype=np.int64),
@@ -623,11 +632,12 @@ def _shortest_many(
     max_branches: int,
     variable_last_step: bool = False,
     step_test: str = "segment",
+    deadline: float | None = None,
 ) -> list[tuple[FloatArray | None, float]]:
     """Shortest Algorithm 4.1 path and its length per pair; only those paths are built."""
     p0, _, tree, found = _walk(
         starts, targets, zones, step, heading_step_deg, margin, max_steps, max_branches,
-        variable_last_step, step_test,
+        variable_last_step, step_test, deadline,
     )
     best: list[int] = [-1] * len(p0)
     for pair, leaf, _ in found:
@@ -684,6 +694,7 @@ def shortest_heuristic_path_matrix(
     max_branches: int = 64,
     variable_last_step: bool = False,
     step_test: str = "segment",
+    deadline: float | None = None,
 ) -> tuple[list[list[FloatArray | None]], FloatArray]:
     """Heuristic shortest path (Algorithm 4.1) for every start-target combination at once.
 
@@ -697,6 +708,9 @@ def shortest_heuristic_path_matrix(
         As in :func:`heuristic_paths`.
     step_test
         As in :func:`heuristic_paths`.
+    deadline : float, optional
+        :func:`time.perf_counter` value (s) after which the walk stops; the pairs keep what
+        was found by then (module docstring).
 
     Returns
     -------
@@ -717,7 +731,7 @@ def shortest_heuristic_path_matrix(
         margin,
         max_steps,
         max_branches,
-        variable_last_step, step_test,
+        variable_last_step, step_test, deadline,
     )
     paths = [[best[i * n_t + k][0] for k in range(n_t)] for i in range(n_u)]
     lengths = np.array([b[1] for b in best], dtype=float).reshape(n_u, n_t)

@@ -13,10 +13,20 @@ the thesis); the assignment by name from :data:`ASSIGNERS`: ``exhaustive`` (sect
 and ``milp`` (integer program, not in the thesis).  One that also has a
 ``matrix(starts, targets, zones)`` method (:class:`ShortestPathMatrix`) computes all
 UAV-target combinations in one call, which :func:`make_plan` then uses.
+
+Never without a path where one exists (not in the thesis).  Algorithm 4.1 can find no path
+where one exists (a UAV in a pocket open away from the target, a concave zone deeper than
+its branch and step caps) and rollout inherits that; so can a planner cut short by its time
+budget (``time_budget_s``: Algorithm 4.1 and rollout return the best complete path found by
+then).  :func:`make_plan` with ``fallback`` (the default planner setting ``fallback =
+"exact"``) then computes that pair's path with the exact planner and records it in
+:attr:`Plan.fallback`; ``fallback = "none"`` keeps the thesis's behaviour (the pair cannot
+be formed).  A pair whose UAV or target lies inside a zone has no path either way.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
@@ -24,10 +34,10 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hmpc.geometry import Zones
+from hmpc.geometry import Zones, contains
 from hmpc.planning.assignment import Assignment, assign_teams, assign_teams_milp
 from hmpc.planning.exact import ExactField, zone_graph
-from hmpc.planning.heuristic import shortest_heuristic_path, shortest_heuristic_path_matrix
+from hmpc.planning.heuristic import shortest_heuristic_path_matrix
 from hmpc.planning.rollout import RolloutResult, rollout_all_branches, rollout_paths
 
 if TYPE_CHECKING:
@@ -38,6 +48,12 @@ IntArray = NDArray[np.int64]
 
 #: A UAV this close to its target (m) gets a zero-length first leg.
 AT_TARGET_M = 1.0
+#: Default time budget (s) of one planner step's shortest paths (planning period: 60 s).
+TIME_BUDGET_S = 5.0
+
+
+def _deadline(budget_s: float | None) -> float | None:
+    return None if budget_s is None else time.perf_counter() + budget_s
 
 
 class ShortestPath(Protocol):
@@ -84,6 +100,9 @@ class HeuristicShortestPath:
     step_test : {"segment", "endpoint"}
         "In obstacle" tests the step's segment, or only its end point (the thesis's
         implementation, for reproducing its numbers; its paths cut zone edges).
+    time_budget_s : float, s, optional
+        Wall-clock budget of one call; the walk stops when it is spent and each pair keeps
+        the shortest path found by then (None: no budget; not in the thesis).
     """
 
     step: float = 2000.0
@@ -91,15 +110,15 @@ class HeuristicShortestPath:
     margin: float = 0.0
     variable_last_step: bool = False
     step_test: str = "segment"
+    time_budget_s: float | None = None
 
     def __call__(
         self, start: FloatArray, target: FloatArray, zones: Zones
     ) -> tuple[FloatArray | None, float]:
         """Shortest Algorithm 4.1 path and its length (m); (None, inf) if unreachable."""
-        return shortest_heuristic_path(
-            start, target, zones, self.step, self.heading_step_deg, self.margin,
-            variable_last_step=self.variable_last_step, step_test=self.step_test,
-        )
+        paths, lengths = self.matrix(np.asarray(start, float)[None],
+                                     np.asarray(target, float)[None], zones)
+        return paths[0][0], float(lengths[0, 0])
 
     def matrix(
         self, starts: FloatArray, targets: FloatArray, zones: Zones
@@ -108,6 +127,7 @@ class HeuristicShortestPath:
         return shortest_heuristic_path_matrix(
             starts, targets, zones, self.step, self.heading_step_deg, self.margin,
             variable_last_step=self.variable_last_step, step_test=self.step_test,
+            deadline=_deadline(self.time_budget_s),
         )
 
 
@@ -130,6 +150,11 @@ class RolloutShortestPath:
     shortcut : bool
         Shorten the finished paths by string pulling (not in the thesis; removes the
         kinks, gives up the fixed steps).
+    time_budget_s : float, s, optional
+        Wall-clock budget of one call: when spent, unfinished rollouts finish along the
+        best complete path found so far (None: no budget; not in the thesis).
+    max_evaluations : int, optional
+        The same budget counted in base-policy evaluations (deterministic).
     """
 
     step: float = 2000.0
@@ -140,6 +165,8 @@ class RolloutShortestPath:
     variant: str = "best"
     fortified: bool = True
     shortcut: bool = False
+    time_budget_s: float | None = None
+    max_evaluations: int | None = None
 
     def __post_init__(self) -> None:
         if self.variant not in ("best", "all"):
@@ -152,6 +179,7 @@ class RolloutShortestPath:
             starts, targets, zones, self.step, self.heading_step_deg, self.margin,
             variable_last_step=self.variable_last_step, step_test=self.step_test,
             fortified=self.fortified, shortcut=self.shortcut,
+            deadline=_deadline(self.time_budget_s), max_evaluations=self.max_evaluations,
         )
 
     def __call__(
@@ -269,6 +297,9 @@ class Plan:
         leg (both rows its position): the controller must handle that case (e.g. loiter).
     cost : float, m
         Total assignment cost C_Am.
+    fallback : (N_U, N_T) bool array, optional
+        Pairs whose path came from the exact planner because the configured algorithm
+        found none (module docstring); None: no fallback was configured.
     """
 
     time: float
@@ -277,6 +308,12 @@ class Plan:
     paths: tuple[FloatArray | None, ...]
     legs: FloatArray
     cost: float = 0.0
+    fallback: NDArray[np.bool_] | None = None
+
+    @property
+    def n_fallbacks(self) -> int:
+        """Number of UAV-target pairs whose path came from the exact-planner fallback."""
+        return 0 if self.fallback is None else int(np.count_nonzero(self.fallback))
 
     def leg(self, i: int) -> FloatArray:
         """First leg (2, 2) m of UAV ``i``: start and end; NaN when the UAV is unassigned."""
@@ -316,6 +353,7 @@ def make_plan(
     team_size: int = 2,
     assign: Callable[[ArrayLike, int], Assignment] = assign_teams,
     refine: ShortestPath | None = None,
+    fallback: ShortestPath | None = None,
 ) -> Plan:
     """One planner step: shortest paths, team assignment, paths and first legs.
 
@@ -339,6 +377,10 @@ def make_plan(
         Recompute only the assigned UAVs' paths with this algorithm after the assignment
         (thesis section 4.4.3's "rollout just on the paths of the final assignments"); their
         lengths in ``lengths`` and ``cost`` are the refined ones.
+    fallback : ShortestPath, optional
+        Where ``shortest_path`` finds no path although the UAV and the target are outside
+        every zone, take this one's (e.g. :class:`ExactShortestPath`); the pairs are
+        marked in :attr:`Plan.fallback`.  None: the thesis's behaviour.
 
     Returns
     -------
@@ -353,6 +395,9 @@ def make_plan(
         all_paths, lengths = _all_paths(uavs, targets, zones, shortest_path)
     else:
         all_paths, lengths = [[] for _ in range(n_u)], np.zeros((n_u, 0))
+    used = None
+    if fallback is not None:
+        used = _fall_back(fallback, uavs, targets, zones, all_paths, lengths)
     result = assign(lengths, team_size)
     cost = result.cost
     if refine is not None:
@@ -375,7 +420,49 @@ def make_plan(
         paths=tuple(paths),
         legs=legs,
         cost=cost,
+        fallback=used,
     )
+
+
+def _fall_back(
+    fallback: ShortestPath,
+    uavs: FloatArray,
+    targets: FloatArray,
+    zones: Zones,
+    all_paths: list[list[FloatArray | None]],
+    lengths: FloatArray,
+) -> NDArray[np.bool_]:
+    """Fill in (in place) the pairs without a path from ``fallback``; which were filled.
+
+    Only pairs whose UAV and target are both outside every zone (inflated by the
+    fallback's ``margin``) are tried: elsewhere no path exists.
+    """
+    used = np.zeros(lengths.shape, dtype=bool)
+    missing = ~np.isfinite(lengths)
+    if not missing.any():
+        return used
+    margin = float(getattr(fallback, "margin", 0.0))
+    free_u = ~np.asarray(contains(zones, uavs, margin), dtype=bool)
+    free_t = ~np.asarray(contains(zones, targets, margin), dtype=bool)
+    missing &= free_u[:, None] & free_t[None, :]
+    rows, cols = np.nonzero(missing)
+    if not len(rows):
+        return used
+    if isinstance(fallback, ShortestPathMatrix):
+        ui, ti = np.unique(rows), np.unique(cols)
+        sub_paths, sub_len = fallback.matrix(uavs[ui], targets[ti], zones)
+        at_u = {int(i): n for n, i in enumerate(ui)}
+        at_t = {int(k): n for n, k in enumerate(ti)}
+        new = [(sub_paths[at_u[i]][at_t[k]], float(sub_len[at_u[i], at_t[k]]))
+               for i, k in zip(rows.tolist(), cols.tolist(), strict=True)]
+    else:
+        new = [fallback(uavs[i], targets[k], zones)
+               for i, k in zip(rows.tolist(), cols.tolist(), strict=True)]
+    for i, k, (path, length) in zip(rows.tolist(), cols.tolist(), new, strict=True):
+        if path is not None and np.isfinite(length):
+            all_paths[i][k], lengths[i, k] = path, length
+            used[i, k] = True
+    return used
 
 
 def _refine(
@@ -417,7 +504,10 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False) -> PlannerFn:
     heuristic and to the rollout's base policy (the exact planner has no steps).
     ``assignment``: exhaustive (section 4.4.1) or milp.  ``shortcut`` (not a scenario
     field) shortens the rollout's paths by string pulling (:func:`hmpc.planning.rollout.
-    shortcut_path`).
+    shortcut_path`).  ``fallback``: "exact" (default) fills in the pairs the heuristic or
+    rollout leaves without a path with the exact planner's, "none" keeps the thesis's
+    behaviour; ``time_budget_s`` bounds each step of the heuristic and rollout (module
+    docstring).
 
     Raises
     ------
@@ -425,13 +515,18 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False) -> PlannerFn:
         For an unknown planner, variant or assignment (the message says which).
     """
     common = {"step": cfg.step_m, "heading_step_deg": cfg.heading_step_deg}
+    budget = getattr(cfg, "time_budget_s", TIME_BUDGET_S)
+    fallback_name = getattr(cfg, "fallback", "exact")
+    if fallback_name not in ("exact", "none"):
+        raise ValueError(f"unknown fallback {fallback_name!r}; known: exact, none")
     refine: ShortestPath | None = None
     if cfg.name == "heuristic":
-        sp = get_shortest_path("heuristic", **common, variable_last_step=cfg.variable_last_step)
+        sp = get_shortest_path("heuristic", **common, variable_last_step=cfg.variable_last_step,
+                               time_budget_s=budget)
     elif cfg.name == "rollout":
         if cfg.rollout_variant not in ("best", "all", "assigned"):
             raise ValueError(f"unknown rollout_variant {cfg.rollout_variant!r}")
-        vls = {"variable_last_step": cfg.variable_last_step}
+        vls = {"variable_last_step": cfg.variable_last_step, "time_budget_s": budget}
         if cfg.rollout_variant == "assigned":
             sp = get_shortest_path("heuristic", **common, **vls)
             refine = get_shortest_path("rollout", **common, **vls, variant="best",
@@ -448,9 +543,12 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False) -> PlannerFn:
             f"unknown assignment {cfg.assignment!r}; known: {', '.join(sorted(ASSIGNERS))}"
         ) from None
     team_size = cfg.team_size
+    fb: ShortestPath | None = None
+    if fallback_name == "exact" and cfg.name != "exact":
+        fb = get_shortest_path("exact", **common)
 
     def step(time: float, uavs: ArrayLike, targets: ArrayLike, zones: Zones) -> Plan:
         return make_plan(time, uavs, targets, zones, sp, team_size=team_size, assign=assign,
-                         refine=refine)
+                         refine=refine, fallback=fb)
 
     return step

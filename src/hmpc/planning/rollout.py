@@ -46,15 +46,26 @@ Variants (section 4.4.3): rollout on the best heuristic path per pair (the thesi
 :func:`rollout_paths`), on every heuristic branch (:func:`rollout_all_branches`: branch b's
 base policy from a state is the shortest Algorithm 4.1 path from there whose branch label,
 the sequence of bypass directions, is a suffix of b's remaining label; the best rolled-out
-branch wins), or only on the paths of the final assignment (done by the planner,
-:func:`hmpc.planning.planner.build_planner`).
+branch wins, and the unrestricted rollout of the best path is one of the candidates, so
+"all" is never longer than "best"), or only on the paths of the final assignment (done by
+the planner, :func:`hmpc.planning.planner.build_planner`).
+
+Budgets (not in the thesis).  ``deadline`` (a :func:`time.perf_counter` value, s) and
+``max_evaluations`` (base-policy evaluations per call) bound the work: once either is
+spent, every unfinished rollout finishes along its incumbent, the best complete path found
+so far (as the fortified rule does), and :attr:`RolloutResult.fallback` is set.  A
+deadline also cuts the Algorithm 4.1 runs short (:mod:`hmpc.planning.heuristic`), and the
+rollout stops early enough for that finish (it reserves twice the time the base policy
+took from the starts), so a call overruns its deadline by about one Algorithm 4.1 round
+at most.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -140,6 +151,7 @@ class _Options:
     fortified: bool
     prune: bool
     max_branches: int
+    deadline: float | None = None
 
     @property
     def circles_only(self) -> bool:
@@ -193,7 +205,7 @@ def _evaluate(
     search = heuristic_search(
         ends, targets, o.zones, o.step, math.degrees(o.heading_step), o.margin,
         max_branches=o.max_branches, variable_last_step=o.variable_last_step,
-        step_test="endpoint" if o.endpoint else "segment",
+        step_test="endpoint" if o.endpoint else "segment", deadline=o.deadline,
     )
     for i, (pr, length) in enumerate(zip(search.pair.tolist(), search.length.tolist(),
                                          strict=True)):
@@ -213,19 +225,25 @@ def _label(n: int, bits: int) -> Label:
     return tuple(1 if (bits >> (n - 1 - i)) & 1 else -1 for i in range(n))
 
 
-def _base_path(start: FloatArray, target: FloatArray, label: Label | None, o: _Options
-               ) -> FloatArray | None:
-    """The base policy's path from ``start`` (shortest fitting Algorithm 4.1 path)."""
+def _base_paths(starts: FloatArray, targets: FloatArray, labels: list[Label | None],
+                o: _Options) -> list[FloatArray | None]:
+    """The base policy's paths from ``starts`` (S, 2) to ``targets`` (S, 2): the shortest
+    Algorithm 4.1 path whose label fits, all in one lock-step run.
+    """
+    if not len(starts):
+        return []
     search = heuristic_search(
-        start[None], target[None], o.zones, o.step, math.degrees(o.heading_step), o.margin,
+        starts, targets, o.zones, o.step, math.degrees(o.heading_step), o.margin,
         max_branches=o.max_branches, variable_last_step=o.variable_last_step,
         step_test="endpoint" if o.endpoint else "segment",
     )
-    best, best_len = -1, math.inf
-    for i, length in enumerate(search.length.tolist()):
-        if length < best_len and _fits(search.label[i], label):
-            best, best_len = i, length
-    return search.path(best) if best >= 0 else None
+    best = [-1] * len(starts)
+    best_len = [math.inf] * len(starts)
+    for i, (pr, length) in enumerate(zip(search.pair.tolist(), search.length.tolist(),
+                                         strict=True)):
+        if length < best_len[pr] and _fits(search.label[i], labels[pr]):
+            best[pr], best_len[pr] = i, length
+    return [search.path(b) if b >= 0 else None for b in best]
 
 
 def _options_of(states: list[_State], targets: FloatArray, o: _Options
@@ -322,25 +340,50 @@ def _step(
             st.fallback = st.finished = True
 
 
-def _finish(st: _State, targets: FloatArray, o: _Options) -> RolloutResult:
-    """The result: the rolled-out path, or the incumbent when the rollout fell back."""
+def _finish_all(states: list[_State], targets: FloatArray, o: _Options
+                ) -> list[RolloutResult]:
+    """:func:`_finish` for every state, the base paths it needs computed in one run."""
+    need: list[tuple[int, str, FloatArray, Label | None]] = []
+    for i, st in enumerate(states):
+        if not st.fallback and st.traveled <= st.base_length + _EPS:
+            continue
+        if st.base_path is None:
+            need.append((i, "base", st.verts[0], st.label_at_start))
+        if st.fallback and st.inc_at >= 0 and st.inc_end is not None:
+            need.append((i, "tail", st.inc_end, st.inc_label))
+    got = _base_paths(np.array([n[2] for n in need]).reshape(-1, 2),
+                      targets[[states[n[0]].pair for n in need]].reshape(-1, 2),
+                      [n[3] for n in need], o)
+    found = {(n[0], n[1]): path for n, path in zip(need, got, strict=True)}
+    return [_finish(st, targets, found.get((i, "base")), found.get((i, "tail")))
+            for i, st in enumerate(states)]
+
+
+def _finish(st: _State, targets: FloatArray, base: FloatArray | None,
+            tail: FloatArray | None) -> RolloutResult:
+    """The result: the rolled-out path, or the incumbent when the rollout fell back
+    (``base``: the base path from the start unless kept; ``tail``: the incumbent's).
+    """
     if not st.fallback and st.traveled <= st.base_length + _EPS:
         path = np.array(st.verts)
         return RolloutResult(path, path_length(path), st.base_length, False, st.evaluations)
-    base = st.base_path
-    if base is None:
-        base = _base_path(st.verts[0], targets[st.pair], st.label_at_start, o)
+    base = st.base_path if st.base_path is not None else base
     cands: list[FloatArray] = [base] if base is not None else []
     if not st.fallback:
         cands.append(np.array(st.verts))
-    elif st.inc_at >= 0 and st.inc_end is not None:
-        tail = _base_path(st.inc_end, targets[st.pair], st.inc_label, o)
-        if tail is not None:
-            cands.append(np.vstack([np.array(st.verts[: st.inc_at]), tail]))
+    elif tail is not None:
+        cands.append(np.vstack([np.array(st.verts[: st.inc_at]), tail]))
     lengths = [path_length(c) for c in cands]
     k = int(np.argmin(lengths[::-1]))  # the rollout's own path on ties
     k = len(cands) - 1 - k
     return RolloutResult(cands[k], lengths[k], st.base_length, st.fallback, st.evaluations)
+
+
+def _reserve(o: _Options, base_s: float) -> _Options:
+    """Stop rolling out early enough to finish in time: finishing along the incumbents
+    costs about two base-policy runs from the starts (``base_s`` each, s).
+    """
+    return o if o.deadline is None else replace(o, deadline=o.deadline - 2.0 * base_s)
 
 
 def _run(
@@ -349,8 +392,11 @@ def _run(
     init: Sequence[tuple[int, float, FloatArray | None, Label | None]],
     o: _Options,
     max_steps: int | None,
+    max_evaluations: int | None = None,
 ) -> list[tuple[int, RolloutResult]]:
-    """Run rollouts ``(pair, base length, base path or None, branch label)`` in lock step."""
+    """Run rollouts ``(pair, base length, base path or None, branch label)`` in lock step;
+    once the deadline or ``max_evaluations`` is spent, the unfinished ones fall back.
+    """
     fields: dict[int, ExactField] = {}
     if o.prune and not o.endpoint and not o.circles_only:
         graph = zone_graph(o.zones, o.margin)
@@ -372,13 +418,23 @@ def _run(
         active = [st for st in states if not st.finished]
         if not active:
             break
+        spent = max_evaluations is not None and sum(
+            st.evaluations for st in states) >= max_evaluations
+        if spent or (o.deadline is not None and time.perf_counter() > o.deadline):
+            for st in active:
+                st.fallback = st.finished = True
+            break
         _step(active, targets, fields, o)
-    return [(st.pair, _finish(st, targets, o)) for st in states]
+    # The incumbents' base paths were all found once within the budget: no deadline here.
+    untimed = replace(o, deadline=None)
+    return [(st.pair, r) for st, r in zip(states, _finish_all(states, targets, untimed),
+                                          strict=True)]
 
 
 def _options(
     zones: Zones, step: float, heading_step_deg: float, margin: float, variable_last_step: bool,
     step_test: str, fortified: bool, prune: bool, max_branches: int,
+    deadline: float | None = None,
 ) -> _Options:
     if not step > 0:
         raise ValueError(f"step must be > 0 m, got {step}")
@@ -391,7 +447,7 @@ def _options(
     return _Options(
         zones, float(step), n_head, math.radians(heading_step_deg), float(margin),
         bool(variable_last_step), endpoint, bool(fortified), bool(prune) and not endpoint,
-        int(max_branches),
+        int(max_branches), deadline,
     )
 
 
@@ -421,6 +477,8 @@ def rollout_paths(
     max_steps: int | None = None,
     max_branches: int = 64,
     shortcut: bool = False,
+    deadline: float | None = None,
+    max_evaluations: int | None = None,
 ) -> list[RolloutResult]:
     """Policy rollout shortest paths (thesis section 4.4.3, equations 4.5-4.7), base policy
     the best Algorithm 4.1 path: the thesis's variant, for many start-target pairs at once.
@@ -456,6 +514,12 @@ def rollout_paths(
     shortcut : bool
         Shorten the finished path by string pulling (:func:`shortcut_path`; not in the
         thesis).
+    deadline : float, optional
+        :func:`time.perf_counter` value (s) after which unfinished rollouts finish along
+        their incumbents (module docstring, "Budgets").
+    max_evaluations : int, optional
+        Base-policy evaluations (all pairs together) after which the same happens; a step
+        under way completes, so the count can exceed it by one step's evaluations.
 
     Returns
     -------
@@ -465,11 +529,13 @@ def rollout_paths(
     """
     p0, t = _points(starts, targets)
     o = _options(zones, step, heading_step_deg, margin, variable_last_step, step_test,
-                 fortified, prune, max_branches)
+                 fortified, prune, max_branches, deadline)
+    t_base = time.perf_counter()
     base, _ = _evaluate(p0, t, [None] * len(p0), o)  # the base policy from the starts
+    o = _reserve(o, time.perf_counter() - t_base)
     init = [(p, float(b), None, None) for p, b in enumerate(base.tolist()) if math.isfinite(b)]
     out = [RolloutResult(None, math.inf, math.inf)] * len(p0)
-    for pair, res in _run(p0, t, init, o, max_steps):
+    for pair, res in _run(p0, t, init, o, max_steps, max_evaluations):
         out[pair] = _shortened(res, zones, o.margin) if shortcut else res
     return out
 
@@ -488,32 +554,42 @@ def rollout_all_branches(
     max_steps: int | None = None,
     max_branches: int = 64,
     shortcut: bool = False,
+    deadline: float | None = None,
+    max_evaluations: int | None = None,
 ) -> list[RolloutResult]:
     """Policy rollout on every Algorithm 4.1 branch (thesis section 4.4.3, the first other
     variant), the shortest rolled-out branch per pair.
 
     Each branch b of Algorithm 4.1 from the start is rolled out with a base policy that
     follows b: from a state, the shortest Algorithm 4.1 path whose branch label is a suffix
-    of what remains of b's label.  Parameters and result as :func:`rollout_paths`
+    of what remains of b's label.  The unrestricted rollout of :func:`rollout_paths` runs
+    beside them (the same states, so the same result), which makes "all" never longer than
+    "best", shortcut or not.  Parameters and result as :func:`rollout_paths`
     (``base_length``: the shortest branch; ``evaluations``: summed over the branches).
     """
     p0, t = _points(starts, targets)
     o = _options(zones, step, heading_step_deg, margin, variable_last_step, step_test,
-                 fortified, prune, max_branches)
+                 fortified, prune, max_branches, deadline)
     base = heuristic_search(p0, t, zones, o.step, heading_step_deg, o.margin,
                             max_branches=o.max_branches, variable_last_step=o.variable_last_step,
-                            step_test=step_test)
-    init = [(int(p), float(base.length[i]), base.path(i), base.label[i])
-            for i, p in enumerate(base.pair.tolist())]
+                            step_test=step_test, deadline=deadline)
+    t_base = time.perf_counter()
+    best, _ = _evaluate(p0, t, [None] * len(p0), o)  # as rollout_paths starts
+    o = _reserve(o, time.perf_counter() - t_base)
+    init: list[tuple[int, float, FloatArray | None, Label | None]] = [
+        (p, float(b), None, None) for p, b in enumerate(best.tolist()) if math.isfinite(b)]
+    init += [(int(p), float(base.length[i]), base.path(i), base.label[i])
+             for i, p in enumerate(base.pair.tolist())]
     out = [RolloutResult(None, math.inf, math.inf)] * len(p0)
     base_len = np.full(len(p0), np.inf)
     np.minimum.at(base_len, base.pair, base.length)
+    np.minimum.at(base_len, np.arange(len(p0)), best)
     evals = np.zeros(len(p0), dtype=np.int64)
-    for pair, res in _run(p0, t, init, o, max_steps):
+    for pair, res in _run(p0, t, init, o, max_steps, max_evaluations):
         evals[pair] += res.evaluations
+        res = _shortened(res, zones, o.margin) if shortcut else res
         if res.length < out[pair].length:
             out[pair] = res
-    out = [_shortened(r, zones, o.margin) if shortcut else r for r in out]
     return [
         RolloutResult(r.path, r.length, float(base_len[i]), r.fallback, int(evals[i]))
         for i, r in enumerate(out)
@@ -655,7 +731,7 @@ def _circle_walk(
                     inside,
                     np.ceil((k[:, None] * heading_step + 2 * alpha - rel) / heading_step - 1e-12),
                     k[:, None],
-                ).max(axis=1).astype(np.int64)
+                ).max(axis=1, initial=0).astype(np.int64)
                 if np.array_equal(k_new, k):
                     break
                 k = k_new
@@ -688,7 +764,9 @@ def _circle_walk(
             w = np.sqrt(np.maximum(cr**2 - h2, 0.0))
             t_in, t_out = proj - w, proj + w
             hit = (h2 < cr**2) & (t_out > 0) & (t_in < dist[st, None])
-            j = np.where(hit, np.floor(np.maximum(t_in, 0.0) / step), np.inf).min(axis=1)
+            # initial: no circle at all (zones empty) is a clear run
+            j = np.where(hit, np.floor(np.maximum(t_in, 0.0) / step), np.inf).min(
+                axis=1, initial=np.inf)
             done = ~np.isfinite(j)
             reach[st[done]] = True
             length[st[done]] += dist[st[done]]
@@ -702,7 +780,8 @@ def _circle_walk(
             if variable_last_step and len(b):
                 end = np.minimum(along + step, dist[b])
                 blk = hit[~done] & (t_in[~done] < end[:, None]) & (t_out[~done] > along[:, None])
-                entry = np.where(blk, np.maximum(t_in[~done], along[:, None]), np.inf).min(axis=1)
+                entry = np.where(blk, np.maximum(t_in[~done], along[:, None]), np.inf).min(
+                    axis=1, initial=np.inf)
                 part = entry - LAST_STEP_BACKOFF_M - along
                 go = part > LAST_STEP_BACKOFF_M
                 g = b[go]
