@@ -143,7 +143,8 @@ def test_build_planner_fallback_setting() -> None:
             0.0, uavs, BEYOND[None], z)
         assert literal.n_fallbacks == 0 and math.isinf(literal.lengths[0, 0])
     assert PlannerConfig().fallback == "exact"
-    assert PlannerConfig().time_budget_s == 5.0
+    assert PlannerConfig().time_budget_s == 20.0
+    assert PlannerConfig().rollout_max_evaluations == 60000
 
 
 # -- item 5: budgets ----------------------------------------------------------------------------

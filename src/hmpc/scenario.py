@@ -239,12 +239,21 @@ class Planner(_Model):
         ),
     )
     time_budget_s: Positive | None = Field(
-        5.0,
+        20.0,
         description=(
             "wall-clock budget of one planner step's heuristic or rollout paths, s; when spent "
             "each pair keeps the best complete path found so far (then the fallback). Not in "
             "the thesis; it binds only on pathological fields (results then depend on the "
             "machine's speed); null: no budget"
+        ),
+    )
+    rollout_max_evaluations: int | None = Field(
+        60000, ge=1,
+        description=(
+            "deterministic budget of one rollout step, in base-policy evaluations (not in the "
+            "thesis): about 10 s on the 2-core development machine, so it binds before "
+            "time_budget_s and results stay reproducible unless a machine is twice as slow; "
+            "thesis-5.5 needs up to 3,007 (variant best) or 31,870 (all) in a step; null: none"
         ),
     )
 

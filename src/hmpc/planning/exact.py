@@ -195,7 +195,8 @@ class Obstacles:
         for poly in self.polygons:
             out |= self._inside_polygon(mid, poly)
         # Segments passing through a vertex (inside their span): test each piece between.
-        t = np.sum((ea - a[:, None, :]) * r[:, None, :], axis=2) / length[:, None] ** 2
+        len2 = np.maximum(np.sum(r * r, axis=1), 1e-300)  # a zero-length segment: t = 0
+        t = np.sum((ea - a[:, None, :]) * r[:, None, :], axis=2) / len2[:, None]
         touch = (abs(dc) <= TOL) & (t * length[:, None] > TOL) & ((1 - t) * length[:, None] > TOL)
         rows = np.flatnonzero(touch.any(axis=1) & ~out)
         if len(rows):

@@ -49,7 +49,13 @@ IntArray = NDArray[np.int64]
 #: A UAV this close to its target (m) gets a zero-length first leg.
 AT_TARGET_M = 1.0
 #: Default time budget (s) of one planner step's shortest paths (planning period: 60 s).
-TIME_BUDGET_S = 5.0
+#: The deterministic rollout budget (``ROLLOUT_MAX_EVALUATIONS``) binds first: about 10 s of
+#: base-policy evaluations on the 2-core development machine, so results stay reproducible
+#: unless a machine is more than twice as slow.
+TIME_BUDGET_S = 20.0
+#: Default deterministic budget of one rollout step, base-policy evaluations (thesis-5.5
+#: with variant "all" needs up to 31,870 in a step; the thesis's other runs under 5,000).
+ROLLOUT_MAX_EVALUATIONS = 60000
 
 
 def _deadline(budget_s: float | None) -> float | None:
@@ -507,7 +513,7 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False) -> PlannerFn:
     shortcut_path`).  ``fallback``: "exact" (default) fills in the pairs the heuristic or
     rollout leaves without a path with the exact planner's, "none" keeps the thesis's
     behaviour; ``time_budget_s`` bounds each step of the heuristic and rollout (module
-    docstring).
+    docstring), ``rollout_max_evaluations`` each rollout step deterministically.
 
     Raises
     ------
@@ -527,13 +533,14 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False) -> PlannerFn:
         if cfg.rollout_variant not in ("best", "all", "assigned"):
             raise ValueError(f"unknown rollout_variant {cfg.rollout_variant!r}")
         vls = {"variable_last_step": cfg.variable_last_step, "time_budget_s": budget}
+        evals = getattr(cfg, "rollout_max_evaluations", ROLLOUT_MAX_EVALUATIONS)
         if cfg.rollout_variant == "assigned":
             sp = get_shortest_path("heuristic", **common, **vls)
             refine = get_shortest_path("rollout", **common, **vls, variant="best",
-                                       shortcut=shortcut)
+                                       shortcut=shortcut, max_evaluations=evals)
         else:
             sp = get_shortest_path("rollout", **common, **vls, variant=cfg.rollout_variant,
-                                   shortcut=shortcut)
+                                   shortcut=shortcut, max_evaluations=evals)
     else:
         sp = get_shortest_path(cfg.name, **common)
     try:
