@@ -269,22 +269,22 @@ def in_windows(t: ArrayLike, starts: ArrayLike, ends: ArrayLike) -> BoolArray:
 
     Parameters
     ----------
-    t : float or array, s
+    t : float or (..., N) array, s
         Query times (inf or NaN: never on).
-    starts : (J,) float array, s
-        Window starts, sorted ascending.
-    ends : (J,) float array, s
-        Window ends (inf: open); ``ends[j] <= starts[j + 1]`` (disjoint windows).
+    starts : (J,) or (..., J) float array, s
+        Window starts; leading dimensions broadcast against ``t``'s (one row of windows
+        per emitter for ``t`` of shape (E, N)).  Padding windows ``[inf, inf)`` never hold.
+    ends : like ``starts``, s
+        Window ends (inf: open).
 
     Returns
     -------
     bool array, the shape of ``t``
     """
-    tt = np.asarray(t, dtype=float)
-    s = np.asarray(starts, dtype=float)
-    e = np.asarray(ends, dtype=float)
-    j = np.searchsorted(s, tt, side="right") - 1  # the last window starting at or before t
-    return np.asarray((j >= 0) & (tt < e[np.maximum(j, 0)]))
+    tt = np.asarray(t, dtype=float)[..., None]
+    s = np.asarray(starts, dtype=float)[..., None, :]
+    e = np.asarray(ends, dtype=float)[..., None, :]
+    return np.asarray(np.any((tt >= s) & (tt < e), axis=-1)).reshape(np.shape(t))
 
 
 def _wrap(a: FloatArray) -> FloatArray:

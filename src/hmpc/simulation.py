@@ -96,12 +96,14 @@ class _Run:
             [stream(scn.seed, STREAM_BEAM_PHASE, k).uniform(0, 2 * np.pi) for k in range(n_e)]
         )
         self.omega = np.deg2rad([e.scan_rate_deg_s for e in em])
-        # On windows per emitter: (starts, ends) arrays, s; an open end is inf.
-        self.windows = [
-            (np.array([w[0] for w in e.windows]),
-             np.array([np.inf if w[1] is None else w[1] for w in e.windows]))
-            for e in em
-        ]
+        # On windows, (E, J) starts and ends, s: an open end is inf, padding is [inf, inf).
+        n_win = max(len(e.windows) for e in em)
+        self.win_start = np.full((n_e, n_win), np.inf)
+        self.win_end = np.full((n_e, n_win), np.inf)
+        for k, e in enumerate(em):
+            for j, (start, end) in enumerate(e.windows):
+                self.win_start[k, j] = start
+                self.win_end[k, j] = np.inf if end is None else end
         self.meas_rng = [
             [stream(scn.seed, STREAM_MEASUREMENT, i, k) for k in range(n_e)]
             for i in range(len(scn.uavs))
@@ -185,7 +187,7 @@ class _Run:
             e_pos, _ = self.traj.state(tc)
             u_pos, _ = motion(tc)
             dist = np.linalg.norm(e_pos - u_pos, axis=-1)
-            on = np.stack([in_windows(tc[k], *w) for k, w in enumerate(self.windows)])
+            on = in_windows(tc, self.win_start, self.win_end)
             valid = np.where(on & (dist <= self.sensor.detection_range), tc, np.inf)
             self._crossings = (tc, valid)
         valid = self._crossings[1]
