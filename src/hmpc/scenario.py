@@ -477,7 +477,14 @@ class Scenario(_Model):
         )
 
     def with_overrides(self, **changes: Any) -> Scenario:
-        """A re-validated copy with top-level or dotted (``controller.name``) fields replaced."""
+        """A re-validated copy with top-level or dotted (``controller.name``) fields replaced.
+
+        ``None`` values change nothing; with no other change the (frozen, already validated)
+        scenario itself is returned, so its checks (the start look-ahead among them) do not
+        run again.
+        """
+        if all(value is None for value in changes.values()):
+            return self
         data = self.model_dump(mode="json")
         for key, value in changes.items():
             if value is None:
