@@ -224,62 +224,19 @@ def _cmd_run(args: argparse.Namespace, received: list[int]) -> int:
 def _run_into(folder: Path, scn: Scenario, simulate: Any, args: argparse.Namespace,
               warnings: list[str]) -> dict[str, Any]:
     """Simulate and write every output into ``folder``; returns the summary."""
-    from hmpc.metrics import error_curves, summarize
-    from hmpc.outputs import write_json, write_tables
+    from hmpc.outputs import write_json
 
     (folder / "plots").mkdir()
     write_json(folder / "scenario.json", scn.model_dump(mode="json"))
-    result = _simulate_with_progress(simulate, scn, quiet=args.quiet)
-    rec = result.recording
-    zones = scn.zones()
-    summary = summarize(
-        rec,
-        scenario=scn.name,
-        seed=scn.seed,
-        planner=scn.planner.name if scn.controller.name == "hierarchical" else "none",
-        controller=scn.controller.name,
-        dynamics=scn.dynamics.model,
-        sim_time_s=result.sim_time_s,
-        wall_time_s=result.wall_time_s,
-        localize_threshold_m=scn.localize_threshold_m,
-        zones=zones,
-    )
-    summary["interrupted"] = result.interrupted
-    summary["warnings"] = warnings  # narrow passages (hmpc.safety), also printed at the start
-    # Pairs whose path came from the exact planner (planner.fallback, hmpc.planning.planner).
-    summary["planner_fallbacks"] = sum(p.n_fallbacks for p in result.plans)
-    write_tables(folder, rec)
-    write_json(folder / "summary.json", summary)
-    if not args.no_plots:
-        _plots(folder / "plots", scn, rec, error_curves(rec))
+    result = _simulate_with_progress(simulate, scn, quiet=args.quiet, warnings=warnings)
+    summary: dict[str, Any] = result.write_into(folder, plots=not args.no_plots)
     return summary
 
 
-def _plots(folder: Path, scn: Scenario, rec: Any, curves: Any) -> None:
-    """Trajectories, errors, pair geometry and the terminal phase of emitter 1's pair."""
-    import numpy as np
-
-    from hmpc.metrics import pair_geometry
-    from hmpc.plots import plot_errors, plot_pair_geometry, plot_terminal, plot_trajectories
-
-    zones = scn.zones()
-    title = f"{scn.name}: {scn.controller.name} controller, {scn.dynamics.model} UAVs"
-    plot_trajectories(folder / "trajectories.png", rec, zones, title)
-    plot_errors(folder / "errors.png", curves, scn.localize_threshold_m, title)
-    geometry = {e.id: pair_geometry(rec, e.id) for e in scn.emitters}
-    if any(len(g.t) for g in geometry.values()):
-        plot_pair_geometry(folder / "pair_geometry.png", geometry, scn.controller.min_range_m,
-                           title)
-    first = scn.emitters[0].id
-    if np.any(rec.uavs["assigned_emitter"] == first):
-        start = max(0.0, float(rec.uavs["t"].max()) - 600.0)
-        plot_terminal(folder / "terminal.png", rec, zones, first, start,
-                      f"{scn.name}: last 10 minutes around emitter {first}")
-
-
-def _simulate_with_progress(simulate: Any, scn: Scenario, quiet: bool) -> Any:
+def _simulate_with_progress(simulate: Any, scn: Scenario, quiet: bool,
+                            warnings: list[str]) -> Any:
     if quiet:
-        return simulate(scn)
+        return simulate(scn, warnings=warnings)
     from tqdm import tqdm
 
     with tqdm(total=scn.duration_s, unit="sim s", desc=scn.name, file=sys.stderr,
@@ -287,7 +244,7 @@ def _simulate_with_progress(simulate: Any, scn: Scenario, quiet: bool) -> Any:
         def progress(t: float) -> None:
             bar.update(t - bar.n)
 
-        return simulate(scn, progress)
+        return simulate(scn, progress, warnings=warnings)
 
 
 def _fmt(v: Any, unit: str = "") -> str:

@@ -11,10 +11,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Protocol
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from hmpc.components import Command
 
 FloatArray = NDArray[np.float64]
 MotionFn = Callable[[FloatArray], tuple[FloatArray, FloatArray]]
@@ -64,33 +67,18 @@ class ControlOptions:
     ----------
     heading : (U, P) float array, rad
     speed : (U, P) float array, m/s
+    accel : (U, P) float array, m/s^2, or None
+        Transverse accelerations (fixed-wing options); None for the idealized UAV.
     """
 
     heading: FloatArray
     speed: FloatArray
+    accel: FloatArray | None = None
 
     @property
     def vel(self) -> FloatArray:
         """(U, P, 2) option velocities, m/s."""
         return velocity(self.heading, self.speed)
-
-
-class DynamicsModel(Protocol):
-    """What the simulation and the controllers need from a UAV model."""
-
-    name: str
-
-    def options(self, state: UavState) -> ControlOptions:
-        """All control options of every UAV."""
-        ...
-
-    def advance(self, state: UavState, dt: float) -> UavState:
-        """The state ``dt`` seconds later under the currently applied control."""
-        ...
-
-    def motion(self, state: UavState, t0: float) -> MotionFn:
-        """Position and velocity of every UAV at times ``t`` (any shape (..., U)) from ``t0``."""
-        ...
 
 
 @dataclass(frozen=True)
@@ -128,6 +116,10 @@ class IdealizedDynamics:
             heading = np.concatenate([heading, state.heading[:, None]], axis=1)
             speed = np.concatenate([speed, np.zeros((len(state.heading), 1))], axis=1)
         return ControlOptions(heading=np.asarray(heading), speed=np.asarray(speed, dtype=float))
+
+    def apply(self, state: UavState, command: Command) -> UavState:
+        """The commanded heading and speed, at once (section 4.5)."""
+        return replace(state, heading=command.heading, speed=command.speed)
 
     def advance(self, state: UavState, dt: float) -> UavState:
         """Straight-line motion for ``dt`` s."""
@@ -242,6 +234,19 @@ class FixedWingDynamics:
         return coordinated_turn(
             state.pos[:, None, :], state.vel[:, None, :], self.accelerations[None, :], dt
         )
+
+    def options(self, state: UavState) -> ControlOptions:
+        """Every acceleration option of every UAV, at the current heading and speed."""
+        shape = (len(state.pos), len(self.accelerations))
+        return ControlOptions(
+            heading=np.broadcast_to(state.heading[:, None], shape),
+            speed=np.broadcast_to(state.speed[:, None], shape),
+            accel=np.broadcast_to(self.accelerations[None, :], shape),
+        )
+
+    def apply(self, state: UavState, command: Command) -> UavState:
+        """The commanded transverse acceleration, held until the next update."""
+        return replace(state, accel=command.accel)
 
     def advance(self, state: UavState, dt: float) -> UavState:
         """The coordinated turn of the applied accelerations for ``dt`` s."""

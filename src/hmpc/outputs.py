@@ -38,7 +38,8 @@ class OutputDirError(ValueError):
     """
 
 
-def _table(cols: Columns) -> pa.Table:
+def table(cols: Columns) -> pa.Table:
+    """A pyarrow Table of column arrays; id columns with -1 become nullable integers."""
     import pyarrow as pa
 
     arrays = {}
@@ -55,7 +56,7 @@ def write_tables(out: Path, rec: Recording) -> None:
     import pyarrow.parquet as pq
 
     for name in ("uavs", "emitters", "tracks", "detections"):
-        pq.write_table(_table(getattr(rec, name)), out / f"{name}.parquet")
+        pq.write_table(table(getattr(rec, name)), out / f"{name}.parquet")
 
 
 def write_json(path: Path, data: Any) -> None:

@@ -83,10 +83,10 @@ class Recorder:
         self._last_sample_t = t
 
     def track(self, t: float, emitter: int, x: FloatArray, p: FloatArray, update: bool) -> None:
-        """Record one track estimate (state x (4,), covariance p (4, 4)) of emitter index."""
+        """Record one track estimate (state x (4,), covariance p (4, 4)) of emitter id."""
         self._trk.append(
             np.array(
-                [t, self.emitter_ids[emitter], x[0], x[2], x[1], x[3],
+                [t, emitter, x[0], x[2], x[1], x[3],
                  p[0, 0], p[0, 2], p[2, 2], float(update)]
             )
         )
@@ -94,9 +94,9 @@ class Recorder:
     def detection(
         self, t: float, uav: int, emitter: int, bearing: float, rng: float, z: FloatArray
     ) -> None:
-        """Record one ES detection (indices are converted to ids)."""
+        """Record one ES detection by UAV id ``uav`` of emitter id ``emitter``."""
         self._det.append(
-            (t, int(self.uav_ids[uav]), int(self.emitter_ids[emitter]), bearing, rng,
+            (t, int(uav), int(emitter), bearing, rng,
              float(z[0]), float(z[1]))
         )
 

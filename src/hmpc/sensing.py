@@ -18,9 +18,13 @@ reported bearing and range are those of ``z`` seen from the UAV.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from hmpc.components import MeasurementModel
 
 FloatArray = NDArray[np.float64]
 
@@ -41,6 +45,22 @@ class SensorModel:
     detection_range: float
     bearing_sigma: float
     range_sigma_frac: float
+
+    def covariance(self, delta: FloatArray) -> FloatArray:
+        """R (..., 2, 2), m^2, at the geometry ``delta`` = emitter - sensor (..., 2), m."""
+        return measurement_covariance(delta, self.bearing_sigma, self.range_sigma_frac)
+
+    def information(self, delta: FloatArray) -> FloatArray:
+        """Fisher information R^-1 (..., 2, 2), 1/m^2, at the geometry ``delta`` (..., 2), m.
+
+        The controller's C_E adds it to the prior information of each target.
+        """
+        return information_matrix(delta, self.bearing_sigma, self.range_sigma_frac)
+
+    def measure(self, t: float, uav: int, emitter: int, uav_pos: FloatArray,
+                emitter_pos: FloatArray, rng: np.random.Generator) -> Measurement:
+        """One simulated detection (:func:`measure`); ``uav`` and ``emitter`` are ids."""
+        return measure(t, uav, emitter, uav_pos, emitter_pos, self, rng)
 
 
 def measurement_covariance(
@@ -101,7 +121,7 @@ class Measurement:
     ----------
     t : float, s
     uav, emitter : int
-        Indices (not ids) of the detecting UAV and of the true emitter (perfect association).
+        Ids of the detecting UAV and of the true emitter (perfect association).
     z : (2,) float array, m
         Cartesian position measurement.
     R : (2, 2) float array, m^2
@@ -150,3 +170,13 @@ def measure(
         bearing=float(np.arctan2(dz[1], dz[0])),
         range=float(np.hypot(dz[0], dz[1])),
     )
+
+
+def fix(uav_pos: FloatArray, bearing: float, range_m: float,
+        model: MeasurementModel) -> tuple[FloatArray, FloatArray]:
+    """The Cartesian fix of a reported bearing and range: z (2,), m, and R (2, 2), m^2.
+
+    ``z = uav_pos + range (cos bearing, sin bearing)``, R at that geometry (section 4.3).
+    """
+    dz = range_m * np.array([np.cos(bearing), np.sin(bearing)])
+    return np.asarray(uav_pos, float) + dz, model.covariance(dz)

@@ -363,12 +363,71 @@ class TrackTable:
             raise ValueError(f"no track for emitter {emitter_id}") from None
 
 
+@dataclass
+class KalmanTracker:
+    """The centralized tracker of section 4.3 behind :class:`hmpc.components.Tracker`.
+
+    A :class:`TrackTable` plus the settings the protocol leaves out: the prior velocity of
+    a new track and when a track goes stale.
+
+    Attributes
+    ----------
+    sigma_a : float, m/s^2
+        Acceleration noise of the filter model (thesis: 1 m/s^2).
+    init_velocity_sigma : float, m/s
+        Prior velocity standard deviation per axis of a new track (:meth:`TrackTable.initiate`).
+    timeout_s : float, s
+        A track not updated for longer is not active.
+    """
+
+    sigma_a: float
+    init_velocity_sigma: float
+    timeout_s: float
+    table: TrackTable = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.table = TrackTable(self.sigma_a)
+
+    def __contains__(self, emitter: object) -> bool:
+        return emitter in self.table
+
+    def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
+        """Single-point initiation (:meth:`TrackTable.initiate`)."""
+        self.table.initiate(emitter, t, z, R, self.init_velocity_sigma)
+
+    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
+        """Kalman update at ``t`` (:meth:`TrackTable.update`)."""
+        self.table.update(emitter, t, z, R)
+
+    def predicted(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
+        """State (4,) and covariance (4, 4) predicted to ``t`` (s)."""
+        return self.table.predicted(emitter, t)
+
+    def position(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
+        """Position (2,), m, and its covariance (2, 2), m^2, predicted to ``t`` (s)."""
+        x, p = self.table.predicted(emitter, t)
+        return x[_POS], p[np.ix_(_POS, _POS)]
+
+    def estimate(self, emitter: int) -> tuple[float, FloatArray, FloatArray]:
+        """Time (s), state (4,) and covariance (4, 4) of the latest posterior."""
+        tr = self.table[emitter]
+        return tr.t, tr.x, tr.P
+
+    def active(self, t: float) -> list[int]:
+        """Sorted ids of the tracks updated within ``timeout_s`` before ``t``."""
+        return self.table.active(t, self.timeout_s)
+
+    def ids(self) -> list[int]:
+        """Sorted ids of every track."""
+        return sorted(self.table.tracks)
+
+
 class Detection(Protocol):
     """What an associator needs from a detection: at least its (true) emitter label."""
 
     @property
     def emitter(self) -> int:
-        """Index of the emitter that caused the detection (truth, known in simulation)."""
+        """Id of the emitter that caused the detection (truth, known in simulation)."""
         ...
 
 

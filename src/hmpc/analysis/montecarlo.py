@@ -128,7 +128,7 @@ def flatten_summary(summary: dict[str, Any]) -> dict[str, Any]:
     """
     row: dict[str, Any] = {}
     for key, value in summary.items():
-        if key in ("emitters", "uavs", "trapped_uavs", "scenario", "seed"):
+        if key in ("emitters", "uavs", "trapped_uavs", "scenario", "seed", "warnings"):
             continue
         row[key] = value
     for e in summary["emitters"]:
@@ -141,6 +141,8 @@ def flatten_summary(summary: dict[str, Any]) -> dict[str, Any]:
                 row[f"uav_{u['id']}.{k}"] = v
     ttl = [e["time_to_localize_s"] for e in summary["emitters"]]
     row["trapped_uavs"] = json.dumps(summary["trapped_uavs"])
+    if "warnings" in summary:
+        row["warnings"] = json.dumps(summary["warnings"])
     row["n_trapped_uavs"] = len(summary["trapped_uavs"])
     row["localized_all"] = all(t is not None for t in ttl)
     done = [t for t in ttl if t is not None]
@@ -181,7 +183,7 @@ def run_one(task: RunTask) -> RunOutcome:
 
     Never raises for a failing run: the exception is returned as ``status = "error"``.
     """
-    from hmpc.metrics import error_curves, summarize
+    from hmpc.metrics import error_curves
     from hmpc.scenario import parse_scenario
     from hmpc.simulation import simulate
 
@@ -192,13 +194,7 @@ def run_one(task: RunTask) -> RunOutcome:
         scn = parse_scenario(task.scenario_json, source=f"{task.scenario}/{task.variant}")
         result = simulate(scn)
         rec = result.recording
-        summary = summarize(
-            rec, scenario=scn.name, seed=scn.seed,
-            planner=scn.planner.name if scn.controller.name == "hierarchical" else "none",
-            controller=scn.controller.name, dynamics=scn.dynamics.model,
-            sim_time_s=result.sim_time_s, wall_time_s=result.wall_time_s,
-            localize_threshold_m=scn.localize_threshold_m, zones=scn.zones(),
-        )
+        summary = result.summary()
         if result.interrupted:
             # A worker interrupted by Ctrl-C: a truncated run must never count as done.
             return RunOutcome(task.run_id, "interrupted", row)

@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.components import Command, Context, TickSchedule
 from hmpc.control.lookahead import Variant, arc_clear, can_avoid
 from hmpc.control.one_step import (
     ControllerParams,
@@ -197,3 +198,54 @@ def _pick(
             d = np.zeros(len(q))
         return int(np.argmax(np.where(ok, d, -np.inf)))
     return int(np.argmax(distance_to_zones(zones, q))) if not zones.empty else j
+
+
+@dataclass(frozen=True)
+class FixedWingController:
+    """The chapter 5 controller as a :class:`Controller` component.
+
+    Every T (section 5.2: 3 s), on a fixed grid of k T, each UAV takes one transverse
+    acceleration that passes Algorithm 5.1's look-ahead; Algorithm 5.2 when ``extrapolate``.
+    The look-ahead settings belong to it (:class:`LookaheadParams`).
+
+    Attributes
+    ----------
+    params : ControllerParams
+        ``horizon`` is T: options are evaluated where they lead after one update.
+    lookahead : LookaheadParams
+    dynamics : FixedWingDynamics
+    sensor : SensorModel
+    zones : Zones
+    extrapolate : bool
+        Algorithm 5.2 (True) or the chapter 4 approximation.
+    """
+
+    params: ControllerParams
+    lookahead: LookaheadParams
+    dynamics: FixedWingDynamics
+    sensor: SensorModel
+    zones: Zones
+    extrapolate: bool = True
+
+    @property
+    def horizon_s(self) -> float:
+        """Prediction time, s (the update interval T)."""
+        return self.params.horizon
+
+    @property
+    def guided(self) -> bool:
+        """Hierarchical (True) or myopic."""
+        return self.params.guided
+
+    @property
+    def schedule(self) -> TickSchedule:
+        """At k T only."""
+        return TickSchedule(self.dynamics.update_interval, on_detection=False, fixed_grid=True)
+
+    def decide(self, state: UavState, context: Context) -> Command:
+        """:func:`decide_fixed_wing`: the acceleration of every UAV, heading and speed held."""
+        fw = decide_fixed_wing(state, self.dynamics, context.targets, context.assignment,
+                               context.legs, self.zones, self.sensor, self.params,
+                               self.lookahead, self.extrapolate)
+        return Command(heading=state.heading, speed=state.speed, accel=fw.accel,
+                       choice=fw.choice)

@@ -23,10 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.components import Command, Context, TickSchedule
 from hmpc.control.costs import path_cost, posterior_lambda_max
-from hmpc.dynamics import ControlOptions, UavState
+from hmpc.dynamics import ControlOptions, IdealizedDynamics, UavState
 from hmpc.geometry import Zones, segments_intersect
-from hmpc.sensing import SensorModel, information_matrix
+from hmpc.sensing import SensorModel
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -285,14 +286,13 @@ def _estimation_cost(
 ) -> FloatArray:
     """sum_{j in S} k_lambda lambda_max(P_pij(k+1|k+1)), (N, P)."""
     m = targets.pos
-    bs, rf = sensor.bearing_sigma, sensor.range_sigma_frac
     prior_info = np.linalg.inv(targets.pos_cov)  # (J, 2, 2)
     # Information from every UAV at its fixed position, if in range.
     in_all = _in_range(sensor_pos, m, sensor.detection_range)  # (U, J)
-    info_all = information_matrix(m[None, :, :] - sensor_pos[:, None, :], bs, rf)  # (U,J,2,2)
+    info_all = sensor.information(m[None, :, :] - sensor_pos[:, None, :])  # (U,J,2,2)
     info_all = np.where(in_all[..., None, None], info_all, 0.0)
     others = prior_info[None] + info_all.sum(axis=0)[None] - info_all[rows]  # (N, J, 2, 2)
-    info_opt = information_matrix(m[None, None, :, :] - q[:, :, None, :], bs, rf)  # (N,P,J,2,2)
+    info_opt = sensor.information(m[None, None, :, :] - q[:, :, None, :])  # (N,P,J,2,2)
     info_opt = np.where((rng_opt <= sensor.detection_range)[..., None, None], info_opt, 0.0)
     lam = posterior_lambda_max(others[:, None] + info_opt)  # (N, P, J)
     # The set S: assigned target only (hierarchical, assigned), else all targets in range.
@@ -351,3 +351,52 @@ def decide(
         choice = np.where(blocked, -1, choice)
     return Decision(heading=heading, speed=speed, choice=choice.astype(np.int64), cost=cost)
 
+
+
+@dataclass(frozen=True)
+class OneStepController:
+    """The section 4.5 controller of the idealized UAV as a :class:`Controller` component.
+
+    It runs at every measurement and at least every ``max_interval_s`` (thesis 4.5) and
+    predicts the targets to ``t + horizon`` (thesis: 2.5 s).  ``params.guided`` False is the
+    myopic baseline of section 4.6.1.
+
+    Attributes
+    ----------
+    params : ControllerParams
+    dynamics : IdealizedDynamics
+        Its options (heading increments, stop) and the cruise speeds v_M.
+    sensor : SensorModel
+        The measurement model behind C_E.
+    zones : Zones
+    max_interval_s : float, s
+        Longest time between ticks.
+    """
+
+    params: ControllerParams
+    dynamics: IdealizedDynamics
+    sensor: SensorModel
+    zones: Zones
+    max_interval_s: float
+
+    @property
+    def horizon_s(self) -> float:
+        """Prediction time H, s."""
+        return self.params.horizon
+
+    @property
+    def guided(self) -> bool:
+        """Hierarchical (True) or myopic."""
+        return self.params.guided
+
+    @property
+    def schedule(self) -> TickSchedule:
+        """At every measurement and at least every ``max_interval_s``."""
+        return TickSchedule(self.max_interval_s, on_detection=True, fixed_grid=False)
+
+    def decide(self, state: UavState, context: Context) -> Command:
+        """:func:`decide` on the context's targets, assignment and legs."""
+        d = decide(state, self.dynamics.options(state), context.targets, context.assignment,
+                   context.legs, self.dynamics.cruise_speed, self.zones, self.sensor,
+                   self.params)
+        return Command(heading=d.heading, speed=d.speed, accel=None, choice=d.choice)

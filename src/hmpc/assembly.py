@@ -1,0 +1,145 @@
+"""Build the parts of the hierarchical loop from a Scenario, resolving every "auto".
+
+:func:`assemble` is the one place where configuration becomes components: the loop
+(:mod:`hmpc.simulation`) and the online controller (:mod:`hmpc.online`) only receive them.
+To plug in a part of one's own, replace it in the result::
+
+    parts = dataclasses.replace(hmpc.assemble(scn), controller=MyController())
+    res = hmpc.simulate(scn, parts=parts)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hmpc.components import Associator, Controller, Dynamics, MeasurementModel, Planner, Tracker
+from hmpc.control.fixed_wing import FixedWingController
+from hmpc.control.one_step import ControllerParams, OneStepController
+from hmpc.dynamics import FixedWingDynamics, IdealizedDynamics, UavState
+from hmpc.geometry import Zones
+from hmpc.planning.planner import build_planner
+from hmpc.safety import build_lookahead
+from hmpc.scenario import Scenario, ScenarioError
+from hmpc.sensing import SensorModel
+from hmpc.tracking import KalmanTracker, PerfectAssociator
+
+
+@dataclass(frozen=True)
+class Components:
+    """Everything the loop needs besides the truth.
+
+    Attributes
+    ----------
+    uav_ids : (U,) int array
+        Scenario UAV ids, in the order of every (U, ...) array.
+    initial_state : UavState
+        UAV states at t = 0.
+    zones : Zones
+        No-fly zones.
+    sensor : MeasurementModel
+    dynamics : Dynamics
+    controller : Controller
+    planner : Planner or None
+        None: no upper level (the myopic controller).
+    replan_interval_s : float, s
+        T_P, the planner's period.
+    tracker : Tracker
+        A template: each mission starts from a copy.
+    associator : Associator
+    """
+
+    uav_ids: NDArray[np.int64]
+    initial_state: UavState
+    zones: Zones
+    sensor: MeasurementModel
+    dynamics: Dynamics
+    controller: Controller
+    planner: Planner | None
+    replan_interval_s: float
+    tracker: Tracker
+    associator: Associator
+
+
+def assemble(scn: Scenario) -> Components:
+    """The components a Scenario describes.
+
+    Resolves ``controller.min_range_mode`` and ``controller.approximation`` ("auto": the
+    thesis's choice for the dynamics model, section 4.5 or 5.4).
+
+    Raises
+    ------
+    ScenarioError
+        A combination the validated fields cannot express alone (Algorithm 5.2 without a
+        fixed-wing UAV, a planner that cannot be built).
+    """
+    zones = scn.zones()
+    sensor = SensorModel(
+        detection_range=scn.sensor.detection_range_m,
+        bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
+        range_sigma_frac=scn.sensor.range_sigma_frac,
+    )
+    cruise = np.array([u.speed for u in scn.uavs], dtype=float)
+    dm, c = scn.dynamics, scn.controller
+    fixed_wing = dm.model == "fixed-wing"
+    mode = c.min_range_mode if c.min_range_mode != "auto" else (
+        "cost" if fixed_wing else "exclude")
+    approx = c.approximation if c.approximation != "auto" else (
+        "extrapolate" if fixed_wing else "hold")
+    if approx == "extrapolate" and not fixed_wing:
+        raise ScenarioError(
+            f"{scn.name}: controller.approximation: 'extrapolate' (Algorithm 5.2) needs "
+            "dynamics.model = 'fixed-wing'"
+        )
+    params = ControllerParams(
+        # The fixed-wing controller evaluates options where they lead after one update.
+        horizon=dm.update_interval_s if fixed_wing else c.horizon_s,
+        k_lambda=c.k_lambda, k_d=c.k_d, k_v=c.k_v,
+        min_range=c.min_range_m, nfz_margin=c.nfz_margin_m,
+        guided=c.name == "hierarchical",
+        range_cost_k=c.k_r if mode == "cost" else 0.0,
+        terminal_range=c.terminal_range_m,
+        nfz_check_time=0.0 if fixed_wing else c.max_interval_s,
+    )
+    dynamics: IdealizedDynamics | FixedWingDynamics
+    controller: Controller
+    if fixed_wing:
+        dynamics = FixedWingDynamics(
+            cruise_speed=cruise,
+            accelerations=np.array(dm.accelerations, dtype=float),
+            update_interval=dm.update_interval_s,
+        )
+        controller = FixedWingController(params, build_lookahead(dm), dynamics, sensor, zones,
+                                         extrapolate=approx == "extrapolate")
+    else:
+        dynamics = IdealizedDynamics(
+            cruise_speed=cruise,
+            heading_increment=np.deg2rad(dm.heading_increment_deg),
+            allow_stop=dm.allow_stop,
+        )
+        controller = OneStepController(params, dynamics, sensor, zones, c.max_interval_s)
+    try:
+        planner = build_planner(scn.planner)
+    except ValueError as err:
+        raise ScenarioError(f"{scn.name}: planner: {err}") from None
+    state = UavState(
+        pos=np.array([[u.x, u.y] for u in scn.uavs], dtype=float),
+        heading=np.deg2rad([u.heading_deg for u in scn.uavs]),
+        speed=cruise.copy(),
+        accel=np.zeros(len(scn.uavs)),
+    )
+    return Components(
+        uav_ids=np.array([u.id for u in scn.uavs], dtype=np.int64),
+        initial_state=state,
+        zones=zones,
+        sensor=sensor,
+        dynamics=dynamics,
+        controller=controller,
+        planner=planner if params.guided else None,
+        replan_interval_s=scn.planner.interval_s,
+        tracker=KalmanTracker(scn.tracker.accel_sigma, scn.tracker.init_velocity_sigma,
+                              scn.tracker.track_timeout_s),
+        associator=PerfectAssociator(),
+    )

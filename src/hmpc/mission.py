@@ -1,0 +1,117 @@
+"""The decision side of the hierarchical loop: detections in, commands out.
+
+:class:`Mission` holds the stateful parts (tracker, associator, the current plan) and is
+shared by the simulation (:mod:`hmpc.simulation`) and the online controller
+(:mod:`hmpc.online`), so both process the same inputs the same way, bit for bit.
+
+Per tick (design.md data flow): the planner runs at the first tick after the set of
+active tracks changes (first detection of an emitter, a track going stale) and every
+``T_P``; the controller then decides on the active tracks predicted to its horizon.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hmpc.assembly import Components
+from hmpc.components import Command, Context
+from hmpc.control.one_step import TargetPrediction
+from hmpc.dynamics import UavState
+from hmpc.planning.planner import Plan
+from hmpc.sensing import Measurement
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+class Mission:
+    """Tracker, planner and controller of one mission, fed in time order.
+
+    The parts' tracker, associator and controller are copied, so the same
+    :class:`~hmpc.assembly.Components` can start any number of missions.
+
+    Parameters
+    ----------
+    parts : Components
+        What :func:`hmpc.assembly.assemble` built (or a user's variant of it).
+    """
+
+    def __init__(self, parts: Components) -> None:
+        self.parts = parts
+        self.tracker = copy.deepcopy(parts.tracker)
+        self.associator = copy.deepcopy(parts.associator)
+        self.controller = copy.deepcopy(parts.controller)
+        self.n_uavs = len(parts.uav_ids)
+        self.plans: list[Plan] = []
+        self.plan: Plan | None = None
+        self.plan_ids: list[int] = []  # emitter ids of the plan's targets
+        self.next_plan_t = np.inf
+        self.active_prev: tuple[int, ...] = ()
+
+    def detection(self, m: Measurement, uav_pos: FloatArray) -> int | None:
+        """Associate and fuse one detection made from ``uav_pos`` (2,), m.
+
+        Returns the id of the track it updated or started (None: discarded).
+        """
+        k = self.associator.associate(m)
+        if k is None:
+            return None
+        if k in self.tracker:
+            # R at the predicted geometry, not the measured one: with a coarse range a
+            # short measured range would shrink R and pull the estimate toward the UAV.
+            pos_pred, _ = self.tracker.position(k, m.t)
+            self.tracker.update(k, m.t, m.z, self.parts.sensor.covariance(pos_pred - uav_pos))
+        else:
+            self.tracker.initiate(k, m.t, m.z, m.R)
+        return k
+
+    def tick(self, t: float, state: UavState) -> tuple[Command, Context]:
+        """Planner (when due) and controller at ``t`` (s); the command and what it saw."""
+        active = tuple(self.tracker.active(t))
+        if self.controller.guided and self.parts.planner is not None:
+            if active != self.active_prev or t >= self.next_plan_t:
+                self.replan(t, active, state.pos)
+            self.active_prev = active
+        context = self.context(t, active)
+        return self.controller.decide(state, context), context
+
+    def context(self, t: float, active: tuple[int, ...]) -> Context:
+        """The active tracks predicted to the controller's horizon, the assignment, legs."""
+        tau = t + self.controller.horizon_s
+        preds = [self.tracker.position(k, tau) for k in active]
+        targets = TargetPrediction(
+            pos=np.array([x for x, _ in preds]).reshape(-1, 2),
+            pos_cov=np.array([p for _, p in preds]).reshape(-1, 2, 2),
+        )
+        assignment = np.full(self.n_uavs, -1, dtype=np.int64)
+        legs = np.full((self.n_uavs, 2, 2), np.nan)
+        if self.plan is not None and self.controller.guided:
+            for i in range(self.n_uavs):
+                a = self.plan.assignment[i]
+                if a >= 0 and self.plan_ids[a] in active:
+                    assignment[i] = active.index(self.plan_ids[a])
+                    legs[i] = self.plan.legs[i]
+        return Context(t=t, track_ids=active, targets=targets, assignment=assignment,
+                       legs=legs)
+
+    def replan(self, t: float, active: tuple[int, ...], uav_pos: FloatArray) -> None:
+        """Run the planner on the active tracks' current estimates."""
+        self.next_plan_t = t + self.parts.replan_interval_s
+        if not active or self.parts.planner is None:
+            self.plan, self.plan_ids = None, []
+            return
+        est = np.array([self.tracker.position(k, t)[0] for k in active])
+        self.plan = self.parts.planner(t, uav_pos, est, self.parts.zones)
+        self.plan_ids = list(active)
+        self.plans.append(self.plan)
+
+    def assigned_ids(self) -> IntArray:
+        """(U,) emitter id the current plan assigns to each UAV, -1 if none."""
+        if self.plan is None:
+            return np.full(self.n_uavs, -1, dtype=np.int64)
+        a = self.plan.assignment
+        ids = np.array(self.plan_ids, dtype=np.int64)
+        return np.where(a >= 0, ids[np.maximum(a, 0)] if len(ids) else -1, -1)

@@ -1,0 +1,137 @@
+"""What one run produced, and its views: the summary, the tables, the run directory."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+
+    from hmpc.emitters import EmitterTrajectories
+    from hmpc.planning.planner import Plan
+    from hmpc.recorder import Recording
+    from hmpc.scenario import Scenario
+
+TABLES = ("uavs", "emitters", "tracks", "detections")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One run: its scenario, its recording, its plans, and how long it took.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The resolved scenario it ran.
+    recording : Recording
+        Column arrays of the four tables.
+    plans : list of Plan
+        Every plan the planner made, in time order.
+    wall_time_s : float, s
+    trajectories : EmitterTrajectories
+        The emitters' true motion.
+    sim_time_s : float, s
+        Simulated time reached (the duration, unless interrupted).
+    interrupted : bool
+        Stopped early by SIGINT or SIGTERM.
+    warnings : list of str
+        The scenario's warnings (narrow passages, :mod:`hmpc.safety`).
+    messages : list of dict or None
+        With ``simulate(..., messages=True)``: the controller's inputs and outputs as
+        ``hmpc serve`` JSON-lines objects.
+    """
+
+    scenario: Scenario
+    recording: Recording
+    plans: list[Plan]
+    wall_time_s: float
+    trajectories: EmitterTrajectories
+    sim_time_s: float
+    interrupted: bool = False
+    warnings: list[str] = field(default_factory=list)
+    messages: list[dict[str, Any]] | None = None
+
+    def summary(self) -> dict[str, Any]:
+        """The ``summary.json`` contents (design.md contract)."""
+        from hmpc.metrics import summarize
+        from hmpc.version import version_info
+
+        scn = self.scenario
+        out = summarize(
+            self.recording,
+            scenario=scn.name,
+            seed=scn.seed,
+            planner=scn.planner.name if scn.controller.name == "hierarchical" else "none",
+            controller=scn.controller.name,
+            dynamics=scn.dynamics.model,
+            sim_time_s=self.sim_time_s,
+            wall_time_s=self.wall_time_s,
+            localize_threshold_m=scn.localize_threshold_m,
+            zones=scn.zones(),
+        )
+        out["interrupted"] = self.interrupted
+        out["warnings"] = list(self.warnings)  # narrow passages (hmpc.safety)
+        # Pairs whose path came from the exact planner (planner.fallback).
+        out["planner_fallbacks"] = sum(p.n_fallbacks for p in self.plans)
+        out.update(version_info())
+        return out
+
+    def tables(self) -> dict[str, pa.Table]:
+        """``{"uavs", "emitters", "tracks", "detections"}`` as pyarrow Tables (the Parquet
+        files' contents).
+        """
+        from hmpc.outputs import table
+
+        return {name: table(getattr(self.recording, name)) for name in TABLES}
+
+    def write(self, out: str | Path, plots: bool = True, force: bool = False) -> Path:
+        """Write the run directory of design.md into ``out``; returns its path.
+
+        ``out`` must be missing or empty unless ``force`` (then it is replaced whole); it is
+        built beside and renamed into place, so it is never half-written.
+        """
+        from hmpc.outputs import staged_dir
+
+        path = Path(out)
+        with staged_dir(path, force, option="out") as tmp:
+            self.write_into(tmp, plots=plots)
+        return path
+
+    def write_into(self, folder: Path, plots: bool = True,
+                   summary: dict[str, Any] | None = None) -> dict[str, Any]:
+        """Write every output into an existing empty ``folder``; returns the summary."""
+        from hmpc.outputs import write_json, write_tables
+
+        (folder / "plots").mkdir(exist_ok=True)
+        summary = self.summary() if summary is None else summary
+        write_json(folder / "scenario.json", self.scenario.model_dump(mode="json"))
+        write_tables(folder, self.recording)
+        write_json(folder / "summary.json", summary)
+        if plots:
+            write_plots(folder / "plots", self)
+        return summary
+
+
+def write_plots(folder: Path, res: RunResult) -> None:
+    """Trajectories, errors, pair geometry and the terminal phase of emitter 1's pair."""
+    from hmpc.metrics import error_curves, pair_geometry
+    from hmpc.plots import plot_errors, plot_pair_geometry, plot_terminal, plot_trajectories
+
+    scn, rec = res.scenario, res.recording
+    zones = scn.zones()
+    title = f"{scn.name}: {scn.controller.name} controller, {scn.dynamics.model} UAVs"
+    plot_trajectories(folder / "trajectories.png", rec, zones, title)
+    plot_errors(folder / "errors.png", error_curves(rec), scn.localize_threshold_m, title)
+    geometry = {e.id: pair_geometry(rec, e.id) for e in scn.emitters}
+    if any(len(g.t) for g in geometry.values()):
+        plot_pair_geometry(folder / "pair_geometry.png", geometry, scn.controller.min_range_m,
+                           title)
+    first = scn.emitters[0].id
+    if np.any(rec.uavs["assigned_emitter"] == first):
+        start = max(0.0, float(rec.uavs["t"].max()) - 600.0)
+        plot_terminal(folder / "terminal.png", rec, zones, first, start,
+                      f"{scn.name}: last 10 minutes around emitter {first}")

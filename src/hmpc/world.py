@@ -1,0 +1,134 @@
+"""The truth side of a simulation: emitter motion, scanning beams, on windows, noise streams.
+
+Randomness follows design.md: the master seed is split with ``numpy.random.SeedSequence``
+into independent streams per subsystem and per emitter or (UAV, emitter) pair, so changing
+the controller changes neither the emitters' motion nor their beams' phases, and the n-th
+measurement of a given UAV-emitter pair draws the same noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hmpc.components import MeasurementModel
+from hmpc.dynamics import MotionFn
+from hmpc.emitters import EmitterTrajectories, in_windows, next_crossings, simulate_trajectories
+from hmpc.scenario import Scenario
+from hmpc.sensing import Measurement
+
+FloatArray = NDArray[np.float64]
+
+#: Subsystem keys of the random streams (part of the reproducibility contract).
+STREAM_EMITTER_MOTION = 0
+STREAM_BEAM_PHASE = 1
+STREAM_MEASUREMENT = 2
+
+
+def stream(seed: int, *key: int) -> np.random.Generator:
+    """The independent random stream ``key`` of the master ``seed``."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
+
+
+@dataclass
+class Truth:
+    """Emitters as they really are, and the detections they cause.
+
+    Attributes
+    ----------
+    trajectories : EmitterTrajectories
+        True emitter motion over the run.
+    phase0 : (E,) float array, rad
+        Beam pointing angle at t = 0.
+    omega : (E,) float array, rad/s
+        Scan rates.
+    win_start, win_end : (E, J) float arrays, s
+        On windows (an open end is inf; padding is [inf, inf)).
+    emitter_ids, uav_ids : int arrays
+        Scenario ids, in scenario order.
+    meas_rng : list of lists of Generator
+        ``meas_rng[i][k]``: the noise stream of UAV index i and emitter index k.
+    """
+
+    trajectories: EmitterTrajectories
+    phase0: FloatArray
+    omega: FloatArray
+    win_start: FloatArray
+    win_end: FloatArray
+    emitter_ids: NDArray[np.int64]
+    uav_ids: NDArray[np.int64]
+    meas_rng: list[list[np.random.Generator]]
+
+    @property
+    def max_step_s(self) -> float:
+        """Half the fastest scan period, s: the loop never jumps further, so a crossing found
+        invalid (out of range, emitter off) is looked at again before the next one.
+        """
+        return 0.5 * float(np.min(2 * np.pi / self.omega))
+
+    def positions_at(self, t: float) -> FloatArray:
+        """(E, 2) true emitter positions at ``t`` (s), m."""
+        return self.trajectories.positions_at(t)
+
+    def crossings(self, t: float, motion: MotionFn,
+                  detection_range: float) -> tuple[FloatArray, FloatArray]:
+        """Next beam crossings after ``t`` of every (emitter, UAV) pair under ``motion``.
+
+        Returns
+        -------
+        tc : (E, U) float array, s
+            Next time each emitter's main beam sweeps over each UAV.
+        valid : (E, U) float array, s
+            ``tc`` where that crossing is a detection (in range, emitter on), else inf.
+        """
+        tc = next_crossings(t, self.phase0, self.omega, self.trajectories.state, motion,
+                            n_uavs=len(self.uav_ids))
+        e_pos, _ = self.trajectories.state(tc)
+        u_pos, _ = motion(tc)
+        dist = np.linalg.norm(e_pos - u_pos, axis=-1)
+        on = in_windows(tc, self.win_start, self.win_end)
+        return tc, np.where(on & (dist <= detection_range), tc, np.inf)
+
+    def measure(self, t: float, uav: int, emitter: int, uav_pos: FloatArray,
+                sensor: MeasurementModel) -> Measurement:
+        """The detection of emitter index ``emitter`` by UAV index ``uav`` at ``t``."""
+        return sensor.measure(t, int(self.uav_ids[uav]), int(self.emitter_ids[emitter]),
+                              uav_pos, self.positions_at(t)[emitter],
+                              self.meas_rng[uav][emitter])
+
+
+def build_truth(scn: Scenario) -> Truth:
+    """The truth of a scenario: trajectories, beam phases and noise streams from its seed."""
+    em = scn.emitters
+    n_e = len(em)
+    traj = simulate_trajectories(
+        np.array([[e.x, e.y] for e in em]),
+        np.array([[e.vx, e.vy] for e in em]),
+        np.array([e.accel_sigma for e in em]),
+        scn.duration_s + 10.0,
+        scn.truth_accel_interval_s,
+        [stream(scn.seed, STREAM_EMITTER_MOTION, k) for k in range(n_e)],
+    )
+    phase0 = np.array(
+        [stream(scn.seed, STREAM_BEAM_PHASE, k).uniform(0, 2 * np.pi) for k in range(n_e)]
+    )
+    n_win = max(len(e.windows) for e in em)
+    win_start = np.full((n_e, n_win), np.inf)
+    win_end = np.full((n_e, n_win), np.inf)
+    for k, e in enumerate(em):
+        for j, (start, end) in enumerate(e.windows):
+            win_start[k, j] = start
+            win_end[k, j] = np.inf if end is None else end
+    return Truth(
+        trajectories=traj,
+        phase0=phase0,
+        omega=np.deg2rad([e.scan_rate_deg_s for e in em]),
+        win_start=win_start,
+        win_end=win_end,
+        emitter_ids=np.array([e.id for e in em], dtype=np.int64),
+        uav_ids=np.array([u.id for u in scn.uavs], dtype=np.int64),
+        meas_rng=[[stream(scn.seed, STREAM_MEASUREMENT, i, k) for k in range(n_e)]
+                  for i in range(len(scn.uavs))],
+    )
