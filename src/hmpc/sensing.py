@@ -158,18 +158,14 @@ def measure(
     delta = np.asarray(emitter_pos, float) - np.asarray(uav_pos, float)
     r_true = measurement_covariance(delta, model.bearing_sigma, model.range_sigma_frac)
     w = np.linalg.cholesky(r_true) @ rng.standard_normal(2)
-    z = np.asarray(emitter_pos, float) + w
-    dz = z - np.asarray(uav_pos, float)
-    r_meas = measurement_covariance(dz, model.bearing_sigma, model.range_sigma_frac)
-    return Measurement(
-        t=t,
-        uav=uav,
-        emitter=emitter,
-        z=z,
-        R=r_meas,
-        bearing=float(np.arctan2(dz[1], dz[0])),
-        range=float(np.hypot(dz[0], dz[1])),
-    )
+    dz = (np.asarray(emitter_pos, float) + w) - np.asarray(uav_pos, float)
+    bearing = float(np.arctan2(dz[1], dz[0]))
+    rng_m = float(np.hypot(dz[0], dz[1]))
+    # What the tracker receives is the report (bearing, range) made Cartesian, exactly as
+    # an online system receiving the same report does (hmpc.online).
+    z, r_meas = fix(uav_pos, bearing, rng_m, model)
+    return Measurement(t=t, uav=uav, emitter=emitter, z=z, R=r_meas, bearing=bearing,
+                       range=rng_m)
 
 
 def fix(uav_pos: FloatArray, bearing: float, range_m: float,
