@@ -257,24 +257,9 @@ def _run_into(folder: Path, scn: Scenario, simulate: Any, args: argparse.Namespa
 
 def _plots(folder: Path, scn: Scenario, rec: Any, curves: Any) -> None:
     """Trajectories, errors, pair geometry and the terminal phase of emitter 1's pair."""
-    import numpy as np
+    from hmpc.plots import write_run_plots
 
-    from hmpc.metrics import pair_geometry
-    from hmpc.plots import plot_errors, plot_pair_geometry, plot_terminal, plot_trajectories
-
-    zones = scn.zones()
-    title = f"{scn.name}: {scn.controller.name} controller, {scn.dynamics.model} UAVs"
-    plot_trajectories(folder / "trajectories.png", rec, zones, title)
-    plot_errors(folder / "errors.png", curves, scn.localize_threshold_m, title)
-    geometry = {e.id: pair_geometry(rec, e.id) for e in scn.emitters}
-    if any(len(g.t) for g in geometry.values()):
-        plot_pair_geometry(folder / "pair_geometry.png", geometry, scn.controller.min_range_m,
-                           title)
-    first = scn.emitters[0].id
-    if np.any(rec.uavs["assigned_emitter"] == first):
-        start = max(0.0, float(rec.uavs["t"].max()) - 600.0)
-        plot_terminal(folder / "terminal.png", rec, zones, first, start,
-                      f"{scn.name}: last 10 minutes around emitter {first}")
+    write_run_plots(folder, scn, rec, curves)
 
 
 def _simulate_with_progress(simulate: Any, scn: Scenario, quiet: bool) -> Any:

@@ -1,27 +1,112 @@
-"""Figures of a run: trajectories with no-fly zones (thesis figures 4.4, 4.6) and position
-errors against time (figures 4.5, 4.7).
+"""Figures of a run: trajectories with no-fly zones (thesis figures 4.4, 4.6), position
+errors against time (figures 4.5, 4.7), the pair geometry (figure 5.5) and the terminal
+phase around one emitter (figure 5.4).
+
+Every plot function returns a :class:`matplotlib.figure.Figure`, built directly (not with
+pyplot), so importing this module never changes the matplotlib backend and no GUI backend
+is ever needed: ``fig.savefig("x.png")`` works headless, and in a notebook the returned
+figure displays itself.  Pass ``ax=`` to draw into your own Axes instead (the function then
+returns that Axes' figure and leaves its layout to you).
+
+The first argument is a run's plain data (a :class:`~hmpc.recorder.Recording`, or the
+curves computed from one) or any object with ``.recording`` and ``.scenario`` attributes (a
+run result): from such an object the zones, thresholds and titles come from the scenario,
+and arguments given explicitly win.  :func:`write_run_plots` writes the ``plots/*.png`` of a
+run directory.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle as CirclePatch
+from matplotlib.patches import Polygon as PolygonPatch
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.patches import Circle as CirclePatch  # noqa: E402
-from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
+from hmpc import metrics
+from hmpc.geometry import Zones
+from hmpc.metrics import ErrorCurve, PairGeometry
+from hmpc.recorder import Recording
 
-from hmpc.geometry import Zones  # noqa: E402
-from hmpc.metrics import ErrorCurve, PairGeometry  # noqa: E402
-from hmpc.recorder import Recording  # noqa: E402
+if TYPE_CHECKING:
+    from hmpc.scenario import Scenario
+
+__all__ = [
+    "draw_zones",
+    "errors",
+    "figure_of",
+    "finish_map",
+    "pair_geometry",
+    "run_title",
+    "save_figure",
+    "terminal",
+    "trajectories",
+    "write_run_plots",
+]
+
+#: Resolution of the PNG files written by :func:`save_figure`, dots per inch.
+DPI = 110
 
 _ZONE_STYLE = {"facecolor": "#d62728", "alpha": 0.25, "edgecolor": "#d62728", "lw": 1.0}
 
 
-def draw_zones(ax: plt.Axes, zones: Zones) -> None:
+# -- helpers ---------------------------------------------------------------------------------
+
+def figure_of(ax: Axes) -> Figure:
+    """The (root) figure an Axes belongs to."""
+    fig: Any = ax.figure
+    while not isinstance(fig, Figure):  # a SubFigure: its ``figure`` is the root figure
+        fig = fig.figure
+    return fig
+
+
+def _axes(ax: Axes | None, figsize: tuple[float, float]) -> tuple[Figure, Axes, bool]:
+    """(figure, axes, whether the figure is new): ``ax`` itself or a new one-axes figure."""
+    if ax is not None:
+        return figure_of(ax), ax, False
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(), True
+
+
+def _legend(ax: Axes, **kwargs: Any) -> None:
+    """A legend, only when something is labelled (no empty-legend warning)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kwargs)
+
+
+def save_figure(fig: Figure, path: str | Path, dpi: int = DPI) -> Path:
+    """Write ``fig`` to ``path`` (format from the suffix, parent folders created)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    return path
+
+
+def run_title(scn: Scenario) -> str:
+    """The title of a run's figures: scenario, controller and dynamics."""
+    return f"{scn.name}: {scn.controller.name} controller, {scn.dynamics.model} UAVs"
+
+
+def _run_parts(data: Any) -> tuple[Any, Scenario | None]:
+    """(the data or the recording of a run result, its scenario or None)."""
+    if hasattr(data, "recording"):
+        return data.recording, getattr(data, "scenario", None)
+    return data, None
+
+
+def _recording(data: Any, what: str) -> Recording:
+    if not hasattr(data, "uavs") or not hasattr(data, "emitters"):
+        raise TypeError(f"{what}: expected a Recording or a run result (an object with "
+                        f".recording and .scenario), got {type(data).__name__}")
+    rec: Recording = data
+    return rec
+
+
+def draw_zones(ax: Axes, zones: Zones) -> None:
     """No-fly zones as translucent red shapes, axes in km."""
     for cx, cy, r in zones.circles:
         ax.add_patch(CirclePatch((cx / 1e3, cy / 1e3), r / 1e3, **_ZONE_STYLE))
@@ -29,24 +114,49 @@ def draw_zones(ax: plt.Axes, zones: Zones) -> None:
         ax.add_patch(PolygonPatch(poly / 1e3, closed=True, **_ZONE_STYLE))
 
 
-def save_map(fig: plt.Figure, ax: plt.Axes, path: Path, title: str) -> None:
-    """Finish a plan-view figure (equal axes in km, grid, legend) and write it to ``path``."""
+def finish_map(ax: Axes, title: str | None) -> None:
+    """Style a plan view: equal axes in km, grid, legend, title."""
     ax.set_aspect("equal")
     ax.set_xlabel("x (km)")
     ax.set_ylabel("y (km)")
-    ax.set_title(title)
+    if title:
+        ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _legend(ax, loc="best", fontsize=8)
 
 
-def plot_trajectories(path: Path, rec: Recording, zones: Zones, title: str) -> None:
-    """UAV and emitter trajectories (km) with the no-fly zones; circles mark the ends."""
-    fig, ax = plt.subplots(figsize=(7, 7))
-    draw_zones(ax, zones)
+# -- the figures -----------------------------------------------------------------------------
+
+def trajectories(data: Any, zones: Zones | None = None, title: str | None = None, *,
+                 ax: Axes | None = None) -> Figure:
+    """UAV and emitter trajectories (km) with the no-fly zones; squares mark the starts,
+    circles the ends of the UAVs, triangles the emitters' last positions.
+
+    Parameters
+    ----------
+    data : Recording or run result
+        The run; from a result (``.recording``, ``.scenario``) the zones and the title
+        default to the scenario's.
+    zones : Zones, optional
+        No-fly zones to draw (none by default for a bare Recording).
+    title : str, optional
+        Axes title.
+    ax : Axes, optional
+        Draw into this Axes instead of a new 7 x 7 in figure.
+
+    Returns
+    -------
+    Figure
+        The new figure, or ``ax``'s.
+    """
+    raw, scn = _run_parts(data)
+    rec = _recording(raw, "trajectories")
+    if scn is not None:
+        zones = scn.zones() if zones is None else zones
+        title = run_title(scn) if title is None else title
+    fig, ax, new = _axes(ax, (7, 7))
+    if zones is not None:
+        draw_zones(ax, zones)
     u = rec.uavs
     for uid in np.unique(u["uav"]):
         sel = u["uav"] == uid
@@ -61,61 +171,175 @@ def plot_trajectories(path: Path, rec: Recording, zones: Zones, title: str) -> N
         ax.plot(x, y, "k-", lw=2)
         ax.plot(x[-1], y[-1], "k^", ms=7)
         ax.annotate(f"E{eid}", (x[-1], y[-1]), textcoords="offset points", xytext=(5, 5))
-    save_map(fig, ax, path, title)
+    finish_map(ax, title)
+    if new:
+        fig.tight_layout()
+    return fig
 
 
-def plot_errors(path: Path, curves: dict[int, ErrorCurve], threshold: float, title: str) -> None:
-    """Emitter position estimation error (m, log scale) against time (s)."""
-    fig, ax = plt.subplots(figsize=(8, 4))
+def errors(data: Any, threshold: float | None = None, title: str | None = None, *,
+           ax: Axes | None = None) -> Figure:
+    """Emitter position estimation error (m, log scale) against time (s).
+
+    Parameters
+    ----------
+    data : run result, Recording, or mapping emitter id -> ErrorCurve
+        The curves, or what :func:`hmpc.metrics.error_curves` computes them from.  From a
+        result the threshold and the title default to the scenario's.
+    threshold : float, optional, m
+        Draws the localize threshold as a dashed line.
+    title : str, optional
+        Axes title.
+    ax : Axes, optional
+        Draw into this Axes instead of a new 8 x 4 in figure.
+
+    Returns
+    -------
+    Figure
+        The new figure, or ``ax``'s.
+    """
+    raw, scn = _run_parts(data)
+    if scn is not None:
+        threshold = scn.localize_threshold_m if threshold is None else threshold
+        title = run_title(scn) if title is None else title
+    curves: Mapping[int, ErrorCurve]
+    if isinstance(raw, Mapping):
+        curves = raw
+    else:
+        curves = metrics.error_curves(_recording(raw, "errors"))
+    fig, ax, new = _axes(ax, (8, 4))
     for eid, c in curves.items():
         ax.semilogy(c.t, np.maximum(c.error, 1e-1), lw=1.0, label=f"emitter {eid}")
-    ax.axhline(threshold, color="gray", ls="--", lw=1, label="localize threshold")
+    if threshold is not None:
+        ax.axhline(threshold, color="gray", ls="--", lw=1, label="localize threshold")
+    ax.set_yscale("log")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("position error (m)")
-    ax.set_title(title)
+    if title:
+        ax.set_title(title)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _legend(ax, fontsize=8)
+    if new:
+        fig.tight_layout()
+    return fig
 
 
-def plot_terminal(path: Path, rec: Recording, zones: Zones, emitter_id: int, start: float,
-                  title: str) -> None:
+def terminal(data: Any, zones: Zones | None = None, emitter_id: int | None = None,
+             start: float | None = None, title: str | None = None, *,
+             ax: Axes | None = None) -> Figure:
     """Enlarged view of the terminal phase around one emitter (thesis figure 5.4).
 
-    Shows, from ``start`` (s) on, the emitter's track and the UAVs assigned to it at the
-    end; circles mark the final positions.
+    Shows, from ``start`` on, the emitter's track and the UAVs assigned to it at the end;
+    circles mark the final positions.
+
+    Parameters
+    ----------
+    data : Recording or run result
+        The run; from a result the zones, the emitter (the scenario's first) and the title
+        default to the scenario's.
+    zones : Zones, optional
+        No-fly zones to draw.
+    emitter_id : int, optional
+        The emitter (default: the scenario's first, or the lowest id recorded).
+    start : float, optional, s
+        First time shown (default: the last 10 minutes, ``max(0, t_end - 600)``).
+    title : str, optional
+        Axes title.
+    ax : Axes, optional
+        Draw into this Axes instead of a new 6 x 6 in figure.
+
+    Returns
+    -------
+    Figure
+        The new figure, or ``ax``'s.
     """
+    raw, scn = _run_parts(data)
+    rec = _recording(raw, "terminal")
     u, e = rec.uavs, rec.emitters
-    t_end = u["t"].max()
+    t_end = float(u["t"].max()) if len(u["t"]) else 0.0
+    if emitter_id is None:
+        if scn is not None:
+            emitter_id = scn.emitters[0].id
+        else:
+            emitter_id = int(np.min(e["emitter"])) if len(e["emitter"]) else 0
+    default_start = start is None
+    start = max(0.0, t_end - 600.0) if start is None else start
+    if scn is not None:
+        zones = scn.zones() if zones is None else zones
+        if title is None:
+            title = (f"{scn.name}: last 10 minutes around emitter {emitter_id}" if default_start
+                     else f"{scn.name}: emitter {emitter_id} from {start:.0f} s")
     final = (u["t"] == t_end) & (u["assigned_emitter"] == emitter_id)
     ids = np.unique(u["uav"][final])
-    fig, ax = plt.subplots(figsize=(6, 6))
-    draw_zones(ax, zones)
+    fig, ax, new = _axes(ax, (6, 6))
+    if zones is not None:
+        draw_zones(ax, zones)
     sel = (e["emitter"] == emitter_id) & (e["t"] >= start)
     ex, ey = e["x"][sel] / 1e3, e["y"][sel] / 1e3
     ax.plot(ex, ey, "k-", lw=2, label=f"emitter {emitter_id}")
-    ax.plot(ex[-1], ey[-1], "ko", ms=7, mfc="none")
+    if len(ex):
+        ax.plot(ex[-1], ey[-1], "ko", ms=7, mfc="none")
     xs, ys = [ex], [ey]
     for uid in ids:
         s = (u["uav"] == uid) & (u["t"] >= start)
         x, y = u["x"][s] / 1e3, u["y"][s] / 1e3
         (line,) = ax.plot(x, y, lw=1.0, label=f"UAV {uid}")
-        ax.plot(x[-1], y[-1], "o", color=line.get_color(), ms=7, mfc="none")
+        if len(x):
+            ax.plot(x[-1], y[-1], "o", color=line.get_color(), ms=7, mfc="none")
         xs.append(x)
         ys.append(y)
     allx, ally = np.concatenate(xs), np.concatenate(ys)
-    pad = 0.5
-    ax.set_xlim(allx.min() - pad, allx.max() + pad)
-    ax.set_ylim(ally.min() - pad, ally.max() + pad)
-    save_map(fig, ax, path, title)
+    if len(allx):
+        pad = 0.5
+        ax.set_xlim(allx.min() - pad, allx.max() + pad)
+        ax.set_ylim(ally.min() - pad, ally.max() + pad)
+    finish_map(ax, title)
+    if new:
+        fig.tight_layout()
+    return fig
 
 
-def plot_pair_geometry(path: Path, geometry: dict[int, PairGeometry], min_range: float,
-                       title: str) -> None:
-    """UAV-emitter distances and the angle subtended at each emitter by its pair (fig. 5.5)."""
-    fig, (ax_r, ax_a) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+def pair_geometry(data: Any, min_range: float | None = None, title: str | None = None, *,
+                  ax: Sequence[Axes] | None = None) -> Figure:
+    """UAV-emitter distances and the angle subtended at each emitter by its pair (fig. 5.5).
+
+    Parameters
+    ----------
+    data : run result, Recording, or mapping emitter id -> PairGeometry
+        The geometry, or what :func:`hmpc.metrics.pair_geometry` computes it from (every
+        emitter of the scenario, or every emitter recorded).  From a result ``min_range``
+        (the controller's R_min) and the title default to the scenario's.
+    min_range : float, optional, m
+        Draws R_min as a dashed line.
+    title : str, optional
+        Title (over the range panel).
+    ax : pair of Axes, optional
+        (range axes, angle axes) to draw into instead of a new 8 x 6 in figure.
+
+    Returns
+    -------
+    Figure
+        The new figure, or the axes' figure.
+    """
+    raw, scn = _run_parts(data)
+    geometry: Mapping[int, PairGeometry]
+    if isinstance(raw, Mapping):
+        geometry = raw
+    else:
+        rec = _recording(raw, "pair_geometry")
+        ids = ([em.id for em in scn.emitters] if scn is not None
+               else [int(i) for i in np.unique(rec.emitters["emitter"])])
+        geometry = {i: metrics.pair_geometry(rec, i) for i in ids}
+    if scn is not None:
+        min_range = scn.controller.min_range_m if min_range is None else min_range
+        title = run_title(scn) if title is None else title
+    if ax is None:
+        fig = Figure(figsize=(8, 6))
+        ax_r, ax_a = fig.subplots(2, 1, sharex=True)
+        new = True
+    else:
+        ax_r, ax_a = ax
+        fig, new = figure_of(ax_r), False
     for eid, g in geometry.items():
         if len(g.t) == 0:
             continue
@@ -123,17 +347,50 @@ def plot_pair_geometry(path: Path, geometry: dict[int, PairGeometry], min_range:
             ax_r.plot(g.t, g.ranges[:, k] / 1e3, lw=0.8,
                       label=f"emitter {eid}: UAV {g.uavs[-1, k]}")
         ax_a.plot(g.t, np.degrees(g.angle), lw=0.8, label=f"emitter {eid}")
-    ax_r.axhline(min_range / 1e3, color="gray", ls="--", lw=1, label="R_min")
+    if min_range is not None:
+        ax_r.axhline(min_range / 1e3, color="gray", ls="--", lw=1, label="R_min")
     ax_a.axhline(90.0, color="gray", ls="--", lw=1)
     ax_r.set_ylabel("UAV-emitter range (km)")
     ax_a.set_ylabel("angle subtended (deg)")
     ax_a.set_xlabel("time (s)")
     ax_r.set_yscale("log")
     ax_a.set_ylim(0, 180)
-    for ax in (ax_r, ax_a):
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, ncol=2)
-    ax_r.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    for a in (ax_r, ax_a):
+        a.grid(True, alpha=0.3)
+        _legend(a, fontsize=7, ncol=2)
+    if title:
+        ax_r.set_title(title)
+    if new:
+        fig.tight_layout()
+    return fig
+
+
+# -- a run directory's plots -----------------------------------------------------------------
+
+def write_run_plots(folder: str | Path, scn: Scenario, rec: Recording,
+                    curves: Mapping[int, ErrorCurve] | None = None) -> list[Path]:
+    """Write a run's ``plots/*.png`` into ``folder``; returns the paths written.
+
+    ``trajectories.png`` and ``errors.png`` always; ``pair_geometry.png`` when some
+    emitter had a pair; ``terminal.png`` (the last 10 minutes around the scenario's first
+    emitter) when that emitter was ever assigned.  ``curves`` (default: computed) are the
+    error curves of ``rec``.
+    """
+    folder = Path(folder)
+    zones = scn.zones()
+    title = run_title(scn)
+    curves = metrics.error_curves(rec) if curves is None else curves
+    written = [
+        save_figure(trajectories(rec, zones, title), folder / "trajectories.png"),
+        save_figure(errors(curves, scn.localize_threshold_m, title), folder / "errors.png"),
+    ]
+    geometry = {e.id: metrics.pair_geometry(rec, e.id) for e in scn.emitters}
+    if any(len(g.t) for g in geometry.values()):
+        fig = pair_geometry(geometry, scn.controller.min_range_m, title)
+        written.append(save_figure(fig, folder / "pair_geometry.png"))
+    first = scn.emitters[0].id
+    if np.any(rec.uavs["assigned_emitter"] == first):
+        fig = terminal(rec, zones, first, None, f"{scn.name}: last 10 minutes around emitter "
+                       f"{first}")
+        written.append(save_figure(fig, folder / "terminal.png"))
+    return written

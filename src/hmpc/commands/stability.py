@@ -264,33 +264,35 @@ def write_figures(out: Path, data: dict[str, Any], dt_fixed_wing: float,
                   increment_deg: float) -> list[Path]:
     """All figures of the analysis into ``out``; returns their paths."""
     from hmpc.analysis import stability_plots as sp
+    from hmpc.plots import save_figure
+
+    paths: list[Path] = []
+
+    def put(key: str, fig: Any) -> None:  # saved at once: one figure in memory at a time
+        paths.append(save_figure(fig, out / f"{key}.png"))
 
     f = data["fig61"]
-    paths = {k: out / f"{k}.png" for k in (
-        "figure_6_1", "idealized_check", "figure_6_3", "figure_6_4", "figure_6_5",
-        "figure_6_6", "figure_6_7", "convergence_map")}
-    sp.surface(paths["figure_6_1"], f["theta"], f["y"], f["cost"],
-               r"Figure 6.1: $C_P(\theta, y)$ (equation 6.7)", r"$C_P$")
+    put("figure_6_1", sp.surface(f["theta"], f["y"], f["cost"],
+                                 r"Figure 6.1: $C_P(\theta, y)$ (equation 6.7)", r"$C_P$"))
     i = data["idealized"]
-    sp.idealized_check(paths["idealized_check"], i["theta"], i["y"], i["dv"],
-                       i["dv_stationary"], i["opt_theta"], i["opt_y"], i["opt_dv"],
-                       f"{increment_deg:g} deg heading options + stop")
+    put("idealized_check", sp.idealized_check(
+        i["theta"], i["y"], i["dv"], i["dv_stationary"], i["opt_theta"], i["opt_y"],
+        i["opt_dv"], f"{increment_deg:g} deg heading options + stop"))
     loc = data["local"]
     for key, z, title in (("figure_6_3", loc["e635"], "Figure 6.3: equation 6.35"),
                           ("figure_6_4", loc["e634"], "Figure 6.4: equation 6.34"),
                           ("figure_6_5", loc["brute"],
                            "Figure 6.5: brute-force cost difference (0.01 m/s$^2$)")):
-        sp.surface(paths[key], loc["theta"], loc["y"], z, title, r"$\Delta V_k$",
-                   theta_scale=1e3, theta_label=r"heading $\theta_k$ (mrad)")
+        put(key, sp.surface(loc["theta"], loc["y"], z, title, r"$\Delta V_k$",
+                            theta_scale=1e3, theta_label=r"heading $\theta_k$ (mrad)"))
     s6 = data["fig66"]
-    sp.transitions(paths["figure_6_6"], s6["theta0"], s6["y0"], s6["theta1"], s6["y1"],
-                   s6["decreasing"])
+    put("figure_6_6", sp.transitions(s6["theta0"], s6["y0"], s6["theta1"], s6["y1"],
+                                     s6["decreasing"]))
     tr = data["fig67"]
-    sp.trajectories(paths["figure_6_7"], tr.theta, tr.y, tr.cost)
+    put("figure_6_7", sp.trajectories(tr.theta, tr.y, tr.cost))
     d = data["dense"]
-    sp.convergence_map(paths["convergence_map"], d["theta"], d["y"], d["steps"],
-                       dt_fixed_wing)
-    return list(paths.values())
+    put("convergence_map", sp.convergence_map(d["theta"], d["y"], d["steps"], dt_fixed_wing))
+    return paths
 
 
 def format_table(s: dict[str, Any]) -> str:
