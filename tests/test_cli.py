@@ -35,7 +35,14 @@ def test_run_writes_contract_and_reproduces(
         assert table.num_rows > 0, name
     assert (out / "plots" / "trajectories.png").stat().st_size > 10_000
     assert (out / "plots" / "errors.png").stat().st_size > 10_000
+    assert sorted(p.name for p in (out / "plots").iterdir()) == [
+        "errors.png", "pair_geometry.png", "terminal.png", "trajectories.png"]
     summary = json.loads((out / "summary.json").read_text())
+    import hmpc
+    from hmpc.version import git_commit
+
+    assert summary["hmpc_version"] == hmpc.__version__
+    assert summary["git_commit"] == git_commit()
     for key in ("scenario", "seed", "planner", "controller", "dynamics", "sim_time_s",
                 "wall_time_s", "nfz_intrusions", "emitters", "uavs"):
         assert key in summary
@@ -244,3 +251,129 @@ def test_run_warns_about_narrow_passages(
     assert "hmpc: warning: no_fly_zones: 2 concavities of no-fly zone 'twin'" in err
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary["warnings"]) == 1 and "'twin'" in summary["warnings"][0]
+
+
+# ---------------------------------------------------------------- --version
+
+
+def test_version_flag(capsys: pytest.CaptureFixture[str]) -> None:
+    import os
+    import subprocess
+    import sys
+
+    import hmpc
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0
+    assert capsys.readouterr().out == f"hmpc {hmpc.__version__}\n"
+    src = str(Path(__file__).resolve().parents[1] / "src")
+    done = subprocess.run([sys.executable, "-m", "hmpc", "--version"], capture_output=True,
+                          text=True, check=True, env={**os.environ, "PYTHONPATH": src})
+    assert done.stdout == f"hmpc {hmpc.__version__}\n"
+
+
+def test_version_info_never_fails(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import hmpc
+    import hmpc.version as v
+
+    v.git_commit.cache_clear()
+    try:
+        info = v.version_info()
+        assert info["hmpc_version"] == hmpc.__version__
+        sha = info["git_commit"]
+        assert sha is None or (isinstance(sha, str) and 4 <= len(sha) <= 40)
+        v.git_commit.cache_clear()
+        monkeypatch.setattr(v, "_SOURCE", tmp_path)  # not inside a git checkout
+        assert v.version_info()["git_commit"] is None
+        v.git_commit.cache_clear()
+        monkeypatch.setattr(v, "_SOURCE", Path(v.__file__).resolve().parent)
+        monkeypatch.setenv("PATH", str(tmp_path))  # no git program
+        assert v.git_commit() is None
+        v.git_commit.cache_clear()
+        monkeypatch.setattr(v, "_SOURCE", tmp_path / "site-packages" / "hmpc")
+        assert v.git_commit() is None
+    finally:
+        v.git_commit.cache_clear()
+
+
+# ---------------------------------------------------------------- --set
+
+
+def test_set_overrides_the_resolved_scenario(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any]
+) -> None:
+    out = tmp_path / "s"
+    assert _run([str(write_json(minimal)), "--out", str(out), "--no-plots",
+                 "--set", "controller.k_d=0.002", "--set", "planner.name=rollout",
+                 "--set", "duration_s=20", "--set", "dynamics.allow_stop=false",
+                 "--set", "controller={k_v = 2.5}", "--set", "localize_threshold_m=300",
+                 "--set", "seed=9", "--set", "planner.name=exact", "--seed", "4"]) == 0
+    resolved = json.loads((out / "scenario.json").read_text())
+    assert resolved["controller"]["k_d"] == 0.002
+    assert resolved["controller"]["k_v"] == 2.5  # a table sets only its fields
+    assert resolved["planner"]["name"] == "exact"  # later --set wins
+    assert resolved["duration_s"] == 20.0
+    assert resolved["dynamics"]["allow_stop"] is False
+    assert resolved["localize_threshold_m"] == 300.0
+    assert resolved["seed"] == 4  # the explicit flag wins over --set
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["seed"] == 4 and summary["sim_time_s"] == 20.0
+
+
+def test_set_values_are_toml() -> None:
+    from hmpc.cli import parse_set_value
+
+    assert parse_set_value("600") == 600 and parse_set_value("1e-3") == 1e-3
+    assert parse_set_value("false") is False and parse_set_value("rollout") == "rollout"
+    assert parse_set_value('"123"') == "123" and parse_set_value("[1, 2]") == [1, 2]
+    assert parse_set_value("{k_d = 1.0}") == {"k_d": 1.0}
+    assert parse_set_value("a\nb = 1") == "a\nb = 1"
+    with pytest.raises(ValueError, match="not a valid TOML value"):
+        parse_set_value("[1, 2")
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--set", "controller.k_dd=1"],
+     "hmpc: error: --set controller.k_dd=1: controller.k_dd: unknown field (did you mean "
+     "controller.k_d?)"),
+    (["--set", "contrl.k_d=1"], "--set contrl.k_d=1: contrl.k_d: unknown section"),
+    (["--set", "controller.k_d=-1"],
+     "hmpc: error: --set controller.k_d=-1: minimal: controller.k_d: Input should be "
+     "greater than 0"),
+    (["--set", "duration_s=100", "--set", "dynamics.allow_stop=maybe"],
+     "hmpc: error: --set dynamics.allow_stop=maybe: minimal: dynamics.allow_stop: Input "
+     "should be a valid boolean"),
+    (["--set", "controller={k_v = 0}"], "--set controller={k_v = 0}: minimal: controller.k_v:"),
+    (["--set", "uavs.0.x=100"], "--set uavs.0.x=100: uavs.0.x: 'uavs' is a list"),
+    (["--set", "duration_s.x=1"], "--set duration_s.x=1: duration_s.x: 'duration_s' is not a "
+                                  "section"),
+    (["--set", "name=123"], "--set name=123: minimal: name: Input should be a valid string "
+                            "(quote it"),
+    (["--set", "x=[1"], "--set x=[1: not a valid TOML value"),
+    (["--set", "duration_s"], "hmpc: error: argument --set: expected KEY=VALUE"),
+    (["--set", "=1"], "hmpc: error: argument --set: expected KEY=VALUE"),
+])
+def test_set_errors_name_the_flag(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any],
+    capsys: pytest.CaptureFixture[str], args: list[str], message: str,
+) -> None:
+    out = tmp_path / "bad"
+    try:
+        rc = _run([str(write_json(minimal)), "--out", str(out), "--no-plots", *args])
+    except SystemExit as stop:  # argparse's own errors
+        rc = int(stop.code or 0)
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_set_error_of_a_flag_is_not_blamed_on_set(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any], capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert _run([str(write_json(minimal)), "--out", str(tmp_path / "o"), "--no-plots",
+                 "--set", "controller.k_d=0.002", "--duration", "-5"]) == 2
+    err = capsys.readouterr().err
+    assert "hmpc: error: minimal: duration_s: Input should be greater than 0" in err
+    assert "--set" not in err
