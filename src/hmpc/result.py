@@ -6,8 +6,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 if TYPE_CHECKING:
     import pyarrow as pa
 
@@ -118,20 +116,6 @@ class RunResult:
 
 def write_plots(folder: Path, res: RunResult) -> None:
     """Trajectories, errors, pair geometry and the terminal phase of emitter 1's pair."""
-    from hmpc.metrics import error_curves, pair_geometry
-    from hmpc.plots import plot_errors, plot_pair_geometry, plot_terminal, plot_trajectories
+    from hmpc.plots import write_run_plots
 
-    scn, rec = res.scenario, res.recording
-    zones = scn.zones()
-    title = f"{scn.name}: {scn.controller.name} controller, {scn.dynamics.model} UAVs"
-    plot_trajectories(folder / "trajectories.png", rec, zones, title)
-    plot_errors(folder / "errors.png", error_curves(rec), scn.localize_threshold_m, title)
-    geometry = {e.id: pair_geometry(rec, e.id) for e in scn.emitters}
-    if any(len(g.t) for g in geometry.values()):
-        plot_pair_geometry(folder / "pair_geometry.png", geometry, scn.controller.min_range_m,
-                           title)
-    first = scn.emitters[0].id
-    if np.any(rec.uavs["assigned_emitter"] == first):
-        start = max(0.0, float(rec.uavs["t"].max()) - 600.0)
-        plot_terminal(folder / "terminal.png", rec, zones, first, start,
-                      f"{scn.name}: last 10 minutes around emitter {first}")
+    write_run_plots(folder, res.scenario, res.recording)
