@@ -1,2 +1,77 @@
-"""hmpc: hierarchical MPC of UAVs for passive emitter localization."""
+"""hmpc: hierarchical MPC of UAVs for passive emitter localization.
+
+The public API (design.md, "Python API")::
+
+    import hmpc
+    scn = hmpc.load_scenario("thesis-4.6.1")        # a built-in name or a path
+    scn = scn.with_overrides(**{"controller.name": "myopic", "duration_s": 600})
+    res = hmpc.simulate(scn)                         # a RunResult
+    res.summary(); res.tables(); res.write("DIR")
+    fig = hmpc.plots.trajectories(res)               # a matplotlib Figure
+
+Parts of one's own: ``hmpc.assemble(scn)`` gives the :class:`Components`; replace one
+(``dataclasses.replace(parts, controller=...)``) and pass ``parts=`` to :func:`simulate`.
+The controller online: :class:`OnlineController` (and ``hmpc serve``).
+
+Names are imported on first use, so ``import hmpc`` stays cheap and never touches the
+matplotlib backend.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 __version__ = "0.1.0"
+
+if TYPE_CHECKING:
+    from hmpc import plots
+    from hmpc.assembly import Components, assemble
+    from hmpc.components import (
+        Command,
+        Context,
+        Controller,
+        Dynamics,
+        MeasurementModel,
+        Planner,
+        TickSchedule,
+        Tracker,
+    )
+    from hmpc.online import OnlineController
+    from hmpc.result import RunResult
+    from hmpc.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+    from hmpc.simulation import simulate
+    from hmpc.version import version_info
+
+_WHERE = {
+    "Command": "hmpc.components", "Context": "hmpc.components",
+    "Controller": "hmpc.components", "Dynamics": "hmpc.components",
+    "MeasurementModel": "hmpc.components", "Planner": "hmpc.components",
+    "TickSchedule": "hmpc.components", "Tracker": "hmpc.components",
+    "Components": "hmpc.assembly", "assemble": "hmpc.assembly",
+    "OnlineController": "hmpc.online", "RunResult": "hmpc.result",
+    "Scenario": "hmpc.scenario", "ScenarioError": "hmpc.scenario",
+    "load_scenario": "hmpc.scenario", "parse_scenario": "hmpc.scenario",
+    "simulate": "hmpc.simulation", "version_info": "hmpc.version",
+}
+
+__all__ = [
+    "Command", "Components", "Context", "Controller", "Dynamics", "MeasurementModel",
+    "OnlineController", "Planner", "RunResult", "Scenario", "ScenarioError", "TickSchedule",
+    "Tracker", "__version__", "assemble", "load_scenario", "parse_scenario", "plots",
+    "simulate", "version_info",
+]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "plots":
+        return importlib.import_module("hmpc.plots")
+    if name in _WHERE:
+        value = getattr(importlib.import_module(_WHERE[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'hmpc' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return __all__

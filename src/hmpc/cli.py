@@ -184,14 +184,22 @@ def _cmd_scenarios() -> int:
 
 def _resolve(args: argparse.Namespace) -> Scenario:
     """The scenario with the ``--set`` overrides, then the explicit flags, applied."""
-    scn = load_scenario(args.scenario)
-    sets = set_overrides(scn, args.set)
-    flags = {
+    return resolve_scenario(args.scenario, args.set, {
         "seed": args.seed,
         "planner.name": args.planner,
         "controller.name": args.controller,
         "duration_s": args.duration,
-    }
+    })
+
+
+def resolve_scenario(spec: str | None, items: Sequence[tuple[str, str]],
+                     flags: dict[str, Any] | None = None) -> Scenario:
+    """Scenario ``spec`` with the ``--set`` ``items`` (KEY, VALUE text), then ``flags``
+    (dotted key to value; None: not given), applied; errors name the flag.
+    """
+    scn = load_scenario(spec)
+    sets = set_overrides(scn, items)
+    flags = flags or {}
     merged = {k: v for ov in sets.values() for k, v in ov.items()}
     merged.update((k, v) for k, v in flags.items() if v is not None)
     try:
