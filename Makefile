@@ -23,7 +23,7 @@ run: $(STAMP)
 	$(BIN)/hmpc run $(ARGS)
 
 test: $(TSTAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/mypy
 	$(BIN)/pytest
 

@@ -1,0 +1,55 @@
+"""The examples/ scripts run as a user runs them (short durations) and say what they should."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _run(name: str, *args: str, cwd: Path) -> str:
+    done = subprocess.run([sys.executable, str(EXAMPLES / name), *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=600, check=False)
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def test_every_example_is_tested() -> None:
+    here = Path(__file__).read_text()
+    for f in EXAMPLES.glob("*.py"):
+        assert f'"{f.name}"' in here, f"{f.name} has no test"
+
+
+def test_run_scenario(tmp_path: Path) -> None:
+    out = _run("run_scenario.py", "--duration", "120", "--out", str(tmp_path / "r"),
+               cwd=tmp_path)
+    assert "0 no-fly-zone intrusions" in out
+    assert int(re.search(r"detections: (\d+)", out).group(1)) > 50  # type: ignore[union-attr]
+    names = {p.name for p in (tmp_path / "r").iterdir()}
+    assert {"summary.json", "uavs.parquet", "trajectories.png"} <= names
+
+
+@pytest.mark.slow
+def test_compare_controllers(tmp_path: Path) -> None:
+    out = _run("compare_controllers.py", "--duration", "200", cwd=tmp_path)
+    rows = [line.split() for line in out.splitlines()[1:]]
+    assert sorted({r[0] for r in rows}) == ["hierarchical", "myopic"]
+    assert len(rows) == 4
+
+
+@pytest.mark.slow
+def test_custom_controller(tmp_path: Path) -> None:
+    out = _run("custom_controller.py", "--duration", "200", cwd=tmp_path)
+    assert "custom pursuit" in out
+    assert out.count(", 0 zone intrusions") == 2
+
+
+def test_online_controller(tmp_path: Path) -> None:
+    out = _run("online_controller.py", "--duration", "60", cwd=tmp_path)
+    m = re.search(r"(\d+) of (\d+) commands identical", out)
+    assert m is not None and m.group(1) == m.group(2) and int(m.group(2)) > 20
