@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-# design.md, "Python API", verbatim.
+# design.md, "Python API", verbatim (its comments run past the line length).
 SNIPPET = '''
 import hmpc
 scn = hmpc.load_scenario("thesis-4.6.1")                 # a built-in name or a path
