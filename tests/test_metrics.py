@@ -175,3 +175,21 @@ def test_simulated_pair_at_the_edge_of_the_zone_around_its_emitter(
         [rec.uavs["x"][last], rec.uavs["y"][last]])) < 2000.0)
     assert _old_definition(rec, zones, res.sim_time_s) == [1, 2]
     assert trapped_uavs(rec, zones, res.sim_time_s) == []
+
+
+def test_final_ellipse_major_axis_is_the_p_e_ellipse_of_the_last_estimate() -> None:
+    from scipy.stats import chi2
+
+    from hmpc.metrics import final_ellipse_major_axis
+
+    rot = np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]])
+    cov = rot @ np.diag([400.0**2, 100.0**2]) @ rot.T  # sigma_major = 400 m
+    tracks = {"t": np.array([1.0, 2.0, 2.0]), "emitter": np.array([1, 2, 1]),
+              "pxx": np.array([1.0, 1.0, cov[0, 0]]), "pxy": np.array([0.0, 0.0, cov[0, 1]]),
+              "pyy": np.array([1.0, 1.0, cov[1, 1]])}
+    rec = Recording(uavs={}, emitters={}, tracks=tracks, detections={})
+    for p_e in (0.5, 0.95):
+        # The P_e ellipse x^T P^-1 x = chi2_2(P_e) has semi-major axis sqrt(chi2 lambda_max).
+        want = 2 * np.sqrt(chi2.ppf(p_e, 2)) * 400.0
+        assert np.isclose(final_ellipse_major_axis(rec, 1, p_e), want, rtol=1e-12)
+    assert final_ellipse_major_axis(rec, 3, 0.95) is None

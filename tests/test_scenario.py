@@ -35,7 +35,7 @@ def test_thesis_444_coordinates() -> None:
                                              (19000, 5000)]
     assert [(e.x, e.y) for e in scn.emitters] == [(10000, 45000), (35000, 45000)]
     assert scn.sensor.detection_range_m == 40000 and scn.sensor.bearing_sigma_deg == 5
-    assert scn.emitters[0].beamwidth_deg == 4 and scn.emitters[0].scan_rate_deg_s == 72
+    assert scn.emitters[0].scan_rate_deg_s == 72
 
 
 def test_reconstructed_marked() -> None:
@@ -59,7 +59,7 @@ def test_wrong_type(minimal: dict[str, Any]) -> None:
         (("uavs", 0, "speed"), 0.0),
         (("sensor", "detection_range_m"), -1.0),
         (("no_fly_zones", 0, "circles", 0, "radius"), 0.0),
-        (("emitters", 0, "beamwidth_deg"), -4.0),
+        (("emitters", 0, "scan_rate_deg_s"), -72.0),
     ],
 )
 def test_non_positive(minimal: dict[str, Any], path: tuple[Any, ...], value: float) -> None:
@@ -330,3 +330,26 @@ def test_cli_duration_override_exit_2(capsys: pytest.CaptureFixture[str], tmp_pa
     err = capsys.readouterr().err
     assert code == 2 and "duration_s" in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_older_files_load_lookahead_moves_to_the_controller(minimal: dict[str, Any]) -> None:
+    """Files written before the look-ahead settings became the controller's still load the
+    same scenario; ``beamwidth_deg`` (read by no model) is accepted and dropped."""
+    new = dict(minimal, dynamics={"model": "fixed-wing"},
+               controller={"lookahead": "hard-turns", "lookahead_steps": 5, "terminal": "none"})
+    old = dict(minimal, dynamics={"model": "fixed-wing", "lookahead": "hard-turns",
+                                  "lookahead_steps": 5, "terminal": "none"})
+    old["emitters"] = [dict(e, beamwidth_deg=4.0) for e in minimal["emitters"]]
+    assert parse_scenario(old) == parse_scenario(new)
+    c = parse_scenario(old).controller
+    assert (c.lookahead, c.lookahead_steps, c.terminal) == ("hard-turns", 5, "none")
+    both = dict(new, dynamics={"model": "fixed-wing", "lookahead_steps": 6})
+    with pytest.raises(ScenarioError, match="dynamics.lookahead_steps: .*controller"):
+        parse_scenario(both)
+
+
+def test_lookahead_controls_must_be_first_step_options(minimal: dict[str, Any]) -> None:
+    bad = dict(minimal, dynamics={"model": "fixed-wing", "accelerations": [0.0, 2.5, -2.5]})
+    msg = _err(bad)
+    assert "controller.lookahead_accelerations: [-5.0, 5.0] not among dynamics.accelerations" \
+        in msg

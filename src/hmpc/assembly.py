@@ -111,7 +111,7 @@ def assemble(scn: Scenario) -> Components:
             accelerations=np.array(dm.accelerations, dtype=float),
             update_interval=dm.update_interval_s,
         )
-        controller = FixedWingController(params, build_lookahead(dm), dynamics, sensor, zones,
+        controller = FixedWingController(params, build_lookahead(c, dm), dynamics, sensor, zones,
                                          extrapolate=approx == "extrapolate")
     else:
         dynamics = IdealizedDynamics(

@@ -5,6 +5,7 @@ All functions take the column arrays of a :class:`hmpc.recorder.Recording`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -230,8 +231,13 @@ def summarize(
     wall_time_s: float,
     localize_threshold_m: float,
     zones: Zones,
+    p_e: float = 0.95,
 ) -> dict[str, Any]:
-    """The ``summary.json`` contents (design.md contract)."""
+    """The ``summary.json`` contents (design.md contract).
+
+    ``p_e``: probability P_e of the error ellipse whose major axis (section 4.5) is reported
+    per emitter as ``final_ellipse_major_axis_m`` (the last recorded estimate's).
+    """
     curves = error_curves(rec)
     first_det: dict[int, float] = {}
     for eid in np.unique(rec.detections["emitter"]):
@@ -245,6 +251,7 @@ def summarize(
                 "time_to_localize_s": time_to_localize(c, localize_threshold_m),
                 "final_error_m": float(c.error[-1]) if len(c.error) else None,
                 "rms_error_last_300s_m": rms_last(c, sim_time_s),
+                "final_ellipse_major_axis_m": final_ellipse_major_axis(rec, eid, p_e),
             }
         )
     uavs = []
@@ -273,6 +280,22 @@ def summarize(
         "emitters": emitters,
         "uavs": uavs,
     }
+
+
+def final_ellipse_major_axis(rec: Recording, emitter_id: int, p_e: float) -> float | None:
+    """Major axis l_max (m) of the P_e error ellipse of an emitter's last recorded estimate
+    (section 4.5: l_max = 2 sqrt(-2 ln(1 - P_e) lambda_max)); None if it was never tracked.
+    """
+    from hmpc.control.costs import ellipse_major_axis
+
+    trk = rec.tracks
+    rows = np.flatnonzero(trk["emitter"] == emitter_id)
+    if len(rows) == 0:
+        return None
+    k = rows[-1]
+    a, b, c = trk["pxx"][k], trk["pxy"][k], trk["pyy"][k]
+    lam = 0.5 * (a + c) + math.sqrt(0.25 * (a - c) ** 2 + b * b)
+    return float(ellipse_major_axis(np.array(lam), p_e))
 
 
 @dataclass(frozen=True)

@@ -70,6 +70,7 @@ class RunResult:
             wall_time_s=self.wall_time_s,
             localize_threshold_m=scn.localize_threshold_m,
             zones=scn.zones(),
+            p_e=scn.controller.p_e,
         )
         out["interrupted"] = self.interrupted
         out["warnings"] = list(self.warnings)  # narrow passages (hmpc.safety)

@@ -30,26 +30,26 @@ from hmpc.dynamics import FixedWingDynamics, UavState
 from hmpc.geometry import Zones, contains, distance_to_zones
 
 if TYPE_CHECKING:
-    from hmpc.scenario import Dynamics, Scenario
+    from hmpc.scenario import Controller, Dynamics, Scenario
 
 FloatArray = NDArray[np.float64]
 
 
-def build_lookahead(dm: Dynamics, force_terminal: bool = False) -> LookaheadParams:
-    """The fixed-wing look-ahead settings of a scenario's ``dynamics`` table.
+def build_lookahead(c: Controller, dm: Dynamics, force_terminal: bool = False) -> LookaheadParams:
+    """The fixed-wing look-ahead settings of a scenario's ``controller`` table.
 
     ``force_terminal`` uses the loiter terminal set even where the scenario asks for
     Algorithm 5.1 as written (the start check asks whether *some* safe continuation exists).
     """
-    subset = np.array(dm.lookahead_accelerations, dtype=float)
+    subset = np.array(c.lookahead_accelerations, dtype=float)
     terminal = None
-    if dm.terminal == "loiter" or force_terminal:
+    if c.terminal == "loiter" or force_terminal:
         terminal = LoiterSet(loiter_accelerations(subset), chord_time=dm.update_interval_s
                              / ARC_SUBSTEPS)
-    variant = dm.lookahead
-    if force_terminal and dm.terminal == "none":
+    variant = c.lookahead
+    if force_terminal and c.terminal == "none":
         variant = "dfs"
-    return LookaheadParams(variant=variant, n_steps=dm.lookahead_steps, subset=subset,
+    return LookaheadParams(variant=variant, n_steps=c.lookahead_steps, subset=subset,
                            terminal=terminal)
 
 
@@ -66,7 +66,7 @@ def start_problems(scn: Scenario) -> list[str]:
     A start is admissible when it lies outside every zone inflated by
     ``controller.nfz_margin_m`` and, for fixed-wing UAVs, some first control passes the
     look-ahead with the loiter terminal set (the scenario's own look-ahead when
-    ``dynamics.terminal = "loiter"``, Algorithm 5.1's depth-first search otherwise).
+    ``controller.terminal = "loiter"``, Algorithm 5.1's depth-first search otherwise).
     """
     zones = scn.zones()
     if zones.empty:
@@ -91,7 +91,8 @@ def start_problems(scn: Scenario) -> list[str]:
                             dm.update_interval_s)
     state = UavState(pos=pos, heading=np.deg2rad([u.heading_deg for u in scn.uavs]),
                      speed=speed, accel=np.zeros(len(pos)))
-    _, _, ok = admissible_options(state, dyn, zones, margin, build_lookahead(dm, True))
+    look = build_lookahead(scn.controller, dm, True)
+    _, _, ok = admissible_options(state, dyn, zones, margin, look)
     a_max = float(np.max(np.abs(dm.accelerations)))
     for k in np.flatnonzero(~np.any(ok, axis=1) & ~inside):
         u = scn.uavs[k]
@@ -146,6 +147,6 @@ def narrow_passages(scn: Scenario, min_area_m2: float = 1.0) -> list[str]:
             f"no_fly_zones: {what} narrower than a turn diameter ({2 * radius:.0f} m): "
             "fixed-wing UAVs keep out of where they could not turn back, so planned paths "
             "through there may not be flown; Algorithm 5.1 as written "
-            "(dynamics.terminal = 'none') can be trapped there (thesis section 5.2)"
+            "(controller.terminal = 'none') can be trapped there (thesis section 5.2)"
         )
     return out

@@ -100,7 +100,6 @@ class Emitter(_Model):
         ),
     )
     scan_rate_deg_s: Positive = Field(72.0, description="mechanical scan rate, deg/s (thesis: 72)")
-    beamwidth_deg: Positive = Field(4.0, description="main-beam width, deg (thesis: 4)")
     windows: list[tuple[NonNegative, float | None]] = Field(
         default_factory=lambda: _ALWAYS_ON.copy(),
         min_length=1,
@@ -282,48 +281,10 @@ class Dynamics(_Model):
     update_interval_s: Positive = Field(
         3.0, description="fixed-wing: controller update interval T, s (section 5.2: 3)"
     )
-    lookahead: Literal["dfs", "hard-turns", "none"] = Field(
-        "dfs",
-        description=(
-            "fixed-wing no-fly-zone look-ahead: Algorithm 5.1 depth-first search, its simple "
-            "variant (hard left or hard right only), or none (first step only)"
-        ),
-    )
-    lookahead_steps: int = Field(
-        7, ge=1, le=12, description="N_s, updates looked ahead including the first (thesis: 7)"
-    )
-    lookahead_accelerations: list[float] = Field(
-        default_factory=lambda: [0.0, 5.0, -5.0],
-        min_length=1,
-        description="Algorithm 5.1's subset of controls for steps 2..N_s, m/s^2",
-    )
-    terminal: Literal["loiter", "none"] = Field(
-        "loiter",
-        description=(
-            "fixed-wing: safe terminal set of the look-ahead. loiter: a continuation counts "
-            "only if it ends on a hardest-turn loiter circle clear of every zone, which makes "
-            "the look-ahead recursively feasible (never entering a zone is guaranteed, "
-            "docs/safety.md); none: Algorithm 5.1 as written (N_s updates of clearance only)"
-        ),
-    )
-
     @model_validator(mode="after")
     def _accelerations_bounded(self) -> Dynamics:
         if self.model == "fixed-wing" and 0.0 not in self.accelerations:
             raise ValueError("accelerations: a fixed-wing UAV needs the zero-turn option 0.0")
-        if self.model == "fixed-wing" and self.terminal == "loiter":
-            missing = sorted(set(self.lookahead_accelerations) - set(self.accelerations))
-            if missing:
-                raise ValueError(
-                    f"lookahead_accelerations: {missing} not among accelerations; with "
-                    "terminal = 'loiter' every look-ahead control must also be a first-step "
-                    "option (the shifted plan of the safety argument flies it next tick)"
-                )
-            if max(abs(a) for a in self.lookahead_accelerations) <= 0:
-                raise ValueError(
-                    "lookahead_accelerations: with terminal = 'loiter' a turning control is "
-                    "needed (the loiter circle is flown at the hardest of them)"
-                )
         return self
 
     @field_validator("heading_increment_deg")
@@ -332,6 +293,10 @@ class Dynamics(_Model):
         if v > 180:
             raise ValueError("must be at most 180 deg")
         return v
+
+
+#: Controller fields that older scenario files held under ``dynamics``.
+LOOKAHEAD_FIELDS = ("lookahead", "lookahead_steps", "lookahead_accelerations", "terminal")
 
 
 class Controller(_Model):
@@ -359,7 +324,10 @@ class Controller(_Model):
     k_v: Positive = Field(3.6, description="C_v weight, s^2/m^2 (thesis ch. 6: 3.6)")
     p_e: float = Field(
         0.95, gt=0, lt=1,
-        description="probability of the error ellipse whose major axis is reported (thesis: P_e)",
+        description=(
+            "P_e of the error ellipse whose major axis summary.json reports per emitter "
+            "(final_ellipse_major_axis_m; section 4.5; thesis: not given)"
+        ),
     )
     min_range_m: Positive = Field(
         2000.0, description="UAVs keep at least this range from estimated emitters, m"
@@ -396,6 +364,30 @@ class Controller(_Model):
             "C_P and optimizes C_E (+ C_R) alone (not in the thesis; 0: never)"
         ),
     )
+    lookahead: Literal["dfs", "hard-turns", "none"] = Field(
+        "dfs",
+        description=(
+            "fixed-wing UAVs, no-fly-zone look-ahead: Algorithm 5.1 depth-first search, its simple "
+            "variant (hard left or hard right only), or none (first step only)"
+        ),
+    )
+    lookahead_steps: int = Field(
+        7, ge=1, le=12, description="N_s, updates looked ahead including the first (thesis: 7)"
+    )
+    lookahead_accelerations: list[float] = Field(
+        default_factory=lambda: [0.0, 5.0, -5.0],
+        min_length=1,
+        description="Algorithm 5.1's subset of controls for steps 2..N_s, m/s^2",
+    )
+    terminal: Literal["loiter", "none"] = Field(
+        "loiter",
+        description=(
+            "fixed-wing: safe terminal set of the look-ahead. loiter: a continuation counts "
+            "only if it ends on a hardest-turn loiter circle clear of every zone, which makes "
+            "the look-ahead recursively feasible (never entering a zone is guaranteed, "
+            "docs/safety.md); none: Algorithm 5.1 as written (N_s updates of clearance only)"
+        ),
+    )
 
 
 class Scenario(_Model):
@@ -424,6 +416,54 @@ class Scenario(_Model):
     uavs: list[Uav]
     emitters: list[Emitter]
     no_fly_zones: list[NoFlyZone] = Field(default_factory=list)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _legacy_fields(cls, data: Any) -> Any:
+        """Older files: the look-ahead settings under ``dynamics`` (now ``controller``'s),
+        and ``emitters[].beamwidth_deg``, which no model reads (accepted, dropped).
+        """
+        if not isinstance(data, dict):
+            return data
+        data = dict(data)
+        dyn = data.get("dynamics")
+        if isinstance(dyn, dict) and any(k in dyn for k in LOOKAHEAD_FIELDS):
+            dyn = dict(dyn)
+            ctl = dict(data.get("controller") or {})
+            for k in LOOKAHEAD_FIELDS:
+                if k in dyn:
+                    v = dyn.pop(k)
+                    if k in ctl and ctl[k] != v:
+                        raise ValueError(
+                            f"dynamics.{k}: the look-ahead settings are controller.{k} now; "
+                            "given in both places with different values")
+                    ctl[k] = v
+            data["dynamics"], data["controller"] = dyn, ctl
+        ems = data.get("emitters")
+        if isinstance(ems, list):
+            data["emitters"] = [{k: v for k, v in e.items() if k != "beamwidth_deg"}
+                                if isinstance(e, dict) else e for e in ems]
+        return data
+
+    @model_validator(mode="after")
+    def _lookahead_consistent(self) -> Scenario:
+        c = self.controller
+        if self.dynamics.model == "fixed-wing" and c.terminal == "loiter":
+            missing = sorted(set(c.lookahead_accelerations) - set(self.dynamics.accelerations))
+            if missing:
+                raise ValueError(
+                    f"controller.lookahead_accelerations: {missing} not among "
+                    "dynamics.accelerations; with controller.terminal = 'loiter' every "
+                    "look-ahead control must also be a first-step option (the shifted plan of "
+                    "the safety argument flies it next tick)"
+                )
+            if max(abs(a) for a in c.lookahead_accelerations) <= 0:
+                raise ValueError(
+                    "controller.lookahead_accelerations: with controller.terminal = 'loiter' "
+                    "a turning control is needed (the loiter circle is flown at the hardest of "
+                    "them)"
+                )
+        return self
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:

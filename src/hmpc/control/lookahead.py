@@ -12,7 +12,7 @@ than it can fly in N_s updates.
 
 Algorithm 5.1 as written proves N_s updates of clearance, not that the UAV can get out
 afterwards (a notch where two overlapping circles meet can lead it in step by step).  With a
-terminal set (:mod:`hmpc.control.terminal`, the default ``dynamics.terminal = "loiter"``)
+terminal set (:mod:`hmpc.control.terminal`, the default ``controller.terminal = "loiter"``)
 a continuation counts only if it ends on a loiter circle clear of every zone, which makes
 the look-ahead recursively feasible: see docs/safety.md.
 
