@@ -6,9 +6,6 @@ from scipy.optimize import brentq
 
 from hmpc.emitters import (
     EmitterTrajectories,
-    beam_dwell_s,
-    in_range,
-    is_on,
     next_crossings,
     simulate_trajectories,
 )
@@ -119,25 +116,6 @@ def test_trajectory_validation() -> None:
     tr = simulate_trajectories(z, z, np.ones(2), 10.0, 1.0, _rngs(0, 2))
     with pytest.raises(ValueError, match="shape"):
         tr.state(np.zeros((3, 4)))
-
-
-# ---------------------------------------------------------------- helpers
-
-
-def test_beam_dwell_in_range_is_on() -> None:
-    assert beam_dwell_s(np.deg2rad(4.0), -OMEGA) == pytest.approx(4.0 / 72.0)
-    e = np.array([[0.0, 0.0], [1000.0, 0.0]])
-    u = np.array([[0.0, 40e3], [0.0, 40001.0], [30e3, 0.0]])
-    np.testing.assert_array_equal(
-        in_range(e[:, None], u[None], 40e3), [[True, False, True], [False, False, True]]
-    )
-    t = np.array([0.0, 9.99, 10.0, 14.99, 15.0, 25.0, -1.0])
-    np.testing.assert_array_equal(
-        is_on(t, 10.0, 5.0), [True, True, False, False, True, False, False]
-    )
-    assert np.all(is_on(t, 3.0, 0.0))
-    with pytest.raises(ValueError, match="on_s"):
-        is_on(t, 0.0, 1.0)
 
 
 # ---------------------------------------------------------------- detection times

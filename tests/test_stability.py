@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from hmpc.analysis import stability as st
+from hmpc.angles import wrap_angle
 from hmpc.cli import main
 from hmpc.commands import stability as cmd
 from hmpc.dynamics import FIXED_WING_ACCELERATIONS, IdealizedDynamics, UavState, coordinated_turn
@@ -139,7 +140,7 @@ def test_turn_table_step_is_equation_5_1(brute: st.OneStepController) -> None:
     np.testing.assert_allclose(np.cos(t1), v1[:, 0] / VM, atol=1e-12)
     np.testing.assert_allclose(c1, st.cost_p(t1, y1, P), rtol=1e-12)
     # Heading change a T / v (equation 5.2), speed unchanged.
-    np.testing.assert_allclose(st.wrap_angle(t1 - th - a * 3.0 / VM), 0, atol=1e-12)
+    np.testing.assert_allclose(wrap_angle(t1 - th - a * 3.0 / VM), 0, atol=1e-12)
 
 
 def _states(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

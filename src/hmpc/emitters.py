@@ -24,14 +24,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hmpc.angles import TWO_PI, wrap_angle
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 StateFn = Callable[[FloatArray], tuple[FloatArray, FloatArray]]
 """Motion callable: times ``t`` (E, U), s -> ``(pos, vel)``, each (E, U, 2), m and m/s."""
-
-TWO_PI = 2.0 * np.pi
-
 
 @dataclass(frozen=True)
 class EmitterTrajectories:
@@ -196,74 +195,6 @@ def simulate_trajectories(
     return EmitterTrajectories(times=times, positions=pos, velocities=vel, accelerations=acc)
 
 
-def beam_dwell_s(beamwidth: ArrayLike, omega: ArrayLike) -> FloatArray:
-    """Time the main beam takes to sweep over a point: ``beamwidth / |omega|``.
-
-    Parameters
-    ----------
-    beamwidth : float or array, rad
-        Main-beam width.
-    omega : float or array, rad/s
-        Scan rate (either sign).
-
-    Returns
-    -------
-    float array (broadcast shape), s
-    """
-    return np.asarray(np.asarray(beamwidth, dtype=float) / np.abs(np.asarray(omega, dtype=float)))
-
-
-def in_range(emitter_pos: ArrayLike, uav_pos: ArrayLike, detection_range: ArrayLike) -> BoolArray:
-    """Whether each UAV is within detection range of each emitter.
-
-    Parameters
-    ----------
-    emitter_pos : (..., 2) float array, m
-        Emitter positions.
-    uav_pos : (..., 2) float array, m
-        UAV positions, broadcast against ``emitter_pos``; e.g. ``emitter_pos[:, None]``
-        (E, 1, 2) and ``uav_pos[None]`` (1, U, 2) give an (E, U) answer.
-    detection_range : float or array broadcast against the result, m
-        ES sensor detection range.
-
-    Returns
-    -------
-    (...) bool array
-        ``|uav - emitter| <= detection_range``.
-    """
-    d = np.asarray(uav_pos, dtype=float) - np.asarray(emitter_pos, dtype=float)
-    return np.asarray(np.hypot(d[..., 0], d[..., 1]) <= np.asarray(detection_range))
-
-
-def is_on(t: ArrayLike, on_s: ArrayLike, off_s: ArrayLike, offset_s: ArrayLike = 0.0) -> BoolArray:
-    """Whether an emitter that alternates on and off windows is radiating at time ``t``.
-
-    The emitter is on during ``[offset + n P, offset + n P + on_s)`` for every integer n, where
-    ``P = on_s + off_s``; ``off_s = 0`` means always on.
-
-    Parameters
-    ----------
-    t : float or array, s
-        Query times.
-    on_s : float or array broadcast against ``t``, s
-        Length of each on window (> 0).
-    off_s : float or array broadcast against ``t``, s
-        Length of each off window (>= 0).
-    offset_s : float or array broadcast against ``t``, s
-        Start of an on window.
-
-    Returns
-    -------
-    bool array (broadcast shape)
-    """
-    on = np.asarray(on_s, dtype=float)
-    off = np.asarray(off_s, dtype=float)
-    if np.any(on <= 0) or np.any(off < 0):
-        raise ValueError("on_s must be > 0 and off_s >= 0")
-    phase = np.remainder(np.asarray(t, dtype=float) - np.asarray(offset_s, dtype=float), on + off)
-    return np.asarray((off == 0) | (phase < on))
-
-
 def in_windows(t: ArrayLike, starts: ArrayLike, ends: ArrayLike) -> BoolArray:
     """Whether an emitter with on windows ``[starts[j], ends[j])`` radiates at time ``t``.
 
@@ -285,11 +216,6 @@ def in_windows(t: ArrayLike, starts: ArrayLike, ends: ArrayLike) -> BoolArray:
     s = np.asarray(starts, dtype=float)[..., None, :]
     e = np.asarray(ends, dtype=float)[..., None, :]
     return np.asarray(np.any((tt >= s) & (tt < e), axis=-1)).reshape(np.shape(t))
-
-
-def _wrap(a: FloatArray) -> FloatArray:
-    """Angle wrapped to [-pi, pi), rad."""
-    return np.asarray(np.remainder(a + np.pi, TWO_PI) - np.pi)
 
 
 def _bearing_rate(
@@ -413,7 +339,8 @@ def next_crossings(
     for _ in range(8):
         beta, rate = _bearing_rate(t, emitter_state, uav_state)
         # g' >= w / 2 holds for far pairs; the clamp only keeps near pairs finite
-        step = (w * (t - tn) - s * _wrap(beta - beta0) - d0) / np.maximum(w - s * rate, 0.5 * w)
+        resid = w * (t - tn) - s * wrap_angle(beta - beta0) - d0
+        step = resid / np.maximum(w - s * rate, 0.5 * w)
         t = t - step
         ok = np.abs(step) < tol
         if (ok | ~far).all():  # near pairs go to the fallback anyway
@@ -449,7 +376,7 @@ def _march(
     """
     t_a = tn + 100.0 * tol
     beta_a, _, r_a, v_a = _geometry(t_a, emitter_state, uav_state)
-    prog_a = w * (t_a - tn) - s * _wrap(beta_a - beta0)
+    prog_a = w * (t_a - tn) - s * wrap_angle(beta_a - beta0)
     lvl_lo = d0 + TWO_PI * np.floor((prog_a - d0) / TWO_PI)
     lvl_hi = lvl_lo + TWO_PI
     lo = np.full_like(tn, np.nan)
@@ -466,7 +393,7 @@ def _march(
         h = np.maximum(h, 1e3 * tol)
         t_b = np.where(active, t_a + h, t_a)
         beta_b, _, r_b, v_b = _geometry(t_b, emitter_state, uav_state)
-        prog_b = prog_a + w * (t_b - t_a) - s * _wrap(beta_b - beta_a)
+        prog_b = prog_a + w * (t_b - t_a) - s * wrap_angle(beta_b - beta_a)
         up = active & (prog_b >= lvl_hi)
         down = active & (prog_b <= lvl_lo)
         found = up | down
@@ -515,7 +442,7 @@ def _refine(
     done = skip.copy()
     for _ in range(100):
         beta, rate = _bearing_rate(t, emitter_state, uav_state)
-        f = f_lo + w * (t - t_ref) - s * _wrap(beta - beta_lo)
+        f = f_lo + w * (t - t_ref) - s * wrap_angle(beta - beta_lo)
         fp = w - s * rate
         neg = sense * f < 0
         lo = np.where(neg, t, lo)

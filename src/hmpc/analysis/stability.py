@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.angles import wrap_angle
 from hmpc.control.costs import path_cost
 from hmpc.dynamics import coordinated_turn, velocity
 
@@ -74,11 +75,6 @@ class StabilityParams:
         for name in ("k_d", "k_v", "v_m", "dt_idealized", "dt_fixed_wing"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
-
-
-def wrap_angle(angle: FloatArray | float) -> FloatArray:
-    """Angles wrapped to [-pi, pi), rad."""
-    return np.asarray((np.asarray(angle, dtype=float) + np.pi) % (2 * np.pi) - np.pi)
 
 
 def cost_p(

@@ -73,21 +73,6 @@ def max_eigenvalue_2x2(m: FloatArray) -> FloatArray:
     return np.asarray(0.5 * (a + c + np.sqrt((a - c) ** 2 + 4 * b * b)))
 
 
-def inverse_2x2(m: FloatArray) -> FloatArray:
-    """Inverse of 2x2 matrices (..., 2, 2) in closed form."""
-    a = m[..., 0, 0]
-    b = m[..., 0, 1]
-    c = m[..., 1, 0]
-    d = m[..., 1, 1]
-    det = a * d - b * c
-    out = np.empty_like(m)
-    out[..., 0, 0] = d / det
-    out[..., 1, 1] = a / det
-    out[..., 0, 1] = -b / det
-    out[..., 1, 0] = -c / det
-    return out
-
-
 def posterior_lambda_max(information: FloatArray) -> FloatArray:
     """lambda_max (m^2) of the expected posterior position covariance from its information.
 
