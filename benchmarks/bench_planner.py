@@ -76,15 +76,16 @@ def bench_4_4_4(repeats: int) -> dict[str, Any]:
                       "lengths_m": [round(x, 1) for x in lengths], "cost_m": round(plan.cost, 1)}
     # The thesis's own step test (end points only): reproduces its published lengths.
     from hmpc.planning.heuristic import shortest_heuristic_path_matrix
+    from hmpc.planning.params import PathParams
     from hmpc.planning.rollout import rollout_paths
 
     goals = targets[[0, 0, 1, 1]]
-    _, h = shortest_heuristic_path_matrix(uavs, targets, zones, step_test="endpoint")
-    r = rollout_paths(uavs, goals, zones, step_test="endpoint", fortified=False)
-    _, hv = shortest_heuristic_path_matrix(uavs, targets, zones, step_test="endpoint",
-                                           variable_last_step=True)
-    rv = rollout_paths(uavs, goals, zones, step_test="endpoint", fortified=False,
-                       variable_last_step=True)
+    thesis = PathParams(step_test="endpoint", fortified=False)
+    thesis_vls = PathParams(step_test="endpoint", fortified=False, variable_last_step=True)
+    _, h = shortest_heuristic_path_matrix(uavs, targets, zones, thesis)
+    r = rollout_paths(uavs, goals, zones, thesis)
+    _, hv = shortest_heuristic_path_matrix(uavs, targets, zones, thesis_vls)
+    rv = rollout_paths(uavs, goals, zones, thesis_vls)
     out["thesis step test (end points)"] = {
         "heuristic_m": [round(float(h[i, [0, 0, 1, 1][i]]), 1) for i in range(4)],
         "rollout_m": [round(x.length, 1) for x in r],

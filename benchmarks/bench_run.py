@@ -18,6 +18,7 @@ import platform
 import time
 from pathlib import Path
 
+from hmpc.planning.params import PathParams
 from hmpc.planning.planner import get_shortest_path, make_plan
 from hmpc.scenario import load_scenario
 from hmpc.simulation import simulate
@@ -62,8 +63,8 @@ def bench_planner(repeats: int) -> dict[str, float]:
 
     scn = load_scenario("thesis-4.4.4")
     zones = scn.zones()
-    sp = get_shortest_path("heuristic", step=scn.planner.step_m,
-                           heading_step_deg=scn.planner.heading_step_deg)
+    sp = get_shortest_path("heuristic", PathParams(step=scn.planner.step_m,
+                                                   heading_step_deg=scn.planner.heading_step_deg))
     uavs = np.array([[u.x, u.y] for u in scn.uavs])
     targets = np.array([[e.x, e.y] for e in scn.emitters])
     return {"4.4.4 heuristic plan": _best(lambda: make_plan(0.0, uavs, targets, zones, sp),

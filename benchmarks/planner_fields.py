@@ -53,7 +53,7 @@ from hmpc.planning.planner import (
     HeuristicShortestPath,
     RolloutShortestPath,
 )
-from hmpc.planning.rollout import shortcut_path
+from hmpc.planning.shortcut import shortcut_path
 
 SIZE = 60000.0
 ZoneSpec = tuple[str, list[tuple[float, float, float]], list[np.ndarray]]

@@ -24,6 +24,7 @@ from hmpc.planning.exact import (
     nearest_admissible_point,
 )
 from hmpc.planning.heuristic import path_length, shortest_heuristic_path
+from hmpc.planning.params import PathParams
 
 CIRCLES = [(13000.0, 17000.0, 5000.0), (20000.0, 17000.0, 5000.0), (8500.0, 28000.0, 4000.0)]
 UAVS = np.array([(16000, 5000), (17000, 5000), (18000, 5000), (19000, 5000)], dtype=float)
@@ -256,5 +257,5 @@ def test_polygons_with_margin_stay_clear():
             inflated = unary_union([Polygon(tri).buffer(margin - 0.5), Polygon(sq).buffer(
                 margin - 0.5), Point(18000, 14000).buffer(1500 + margin - 0.5)])
             assert not LineString(path).intersects(inflated)
-            _, h = shortest_heuristic_path(s, t, z, margin=margin)
+            _, h = shortest_heuristic_path(s, t, z, PathParams(margin=margin))
             assert length <= h + 1e-6

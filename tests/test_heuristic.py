@@ -25,6 +25,7 @@ from hmpc.planning.heuristic import (
     shortest_heuristic_path,
     shortest_heuristic_path_matrix,
 )
+from hmpc.planning.params import PathParams
 
 FIG_4_1_CIRCLES = [
     (21500.0, 15000.0, 6500.0),
@@ -276,7 +277,8 @@ def test_many_equals_one_by_one():
 
 
 def test_no_zones_is_straight():
-    path, length = shortest_heuristic_path((0.0, 0.0), (3000.0, 4000.0), Zones(), step=2000.0)
+    path, length = shortest_heuristic_path((0.0, 0.0), (3000.0, 4000.0), Zones(),
+                                           PathParams(step=2000.0))
     assert path is not None
     np.testing.assert_allclose(path, [[0, 0], [1200, 1600], [2400, 3200], [3000, 4000]])
     assert length == pytest.approx(5000.0)
@@ -293,7 +295,8 @@ def test_margin_keeps_inflated_distance():
     margin = 700.0
     zones = s444_zones()
     for k in range(2):
-        path, _ = shortest_heuristic_path(S444_UAVS[0], S444_TARGETS[k], zones, margin=margin)
+        params = PathParams(margin=margin)
+        path, _ = shortest_heuristic_path(S444_UAVS[0], S444_TARGETS[k], zones, params)
         assert path is not None
         assert min_clearance(path, S444_CIRCLES) >= margin - 1e-6
 
@@ -333,27 +336,14 @@ def test_enclosed_target_terminates():
 
 
 def test_branch_budget_bounds_the_search():
-    paths = heuristic_paths(FIG_4_1_START, FIG_4_1_TARGET, fig_4_1_zones(), max_branches=3)
+    paths = heuristic_paths(FIG_4_1_START, FIG_4_1_TARGET, fig_4_1_zones(),
+                            PathParams(max_branches=3))
     assert len(paths) <= 2
 
 
 def test_path_length():
     assert path_length([[0, 0], [3, 4], [3, 10]]) == pytest.approx(11.0)
     assert path_length([[1, 1]]) == 0.0
-
-
-@pytest.mark.parametrize(
-    ("kwargs", "match"),
-    [
-        ({"step": 0.0}, "step"),
-        ({"heading_step_deg": 0.0}, "heading_step_deg"),
-        ({"margin": -1.0}, "margin"),
-        ({"max_branches": 0}, "max_branches"),
-    ],
-)
-def test_bad_parameters(kwargs, match):
-    with pytest.raises(ValueError, match=match):
-        heuristic_paths((0, 0), (1, 1), Zones(), **kwargs)
 
 
 def test_bad_points():

@@ -13,6 +13,7 @@ from shapely.ops import unary_union
 from hmpc.geometry import Zones, make_zones
 from hmpc.planning.assignment import assign_teams_milp
 from hmpc.planning.heuristic import path_length, shortest_heuristic_path
+from hmpc.planning.params import PathParams
 from hmpc.planning.planner import (
     SHORTEST_PATHS,
     ExactShortestPath,
@@ -133,9 +134,9 @@ def test_no_targets():
 
 def test_registry():
     assert "heuristic" in SHORTEST_PATHS
-    sp = get_shortest_path("heuristic", step=1000.0, margin=100.0)
+    sp = get_shortest_path("heuristic", PathParams(step=1000.0, margin=100.0))
     assert isinstance(sp, HeuristicShortestPath)
-    assert sp.step == 1000.0
+    assert sp.params.step == 1000.0 and sp.margin == 100.0
     path, length = sp(UAVS[0], TARGETS[0], zones())
     assert path is not None and math.isfinite(length)
     with pytest.raises(ValueError, match="known: exact, heuristic, rollout"):
@@ -215,11 +216,13 @@ def test_unreachable_targets_are_reported():
 
 
 def test_rollout_and_exact_registry_parameters():
-    r = get_shortest_path("rollout", step=1000.0, variant="all", variable_last_step=True)
+    r = get_shortest_path("rollout", PathParams(step=1000.0, variable_last_step=True),
+                          variant="all")
     assert isinstance(r, RolloutShortestPath) and r.variant == "all"
+    assert r.params.variable_last_step
     with pytest.raises(ValueError, match="variant"):
         RolloutShortestPath(variant="some")
-    e = get_shortest_path("exact", step=2000.0, heading_step_deg=5.0, margin=10.0)
+    e = get_shortest_path("exact", PathParams(step=2000.0, heading_step_deg=5.0, margin=10.0))
     assert isinstance(e, ExactShortestPath) and isinstance(e, ShortestPathMatrix)
     path, length = e(UAVS[0], TARGETS[0], zones())
     assert path is not None and length > 43803.5  # the 10 m margin lengthens the path

@@ -16,6 +16,7 @@ from shapely.ops import unary_union
 
 from hmpc.geometry import Zones, make_zones
 from hmpc.planning.heuristic import path_length, shortest_heuristic_path
+from hmpc.planning.params import PathParams
 from hmpc.planning.planner import (
     ExactShortestPath,
     HeuristicShortestPath,
@@ -84,9 +85,9 @@ def _all_vs_best(seed: int, shortcut: bool, polygons: bool) -> None:
     z = make_zones(spec)
     starts = np.array([[1000.0, 1000.0], [39000.0, 1000.0], [1000.0, 20000.0]])
     targets = np.array([[39000.0, 39000.0], [1000.0, 39000.0], [39000.0, 20000.0]])
-    kw = {"step": 4000.0, "heading_step_deg": 10.0, "shortcut": shortcut}
-    best = rollout_paths(starts, targets, z, **kw)
-    every = rollout_all_branches(starts, targets, z, **kw)
+    params = PathParams(step=4000.0, heading_step_deg=10.0, shortcut=shortcut)
+    best = rollout_paths(starts, targets, z, params)
+    every = rollout_all_branches(starts, targets, z, params)
     for b, a in zip(best, every, strict=True):
         assert a.length <= b.length + 1e-6
         assert math.isinf(a.length) == math.isinf(b.length)
@@ -182,7 +183,7 @@ def test_star_polygon_completes_within_an_evaluation_budget() -> None:
     """
     z = make_zones([("S", [], [_star(12000.0, 0.0, 8, 5000.0, 1500.0)])])
     s, t = np.array([[0.0, 600.0]]), np.array([[24000.0, 300.0]])
-    res = rollout_paths(s, t, z, step=2000.0, max_evaluations=20)[0]
+    res = rollout_paths(s, t, z, PathParams(step=2000.0, max_evaluations=20))[0]
     exact = ExactShortestPath()(s[0], t[0], z)[1]
     assert res.path is not None and res.fallback
     assert res.evaluations <= 72  # one step's options at most

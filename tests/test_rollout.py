@@ -10,18 +10,16 @@ from shapely.geometry import LineString, Point
 from shapely.ops import unary_union
 
 from hmpc.geometry import make_zones
+from hmpc.planning.circle_walk import circle_walk
 from hmpc.planning.exact import exact_shortest_path
 from hmpc.planning.heuristic import (
     heuristic_search,
     path_length,
     shortest_heuristic_path_matrix,
 )
-from hmpc.planning.rollout import (
-    _circle_walk,
-    rollout_all_branches,
-    rollout_paths,
-    shortcut_path,
-)
+from hmpc.planning.params import PathParams
+from hmpc.planning.rollout import rollout_all_branches, rollout_paths
+from hmpc.planning.shortcut import shortcut_path
 
 CIRCLES = [(13000.0, 17000.0, 5000.0), (20000.0, 17000.0, 5000.0), (8500.0, 28000.0, 4000.0)]
 UAVS = np.array([(16000, 5000), (17000, 5000), (18000, 5000), (19000, 5000)], dtype=float)
@@ -74,16 +72,16 @@ def test_never_longer_than_base_and_clear(rollout_4_4_4):
 def test_endpoint_test_reproduces_the_thesis_numbers():
     """Testing only step end points reproduces all eight published lengths to the metre."""
     z = zones()
-    _, h = shortest_heuristic_path_matrix(UAVS, TARGETS, z, step_test="endpoint")
+    _, h = shortest_heuristic_path_matrix(UAVS, TARGETS, z, PathParams(step_test="endpoint"))
     np.testing.assert_allclose(h[[0, 1, 2, 3], [0, 0, 1, 1]], THESIS_HEURISTIC, atol=0.5)
-    r = rollout_paths(STARTS, GOALS, z, step_test="endpoint", fortified=False)
+    r = rollout_paths(STARTS, GOALS, z, PathParams(step_test="endpoint", fortified=False))
     np.testing.assert_allclose([x.length for x in r], THESIS_ROLLOUT, atol=0.5)
     assert not all(clear(x.path) for x in r)  # those paths cut the zones' edges
 
 
 def test_plain_and_unpruned_rollout_agree(rollout_4_4_4):
-    plain = rollout_paths(STARTS[[1, 3]], GOALS[[1, 3]], zones(), fortified=False)
-    full = rollout_paths(STARTS[[1]], GOALS[[1]], zones(), prune=False)
+    plain = rollout_paths(STARTS[[1, 3]], GOALS[[1, 3]], zones(), PathParams(fortified=False))
+    full = rollout_paths(STARTS[[1]], GOALS[[1]], zones(), PathParams(prune=False))
     for a, b in zip(plain, [rollout_4_4_4[1], rollout_4_4_4[3]], strict=True):
         np.testing.assert_array_equal(a.path, b.path)
     np.testing.assert_array_equal(full[0].path, rollout_4_4_4[1].path)
@@ -92,13 +90,14 @@ def test_plain_and_unpruned_rollout_agree(rollout_4_4_4):
 
 def test_variants_never_longer_than_base():
     z = zones()
-    vls = rollout_paths(STARTS, GOALS, z, variable_last_step=True)
+    vls = rollout_paths(STARTS, GOALS, z, PathParams(variable_last_step=True))
     every = rollout_all_branches(STARTS[[1]], GOALS[[1]], z)
     for r in [*vls, *every]:
         assert r.path is not None
         assert r.length <= r.base_length + 1e-6
         assert clear(r.path)
-    _, vls_base = shortest_heuristic_path_matrix(UAVS, TARGETS, z, variable_last_step=True)
+    _, vls_base = shortest_heuristic_path_matrix(UAVS, TARGETS, z,
+                                                 PathParams(variable_last_step=True))
     for i, r in enumerate(vls):
         assert r.base_length == pytest.approx(vls_base[i, [0, 0, 1, 1][i]])
 
@@ -109,7 +108,7 @@ def test_unreachable_and_degenerate():
     assert res[0].path is None and res[0].length == math.inf
     assert res[1].length == 0.0
     with pytest.raises(ValueError, match="step_test"):
-        rollout_paths(STARTS, GOALS, z, step_test="corner")
+        rollout_paths(STARTS, GOALS, z, PathParams(step_test="corner"))
     with pytest.raises(ValueError, match="shape"):
         rollout_paths(STARTS, GOALS[:2], z)
 
@@ -126,9 +125,10 @@ def test_closed_form_base_policy_matches_algorithm_4_1(variable_last_step):
         s = np.column_stack([rng.uniform(0, 4e4, 12), rng.uniform(-5e3, 3e3, 12)])
         t = np.column_stack([rng.uniform(0, 4e4, 12), rng.uniform(38e3, 45e3, 12)])
         z = make_zones([("Z", [tuple(x) for x in c], [])])
-        gen = heuristic_search(s, t, z, variable_last_step=variable_last_step)
+        params = PathParams(variable_last_step=variable_last_step)
+        gen = heuristic_search(s, t, z, params)
         limit = (4 * np.hypot(*(t - s).T) / 2000).astype(np.int64) + 50
-        fast = _circle_walk(s, t, c, 2000.0, 72, math.radians(5), limit, 64, variable_last_step)
+        fast = circle_walk(s, t, c, params, limit)
         for p in range(len(s)):
             g = np.flatnonzero(gen.pair == p)
             f = np.flatnonzero(fast.pair == p)
@@ -146,7 +146,7 @@ def test_closed_form_base_policy_matches_algorithm_4_1(variable_last_step):
 def test_shortcut_removes_kinks_below_the_thesis(rollout_4_4_4):
     """String pulling (not in the thesis) on the rollout paths: shorter, still clear, and at
     or below the thesis's rollout lengths for every UAV."""
-    short = rollout_paths(STARTS, GOALS, zones(), shortcut=True)
+    short = rollout_paths(STARTS, GOALS, zones(), PathParams(shortcut=True))
     for r, plain, thesis in zip(short, rollout_4_4_4, THESIS_ROLLOUT, strict=True):
         assert r.path is not None and clear(r.path)
         assert r.length <= plain.length and r.length < thesis
@@ -167,12 +167,11 @@ def test_variable_last_step_with_polygons_stays_clear():
     from shapely.geometry import Polygon
 
     for margin in (0.0, 200.0):
-        res = rollout_paths([[500.0, 0.0]], [[0.0, 22000.0]], z, margin=margin,
-                            variable_last_step=True)[0]
+        params = PathParams(margin=margin, variable_last_step=True)
+        res = rollout_paths([[500.0, 0.0]], [[0.0, 22000.0]], z, params)[0]
         assert res.path is not None and res.length <= res.base_length + 1e-6
         assert not LineString(res.path).intersects(Polygon(sq).buffer(margin - 0.5))
-        base = heuristic_search([[500.0, 0.0]], [[0.0, 22000.0]], z, margin=margin,
-                                variable_last_step=True)
+        base = heuristic_search([[500.0, 0.0]], [[0.0, 22000.0]], z, params)
         p = base.path(int(base.best(1)[0]))
         # The vertex where the remedy branched lies a millimetre from the (inflated) zone.
         gap = min(Polygon(sq).exterior.distance(Point(v)) for v in p) - margin
@@ -183,7 +182,7 @@ def test_fortified_fallback_keeps_the_incumbent():
     """With the kink remedy the plain rollout would get longer for two pairs here; the
     fortified rollout finishes along its best complete path instead (regression values)."""
     s, t = np.repeat(UAVS, 2, axis=0), np.tile(TARGETS, (4, 1))
-    res = rollout_paths(s, t, zones(), variable_last_step=True)
+    res = rollout_paths(s, t, zones(), PathParams(variable_last_step=True))
     assert [r.fallback for r in res] == [True, False, False, False, True, False, False, False]
     for r in res:
         assert r.path is not None and clear(r.path)
@@ -191,3 +190,17 @@ def test_fortified_fallback_keeps_the_incumbent():
         assert r.length < r.base_length
     np.testing.assert_allclose([r.length for r in res],
                                [46081, 45288, 45037, 44625, 47347, 43937, 45677, 43421], atol=1.0)
+
+
+def test_base_policy_uses_the_step_cap_of_algorithm_4_1():
+    """PathParams.max_steps caps the base policy as it caps Algorithm 4.1 itself (the
+    closed-form base policy for circles included); rollout_max_steps is the rollout's own.
+    """
+    for cap in (8, 12):
+        params = PathParams(max_steps=cap)
+        res = rollout_paths(STARTS, GOALS, zones(), params)
+        _, h = shortest_heuristic_path_matrix(UAVS, TARGETS, zones(), params)
+        expected = [h[i, [0, 0, 1, 1][i]] for i in range(4)]
+        assert [r.base_length for r in res] == pytest.approx(expected, rel=1e-12)
+        assert math.isinf(expected[1])  # the cap binds for UAV 2 at 8 and at 12 steps
+        assert all(r.length <= r.base_length for r in res)

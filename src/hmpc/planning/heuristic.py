@@ -17,23 +17,12 @@ reproduces the thesis's published section 4.4.4 lengths to the metre (46288, 477
 the edges of zones (by up to about 100 m with 2000 m steps and 4-5 km radii).  It exists to
 reproduce the thesis; its paths are not admissible.
 
-Implementation.  The recursion is unrolled into a front of live branches that advance in lock
-step, all start-target pairs of a call together: each round costs one vectorized geometric
-test over every branch's candidate steps (the thesis reports that the cost of the algorithm
-is O(N_S 2^N_NFZ) for N_S steps and N_NFZ zones met; here the number of rounds is about
-N_S).  Vertices live in a tree of parent pointers, so branching copies nothing.  A straight
-run tests at most ``_STRAIGHT_CHUNK`` steps per round, plus the whole line to the target (a
-clear line has clear steps).  A bypass step first tests the headings up to a little beyond
-the one the branch used last, and the remaining headings only when none of those is clear;
-the result is the same as testing all headings at once.
-
-Termination.  A branch that takes more than ``max_steps`` steps is dropped (it is circling,
-e.g. in a deep concavity), and once ``max_branches`` branches have been created for a pair,
-a branch that would branch again is dropped.  A pair whose start or target is inside a zone
-has no path and is rejected at once.  With a ``deadline`` (a :func:`time.perf_counter`
-value, s; not in the thesis) the walk stops at the first round that starts after it, and
-what was found by then is returned (possibly nothing for some pairs: the planner then
-falls back to the exact planner, :mod:`hmpc.planning.planner`).
+Termination and speed: a branch longer than ``max_steps`` steps is dropped, at most
+``max_branches`` branches are created per pair, a pair whose start or target is inside a
+zone has no path, and with a ``deadline`` (not in the thesis) the walk stops early and
+returns what it found by then (the planner then falls back to the exact planner,
+:mod:`hmpc.planning.planner`).  The walk runs every branch of every pair in lock step
+(:mod:`hmpc.planning.walk`).
 
 Variable last step (``variable_last_step=True``, not in the thesis's results).  Section
 4.4.4 suggests, untested, that the rollout's "kinks" come from the fixed step: "making the
@@ -46,413 +35,40 @@ there.  It is off by default (the thesis's algorithm).
 Branch labels.  Each path carries the sequence of bypass directions it took at its
 branchings (+1 anticlockwise, -1 clockwise), as :func:`heuristic_search` reports; the
 rollout planner's "all" variant uses it to follow one branch.
+
+Parameters.  Every function takes the step, heading increment, margin, step test, variable
+last step and caps as one :class:`hmpc.planning.params.PathParams`.
 """
 
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hmpc.geometry import Zones, contains, segments_intersect
-from hmpc.planning.exact import Obstacles
+from hmpc.geometry import Zones
+from hmpc.planning.params import DEFAULT_PARAMS, PathParams, check_points
+from hmpc.planning.walk import LAST_STEP_BACKOFF_M, Tree, walk
+
+__all__ = [
+    "LAST_STEP_BACKOFF_M",
+    "HeuristicSearch",
+    "heuristic_paths",
+    "heuristic_paths_many",
+    "heuristic_search",
+    "path_length",
+    "shortest_heuristic_path",
+    "shortest_heuristic_path_matrix",
+]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
-
-_STRAIGHT = 0
-_ANTICLOCKWISE = 1
-_CLOCKWISE = -1
-# Straight steps tested per round.
-_STRAIGHT_CHUNK = 8
-# Headings tested beyond the one used last before falling back to all of them.
-_WINDOW_SLACK = 4
-#: Variable last step: it ends this far (m) before the zone it would otherwise enter.
-LAST_STEP_BACKOFF_M = 1e-3
-
-
-@dataclass(frozen=True)
-class _Setup:
-    """Parameters shared by every branch of one call."""
-
-    zones: Zones
-    targets: FloatArray
-    step: float
-    margin: float
-    max_steps: list[int]
-    max_branches: int
-    cos_k: FloatArray
-    sin_k: FloatArray
-    obstacles: Obstacles | None = None
-    endpoint: bool = False
-
-    @property
-    def chunk(self) -> int:
-        """Straight steps tested per round (all of them when testing end points)."""
-        return 1 << 30 if self.endpoint else _STRAIGHT_CHUNK
-
-    def hits(self, a: FloatArray, b: FloatArray) -> BoolArray:
-        """Whether each step ``a``-``b`` is "in obstacle"."""
-        if self.endpoint:
-            return np.asarray(contains(self.zones, b, self.margin))
-        return segments_intersect(self.zones, a, b, self.margin)
-
-    @property
-    def n_head(self) -> int:
-        return len(self.cos_k)
-
-
-class _Branch:
-    """One live branch: its last vertex in the tree, position (m), mode, steps, window."""
-
-    __slots__ = ("label", "mode", "n_steps", "node", "pair", "window", "x", "y")
-
-    def __init__(
-        self,
-        pair: int,
-        x: float,
-        y: float,
-        node: int,
-        mode: int,
-        n_steps: int,
-        window: int,
-        label: tuple[int, ...] = (),
-    ) -> None:
-        self.pair, self.x, self.y, self.node = pair, x, y, node
-        self.mode, self.n_steps, self.window = mode, n_steps, window
-        self.label = label
-
-    def fork(self, mode: int, window: int) -> _Branch:
-        return _Branch(
-            self.pair, self.x, self.y, self.node, mode, self.n_steps, window, (*self.label, mode)
-        )
-
-
-class _Tree:
-    """Vertices of all branches with the index of the previous vertex, so forks copy nothing.
-
-    ``length[v]`` is the length (m) of the path from its start to vertex ``v``.
-    """
-
-    def __init__(self) -> None:
-        self.xy: list[tuple[float, float]] = []
-        self.parent: list[int] = []
-        self.length: list[float] = []
-
-    def add(self, x: float, y: float, parent: int) -> int:
-        if parent >= 0:
-            px, py = self.xy[parent]
-            self.length.append(self.length[parent] + math.hypot(x - px, y - py))
-        else:
-            self.length.append(0.0)
-        self.xy.append((x, y))
-        self.parent.append(parent)
-        return len(self.parent) - 1
-
-    def path(self, leaf: int) -> FloatArray:
-        """The path (K, 2) from a start to ``leaf``."""
-        chain = []
-        node = leaf
-        while node >= 0:
-            chain.append(self.xy[node])
-            node = self.parent[node]
-        return np.array(chain[::-1], dtype=float)
-
-
-#: A branch that reached its target: (pair index, leaf vertex, branch label).
-_Found = tuple[int, int, tuple[int, ...]]
-
-
-def _check_points(name: str, value: ArrayLike) -> FloatArray:
-    p = np.asarray(value, dtype=float)
-    if p.ndim != 2 or p.shape[1] != 2 or not np.all(np.isfinite(p)):
-        raise ValueError(f"{name} must be finite (N, 2) points in metres, got shape {p.shape}")
-    return p
-
-
-def _check_params(step: float, heading_step_deg: float, margin: float, max_branches: int) -> None:
-    if not step > 0:
-        raise ValueError(f"step must be > 0 m, got {step}")
-    if not 0 < heading_step_deg <= 180:
-        raise ValueError(f"heading_step_deg must be in (0, 180], got {heading_step_deg}")
-    if not margin >= 0:
-        raise ValueError(f"margin must be >= 0 m, got {margin}")
-    if max_branches < 1:
-        raise ValueError(f"max_branches must be >= 1, got {max_branches}")
-
-
-def _unit_toward(p: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Unit vectors from ``p`` toward ``t`` (B, 2) (zero where they coincide) and distances (B,)."""
-    delta = t - p
-    dist = np.hypot(delta[:, 0], delta[:, 1])
-    return delta / np.where(dist > 0, dist, 1.0)[:, None], dist
-
-
-def _straight_ends(p: FloatArray, t: FloatArray, step: float) -> tuple[FloatArray, IntArray]:
-    """Ends of the straight steps from ``p`` to ``t`` (B, n_max, 2) and their number n (B,).
-
-    Row b has ``n[b]`` steps of length ``step`` but the last, which ends on the target.
-    """
-    unit, dist = _unit_toward(p, t)
-    n = np.maximum(1, np.ceil(dist / step).astype(np.int64))
-    along = np.minimum(np.arange(1, int(n.max()) + 1) * step, dist[:, None])
-    ends = p[:, None, :] + along[..., None] * unit[:, None, :]
-    ends[np.arange(len(n)), n - 1] = t
-    return ends, n
-
-
-def _heading_ends(
-    p: FloatArray, t: FloatArray, mode: FloatArray, s: _Setup
-) -> tuple[FloatArray, FloatArray]:
-    """Ends of every candidate bypass step (B, H, 2) and distances to target (B,), m.
-
-    Heading k is ``k * heading_step`` from the direction of the target on the side given by
-    ``mode`` (+1 anticlockwise, -1 clockwise); k = 0 is the straight step, shortened to land
-    on the target when it is within one step.
-    """
-    unit, dist = _unit_toward(p, t)
-    sin = mode[:, None] * s.sin_k
-    ux, uy = unit[:, 0, None], unit[:, 1, None]
-    length = np.full(sin.shape, s.step)
-    length[:, 0] = np.minimum(s.step, dist)
-    dx = (ux * s.cos_k - uy * sin) * length
-    dy = (ux * sin + uy * s.cos_k) * length
-    return p[:, None, :] + np.stack([dx, dy], axis=-1), dist
-
-
-def _first_true(a: BoolArray) -> IntArray:
-    """Index of the first True per row of ``a`` (B, H), -1 where none."""
-    return np.where(a.any(axis=1), np.argmax(a, axis=1), -1)
-
-
-@dataclass
-class _Round:
-    """The segments tested in one round, as lists of (n_i, 2) start and end parts, m."""
-
-    a: list[FloatArray] = field(default_factory=list)
-    b: list[FloatArray] = field(default_factory=list)
-
-    def add(self, a: FloatArray, b: FloatArray) -> None:
-        self.a.append(a)
-        self.b.append(b)
-
-    def test(self, s: _Setup) -> BoolArray:
-        return s.hits(np.concatenate(self.a), np.concatenate(self.b))
-
-
-def _straight(
-    branches: list[_Branch],
-    hit: list[bool],
-    ends: FloatArray,
-    n: list[int],
-    s: _Setup,
-    tree: _Tree,
-    n_created: list[int],
-    found: list[_Found],
-) -> list[_Branch]:
-    """StraightToTarget for each branch from its tested steps (``hit``: steps, then lines).
-
-    A branch reaches the target, goes on next round (first ``_STRAIGHT_CHUNK`` steps clear,
-    line blocked further on) or branches in two at the start of its first blocked step.
-    """
-    out: list[_Branch] = []
-    i = 0
-    lines = hit[sum(min(k, s.chunk) for k in n) :]
-    outcome: list[tuple[bool, bool, int]] = []
-    for j in range(len(branches)):
-        m = min(n[j], s.chunk)
-        steps = hit[i : i + m]
-        i += m
-        blocked = True in steps
-        reached = not blocked and (m == n[j] or not lines[j])
-        outcome.append((blocked, reached, steps.index(True) if blocked else n[j] if reached else m))
-    partial = _partial_steps(branches, outcome, ends, s)
-    for j, b in enumerate(branches):
-        blocked, reached, n_free = outcome[j]
-        for x, y in ends[j, :n_free].tolist():
-            b.node = tree.add(x, y, b.node)
-            b.x, b.y = x, y
-        b.n_steps += n_free
-        if reached:
-            found.append((b.pair, b.node, b.label))
-        elif not blocked:
-            out.append(b)
-        elif b.n_steps <= s.max_steps[b.pair] and n_created[b.pair] + 2 <= s.max_branches:
-            if j in partial:
-                b.x, b.y = partial[j]
-                b.node = tree.add(b.x, b.y, b.node)
-                b.n_steps += 1
-            n_created[b.pair] += 2
-            w0 = s.n_head // 4 + 1
-            out += [b.fork(_ANTICLOCKWISE, w0), b.fork(_CLOCKWISE, w0)]
-    return out
-
-
-def _partial_steps(
-    branches: list[_Branch], outcome: list[tuple[bool, bool, int]], ends: FloatArray, s: _Setup
-) -> dict[int, tuple[float, float]]:
-    """Variable last step: for each blocked straight run, the end of a step straight on that
-    stops :data:`LAST_STEP_BACKOFF_M` short of the zone (omitted when shorter than that).
-    """
-    if s.obstacles is None:
-        return {}
-    rows = [j for j, (blocked, _, _) in enumerate(outcome) if blocked]
-    if not rows:
-        return {}
-    k = np.array([outcome[j][2] for j in rows])
-    r = np.array(rows)
-    own = np.array([(branches[j].x, branches[j].y) for j in rows])
-    a = np.where((k > 0)[:, None], ends[r, np.maximum(k - 1, 0)], own)
-    b = ends[r, k]
-    t = s.obstacles.first_entry(a, b)
-    length = np.hypot(*(b - a).T)
-    go = np.isfinite(t) & (t * length > 2 * LAST_STEP_BACKOFF_M)
-    u = (b - a) / np.maximum(length, 1e-300)[:, None]
-    p = a + (t * length - LAST_STEP_BACKOFF_M)[:, None] * u
-    return {j: (float(p[q, 0]), float(p[q, 1])) for q, j in enumerate(rows) if go[q]}
-
-
-def _round(
-    front: list[_Branch],
-    s: _Setup,
-    tree: _Tree,
-    n_created: list[int],
-    found: list[_Found],
-) -> list[_Branch]:
-    """Advance every live branch by one StraightToTarget run or one bypass step.
-
-    The straight runs (their first ``_STRAIGHT_CHUNK`` steps and the line to the target) and
-    the bypass headings in each bypassing branch's window share one
-    :func:`segments_intersect` call; a second call tests the remaining headings of the
-    bypassing branches with no clear heading in their window.
-    """
-    straight = [b for b in front if b.mode == _STRAIGHT]
-    bypass = [b for b in front if b.mode != _STRAIGHT]
-    r = _Round()
-    if straight:
-        p = np.array([(b.x, b.y) for b in straight])
-        t = s.targets[[b.pair for b in straight]]
-        ends, n = _straight_ends(p, t, s.step)
-        cols = np.arange(min(ends.shape[1], s.chunk))
-        tested = cols < np.minimum(n, s.chunk)[:, None]
-        prev = np.concatenate([p[:, None, :], ends[:, : len(cols) - 1]], axis=1)
-        r.add(prev[tested], ends[:, : len(cols)][tested])
-        r.add(p, t)
-    if bypass:
-        pb = np.array([(b.x, b.y) for b in bypass])
-        tb = s.targets[[b.pair for b in bypass]]
-        win = np.array([b.window for b in bypass])
-        heads, dist = _heading_ends(pb, tb, np.array([float(b.mode) for b in bypass]), s)
-        in_win = np.arange(s.n_head) < win[:, None]
-        r.add(np.repeat(pb, win, axis=0), heads[in_win])
-    hit = r.test(s)
-    out: list[_Branch] = []
-    n_straight = 0
-    if straight:
-        n_straight = len(r.a[0]) + len(straight)
-        out += _straight(
-            straight, hit[:n_straight].tolist(), ends, n.tolist(), s, tree, n_created, found
-        )
-    if not bypass:
-        return out
-
-    # BypassAnticlockwise / BypassClockwise: the smallest clear heading; k = 0 goes straight.
-    free = np.zeros(in_win.shape, dtype=bool)
-    free[in_win] = ~hit[n_straight:]
-    k = _first_true(free)
-    rest = np.flatnonzero((k < 0) & (win < s.n_head))
-    if len(rest):
-        out_win = ~in_win[rest]
-        a = np.repeat(pb[rest], s.n_head - win[rest], axis=0)
-        free_rest = np.zeros(out_win.shape, dtype=bool)
-        free_rest[out_win] = ~s.hits(a, heads[rest][out_win])
-        k[rest] = _first_true(free_rest)
-    end = heads[np.arange(len(k)), k].tolist()
-    for b, kb, (x, y), d in zip(bypass, k.tolist(), end, dist.tolist(), strict=True):
-        if kb < 0:
-            continue
-        b.n_steps += 1
-        if kb == 0 and d <= s.step:
-            x, y = s.targets[b.pair].tolist()
-            found.append((b.pair, tree.add(x, y, b.node), b.label))
-            continue
-        b.node = tree.add(x, y, b.node)
-        b.x, b.y = x, y
-        if kb == 0:
-            b.mode = _STRAIGHT
-        else:
-            b.window = min(s.n_head, kb + 1 + _WINDOW_SLACK)
-        if b.n_steps <= s.max_steps[b.pair]:
-            out.append(b)
-    return out
-
-
-def _walk(
-    starts: ArrayLike,
-    targets: ArrayLike,
-    zones: Zones,
-    step: float,
-    heading_step_deg: float,
-    margin: float,
-    max_steps: int | None,
-    max_branches: int,
-    variable_last_step: bool = False,
-    step_test: str = "segment",
-    deadline: float | None = None,
-) -> tuple[FloatArray, FloatArray, _Tree, list[_Found]]:
-    """Run Algorithm 4.1 on all pairs: starts, targets, the vertex tree, what was found."""
-    p0 = _check_points("starts", starts)
-    t = _check_points("targets", targets)
-    if p0.shape != t.shape:
-        raise ValueError(f"starts {p0.shape} and targets {t.shape} must have the same shape")
-    _check_params(step, heading_step_deg, margin, max_branches)
-    if step_test not in ("segment", "endpoint"):
-        raise ValueError(f"step_test must be 'segment' or 'endpoint', got {step_test!r}")
-    n_head = int(np.ceil(360.0 / heading_step_deg - 1e-9))
-    angles = np.deg2rad(np.arange(n_head) * heading_step_deg)
-    cos_k, sin_k = np.cos(angles), np.sin(angles)
-    cos_k[0], sin_k[0] = 1.0, 0.0
-    if max_steps is None:
-        limit = ((4 * np.hypot(*(t - p0).T) / step).astype(np.int64) + 50).tolist()
-    else:
-        limit = [int(max_steps)] * len(t)
-    obstacles = Obstacles.from_zones(zones, margin) if variable_last_step else None
-    s = _Setup(
-        zones, t, float(step), float(margin), limit, int(max_branches), cos_k, sin_k, obstacles,
-        step_test == "endpoint",
-    )
-
-    tree = _Tree()
-    inside = np.asarray(contains(zones, np.stack([p0, t]), margin).any(axis=0)).tolist()
-    front = [
-        _Branch(i, x, y, tree.add(x, y, -1), _STRAIGHT, 0, 1)
-        for i, (x, y) in enumerate(p0.tolist())
-        if not inside[i]
-    ]
-    n_created = [1] * len(p0)
-    found: list[_Found] = []
-    while front:
-        if deadline is not None and time.perf_counter() > deadline:
-            break
-        front = _round(front, s, tree, n_created, found)
-    return p0, t, tree, found
 
 
 def heuristic_paths_many(
-    starts: ArrayLike,
-    targets: ArrayLike,
-    zones: Zones,
-    step: float = 2000.0,
-    heading_step_deg: float = 5.0,
-    margin: float = 0.0,
-    max_steps: int | None = None,
-    max_branches: int = 64,
-    variable_last_step: bool = False,
-    step_test: str = "segment",
+    starts: ArrayLike, targets: ArrayLike, zones: Zones, params: PathParams = DEFAULT_PARAMS
 ) -> list[list[FloatArray]]:
     """All paths of Algorithm 4.1 for many start-target pairs at once.
 
@@ -460,21 +76,15 @@ def heuristic_paths_many(
     ----------
     starts, targets : (P, 2) float arrays, m
         Pair ``p`` goes from ``starts[p]`` to ``targets[p]``.
-    zones, step, heading_step_deg, margin, max_steps, max_branches, variable_last_step
-        As in :func:`heuristic_paths`.
-    step_test
-        As in :func:`heuristic_paths`.
-        (the default ``max_steps`` is per pair).
+    zones, params
+        As in :func:`heuristic_paths` (the default ``max_steps`` is per pair).
 
     Returns
     -------
     list of P lists of (K, 2) float arrays, m
         ``result[p]`` is what :func:`heuristic_paths` returns for pair ``p``.
     """
-    p0, t, tree, found = _walk(
-        starts, targets, zones, step, heading_step_deg, margin, max_steps, max_branches,
-        variable_last_step, step_test,
-    )
+    p0, _, tree, found = walk(starts, targets, zones, params)
     paths: list[list[FloatArray]] = [[] for _ in range(len(p0))]
     for pair, leaf, _ in found:
         paths[pair].append(tree.path(leaf))
@@ -498,7 +108,7 @@ class HeuristicSearch:
     pair: IntArray
     length: FloatArray
     label: list[tuple[int, ...]]
-    _tree: _Tree
+    _tree: Tree
     _leaf: list[int]
 
     def path(self, i: int) -> FloatArray:
@@ -519,13 +129,7 @@ def heuristic_search(
     starts: ArrayLike,
     targets: ArrayLike,
     zones: Zones,
-    step: float = 2000.0,
-    heading_step_deg: float = 5.0,
-    margin: float = 0.0,
-    max_steps: int | None = None,
-    max_branches: int = 64,
-    variable_last_step: bool = False,
-    step_test: str = "segment",
+    params: PathParams = DEFAULT_PARAMS,
     deadline: float | None = None,
 ) -> HeuristicSearch:
     """Algorithm 4.1 for many pairs at once, as leaves with lengths and branch labels.
@@ -533,10 +137,7 @@ def heuristic_search(
     Parameters are those of :func:`heuristic_paths_many`; ``deadline`` (s, a
     :func:`time.perf_counter` value) stops the walk early (module docstring).
     """
-    _, _, tree, found = _walk(
-        starts, targets, zones, step, heading_step_deg, margin, max_steps, max_branches,
-        variable_last_step, step_test, deadline,
-    )
+    _, _, tree, found = walk(starts, targets, zones, params, deadline)
     return HeuristicSearch(
         pair=np.array([f[0] for f in found], dtype=np.int64),
         length=np.array([tree.length[f[1]] for f in found], dtype=float),
@@ -547,16 +148,7 @@ def heuristic_search(
 
 
 def heuristic_paths(
-    start: ArrayLike,
-    target: ArrayLike,
-    zones: Zones,
-    step: float = 2000.0,
-    heading_step_deg: float = 5.0,
-    margin: float = 0.0,
-    max_steps: int | None = None,
-    max_branches: int = 64,
-    variable_last_step: bool = False,
-    step_test: str = "segment",
+    start: ArrayLike, target: ArrayLike, zones: Zones, params: PathParams = DEFAULT_PARAMS
 ) -> list[FloatArray]:
     """All paths found by Algorithm 4.1 (heuristic shortest path) from ``start`` to ``target``.
 
@@ -566,23 +158,12 @@ def heuristic_paths(
         UAV position and target position.
     zones : Zones
         No-fly zones to avoid.
-    step : float, m
-        Step length; every step but the last of a path has this length.
-    heading_step_deg : float, deg
-        Heading increment of the bypass steps (thesis section 4.4.4: 5 deg).
-    margin : float, m
-        Inflation of every zone (safety buffer).
-    max_steps : int, optional
-        A branch that takes more steps than this is dropped.  Default
-        ``4 * |target - start| / step + 50``.
-    max_branches : int
-        Most branches created in total; a branch that would branch beyond it is dropped.
-    variable_last_step : bool
-        The thesis's untested remedy for rollout kinks (module docstring); off: the
-        thesis's Algorithm 4.1.
-    step_test : {"segment", "endpoint"}
-        What "a step is in obstacle" tests: the step's segment (default; paths never cross
-        a zone) or only its end point (reproduces the thesis's numbers; module docstring).
+    params : PathParams
+        ``step`` (every step but the last of a path has this length), ``heading_step_deg``
+        (of the bypass steps; thesis section 4.4.4: 5 deg), ``margin``, ``step_test``
+        ("segment": paths never cross a zone; "endpoint": the thesis's numbers, module
+        docstring), ``variable_last_step`` (the thesis's untested remedy for rollout
+        kinks), ``max_steps`` and ``max_branches`` (caps; module docstring).
 
     Returns
     -------
@@ -592,14 +173,8 @@ def heuristic_paths(
         enters a zone.  Empty when no branch reaches the target (in particular when the
         start or the target is inside a zone).
     """
-    p0 = np.asarray(start, dtype=float)
-    t = np.asarray(target, dtype=float)
-    if p0.shape != (2,) or t.shape != (2,):
-        raise ValueError(f"start and target must be (2,) points, got {p0.shape} and {t.shape}")
-    return heuristic_paths_many(
-        p0[None], t[None], zones, step, heading_step_deg, margin, max_steps, max_branches,
-        variable_last_step, step_test,
-    )[0]
+    p0, t = _one_pair(start, target)
+    return heuristic_paths_many(p0[None], t[None], zones, params)[0]
 
 
 def path_length(path: ArrayLike) -> float:
@@ -621,24 +196,23 @@ def path_length(path: ArrayLike) -> float:
     return float(np.sum(np.hypot(*np.diff(v, axis=0).T)))
 
 
+def _one_pair(start: ArrayLike, target: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    p0 = np.asarray(start, dtype=float)
+    t = np.asarray(target, dtype=float)
+    if p0.shape != (2,) or t.shape != (2,):
+        raise ValueError(f"start and target must be (2,) points, got {p0.shape} and {t.shape}")
+    return p0, t
+
+
 def _shortest_many(
     starts: ArrayLike,
     targets: ArrayLike,
     zones: Zones,
-    step: float,
-    heading_step_deg: float,
-    margin: float,
-    max_steps: int | None,
-    max_branches: int,
-    variable_last_step: bool = False,
-    step_test: str = "segment",
+    params: PathParams,
     deadline: float | None = None,
 ) -> list[tuple[FloatArray | None, float]]:
     """Shortest Algorithm 4.1 path and its length per pair; only those paths are built."""
-    p0, _, tree, found = _walk(
-        starts, targets, zones, step, heading_step_deg, margin, max_steps, max_branches,
-        variable_last_step, step_test, deadline,
-    )
+    p0, _, tree, found = walk(starts, targets, zones, params, deadline)
     best: list[int] = [-1] * len(p0)
     for pair, leaf, _ in found:
         if best[pair] < 0 or tree.length[leaf] < tree.length[best[pair]]:
@@ -651,16 +225,7 @@ def _shortest_many(
 
 
 def shortest_heuristic_path(
-    start: ArrayLike,
-    target: ArrayLike,
-    zones: Zones,
-    step: float = 2000.0,
-    heading_step_deg: float = 5.0,
-    margin: float = 0.0,
-    max_steps: int | None = None,
-    max_branches: int = 64,
-    variable_last_step: bool = False,
-    step_test: str = "segment",
+    start: ArrayLike, target: ArrayLike, zones: Zones, params: PathParams = DEFAULT_PARAMS
 ) -> tuple[FloatArray | None, float]:
     """Heuristic shortest path: the shortest of the Algorithm 4.1 paths.
 
@@ -673,27 +238,15 @@ def shortest_heuristic_path(
     length : float, m
         Its length; ``inf`` when unreachable.
     """
-    p0 = np.asarray(start, dtype=float)
-    t = np.asarray(target, dtype=float)
-    if p0.shape != (2,) or t.shape != (2,):
-        raise ValueError(f"start and target must be (2,) points, got {p0.shape} and {t.shape}")
-    return _shortest_many(
-        p0[None], t[None], zones, step, heading_step_deg, margin, max_steps, max_branches,
-        variable_last_step, step_test,
-    )[0]
+    p0, t = _one_pair(start, target)
+    return _shortest_many(p0[None], t[None], zones, params)[0]
 
 
 def shortest_heuristic_path_matrix(
     starts: ArrayLike,
     targets: ArrayLike,
     zones: Zones,
-    step: float = 2000.0,
-    heading_step_deg: float = 5.0,
-    margin: float = 0.0,
-    max_steps: int | None = None,
-    max_branches: int = 64,
-    variable_last_step: bool = False,
-    step_test: str = "segment",
+    params: PathParams = DEFAULT_PARAMS,
     deadline: float | None = None,
 ) -> tuple[list[list[FloatArray | None]], FloatArray]:
     """Heuristic shortest path (Algorithm 4.1) for every start-target combination at once.
@@ -704,9 +257,7 @@ def shortest_heuristic_path_matrix(
         UAV positions.
     targets : (N_T, 2) float array, m
         Target positions.
-    zones, step, heading_step_deg, margin, max_steps, max_branches, variable_last_step
-        As in :func:`heuristic_paths`.
-    step_test
+    zones, params
         As in :func:`heuristic_paths`.
     deadline : float, optional
         :func:`time.perf_counter` value (s) after which the walk stops; the pairs keep what
@@ -719,20 +270,10 @@ def shortest_heuristic_path_matrix(
     lengths : (N_U, N_T) float array, m
         Their lengths d_ik (``inf`` where unreachable).
     """
-    u = _check_points("starts", starts)
-    t = _check_points("targets", targets)
+    u = check_points("starts", starts)
+    t = check_points("targets", targets)
     n_u, n_t = len(u), len(t)
-    best = _shortest_many(
-        np.repeat(u, n_t, axis=0),
-        np.tile(t, (n_u, 1)),
-        zones,
-        step,
-        heading_step_deg,
-        margin,
-        max_steps,
-        max_branches,
-        variable_last_step, step_test, deadline,
-    )
+    best = _shortest_many(np.repeat(u, n_t, axis=0), np.tile(t, (n_u, 1)), zones, params, deadline)
     paths = [[best[i * n_t + k][0] for k in range(n_t)] for i in range(n_u)]
     lengths = np.array([b[1] for b in best], dtype=float).reshape(n_u, n_t)
     return paths, lengths

@@ -7,12 +7,15 @@ each assigned UAV; the one-step-ahead controller (section 4.5) follows the first
 the next planner step.
 
 Shortest-path algorithms are callables ``(start, target, zones) -> (path | None, length)``
-(:class:`ShortestPath`) chosen by name from :data:`SHORTEST_PATHS`: ``heuristic``
-(Algorithm 4.1), ``rollout`` (section 4.4.3) and ``exact`` (tangent visibility graph, not in
-the thesis); the assignment by name from :data:`ASSIGNERS`: ``exhaustive`` (section 4.4.1)
-and ``milp`` (integer program, not in the thesis).  One that also has a
-``matrix(starts, targets, zones)`` method (:class:`ShortestPathMatrix`) computes all
-UAV-target combinations in one call, which :func:`make_plan` then uses.
+(:class:`~hmpc.planning.algorithms.ShortestPath`) chosen by name from
+:data:`~hmpc.planning.algorithms.SHORTEST_PATHS` (:mod:`hmpc.planning.algorithms`):
+``heuristic`` (Algorithm 4.1), ``rollout`` (section 4.4.3) and ``exact`` (tangent
+visibility graph, not in the thesis), each built from one
+:class:`hmpc.planning.params.PathParams`; the assignment by name from :data:`ASSIGNERS`:
+``exhaustive`` (section 4.4.1) and ``milp`` (integer program, not in the thesis).  An
+algorithm that also has a ``matrix(starts, targets, zones)`` method
+(:class:`~hmpc.planning.algorithms.ShortestPathMatrix`) computes all UAV-target
+combinations in one call, which :func:`make_plan` then uses.
 
 Never without a path where one exists (not in the thesis).  Algorithm 4.1 can find no path
 where one exists (a UAV in a pocket open away from the target, a concave zone deeper than
@@ -26,22 +29,46 @@ be formed).  A pair whose UAV or target lies inside a zone has no path either wa
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.geometry import Zones, contains
+from hmpc.planning.algorithms import (
+    SHORTEST_PATHS,
+    ExactShortestPath,
+    HeuristicShortestPath,
+    RolloutShortestPath,
+    ShortestPath,
+    ShortestPathMatrix,
+    get_shortest_path,
+)
 from hmpc.planning.assignment import Assignment, assign_teams, assign_teams_milp
-from hmpc.planning.exact import ExactField, zone_graph
-from hmpc.planning.heuristic import shortest_heuristic_path_matrix
-from hmpc.planning.rollout import RolloutResult, rollout_all_branches, rollout_paths
+from hmpc.planning.params import PathParams
 
 if TYPE_CHECKING:
     from hmpc.scenario import Planner as PlannerConfig
+
+__all__ = [
+    "ASSIGNERS",
+    "AT_TARGET_M",
+    "ROLLOUT_MAX_EVALUATIONS",
+    "SHORTEST_PATHS",
+    "TIME_BUDGET_S",
+    "ExactShortestPath",
+    "HeuristicShortestPath",
+    "Plan",
+    "PlannerFn",
+    "RolloutShortestPath",
+    "ShortestPath",
+    "ShortestPathMatrix",
+    "build_planner",
+    "get_shortest_path",
+    "make_plan",
+]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -57,230 +84,11 @@ TIME_BUDGET_S = 20.0
 #: with variant "all" needs up to 31,870 in a step; the thesis's other runs under 5,000).
 ROLLOUT_MAX_EVALUATIONS = 60000
 
-
-def _deadline(budget_s: float | None) -> float | None:
-    return None if budget_s is None else time.perf_counter() + budget_s
-
-
-class ShortestPath(Protocol):
-    """A shortest-path algorithm around no-fly zones."""
-
-    def __call__(
-        self, start: FloatArray, target: FloatArray, zones: Zones
-    ) -> tuple[FloatArray | None, float]:
-        """Path (K, 2) m from ``start`` to ``target`` and its length (m); (None, inf) if none."""
-        ...
-
-
-@runtime_checkable
-class ShortestPathMatrix(Protocol):
-    """A shortest-path algorithm that also solves all UAV-target combinations at once."""
-
-    def __call__(
-        self, start: FloatArray, target: FloatArray, zones: Zones
-    ) -> tuple[FloatArray | None, float]:
-        """As :meth:`ShortestPath.__call__`."""
-        ...
-
-    def matrix(
-        self, starts: FloatArray, targets: FloatArray, zones: Zones
-    ) -> tuple[list[list[FloatArray | None]], FloatArray]:
-        """Paths ``[i][k]`` (or None) and lengths (N_U, N_T) m for every combination."""
-        ...
-
-
-@dataclass(frozen=True)
-class HeuristicShortestPath:
-    """Heuristic shortest path, thesis Algorithm 4.1 (section 4.4.2).
-
-    Attributes
-    ----------
-    step : float, m
-        Step length (thesis section 4.4.4: 2000 m).
-    heading_step_deg : float, deg
-        Heading increment of the bypass steps (thesis: 5 deg).
-    margin : float, m
-        Inflation of every zone.
-    variable_last_step : bool
-        The thesis's untested remedy for kinks (:mod:`hmpc.planning.heuristic`).
-    step_test : {"segment", "endpoint"}
-        "In obstacle" tests the step's segment, or only its end point (the thesis's
-        implementation, for reproducing its numbers; its paths cut zone edges).
-    time_budget_s : float, s, optional
-        Wall-clock budget of one call; the walk stops when it is spent and each pair keeps
-        the shortest path found by then (None: no budget; not in the thesis).
-    """
-
-    step: float = 2000.0
-    heading_step_deg: float = 5.0
-    margin: float = 0.0
-    variable_last_step: bool = False
-    step_test: str = "segment"
-    time_budget_s: float | None = None
-
-    def __call__(
-        self, start: FloatArray, target: FloatArray, zones: Zones
-    ) -> tuple[FloatArray | None, float]:
-        """Shortest Algorithm 4.1 path and its length (m); (None, inf) if unreachable."""
-        paths, lengths = self.matrix(np.asarray(start, float)[None],
-                                     np.asarray(target, float)[None], zones)
-        return paths[0][0], float(lengths[0, 0])
-
-    def matrix(
-        self, starts: FloatArray, targets: FloatArray, zones: Zones
-    ) -> tuple[list[list[FloatArray | None]], FloatArray]:
-        """Algorithm 4.1 for every UAV-target combination in one vectorized run."""
-        return shortest_heuristic_path_matrix(
-            starts, targets, zones, self.step, self.heading_step_deg, self.margin,
-            variable_last_step=self.variable_last_step, step_test=self.step_test,
-            deadline=_deadline(self.time_budget_s),
-        )
-
-
-@dataclass(frozen=True)
-class RolloutShortestPath:
-    """Policy rollout shortest path, thesis section 4.4.3 (equations 4.5-4.7), Algorithm 4.1
-    as the base policy.
-
-    Attributes
-    ----------
-    step, heading_step_deg, margin, variable_last_step, step_test
-        As in :class:`HeuristicShortestPath`; the rollout's own heading options are every
-        ``heading_step_deg`` over the circle, its steps ``step`` except the last.
-    variant : {"best", "all"}
-        Rollout on the best heuristic path per pair (the thesis's choice) or on every
-        heuristic branch (:mod:`hmpc.planning.rollout`).  The third variant, rollout on the
-        assigned paths only, is a planner setting (:func:`build_planner`).
-    fortified : bool
-        Never return a path longer than the base policy's (:mod:`hmpc.planning.rollout`).
-    shortcut : bool
-        Shorten the finished paths by string pulling (not in the thesis; removes the
-        kinks, gives up the fixed steps).
-    time_budget_s : float, s, optional
-        Wall-clock budget of one call: when spent, unfinished rollouts finish along the
-        best complete path found so far (None: no budget; not in the thesis).
-    max_evaluations : int, optional
-        The same budget counted in base-policy evaluations (deterministic).
-    """
-
-    step: float = 2000.0
-    heading_step_deg: float = 5.0
-    margin: float = 0.0
-    variable_last_step: bool = False
-    step_test: str = "segment"
-    variant: str = "best"
-    fortified: bool = True
-    shortcut: bool = False
-    time_budget_s: float | None = None
-    max_evaluations: int | None = None
-
-    def __post_init__(self) -> None:
-        if self.variant not in ("best", "all"):
-            raise ValueError(f"rollout variant must be 'best' or 'all', got {self.variant!r}")
-
-    def pairs(self, starts: FloatArray, targets: FloatArray, zones: Zones) -> list[RolloutResult]:
-        """Rollout results for start-target pairs ``(P, 2)``, all in lock step."""
-        fn = rollout_paths if self.variant == "best" else rollout_all_branches
-        return fn(
-            starts, targets, zones, self.step, self.heading_step_deg, self.margin,
-            variable_last_step=self.variable_last_step, step_test=self.step_test,
-            fortified=self.fortified, shortcut=self.shortcut,
-            deadline=_deadline(self.time_budget_s), max_evaluations=self.max_evaluations,
-        )
-
-    def __call__(
-        self, start: FloatArray, target: FloatArray, zones: Zones
-    ) -> tuple[FloatArray | None, float]:
-        """Rollout path and its length (m); (None, inf) if the base policy finds none."""
-        r = self.pairs(np.asarray(start, float)[None], np.asarray(target, float)[None], zones)[0]
-        return r.path, r.length
-
-    def matrix(
-        self, starts: FloatArray, targets: FloatArray, zones: Zones
-    ) -> tuple[list[list[FloatArray | None]], FloatArray]:
-        """Rollout for every UAV-target combination, all in lock step."""
-        u = np.asarray(starts, dtype=float).reshape(-1, 2)
-        t = np.asarray(targets, dtype=float).reshape(-1, 2)
-        res = self.pairs(np.repeat(u, len(t), axis=0), np.tile(t, (len(u), 1)), zones)
-        paths = [[res[i * len(t) + k].path for k in range(len(t))] for i in range(len(u))]
-        lengths = np.array([r.length for r in res], dtype=float).reshape(len(u), len(t))
-        return paths, lengths
-
-
-@dataclass(frozen=True)
-class ExactShortestPath:
-    """Exact shortest path: tangent visibility graph and Dijkstra (not in the thesis,
-    :mod:`hmpc.planning.exact`).
-
-    Paths are polylines whose arcs are drawn by circumscribed chords (never inside a zone);
-    lengths are the true lengths (arcs as arcs).  A target inside a zone is reached at the
-    nearest admissible point.
-
-    Attributes
-    ----------
-    step, heading_step_deg : float
-        Accepted for a uniform interface and ignored.
-    margin : float, m
-        Inflation of every zone.
-    """
-
-    step: float = 2000.0
-    heading_step_deg: float = 5.0
-    margin: float = 0.0
-
-    def __call__(
-        self, start: FloatArray, target: FloatArray, zones: Zones
-    ) -> tuple[FloatArray | None, float]:
-        """Shortest path and its true length (m); (None, inf) if unreachable."""
-        return ExactField(zone_graph(zones, self.margin), target).path(start)
-
-    def matrix(
-        self, starts: FloatArray, targets: FloatArray, zones: Zones
-    ) -> tuple[list[list[FloatArray | None]], FloatArray]:
-        """One Dijkstra per target, then every UAV's path to it."""
-        u = np.asarray(starts, dtype=float).reshape(-1, 2)
-        t = np.asarray(targets, dtype=float).reshape(-1, 2)
-        graph = zone_graph(zones, self.margin)
-        paths: list[list[FloatArray | None]] = [[None] * len(t) for _ in range(len(u))]
-        lengths = np.full((len(u), len(t)), np.inf)
-        for k, tk in enumerate(t):
-            field = ExactField(graph, tk)
-            for i, ui in enumerate(u):
-                paths[i][k], lengths[i, k] = field.path(ui)
-        return paths, lengths
-
-
-#: Shortest-path algorithms by name: factories taking the algorithm's parameters.
-SHORTEST_PATHS: dict[str, Callable[..., ShortestPath]] = {
-    "heuristic": HeuristicShortestPath,
-    "rollout": RolloutShortestPath,
-    "exact": ExactShortestPath,
-}
-
 #: Team assignments by name: ``(d, team_size) -> Assignment``.
 ASSIGNERS: dict[str, Callable[[ArrayLike, int], Assignment]] = {
     "exhaustive": assign_teams,
     "milp": assign_teams_milp,
 }
-
-
-def get_shortest_path(name: str, **params: Any) -> ShortestPath:
-    """The shortest-path algorithm registered as ``name``, built with ``params``.
-
-    Raises
-    ------
-    ValueError
-        For an unknown name (the message lists the known ones) or unknown parameters.
-    """
-    try:
-        factory = SHORTEST_PATHS[name]
-    except KeyError:
-        known = ", ".join(sorted(SHORTEST_PATHS))
-        raise ValueError(f"unknown shortest-path planner {name!r}; known: {known}") from None
-    try:
-        return factory(**params)
-    except TypeError as err:
-        raise ValueError(f"bad parameters for shortest-path planner {name!r}: {err}") from err
 
 
 @dataclass(frozen=True, eq=False)
@@ -509,40 +317,45 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False) -> PlannerFn:
     paths), exact (tangent visibility graph).  ``variable_last_step`` applies to the
     heuristic and to the rollout's base policy (the exact planner has no steps).
     ``assignment``: exhaustive (section 4.4.1) or milp.  ``shortcut`` (not a scenario
-    field) shortens the rollout's paths by string pulling (:func:`hmpc.planning.rollout.
-    shortcut_path`).  ``fallback``: "exact" (default) fills in the pairs the heuristic or
-    rollout leaves without a path with the exact planner's, "none" keeps the thesis's
-    behaviour; ``time_budget_s`` bounds each step of the heuristic and rollout (module
-    docstring), ``rollout_max_evaluations`` each rollout step deterministically.
+    field) shortens the rollout's paths by string pulling
+    (:func:`hmpc.planning.shortcut.shortcut_path`).  The path parameters become one
+    :class:`hmpc.planning.params.PathParams`, validated here.  ``fallback``: "exact"
+    (default) fills in the pairs the heuristic or rollout leaves without a path with the
+    exact planner's, "none" keeps the thesis's behaviour; ``time_budget_s`` bounds each
+    step of the heuristic and rollout (module docstring), ``rollout_max_evaluations`` each
+    rollout step deterministically.
 
     Raises
     ------
     ValueError
-        For an unknown planner, variant or assignment (the message says which).
+        For an unknown planner, variant or assignment, or a path parameter out of range
+        (the message says which).
     """
-    common = {"step": cfg.step_m, "heading_step_deg": cfg.heading_step_deg}
     budget = getattr(cfg, "time_budget_s", TIME_BUDGET_S)
     fallback_name = getattr(cfg, "fallback", "exact")
     if fallback_name not in ("exact", "none"):
         raise ValueError(f"unknown fallback {fallback_name!r}; known: exact, none")
+    params = PathParams(
+        step=cfg.step_m,
+        heading_step_deg=cfg.heading_step_deg,
+        variable_last_step=cfg.variable_last_step,
+        shortcut=shortcut,
+        max_evaluations=getattr(cfg, "rollout_max_evaluations", ROLLOUT_MAX_EVALUATIONS),
+    )
     refine: ShortestPath | None = None
     if cfg.name == "heuristic":
-        sp = get_shortest_path("heuristic", **common, variable_last_step=cfg.variable_last_step,
-                               time_budget_s=budget)
+        sp = get_shortest_path("heuristic", params, time_budget_s=budget)
     elif cfg.name == "rollout":
         if cfg.rollout_variant not in ("best", "all", "assigned"):
             raise ValueError(f"unknown rollout_variant {cfg.rollout_variant!r}")
-        vls = {"variable_last_step": cfg.variable_last_step, "time_budget_s": budget}
-        evals = getattr(cfg, "rollout_max_evaluations", ROLLOUT_MAX_EVALUATIONS)
         if cfg.rollout_variant == "assigned":
-            sp = get_shortest_path("heuristic", **common, **vls)
-            refine = get_shortest_path("rollout", **common, **vls, variant="best",
-                                       shortcut=shortcut, max_evaluations=evals)
+            sp = get_shortest_path("heuristic", params, time_budget_s=budget)
+            refine = get_shortest_path("rollout", params, variant="best", time_budget_s=budget)
         else:
-            sp = get_shortest_path("rollout", **common, **vls, variant=cfg.rollout_variant,
-                                   shortcut=shortcut, max_evaluations=evals)
+            sp = get_shortest_path("rollout", params, variant=cfg.rollout_variant,
+                                   time_budget_s=budget)
     else:
-        sp = get_shortest_path(cfg.name, **common)
+        sp = get_shortest_path(cfg.name, params)
     try:
         assign = ASSIGNERS[cfg.assignment]
     except KeyError:
@@ -552,7 +365,7 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False) -> PlannerFn:
     team_size = cfg.team_size
     fb: ShortestPath | None = None
     if fallback_name == "exact" and cfg.name != "exact":
-        fb = get_shortest_path("exact", **common)
+        fb = get_shortest_path("exact", params)
 
     def step(time: float, uavs: ArrayLike, targets: ArrayLike, zones: Zones) -> Plan:
         return make_plan(time, uavs, targets, zones, sp, team_size=team_size, assign=assign,

@@ -1,0 +1,315 @@
+"""One step of policy rollout: Q-factors (4.5) over base-policy lengths (4.6), argmin (4.7).
+
+:mod:`hmpc.planning.rollout` (thesis section 4.4.3) describes the rollout and runs it; this
+module holds one step of it for every unfinished rollout of a call at once
+(:func:`rollout_step`): the heading options and whether their steps are clear, their lower
+bounds and pruning, the base policy's lengths H_{k+1} (:func:`evaluate`: Algorithm 4.1,
+section 4.4.2, by :func:`hmpc.planning.circle_walk.circle_walk` for circles or
+:func:`hmpc.planning.heuristic.heuristic_search` otherwise), the Q-factors and the
+fortified choice.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hmpc.geometry import Zones, contains, segments_intersect
+from hmpc.planning.circle_walk import circle_walk
+from hmpc.planning.exact import ExactField
+from hmpc.planning.heuristic import heuristic_search
+from hmpc.planning.params import PathParams
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+Label = tuple[int, ...]
+
+#: Options per rollout whose base path is evaluated in one batch (in lower-bound order);
+#: one batch per step (all options that can still win) measured fastest.
+BATCH = 72
+#: Slack (m) on lower-bound pruning and on the fortification comparison.
+EPS = 1e-6
+
+
+@dataclass(eq=False)
+class RolloutState:
+    """One rollout in progress."""
+
+    pair: int  # index into the caller's starts/targets
+    verts: list[FloatArray]
+    base_path: FloatArray | None  # None: built only if it is returned
+    base_length: float
+    label: Label | None  # remaining branch label ("all" variant); None: any
+    label_at_start: Label | None
+    limit: int
+    traveled: float = 0.0
+    incumbent: float = math.inf  # best complete length seen (set to base_length)
+    inc_at: int = -1  # the incumbent: verts[:inc_at] + base path from inc_end (-1: base)
+    inc_end: FloatArray | None = None
+    inc_label: Label | None = None
+    evaluations: int = 0
+    finished: bool = False
+    fallback: bool = False
+
+    @property
+    def pos(self) -> FloatArray:
+        """The rollout's current state x_k (its last vertex), m."""
+        return self.verts[-1]
+
+
+@dataclass(frozen=True)
+class RolloutContext:
+    """What every rollout of one call shares: zones, parameters, deadline.
+
+    Attributes
+    ----------
+    zones : Zones
+        No-fly zones.
+    params : PathParams
+        The call's parameters.
+    base : PathParams
+        The parameters of the base-policy runs (:func:`evaluate`, :func:`base_paths`): the
+        call's, with the heading step converted to radians and back (``math.degrees(
+        math.radians(x))``, which is ``x`` for 5 deg but not for every value, e.g. 6 deg),
+        as the rollout has always run them.
+    deadline : float, optional
+        :func:`time.perf_counter` value (s) when the rollouts stop (module docstring of
+        :mod:`hmpc.planning.rollout`, "Budgets").
+    """
+
+    zones: Zones
+    params: PathParams
+    base: PathParams
+    deadline: float | None = None
+
+    @classmethod
+    def of(cls, zones: Zones, params: PathParams, deadline: float | None = None
+           ) -> RolloutContext:
+        """The context of a call with ``params``: the base policy's parameters derived."""
+        base = replace(params, heading_step_deg=math.degrees(params.heading_step_rad))
+        return cls(zones, params, base, deadline)
+
+    @property
+    def step(self) -> float:
+        """Step length, m."""
+        return self.params.step
+
+    @property
+    def n_head(self) -> int:
+        """Heading options per step (over the whole circle)."""
+        return self.params.n_headings
+
+    @property
+    def heading_step(self) -> float:
+        """Heading increment, rad."""
+        return self.params.heading_step_rad
+
+    @property
+    def margin(self) -> float:
+        """Zone inflation, m."""
+        return self.params.margin
+
+    @property
+    def endpoint(self) -> bool:
+        """Whether "in obstacle" tests end points only."""
+        return self.params.endpoint
+
+    @property
+    def fortified(self) -> bool:
+        """Whether the fortified rule applies."""
+        return self.params.fortified
+
+    @property
+    def prune(self) -> bool:
+        """Whether options are pruned by their lower bounds (never with end-point tests)."""
+        return self.params.prune and not self.params.endpoint
+
+    @property
+    def circles_only(self) -> bool:
+        """Whether the closed-form base policy applies (circles, segment test)."""
+        return not self.zones.polygons and not self.endpoint
+
+    def hits(self, a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
+        """Whether steps ``a``-``b`` are "in obstacle" (as the base policy tests them)."""
+        if self.endpoint:
+            return np.asarray(contains(self.zones, b, self.margin))
+        return segments_intersect(self.zones, a, b, self.margin)
+
+
+def _fits(label: Label, remaining: Label | None) -> bool:
+    """Whether ``label`` is a suffix of ``remaining`` (None: anything fits)."""
+    return remaining is None or label == remaining[len(remaining) - len(label) :]
+
+
+def _preference(n_head: int) -> IntArray:
+    """Tie-break order of heading options: straight, then smallest turn, anticlockwise first."""
+    k = np.arange(n_head)
+    key = np.minimum(k, n_head - k) * 2 + (k > n_head // 2)
+    return np.asarray(np.argsort(key, kind="stable"), dtype=np.int64)
+
+
+def evaluate(
+    ends: FloatArray, targets: FloatArray, labels: list[Label | None], o: RolloutContext
+) -> tuple[FloatArray, list[Label | None]]:
+    """H_{k+1} (4.6) from each option end (N, 2): the shortest Algorithm 4.1 length whose
+    branch label fits, and that label (None, "any", when no label was asked for).
+    """
+    n = len(ends)
+    h = np.full(n, np.inf)
+    out: list[Label | None] = [()] * n
+    if o.circles_only:
+        if o.base.max_steps is None:
+            limit = (4 * np.hypot(*(targets - ends).T) / o.step).astype(np.int64) + 50
+        else:
+            limit = np.full(n, o.base.max_steps, dtype=np.int64)
+        want_n = np.array([-1 if lb is None else len(lb) for lb in labels], dtype=np.int64)
+        want_bits = np.array([_bits(lb) for lb in labels], dtype=np.int64)
+        circles = o.zones.circles + np.array([0.0, 0.0, o.margin])
+        lv = circle_walk(ends, targets, circles, o.params, limit, want_n, want_bits)
+        if all(lb is None for lb in labels):  # the thesis's variant: any branch, no labels
+            np.minimum.at(h, lv.pair, lv.length)
+            return h, [None] * n
+        for i, (pr, length) in enumerate(zip(lv.pair.tolist(), lv.length.tolist(), strict=True)):
+            if length < h[pr]:
+                lb = _label(int(lv.lab_n[i]), int(lv.lab_bits[i]))
+                if _fits(lb, labels[pr]):
+                    h[pr], out[pr] = length, lb
+        return h, out
+    search = heuristic_search(ends, targets, o.zones, o.base, deadline=o.deadline)
+    for i, (pr, length) in enumerate(zip(search.pair.tolist(), search.length.tolist(),
+                                         strict=True)):
+        if length < h[pr] and _fits(search.label[i], labels[pr]):
+            h[pr], out[pr] = length, search.label[i]
+    return h, out
+
+
+def _bits(label: Label | None) -> int:
+    out = 0
+    for d in label or ():
+        out = out * 2 + (d > 0)
+    return out
+
+
+def _label(n: int, bits: int) -> Label:
+    return tuple(1 if (bits >> (n - 1 - i)) & 1 else -1 for i in range(n))
+
+
+def base_paths(starts: FloatArray, targets: FloatArray, labels: list[Label | None],
+               o: RolloutContext) -> list[FloatArray | None]:
+    """The base policy's paths from ``starts`` (S, 2) to ``targets`` (S, 2): the shortest
+    Algorithm 4.1 path whose label fits, all in one lock-step run.
+    """
+    if not len(starts):
+        return []
+    search = heuristic_search(starts, targets, o.zones, o.base)
+    best = [-1] * len(starts)
+    best_len = [math.inf] * len(starts)
+    for i, (pr, length) in enumerate(zip(search.pair.tolist(), search.length.tolist(),
+                                         strict=True)):
+        if length < best_len[pr] and _fits(search.label[i], labels[pr]):
+            best[pr], best_len[pr] = i, length
+    return [search.path(b) if b >= 0 else None for b in best]
+
+
+def _options_of(states: list[RolloutState], targets: FloatArray, o: RolloutContext
+                ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray]:
+    """Ends (S, H, 2) and lengths (S, H) of every heading option, whether each step is
+    clear, and the distance to the target (S,).
+    """
+    p = np.array([st.pos for st in states])
+    t = targets[[st.pair for st in states]]
+    delta = t - p
+    dist = np.hypot(delta[:, 0], delta[:, 1])
+    ang = np.arctan2(delta[:, 1], delta[:, 0])[:, None] + np.arange(o.n_head) * o.heading_step
+    length = np.full(ang.shape, o.step)
+    length[:, 0] = np.minimum(o.step, dist)
+    ends = p[:, None, :] + length[..., None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    ends[:, 0] = np.where((dist <= o.step)[:, None], t, ends[:, 0])
+    clear = ~o.hits(np.broadcast_to(p[:, None, :], ends.shape), ends)
+    return ends, length, clear, dist
+
+
+def _q_factors(
+    states: list[RolloutState],
+    targets: FloatArray,
+    fields: dict[int, ExactField],
+    o: RolloutContext,
+) -> tuple[FloatArray, FloatArray, FloatArray, dict[tuple[int, int], Label | None]]:
+    """Q-factors (4.5) of every option (S, H), inf where not admissible or not needed
+    (an option pruned by its lower bound cannot be the argmin).
+    """
+    ends, length, clear, dist = _options_of(states, targets, o)
+    n_s, n_h = length.shape
+    t = targets[[st.pair for st in states]]
+    q = np.full((n_s, n_h), np.inf)
+    labels: dict[tuple[int, int], Label | None] = {}
+    arrive = clear[:, 0] & (dist <= o.step)
+    q[arrive, 0] = dist[arrive]  # the target within one clear step: Q = its distance
+    todo = clear & ~arrive[:, None]
+    if not o.endpoint:  # a clear line to the target: Algorithm 4.1 goes straight
+        los = todo & ~segments_intersect(o.zones, ends, t[:, None, :], o.margin)
+        q[los] = (length + np.hypot(*(t[:, None, :] - ends).transpose(2, 0, 1)))[los]
+        todo &= ~los
+    lower = np.where(todo, length, np.inf)
+    if o.prune and todo.any() and not fields:  # circles: the straight distance
+        lower += np.hypot(*(t[:, None, :] - ends).transpose(2, 0, 1))
+    if o.prune and todo.any():
+        for field in {id(f): f for f in fields.values()}.values():
+            rows = np.array([fields[st.pair] is field for st in states])
+            sel = todo & rows[:, None]
+            lower[sel] += field.distance(ends[sel])
+        if o.fortified:  # an option that cannot beat the incumbent is never taken
+            room = np.array([st.incumbent - st.traveled for st in states])
+            todo &= lower < room[:, None] + EPS
+    while True:
+        if o.prune:
+            todo &= lower < q.min(axis=1)[:, None] - EPS
+        rows, cols = np.nonzero(todo)
+        if not len(rows):
+            break
+        if o.prune:  # the BATCH options with the lowest bounds of each rollout
+            order = np.lexsort((lower[rows, cols], rows))
+            rows, cols = rows[order], cols[order]
+            first = np.searchsorted(rows, rows)
+            pick = np.arange(len(rows)) - first < BATCH
+            rows, cols = rows[pick], cols[pick]
+        h, hl = evaluate(ends[rows, cols], t[rows], [states[r].label for r in rows], o)
+        q[rows, cols] = length[rows, cols] + h
+        todo[rows, cols] = False
+        for i, (r, c) in enumerate(zip(rows.tolist(), cols.tolist(), strict=True)):
+            labels[r, c] = hl[i]
+            states[r].evaluations += 1
+    return q, ends, length, labels
+
+
+def rollout_step(
+    states: list[RolloutState],
+    targets: FloatArray,
+    fields: dict[int, ExactField],
+    o: RolloutContext,
+) -> None:
+    """One rollout step, equations 4.5-4.7, for every unfinished rollout."""
+    q, ends, length, labels = _q_factors(states, targets, fields, o)
+    pref = _preference(q.shape[1])
+    for s, st in enumerate(states):
+        u = int(pref[np.argmin(q[s, pref])])  # 4.7; ties to the smallest turn
+        qs = float(q[s, u])
+        total = st.traveled + qs
+        if not math.isfinite(qs) or (o.fortified and total > st.incumbent + EPS):
+            st.fallback = st.finished = True
+            continue
+        if total < st.incumbent - EPS:
+            st.incumbent, st.inc_at = total, len(st.verts)
+            st.inc_end, st.inc_label = ends[s, u].copy(), labels.get((s, u), ())
+        if st.label is not None:
+            st.label = labels.get((s, u), ())
+        st.verts.append(ends[s, u].copy())
+        st.traveled += float(length[s, u])
+        if np.array_equal(st.pos, targets[st.pair]):
+            st.finished = True
+        elif len(st.verts) > st.limit:
+            st.fallback = st.finished = True
+
