@@ -126,19 +126,12 @@ def bench_assignment(instances: int) -> dict[str, Any]:
 
 
 def bench_closed_loop() -> dict[str, Any]:
-    from hmpc.metrics import summarize
     from hmpc.simulation import simulate
 
     out: dict[str, Any] = {}
     for planner in ("heuristic", "rollout", "exact"):
         scn = load_scenario("thesis-4.6.2").with_overrides(**{"planner.name": planner})
-        res = simulate(scn)
-        out[planner] = summarize(
-            res.recording, scenario=scn.name, seed=scn.seed, planner=scn.planner.name,
-            controller=scn.controller.name, dynamics=scn.dynamics.model,
-            sim_time_s=res.sim_time_s, wall_time_s=res.wall_time_s,
-            localize_threshold_m=scn.localize_threshold_m, zones=scn.zones(),
-        )
+        out[planner] = simulate(scn).summary()
     return out
 
 
