@@ -277,7 +277,7 @@ def test_sizes_that_exhaust_memory_rejected(minimal: dict[str, Any], changes: di
 
 
 def test_memory_estimate_accepts_long_realistic_runs(minimal: dict[str, Any]) -> None:
-    from hmpc.scenario import MAX_RUN_BYTES, memory_estimate
+    from hmpc.limits import MAX_RUN_BYTES, memory_estimate
 
     for n in builtin_names():
         assert sum(b for b, *_ in memory_estimate(load_scenario(n))) < 50e6

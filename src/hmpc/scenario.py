@@ -496,6 +496,8 @@ class Scenario(_Model):
 
     @model_validator(mode="after")
     def _fits_in_memory(self) -> Scenario:
+        from hmpc.limits import MAX_RUN_BYTES, memory_estimate
+
         terms = memory_estimate(self)
         total = sum(b for b, *_ in terms)
         if total > MAX_RUN_BYTES:
@@ -539,63 +541,6 @@ class Scenario(_Model):
 
 #: The default on windows of an emitter: from 0 to the end of the run, s.
 _ALWAYS_ON: list[tuple[float, float | None]] = [(0.0, None)]
-
-#: Validation rejects a scenario whose run is estimated (:func:`memory_estimate`) to need
-#: more memory than this, bytes.  A 30-minute thesis scenario needs about 20 MB; the limit
-#: only stops sizes that would exhaust memory (``duration_s = 1e12``,
-#: ``truth_accel_interval_s = 1e-9``) before they allocate.
-MAX_RUN_BYTES = 2 * 2**30
-
-#: Bytes per emitter truth step: position, velocity and acceleration with their
-#: temporaries, and the evaluation table of :class:`hmpc.emitters.EmitterTrajectories`.
-_TRUTH_STEP_BYTES = 200
-#: Bytes per recorded row (a UAV, emitter or track sample, a detection): the recorder's
-#: buffers, the stacked columns and the Parquet copy.
-_ROW_BYTES = 300
-#: Bytes per heading option of one UAV in one idealized-controller tick (end points, zone
-#: tests, costs; measured about 160).
-_OPTION_BYTES = 200
-
-
-def memory_estimate(scn: Scenario) -> list[tuple[float, str, str]]:
-    """Rough memory of one run, as (bytes, what needs them, which field to change) terms.
-
-    An upper-bound estimate from counts alone: emitter truth steps, recorder samples,
-    controller ticks (each recorded) and detections (every beam crossing, in range or not),
-    and the peak of one idealized-controller tick over its heading options.
-    """
-    n_u, n_e = len(scn.uavs), len(scn.emitters)
-    dur = scn.duration_s
-    truth = n_e * (dur + 10.0) / scn.truth_accel_interval_s
-    samples = dur / scn.record_interval_s
-    fixed_wing = scn.dynamics.model == "fixed-wing"
-    tick_field = "dynamics.update_interval_s" if fixed_wing else "controller.max_interval_s"
-    tick_dt = scn.dynamics.update_interval_s if fixed_wing else scn.controller.max_interval_s
-    ticks = dur / tick_dt
-    detections = dur * n_u * sum(e.scan_rate_deg_s for e in scn.emitters) / 360.0
-    options = 360.0 / scn.dynamics.heading_increment_deg
-    # Chapter 4: every detection is also a controller tick, recorded for all UAVs and emitters.
-    det_rows = 2 + (0 if fixed_wing else n_u + n_e)
-    return [
-        (truth * _TRUTH_STEP_BYTES,
-         f"{truth:.3g} emitter truth steps ({n_e} emitters x (duration_s + 10 s) / "
-         "truth_accel_interval_s)", "shorten duration_s or lengthen truth_accel_interval_s"),
-        (samples * (n_u + 2 * n_e) * _ROW_BYTES,
-         f"{samples:.3g} recorder samples (duration_s / record_interval_s)",
-         "shorten duration_s or lengthen record_interval_s"),
-        (ticks * (n_u + n_e) * _ROW_BYTES,
-         f"{ticks:.3g} controller ticks (duration_s / {tick_field})",
-         f"shorten duration_s or lengthen {tick_field}"),
-        (detections * det_rows * _ROW_BYTES,
-         f"{detections:.3g} detections (duration_s x {n_u} UAVs x scans per second, "
-         "emitters[].scan_rate_deg_s / 360)",
-         "shorten duration_s or lower emitters[].scan_rate_deg_s"),
-        # Not accumulated: the idealized controller's options of one tick, all UAVs at once.
-        (0.0 if fixed_wing else n_u * options * _OPTION_BYTES,
-         f"{options:.3g} heading options per UAV and tick (360 deg / "
-         "dynamics.heading_increment_deg)", "raise dynamics.heading_increment_deg"),
-    ]
-
 
 def _finite_seconds(field: str, v: Any) -> float:
     """A time given by a shorthand field: a finite number >= 0, s."""
