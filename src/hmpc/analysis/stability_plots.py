@@ -19,6 +19,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
+from hmpc.angles import wrap_angle
 from hmpc.plots import figure_of
 
 FloatArray = NDArray[np.float64]
@@ -180,7 +181,7 @@ def transitions(
     ax : Axes, optional
         Draw into this Axes instead of a new figure.
     """
-    t1 = theta0 + np.angle(np.exp(1j * (theta1 - theta0)))
+    t1 = theta0 + wrap_angle(theta1 - theta0)
     fig, ax, new = _one(ax, (8, 6.5))
     segs = np.stack([np.stack([theta0, y0], -1), np.stack([t1, y1], -1)], axis=1)
     colors = [_DECREASE if d else _INCREASE for d in decreasing]

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.angles import wrap_angle
 from hmpc.components import Command, Context, TickSchedule
 from hmpc.control.costs import path_cost, posterior_lambda_max
 from hmpc.dynamics import ControlOptions, IdealizedDynamics, UavState
@@ -214,7 +215,7 @@ def idealized_options(
     q = state.pos[:, None, :] + v * params.horizon
     reach = state.pos[:, None, :] + v * max(params.horizon, params.nfz_check_time)
     admissible = ~segments_intersect(zones, state.pos[:, None, :], reach, params.nfz_margin)
-    dh = np.abs(np.angle(np.exp(1j * (opts.heading - state.heading[:, None]))))
+    dh = np.abs(wrap_angle(opts.heading - state.heading[:, None]))
     deviation = dh + np.where(opts.speed > 0, 0.0, 2 * np.pi)
     return OptionSet(q=q, v=v, deviation=deviation, admissible=admissible)
 
