@@ -46,23 +46,8 @@ def cases(full: bool) -> dict[str, tuple[str, dict[str, Any]]]:
 
 
 def summary_of(scn: Any, result: Any) -> dict[str, Any]:
-    """The summary.json contents of a run (as ``hmpc run`` builds them)."""
-    if hasattr(result, "summary"):
-        return dict(result.summary())
-    from hmpc.metrics import summarize
-    from hmpc.safety import narrow_passages
-
-    summary = summarize(
-        result.recording, scenario=scn.name, seed=scn.seed,
-        planner=scn.planner.name if scn.controller.name == "hierarchical" else "none",
-        controller=scn.controller.name, dynamics=scn.dynamics.model,
-        sim_time_s=result.sim_time_s, wall_time_s=result.wall_time_s,
-        localize_threshold_m=scn.localize_threshold_m, zones=scn.zones(),
-    )
-    summary["interrupted"] = result.interrupted
-    summary["warnings"] = narrow_passages(scn)
-    summary["planner_fallbacks"] = sum(p.n_fallbacks for p in result.plans)
-    return summary
+    """The summary.json contents of a run."""
+    return dict(result.summary())
 
 
 def digest_case(case: tuple[str, dict[str, Any]],

@@ -354,10 +354,6 @@ def _cmd_run(args: argparse.Namespace, received: list[int]) -> int:
 def _run_into(folder: Path, scn: Scenario, simulate: Any, args: argparse.Namespace,
               warnings: list[str]) -> dict[str, Any]:
     """Simulate and write every output into ``folder``; returns the summary."""
-    from hmpc.outputs import write_json
-
-    (folder / "plots").mkdir()
-    write_json(folder / "scenario.json", scn.model_dump(mode="json"))
     result = _simulate_with_progress(simulate, scn, quiet=args.quiet, warnings=warnings)
     summary: dict[str, Any] = result.write_into(folder, plots=not args.no_plots)
     return summary

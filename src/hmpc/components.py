@@ -101,13 +101,6 @@ class Context:
     assignment: IntArray
     legs: FloatArray
 
-    def assigned_ids(self) -> IntArray:
-        """(U,) emitter id assigned to each UAV, -1 if none."""
-        ids = np.asarray(self.track_ids, dtype=np.int64)
-        if len(ids) == 0:
-            return np.full(len(self.assignment), -1, dtype=np.int64)
-        return np.where(self.assignment >= 0, ids[np.maximum(self.assignment, 0)], -1)
-
 
 @runtime_checkable
 class MeasurementModel(Protocol):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -36,8 +36,9 @@ class RunResult:
         Simulated time reached (the duration, unless interrupted).
     interrupted : bool
         Stopped early by SIGINT or SIGTERM.
-    warnings : list of str
-        The scenario's warnings (narrow passages, :mod:`hmpc.safety`).
+    warnings : list of str or None
+        The scenario's warnings (narrow passages, :mod:`hmpc.safety`); None: not yet
+        known, :meth:`summary` finds them.
     messages : list of dict or None
         With ``simulate(..., messages=True)``: the controller's inputs and outputs as
         ``hmpc serve`` JSON-lines objects.
@@ -50,7 +51,7 @@ class RunResult:
     trajectories: EmitterTrajectories
     sim_time_s: float
     interrupted: bool = False
-    warnings: list[str] = field(default_factory=list)
+    warnings: list[str] | None = None
     messages: list[dict[str, Any]] | None = None
 
     def summary(self) -> dict[str, Any]:
@@ -73,7 +74,12 @@ class RunResult:
             p_e=scn.controller.p_e,
         )
         out["interrupted"] = self.interrupted
-        out["warnings"] = list(self.warnings)  # narrow passages (hmpc.safety)
+        if self.warnings is None:
+            from hmpc.safety import narrow_passages
+
+            out["warnings"] = narrow_passages(scn)
+        else:
+            out["warnings"] = list(self.warnings)
         # Pairs whose path came from the exact planner (planner.fallback).
         out["planner_fallbacks"] = sum(p.n_fallbacks for p in self.plans)
         out.update(version_info())
@@ -100,13 +106,12 @@ class RunResult:
             self.write_into(tmp, plots=plots)
         return path
 
-    def write_into(self, folder: Path, plots: bool = True,
-                   summary: dict[str, Any] | None = None) -> dict[str, Any]:
+    def write_into(self, folder: Path, plots: bool = True) -> dict[str, Any]:
         """Write every output into an existing empty ``folder``; returns the summary."""
         from hmpc.outputs import write_json, write_tables
 
         (folder / "plots").mkdir(exist_ok=True)
-        summary = self.summary() if summary is None else summary
+        summary = self.summary()
         write_json(folder / "scenario.json", self.scenario.model_dump(mode="json"))
         write_tables(folder, self.recording)
         write_json(folder / "summary.json", summary)

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc import online
 from hmpc.assembly import Components, assemble
 from hmpc.geometry import contains
 from hmpc.mission import Mission
@@ -87,7 +88,7 @@ class _Run:
             self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z)
             if self.log is not None:
                 self._log_uavs(t)
-                self.log.append(_online().detection_message(m))
+                self.log.append(online.detection_message(m))
             key = self.mission.detection(m, self.state.pos[i])
             if key is not None:
                 _, x, p = self.mission.tracker.estimate(key)
@@ -114,12 +115,12 @@ class _Run:
         self._crossings = None  # the motion changes
         self.state = self.dyn.apply(self.state, command)
         if self.log is not None:
-            self.log.append(_online().command_message(
+            self.log.append(online.command_message(
                 t, self.parts.uav_ids, command, self.mission.assigned_ids()))
 
     def _log_uavs(self, t: float) -> None:
         if t != self._logged_t and self.log is not None:
-            self.log.extend(_online().uav_messages(t, self.parts.uav_ids, self.state))
+            self.log.extend(online.uav_messages(t, self.parts.uav_ids, self.state))
             self._logged_t = t
 
     # -- loop -----------------------------------------------------------------------------
@@ -161,12 +162,6 @@ class _Run:
                     k_tick += 1
 
 
-def _online() -> Any:
-    import hmpc.online as online
-
-    return online
-
-
 def simulate(
     scn: Scenario,
     progress: ProgressFn | None = None,
@@ -191,16 +186,13 @@ def simulate(
         Also keep the controller's inputs and outputs as ``hmpc serve`` JSON-lines objects
         (``RunResult.messages``): UAV states and detections in, a command per tick out.
     warnings : list of str, optional
-        The scenario's warnings, if already known (default: :func:`hmpc.safety.narrow_passages`).
+        The scenario's warnings, if already known; else ``RunResult.summary()`` finds them
+        (:func:`hmpc.safety.narrow_passages`), outside the run's timing.
 
     A KeyboardInterrupt ends the run early; the result then holds everything up to that
     time and ``interrupted`` is True.
     """
     t0 = _time.perf_counter()
-    if warnings is None:
-        from hmpc.safety import narrow_passages
-
-        warnings = narrow_passages(scn)
     truth = build_truth(scn)
     run = _Run(scn, assemble(scn) if parts is None else parts, truth,
                [] if messages else None)
@@ -220,6 +212,6 @@ def simulate(
         trajectories=truth.trajectories,
         sim_time_s=run.t,
         interrupted=interrupted,
-        warnings=list(warnings),
+        warnings=None if warnings is None else list(warnings),
         messages=run.log,
     )
