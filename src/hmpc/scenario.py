@@ -390,6 +390,15 @@ class Controller(_Model):
     )
 
 
+class Numerics(_Model):
+    """Speed options that change results, if at all, only by floating-point rounding or by a
+    measured approximation (issue 13, docs/performance.md).
+
+    Every default reproduces the stored regression digests bit for bit; each option says what
+    it changes and by how much.
+    """
+
+
 class Scenario(_Model):
     """A complete, validated scenario."""
 
@@ -413,6 +422,7 @@ class Scenario(_Model):
     planner: Planner = Field(default_factory=Planner)
     dynamics: Dynamics = Field(default_factory=Dynamics)
     controller: Controller = Field(default_factory=Controller)
+    numerics: Numerics = Field(default_factory=Numerics)
     uavs: list[Uav]
     emitters: list[Emitter]
     no_fly_zones: list[NoFlyZone] = Field(default_factory=list)
