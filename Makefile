@@ -25,10 +25,10 @@ run: $(STAMP)
 test: $(TSTAMP)
 	$(BIN)/ruff check src tests benchmarks examples
 	$(BIN)/mypy
-	$(BIN)/pytest
+	$(BIN)/pytest -n auto --dist loadfile
 
 test-fast: $(TSTAMP)
-	$(BIN)/pytest -m "not slow" -x
+	$(BIN)/pytest -m "not slow" -x -n auto --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_run.py

@@ -18,8 +18,6 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
-from shapely.geometry import Point, Polygon
-from shapely.validation import explain_validity
 
 from hmpc.geometry import Zones, make_zones
 
@@ -59,6 +57,9 @@ class NoFlyZone(_Model):
     def _simple_polygons(
         cls, v: list[list[tuple[float, float]]]
     ) -> list[list[tuple[float, float]]]:
+        from shapely.geometry import Polygon  # only where polygons are given (start-up time)
+        from shapely.validation import explain_validity
+
         for k, verts in enumerate(v):
             if len(verts) < 3:
                 raise ValueError(f"polygon {k} has {len(verts)} vertices, at least 3 needed")
@@ -562,10 +563,14 @@ def _finite_seconds(field: str, v: Any) -> float:
 
 
 def _zone_contains(z: NoFlyZone, x: float, y: float) -> bool:
+    if any((x - c.x) ** 2 + (y - c.y) ** 2 < c.radius**2 for c in z.circles):
+        return True
+    if not z.polygons:
+        return False
+    from shapely.geometry import Point, Polygon  # only where polygons are given (start-up time)
+
     p = Point(x, y)
-    return any((x - c.x) ** 2 + (y - c.y) ** 2 < c.radius**2 for c in z.circles) or any(
-        Polygon(pg).contains(p) for pg in z.polygons
-    )
+    return any(Polygon(pg).contains(p) for pg in z.polygons)
 
 
 def format_validation_error(err: ValidationError, source: str) -> str:
