@@ -162,7 +162,7 @@ def test_failure_while_writing_leaves_no_directory(
     """An error after scenario.json was written: no DIR and no temporary folder remain."""
     import hmpc.outputs
 
-    def broken(out: Path, rec: Any) -> None:
+    def broken(out: Path, tables: Any) -> None:
         (out / "uavs.parquet").write_bytes(b"half")
         raise OSError("disk full")
 

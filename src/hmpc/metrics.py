@@ -7,13 +7,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.geometry import Zones, distance_to_zones, segments_intersect
 from hmpc.recorder import Columns, Recording
+
+if TYPE_CHECKING:
+    from hmpc.bound import TrackQuality
 
 FloatArray = NDArray[np.float64]
 
@@ -232,11 +235,14 @@ def summarize(
     localize_threshold_m: float,
     zones: Zones,
     p_e: float = 0.95,
+    quality: dict[int, TrackQuality] | None = None,
 ) -> dict[str, Any]:
     """The ``summary.json`` contents (design.md contract).
 
     ``p_e``: probability P_e of the error ellipse whose major axis (section 4.5) is reported
     per emitter as ``final_ellipse_major_axis_m`` (the last recorded estimate's).
+    ``quality``: per emitter id, the PCRLB and NEES of its track rows
+    (:func:`hmpc.bound.track_quality`), summarized by :func:`bound_summary`.
     """
     curves = error_curves(rec)
     first_det: dict[int, float] = {}
@@ -252,6 +258,8 @@ def summarize(
                 "final_error_m": float(c.error[-1]) if len(c.error) else None,
                 "rms_error_last_300s_m": rms_last(c, sim_time_s),
                 "final_ellipse_major_axis_m": final_ellipse_major_axis(rec, eid, p_e),
+                **(bound_summary(rec, quality[eid], sim_time_s)
+                   if quality is not None and eid in quality else {}),
             }
         )
     uavs = []
@@ -279,6 +287,34 @@ def summarize(
         "localize_threshold_m": localize_threshold_m,
         "emitters": emitters,
         "uavs": uavs,
+    }
+
+
+def bound_summary(rec: Recording, q: TrackQuality, end: float,
+                  window: float = 300.0) -> dict[str, float | None]:
+    """An emitter's bound and consistency for ``summary.json`` (issue 12).
+
+    ``pcrlb_rms_last_300s_m``: RMS of ``sqrt(trace)`` of the position PCRLB over the samples
+    that ``rms_error_last_300s_m`` averages (samples, not updates, with ``t >= end - window``);
+    ``nees_mean`` and ``nees_in_band_frac`` (inside :data:`hmpc.bound.NEES_BAND_95`): the
+    2-dof position NEES over the samples after the track's first update.  None without such
+    samples.
+    """
+    from hmpc.bound import NEES_BAND_95
+
+    trk = rec.tracks
+    t = trk["t"][q.rows]
+    sample = ~trk["update"][q.rows]
+    ok = sample & np.isfinite(q.pcrlb_m)
+    last = ok & (t >= end - window)
+    after = sample & np.isfinite(q.nees) & (t > t.min()) if len(t) else sample
+    nees = q.nees[after]
+    lo, hi = NEES_BAND_95
+    return {
+        "pcrlb_rms_last_300s_m": float(np.sqrt(np.mean(q.pcrlb_m[last] ** 2)))
+        if np.any(last) else None,
+        "nees_mean": float(np.mean(nees)) if len(nees) else None,
+        "nees_in_band_frac": float(np.mean((nees >= lo) & (nees <= hi))) if len(nees) else None,
     }
 
 

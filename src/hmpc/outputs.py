@@ -25,7 +25,7 @@ import numpy as np
 if TYPE_CHECKING:
     import pyarrow as pa
 
-    from hmpc.recorder import Columns, Recording
+    from hmpc.recorder import Columns
 
 #: Columns that hold an emitter id or -1 for "none"; written as nullable integers.
 _NULLABLE = {"assigned_emitter"}
@@ -51,12 +51,14 @@ def table(cols: Columns) -> pa.Table:
     return pa.table(arrays)
 
 
-def write_tables(out: Path, rec: Recording) -> None:
-    """``uavs``, ``emitters``, ``tracks`` and ``detections`` as Parquet files in ``out``."""
+def write_tables(out: Path, tables: dict[str, Any]) -> None:
+    """The pyarrow Tables (``uavs``, ``emitters``, ``tracks``, ``detections``) as Parquet files
+    in ``out``.
+    """
     import pyarrow.parquet as pq
 
-    for name in ("uavs", "emitters", "tracks", "detections"):
-        pq.write_table(table(getattr(rec, name)), out / f"{name}.parquet")
+    for name, tab in tables.items():
+        pq.write_table(tab, out / f"{name}.parquet")
 
 
 def write_json(path: Path, data: Any) -> None:

@@ -26,11 +26,14 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle as CirclePatch
 from matplotlib.patches import Polygon as PolygonPatch
+from numpy.typing import NDArray
 
 from hmpc import metrics
 from hmpc.geometry import Zones
 from hmpc.metrics import ErrorCurve, PairGeometry
 from hmpc.recorder import Recording
+
+FloatArray = NDArray[np.float64]
 
 if TYPE_CHECKING:
     from hmpc.scenario import Scenario
@@ -41,6 +44,7 @@ __all__ = [
     "figure_of",
     "finish_map",
     "pair_geometry",
+    "run_bounds",
     "run_title",
     "save_figure",
     "terminal",
@@ -178,7 +182,8 @@ def trajectories(data: Any, zones: Zones | None = None, title: str | None = None
 
 
 def errors(data: Any, threshold: float | None = None, title: str | None = None, *,
-           ax: Axes | None = None) -> Figure:
+           ax: Axes | None = None,
+           bounds: Mapping[int, tuple[FloatArray, FloatArray]] | None = None) -> Figure:
     """Emitter position estimation error (m, log scale) against time (s).
 
     Parameters
@@ -192,12 +197,17 @@ def errors(data: Any, threshold: float | None = None, title: str | None = None, 
         Axes title.
     ax : Axes, optional
         Draw into this Axes instead of a new 8 x 4 in figure.
+    bounds : mapping emitter id -> (t, pcrlb_m), optional
+        The PCRLB (sqrt of the trace of the position bound, m, :mod:`hmpc.bound`) at times t
+        (s), drawn dotted in each emitter's colour; from a run result, its own.
 
     Returns
     -------
     Figure
         The new figure, or ``ax``'s.
     """
+    if bounds is None and hasattr(data, "track_columns"):
+        bounds = run_bounds(data.track_columns())
     raw, scn = _run_parts(data)
     if scn is not None:
         threshold = scn.localize_threshold_m if threshold is None else threshold
@@ -209,7 +219,11 @@ def errors(data: Any, threshold: float | None = None, title: str | None = None, 
         curves = metrics.error_curves(_recording(raw, "errors"))
     fig, ax, new = _axes(ax, (8, 4))
     for eid, c in curves.items():
-        ax.semilogy(c.t, np.maximum(c.error, 1e-1), lw=1.0, label=f"emitter {eid}")
+        (line,) = ax.semilogy(c.t, np.maximum(c.error, 1e-1), lw=1.0, label=f"emitter {eid}")
+        if bounds is not None and eid in bounds:
+            tb, b = bounds[eid]
+            ax.semilogy(tb, b, ls=":", lw=1.2, color=line.get_color(),
+                        label=f"emitter {eid} PCRLB")
     if threshold is not None:
         ax.axhline(threshold, color="gray", ls="--", lw=1, label="localize threshold")
     ax.set_yscale("log")
@@ -367,14 +381,28 @@ def pair_geometry(data: Any, min_range: float | None = None, title: str | None =
 
 # -- a run directory's plots -----------------------------------------------------------------
 
+def run_bounds(tracks: Mapping[str, Any]) -> dict[int, tuple[FloatArray, FloatArray]]:
+    """Per emitter id, the sample times (s) and PCRLB (m) of a tracks table that carries
+    ``pcrlb_m`` (:meth:`hmpc.result.RunResult.track_columns`).
+    """
+    sample = ~np.asarray(tracks["update"], bool)
+    out = {}
+    for eid in np.unique(tracks["emitter"]):
+        sel = sample & (tracks["emitter"] == eid)
+        out[int(eid)] = (np.asarray(tracks["t"])[sel], np.asarray(tracks["pcrlb_m"])[sel])
+    return out
+
+
 def write_run_plots(folder: str | Path, scn: Scenario, rec: Recording,
-                    curves: Mapping[int, ErrorCurve] | None = None) -> list[Path]:
+                    curves: Mapping[int, ErrorCurve] | None = None,
+                    bounds: Mapping[int, tuple[FloatArray, FloatArray]] | None = None,
+                    ) -> list[Path]:
     """Write a run's ``plots/*.png`` into ``folder``; returns the paths written.
 
     ``trajectories.png`` and ``errors.png`` always; ``pair_geometry.png`` when some
     emitter had a pair; ``terminal.png`` (the last 10 minutes around the scenario's first
     emitter) when that emitter was ever assigned.  ``curves`` (default: computed) are the
-    error curves of ``rec``.
+    error curves of ``rec``; ``bounds`` (:func:`run_bounds`) the PCRLB drawn with them.
     """
     folder = Path(folder)
     zones = scn.zones()
@@ -382,7 +410,8 @@ def write_run_plots(folder: str | Path, scn: Scenario, rec: Recording,
     curves = metrics.error_curves(rec) if curves is None else curves
     written = [
         save_figure(trajectories(rec, zones, title), folder / "trajectories.png"),
-        save_figure(errors(curves, scn.localize_threshold_m, title), folder / "errors.png"),
+        save_figure(errors(curves, scn.localize_threshold_m, title, bounds=bounds),
+                    folder / "errors.png"),
     ]
     geometry = {e.id: metrics.pair_geometry(rec, e.id) for e in scn.emitters}
     if any(len(g.t) for g in geometry.values()):

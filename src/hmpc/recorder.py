@@ -24,7 +24,8 @@ class Recording:
     ``emitters``: t, emitter, x, y.
     ``tracks``: t, emitter, x, y, vx, vy, pxx, pxy, pyy, update (True: right after an update,
     False: a sample, i.e. the prediction to a recorder time).
-    ``detections``: t, uav, emitter, bearing, range, zx, zy.
+    ``detections``: t, uav, emitter, bearing, range, zx, zy, uav_x, uav_y (the detecting
+    UAV's true position, m, which the PCRLB of :mod:`hmpc.bound` is evaluated at).
     Ids are the scenario's UAV and emitter ids.
     """
 
@@ -43,7 +44,7 @@ class Recorder:
     _uav: list[FloatArray] = field(default_factory=list)
     _emi: list[FloatArray] = field(default_factory=list)
     _trk: list[FloatArray] = field(default_factory=list)
-    _det: list[tuple[float, int, int, float, float, float, float]] = field(default_factory=list)
+    _det: list[tuple[float, ...]] = field(default_factory=list)
     _last_sample_t: float = -np.inf
 
     def sample(
@@ -92,12 +93,15 @@ class Recorder:
         )
 
     def detection(
-        self, t: float, uav: int, emitter: int, bearing: float, rng: float, z: FloatArray
+        self, t: float, uav: int, emitter: int, bearing: float, rng: float, z: FloatArray,
+        uav_pos: FloatArray
     ) -> None:
-        """Record one ES detection by UAV id ``uav`` of emitter id ``emitter``."""
+        """Record one ES detection by UAV id ``uav`` (true position ``uav_pos``, m) of emitter
+        id ``emitter``.
+        """
         self._det.append(
             (t, int(uav), int(emitter), bearing, rng,
-             float(z[0]), float(z[1]))
+             float(z[0]), float(z[1]), float(uav_pos[0]), float(uav_pos[1]))
         )
 
     def finish(self) -> Recording:
@@ -105,7 +109,7 @@ class Recorder:
         u = np.concatenate(self._uav) if self._uav else np.zeros((0, 9))
         e = np.concatenate(self._emi) if self._emi else np.zeros((0, 4))
         k = np.stack(self._trk) if self._trk else np.zeros((0, 10))
-        d = np.array(self._det, dtype=float).reshape(-1, 7)
+        d = np.array(self._det, dtype=float).reshape(-1, 9)
         return Recording(
             uavs={
                 "t": u[:, 0], "uav": u[:, 1].astype(np.int64), "x": u[:, 2], "y": u[:, 3],
@@ -122,5 +126,6 @@ class Recorder:
             detections={
                 "t": d[:, 0], "uav": d[:, 1].astype(np.int64), "emitter": d[:, 2].astype(np.int64),
                 "bearing": d[:, 3], "range": d[:, 4], "zx": d[:, 5], "zy": d[:, 6],
+                "uav_x": d[:, 7], "uav_y": d[:, 8],
             },
         )

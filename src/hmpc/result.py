@@ -2,19 +2,24 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 if TYPE_CHECKING:
     import pyarrow as pa
 
+    from hmpc.bound import TrackQuality
     from hmpc.emitters import EmitterTrajectories
     from hmpc.planning.planner import Plan
     from hmpc.recorder import Recording
     from hmpc.scenario import Scenario
 
 TABLES = ("uavs", "emitters", "tracks", "detections")
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -53,6 +58,8 @@ class RunResult:
     interrupted: bool = False
     warnings: list[str] | None = None
     messages: list[dict[str, Any]] | None = None
+    _quality: dict[int, TrackQuality] | None = field(default=None, init=False, repr=False,
+                                                     compare=False)
 
     def summary(self) -> dict[str, Any]:
         """The ``summary.json`` contents (design.md contract)."""
@@ -72,6 +79,7 @@ class RunResult:
             localize_threshold_m=scn.localize_threshold_m,
             zones=scn.zones(),
             p_e=scn.controller.p_e,
+            quality=self.track_quality(),
         )
         out["interrupted"] = self.interrupted
         if self.warnings is None:
@@ -85,13 +93,55 @@ class RunResult:
         out.update(version_info())
         return out
 
+    def track_quality(self) -> dict[int, TrackQuality]:
+        """Per emitter id, the PCRLB and the NEES of each row of its track
+        (:func:`hmpc.bound.track_quality`; computed once).
+        """
+        if self._quality is None:
+            from hmpc.bound import track_quality
+            from hmpc.sensing import SensorModel
+
+            scn = self.scenario
+            sensor = SensorModel(scn.sensor.detection_range_m,
+                                 np.deg2rad(scn.sensor.bearing_sigma_deg),
+                                 scn.sensor.range_sigma_frac)
+            traj = self.trajectories
+            out = {}
+            for k, e in enumerate(scn.emitters):
+                def truth_at(t: FloatArray, k: int = k) -> FloatArray:
+                    tt = np.broadcast_to(np.asarray(t, float), (traj.n_emitters, len(t)))
+                    return traj.state(tt)[0][k]
+
+                out[e.id] = track_quality(
+                    self.recording.tracks, self.recording.detections, truth_at,
+                    sensor.information, e.id, q=e.accel_sigma**2 * scn.truth_accel_interval_s,
+                    velocity_sigma=scn.tracker.init_velocity_sigma)
+            object.__setattr__(self, "_quality", out)
+            return out
+        return self._quality
+
+    def track_columns(self) -> dict[str, FloatArray]:
+        """The tracks table with the bound and consistency of every row: ``pcrlb_m``
+        (sqrt of the trace of the position PCRLB, m) and ``nees`` (2-dof position NEES).
+        """
+        trk = dict(self.recording.tracks)
+        n = len(trk["t"])
+        pcrlb, nees = np.full(n, np.nan), np.full(n, np.nan)
+        for q in self.track_quality().values():
+            pcrlb[q.rows] = q.pcrlb_m
+            nees[q.rows] = q.nees
+        trk["pcrlb_m"], trk["nees"] = pcrlb, nees
+        return trk
+
     def tables(self) -> dict[str, pa.Table]:
         """``{"uavs", "emitters", "tracks", "detections"}`` as pyarrow Tables (the Parquet
-        files' contents).
+        files' contents; tracks with :meth:`track_columns`' bound and NEES).
         """
         from hmpc.outputs import table
 
-        return {name: table(getattr(self.recording, name)) for name in TABLES}
+        cols = {name: getattr(self.recording, name) for name in TABLES}
+        cols["tracks"] = self.track_columns()
+        return {name: table(c) for name, c in cols.items()}
 
     def write(self, out: str | Path, plots: bool = True, force: bool = False) -> Path:
         """Write the run directory of design.md into ``out``; returns its path.
@@ -113,7 +163,7 @@ class RunResult:
         (folder / "plots").mkdir(exist_ok=True)
         summary = self.summary()
         write_json(folder / "scenario.json", self.scenario.model_dump(mode="json"))
-        write_tables(folder, self.recording)
+        write_tables(folder, self.tables())
         write_json(folder / "summary.json", summary)
         if plots:
             write_plots(folder / "plots", self)
@@ -122,6 +172,7 @@ class RunResult:
 
 def write_plots(folder: Path, res: RunResult) -> None:
     """Trajectories, errors, pair geometry and the terminal phase of emitter 1's pair."""
-    from hmpc.plots import write_run_plots
+    from hmpc.plots import run_bounds, write_run_plots
 
-    write_run_plots(folder, res.scenario, res.recording)
+    write_run_plots(folder, res.scenario, res.recording,
+                    bounds=run_bounds(res.track_columns()))

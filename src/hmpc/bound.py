@@ -1,0 +1,176 @@
+"""The posterior Cramér–Rao lower bound (PCRLB) of each emitter's track, and its NEES.
+
+Not in the thesis (issue 12).  The bound is the covariance recursion of an information
+filter run on the *true* geometry at the *actual* detection times, with the truth's own
+process noise, so it is the best mean-square position error any tracker could reach on
+this run's detections:
+
+- prior at the first detection: velocity ``N(0, velocity_sigma^2 I)`` per axis (the
+  tracker's own initiation prior, ``tracker.init_velocity_sigma``), nothing on position;
+- measurement information ``J_z = H^T R^-1 H`` of one bearing-and-range detection, with
+  ``R`` evaluated at the true emitter-UAV geometry (:meth:`hmpc.sensing.SensorModel.information`);
+- prediction ``P <- F P F^T + Q`` between detections, with ``Q`` the continuous
+  white-noise-acceleration covariance of spectral density ``q = sigma^2 Delta`` (the
+  truth's acceleration ``sigma`` held over intervals ``Delta``, ``truth_accel_interval_s``,
+  diffuses the velocity at exactly this rate over intervals longer than ``Delta``; over
+  shorter gaps it is an approximation, and for the built-in scenarios' 0.01 m/s^2 the
+  process noise is negligible against the measurements anyway).
+
+With no process noise the recursion equals the batch Fisher information of the initial
+state (``tests/test_bound.py`` checks this on a static emitter).
+
+The NEES of a sample is the 2-degree-of-freedom position statistic
+``e^T P_pos^-1 e`` (``e``: estimate minus truth), chi-square with 2 degrees of freedom
+for a consistent tracker; its two-sided 95 % band is :data:`NEES_BAND_95`.
+
+State order ``[x, x', y, y']`` (m, m/s), as :mod:`hmpc.tracking`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: Two-sided 95 % band of a chi-square with 2 degrees of freedom (CDF ``1 - exp(-x/2)``).
+NEES_BAND_95 = (-2.0 * math.log(0.975), -2.0 * math.log(0.025))
+
+_POS = [0, 2]
+
+
+def white_noise_covariance(dt: ArrayLike, q: float) -> FloatArray:
+    """(..., 4, 4) continuous white-noise-acceleration covariance over ``dt`` (s), q in m^2/s^3.
+
+    Per axis ``q [[dt^3/3, dt^2/2], [dt^2/2, dt]]``.
+    """
+    t = np.asarray(dt, dtype=float)[..., None, None]
+    axis = q * np.concatenate([np.concatenate([t**3 / 3, t**2 / 2], -1),
+                               np.concatenate([t**2 / 2, t], -1)], -2)
+    out = np.zeros(np.shape(dt) + (4, 4))
+    out[..., 0:2, 0:2] = axis
+    out[..., 2:4, 2:4] = axis
+    return out
+
+
+def transition(dt: ArrayLike) -> FloatArray:
+    """(..., 4, 4) constant-velocity transition over ``dt`` (s)."""
+    t = np.asarray(dt, dtype=float)
+    f = np.broadcast_to(np.eye(4), t.shape + (4, 4)).copy()
+    f[..., 0, 1] = f[..., 2, 3] = t
+    return f
+
+
+def pcrlb(det_t: FloatArray, det_info: FloatArray, sample_t: FloatArray, q: float,
+          velocity_sigma: float) -> FloatArray:
+    """Bound on the full state covariance at ``sample_t``, from detections of one emitter.
+
+    Parameters
+    ----------
+    det_t : (D,) float array, s
+        Detection times, non-decreasing.
+    det_info : (D, 2, 2) float array, 1/m^2
+        Position information ``H^T R^-1 H`` of each detection at the true geometry.
+    sample_t : (S,) float array, s
+        Times at which the bound is wanted; a sample at a detection's time includes it.
+    q : float, m^2/s^3
+        Spectral density of the emitter's acceleration noise (0: none).
+    velocity_sigma : float, m/s
+        Prior velocity standard deviation per axis at the first detection.
+
+    Returns
+    -------
+    (S, 4, 4) float array
+        The bound (symmetric positive definite); NaN before the first detection.
+    """
+    det_t = np.asarray(det_t, dtype=float)
+    sample_t = np.asarray(sample_t, dtype=float)
+    out = np.full((len(sample_t), 4, 4), np.nan)
+    if len(det_t) == 0:
+        return out
+    post = np.empty((len(det_t), 4, 4))
+    info: FloatArray = np.zeros((4, 4))
+    info[1, 1] = info[3, 3] = 1.0 / velocity_sigma**2
+    p: FloatArray = np.zeros((4, 4))
+    t_prev = det_t[0]
+    for j, t in enumerate(det_t):
+        if j > 0:
+            dt = t - t_prev
+            if dt > 0:
+                f = transition(dt)
+                p = np.asarray(f @ p @ f.T) + white_noise_covariance(dt, q)
+            info = np.asarray(np.linalg.inv(p), dtype=float)
+        info = info.copy()
+        info[np.ix_(_POS, _POS)] += det_info[j]
+        p = np.asarray(np.linalg.inv(info), dtype=float)
+        p = 0.5 * (p + p.T)
+        post[j] = p
+        t_prev = t
+    idx = np.searchsorted(det_t, sample_t, side="right") - 1
+    ok = idx >= 0
+    dt = sample_t[ok] - det_t[idx[ok]]
+    f = transition(dt)
+    pp = f @ post[idx[ok]] @ np.swapaxes(f, -1, -2) + white_noise_covariance(dt, q)
+    out[ok] = 0.5 * (pp + np.swapaxes(pp, -1, -2))
+    return out
+
+
+def position_nees(err: FloatArray, pxx: FloatArray, pxy: FloatArray,
+                  pyy: FloatArray) -> FloatArray:
+    """(N,) 2-dof position NEES ``e^T P^-1 e`` for errors ``err`` (N, 2), m, and covariances
+    given by their entries (m^2).
+    """
+    det = pxx * pyy - pxy * pxy
+    ex, ey = err[:, 0], err[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.asarray((pyy * ex * ex - 2 * pxy * ex * ey + pxx * ey * ey) / det)
+
+
+@dataclass(frozen=True)
+class TrackQuality:
+    """Per-row bound and consistency of one emitter's recorded track.
+
+    Attributes
+    ----------
+    rows : (N,) int array
+        Rows of the tracks table (this emitter's).
+    pcrlb_m : (N,) float array, m
+        ``sqrt(trace)`` of the position bound at each row's time.
+    nees : (N,) float array
+        2-dof position NEES of each row's estimate (NaN where no truth row matches).
+    """
+
+    rows: NDArray[np.intp]
+    pcrlb_m: FloatArray
+    nees: FloatArray
+
+
+def track_quality(tracks: dict[str, FloatArray], detections: dict[str, FloatArray],
+                  truth_at: Callable[[FloatArray], FloatArray],
+                  information: Callable[[FloatArray], FloatArray], emitter: int, q: float,
+                  velocity_sigma: float) -> TrackQuality:
+    """Bound and NEES of emitter ``emitter``'s rows of a recording's tracks table.
+
+    ``truth_at(t)``: (N, 2) true emitter position at times ``t`` (s), m.
+    ``information(delta)``: (N, 2, 2) ``R^-1`` (1/m^2) at emitter-minus-UAV offsets (m).
+    The detections table must carry the true UAV positions (``uav_x``, ``uav_y``).
+    """
+    rows = np.flatnonzero(tracks["emitter"] == emitter)
+    t = tracks["t"][rows]
+    sel = detections["emitter"] == emitter
+    dt_ = detections["t"][sel]
+    order = np.argsort(dt_, kind="stable")
+    dt_ = dt_[order]
+    uav = np.stack([detections["uav_x"][sel][order], detections["uav_y"][sel][order]], -1)
+    info = information(truth_at(dt_) - uav) if len(dt_) else np.zeros((0, 2, 2))
+    bound = pcrlb(dt_, info, t, q, velocity_sigma)
+    pcrlb_m = np.sqrt(bound[:, 0, 0] + bound[:, 2, 2])
+    truth = truth_at(t)
+    est = np.stack([tracks["x"][rows], tracks["y"][rows]], -1)
+    nees = position_nees(est - truth, tracks["pxx"][rows], tracks["pxy"][rows],
+                         tracks["pyy"][rows])
+    return TrackQuality(rows=rows, pcrlb_m=pcrlb_m, nees=nees)
