@@ -139,7 +139,17 @@ def assemble(scn: Scenario) -> Components:
         controller=controller,
         planner=planner if params.guided else None,
         replan_interval_s=scn.planner.interval_s,
-        tracker=KalmanTracker(scn.tracker.accel_sigma, scn.tracker.init_velocity_sigma,
-                              scn.tracker.track_timeout_s),
+        tracker=build_tracker(scn),
         associator=PerfectAssociator(),
     )
+
+
+def build_tracker(scn: Scenario) -> Tracker:
+    """The ``[tracker]`` table's tracker: ``kalman`` (section 4.3) or ``imm``."""
+    t = scn.tracker
+    if t.model == "imm":
+        from hmpc.imm import ImmTracker
+
+        return ImmTracker(tuple(t.imm_sigmas), t.imm_sojourn_s, t.init_velocity_sigma,
+                          t.track_timeout_s)
+    return KalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s)

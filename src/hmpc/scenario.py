@@ -182,7 +182,16 @@ class Sensor(_Model):
 
 
 class Tracker(_Model):
-    """The centralized tracker: one Kalman filter per emitter (thesis 4.3)."""
+    """The centralized tracker: one Kalman filter per emitter (thesis 4.3), or an IMM."""
+
+    model: Literal["kalman", "imm"] = Field(
+        "kalman",
+        description=(
+            "kalman: one constant-velocity Kalman filter per emitter with accel_sigma (thesis "
+            "4.3); imm: interacting multiple model of constant-velocity filters with "
+            "imm_sigmas (hmpc.imm, not in the thesis)"
+        ),
+    )
 
     accel_sigma: Positive = Field(1.0, description="filter acceleration noise, m/s^2 (thesis: 1)")
     init_velocity_sigma: Positive = Field(
@@ -195,6 +204,16 @@ class Tracker(_Model):
             "inactive: not assigned, not in C_E; it resumes on its next detection"
         ),
     )
+    imm_sigmas: list[NonNegative] = Field(
+        default_factory=lambda: [0.01, 0.3, 3.0],
+        min_length=1,
+        description=(
+            "imm: acceleration noise of each constant-velocity model, m/s^2 (quiet, drifting, "
+            "manoeuvring; the built-in emitters' truth is 0.01)"
+        ),
+    )
+    imm_sojourn_s: Positive = Field(
+        1800.0, description="imm: mean time an emitter stays in one mode, s")
 
 
 class Planner(_Model):

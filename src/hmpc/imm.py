@@ -1,0 +1,223 @@
+"""An interacting multiple model (IMM) tracker: constant-velocity models of different
+process noise, mixed by a Markov chain (not in the thesis; issue 12).
+
+The thesis's tracker (:class:`hmpc.tracking.KalmanTracker`) is one constant-velocity Kalman
+filter with sigma_a = 1 m/s^2, a hundred times the built-in emitters' own acceleration
+noise, so its error sits at about three times the PCRLB (:mod:`hmpc.bound`).  One low-noise
+filter would reach the bound on those emitters but diverge on an emitter that turns, stops
+or relocates.  The IMM runs one filter per model ``j`` (acceleration noise
+``sigma_j``) and at every fix, the standard IMM cycle (Blom and Bar-Shalom 1988):
+
+1. **Interaction.** Over the interval ``T`` since the last fix, mode ``i`` stays with
+   probability ``p_ii = exp(-T / tau)`` (``tau``: mean sojourn time) and otherwise moves to
+   each other mode equally.  Predicted mode probabilities ``c_j = sum_i p_ij mu_i``; mixing
+   weights ``mu_i|j = p_ij mu_i / c_j``; each filter restarts from the mixture
+   ``x0_j = sum_i mu_i|j x_i``, ``P0_j = sum_i mu_i|j (P_i + (x_i - x0_j)(x_i - x0_j)^T)``.
+2. **Filtering.** Each filter predicts over ``T`` with its own noise and updates with the
+   fix (:func:`hmpc.tracking.predict`, :func:`hmpc.tracking.update`).
+3. **Mode probabilities.** ``mu_j ∝ c_j N(nu_j; 0, S_j)`` from each filter's innovation.
+4. **Combination.** The output is the moment-matched mixture
+   ``x = sum_j mu_j x_j``, ``P = sum_j mu_j (P_j + (x_j - x)(x_j - x)^T)``; this is what the
+   controller's C_E and the recorder see.
+
+A prediction without a fix (:meth:`ImmTracker.predicted`) does steps 1, 2 (prediction
+only) and 4.  State order ``[x, x', y, y']`` (m, m/s), as :mod:`hmpc.tracking`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hmpc.tracking import predict, update
+
+FloatArray = NDArray[np.float64]
+
+_POS = [0, 2]
+
+
+@dataclass
+class ImmTrack:
+    """One emitter's IMM state: per-model filters and mode probabilities.
+
+    Attributes
+    ----------
+    t : float, s
+        Time of the filters' states.
+    x : (M, 4) float array
+        Per-model states.
+    P : (M, 4, 4) float array
+        Per-model covariances.
+    mu : (M,) float array
+        Mode probabilities.
+    t_last_update : float, s
+    n_updates : int
+    """
+
+    t: float
+    x: FloatArray
+    P: FloatArray
+    mu: FloatArray
+    t_last_update: float
+    n_updates: int = 1
+
+
+def transition_matrix(dt: float, n_models: int, sojourn_s: float) -> FloatArray:
+    """(M, M) mode transition probabilities over ``dt`` (s): stay ``exp(-dt / sojourn_s)``,
+    else move to each other mode with equal probability."""
+    if n_models == 1:
+        return np.ones((1, 1))
+    stay = math.exp(-dt / sojourn_s)
+    out = np.full((n_models, n_models), (1.0 - stay) / (n_models - 1))
+    np.fill_diagonal(out, stay)
+    return out
+
+
+def combine(x: FloatArray, p: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Moment-matched mixture of states ``x`` (M, n) and covariances ``p`` (M, n, n) with
+    weights ``w`` (M,): the mean (n,) and covariance (n, n), symmetric."""
+    mean = w @ x
+    d = x - mean
+    cov = np.einsum("m,mij->ij", w, p) + np.einsum("m,mi,mj->ij", w, d, d)
+    return mean, 0.5 * (cov + cov.T)
+
+
+def _mix(tr: ImmTrack, dt: float, sojourn_s: float) -> tuple[FloatArray, FloatArray,
+                                                               FloatArray]:
+    """Step 1: predicted mode probabilities c (M,), mixed states (M, 4) and covariances."""
+    m = len(tr.mu)
+    pij = transition_matrix(dt, m, sojourn_s)
+    c = tr.mu @ pij
+    w = pij * tr.mu[:, None] / np.maximum(c, 1e-300)[None, :]  # w[i, j] = mu_i|j
+    x0 = np.empty_like(tr.x)
+    p0 = np.empty_like(tr.P)
+    for j in range(m):
+        x0[j], p0[j] = combine(tr.x, tr.P, w[:, j])
+    return c, x0, p0
+
+
+def _gauss_likelihood(nu: FloatArray, s: FloatArray) -> float:
+    """N(nu; 0, S) for a 2-vector innovation."""
+    det = float(s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0])
+    if not det > 0:
+        return 0.0
+    q = float(nu @ np.linalg.solve(s, nu))
+    return math.exp(-0.5 * q) / (2.0 * math.pi * math.sqrt(det))
+
+
+@dataclass
+class ImmTracker:
+    """IMM tracker behind :class:`hmpc.components.Tracker` (module docstring).
+
+    Attributes
+    ----------
+    sigmas : tuple of float, m/s^2
+        Acceleration noise of each constant-velocity model.
+    sojourn_s : float, s
+        Mean time the emitter stays in one mode.
+    init_velocity_sigma : float, m/s
+        Prior velocity standard deviation per axis of a new track (every model).
+    timeout_s : float, s
+        A track not updated for longer is not active.
+    initial_probs : tuple of float or None
+        Mode probabilities of a new track (default: equal).
+    """
+
+    sigmas: tuple[float, ...]
+    sojourn_s: float
+    init_velocity_sigma: float
+    timeout_s: float
+    initial_probs: tuple[float, ...] | None = None
+    tracks: dict[int, ImmTrack] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.sigmas or any(not (math.isfinite(s) and s >= 0) for s in self.sigmas):
+            raise ValueError(f"sigmas must be finite and >= 0 m/s^2, got {self.sigmas}")
+        if not (math.isfinite(self.sojourn_s) and self.sojourn_s > 0):
+            raise ValueError(f"sojourn_s must be > 0 s, got {self.sojourn_s}")
+        if self.initial_probs is not None and (
+                len(self.initial_probs) != len(self.sigmas)
+                or abs(sum(self.initial_probs) - 1) > 1e-9
+                or min(self.initial_probs) < 0):
+            raise ValueError("initial_probs: one probability >= 0 per model, summing to 1")
+
+    def __contains__(self, emitter: object) -> bool:
+        return emitter in self.tracks
+
+    def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
+        """Single-point initiation of every model, as :meth:`hmpc.tracking.TrackTable.initiate`."""
+        if emitter in self.tracks:
+            raise ValueError(f"emitter {emitter} already has a track")
+        m = len(self.sigmas)
+        x = np.array([z[0], 0.0, z[1], 0.0])
+        p = np.diag([0.0, self.init_velocity_sigma**2, 0.0, self.init_velocity_sigma**2])
+        p[np.ix_(_POS, _POS)] = 0.5 * (R + R.T)
+        mu = (np.full(m, 1.0 / m) if self.initial_probs is None
+              else np.array(self.initial_probs, dtype=float))
+        self.tracks[emitter] = ImmTrack(float(t), np.tile(x, (m, 1)), np.tile(p, (m, 1, 1)),
+                                        mu, float(t))
+
+    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
+        """One IMM cycle (steps 1-3 of the module docstring) with the fix ``z``, ``R``."""
+        tr = self._get(emitter)
+        dt = float(t) - tr.t
+        if dt < 0:
+            raise ValueError(f"measurement at t = {t} s is before emitter {emitter}'s track "
+                             f"time {tr.t} s")
+        c, x0, p0 = _mix(tr, dt, self.sojourn_s)
+        lik = np.empty(len(self.sigmas))
+        for j, sigma in enumerate(self.sigmas):
+            xp, pp = predict(x0[j], p0[j], dt, sigma)
+            tr.x[j], tr.P[j], nu, s = update(xp, pp, z, R)
+            lik[j] = _gauss_likelihood(nu, s)
+        w = c * lik
+        total = float(w.sum())
+        # Every likelihood underflowing (a wild fix): keep the predicted probabilities.
+        tr.mu = w / total if total > 0 and math.isfinite(total) else c
+        tr.t = tr.t_last_update = float(t)
+        tr.n_updates += 1
+
+    def predicted(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
+        """The mixture's state (4,) and covariance (4, 4) predicted to ``t`` (s); no change."""
+        tr = self._get(emitter)
+        dt = float(t) - tr.t
+        if dt < 0:
+            raise ValueError(f"cannot predict emitter {emitter}'s track back to t = {t} s")
+        c, x0, p0 = _mix(tr, dt, self.sojourn_s)
+        xs = np.empty_like(x0)
+        ps = np.empty_like(p0)
+        for j, sigma in enumerate(self.sigmas):
+            xs[j], ps[j] = predict(x0[j], p0[j], dt, sigma)
+        return combine(xs, ps, c)
+
+    def position(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
+        """Position (2,), m, and its covariance (2, 2), m^2, of the mixture at ``t`` (s)."""
+        x, p = self.predicted(emitter, t)
+        return x[_POS], p[np.ix_(_POS, _POS)]
+
+    def estimate(self, emitter: int) -> tuple[float, FloatArray, FloatArray]:
+        """Time (s), state (4,) and covariance (4, 4) of the latest posterior mixture."""
+        tr = self._get(emitter)
+        x, p = combine(tr.x, tr.P, tr.mu)
+        return tr.t, x, p
+
+    def mode_probabilities(self, emitter: int) -> FloatArray:
+        """(M,) mode probabilities after the latest fix."""
+        return self._get(emitter).mu.copy()
+
+    def active(self, t: float) -> list[int]:
+        """Sorted ids of the tracks updated within ``timeout_s`` before ``t``."""
+        return sorted(k for k, tr in self.tracks.items() if t - tr.t_last_update <= self.timeout_s)
+
+    def ids(self) -> list[int]:
+        """Sorted ids of every track."""
+        return sorted(self.tracks)
+
+    def _get(self, emitter: int) -> ImmTrack:
+        try:
+            return self.tracks[emitter]
+        except KeyError:
+            raise ValueError(f"no track for emitter {emitter}") from None
