@@ -278,7 +278,8 @@ def stonesoup_note() -> str:
     except ImportError:
         return ("Stone Soup is not installed (optional: pip install stonesoup==1.9.1); "
                 "the side-by-side rows are not measured")
-    return "Stone Soup is installed, but the side-by-side comparison is not written yet"
+    return ("Stone Soup is installed: the side-by-side rows are measured by "
+            "benchmarks/bench_stonesoup.py")
 
 
 if __name__ == "__main__":
