@@ -67,7 +67,8 @@ class ImmTrack:
 
 def transition_matrix(dt: float, n_models: int, sojourn_s: float) -> FloatArray:
     """(M, M) mode transition probabilities over ``dt`` (s): stay ``exp(-dt / sojourn_s)``,
-    else move to each other mode with equal probability."""
+    else move to each other mode with equal probability.
+    """
     if n_models == 1:
         return np.ones((1, 1))
     stay = math.exp(-dt / sojourn_s)
@@ -78,7 +79,8 @@ def transition_matrix(dt: float, n_models: int, sojourn_s: float) -> FloatArray:
 
 def combine(x: FloatArray, p: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Moment-matched mixture of states ``x`` (M, n) and covariances ``p`` (M, n, n) with
-    weights ``w`` (M,): the mean (n,) and covariance (n, n), symmetric."""
+    weights ``w`` (M,): the mean (n,) and covariance (n, n), symmetric.
+    """
     mean = w @ x
     d = x - mean
     cov = np.einsum("m,mij->ij", w, p) + np.einsum("m,mi,mj->ij", w, d, d)
