@@ -144,6 +144,7 @@ def simulate_trajectories(
     dt: float,
     rngs: Sequence[np.random.Generator],
     t0: float = 0.0,
+    nominal: Sequence[Callable[[float, float, int], FloatArray] | None] | None = None,
 ) -> EmitterTrajectories:
     """Simulate constant-velocity emitters with piecewise-constant white-noise acceleration.
 
@@ -164,6 +165,10 @@ def simulate_trajectories(
         own stream (common random numbers across configurations).
     t0 : float, s
         Start time.
+    nominal : sequence of E callables or None, optional
+        Per emitter, ``(t0, dt, n_k) -> (n_k, 2)`` planned accelerations (m/s^2) added to the
+        noise over each grid interval (:func:`hmpc.manoeuvres.nominal_accelerations`);
+        None: none.
 
     Returns
     -------
@@ -188,6 +193,9 @@ def simulate_trajectories(
     n_k = max(1, int(np.ceil(duration / dt - 1e-9)))
     times = np.asarray(t0 + dt * np.arange(n_k + 1), dtype=np.float64)
     acc = np.stack([rng.standard_normal((n_k, 2)) for rng in rngs]) * sig[:, None, None]
+    for k, planned in enumerate(nominal or ()):
+        if planned is not None:
+            acc[k] += planned(t0, dt, n_k)
     dv = acc * dt
     vel = np.concatenate([v[:, None], v[:, None] + np.cumsum(dv, axis=1)], axis=1)
     dp = vel[:, :-1] * dt + 0.5 * acc * dt**2

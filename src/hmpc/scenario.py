@@ -85,6 +85,28 @@ class Uav(_Model):
     speed: Positive = Field(30.0, description="cruise speed v_M, m/s (thesis: 30)")
 
 
+class Manoeuvre(_Model):
+    """A planned change of an emitter's nominal velocity (hmpc.manoeuvres; not in the thesis)."""
+
+    kind: Literal["turn", "velocity"] = Field(
+        description="turn: rotate the velocity at rate_deg_s; velocity: ramp to (vx, vy)")
+    start_s: NonNegative = Field(description="start time, s")
+    duration_s: Positive = Field(description="length, s")
+    rate_deg_s: float = Field(
+        0.0, description="turn: turn rate, deg/s (positive: counter-clockwise)")
+    vx: float = Field(0.0, description="velocity: target velocity x, m/s (0 and 0: stop)")
+    vy: float = Field(0.0, description="velocity: target velocity y, m/s")
+
+    @model_validator(mode="after")
+    def _finite(self) -> Manoeuvre:
+        for name in ("start_s", "duration_s", "rate_deg_s", "vx", "vy"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"{name} must be finite")
+        if self.kind == "turn" and self.rate_deg_s == 0:
+            raise ValueError("a turn needs a non-zero rate_deg_s")
+        return self
+
+
 class Emitter(_Model):
     """One scanning radar emitter (truth)."""
 
@@ -118,6 +140,24 @@ class Emitter(_Model):
         None, exclude=True,
         description="shorthand for windows = [[on_s, off_s]]: switch-off time, s (none: never)",
     )
+
+    manoeuvres: list[Manoeuvre] = Field(
+        default_factory=list,
+        description=(
+            "planned turns and velocity changes on top of the noise, sorted and not "
+            "overlapping, e.g. [{kind = 'turn', start_s = 600, duration_s = 30, rate_deg_s = 3}]"
+        ),
+    )
+
+    @field_validator("manoeuvres")
+    @classmethod
+    def _manoeuvres_ordered(cls, v: list[Manoeuvre]) -> list[Manoeuvre]:
+        for k in range(1, len(v)):
+            end = v[k - 1].start_s + v[k - 1].duration_s
+            if v[k].start_s < end:
+                raise ValueError(f"manoeuvre {k} starts at {v[k].start_s} s, before manoeuvre "
+                                 f"{k - 1} ends ({end} s): sorted, not overlapping")
+        return v
 
     @model_validator(mode="before")
     @classmethod
@@ -205,7 +245,7 @@ class Tracker(_Model):
         ),
     )
     imm_sigmas: list[NonNegative] = Field(
-        default_factory=lambda: [0.01, 0.3, 3.0],
+        default_factory=lambda: [0.01, 0.1, 1.0],
         min_length=1,
         description=(
             "imm: acceleration noise of each constant-velocity model, m/s^2 (quiet, drifting, "

@@ -8,7 +8,9 @@ measurement of a given UAV-emitter pair draws the same noise.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -99,6 +101,16 @@ class Truth:
                               self.meas_rng[uav][emitter])
 
 
+def _planned(e: Any) -> Callable[[float, float, int], FloatArray] | None:
+    """An emitter's planned accelerations (:mod:`hmpc.manoeuvres`), None without manoeuvres."""
+    if not e.manoeuvres:
+        return None
+    from hmpc.manoeuvres import nominal_accelerations
+
+    v0 = (e.vx, e.vy)
+    return lambda t0, dt, n_k: nominal_accelerations(v0, e.manoeuvres, t0, dt, n_k)
+
+
 def build_truth(scn: Scenario) -> Truth:
     """The truth of a scenario: trajectories, beam phases and noise streams from its seed."""
     em = scn.emitters
@@ -110,6 +122,7 @@ def build_truth(scn: Scenario) -> Truth:
         scn.duration_s + 10.0,
         scn.truth_accel_interval_s,
         [stream(scn.seed, STREAM_EMITTER_MOTION, k) for k in range(n_e)],
+        nominal=[_planned(e) for e in em],
     )
     phase0 = np.array(
         [stream(scn.seed, STREAM_BEAM_PHASE, k).uniform(0, 2 * np.pi) for k in range(n_e)]
