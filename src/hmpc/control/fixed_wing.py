@@ -26,6 +26,7 @@ from hmpc.control.one_step import (
     OptionSet,
     TargetPrediction,
     evaluate_options,
+    evaluate_sequential,
 )
 from hmpc.control.terminal import LoiterSet, loiter_reach
 from hmpc.dynamics import FixedWingDynamics, UavState, coordinated_turn
@@ -114,6 +115,7 @@ def decide_fixed_wing(
     params: ControllerParams,
     look: LookaheadParams,
     extrapolate: bool = True,
+    shared: bool = True,
 ) -> FixedWingDecision:
     """Algorithm 5.2 (or the chapter 4 approximation) with Algorithm 5.1's admissibility.
 
@@ -146,6 +148,10 @@ def decide_fixed_wing(
         Algorithm 5.1 settings.
     extrapolate : bool
         Algorithm 5.2 (True) or others held at their current states (False).
+    shared : bool
+        Algorithm 5.2 through :func:`evaluate_sequential` (the shared terms computed once
+        per decision; the same bits) or the reference loop of one :func:`evaluate_options`
+        per UAV.
     """
     q, v, ok = admissible_options(state, dyn, zones, params.nfz_margin, look)
     none = np.flatnonzero(~ok.any(axis=1))
@@ -161,7 +167,13 @@ def decide_fixed_wing(
     n_u = len(state.pos)
     cost = np.empty(ok.shape)
     choice = np.empty(n_u, dtype=np.int64)
-    if extrapolate:
+    if extrapolate and shared:
+        sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
+        opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
+        cost, choice = evaluate_sequential(
+            opts, sensor_pos, targets, assignment, legs, dyn.cruise_speed, sensor, params,
+            lambda i, c: _pick(c, ok[i], q[i], zones, targets))
+    elif extrapolate:
         sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
         for i in range(n_u):
             rows = np.array([i])

@@ -18,6 +18,7 @@ The myopic controller is the same with H = 0: no planner, no C_P, S = every targ
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -200,6 +201,114 @@ def evaluate_options(
     if np.any(idle):
         cost = np.where(idle[:, None], _KEEP_HEADING_WEIGHT * opts.deviation, cost)
     return np.where(admissible, cost, np.inf)
+
+
+def evaluate_sequential(
+    opts: OptionSet,
+    sensor_pos: FloatArray,
+    targets: TargetPrediction,
+    assignment: IntArray,
+    legs: FloatArray,
+    cruise_speed: FloatArray,
+    sensor: SensorModel,
+    params: ControllerParams,
+    pick: Callable[[int, FloatArray], int],
+) -> tuple[FloatArray, IntArray]:
+    """Algorithm 5.2's loop over UAVs with the shared terms computed once per decision.
+
+    The result is bit for bit that of calling :func:`evaluate_options` for ``rows = [i]``,
+    ``i = 0 .. U-1``, with ``sensor_pos[i]`` replaced by UAV i's chosen option after its
+    turn: every term that does not depend on the other UAVs' reference states (option
+    ranges, C_R, C_P, the idle rule, the option information R^-1) is evaluated for all UAVs
+    at once with the same element-wise arithmetic, and the other UAVs' information is kept
+    as the (U, J, 2, 2) table the reference builds, one row recomputed per choice.
+
+    Parameters
+    ----------
+    opts : OptionSet
+        (U, P) options of every UAV.
+    sensor_pos : (U, 2) float array, m
+        Reference states at the start of the loop (not modified).
+    targets, assignment, legs, cruise_speed, sensor, params
+        As in :func:`evaluate_options`.
+    pick : callable
+        ``pick(i, cost_i) -> option index`` of UAV i given its (P,) cost row.
+
+    Returns
+    -------
+    cost : (U, P) float array
+    choice : (U,) int array
+    """
+    q, v = opts.q, opts.v
+    n_u, n_p = q.shape[:2]
+    rows = np.arange(n_u)
+    ref = sensor_pos.copy()
+    admissible = opts.admissible.copy()
+    m = targets.pos
+    base = np.zeros((n_u, n_p))
+    in_range_now = _in_range(ref, m, sensor.detection_range)  # (U, J)
+    if len(m):
+        rng_opt = np.linalg.norm(m[None, None, :, :] - q[:, :, None, :], axis=-1)
+        if params.range_cost_k > 0:
+            base += range_cost(rng_opt.min(axis=-1), params.min_range, params.range_cost_k)
+        else:
+            admissible &= np.all(rng_opt >= params.min_range, axis=-1)
+        prior_info = np.linalg.inv(targets.pos_cov)
+        in_all = in_range_now.copy()
+        info_all = sensor.information(m[None, :, :] - ref[:, None, :])
+        info_all = np.where(in_all[..., None, None], info_all, 0.0)
+        info_opt = sensor.information(m[None, None, :, :] - q[:, :, None, :])
+        info_opt = np.where((rng_opt <= sensor.detection_range)[..., None, None], info_opt, 0.0)
+        s_mask = _target_set(rows, in_range_now, assignment, params)
+    has_leg = np.zeros(n_u, dtype=bool)
+    cp_term: FloatArray | None = None
+    if params.guided:
+        has_leg = ~np.isnan(legs[:, 0, 0])
+        if params.terminal_range > 0 and len(m):
+            d_t = np.where(
+                assignment >= 0, np.linalg.norm(m[np.maximum(assignment, 0)] - ref, axis=-1),
+                np.inf)
+            has_leg &= d_t > params.terminal_range
+        leg0 = np.where(np.isnan(legs), 0.0, legs)
+        cp = path_cost(q, v, leg0[:, None, :, :], cruise_speed[:, None], params.k_d, params.k_v)
+        cp_term = np.where(has_leg[:, None], cp, 0.0)
+    idle = ~has_leg & ~np.any(in_range_now, axis=1)
+    if params.guided:
+        idle &= assignment < 0
+    cost = np.empty((n_u, n_p))
+    choice = np.empty(n_u, dtype=np.int64)
+    for i in range(n_u):
+        c = base[i].copy()
+        if len(m):
+            others = prior_info + info_all.sum(axis=0) - info_all[i]  # (J, 2, 2)
+            lam = posterior_lambda_max(others[None] + info_opt[i])  # (P, J)
+            c += params.k_lambda * np.sum(np.where(s_mask[i][None, :], lam, 0.0), axis=-1)
+        if cp_term is not None:
+            c += cp_term[i]
+        if idle[i]:
+            c = _KEEP_HEADING_WEIGHT * opts.deviation[i]
+        cost[i] = np.where(admissible[i], c, np.inf)
+        choice[i] = pick(i, cost[i])
+        if len(m):
+            # The reference recomputes R^-1 at the chosen option: the same arithmetic on
+            # the same numbers as the option's own (range-masked) row of info_opt.
+            info_all[i] = info_opt[i, choice[i]]
+    return cost, choice
+
+
+def _target_set(rows: IntArray, in_range_own: NDArray[np.bool_], assignment: IntArray,
+                params: ControllerParams) -> NDArray[np.bool_]:
+    """The set S of C_E per evaluated UAV (N, J): the assigned target (if in range) for an
+    assigned UAV of the hierarchical controller, else every target in range.
+    """
+    s_mask = in_range_own.copy()
+    if params.guided:
+        a = assignment[rows]
+        assigned = a >= 0
+        only = np.zeros_like(s_mask)
+        only[np.nonzero(assigned)[0], a[assigned]] = True
+        s_mask = np.where(assigned[:, None], s_mask & only, s_mask)
+    return s_mask
 
 
 def range_cost(r_t: FloatArray, r_min: float, k_r: float) -> FloatArray:
