@@ -10,7 +10,7 @@ To plug in a part of one's own, replace it in the result::
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -111,7 +111,8 @@ def assemble(scn: Scenario) -> Components:
             accelerations=np.array(dm.accelerations, dtype=float),
             update_interval=dm.update_interval_s,
         )
-        controller = FixedWingController(params, build_lookahead(c, dm), dynamics, sensor, zones,
+        look = replace(build_lookahead(c, dm), table=scn.numerics.lookahead_table)
+        controller = FixedWingController(params, look, dynamics, sensor, zones,
                                          extrapolate=approx == "extrapolate")
     else:
         dynamics = IdealizedDynamics(

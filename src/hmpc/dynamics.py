@@ -152,8 +152,20 @@ def turn_coefficients(omega_t: FloatArray) -> tuple[FloatArray, FloatArray]:
     ``1 - cos x = 2 sin^2(x/2)``, so the straight-line limit needs no special case.
     """
     wt = np.asarray(omega_t, dtype=float)
-    half = np.sinc(wt / (2 * np.pi))
-    return np.asarray(np.sinc(wt / np.pi)), np.asarray(0.5 * wt * half * half)
+    half = _sinc(wt / (2 * np.pi))
+    return _sinc(wt / np.pi), np.asarray(0.5 * wt * half * half)
+
+
+_EPS = float(np.finfo(np.float64).eps)
+
+
+def _sinc(x: FloatArray) -> FloatArray:
+    """``numpy.sinc`` of a float array, its arithmetic verbatim without its overhead:
+    ``y = pi x`` (``eps`` where 0), ``sin(y) / y``.
+    """
+    y = np.pi * x
+    y = np.where(y != 0, y, _EPS)
+    return np.asarray(np.sin(y) / y)
 
 
 def coordinated_turn(
@@ -184,8 +196,12 @@ def coordinated_turn(
     a = np.asarray(accel, dtype=float)
     t = np.asarray(dt, dtype=float)
     speed = np.hypot(v[..., 0], v[..., 1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        omega = np.where(speed > 0, a / np.where(speed > 0, speed, 1.0), 0.0)
+    moving = speed > 0
+    if moving.all():
+        omega = a / speed  # what the masked form below gives when every UAV moves
+    else:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            omega = np.where(moving, a / np.where(moving, speed, 1.0), 0.0)
     wt = omega * t
     s, c = turn_coefficients(wt)
     vx, vy = v[..., 0], v[..., 1]

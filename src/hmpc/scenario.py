@@ -398,6 +398,17 @@ class Numerics(_Model):
     it changes and by how much.
     """
 
+    lookahead_table: bool = Field(
+        False,
+        description=(
+            "fixed-wing look-ahead: prove 'straight, then hardest turn' continuations from a "
+            "manoeuvre table flown once per speed and rotated/translated to each state, "
+            "tested with 1e-6 m extra clearance (the exact search decides what it does not "
+            "prove); admissibility differs from the reference only for an arc within 1e-6 m "
+            "of an inflated zone, and never admits what the reference rejects"
+        ),
+    )
+
 
 class Scenario(_Model):
     """A complete, validated scenario."""

@@ -52,12 +52,16 @@ class LookaheadParams:
         The safe terminal set (:mod:`hmpc.control.terminal`): every continuation must end
         on a clear loiter circle, which makes the look-ahead recursively feasible.  None:
         Algorithm 5.1 as written.
+    table : bool
+        ``numerics.lookahead_table``: the cheap proofs of the search from a rotated
+        manoeuvre table (:func:`hmpc.control.lookahead.can_avoid`).
     """
 
     variant: Variant
     n_steps: int
     subset: FloatArray
     terminal: LoiterSet | None = None
+    table: bool = False
 
 
 @dataclass(frozen=True)
@@ -71,12 +75,14 @@ class FixedWingDecision:
 
 
 def admissible_options(
-    state: UavState, dyn: FixedWingDynamics, zones: Zones, margin: float, look: LookaheadParams
+    state: UavState, dyn: FixedWingDynamics, zones: Zones, margin: float, look: LookaheadParams,
+    shared: bool = True,
 ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
     """Option end states (U, P, 2) after T and which pass Algorithm 5.1, all UAVs at once.
 
     UAVs farther from every zone than they can fly in N_s updates skip the search: every
-    option of theirs is admissible.
+    option of theirs is admissible.  ``shared``: :func:`can_avoid`'s prefix-tree proofs
+    (the same answer, bit for bit) or its reference level-by-level loop.
     """
     n_u, n_p = len(state.pos), len(dyn.accelerations)
     t = dyn.update_interval
@@ -98,7 +104,8 @@ def admissible_options(
     idx = np.flatnonzero(first.ravel())
     sub.ravel()[idx] = can_avoid(
         zones, q[near].reshape(-1, 2)[idx], v[near].reshape(-1, 2)[idx], look.subset,
-        look.n_steps - 1, t, margin, look.variant, look.terminal,
+        look.n_steps - 1, t, margin, look.variant, look.terminal, shared=shared,
+        table=look.table and shared,
     )
     ok[near] = sub
     return q, v, ok
@@ -150,10 +157,10 @@ def decide_fixed_wing(
         Algorithm 5.2 (True) or others held at their current states (False).
     shared : bool
         Algorithm 5.2 through :func:`evaluate_sequential` (the shared terms computed once
-        per decision; the same bits) or the reference loop of one :func:`evaluate_options`
-        per UAV.
+        per decision; the same bits) and the look-ahead's prefix-tree proofs, or the
+        reference loop of one :func:`evaluate_options` per UAV and the reference look-ahead.
     """
-    q, v, ok = admissible_options(state, dyn, zones, params.nfz_margin, look)
+    q, v, ok = admissible_options(state, dyn, zones, params.nfz_margin, look, shared)
     none = np.flatnonzero(~ok.any(axis=1))
     if len(none) and look.terminal is not None and params.nfz_margin > 0:
         # Numerical slack: the shifted plan of the last tick was admitted with the full
@@ -162,7 +169,8 @@ def decide_fixed_wing(
                        speed=state.speed[none], accel=state.turn_accel[none])
         sub_dyn = replace(dyn, cruise_speed=dyn.cruise_speed[none])
         ok = ok.copy()
-        ok[none] = admissible_options(sub, sub_dyn, zones, 0.5 * params.nfz_margin, look)[2]
+        ok[none] = admissible_options(sub, sub_dyn, zones, 0.5 * params.nfz_margin, look,
+                                      shared)[2]
     deviation = np.broadcast_to(np.abs(dyn.accelerations)[None, :], ok.shape)
     n_u = len(state.pos)
     cost = np.empty(ok.shape)

@@ -38,6 +38,7 @@ from hmpc.geometry import Zones, distance_to_zones, segments_intersect
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.intp]
 Variant = Literal["dfs", "hard-turns", "none"]
 #: Chords per update in the arc checks (1 s chords at T = 3 s).
 ARC_SUBSTEPS = 3
@@ -112,6 +113,8 @@ def can_avoid(
     margin: float,
     variant: Variant = "dfs",
     terminal: LoiterSet | None = None,
+    shared: bool = True,
+    table: bool = False,
 ) -> BoolArray:
     """Algorithm 5.1's *NoFlyZoneTest* from states already reached by a first step.
 
@@ -135,6 +138,14 @@ def can_avoid(
         The safe terminal set (:mod:`hmpc.control.terminal`): a continuation counts only if
         its last state has a loiter circle clear of every zone.  None: Algorithm 5.1 as
         written (any clear continuation of ``n_steps`` updates counts; "none" admits all).
+    shared : bool
+        Evaluate the cheap "straight, then hardest turn" proofs as one prefix tree
+        (:func:`_sequences_clear`: each shared prefix flown once, every level tested in one
+        call; the same answer, bit for bit) instead of level by level per sequence.
+    table : bool
+        ``numerics.lookahead_table``: those proofs from a manoeuvre table flown once per
+        speed in a canonical frame, rotated and translated to each state
+        (:func:`_table_sequences_clear`); the search that follows is unchanged.
 
     Returns
     -------
@@ -174,12 +185,27 @@ def can_avoid(
     # Cheap proofs first: "straight for k updates, then the hardest turn" for every k, the
     # continuations a depth-first search usually finds first.  Proving a root this way is
     # a proof of existence like any other, so the answer is unchanged.
-    for ks in ((0, n_steps), range(1, n_steps)):  # hard turn or straight first: cheapest
-        ok[todo] = _straight_then_turn(zones, pos[todo], vel[todo], subset, n_steps, dt,
-                                       margin, terminal, ks)
-        todo = todo[~ok[todo]]
+    groups = ((0, n_steps), range(1, n_steps))  # hard turn or straight first: cheapest
+    proved = None
+    if table:
+        seqs = np.concatenate([_turn_sequences(subset, n_steps, ks) for ks in groups])
+        proved = _table_sequences_clear(zones, pos[todo], vel[todo], seqs, dt, margin,
+                                        terminal)
+    elif shared:
+        seqs = np.concatenate([_turn_sequences(subset, n_steps, ks) for ks in groups])
+        proved = _sequences_clear(zones, pos[todo], vel[todo], seqs, dt, margin, terminal)
+    if proved is not None:
+        ok[todo] = proved
+        todo = todo[~proved]
         if len(todo) == 0:
             return ok
+    else:
+        for ks in groups:
+            ok[todo] = _straight_then_turn(zones, pos[todo], vel[todo], subset, n_steps, dt,
+                                           margin, terminal, ks)
+            todo = todo[~ok[todo]]
+            if len(todo) == 0:
+                return ok
     # Algorithm 5.1: level-by-level expansion of the depth-first search tree, clear nodes only.
     # A node farther from every zone than it can fly in the remaining steps (and its loiter
     # circle) proves its root, so that root's other nodes are dropped: the vectorized
@@ -220,13 +246,7 @@ def _straight_then_turn(
     Only sequences of the subset are tried (straight only if 0 is in it), so a True is a
     valid answer of Algorithm 5.1's search; a False proves nothing.
     """
-    s = np.asarray(subset, dtype=float)
-    a_max = float(np.max(np.abs(s)))
-    turns = [a for a in (a_max, -a_max) if a != 0 and np.any(s == a)]
-    if not np.any(s == 0):
-        ks = [k for k in ks if k == 0]
-    seqs = np.array([[0.0] * k + [a] * (n_steps - k) for k in ks for a in turns
-                     if k < n_steps or a == turns[0]]).reshape(-1, n_steps)
+    seqs = _turn_sequences(subset, n_steps, ks)
     if len(seqs) == 0:
         return np.zeros(len(pos), dtype=bool)
     n, c = len(pos), len(seqs)
@@ -248,3 +268,190 @@ def _straight_then_turn(
     ok = np.zeros(n, dtype=bool)
     ok[np.unique(alive // c)] = True
     return ok
+
+
+def _turn_sequences(subset: FloatArray, n_steps: int, ks: Sequence[int]) -> FloatArray:
+    """The (C, n_steps) sequences "0 for k updates, then +-a_max" of the subset, m/s^2."""
+    s = np.asarray(subset, dtype=float)
+    a_max = float(np.max(np.abs(s)))
+    turns = [a for a in (a_max, -a_max) if a != 0 and np.any(s == a)]
+    if not np.any(s == 0):
+        ks = [k for k in ks if k == 0]
+    return np.array([[0.0] * k + [a] * (n_steps - k) for k in ks for a in turns
+                     if k < n_steps or a == turns[0]]).reshape(-1, n_steps)
+
+
+def _prefix_tree(seqs: FloatArray) -> list[tuple[IntArray, IntArray, FloatArray]]:
+    """Per level l: (node of each sequence (C,), parent node of each node, node controls).
+
+    Sequences sharing their first l + 1 controls share the level-l node.  Cached by value.
+    """
+    key = (seqs.shape, seqs.tobytes())
+    tree = _PREFIX_TREES.get(key)
+    if tree is None:
+        tree = _PREFIX_TREES[key] = _build_prefix_tree(seqs)
+    return tree
+
+
+_PREFIX_TREES: dict[tuple[tuple[int, ...], bytes], list[tuple[IntArray, IntArray, FloatArray]]]
+_PREFIX_TREES = {}
+
+
+def _build_prefix_tree(seqs: FloatArray) -> list[tuple[IntArray, IntArray, FloatArray]]:
+    out = []
+    prev: dict[tuple[float, ...], int] = {}
+    for level in range(seqs.shape[1]):
+        nodes: dict[tuple[float, ...], int] = {}
+        of_seq = []
+        for row in seqs:
+            key = tuple(float(x) for x in row[: level + 1])
+            of_seq.append(nodes.setdefault(key, len(nodes)))
+        keys = list(nodes)
+        parent = [prev[k[:-1]] if level else 0 for k in keys]
+        out.append((np.array(of_seq, dtype=np.intp), np.array(parent, dtype=np.intp),
+                    np.array([k[-1] for k in keys])))
+        prev = nodes
+    return out
+
+
+def _sequences_clear(
+    zones: Zones, pos: FloatArray, vel: FloatArray, seqs: FloatArray, dt: float,
+    margin: float, terminal: LoiterSet | None, substeps: int = ARC_SUBSTEPS,
+) -> BoolArray | None:
+    """Whether some sequence of ``seqs`` (C, L) is clear from each state (N, 2) (and ends
+    on a clear loiter circle): :func:`_straight_then_turn` over all its groups at once.
+
+    Every (state, sequence prefix) arc is flown once, with the arithmetic of
+    :func:`arc_clear`, and all arcs are tested in one :func:`segments_intersect` call.  The
+    reference tests each level with ``arc_margin`` of the rows still alive; that is the
+    plain ``margin`` for every batch when ``margin`` exceeds the largest sagitta of any
+    arc here, the only case handled.  Otherwise None (the caller falls back).
+    """
+    n = len(pos)
+    if len(seqs) == 0:
+        return np.zeros(n, dtype=bool)
+    tree = _prefix_tree(seqs)
+    times = dt * np.arange(1, substeps + 1) / substeps
+    p, v = pos[:, None, :], vel[:, None, :]
+    starts, ends, speeds, states = [], [], [], []
+    for _, parent, acc in tree:
+        p0, v0 = p[:, parent], v[:, parent]  # (N, u, 2)
+        pts, vels = coordinated_turn(p0[..., None, :], v0[..., None, :],
+                                     np.broadcast_to(acc[:, None], p0.shape[:-1] + (1,)),
+                                     times)  # (N, u, S, 2)
+        starts.append(np.concatenate([p0[..., None, :], pts[..., :-1, :]], axis=-2))
+        ends.append(pts)
+        speeds.append(np.hypot(v0[..., 0], v0[..., 1]).ravel())
+        p, v = pts[..., -1, :], vels[..., -1, :]
+        states.append((p, v))
+    a_max = float(np.max(np.abs(seqs)))
+    if a_max > 0:
+        sp = np.concatenate(speeds)
+        v_min = float(np.min(sp))
+        if v_min <= 0:
+            return None
+        sag = float(np.max(chord_sagitta(v_min**2 / a_max, np.max(sp), dt / substeps)))
+        if not margin > sag * (1.0 + 1e-6):
+            return None
+    sizes = [e.shape[1] for e in ends]
+    a_all = np.concatenate(starts, axis=1)
+    b_all = np.concatenate(ends, axis=1)
+    hit = np.any(segments_intersect(zones, a_all, b_all, margin), axis=-1)  # (N, nodes)
+    clear = np.ones((n, len(seqs)), dtype=bool)
+    off = 0
+    for (of_seq, _, _), size in zip(tree, sizes, strict=True):
+        clear &= ~hit[:, off + of_seq]
+        off += size
+    if terminal is not None:
+        rows, cols = np.nonzero(clear)
+        if len(rows):
+            p_end, v_end = states[-1]
+            node = tree[-1][0][cols]
+            clear[rows, cols] = loiter_clear(zones, p_end[rows, node], v_end[rows, node],
+                                             terminal, margin)
+    return np.asarray(clear.any(axis=1))
+
+
+#: Extra clearance (m) of the table proofs: far above the ~1e-11 m by which a rotated
+#: table point and the reference's chained arcs differ, far below any margin.
+TABLE_TOLERANCE_M = 1e-6
+_Table = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
+_TABLES: dict[tuple[float, float, int, tuple[int, ...], bytes], _Table] = {}
+
+
+def _manoeuvre_table(speed: float, seqs: FloatArray, dt: float, substeps: int) -> _Table:
+    """The prefix tree of ``seqs`` flown from the origin at velocity ``(speed, 0)``.
+
+    Returns chord starts and ends (nodes, S, 2) of every level's nodes (concatenated),
+    and the end position and velocity (C, 2) of every sequence, m and m/s.  Cached.
+    """
+    key = (speed, dt, substeps, seqs.shape, seqs.tobytes())
+    out = _TABLES.get(key)
+    if out is None:
+        tree = _prefix_tree(seqs)
+        times = dt * np.arange(1, substeps + 1) / substeps
+        p, v = np.zeros((1, 2)), np.array([[speed, 0.0]])
+        starts, ends = [], []
+        for _, parent, acc in tree:
+            p0, v0 = p[parent], v[parent]
+            pts, vels = coordinated_turn(p0[:, None, :], v0[:, None, :], acc[:, None], times)
+            starts.append(np.concatenate([p0[:, None, :], pts[:, :-1, :]], axis=1))
+            ends.append(pts)
+            p, v = pts[:, -1, :], vels[:, -1, :]
+        last = tree[-1][0]
+        out = (np.concatenate(starts), np.concatenate(ends), p[last], v[last])
+        _TABLES[key] = out
+    return out
+
+
+def _table_sequences_clear(
+    zones: Zones, pos: FloatArray, vel: FloatArray, seqs: FloatArray, dt: float,
+    margin: float, terminal: LoiterSet | None, substeps: int = ARC_SUBSTEPS,
+) -> BoolArray:
+    """:func:`_sequences_clear` from a rotated and translated :func:`_manoeuvre_table`.
+
+    The table is flown at each state's speed (rounded to 1e-9 m/s; one table per distinct
+    speed), so its points differ from the reference's chained arcs by rounding only
+    (~1e-11 m over N_s updates).  The chords are tested with :func:`arc_margin` of these
+    states (the margin, or the sagitta where larger) plus :data:`TABLE_TOLERANCE_M`, so a
+    sequence proved here is clear in the reference's arithmetic too; a root not proved
+    here goes on to the exact search.  The answer of
+    :func:`can_avoid` is therefore the reference's unless an arc passes within
+    :data:`TABLE_TOLERANCE_M` of the inflated zone.
+    """
+    n = len(pos)
+    out = np.zeros(n, dtype=bool)
+    if len(seqs) == 0 or n == 0:
+        return out
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    key = np.round(speed, 9)
+    for sp in np.unique(key):
+        rows = np.flatnonzero(key == sp)
+        if sp <= 0:
+            continue
+        m = arc_margin(vel[rows], seqs, dt / substeps, margin) + TABLE_TOLERANCE_M
+        a_tab, b_tab, p_end, v_end = _manoeuvre_table(float(sp), seqs, dt, substeps)
+        c = (vel[rows, 0] / speed[rows])[:, None, None]
+        s = (vel[rows, 1] / speed[rows])[:, None, None]
+        px, py = pos[rows, 0, None, None], pos[rows, 1, None, None]
+
+        placed = [np.stack([px + c * t[..., 0] - s * t[..., 1],
+                            py + s * t[..., 0] + c * t[..., 1]], axis=-1)
+                  for t in (a_tab, b_tab)]
+        hit = np.any(segments_intersect(zones, placed[0], placed[1], m), axis=-1)
+        clear = np.ones((len(rows), len(seqs)), dtype=bool)
+        off = 0
+        for of_seq, parent, _ in _prefix_tree(seqs):
+            clear &= ~hit[:, off + of_seq]
+            off += len(parent)
+        if terminal is not None:
+            r, k = np.nonzero(clear)
+            if len(r):
+                cr, sr = c[r, 0, 0], s[r, 0, 0]
+                pe = np.stack([pos[rows[r], 0] + cr * p_end[k, 0] - sr * p_end[k, 1],
+                               pos[rows[r], 1] + sr * p_end[k, 0] + cr * p_end[k, 1]], -1)
+                ve = np.stack([cr * v_end[k, 0] - sr * v_end[k, 1],
+                               sr * v_end[k, 0] + cr * v_end[k, 1]], -1)
+                clear[r, k] = loiter_clear(zones, pe, ve, terminal, m)
+        out[rows] = clear.any(axis=1)
+    return out
