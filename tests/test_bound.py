@@ -76,6 +76,7 @@ def test_position_nees_is_the_2dof_statistic() -> None:
     assert lo == pytest.approx(0.050636, abs=1e-6) and hi == pytest.approx(7.377759, abs=1e-6)
 
 
+@pytest.mark.slow
 def test_a_matched_kalman_filter_sits_on_the_bound() -> None:
     """thesis-4.6.1 with the tracker's process noise matched to the truth's (0.01 m/s^2): the
     filter's own covariance is the bound up to R at the predicted (not true) geometry and the
@@ -112,3 +113,31 @@ def test_run_directory_carries_bound_and_nees(tmp_path) -> None:
          if u == u0 and t <= t0][-1]
     speed = 30.0 * (t0 - uavs["t"][k]) + 1e-6
     assert np.hypot(det["uav_x"][0] - uavs["x"][k], det["uav_y"][0] - uavs["y"][k]) <= speed
+
+
+def test_track_start_at_the_upper_range_is_not_overconfident() -> None:
+    """The fix's R at the measured range is overconfident when the range came out short
+    (NEES mean ~3 instead of 2, a heavy tail); tracker.init_range_sigmas = 2 (R at the
+    two-sigma upper range) makes the first fix's NEES at most chi2_2's in the mean and at
+    its 95th percentile.  Monte Carlo over 20,000 fixes from 30 km, 5 deg, 20 % range,
+    drawn as hmpc.sensing.measure draws them (noise from R at the true geometry)."""
+    from hmpc.assembly import build_tracker
+
+    sensor = SensorModel(40e3, np.deg2rad(5.0), 0.2)
+    rng = np.random.default_rng(11)
+    delta = np.array([0.0, 30e3])
+    w = rng.standard_normal((20000, 2)) @ np.linalg.cholesky(sensor.covariance(delta)).T
+    r_measured = sensor.covariance(delta + w)  # what the tracker is given
+    stats = {}
+    for k in (0.0, 2.0):
+        scn = hmpc.load_scenario("thesis-4.6.1").with_overrides(
+            **{"tracker.init_range_sigmas": k})
+        trk = build_tracker(scn)
+        trk.initiate(1, 0.0, delta + w[0], r_measured[0])
+        _, x, p = trk.estimate(1)
+        scale = p[0, 0] / r_measured[0][0, 0]  # the tracker's R of a new track / the fix's
+        assert np.allclose(p[np.ix_([0, 2], [0, 2])], scale * r_measured[0])
+        vals = nees(w, np.zeros_like(w), scale * r_measured)
+        stats[k] = (float(np.mean(vals)), float(np.percentile(vals, 95)))
+    assert stats[0.0][0] > 2.6, stats  # overconfident
+    assert stats[2.0][0] < 2.0 and stats[2.0][1] < 5.99, stats  # chi2_2: mean 2, p95 5.99

@@ -148,9 +148,13 @@ def assemble(scn: Scenario) -> Components:
 def build_tracker(scn: Scenario) -> Tracker:
     """The ``[tracker]`` table's tracker: ``kalman`` (section 4.3) or ``imm``."""
     t = scn.tracker
+    # R of an ES fix scales with range squared (both its range and cross-range terms), so
+    # R at the upper range r / (1 - k f) is R at r times this.
+    scale = 1.0 / (1.0 - t.init_range_sigmas * scn.sensor.range_sigma_frac) ** 2
     if t.model == "imm":
         from hmpc.imm import ImmTracker
 
         return ImmTracker(tuple(t.imm_sigmas), t.imm_sojourn_s, t.init_velocity_sigma,
-                          t.track_timeout_s)
-    return KalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s)
+                          t.track_timeout_s, init_r_scale=scale)
+    return KalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                         init_r_scale=scale)

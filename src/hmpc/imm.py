@@ -126,6 +126,8 @@ class ImmTracker:
         A track not updated for longer is not active.
     initial_probs : tuple of float or None
         Mode probabilities of a new track (default: equal).
+    init_r_scale : float
+        The initiating fix's R is multiplied by this (``tracker.init_range_sigmas``).
     """
 
     sigmas: tuple[float, ...]
@@ -133,6 +135,7 @@ class ImmTracker:
     init_velocity_sigma: float
     timeout_s: float
     initial_probs: tuple[float, ...] | None = None
+    init_r_scale: float = 1.0
     tracks: dict[int, ImmTrack] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -156,7 +159,8 @@ class ImmTracker:
         m = len(self.sigmas)
         x = np.array([z[0], 0.0, z[1], 0.0])
         p = np.diag([0.0, self.init_velocity_sigma**2, 0.0, self.init_velocity_sigma**2])
-        p[np.ix_(_POS, _POS)] = 0.5 * (R + R.T)
+        r = R * self.init_r_scale
+        p[np.ix_(_POS, _POS)] = 0.5 * (r + r.T)
         mu = (np.full(m, 1.0 / m) if self.initial_probs is None
               else np.array(self.initial_probs, dtype=float))
         self.tracks[emitter] = ImmTrack(float(t), np.tile(x, (m, 1)), np.tile(p, (m, 1, 1)),

@@ -252,6 +252,15 @@ class Tracker(_Model):
             "manoeuvring; the built-in emitters' truth is 0.01)"
         ),
     )
+    init_range_sigmas: NonNegative = Field(
+        0.0,
+        description=(
+            "a new track's fix covariance is R at the measured range divided by "
+            "(1 - k sensor.range_sigma_frac), k this value: 0 = at the measured range (thesis; "
+            "overconfident when the range came out short, mean NEES ~3-4 at the first fix), "
+            "2 = at the two-sigma upper range (conservative in ~98 % of starts)"
+        ),
+    )
     imm_sojourn_s: Positive = Field(
         1800.0, description="imm: mean time an emitter stays in one mode, s")
 
@@ -525,6 +534,15 @@ class Scenario(_Model):
             data["emitters"] = [{k: v for k, v in e.items() if k != "beamwidth_deg"}
                                 if isinstance(e, dict) else e for e in ems]
         return data
+
+    @model_validator(mode="after")
+    def _init_range(self) -> Scenario:
+        k, f = self.tracker.init_range_sigmas, self.sensor.range_sigma_frac
+        if k * f >= 1:
+            raise ValueError(
+                f"tracker.init_range_sigmas: {k} x sensor.range_sigma_frac ({f}) must be below "
+                "1 (the upper range r / (1 - k f) must be finite)")
+        return self
 
     @model_validator(mode="after")
     def _lookahead_consistent(self) -> Scenario:

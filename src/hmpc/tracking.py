@@ -378,11 +378,15 @@ class KalmanTracker:
         Prior velocity standard deviation per axis of a new track (:meth:`TrackTable.initiate`).
     timeout_s : float, s
         A track not updated for longer is not active.
+    init_r_scale : float
+        The initiating fix's R is multiplied by this (``tracker.init_range_sigmas``; 1: as
+        given, the thesis's).
     """
 
     sigma_a: float
     init_velocity_sigma: float
     timeout_s: float
+    init_r_scale: float = 1.0
     table: TrackTable = field(init=False)
 
     def __post_init__(self) -> None:
@@ -393,6 +397,8 @@ class KalmanTracker:
 
     def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
         """Single-point initiation (:meth:`TrackTable.initiate`)."""
+        if self.init_r_scale != 1.0:
+            R = R * self.init_r_scale
         self.table.initiate(emitter, t, z, R, self.init_velocity_sigma)
 
     def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
