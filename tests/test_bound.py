@@ -16,6 +16,10 @@ def _info(sensor: SensorModel, emitter: np.ndarray, uavs: np.ndarray) -> np.ndar
     return sensor.information(emitter[None, :] - uavs)
 
 
+def _cov(sensor: SensorModel, emitter: np.ndarray, uavs: np.ndarray) -> np.ndarray:
+    return sensor.covariance(emitter[None, :] - uavs)
+
+
 def test_bound_equals_batch_fisher_information_on_a_static_emitter() -> None:
     """No process noise: the recursion is the batch Fisher information of the initial state
     ``x0`` (prior: velocity N(0, s^2 I)), ``J = J0 + sum A_j^T H^T R_j^-1 H A_j`` with
@@ -29,7 +33,7 @@ def test_bound_equals_batch_fisher_information_on_a_static_emitter() -> None:
     info = _info(sensor, emitter, uavs)
     sigma_v = 5.0
     samples = np.array([t[0], t[10], 333.0, 700.0])
-    got = pcrlb(t, info, samples, q=0.0, velocity_sigma=sigma_v)
+    got = pcrlb(t, _cov(sensor, emitter, uavs), samples, q=0.0, velocity_sigma=sigma_v)
     h = np.zeros((2, 4))
     h[0, 0] = h[1, 2] = 1.0
     j = np.diag([0.0, sigma_v**-2, 0.0, sigma_v**-2])
@@ -48,7 +52,8 @@ def test_bound_equals_batch_fisher_information_on_a_static_emitter() -> None:
         assert np.allclose(g, g.T) and np.all(np.linalg.eigvalsh(g) > 0)
     # More detections never loosen the bound: dropping some leaves it larger (Loewner order).
     keep = np.arange(len(t)) % 3 != 1
-    fewer = pcrlb(t[keep], info[keep], samples, q=0.0, velocity_sigma=sigma_v)
+    fewer = pcrlb(t[keep], _cov(sensor, emitter, uavs)[keep], samples, q=0.0,
+                  velocity_sigma=sigma_v)
     for a, b in zip(fewer, got, strict=True):
         assert np.linalg.eigvalsh(a - b).min() >= -1e-9 * np.abs(b).max()
 

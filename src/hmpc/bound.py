@@ -8,7 +8,7 @@ this run's detections:
 - prior at the first detection: velocity ``N(0, velocity_sigma^2 I)`` per axis (the
   tracker's own initiation prior, ``tracker.init_velocity_sigma``), nothing on position;
 - measurement information ``J_z = H^T R^-1 H`` of one bearing-and-range detection, with
-  ``R`` evaluated at the true emitter-UAV geometry (:meth:`hmpc.sensing.SensorModel.information`);
+  ``R`` evaluated at the true emitter-UAV geometry (:meth:`hmpc.sensing.SensorModel.covariance`);
 - prediction ``P <- F P F^T + Q`` between detections, with ``Q`` the continuous
   white-noise-acceleration covariance of spectral density ``q = sigma^2 Delta`` (the
   truth's acceleration ``sigma`` held over intervals ``Delta``, ``truth_accel_interval_s``,
@@ -65,16 +65,20 @@ def transition(dt: ArrayLike) -> FloatArray:
     return f
 
 
-def pcrlb(det_t: FloatArray, det_info: FloatArray, sample_t: FloatArray, q: float,
+def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float,
           velocity_sigma: float) -> FloatArray:
     """Bound on the full state covariance at ``sample_t``, from detections of one emitter.
+
+    The information recursion ``J <- (F J^-1 F^T + Q)^-1 + H^T R^-1 H`` run in covariance
+    form (a Kalman filter's covariance on the true geometry, which needs only 2 x 2
+    inverses); the first detection gives ``P = diag(R, velocity_sigma^2 I)``.
 
     Parameters
     ----------
     det_t : (D,) float array, s
         Detection times, non-decreasing.
-    det_info : (D, 2, 2) float array, 1/m^2
-        Position information ``H^T R^-1 H`` of each detection at the true geometry.
+    det_cov : (D, 2, 2) float array, m^2
+        Position covariance R of each detection at the true geometry.
     sample_t : (S,) float array, s
         Times at which the bound is wanted; a sample at a detection's time includes it.
     q : float, m^2/s^3
@@ -93,23 +97,22 @@ def pcrlb(det_t: FloatArray, det_info: FloatArray, sample_t: FloatArray, q: floa
     if len(det_t) == 0:
         return out
     post = np.empty((len(det_t), 4, 4))
-    info: FloatArray = np.zeros((4, 4))
-    info[1, 1] = info[3, 3] = 1.0 / velocity_sigma**2
-    p: FloatArray = np.zeros((4, 4))
-    t_prev = det_t[0]
-    for j, t in enumerate(det_t):
-        if j > 0:
-            dt = t - t_prev
-            if dt > 0:
-                f = transition(dt)
-                p = np.asarray(f @ p @ f.T) + white_noise_covariance(dt, q)
-            info = np.asarray(np.linalg.inv(p), dtype=float)
-        info = info.copy()
-        info[np.ix_(_POS, _POS)] += det_info[j]
-        p = np.asarray(np.linalg.inv(info), dtype=float)
+    p = np.diag([0.0, velocity_sigma**2, 0.0, velocity_sigma**2])
+    p[np.ix_(_POS, _POS)] = det_cov[0]
+    post[0] = p
+    gaps = np.diff(det_t)
+    fs = transition(gaps)
+    qs = white_noise_covariance(gaps, q)
+    for j in range(1, len(det_t)):
+        if gaps[j - 1] > 0:
+            p = fs[j - 1] @ p @ fs[j - 1].T + qs[j - 1]
+        ph = p[:, _POS]  # P H^T
+        s = ph[_POS] + det_cov[j]
+        det = s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0]
+        s_inv = np.array([[s[1, 1], -s[0, 1]], [-s[1, 0], s[0, 0]]]) / det
+        p = p - ph @ s_inv @ ph.T
         p = 0.5 * (p + p.T)
         post[j] = p
-        t_prev = t
     idx = np.searchsorted(det_t, sample_t, side="right") - 1
     ok = idx >= 0
     dt = sample_t[ok] - det_t[idx[ok]]
@@ -151,12 +154,12 @@ class TrackQuality:
 
 def track_quality(tracks: dict[str, FloatArray], detections: dict[str, FloatArray],
                   truth_at: Callable[[FloatArray], FloatArray],
-                  information: Callable[[FloatArray], FloatArray], emitter: int, q: float,
+                  covariance: Callable[[FloatArray], FloatArray], emitter: int, q: float,
                   velocity_sigma: float) -> TrackQuality:
     """Bound and NEES of emitter ``emitter``'s rows of a recording's tracks table.
 
     ``truth_at(t)``: (N, 2) true emitter position at times ``t`` (s), m.
-    ``information(delta)``: (N, 2, 2) ``R^-1`` (1/m^2) at emitter-minus-UAV offsets (m).
+    ``covariance(delta)``: (N, 2, 2) R (m^2) at emitter-minus-UAV offsets (m).
     The detections table must carry the true UAV positions (``uav_x``, ``uav_y``).
     """
     rows = np.flatnonzero(tracks["emitter"] == emitter)
@@ -166,8 +169,8 @@ def track_quality(tracks: dict[str, FloatArray], detections: dict[str, FloatArra
     order = np.argsort(dt_, kind="stable")
     dt_ = dt_[order]
     uav = np.stack([detections["uav_x"][sel][order], detections["uav_y"][sel][order]], -1)
-    info = information(truth_at(dt_) - uav) if len(dt_) else np.zeros((0, 2, 2))
-    bound = pcrlb(dt_, info, t, q, velocity_sigma)
+    cov = covariance(truth_at(dt_) - uav) if len(dt_) else np.zeros((0, 2, 2))
+    bound = pcrlb(dt_, cov, t, q, velocity_sigma)
     pcrlb_m = np.sqrt(bound[:, 0, 0] + bound[:, 2, 2])
     truth = truth_at(t)
     est = np.stack([tracks["x"][rows], tracks["y"][rows]], -1)

@@ -114,7 +114,7 @@ class RunResult:
 
                 out[e.id] = track_quality(
                     self.recording.tracks, self.recording.detections, truth_at,
-                    sensor.information, e.id, q=e.accel_sigma**2 * scn.truth_accel_interval_s,
+                    sensor.covariance, e.id, q=e.accel_sigma**2 * scn.truth_accel_interval_s,
                     velocity_sigma=scn.tracker.init_velocity_sigma)
             object.__setattr__(self, "_quality", out)
             return out
