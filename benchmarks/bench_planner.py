@@ -13,6 +13,9 @@ closed-loop thesis-4.6.2 with the heuristic and the rollout planner.
   the integer program always.
 - thesis-4.6.2 closed loop with the heuristic and the rollout planner (and the exact one):
   the summaries.
+- Large teams (``--large``, issue 13): N_U UAVs and N_T emitters at random (seeded) around
+  thesis-5.5's four zones (:func:`large_instance`): one planner step (CPU time) with the
+  rollout and the exact planner, and the integer-program assignment of its lengths.
 
 Run: ``.venv/bin/python benchmarks/bench_planner.py [--repeats N] [--json PATH]`` (default
 record ``benchmarks/results-planner.json``).  Times are the best of N (wall clock).
@@ -125,6 +128,56 @@ def bench_assignment(instances: int) -> dict[str, Any]:
     return out
 
 
+def large_instance(n_u: int, n_t: int, seed: int = 13
+                   ) -> tuple[np.ndarray, np.ndarray, Any]:
+    """UAVs (n_u, 2) south of thesis-5.5's zones and emitters (n_t, 2) north of them (m,
+    uniform, outside every zone), and the zones: a scenario for N_U x N_T planner steps.
+    """
+    from hmpc.geometry import contains
+
+    zones = load_scenario("thesis-5.5").zones()
+    rng = np.random.default_rng(seed)
+
+    def place(n: int, lo: tuple[float, float], hi: tuple[float, float]) -> np.ndarray:
+        out = np.zeros((0, 2))
+        while len(out) < n:
+            p = rng.uniform(lo, hi, (n, 2))
+            out = np.vstack([out, p[~np.asarray(contains(zones, p, 0.0), dtype=bool)]])
+        return out[:n]
+
+    return place(n_u, (2e3, 0.0), (48e3, 9e3)), place(n_t, (2e3, 22e3), (48e3, 38e3)), zones
+
+
+def bench_large(sizes: list[tuple[int, int]], planners: tuple[str, ...]) -> dict[str, Any]:
+    """CPU seconds (``time.process_time``) of one planner step per planner and of the
+    integer-program assignment (of the exact planner's lengths), per size.
+    """
+    from hmpc.planning.assignment import assign_teams_milp
+
+    out: dict[str, Any] = {}
+    base = load_scenario("thesis-5.5")
+    for n_u, n_t in sizes:
+        uavs, targets, zones = large_instance(n_u, n_t)
+        rec: dict[str, Any] = {}
+        lengths = None
+        for name in planners:
+            cfg = base.with_overrides(**{"planner.name": name,
+                                         "planner.assignment": "milp"}).planner
+            step = build_planner(cfg)
+            t0 = time.process_time()
+            plan = step(0.0, uavs, targets, zones)
+            rec[f"{name}_step_cpu_s"] = time.process_time() - t0
+            rec[f"{name}_cost_m"] = plan.cost
+            lengths = plan.lengths if name == "exact" or lengths is None else lengths
+        if lengths is not None:
+            t0 = time.process_time()
+            a = assign_teams_milp(lengths, 2, time_limit_s=300.0)
+            rec["milp_cpu_s"] = time.process_time() - t0
+            rec["milp_cost_m"] = a.cost
+        out[f"{n_u}/{n_t}"] = rec
+    return out
+
+
 def bench_closed_loop() -> dict[str, Any]:
     from hmpc.simulation import simulate
 
@@ -141,7 +194,15 @@ def main() -> None:
     ap.add_argument("--instances", type=int, default=3, help="assignment instances per size")
     ap.add_argument("--json", type=Path, default=Path(__file__).with_name("results-planner.json"))
     ap.add_argument("--no-closed-loop", action="store_true")
+    ap.add_argument("--large", default="", help="only the large-team steps, sizes as "
+                    "NU/NT[,NU/NT...] (e.g. 64/32)")
+    ap.add_argument("--planners", default="exact,rollout", help="with --large")
     args = ap.parse_args()
+    if args.large:
+        sizes = [tuple(int(v) for v in x.split("/")) for x in args.large.split(",")]
+        large = bench_large([(a, b) for a, b in sizes], tuple(args.planners.split(",")))
+        print(json.dumps(large, indent=1))
+        return
     rec: dict[str, Any] = {"machine": platform.platform(), "python": platform.python_version(),
                            "best_of": args.repeats}
     rec["thesis_4_4_4"] = bench_4_4_4(args.repeats)

@@ -1,0 +1,67 @@
+"""The fast closed-form base policy (:func:`hmpc.planning.circle_walk.circle_walk`) gives
+the reference's leaves bit for bit (:mod:`hmpc.planning.circle_walk_reference`): on the
+calls a thesis planner step makes and on random circle fields, with and without branch
+labels and the variable last step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import hmpc.planning.rollout_step as rollout_step
+from hmpc.planning.circle_walk import Leaves, circle_walk
+from hmpc.planning.circle_walk_reference import circle_walk_reference
+from hmpc.planning.params import PathParams
+from hmpc.planning.planner import build_planner
+from hmpc.scenario import load_scenario
+
+
+def _same(a: Leaves, b: Leaves) -> None:
+    for name in ("pair", "length", "lab_n", "lab_bits"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.dtype == y.dtype and x.shape == y.shape, name
+        assert x.tobytes() == y.tobytes(), name
+
+
+@pytest.mark.parametrize("scenario", ["thesis-4.4.4", "thesis-5.5"])
+@pytest.mark.parametrize("variant", ["best", "all"])
+def test_planner_calls_match_reference(monkeypatch, scenario, variant):
+    calls = []
+
+    def record(*args):
+        calls.append(args)
+        return circle_walk(*args)
+
+    monkeypatch.setattr(rollout_step, "circle_walk", record)
+    scn = load_scenario(scenario)
+    cfg = scn.with_overrides(**{"planner.name": "rollout",
+                                "planner.rollout_variant": variant}).planner
+    uavs = np.array([[u.x, u.y] for u in scn.uavs])
+    targets = np.array([[e.x, e.y] for e in scn.emitters])
+    build_planner(cfg)(0.0, uavs, targets, scn.zones())
+    assert calls
+    for args in calls[:: max(1, len(calls) // 12)]:
+        _same(circle_walk(*args), circle_walk_reference(*args))
+
+
+@pytest.mark.parametrize("variable_last_step", [False, True])
+def test_random_fields_match_reference(variable_last_step):
+    rng = np.random.default_rng(5)
+    params = PathParams(variable_last_step=variable_last_step)
+    for trial in range(10):
+        n = int(rng.integers(0, 8))
+        c = np.column_stack([rng.uniform(0, 4e4, n), rng.uniform(5e3, 35e3, n),
+                             rng.uniform(1e3, 6e3, n)])
+        s = np.column_stack([rng.uniform(0, 4e4, 40), rng.uniform(-5e3, 3e3, 40)])
+        t = np.column_stack([rng.uniform(0, 4e4, 40), rng.uniform(38e3, 45e3, 40)])
+        limit = (4 * np.hypot(*(t - s).T) / 2000).astype(np.int64) + 50
+        p = params if trial % 3 else replace(params, max_branches=6, heading_step_deg=7.0)
+        _same(circle_walk(s, t, c, p, limit), circle_walk_reference(s, t, c, p, limit))
+        want_n = rng.integers(-1, 4, len(s))
+        want_bits = rng.integers(0, 8, len(s))
+        _same(circle_walk(s, t, c, p, limit, want_n, want_bits),
+              circle_walk_reference(s, t, c, p, limit, want_n, want_bits))
+
