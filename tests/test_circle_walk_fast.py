@@ -26,8 +26,12 @@ def _same(a: Leaves, b: Leaves) -> None:
         assert x.tobytes() == y.tobytes(), name
 
 
-@pytest.mark.parametrize("scenario", ["thesis-4.4.4", "thesis-5.5"])
-@pytest.mark.parametrize("variant", ["best", "all"])
+@pytest.mark.parametrize(("scenario", "variant"), [
+    ("thesis-4.4.4", "best"),
+    ("thesis-5.5", "best"),
+    pytest.param("thesis-4.4.4", "all", marks=pytest.mark.slow),
+    pytest.param("thesis-5.5", "all", marks=pytest.mark.slow),
+])
 def test_planner_calls_match_reference(monkeypatch, scenario, variant):
     calls = []
 

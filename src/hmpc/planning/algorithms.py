@@ -193,16 +193,17 @@ class ExactShortestPath:
     def matrix(
         self, starts: FloatArray, targets: FloatArray, zones: Zones
     ) -> tuple[list[list[FloatArray | None]], FloatArray]:
-        """One Dijkstra per target, then every UAV's path to it."""
+        """One Dijkstra per target, then every UAV's path to it (:meth:`ExactField.paths`:
+        the same paths as one :meth:`ExactField.path` call per pair, bit for bit).
+        """
         u = np.asarray(starts, dtype=float).reshape(-1, 2)
         t = np.asarray(targets, dtype=float).reshape(-1, 2)
         graph = zone_graph(zones, self.margin)
         paths: list[list[FloatArray | None]] = [[None] * len(t) for _ in range(len(u))]
         lengths = np.full((len(u), len(t)), np.inf)
         for k, tk in enumerate(t):
-            field = ExactField(graph, tk)
-            for i, ui in enumerate(u):
-                paths[i][k], lengths[i, k] = field.path(ui)
+            for i, (path, length) in enumerate(ExactField(graph, tk).paths(u)):
+                paths[i][k], lengths[i, k] = path, length
         return paths, lengths
 
 

@@ -268,6 +268,64 @@ class ExactField:
             path = np.vstack([path, path])
         return path, escape + float(d[0])
 
+    def paths(self, starts: ArrayLike) -> list[tuple[FloatArray | None, float]]:
+        """:meth:`path` from each of ``starts`` (P, 2), m, bit for bit, with the first hops
+        of all free starts found in one :meth:`_first_hops` call and the path from each
+        graph node to the goal built once (issue 13: one call per UAV-target pair cost
+        most of a large planner step).
+        """
+        s_all = np.asarray(starts, dtype=float).reshape(-1, 2)
+        obs = self.graph.obstacles
+        out: list[tuple[FloatArray | None, float]] = [(None, math.inf)] * len(s_all)
+        if not len(s_all):
+            return out
+        free = ~np.asarray(obs.inside(s_all), dtype=bool)
+        s_free: list[FloatArray | None] = [
+            s_all[i] if free[i] else nearest_admissible_point(obs, s_all[i])
+            for i in range(len(s_all))]
+        ok = [i for i, q in enumerate(s_free) if q is not None]
+        if not ok:
+            return out
+        pts_free = np.array([s_free[i] for i in ok]).reshape(-1, 2)
+        d, hop, node, arc = self._first_hops(pts_free)
+        tails: dict[int, list[FloatArray]] = {}
+        for j, i in enumerate(ok):
+            if not math.isfinite(d[j]):
+                continue
+            q = s_free[i]
+            assert q is not None
+            s = s_all[i]
+            escape = float(np.hypot(*(q - s)))
+            pts: list[FloatArray] = [s[None], q[None], hop[j : j + 1]]
+            n = int(node[j])
+            c = int(self.node_circle[n])
+            if c >= 0 and arc[j] != 0:
+                cx, cy, _ = obs.circles[c]
+                start_angle = math.atan2(hop[j, 1] - cy, hop[j, 0] - cx)
+                pts.append(_arc_points(obs.circles[c], start_angle, arc[j]))
+            pts += self._tail(n, tails)
+            path = np.concatenate(pts)
+            keep = np.ones(len(path), dtype=bool)
+            keep[1:] = np.hypot(*np.diff(path, axis=0).T) > 1e-6
+            keep[-1] = True
+            path = path[keep]
+            if len(path) == 1:
+                path = np.vstack([path, path])
+            out[i] = (path, escape + float(d[j]))
+        return out
+
+    def _tail(self, n: int, cache: dict[int, list[FloatArray]]) -> list[FloatArray]:
+        """The points :meth:`path` appends after graph node ``n`` up to the goal."""
+        if n not in cache:
+            pts: list[FloatArray] = []
+            k = n
+            while k != self.t_idx:
+                m = int(self.pred[k])
+                pts.append(self._edge_points(k, m))
+                k = m
+            cache[n] = pts
+        return cache[n]
+
     def _edge_points(self, n: int, m: int) -> FloatArray:
         """Points after node ``n`` up to node ``m`` (an arc is drawn by its chords)."""
         c = int(self.node_circle[n])
