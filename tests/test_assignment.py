@@ -254,3 +254,19 @@ def test_milp_edge_cases():
     assert a.target.tolist() == [-1, -1, -1] and a.cost == 0.0
     with pytest.raises(ValueError, match="team_size"):
         assign_teams_milp(np.ones((2, 1)), 0)
+
+
+def test_large_problems_go_to_the_integer_program():
+    """Beyond EXHAUSTIVE_MAX_ASSIGNMENTS the exhaustive assigner solves by integer program
+    (same cost as the enumeration where that still finishes)."""
+    from hmpc.planning.assignment import EXHAUSTIVE_MAX_ASSIGNMENTS, _search_size
+
+    assert _search_size(4, 2, 2) == 6 and _search_size(8, 4, 2) == 2520
+    assert _search_size(12, 6, 2) > EXHAUSTIVE_MAX_ASSIGNMENTS
+    rng = np.random.default_rng(4)
+    d = rng.uniform(1e3, 5e4, (8, 4))
+    ref = assign_teams(d, 2, max_assignments=None)
+    via = assign_teams(d, 2, max_assignments=100)
+    assert via.cost == pytest.approx(ref.cost, rel=1e-12)
+    big = assign_teams(rng.uniform(1e3, 5e4, (40, 20)), 2)  # would never finish enumerated
+    assert (np.bincount(big.target[big.target >= 0], minlength=20) == 2).all()

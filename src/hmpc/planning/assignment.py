@@ -26,6 +26,12 @@ The search recurses over targets (full team, partial team or none for each) with
 and bound: a branch stops when even covering every target it still can would not beat the
 best coverage, or when its cost plus a lower bound on the cost of the targets it still has
 to cover exceeds the best cost.
+
+Scale (issue 13): the search is exact but its work grows like N_A; beyond
+:data:`EXHAUSTIVE_MAX_ASSIGNMENTS` candidate assignments (12 UAVs and 6 targets already
+take seconds) :func:`assign_teams` solves the same problem as an integer program
+(:func:`assign_teams_milp`: the same coverage and least cost; among equal-cost
+assignments it may pick another).
 """
 
 from __future__ import annotations
@@ -186,7 +192,20 @@ class _Search:
         self.run(k + 1, free, partial_free, covered, cost)
 
 
-def assign_teams(d: ArrayLike, team_size: int = 2) -> Assignment:
+#: Candidate assignments (full teams to the targets they can cover) beyond which
+#: :func:`assign_teams` solves by integer program instead of enumerating (8 UAVs and 4
+#: targets: 2,520; 12 and 6: 7,484,400).
+EXHAUSTIVE_MAX_ASSIGNMENTS = 1_000_000
+
+
+def _search_size(n_u: int, n_t: int, team_size: int) -> int:
+    """Full-team assignments of :func:`assign_teams`'s search: which P targets, then N_A."""
+    p, _ = _team_structure(n_u, n_t, team_size)
+    return math.comb(n_t, p) * n_assignments(n_u, p, team_size)
+
+
+def assign_teams(d: ArrayLike, team_size: int = 2,
+                 max_assignments: int | None = EXHAUSTIVE_MAX_ASSIGNMENTS) -> Assignment:
     """Optimal assignment of teams of UAVs to targets (thesis section 4.4.1).
 
     Parameters
@@ -195,6 +214,10 @@ def assign_teams(d: ArrayLike, team_size: int = 2) -> Assignment:
         Shortest distance d_ik of UAV i to target k; ``inf`` where unreachable.
     team_size : int
         UAVs per team (thesis: 2).
+    max_assignments : int, optional
+        Above this many candidate assignments the problem is solved by
+        :func:`assign_teams_milp` instead (module docstring, "Scale"); None: always
+        enumerate.
 
     Returns
     -------
@@ -204,6 +227,8 @@ def assign_teams(d: ArrayLike, team_size: int = 2) -> Assignment:
         for the partial team and the tie-break).
     """
     dist = _check(d, team_size)
+    if max_assignments is not None and _search_size(*dist.shape, int(team_size)) > max_assignments:
+        return assign_teams_milp(dist, team_size)
     search = _Search(dist, int(team_size))
     search.run(0, (1 << search.n_u) - 1, search.partial_size > 0, 0, 0.0)
     cost = search.best[1] if search.best is not None else 0.0
