@@ -227,7 +227,8 @@ def assign_teams(d: ArrayLike, team_size: int = 2,
         for the partial team and the tie-break).
     """
     dist = _check(d, team_size)
-    if max_assignments is not None and _search_size(*dist.shape, int(team_size)) > max_assignments:
+    n_u, n_t = dist.shape
+    if max_assignments is not None and _search_size(n_u, n_t, int(team_size)) > max_assignments:
         return assign_teams_milp(dist, team_size)
     search = _Search(dist, int(team_size))
     search.run(0, (1 << search.n_u) - 1, search.partial_size > 0, 0, 0.0)
