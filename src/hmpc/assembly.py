@@ -49,6 +49,9 @@ class Components:
     tracker : Tracker
         A template: each mission starts from a copy.
     associator : Associator
+    incremental_crossings : bool
+        ``numerics.crossings = "incremental"``: the loop solves again only the beam
+        crossings that have passed (:meth:`hmpc.simulation._Run.next_detection`).
     """
 
     uav_ids: NDArray[np.int64]
@@ -61,6 +64,7 @@ class Components:
     replan_interval_s: float
     tracker: Tracker
     associator: Associator
+    incremental_crossings: bool = False
 
 
 def assemble(scn: Scenario) -> Components:
@@ -142,4 +146,5 @@ def assemble(scn: Scenario) -> Components:
         tracker=KalmanTracker(scn.tracker.accel_sigma, scn.tracker.init_velocity_sigma,
                               scn.tracker.track_timeout_s),
         associator=PerfectAssociator(),
+        incremental_crossings=scn.numerics.crossings == "incremental",
     )

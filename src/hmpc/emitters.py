@@ -122,13 +122,23 @@ class EmitterTrajectories:
                 f"t must have shape (E, ...) with E = {self.n_emitters}, got {tt.shape}"
             )
         t0, inv_dt, n_k = self._grid
-        j = np.minimum(np.maximum(np.floor((tt - t0) * inv_dt), -1.0), n_k).astype(np.intp)
+        # Few, in-place ufunc calls: this runs at every Newton iteration of the crossings.
+        x = tt - t0
+        x *= inv_dt
+        np.floor(x, out=x)
+        np.maximum(x, -1.0, out=x)
+        np.minimum(x, n_k, out=x)
+        j = x.astype(np.intp)
         j += self._row0.reshape((-1,) + (1,) * (tt.ndim - 1))
-        row = self._table[j]
+        row = self._table.take(j, axis=0)
         tau = (tt - row[..., 0])[..., None]
         # [p + tau v, v + tau a], then p += tau^2 a / 2
-        out = row[..., 1:5] + tau * row[..., 3:7]
-        out[..., :2] += (0.5 * tau * tau) * row[..., 5:7]
+        out = tau * row[..., 3:7]
+        out += row[..., 1:5]
+        h = 0.5 * tau
+        h *= tau
+        h = h * row[..., 5:7]
+        out[..., :2] += h
         return out[..., :2], out[..., 2:]
 
     def positions_at(self, t: float) -> FloatArray:
@@ -228,7 +238,11 @@ def _bearing_rate(
     v = vu - ve
     rx, ry = r[..., 0], r[..., 1]
     # r = 0 (UAV exactly over the emitter): bearing 0 by atan2's convention, rate 0.
-    rate = (rx * v[..., 1] - ry * v[..., 0]) / np.maximum(rx * rx + ry * ry, 1e-300)
+    rate = rx * v[..., 1]
+    rate -= ry * v[..., 0]
+    r2 = rx * rx
+    r2 += ry * ry
+    rate /= np.maximum(r2, 1e-300, out=r2)
     return np.arctan2(ry, rx), rate
 
 
@@ -336,14 +350,27 @@ def next_crossings(
     # Linear first guess from g'(t_now) (>= w / 2 for far pairs), then Newton.
     t = tn + d0 / np.maximum(w - s * rate0, 0.5 * w)
     ok = np.zeros(tn.shape, dtype=bool)
+    half_w = 0.5 * w
+    near = ~far
     for _ in range(8):
         beta, rate = _bearing_rate(t, emitter_state, uav_state)
+        # resid = w (t - tn) - s wrap_angle(beta - beta0) - d0, in place (same operations)
+        wrapped = beta - beta0
+        wrapped += np.pi
+        np.remainder(wrapped, TWO_PI, out=wrapped)
+        wrapped -= np.pi
+        wrapped *= s
+        resid = t - tn
+        resid *= w
+        resid -= wrapped
+        resid -= d0
         # g' >= w / 2 holds for far pairs; the clamp only keeps near pairs finite
-        resid = w * (t - tn) - s * wrap_angle(beta - beta0) - d0
-        step = resid / np.maximum(w - s * rate, 0.5 * w)
-        t = t - step
-        ok = np.abs(step) < tol
-        if (ok | ~far).all():  # near pairs go to the fallback anyway
+        rate *= s
+        np.subtract(w, rate, out=rate)
+        resid /= np.maximum(rate, half_w, out=rate)
+        t = t - resid
+        ok = np.abs(resid) < tol
+        if (ok | near).all():  # near pairs go to the fallback anyway
             break
     ok &= far & (t > tn)
     if ok.all():

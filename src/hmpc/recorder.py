@@ -42,7 +42,7 @@ class Recorder:
     emitter_ids: NDArray[np.int64]
     _uav: list[FloatArray] = field(default_factory=list)
     _emi: list[FloatArray] = field(default_factory=list)
-    _trk: list[FloatArray] = field(default_factory=list)
+    _trk: list[tuple[float, ...]] = field(default_factory=list)
     _det: list[tuple[float, int, int, float, float, float, float]] = field(default_factory=list)
     _last_sample_t: float = -np.inf
 
@@ -84,11 +84,11 @@ class Recorder:
 
     def track(self, t: float, emitter: int, x: FloatArray, p: FloatArray, update: bool) -> None:
         """Record one track estimate (state x (4,), covariance p (4, 4)) of emitter id."""
+        # plain floats (exact), one array at finish(): no small array per row
+        x0, x1, x2, x3 = x.tolist()
+        p0, p2 = p[0].tolist(), p[2].tolist()
         self._trk.append(
-            np.array(
-                [t, emitter, x[0], x[2], x[1], x[3],
-                 p[0, 0], p[0, 2], p[2, 2], float(update)]
-            )
+            (float(t), float(emitter), x0, x2, x1, x3, p0[0], p0[2], p2[2], float(update))
         )
 
     def detection(
@@ -104,7 +104,7 @@ class Recorder:
         """Stack everything into columns."""
         u = np.concatenate(self._uav) if self._uav else np.zeros((0, 9))
         e = np.concatenate(self._emi) if self._emi else np.zeros((0, 4))
-        k = np.stack(self._trk) if self._trk else np.zeros((0, 10))
+        k = np.array(self._trk, dtype=float).reshape(-1, 10)
         d = np.array(self._det, dtype=float).reshape(-1, 7)
         return Recording(
             uavs={

@@ -398,6 +398,19 @@ class Numerics(_Model):
     it changes and by how much.
     """
 
+    crossings: Literal["all", "incremental"] = Field(
+        "all",
+        description=(
+            "beam crossings of the event loop. all: whenever one (emitter, UAV) pair's "
+            "crossing has passed, every pair is solved again from the current time (the "
+            "reference); incremental: only the passed pairs are solved again, and the same "
+            "solver call also finds the following crossing of every other pair, used when "
+            "that one passes (both valid until the next controller tick changes the motion). "
+            "Same crossings to about 1e-10 s (solver rounding and tolerance), so runs differ "
+            "only by rounding that the closed loop may amplify; fewer solver calls"
+        ),
+    )
+
 
 class Scenario(_Model):
     """A complete, validated scenario."""

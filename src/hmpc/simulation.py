@@ -66,6 +66,8 @@ class _Run:
         self._logged_t = -np.inf
         self.t = 0.0
         self._crossings: tuple[FloatArray, FloatArray] | None = None
+        # incremental crossings: each pair's crossing after its pending one (NaN: unknown)
+        self._follow: tuple[FloatArray, FloatArray] | None = None
 
     # -- events ---------------------------------------------------------------------------
     def next_detection(self, t: float) -> tuple[float, FloatArray]:
@@ -73,13 +75,47 @@ class _Run:
 
         The crossings hold until the UAVs' motion changes (a controller tick clears them)
         or one of them is passed (detected, or found out of range or off); only then are
-        they solved again.
+        they solved again: every pair (the reference), or with
+        ``Components.incremental_crossings`` only the passed ones (:meth:`_incremental`).
         """
-        if self._crossings is None or np.any(self._crossings[0] <= t):
+        if self._crossings is None:
             self._crossings = self.truth.crossings(t, self.dyn.motion(self.state, t),
                                                    self.sensor.detection_range)
+            self._follow = None
+        elif np.any(self._crossings[0] <= t):
+            if self.parts.incremental_crossings:
+                self._crossings = self._incremental(t)
+            else:
+                self._crossings = self.truth.crossings(t, self.dyn.motion(self.state, t),
+                                                       self.sensor.detection_range)
         valid = self._crossings[1]
         return float(valid.min()), valid
+
+    def _incremental(self, t: float) -> tuple[FloatArray, FloatArray]:
+        """The crossings after ``t``, solving again only the pairs whose crossing passed.
+
+        A passed pair takes its following crossing if one is known and still ahead
+        (``self._follow``, found with the same motion); the pairs left, and those with no
+        crossing (inf), are solved from ``t`` with the current motion, in one solver call
+        that also finds the following crossing of every other pair (search from its own
+        pending crossing).  All (E, U), s; valid until the motion changes.
+        """
+        assert self._crossings is not None
+        tc, valid = self._crossings
+        if self._follow is not None:
+            use = (tc <= t) & (self._follow[0] > t)
+            if use.any():
+                tc = np.where(use, self._follow[0], tc)
+                valid = np.where(use, self._follow[1], valid)
+                self._follow = (np.where(use, np.nan, self._follow[0]), self._follow[1])
+        redo = (tc <= t) | np.isinf(tc)
+        if not (tc <= t).any():
+            return tc, valid
+        t_from = np.where(redo, t, tc)
+        new_tc, new_valid = self.truth.crossings(t_from, self.dyn.motion(self.state, t),
+                                                 self.sensor.detection_range)
+        self._follow = (np.where(redo, np.nan, new_tc), new_valid)
+        return np.where(redo, new_tc, tc), np.where(redo, new_valid, valid)
 
     def detect(self, t: float, tc: FloatArray) -> None:
         """Measure and fuse every (emitter, UAV) pair whose crossing is at ``t``."""

@@ -8,7 +8,7 @@ measurement of a given UAV-emitter pair draws the same noise.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -60,6 +60,8 @@ class Truth:
     emitter_ids: NDArray[np.int64]
     uav_ids: NDArray[np.int64]
     meas_rng: list[list[np.random.Generator]]
+    _last_positions: tuple[float, FloatArray] | None = field(
+        default=None, init=False, repr=False, compare=False)
 
     @property
     def max_step_s(self) -> float:
@@ -69,12 +71,22 @@ class Truth:
         return 0.5 * float(np.min(2 * np.pi / self.omega))
 
     def positions_at(self, t: float) -> FloatArray:
-        """(E, 2) true emitter positions at ``t`` (s), m."""
-        return self.trajectories.positions_at(t)
+        """(E, 2) true emitter positions at ``t`` (s), m (read-only).
 
-    def crossings(self, t: float, motion: MotionFn,
+        The last time's positions are kept: a detection, the controller tick it causes and
+        the recorder sample all ask for the same time.
+        """
+        if self._last_positions is None or self._last_positions[0] != t:
+            pos = self.trajectories.positions_at(t)
+            pos.flags.writeable = False
+            self._last_positions = (t, pos)
+        return self._last_positions[1]
+
+    def crossings(self, t: float | FloatArray, motion: MotionFn,
                   detection_range: float) -> tuple[FloatArray, FloatArray]:
         """Next beam crossings after ``t`` of every (emitter, UAV) pair under ``motion``.
+
+        ``t`` (s) is one time, or an (E, U) array of per-pair search starts.
 
         Returns
         -------
@@ -87,9 +99,13 @@ class Truth:
                             n_uavs=len(self.uav_ids))
         e_pos, _ = self.trajectories.state(tc)
         u_pos, _ = motion(tc)
-        dist = np.linalg.norm(e_pos - u_pos, axis=-1)
+        d = e_pos - u_pos
+        # |d| as np.linalg.norm computes it (sqrt of x^2 + y^2, same bits), fewer calls
+        d *= d
+        dist = np.sqrt(d[..., 0] + d[..., 1])
         on = in_windows(tc, self.win_start, self.win_end)
-        return tc, np.where(on & (dist <= detection_range), tc, np.inf)
+        on &= dist <= detection_range
+        return tc, np.where(on, tc, np.inf)
 
     def measure(self, t: float, uav: int, emitter: int, uav_pos: FloatArray,
                 sensor: MeasurementModel) -> Measurement:
