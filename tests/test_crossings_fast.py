@@ -24,7 +24,7 @@ def _reference_state(tr: EmitterTrajectories, t: np.ndarray) -> tuple[np.ndarray
     t0, inv_dt, n_k = tr._grid
     j = np.minimum(np.maximum(np.floor((tt - t0) * inv_dt), -1.0), n_k).astype(np.intp)
     j += tr._row0.reshape((-1,) + (1,) * (tt.ndim - 1))
-    row = tr._table[j]
+    row = tr._columns.T[j]
     tau = (tt - row[..., 0])[..., None]
     out = row[..., 1:5] + tau * row[..., 3:7]
     out[..., :2] += (0.5 * tau * tau) * row[..., 5:7]

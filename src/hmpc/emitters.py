@@ -58,9 +58,11 @@ class EmitterTrajectories:
     velocities: FloatArray
     accelerations: FloatArray
     # Anchors extended by one segment on each side (zero acceleration), so that evaluation is
-    # one gather with no special cases: row e (K + 2) + j with j = clip(floor(.), -1, K) + 1,
-    # columns (t_anchor, px, py, vx, vy, ax, ay).
-    _table: FloatArray = field(init=False, repr=False, compare=False)
+    # one gather with no special cases: column e (K + 2) + j with j = clip(floor(.), -1, K)
+    # + 1, rows (t_anchor, px, py, vx, vy, ax, ay).  Stored (7, E (K + 2)) so that the
+    # gathered components are contiguous (E, ...) blocks: small-array arithmetic is fastest
+    # on them.
+    _columns: FloatArray = field(init=False, repr=False, compare=False)
     _row0: NDArray[np.intp] = field(init=False, repr=False, compare=False)
     _grid: tuple[float, float, float] = field(init=False, repr=False, compare=False)
 
@@ -85,7 +87,8 @@ class EmitterTrajectories:
             ],
             axis=-1,
         )
-        object.__setattr__(self, "_table", table.reshape(n_e * (n_k1 + 1), 7))
+        object.__setattr__(self, "_columns",
+                           np.ascontiguousarray(table.reshape(n_e * (n_k1 + 1), 7).T))
         # row of emitter e's anchor for segment index -1 is e (K + 2); the index adds 1
         object.__setattr__(self, "_row0", (n_k1 + 1) * np.arange(n_e, dtype=np.intp) + 1)
         dt = float(self.times[1] - self.times[0])
@@ -130,15 +133,16 @@ class EmitterTrajectories:
         np.minimum(x, n_k, out=x)
         j = x.astype(np.intp)
         j += self._row0.reshape((-1,) + (1,) * (tt.ndim - 1))
-        row = self._table.take(j, axis=0)
-        tau = (tt - row[..., 0])[..., None]
+        col = self._columns.take(j, axis=1)  # (7, E, ...)
+        tau = tt - col[0]
         # [p + tau v, v + tau a], then p += tau^2 a / 2
-        out = tau * row[..., 3:7]
-        out += row[..., 1:5]
+        out = col[3:7] * tau
+        out += col[1:5]
         h = 0.5 * tau
         h *= tau
-        h = h * row[..., 5:7]
-        out[..., :2] += h
+        h = h * col[5:7]
+        out[:2] += h
+        out = out.transpose(tuple(range(1, out.ndim)) + (0,))  # (E, ..., 4), a view
         return out[..., :2], out[..., 2:]
 
     def positions_at(self, t: float) -> FloatArray:
