@@ -18,7 +18,8 @@ from pathlib import Path
 from typing import Any
 
 REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "data" / "digests.json"
-BUILTINS = ("thesis-fig4.1", "thesis-4.4.4", "thesis-4.6.1", "thesis-4.6.2", "thesis-5.5")
+BUILTINS = ("thesis-fig4.1", "thesis-4.4.4", "thesis-4.6.1", "thesis-4.6.2", "thesis-5.5",
+            "manoeuvring-emitters")
 SHORT_S = 300.0
 
 
@@ -81,9 +82,13 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--write", action="store_true")
     p.add_argument("--full", action="store_true", help="also the full-length runs")
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--missing", action="store_true",
+                   help="with --write: only the cases not stored yet (a new built-in scenario)")
     a = p.parse_args(argv)
     ref = json.loads(REFERENCE.read_text()) if REFERENCE.exists() else {"cases": {}}
     todo = cases(a.full)
+    if a.write and a.missing:
+        todo = {k: v for k, v in todo.items() if k not in ref["cases"]}
     jobs = [(k, c, None if a.write else ref["cases"].get(k, {}).get("summary_keys"))
             for k, c in todo.items()]
     bad = 0

@@ -49,6 +49,9 @@ class Components:
     tracker : Tracker
         A template: each mission starts from a copy.
     associator : Associator
+    incremental_crossings : bool
+        ``numerics.crossings = "incremental"``: the loop solves again only the beam
+        crossings that have passed (:meth:`hmpc.simulation._Run.next_detection`).
     """
 
     uav_ids: NDArray[np.int64]
@@ -61,6 +64,7 @@ class Components:
     replan_interval_s: float
     tracker: Tracker
     associator: Associator
+    incremental_crossings: bool = False
 
 
 def assemble(scn: Scenario) -> Components:
@@ -142,6 +146,7 @@ def assemble(scn: Scenario) -> Components:
         replan_interval_s=scn.planner.interval_s,
         tracker=build_tracker(scn),
         associator=PerfectAssociator(),
+        incremental_crossings=scn.numerics.crossings == "incremental",
     )
 
 

@@ -58,9 +58,11 @@ class EmitterTrajectories:
     velocities: FloatArray
     accelerations: FloatArray
     # Anchors extended by one segment on each side (zero acceleration), so that evaluation is
-    # one gather with no special cases: row e (K + 2) + j with j = clip(floor(.), -1, K) + 1,
-    # columns (t_anchor, px, py, vx, vy, ax, ay).
-    _table: FloatArray = field(init=False, repr=False, compare=False)
+    # one gather with no special cases: column e (K + 2) + j with j = clip(floor(.), -1, K)
+    # + 1, rows (t_anchor, px, py, vx, vy, ax, ay).  Stored (7, E (K + 2)) so that the
+    # gathered components are contiguous (E, ...) blocks: small-array arithmetic is fastest
+    # on them.
+    _columns: FloatArray = field(init=False, repr=False, compare=False)
     _row0: NDArray[np.intp] = field(init=False, repr=False, compare=False)
     _grid: tuple[float, float, float] = field(init=False, repr=False, compare=False)
 
@@ -85,7 +87,8 @@ class EmitterTrajectories:
             ],
             axis=-1,
         )
-        object.__setattr__(self, "_table", table.reshape(n_e * (n_k1 + 1), 7))
+        object.__setattr__(self, "_columns",
+                           np.ascontiguousarray(table.reshape(n_e * (n_k1 + 1), 7).T))
         # row of emitter e's anchor for segment index -1 is e (K + 2); the index adds 1
         object.__setattr__(self, "_row0", (n_k1 + 1) * np.arange(n_e, dtype=np.intp) + 1)
         dt = float(self.times[1] - self.times[0])
@@ -122,13 +125,24 @@ class EmitterTrajectories:
                 f"t must have shape (E, ...) with E = {self.n_emitters}, got {tt.shape}"
             )
         t0, inv_dt, n_k = self._grid
-        j = np.minimum(np.maximum(np.floor((tt - t0) * inv_dt), -1.0), n_k).astype(np.intp)
+        # Few, in-place ufunc calls: this runs at every Newton iteration of the crossings.
+        x = tt - t0
+        x *= inv_dt
+        np.floor(x, out=x)
+        np.maximum(x, -1.0, out=x)
+        np.minimum(x, n_k, out=x)
+        j = x.astype(np.intp)
         j += self._row0.reshape((-1,) + (1,) * (tt.ndim - 1))
-        row = self._table[j]
-        tau = (tt - row[..., 0])[..., None]
+        col = self._columns.take(j, axis=1)  # (7, E, ...)
+        tau = tt - col[0]
         # [p + tau v, v + tau a], then p += tau^2 a / 2
-        out = row[..., 1:5] + tau * row[..., 3:7]
-        out[..., :2] += (0.5 * tau * tau) * row[..., 5:7]
+        out = col[3:7] * tau
+        out += col[1:5]
+        h = 0.5 * tau
+        h *= tau
+        h = h * col[5:7]
+        out[:2] += h
+        out = out.transpose(tuple(range(1, out.ndim)) + (0,))  # (E, ..., 4), a view
         return out[..., :2], out[..., 2:]
 
     def positions_at(self, t: float) -> FloatArray:
@@ -236,7 +250,11 @@ def _bearing_rate(
     v = vu - ve
     rx, ry = r[..., 0], r[..., 1]
     # r = 0 (UAV exactly over the emitter): bearing 0 by atan2's convention, rate 0.
-    rate = (rx * v[..., 1] - ry * v[..., 0]) / np.maximum(rx * rx + ry * ry, 1e-300)
+    rate = rx * v[..., 1]
+    rate -= ry * v[..., 0]
+    r2 = rx * rx
+    r2 += ry * ry
+    rate /= np.maximum(r2, 1e-300, out=r2)
     return np.arctan2(ry, rx), rate
 
 
@@ -344,14 +362,27 @@ def next_crossings(
     # Linear first guess from g'(t_now) (>= w / 2 for far pairs), then Newton.
     t = tn + d0 / np.maximum(w - s * rate0, 0.5 * w)
     ok = np.zeros(tn.shape, dtype=bool)
+    half_w = 0.5 * w
+    near = ~far
     for _ in range(8):
         beta, rate = _bearing_rate(t, emitter_state, uav_state)
+        # resid = w (t - tn) - s wrap_angle(beta - beta0) - d0, in place (same operations)
+        wrapped = beta - beta0
+        wrapped += np.pi
+        np.remainder(wrapped, TWO_PI, out=wrapped)
+        wrapped -= np.pi
+        wrapped *= s
+        resid = t - tn
+        resid *= w
+        resid -= wrapped
+        resid -= d0
         # g' >= w / 2 holds for far pairs; the clamp only keeps near pairs finite
-        resid = w * (t - tn) - s * wrap_angle(beta - beta0) - d0
-        step = resid / np.maximum(w - s * rate, 0.5 * w)
-        t = t - step
-        ok = np.abs(step) < tol
-        if (ok | ~far).all():  # near pairs go to the fallback anyway
+        rate *= s
+        np.subtract(w, rate, out=rate)
+        resid /= np.maximum(rate, half_w, out=rate)
+        t = t - resid
+        ok = np.abs(resid) < tol
+        if (ok | near).all():  # near pairs go to the fallback anyway
             break
     ok &= far & (t > tn)
     if ok.all():
