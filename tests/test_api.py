@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 # design.md, "Python API", verbatim (its comments run past the line length).
 SNIPPET = '''
 import hmpc
@@ -20,6 +22,7 @@ fig = hmpc.plots.trajectories(res)                       # plot functions return
 '''
 
 
+@pytest.mark.slow
 def test_design_snippet_runs_as_written(tmp_path: Path) -> None:
     check = SNIPPET + '''
 import json, matplotlib

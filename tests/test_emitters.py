@@ -223,7 +223,8 @@ def _scene(seed: int):
     return tr, phase0, omega, t_now, uav
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow),
+                                  pytest.param(2, marks=pytest.mark.slow)])
 def test_next_crossings_match_brute_force_random_geometry(seed: int) -> None:
     tr, phase0, omega, t_now, uav = _scene(seed)
     t1 = next_crossings(t_now, phase0, omega, tr.state, uav, n_uavs=4)
@@ -241,6 +242,7 @@ def test_next_crossings_match_brute_force_random_geometry(seed: int) -> None:
     assert np.max(np.abs(t2 - ref2)) < 1e-6
 
 
+@pytest.mark.slow
 def test_next_crossings_close_passes_and_fast_bearing() -> None:
     rng = np.random.default_rng(7)
     p0 = np.array([[0.0, 0.0], [5000.0, 2000.0]])

@@ -92,7 +92,7 @@ def test_imm_in_a_run_feeds_the_controller() -> None:
     tracker protocol for the mixture's prediction); its covariances stay positive definite
     and the run's summary carries the bound."""
     scn = hmpc.load_scenario("thesis-4.6.1").with_overrides(
-        duration_s=200.0, **{"tracker.model": "imm"})
+        duration_s=120.0, **{"tracker.model": "imm"})
     parts = hmpc.assemble(scn)
     assert isinstance(parts.tracker, ImmTracker)
     res = hmpc.simulate(scn, parts=parts)

@@ -27,8 +27,7 @@ from hmpc.analysis.montecarlo import (
     run_sweep,
 )
 from hmpc.cli import main
-from hmpc.scenario import ScenarioError, parse_scenario
-from hmpc.simulation import simulate
+from hmpc.scenario import ScenarioError
 
 SPEC = """
 [campaign]
@@ -144,15 +143,13 @@ def test_common_random_numbers_across_variants(spec_file: Path) -> None:
     c = load_campaign(spec_file)
     h, m, h_next = c.tasks[0], c.tasks[1], c.tasks[2]
     assert (h.seed, m.seed, h_next.seed) == (3, 3, 4) and h.variant != m.variant
-    res = [simulate(parse_scenario(t.scenario_json)) for t in (h, m, h_next)]
-    np.testing.assert_array_equal(res[0].trajectories.positions, res[1].trajectories.positions)
-    assert not np.array_equal(res[0].trajectories.positions, res[2].trajectories.positions)
-    # The UAVs fly differently, so the runs are different runs.
-    assert not np.array_equal(res[0].recording.uavs["x"][-4:], res[1].recording.uavs["x"][-4:])
+    # The row's digest is the SHA-256 of the emitters' true trajectories.
     rows = [run_one(t).row for t in (h, m, h_next)]
     assert rows[0]["status"] == rows[1]["status"] == "ok"
     assert rows[0]["emitter_truth_digest"] == rows[1]["emitter_truth_digest"]
     assert rows[0]["emitter_truth_digest"] != rows[2]["emitter_truth_digest"]
+    # The UAVs fly differently, so the runs are different runs.
+    assert rows[0]["path_length_total_m"] != rows[1]["path_length_total_m"]
 
 
 def test_run_one_records_a_failure(spec_file: Path) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from hmpc.sensing import SensorModel, information_matrix, measure, measurement_covariance
 
@@ -35,6 +36,7 @@ def test_cross_range_grows_linearly_with_range() -> None:
         assert np.isclose(np.sqrt(cov[1, 1]), 0.35 * r)
 
 
+@pytest.mark.slow
 def test_measurement_noise_statistics() -> None:
     model = SensorModel(40000.0, np.deg2rad(5.0), 0.35)
     rng = np.random.default_rng(2)

@@ -284,6 +284,7 @@ SMALL = dataclasses.replace(
 )
 
 
+@pytest.mark.slow
 def test_command_writes_json_and_figures(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                          capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.setattr(cmd, "StabilityConfig", lambda: SMALL)

@@ -187,6 +187,7 @@ def test_track_table_rules() -> None:
     assert 1 in table and 2 not in table and len(table) == 2
 
 
+@pytest.mark.slow
 def test_nees_is_chi_square_on_the_linear_gaussian_model() -> None:
     """Monte Carlo: truth simulated with exactly the filter model, random asynchronous dt."""
     rng = np.random.default_rng(3)
@@ -224,6 +225,7 @@ def test_nees_is_chi_square_on_the_linear_gaussian_model() -> None:
     assert nlo < nis_sum < nhi, (nis_sum / nis_dof * 2, nlo, nhi)
 
 
+@pytest.mark.slow
 def test_covariance_stays_symmetric_positive_definite_with_bad_R() -> None:
     """5000 updates, sigma_r 1000x the cross-range sigma (bearing-only-like fixes)."""
     rng = np.random.default_rng(4)
