@@ -144,6 +144,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--mc-runs", type=int, default=20,
                     help="Monte Carlo runs actually made (then extrapolated to 1,000)")
+    ap.add_argument("--duration-64", type=float, default=600.0,
+                    help="simulated time of the run-64 row, s (the target is for 600 s)")
     ap.add_argument("--set", dest="overrides", action="append", default=[],
                     metavar="KEY=VALUE", help="scenario overrides for every row (numerics.*)")
     ap.add_argument("--json", type=Path, default=None,
@@ -177,9 +179,9 @@ def main() -> None:
                                  max(rep, 5))
     big = field_64().with_overrides(**ov) if any(r.endswith("-64") for r in rows) else None
     if "tick-64" in rows and big is not None:
-        times = decision_times(big.with_overrides(duration_s=60.0))
+        times = decision_times(big.with_overrides(duration_s=30.0))
         res["tick-64"] = statistics.median(times)
-        notes["tick-64"] = f"median of {len(times)} ticks over 60 s simulated"
+        notes["tick-64"] = f"median of {len(times)} ticks over 30 s simulated"
     if "rollout-64" in rows and big is not None:
         res["rollout-64"] = _cpu(planner_step(big, name="rollout", assignment="milp"), 1)
     if "milp-64" in rows:
@@ -190,7 +192,11 @@ def main() -> None:
     if "exact-64" in rows and big is not None:
         res["exact-64"] = _cpu(planner_step(big, name="exact", assignment="milp"), rep)
     if "run-64" in rows and big is not None:
-        res["run-64"] = _cpu(lambda: hmpc.simulate(big), 1)
+        dur = args.duration_64
+        res["run-64"] = _cpu(lambda: hmpc.simulate(big.with_overrides(duration_s=dur)), 1)
+        if dur != 600.0:
+            res["run-64"] *= 600.0 / dur
+            notes["run-64"] = f"{dur:.0f} s simulated, scaled to 600 s"
     if "mc-4.6.1" in rows:
         res["mc-4.6.1"], notes["mc-4.6.1"] = monte_carlo(args.mc_runs)
     if "make-test" in rows:
