@@ -122,7 +122,7 @@ def assemble(scn: Scenario) -> Components:
         )
         controller = OneStepController(params, dynamics, sensor, zones, c.max_interval_s)
     try:
-        planner = build_planner(scn.planner)
+        planner = build_planner(scn.planner, warm_start=scn.numerics.planner_warm_start)
     except ValueError as err:
         raise ScenarioError(f"{scn.name}: planner: {err}") from None
     state = UavState(

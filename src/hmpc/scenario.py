@@ -477,6 +477,21 @@ class Numerics(_Model):
             "of an inflated zone, and never admits what the reference rejects"
         ),
     )
+    planner_warm_start: bool = Field(
+        False,
+        description=(
+            "heuristic and rollout planners: a UAV-target pair with a clear line gets the "
+            "straight path (waypoints every step_m); otherwise each planner step reuses the "
+            "previous step's path of the pair, shifted to the UAV's new position (waypoints "
+            "passed dropped, the new target estimate as its end), when the UAV is within "
+            "step_m/2 of that path, the target moved less than step_m/2 and every segment "
+            "clears the "
+            "zones with the planner's margin; the other pairs are computed afresh.  Paths "
+            "differ from the reference's (at most 2 (UAV offset + target move) longer than "
+            "the previous path's remainder), first legs can be shorter than step_m; never a "
+            "path cutting a zone, never no path where the reference finds one"
+        ),
+    )
 
 
 class Scenario(_Model):

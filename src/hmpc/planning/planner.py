@@ -48,6 +48,7 @@ from hmpc.planning.algorithms import (
 )
 from hmpc.planning.assignment import Assignment, assign_teams, assign_teams_milp
 from hmpc.planning.params import PathParams
+from hmpc.planning.warm_start import WarmStartPaths
 
 if TYPE_CHECKING:
     from hmpc.scenario import Planner as PlannerConfig
@@ -309,7 +310,8 @@ def _refine(
 PlannerFn = Callable[[float, ArrayLike, ArrayLike, Zones], Plan]
 
 
-def build_planner(cfg: PlannerConfig, shortcut: bool = False) -> PlannerFn:
+def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool = False
+                  ) -> PlannerFn:
     """The planner step configured by a scenario's ``[planner]`` table.
 
     ``name``: heuristic (Algorithm 4.1), rollout (section 4.4.3; ``rollout_variant`` best,
@@ -323,7 +325,11 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False) -> PlannerFn:
     (default) fills in the pairs the heuristic or rollout leaves without a path with the
     exact planner's, "none" keeps the thesis's behaviour; ``time_budget_s`` bounds each
     step of the heuristic and rollout (module docstring), ``rollout_max_evaluations`` each
-    rollout step deterministically.
+    rollout step deterministically.  ``warm_start`` (not a planner field:
+    ``numerics.planner_warm_start``, not in the thesis) reuses the previous step's paths
+    where they still hold and goes straight where the line to the target is clear
+    (:class:`hmpc.planning.warm_start.WarmStartPaths`, tolerances half of ``step_m``); the
+    heuristic and rollout only, the exact planner is left as is.
 
     Raises
     ------
@@ -362,6 +368,10 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False) -> PlannerFn:
         raise ValueError(
             f"unknown assignment {cfg.assignment!r}; known: {', '.join(sorted(ASSIGNERS))}"
         ) from None
+    if warm_start and cfg.name != "exact" and isinstance(sp, ShortestPathMatrix):
+        tol = 0.5 * params.step
+        sp = WarmStartPaths(sp, step=params.step, margin=params.margin, target_tol=tol,
+                            deviation_tol=tol, min_leg=tol)
     team_size = cfg.team_size
     fb: ShortestPath | None = None
     if fallback_name == "exact" and cfg.name != "exact":
