@@ -31,7 +31,7 @@ test-fast: $(TSTAMP)
 	$(BIN)/pytest -m "not slow" -x -n auto --dist loadfile
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_run.py
+	$(BIN)/python benchmarks/bench_targets.py --json benchmarks/results-targets.json
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache
