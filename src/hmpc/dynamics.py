@@ -56,7 +56,10 @@ def velocity(heading: FloatArray, speed: FloatArray) -> FloatArray:
     """Velocity vectors (..., 2) in m/s from heading (rad) and speed (m/s)."""
     h = np.asarray(heading, dtype=float)
     v = np.asarray(speed, dtype=float)
-    return np.stack([v * np.cos(h), v * np.sin(h)], axis=-1)
+    out = np.empty(np.broadcast_shapes(h.shape, v.shape) + (2,))
+    np.multiply(v, np.cos(h), out=out[..., 0])
+    np.multiply(v, np.sin(h), out=out[..., 1])
+    return out
 
 
 @dataclass(frozen=True)
@@ -108,14 +111,32 @@ class IdealizedDynamics:
         return np.asarray(np.where(k <= n // 2, k, k - n) * self.heading_increment)
 
     def options(self, state: UavState) -> ControlOptions:
-        """Headings ``heading + k * increment`` at cruise speed, plus (optionally) stop."""
-        dh = self.heading_changes
-        heading = state.heading[:, None] + dh[None, :]
-        speed = np.broadcast_to(self.cruise_speed[:, None], heading.shape)
+        """Headings ``heading + k * increment`` at cruise speed, plus (optionally) stop.
+
+        The heading changes and the (U, P) speeds depend on the parameters only and are
+        built once (kept on the instance, read-only).
+        """
+        dh, speed = self._option_table(len(state.heading))
+        heading = np.empty(speed.shape)
+        np.add(state.heading[:, None], dh[None, :], out=heading[:, :len(dh)])
         if self.allow_stop:
-            heading = np.concatenate([heading, state.heading[:, None]], axis=1)
-            speed = np.concatenate([speed, np.zeros((len(state.heading), 1))], axis=1)
-        return ControlOptions(heading=np.asarray(heading), speed=np.asarray(speed, dtype=float))
+            heading[:, len(dh)] = state.heading
+        return ControlOptions(heading=heading, speed=speed)
+
+    def _option_table(self, n_uavs: int) -> tuple[FloatArray, FloatArray]:
+        """``heading_changes`` (P_h,) and the options' speeds (U, P), cached per U."""
+        cache = self.__dict__.setdefault("_options_cache", {})
+        hit = cache.get(n_uavs)
+        if hit is None:
+            dh = self.heading_changes
+            speed = np.broadcast_to(self.cruise_speed[:, None], (n_uavs, len(dh)))
+            if self.allow_stop:
+                speed = np.concatenate([speed, np.zeros((n_uavs, 1))], axis=1)
+            speed = np.array(speed, dtype=float)
+            dh.setflags(write=False)
+            speed.setflags(write=False)
+            hit = cache[n_uavs] = (dh, speed)
+        return hit
 
     def apply(self, state: UavState, command: Command) -> UavState:
         """The commanded heading and speed, at once (section 4.5)."""

@@ -101,16 +101,40 @@ def information_matrix(
 ) -> FloatArray:
     """R^-1 (1/m^2) of :func:`measurement_covariance`, computed in closed form."""
     d = np.asarray(delta, dtype=float)
-    r = np.maximum(np.hypot(d[..., 0], d[..., 1]), min_range)
-    c = d[..., 0] / r
-    s = d[..., 1] / r
+    out = np.empty(d.shape[:-1] + (2, 2))
+    information_components(d[..., 0], d[..., 1], bearing_sigma, range_sigma_frac, min_range,
+                           out=(out[..., 0, 0], out[..., 1, 1], out[..., 0, 1]))
+    out[..., 1, 0] = out[..., 0, 1]
+    return out
+
+
+def information_components(
+    dx: FloatArray, dy: FloatArray, bearing_sigma: float, range_sigma_frac: float,
+    min_range: float = 1.0, out: tuple[FloatArray, FloatArray, FloatArray] | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The entries ``(xx, yy, xy)`` of :func:`information_matrix` (1/m^2), same arithmetic.
+
+    Parameters
+    ----------
+    dx, dy : (...) float arrays, m
+        Components of emitter minus sensor position.
+    bearing_sigma, range_sigma_frac, min_range
+        As in :func:`measurement_covariance`.
+    out : three (...) float arrays, optional
+        Where to write ``xx``, ``yy`` and ``xy`` (e.g. strided views of a larger array).
+    """
+    r = np.maximum(np.hypot(dx, dy), min_range)
+    c = dx / r
+    s = dy / r
     inv_r = 1.0 / (range_sigma_frac * r) ** 2
     inv_t = 1.0 / (r * bearing_sigma) ** 2
-    out = np.empty(d.shape[:-1] + (2, 2))
-    out[..., 0, 0] = inv_r * c * c + inv_t * s * s
-    out[..., 1, 1] = inv_r * s * s + inv_t * c * c
-    out[..., 0, 1] = out[..., 1, 0] = (inv_r - inv_t) * c * s
-    return out
+    if out is None:
+        out = (np.empty(r.shape), np.empty(r.shape), np.empty(r.shape))
+    xx, yy, xy = out
+    np.add(inv_r * c * c, inv_t * s * s, out=xx)
+    np.add(inv_r * s * s, inv_t * c * c, out=yy)
+    np.multiply((inv_r - inv_t) * c, s, out=xy)
+    return xx, yy, xy
 
 
 @dataclass(frozen=True)

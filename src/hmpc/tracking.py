@@ -15,6 +15,7 @@ it perfect (:class:`PerfectAssociator`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -28,12 +29,13 @@ H: FloatArray = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
 H.setflags(write=False)
 
 _POS = np.array([0, 2])
+_POS_IX = np.ix_(_POS, _POS)
 _I4 = np.eye(4)
 
 
 def _check_dt(dt: float) -> float:
     dt = float(dt)
-    if not (np.isfinite(dt) and dt >= 0):
+    if not (math.isfinite(dt) and dt >= 0):
         raise ValueError(f"dt must be finite and >= 0 s, got {dt}")
     return dt
 
@@ -105,10 +107,25 @@ def predict(x: ArrayLike, P: ArrayLike, dt: float, sigma_a: float) -> tuple[Floa
     x : (4,) float array
     P : (4, 4) float array, symmetric
     """
-    f = cv_transition(dt)
+    dt = _check_dt(dt)
+    f = np.array([[1.0, dt, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0],
+                  [0.0, 0.0, 1.0, dt], [0.0, 0.0, 0.0, 1.0]])  # cv_transition(dt)
     xp = f @ np.asarray(x, dtype=float)
-    pp = f @ np.asarray(P, dtype=float) @ f.T + process_noise(dt, sigma_a)
+    pp = f @ np.asarray(P, dtype=float) @ f.T + _process_noise_entries(dt, sigma_a)
     return xp, 0.5 * (pp + pp.T)
+
+
+def _process_noise_entries(dt: float, sigma_a: float) -> FloatArray:
+    """:func:`process_noise` from its entries, bit for bit: every entry of ``Gamma Gamma^T``
+    is one product ``Gamma_ik Gamma_jk`` (the other term is an exact zero).
+    """
+    if not (math.isfinite(sigma_a) and sigma_a >= 0):
+        raise ValueError(f"sigma_a must be finite and >= 0 m/s^2, got {sigma_a}")
+    s2 = sigma_a * sigma_a
+    a = 0.5 * dt * dt
+    aa, ad, dd = s2 * (a * a), s2 * (a * dt), s2 * (dt * dt)
+    return np.array([[aa, ad, 0.0, 0.0], [ad, dd, 0.0, 0.0],
+                     [0.0, 0.0, aa, ad], [0.0, 0.0, ad, dd]])
 
 
 def update(
@@ -237,10 +254,25 @@ class TrackTable:
 
     sigma_a: float
     tracks: dict[int, Track] = field(default_factory=dict)
+    _memo: dict[int, tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]] = field(
+        default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.sigma_a) and self.sigma_a >= 0):
             raise ValueError(f"sigma_a must be finite and >= 0 m/s^2, got {self.sigma_a}")
+
+    def _predict(self, track: Track, t: float) -> tuple[FloatArray, FloatArray]:
+        """:func:`predict` of ``track`` to ``t``, remembered per track until the next call:
+        the same prediction asked again (a detection's R geometry, then its update) is the
+        same arrays.  Keyed by the time and the identity of the track's ``x`` and ``P``
+        (replaced, never written, by :meth:`update`); the arrays stay internal.
+        """
+        hit = self._memo.get(track.emitter_id)
+        if hit is not None and hit[0] == t and hit[1] is track.x and hit[2] is track.P:
+            return hit[3], hit[4]
+        x, p = predict(track.x, track.P, t - track.t, self.sigma_a)
+        self._memo[track.emitter_id] = (t, track.x, track.P, x, p)
+        return x, p
 
     def __contains__(self, emitter_id: object) -> bool:
         return emitter_id in self.tracks
@@ -325,7 +357,7 @@ class TrackTable:
                 f"measurement at t = {t} s is before emitter {emitter_id}'s track time "
                 f"{track.t} s; measurements must come in time order per track"
             )
-        x, p = predict(track.x, track.P, t - track.t, self.sigma_a)
+        x, p = self._predict(track, t)
         x, p, nu, s = update(x, p, z, R)
         track.t = track.t_last_update = float(t)
         track.x, track.P = x, p
@@ -350,7 +382,16 @@ class TrackTable:
         track = self._get(emitter_id)
         if t < track.t:
             raise ValueError(f"cannot predict emitter {emitter_id}'s track back to t = {t} s")
-        return predict(track.x, track.P, t - track.t, self.sigma_a)
+        x, p = self._predict(track, t)
+        return x.copy(), p.copy()
+
+    def predicted_position(self, emitter_id: int, t: float) -> tuple[FloatArray, FloatArray]:
+        """Position (2,), m, and its covariance (2, 2), m^2, of :meth:`predicted` (copies)."""
+        track = self._get(emitter_id)
+        if t < track.t:
+            raise ValueError(f"cannot predict emitter {emitter_id}'s track back to t = {t} s")
+        x, p = self._predict(track, t)
+        return x[_POS], p[_POS_IX]
 
     def active(self, t: float, timeout_s: float) -> list[int]:
         """Ids (sorted) of the tracks updated within ``timeout_s`` (s) before time ``t`` (s)."""
@@ -405,8 +446,7 @@ class KalmanTracker:
 
     def position(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
         """Position (2,), m, and its covariance (2, 2), m^2, predicted to ``t`` (s)."""
-        x, p = self.table.predicted(emitter, t)
-        return x[_POS], p[np.ix_(_POS, _POS)]
+        return self.table.predicted_position(emitter, t)
 
     def estimate(self, emitter: int) -> tuple[float, FloatArray, FloatArray]:
         """Time (s), state (4,) and covariance (4, 4) of the latest posterior."""

@@ -59,9 +59,11 @@ def path_cost(
 
 def min_eigenvalue_2x2(m: FloatArray) -> FloatArray:
     """Smallest eigenvalue of symmetric 2x2 matrices (..., 2, 2)."""
-    a = m[..., 0, 0]
-    c = m[..., 1, 1]
-    b = m[..., 0, 1]
+    return min_eigenvalue_sym(m[..., 0, 0], m[..., 1, 1], m[..., 0, 1])
+
+
+def min_eigenvalue_sym(a: FloatArray, c: FloatArray, b: FloatArray) -> FloatArray:
+    """Smallest eigenvalue of the symmetric 2x2 matrices ``[[a, b], [b, c]]`` (entries (...))."""
     return np.asarray(0.5 * (a + c - np.sqrt((a - c) ** 2 + 4 * b * b)))
 
 

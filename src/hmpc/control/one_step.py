@@ -20,19 +20,27 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
 from hmpc.components import Command, Context, TickSchedule
-from hmpc.control.costs import path_cost, posterior_lambda_max
+from hmpc.control.costs import min_eigenvalue_sym, path_cost, posterior_lambda_max
 from hmpc.dynamics import ControlOptions, IdealizedDynamics, UavState
-from hmpc.geometry import Zones, segments_intersect
-from hmpc.sensing import SensorModel
+from hmpc.geometry import Zones, _edge_table, segments_intersect
+from hmpc.sensing import SensorModel, information_components
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+
+_INV_KERNEL: np.ufunc | None
+try:  # numpy.linalg.inv's kernel (the same LAPACK call), without its argument checks
+    from numpy.linalg import _umath_linalg
+    _INV_KERNEL = _umath_linalg.inv
+except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
+    _INV_KERNEL = None
 
 #: Cost added per radian of heading change by the "keep your current path" rule.
 _KEEP_HEADING_WEIGHT = 1.0
@@ -426,6 +434,8 @@ def decide(
     zones: Zones,
     sensor: SensorModel,
     params: ControllerParams,
+    *,
+    fused: bool = True,
 ) -> Decision:
     """Pick the lowest-cost admissible option of every UAV (section 4.5).
 
@@ -434,26 +444,37 @@ def decide(
     minimum-range rule degrades gracefully.  If no option is zone-admissible at all (every
     segment enters a zone inflated by the margin), the UAV stops where it is, whether or not
     stopping is among its options: it never moves into a zone.
+
+    ``fused`` (default) evaluates :func:`idealized_options` and :func:`evaluate_options` in
+    one pass (:func:`_fused_costs`), bit for bit; False runs the two reference functions.
     """
-    option_set = idealized_options(state, opts, zones, params)
-    cost = evaluate_options(
-        np.arange(len(state.pos)), option_set, state.pos, targets, assignment, legs,
-        cruise_speed, sensor, params,
-    )
+    nearest: FloatArray | None = None
+    if fused and isinstance(sensor, SensorModel):
+        cost, zone_ok, nearest = _fused_costs(state, opts, targets, assignment, legs,
+                                              cruise_speed, zones, sensor, params)
+    else:
+        option_set = idealized_options(state, opts, zones, params)
+        cost = evaluate_options(
+            np.arange(len(state.pos)), option_set, state.pos, targets, assignment, legs,
+            cruise_speed, sensor, params,
+        )
+        zone_ok = option_set.admissible
+    idx = np.arange(len(cost))
     choice = np.argmin(cost, axis=1)
-    stuck = ~np.isfinite(cost[np.arange(len(choice)), choice])
+    stuck = ~np.isfinite(cost[idx, choice])
     if np.any(stuck):
-        q = option_set.q
-        if len(targets.pos):
-            d = np.linalg.norm(targets.pos[None, None] - q[:, :, None], axis=-1).min(axis=-1)
+        if not len(targets.pos):
+            d = np.zeros(cost.shape)
+        elif nearest is not None:
+            d = nearest
         else:
-            d = np.zeros(q.shape[:2])
-        fallback = np.argmax(np.where(option_set.admissible, d, -np.inf), axis=1)
+            q = option_set.q
+            d = np.linalg.norm(targets.pos[None, None] - q[:, :, None], axis=-1).min(axis=-1)
+        fallback = np.argmax(np.where(zone_ok, d, -np.inf), axis=1)
         choice = np.where(stuck, fallback, choice)
-    idx = np.arange(len(choice))
     heading = opts.heading[idx, choice]
     speed = opts.speed[idx, choice]
-    blocked = ~option_set.admissible[idx, choice]
+    blocked = ~zone_ok[idx, choice]
     if np.any(blocked):
         # Nothing is zone-admissible: an emergency stop (choice -1), heading kept.
         heading = np.where(blocked, state.heading, heading)
@@ -461,6 +482,205 @@ def decide(
         choice = np.where(blocked, -1, choice)
     return Decision(heading=heading, speed=speed, choice=choice.astype(np.int64), cost=cost)
 
+
+
+def _may_reach_zones(zones: Zones, pos: FloatArray, reach: FloatArray,
+                     margin: float) -> NDArray[np.bool_]:
+    """(U,) False only where no point within ``reach`` (U,) m of ``pos`` (U, 2) can be in
+    or on a zone inflated by ``margin`` (m): a conservative prefilter (1 m of slack, far
+    above any rounding) for the exact :func:`~hmpc.geometry.segments_intersect`.
+    """
+    slack = reach + (margin + 1.0)
+    near = np.zeros(len(pos), dtype=bool)
+    px, py = pos[:, 0:1], pos[:, 1:2]
+    c = zones.circles
+    if len(c):
+        dx, dy = px - c[:, 0], py - c[:, 1]
+        lim = c[:, 2] + slack[:, None]
+        near |= ~np.all(dx * dx + dy * dy > lim * lim, axis=1)  # NaN counts as near
+    if zones.polygons:
+        box = _edge_table(zones).box
+        s = slack[:, None]
+        far = (px < box[:, 0] - s) | (px > box[:, 2] + s)
+        far |= (py < box[:, 1] - s) | (py > box[:, 3] + s)
+        near |= ~np.all(far, axis=1)
+    return near
+
+
+def _fused_costs(
+    state: UavState,
+    opts: ControlOptions,
+    targets: TargetPrediction,
+    assignment: IntArray,
+    legs: FloatArray,
+    cruise_speed: FloatArray,
+    zones: Zones,
+    sensor: SensorModel,
+    params: ControllerParams,
+) -> tuple[FloatArray, NDArray[np.bool_], FloatArray | None]:
+    """:func:`idealized_options` then :func:`evaluate_options` for every UAV, in one pass.
+
+    Bit for bit the reference's cost table: the same element-wise arithmetic on the same
+    numbers, with fewer, larger numpy calls.  The option positions and the current
+    positions are one (U, P + 1) grid of evaluation points, so the ranges and the
+    information R^-1 of the options and of the fixed UAVs come from one call each; the
+    2x2 matrices are kept as their entries ``(xx, yy, xy)`` (all the reference reads of
+    them); the zone test runs only for UAVs whose reach comes near a zone
+    (:func:`_may_reach_zones`); the idle rule's deviation only when a UAV is idle.
+
+    Returns
+    -------
+    cost : (U, P) float array, ``inf`` where excluded
+    zone_ok : (U, P) bool array
+        Zone admissibility (:attr:`OptionSet.admissible`).
+    nearest : (U, P) float array, m, or None
+        Range of each option's position to the nearest target (None without targets).
+    """
+    pos = state.pos
+    h = np.asarray(opts.heading, dtype=float)
+    sp = np.asarray(opts.speed, dtype=float)
+    n_u, n_p = h.shape
+    vx = sp * np.cos(h)
+    vy = sp * np.sin(h)
+    px, py = pos[:, 0:1], pos[:, 1:2]
+    # Zone admissibility of the straight segments flown until the next tick at the latest.
+    t_check = max(params.horizon, params.nfz_check_time)
+    zone_ok = np.ones((n_u, n_p), dtype=bool)
+    if not zones.empty:
+        rows = np.flatnonzero(_may_reach_zones(zones, pos, np.max(sp, axis=1) * t_check,
+                                                  params.nfz_margin))
+        if len(rows):
+            reach = np.empty((len(rows), n_p, 2))
+            reach[..., 0] = px[rows] + vx[rows] * t_check
+            reach[..., 1] = py[rows] + vy[rows] * t_check
+            zone_ok[rows] = ~segments_intersect(zones, pos[rows, None, :], reach,
+                                                params.nfz_margin)
+    # Evaluation points: the options' positions at the horizon, then the current ones.
+    gx = np.empty((n_u, n_p + 1))
+    gy = np.empty((n_u, n_p + 1))
+    np.add(px, vx * params.horizon, out=gx[:, :n_p])
+    np.add(py, vy * params.horizon, out=gy[:, :n_p])
+    gx[:, n_p] = pos[:, 0]
+    gy[:, n_p] = pos[:, 1]
+    admissible = zone_ok
+    cost = np.zeros((n_u, n_p))
+    m = targets.pos
+    n_j = len(m)
+    nearest: FloatArray | None = None
+    if n_j:
+        ex = m[:, 0] - gx[:, :, None]  # (U, P + 1, J)
+        ey = m[:, 1] - gy[:, :, None]
+        rng = np.sqrt(ex * ex + ey * ey)  # = np.linalg.norm(..., axis=-1), bit for bit
+        in_range = rng <= sensor.detection_range
+        in_now = in_range[:, n_p]  # (U, J)
+        rng_opt = rng[:, :n_p]
+        nearest = _last_axis(np.minimum, rng_opt)  # exact in any order
+        if params.range_cost_k > 0:
+            cost += range_cost(nearest, params.min_range, params.range_cost_k)
+        else:
+            admissible = zone_ok & (nearest >= params.min_range)  # all(rng_opt >= R_min)
+        # R^-1 entries (xx, yy, xy) on the grid, each (U, P + 1, J) contiguous.
+        info = np.empty((3, n_u, n_p + 1, n_j))
+        information_components(ex, ey, sensor.bearing_sigma, sensor.range_sigma_frac,
+                               out=(info[0], info[1], info[2]))
+        if not in_range.all():
+            info = np.where(in_range, info, 0.0)
+        prior = _inv(targets.pos_cov).reshape(n_j, 4).T[[0, 3, 1]]  # (3, J)
+        info_all = info[:, :, n_p]  # (3, U, J): every UAV at its current position
+        # The reference's sum over UAVs (axis 0 of (U, J, 2, 2)) adds in order: accumulate.
+        total = np.add.accumulate(info_all, axis=1)[:, -1]
+        others = prior[:, None] + total[:, None] - info_all
+        y = others[:, :, None] + info[:, :, :n_p]  # (3, U, P, J)
+        lam = 1.0 / min_eigenvalue_sym(y[0], y[1], y[2])
+        s_mask = in_now
+        if params.guided:
+            s_mask = in_now & ((assignment < 0)[:, None]
+                               | (np.arange(n_j)[None, :] == assignment[:, None]))
+        cost += params.k_lambda * _sum_last_axis(np.where(s_mask[:, None, :], lam, 0.0))
+    has_leg = np.zeros(n_u, dtype=bool)
+    if params.guided:
+        has_leg = ~np.isnan(legs[:, 0, 0])
+        if params.terminal_range > 0 and n_j:
+            d_t = np.where(assignment >= 0,
+                           rng[:, n_p][np.arange(n_u), np.maximum(assignment, 0)], np.inf)
+            has_leg &= d_t > params.terminal_range
+        if has_leg.any():
+            cp = _path_cost_rows(gx[:, :n_p], gy[:, :n_p], vx, vy, legs, cruise_speed,
+                                 params.k_d, params.k_v)
+            cost += cp if has_leg.all() else np.where(has_leg[:, None], cp, 0.0)
+        else:
+            cost += 0.0  # the reference adds the masked (all-zero) C_P
+    idle = ~has_leg
+    if n_j and idle.any():
+        idle &= ~_last_axis(np.logical_or, in_now)
+    if params.guided:
+        idle &= assignment < 0
+    if idle.any():
+        dh = np.abs(wrap_angle(h - state.heading[:, None]))
+        deviation = dh + np.where(sp > 0, 0.0, 2 * np.pi)
+        cost = np.where(idle[:, None], _KEEP_HEADING_WEIGHT * deviation, cost)
+    return np.where(admissible, cost, np.inf), zone_ok, nearest
+
+
+def _raise_singular(err: str, flag: int) -> None:
+    raise np.linalg.LinAlgError("Singular matrix")
+
+
+def _inv(a: FloatArray) -> FloatArray:
+    """``np.linalg.inv`` of a float (..., 2, 2) array, bit for bit: its kernel and error
+    state, without the wrapper's checks (which cost more than the inversion here).
+    """
+    if _INV_KERNEL is None or a.dtype != np.float64 or a.ndim < 2:
+        return np.asarray(np.linalg.inv(a))
+    with np.errstate(call=_raise_singular, invalid="call", over="ignore", divide="ignore",
+                     under="ignore"):
+        return np.asarray(_INV_KERNEL(a, signature="d->d"))
+
+
+def _last_axis(op: np.ufunc, x: NDArray[Any]) -> NDArray[Any]:
+    """``op.reduce(x, axis=-1)`` as a chain over the last axis's slices (few, short rows:
+    numpy's reduction over a short inner axis is slow); for order-free ``op`` only.
+    """
+    if x.shape[-1] > 8:
+        return np.asarray(op.reduce(x, axis=-1))
+    out = x[..., 0]
+    for j in range(1, x.shape[-1]):
+        out = op(out, x[..., j])
+    return np.asarray(out)
+
+
+def _sum_last_axis(x: FloatArray) -> FloatArray:
+    """``np.sum(x, axis=-1)`` of a contiguous (..., J) array, bit for bit: numpy adds a row
+    of fewer than 8 in order (tested), longer ones pairwise (then numpy itself is used).
+    """
+    if x.shape[-1] >= 8:
+        return np.asarray(np.sum(x, axis=-1))
+    return _last_axis(np.add, x)
+
+
+def _path_cost_rows(qx: FloatArray, qy: FloatArray, vx: FloatArray, vy: FloatArray,
+                    legs: FloatArray, cruise_speed: FloatArray, k_d: float,
+                    k_v: float) -> FloatArray:
+    """:func:`~hmpc.control.costs.path_cost` of options (U, P) on one leg (U, 2, 2) per UAV
+    (NaN legs as zeros), its arithmetic verbatim with the per-leg terms computed per UAV.
+    """
+    lg = legs.reshape(len(legs), 4)  # x1, y1, x2, y2
+    nan = np.isnan(lg)
+    leg0 = np.where(nan, 0.0, lg) if nan.any() else lg
+    ax = (leg0[:, 2] - leg0[:, 0])[:, None]
+    ay = (leg0[:, 3] - leg0[:, 1])[:, None]
+    norm = np.hypot(ax, ay)
+    valid = norm > 0
+    bx = qx - leg0[:, 0:1]
+    by = qy - leg0[:, 1:2]
+    if valid.all():  # the masks below select everything
+        d = np.abs(ax * by - ay * bx) / norm
+        vd = cruise_speed[:, None] - (vx * ax + vy * ay) / norm
+        return np.asarray(k_d * d**2 + k_v * vd**2)
+    safe = np.where(valid, norm, 1.0)
+    d = np.where(valid, np.abs(ax * by - ay * bx) / safe, 0.0)
+    vd = cruise_speed[:, None] - np.where(valid, (vx * ax + vy * ay) / safe, 0.0)
+    return np.asarray(np.where(valid, k_d * d**2 + k_v * vd**2, 0.0))
 
 
 @dataclass(frozen=True)
