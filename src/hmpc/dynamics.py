@@ -150,11 +150,15 @@ class IdealizedDynamics:
         """Straight-line motion from ``t0``: ``f(t) -> (pos (..., U, 2), vel (..., U, 2))``."""
         p0 = state.pos
         v0 = state.vel
+        views: dict[tuple[int, ...], FloatArray] = {}  # read-only broadcasts, per shape
 
         def f(t: FloatArray) -> tuple[FloatArray, FloatArray]:
             dt = np.asarray(t, dtype=float) - t0
             pos = p0 + v0 * dt[..., None]
-            return pos, np.broadcast_to(v0, pos.shape)
+            vel = views.get(pos.shape)
+            if vel is None:
+                vel = views[pos.shape] = np.broadcast_to(v0, pos.shape)
+            return pos, vel
 
         return f
 

@@ -50,6 +50,8 @@ class Mission:
         self.plan_ids: list[int] = []  # emitter ids of the plan's targets
         self.next_plan_t = np.inf
         self.active_prev: tuple[int, ...] = ()
+        self._assignment_memo: tuple[tuple[Plan | None, tuple[int, ...]], IntArray,
+                                     FloatArray] | None = None
 
     def detection(self, m: Measurement, uav_pos: FloatArray) -> int | None:
         """Associate and fuse one detection made from ``uav_pos`` (2,), m.
@@ -86,6 +88,20 @@ class Mission:
             pos=np.array([x for x, _ in preds]).reshape(-1, 2),
             pos_cov=np.array([p for _, p in preds]).reshape(-1, 2, 2),
         )
+        assignment, legs = self._assignment(active)
+        return Context(t=t, track_ids=active, targets=targets, assignment=assignment,
+                       legs=legs)
+
+    def _assignment(self, active: tuple[int, ...]) -> tuple[IntArray, FloatArray]:
+        """The plan's assignment as rows of ``active`` (U,) and the legs (U, 2, 2), m.
+
+        They change only with the plan or the active tracks, so the last ones are kept
+        (read-only: every tick's context shares them until then).
+        """
+        key = (self.plan, active)
+        memo = self._assignment_memo
+        if memo is not None and memo[0][0] is key[0] and memo[0][1] == active:
+            return memo[1], memo[2]
         assignment = np.full(self.n_uavs, -1, dtype=np.int64)
         legs = np.full((self.n_uavs, 2, 2), np.nan)
         if self.plan is not None and self.controller.guided:
@@ -94,8 +110,10 @@ class Mission:
                 if a >= 0 and self.plan_ids[a] in active:
                     assignment[i] = active.index(self.plan_ids[a])
                     legs[i] = self.plan.legs[i]
-        return Context(t=t, track_ids=active, targets=targets, assignment=assignment,
-                       legs=legs)
+        assignment.setflags(write=False)
+        legs.setflags(write=False)
+        self._assignment_memo = (key, assignment, legs)
+        return assignment, legs
 
     def replan(self, t: float, active: tuple[int, ...], uav_pos: FloatArray) -> None:
         """Run the planner on the active tracks' current estimates."""

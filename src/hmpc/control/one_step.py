@@ -540,9 +540,12 @@ def _fused_costs(
     h = np.asarray(opts.heading, dtype=float)
     sp = np.asarray(opts.speed, dtype=float)
     n_u, n_p = h.shape
-    vx = sp * np.cos(h)
-    vy = sp * np.sin(h)
-    px, py = pos[:, 0:1], pos[:, 1:2]
+    # Components first: (2, U, P) velocities, (2, U, 1) positions.
+    v = np.empty((2, n_u, n_p))
+    np.cos(h, out=v[0])
+    np.sin(h, out=v[1])
+    v *= sp
+    p_t = pos.T[:, :, None]
     # Zone admissibility of the straight segments flown until the next tick at the latest.
     t_check = max(params.horizon, params.nfz_check_time)
     zone_ok = np.ones((n_u, n_p), dtype=bool)
@@ -551,26 +554,23 @@ def _fused_costs(
                                                   params.nfz_margin))
         if len(rows):
             reach = np.empty((len(rows), n_p, 2))
-            reach[..., 0] = px[rows] + vx[rows] * t_check
-            reach[..., 1] = py[rows] + vy[rows] * t_check
+            np.add(p_t[:, rows], v[:, rows] * t_check, out=reach.transpose(2, 0, 1))
             zone_ok[rows] = ~segments_intersect(zones, pos[rows, None, :], reach,
                                                 params.nfz_margin)
     # Evaluation points: the options' positions at the horizon, then the current ones.
-    gx = np.empty((n_u, n_p + 1))
-    gy = np.empty((n_u, n_p + 1))
-    np.add(px, vx * params.horizon, out=gx[:, :n_p])
-    np.add(py, vy * params.horizon, out=gy[:, :n_p])
-    gx[:, n_p] = pos[:, 0]
-    gy[:, n_p] = pos[:, 1]
+    g = np.empty((2, n_u, n_p + 1))
+    np.add(p_t, v * params.horizon, out=g[:, :, :n_p])
+    g[:, :, n_p] = pos.T
     admissible = zone_ok
     cost = np.zeros((n_u, n_p))
     m = targets.pos
     n_j = len(m)
     nearest: FloatArray | None = None
     if n_j:
-        ex = m[:, 0] - gx[:, :, None]  # (U, P + 1, J)
-        ey = m[:, 1] - gy[:, :, None]
-        rng = np.sqrt(ex * ex + ey * ey)  # = np.linalg.norm(..., axis=-1), bit for bit
+        e = m.T[:, None, None, :] - g[..., None]  # (2, U, P + 1, J)
+        ex, ey = e[0], e[1]
+        e2 = e * e
+        rng = np.sqrt(e2[0] + e2[1])  # = np.linalg.norm(..., axis=-1), bit for bit
         in_range = rng <= sensor.detection_range
         in_now = in_range[:, n_p]  # (U, J)
         rng_opt = rng[:, :n_p]
@@ -605,8 +605,7 @@ def _fused_costs(
                            rng[:, n_p][np.arange(n_u), np.maximum(assignment, 0)], np.inf)
             has_leg &= d_t > params.terminal_range
         if has_leg.any():
-            cp = _path_cost_rows(gx[:, :n_p], gy[:, :n_p], vx, vy, legs, cruise_speed,
-                                 params.k_d, params.k_v)
+            cp = _path_cost_rows(g[:, :, :n_p], v, legs, cruise_speed, params.k_d, params.k_v)
             cost += cp if has_leg.all() else np.where(has_leg[:, None], cp, 0.0)
         else:
             cost += 0.0  # the reference adds the masked (all-zero) C_P
@@ -658,28 +657,31 @@ def _sum_last_axis(x: FloatArray) -> FloatArray:
     return _last_axis(np.add, x)
 
 
-def _path_cost_rows(qx: FloatArray, qy: FloatArray, vx: FloatArray, vy: FloatArray,
-                    legs: FloatArray, cruise_speed: FloatArray, k_d: float,
-                    k_v: float) -> FloatArray:
+def _path_cost_rows(q: FloatArray, v: FloatArray, legs: FloatArray, cruise_speed: FloatArray,
+                    k_d: float, k_v: float) -> FloatArray:
     """:func:`~hmpc.control.costs.path_cost` of options (U, P) on one leg (U, 2, 2) per UAV
-    (NaN legs as zeros), its arithmetic verbatim with the per-leg terms computed per UAV.
+    (NaN legs as zeros), its arithmetic verbatim with the per-leg terms computed per UAV;
+    ``q`` and ``v`` are components first, (2, U, P).
     """
     lg = legs.reshape(len(legs), 4)  # x1, y1, x2, y2
     nan = np.isnan(lg)
     leg0 = np.where(nan, 0.0, lg) if nan.any() else lg
-    ax = (leg0[:, 2] - leg0[:, 0])[:, None]
-    ay = (leg0[:, 3] - leg0[:, 1])[:, None]
+    a = (leg0[:, 2:4] - leg0[:, 0:2]).T[:, :, None]  # (2, U, 1)
+    ax, ay = a[0], a[1]
     norm = np.hypot(ax, ay)
     valid = norm > 0
-    bx = qx - leg0[:, 0:1]
-    by = qy - leg0[:, 1:2]
+    b = q - leg0[:, 0:2].T[:, :, None]
+    ab = a * b[::-1]  # ax by, ay bx
+    av = a * v  # ax vx, ay vy
+    cross = ab[0] - ab[1]
+    along = av[0] + av[1]  # vx ax + vy ay
     if valid.all():  # the masks below select everything
-        d = np.abs(ax * by - ay * bx) / norm
-        vd = cruise_speed[:, None] - (vx * ax + vy * ay) / norm
+        d = np.abs(cross) / norm
+        vd = cruise_speed[:, None] - along / norm
         return np.asarray(k_d * d**2 + k_v * vd**2)
     safe = np.where(valid, norm, 1.0)
-    d = np.where(valid, np.abs(ax * by - ay * bx) / safe, 0.0)
-    vd = cruise_speed[:, None] - np.where(valid, (vx * ax + vy * ay) / safe, 0.0)
+    d = np.where(valid, np.abs(cross) / safe, 0.0)
+    vd = cruise_speed[:, None] - np.where(valid, along / safe, 0.0)
     return np.asarray(np.where(valid, k_d * d**2 + k_v * vd**2, 0.0))
 
 
