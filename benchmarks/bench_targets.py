@@ -150,9 +150,14 @@ def main() -> None:
                     metavar="KEY=VALUE", help="scenario overrides for every row (numerics.*)")
     ap.add_argument("--json", type=Path, default=None,
                     help="results file: rows measured now are added under --label")
+    ap.add_argument("--markdown", action="store_true",
+                    help="print the stored results (--json) as a Markdown table and exit")
     ap.add_argument("--label", default="now",
                     help="column name (e.g. 'baseline' when PYTHONPATH points at the old code)")
     args = ap.parse_args()
+    if args.markdown:
+        print(markdown(json.loads(args.json.read_text())))
+        return
     rows = args.rows if args.rows is not None else [r for r in ROWS if r != "make-test"]
     ov = dict(kv.split("=", 1) for kv in args.overrides)
 
@@ -245,6 +250,37 @@ def print_table(table: dict[str, Any], keys: list[str]) -> None:
         print(f"{row['work']:52s} {_fmt(row['issue_before']):>9} "
               + " ".join(f"{_fmt(v):>10}" for v in vals)
               + f" {_fmt(row['target']):>9} {base / now:8.1f}x  {met}")
+
+
+def markdown(table: dict[str, Any]) -> str:
+    """The stored rows as a Markdown table: the issue's number, baseline, now, fast, the two
+    speed-ups over the baseline, the target, and whether the better of ``now`` and ``fast``
+    meets it.  Met is judged by speed-up, not by absolute time: the issue asks for
+    ``issue / target`` times faster, measured against the baseline on the same machine (the
+    absolute numbers depend on the machine's load)."""
+    out = ["| work | issue | baseline | now | fast | speed-up now / fast | target | met |",
+           "|---|---|---|---|---|---|---|---|"]
+    for key in TABLE:
+        row = table["rows"].get(key)
+        if row is None:
+            continue
+        v = {lab: row[lab]["cpu_s"] if lab in row else float("nan")
+             for lab in ("baseline", "now", "fast")}
+        measured = [x for x in (v["now"], v["fast"]) if x == x]
+        best = min(measured) if measured else float("nan")
+        target = row["target"]
+        need = row["issue_before"] / target
+        got = v["baseline"] / best
+        met = "-" if need != need or got != got else (
+            "yes" if got >= need else f"no: {got:.1f}x of {need:.0f}x")
+        ratios = " / ".join(f"{v['baseline'] / v[lab]:.1f}x" if v[lab] == v[lab] else "-"
+                            for lab in ("now", "fast"))
+        notes = "; ".join(row[lab]["note"] for lab in ("baseline", "now", "fast")
+                          if lab in row and row[lab]["note"])
+        out.append(f"| {row['work']}{' (' + notes + ')' if notes else ''} | "
+                   f"{_fmt(row['issue_before'])} | {_fmt(v['baseline'])} | {_fmt(v['now'])} | "
+                   f"{_fmt(v['fast'])} | {ratios} | {_fmt(target)} | {met} |")
+    return "\n".join(out)
 
 
 def _fmt(v: float) -> str:
