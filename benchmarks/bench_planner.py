@@ -10,7 +10,8 @@ closed-loop thesis-4.6.2 with the heuristic and the rollout planner.
   step test that reproduces the thesis's numbers.
 - Assignment of pairs at 8 UAVs / 4 targets, 32 / 16 and 64 / 32 (UAVs and targets at
   random in a 60 km square, Euclidean distances): the exhaustive search where it finishes,
-  the integer program always.
+  the integer program always, and the integer program with ``gap`` = ASSIGNMENT_GAP
+  (rounded LP relaxation, certified within 1 + gap).
 - thesis-4.6.2 closed loop with the heuristic and the rollout planner (and the exact one):
   the summaries.
 - Large teams (``--large``, issue 13): N_U UAVs and N_T emitters at random (seeded) around
@@ -37,6 +38,8 @@ from hmpc.planning.assignment import assign_teams, assign_teams_milp
 from hmpc.planning.planner import build_planner
 from hmpc.scenario import load_scenario
 
+#: ``assignment_gap`` of the rounded-LP rows (planner.assignment_gap).
+ASSIGNMENT_GAP = 0.02
 THESIS_HEURISTIC = [46288, 47772, 44115, 43445]
 THESIS_ROLLOUT = [44975, 44844, 43789, 43304]
 THESIS_SECONDS = {"heuristic": 0.21, "rollout": 4.55}
@@ -107,12 +110,16 @@ def bench_assignment(instances: int) -> dict[str, Any]:
     rng = np.random.default_rng(2024)
     out: dict[str, Any] = {}
     for n_u, n_t in ((8, 4), (32, 16), (64, 32)):
-        milp_s, exh_s = [], []
+        milp_s, exh_s, gap_s, gap_ratio = [], [], [], []
         for _ in range(instances):
             d = _instance(rng, n_u, n_t)
             t0 = time.perf_counter()
             m = assign_teams_milp(d, 2, time_limit_s=300.0)
             milp_s.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            g = assign_teams_milp(d, 2, time_limit_s=300.0, gap=ASSIGNMENT_GAP)
+            gap_s.append(time.perf_counter() - t0)
+            gap_ratio.append(g.cost / m.cost if m.cost else 1.0)
             if n_u <= 8:  # the exhaustive search does not finish at 32 / 16 in minutes
                 t0 = time.perf_counter()
                 a = assign_teams(d, 2)
@@ -123,6 +130,9 @@ def bench_assignment(instances: int) -> dict[str, Any]:
                              "min": float(np.min(milp_s))},
             "exhaustive_seconds": ({"median": float(np.median(exh_s)),
                                     "max": float(np.max(exh_s))} if exh_s else None),
+            "gap": ASSIGNMENT_GAP,
+            "gap_seconds": {"median": float(np.median(gap_s)), "max": float(np.max(gap_s))},
+            "gap_cost_ratio_max": float(np.max(gap_ratio)),
             "instances": instances,
         }
     return out
@@ -174,6 +184,10 @@ def bench_large(sizes: list[tuple[int, int]], planners: tuple[str, ...]) -> dict
             a = assign_teams_milp(lengths, 2, time_limit_s=300.0)
             rec["milp_cpu_s"] = time.process_time() - t0
             rec["milp_cost_m"] = a.cost
+            t0 = time.process_time()
+            a = assign_teams_milp(lengths, 2, time_limit_s=300.0, gap=ASSIGNMENT_GAP)
+            rec["milp_gap_cpu_s"] = time.process_time() - t0
+            rec["milp_gap_cost_m"] = a.cost
         out[f"{n_u}/{n_t}"] = rec
     return out
 
@@ -218,7 +232,8 @@ def main() -> None:
     for k, v in rec["assignment"].items():
         ex = v["exhaustive_seconds"]
         print(f"assignment {k:6s} milp median {v['milp_seconds']['median']:.3f} s "
-              f"(max {v['milp_seconds']['max']:.3f})"
+              f"(max {v['milp_seconds']['max']:.3f}), gap {v['gap']} median "
+              f"{v['gap_seconds']['median']:.3f} s (cost ratio <= {v['gap_cost_ratio_max']:.5f})"
               + (f", exhaustive {ex['median']:.4f} s" if ex else ", exhaustive: not run"))
     if not args.no_closed_loop:
         rec["thesis_4_6_2"] = bench_closed_loop()

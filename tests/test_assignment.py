@@ -270,3 +270,91 @@ def test_large_problems_go_to_the_integer_program():
     assert via.cost == pytest.approx(ref.cost, rel=1e-12)
     big = assign_teams(rng.uniform(1e3, 5e4, (40, 20)), 2)  # would never finish enumerated
     assert (np.bincount(big.target[big.target >= 0], minlength=20) == 2).all()
+
+
+def _finite_random(rng: np.random.Generator, n_u: int, n_t: int, holes: float) -> np.ndarray:
+    d = rng.random((n_u, n_t)) * 6e4
+    d[rng.random((n_u, n_t)) < holes] = np.inf
+    return d
+
+
+def _check_feasible(a, d: np.ndarray, team_size: int) -> None:
+    n_u, n_t = d.shape
+    p = min(n_t, n_u // team_size)
+    partial = n_u - p * team_size if p < n_t else 0
+    sizes = [int((a.target == k).sum()) for k in range(n_t)]
+    assert all(s in (0, team_size, partial) for s in sizes)
+    assert sum(1 for s in sizes if s and s != team_size) <= (1 if partial else 0)
+    used = a.target >= 0
+    assert np.isfinite(d[np.flatnonzero(used), a.target[used]]).all()
+    cost = sum(d[a.target == k, k].max() for k in range(n_t) if sizes[k])
+    assert a.cost == pytest.approx(cost, rel=1e-12)
+
+
+@pytest.mark.parametrize("gap", [0.01, 0.05, 0.5])
+def test_gap_certificate_on_random_instances(gap):
+    rng = np.random.default_rng(int(gap * 1000))
+    for n_u, n_t, team_size, holes in [(6, 3, 2, 0.0), (9, 4, 2, 0.2), (10, 5, 2, 0.0),
+                                       (12, 4, 3, 0.1), (7, 5, 1, 0.2), (14, 7, 2, 0.1)]:
+        d = _finite_random(rng, n_u, n_t, holes)
+        exact = assign_teams_milp(d, team_size)
+        got = assign_teams_milp(d, team_size, gap=gap)
+        _check_feasible(got, d, team_size)
+        assert got.n_covered == exact.n_covered
+        assert got.cost <= (1 + gap) * exact.cost + 1e-6
+
+
+def test_gap_rounding_is_used_and_certified_at_scale():
+    # 24 UAVs, 12 targets: the rounding is certified (no fallback) with a generous gap.
+    from hmpc.planning import assignment as mod
+
+    rng = np.random.default_rng(5)
+    d = _finite_random(rng, 24, 12, 0.0)
+    calls = []
+    orig = mod._round_lp
+    def spy(*args, **kw):
+        out = orig(*args, **kw)
+        calls.append(out)
+        return out
+    mod._round_lp = spy
+    try:
+        got = assign_teams_milp(d, 2, gap=0.1)
+    finally:
+        mod._round_lp = orig
+    assert calls and calls[0] is not None
+    _check_feasible(got, d, 2)
+
+
+def test_gap_zero_is_the_exact_solver():
+    rng = np.random.default_rng(11)
+    for n_u, n_t in [(8, 4), (9, 4), (12, 6)]:
+        d = _finite_random(rng, n_u, n_t, 0.15)
+        a, b = assign_teams_milp(d, 2), assign_teams_milp(d, 2, gap=0.0)
+        assert a.target.tolist() == b.target.tolist() and a.cost == b.cost
+    with pytest.raises(ValueError):
+        assign_teams_milp(d, 2, gap=-0.1)
+
+
+def test_exhaustive_passes_gap_to_the_integer_program():
+    rng = np.random.default_rng(3)
+    d = _finite_random(rng, 16, 8, 0.0)
+    exact = assign_teams_milp(d, 2)
+    got = assign_teams(d, 2, gap=0.05)
+    _check_feasible(got, d, 2)
+    assert got.cost <= 1.05 * exact.cost + 1e-6
+
+
+def test_planner_assignment_gap_wiring():
+    from hmpc.planning.planner import build_planner
+    from hmpc.scenario import load_scenario
+
+    scn = load_scenario("thesis-4.4.4")
+    uavs = np.array([[u.x, u.y] for u in scn.uavs])
+    targets = np.array([[e.x, e.y] for e in scn.emitters])
+    for assignment in ("milp", "exhaustive"):
+        cfg = scn.with_overrides(**{"planner.assignment": assignment}).planner
+        ref = build_planner(cfg)(0.0, uavs, targets, scn.zones())
+        cfg = scn.with_overrides(**{"planner.assignment": assignment,
+                                    "planner.assignment_gap": 0.05}).planner
+        got = build_planner(cfg)(0.0, uavs, targets, scn.zones())
+        assert got.cost <= 1.05 * ref.cost + 1e-6

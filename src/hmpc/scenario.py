@@ -297,6 +297,16 @@ class Planner(_Model):
         "exhaustive",
         description="team assignment: exhaustive enumeration (section 4.4.1) or integer program",
     )
+    assignment_gap: float = Field(
+        0.0,
+        ge=0.0,
+        description=(
+            "integer-program assignment (milp, and exhaustive beyond its enumeration limit): 0 "
+            "solves it exactly; > 0 first rounds its LP relaxation (plus a local search) and "
+            "takes that assignment when its cost is within (1 + gap) of the LP bound, else "
+            "solves exactly; changes the assignment (cost <= (1 + gap) optimum) when used"
+        ),
+    )
     fallback: Literal["exact", "none"] = Field(
         "exact",
         description=(

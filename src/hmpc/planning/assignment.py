@@ -31,12 +31,17 @@ Scale (issue 13): the search is exact but its work grows like N_A; beyond
 :data:`EXHAUSTIVE_MAX_ASSIGNMENTS` candidate assignments (12 UAVs and 6 targets already
 take seconds) :func:`assign_teams` solves the same problem as an integer program
 (:func:`assign_teams_milp`: the same coverage and least cost; among equal-cost
-assignments it may pick another).
+assignments it may pick another).  With ``gap`` > 0 (scenario field
+``planner.assignment_gap``) that program's LP relaxation is rounded and the rounding taken
+when it is certified within (1 + gap) of the LP bound (else the exact program runs): at 64
+UAVs / 32 targets on exact-planner lengths 0.7 s CPU instead of about 20 s; the LP bound
+lies 1-2 % below the optimum on such cases, so smaller gaps fall back to the exact program.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from itertools import combinations
 
@@ -205,7 +210,8 @@ def _search_size(n_u: int, n_t: int, team_size: int) -> int:
 
 
 def assign_teams(d: ArrayLike, team_size: int = 2,
-                 max_assignments: int | None = EXHAUSTIVE_MAX_ASSIGNMENTS) -> Assignment:
+                 max_assignments: int | None = EXHAUSTIVE_MAX_ASSIGNMENTS,
+                 gap: float = 0.0) -> Assignment:
     """Optimal assignment of teams of UAVs to targets (thesis section 4.4.1).
 
     Parameters
@@ -218,6 +224,9 @@ def assign_teams(d: ArrayLike, team_size: int = 2,
         Above this many candidate assignments the problem is solved by
         :func:`assign_teams_milp` instead (module docstring, "Scale"); None: always
         enumerate.
+    gap : float
+        Passed to :func:`assign_teams_milp` when it is used (0: exact; > 0: an assignment
+        certified within a factor (1 + gap) of the least cost).
 
     Returns
     -------
@@ -229,7 +238,7 @@ def assign_teams(d: ArrayLike, team_size: int = 2,
     dist = _check(d, team_size)
     n_u, n_t = dist.shape
     if max_assignments is not None and _search_size(n_u, n_t, int(team_size)) > max_assignments:
-        return assign_teams_milp(dist, team_size)
+        return assign_teams_milp(dist, team_size, gap=gap)
     search = _Search(dist, int(team_size))
     search.run(0, (1 << search.n_u) - 1, search.partial_size > 0, 0, 0.0)
     cost = search.best[1] if search.best is not None else 0.0
@@ -244,7 +253,8 @@ def _team_structure(n_u: int, n_t: int, team_size: int) -> tuple[int, int]:
     return p, (n_u - p * team_size if p < n_t else 0)
 
 
-def assign_teams_milp(d: ArrayLike, team_size: int = 2, time_limit_s: float = 60.0) -> Assignment:
+def assign_teams_milp(d: ArrayLike, team_size: int = 2, time_limit_s: float = 60.0,
+                      gap: float = 0.0) -> Assignment:
     """The assignment of :func:`assign_teams` as an integer program (not in the thesis).
 
     The same objective and rules (covered targets first, then the least total cost; the
@@ -268,6 +278,13 @@ def assign_teams_milp(d: ArrayLike, team_size: int = 2, time_limit_s: float = 60
     team), then the least cost with that many covered.  Ties may pick a different
     assignment of equal cost than :func:`assign_teams`.
 
+    With ``gap`` > 0 the integer program is first replaced by its LP relaxation, rounded
+    (:func:`_round_lp`: LP-guided greedy teams, then a local search of swaps and team
+    moves); the rounded assignment is returned when it covers the LP's bound on the number
+    of targets and its cost is at most (1 + gap) times the LP's bound on the cost, so
+    within (1 + gap) of the optimum (a certified bound; HiGHS's LP tolerances apart).
+    Otherwise the exact integer program runs as with ``gap`` = 0.
+
     Parameters
     ----------
     d : (N_U, N_T) float array, m
@@ -277,12 +294,17 @@ def assign_teams_milp(d: ArrayLike, team_size: int = 2, time_limit_s: float = 60
     time_limit_s : float, s
         HiGHS time limit per solve; a solve that stops before proving optimality raises
         RuntimeError.
+    gap : float
+        Accepted relative excess cost over the optimum (>= 0; 0: exact, the default).
 
     Returns
     -------
     Assignment
     """
     from scipy.optimize import LinearConstraint, milp
+
+    if not gap >= 0.0:
+        raise ValueError(f"gap must be >= 0, got {gap}")
 
     dist = _check(d, team_size)
     n_u, n_t = dist.shape
@@ -293,6 +315,10 @@ def assign_teams_milp(d: ArrayLike, team_size: int = 2, time_limit_s: float = 60
     model = _LeaderModel(dist, team_size, partial)
     opts = {"disp": False, "mip_rel_gap": 0.0, "time_limit": float(time_limit_s)}
     cons = [model.constraint()]
+    if gap > 0.0:
+        rounded = _round_lp(model, dist, team_size, partial, float(gap), opts)
+        if rounded is not None:
+            return rounded
     if finite.all():
         covered = p + (1 if partial else 0)
     else:
@@ -397,6 +423,218 @@ class _LeaderModel:
         nx = self.shape[0] * self.shape[1]
         x = np.round(sol[:nx]) + np.round(sol[nx : 2 * nx])
         return np.asarray(x.reshape(self.shape) > 0.5)
+
+
+def _round_lp(model: _LeaderModel, dist: NDArray[np.float64], team_size: int, partial: int,
+              gap: float, opts: Mapping[str, object]) -> Assignment | None:
+    """Rounded LP relaxation of :func:`assign_teams_milp`, or None where not certified.
+
+    The number of covered targets is bounded by the cover LP (skipped when every d_ik is
+    finite), the cost by the cost LP with that many covered; the rounding must reach the
+    first bound exactly and the second within the factor (1 + gap).
+    """
+    from scipy.optimize import LinearConstraint, milp
+
+    n_u, n_t = dist.shape
+    lp_opts = {k: v for k, v in opts.items() if k != "mip_rel_gap"}
+    cons = [model.constraint()]
+    no_int = np.zeros(model.n_var)
+    p = min(n_t, n_u // team_size)
+    if model.finite.all():
+        covered = p + (1 if partial else 0)
+    else:
+        res = milp(-model.cover, constraints=cons, bounds=model.bounds(),
+                   integrality=no_int, options=lp_opts)
+        if res.status != 0:
+            return None
+        covered = int(math.floor(-res.fun + 1e-6))
+    if covered <= 0:
+        return None
+    cons.append(LinearConstraint(model.cover[None, :], covered, covered))
+    res = milp(model.cost, constraints=cons, bounds=model.bounds(), integrality=no_int,
+               options=lp_opts)
+    if res.status != 0 or res.x is None:
+        return None
+    bound = float(res.fun)
+    nx = n_u * n_t
+    x = (res.x[:nx] + res.x[nx : 2 * nx]).reshape(n_u, n_t)
+    z = res.x[model.iz : model.iz + n_t]
+    w = res.x[model.iw : model.iw + n_t]
+    teams = _lp_teams(dist, x, z, w, team_size, partial, covered)
+    if teams is None:
+        return None
+    best: Assignment | None = None
+    starts = [teams, _lsa_teams(dist, teams[1], [len(m) for m in teams[0]])]
+    for start in starts:
+        if start is None:
+            continue
+        members, slot_target = _local_search(dist, *start)
+        target = np.full(n_u, -1, dtype=np.int64)
+        for s, mem in enumerate(members):
+            target[mem] = slot_target[s]
+        cost = sum(float(dist[target == k, k].max()) for k in range(n_t) if (target == k).any())
+        if math.isfinite(cost) and (best is None or cost < best.cost):
+            best = Assignment(target=target, cost=cost)
+        if best is not None and best.cost <= (1.0 + gap) * bound + 1e-9:
+            return best
+    return None
+
+
+def _lsa_teams(dist: NDArray[np.float64], slot_target: list[int],
+               size: list[int]) -> tuple[list[list[int]], list[int]] | None:
+    """Second start: the least-sum assignment of UAVs to the teams' places (cost d_ik per
+    member instead of the team's largest), by :func:`scipy.optimize.linear_sum_assignment`.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    place = np.repeat(np.arange(len(slot_target)), size)
+    cols = dist[:, np.array(slot_target, dtype=np.int64)[place]]
+    finite = np.isfinite(cols)
+    big = (float(cols[finite].sum()) + 1.0) if finite.any() else 1.0
+    rows, cidx = linear_sum_assignment(np.where(finite, cols, big))
+    if len(rows) < len(place) or not finite[rows, cidx].all():
+        return None
+    members: list[list[int]] = [[] for _ in slot_target]
+    for i, c in zip(rows, cidx, strict=True):
+        members[int(place[c])].append(int(i))
+    return members, list(slot_target)
+
+
+def _lp_teams(dist: NDArray[np.float64], x: NDArray[np.float64], z: NDArray[np.float64],
+              w: NDArray[np.float64], team_size: int, partial: int,
+              covered: int) -> tuple[list[list[int]], list[int]] | None:
+    """Greedy teams guided by the LP memberships ``x`` (N_U, N_T) and team values z, w.
+
+    ``covered`` slots: the partial team (when the LP uses it, at its largest w_k) and full
+    teams at the largest z_k; members by decreasing x_ik, then increasing d_ik; slots
+    still short take the free UAV nearest their target.  None when some slot cannot be
+    filled with finite distances.
+    """
+    n_u, n_t = dist.shape
+    n_partial = 1 if partial and w.sum() > 0.5 else 0
+    n_full = covered - n_partial
+    if n_full < 0 or n_full * team_size + n_partial * partial > n_u:
+        return None
+    taken = np.zeros(n_t, dtype=bool)
+    slot_target: list[int] = []
+    size: list[int] = []
+    if n_partial:
+        k = int(np.argmax(w))
+        taken[k] = True
+        slot_target.append(k)
+        size.append(partial)
+    for k in np.argsort(-z, kind="stable"):
+        if len(slot_target) == covered:
+            break
+        if not taken[k]:
+            taken[k] = True
+            slot_target.append(int(k))
+            size.append(team_size)
+    if len(slot_target) != covered:
+        return None
+    slot_of = {k: s for s, k in enumerate(slot_target)}
+    members: list[list[int]] = [[] for _ in slot_target]
+    free = np.ones(n_u, dtype=bool)
+    ks = np.array(slot_target)
+    sub = x[:, ks]
+    cand = [(-float(sub[i, s]), float(dist[i, ks[s]]), i, s) for i in range(n_u)
+            for s in range(len(ks)) if sub[i, s] > 1e-6 and math.isfinite(dist[i, ks[s]])]
+    for _, _, i, s in sorted(cand):
+        if free[i] and len(members[s]) < size[s]:
+            members[s].append(i)
+            free[i] = False
+    for k in slot_target:
+        s = slot_of[k]
+        while len(members[s]) < size[s]:
+            col = np.where(free, dist[:, k], np.inf)
+            i = int(np.argmin(col))
+            if not math.isfinite(col[i]):
+                return None
+            members[s].append(i)
+            free[i] = False
+    return members, slot_target
+
+
+#: Above this many UAVs the local search of :func:`_local_search` skips three-cycles
+#: (their N_U^3 table).
+_CYCLE_MAX_UAVS = 160
+
+
+def _local_search(dist: NDArray[np.float64], members: list[list[int]],
+                  slot_target: list[int]) -> tuple[list[list[int]], list[int]]:
+    """Improve teams until no move lowers the total cost by more than 1e-12 relative.
+
+    Moves, best first in this order: a swap of two UAVs of different teams (or of a team
+    member and a free UAV); a swap of two teams' targets (or a team's move to an
+    uncovered target); a cyclic exchange of one UAV among three teams (a into b's place, b
+    into c's, c into a's).  Never forms a team with an infinite distance.
+    """
+    n_u, n_t = dist.shape
+    members = [list(m) for m in members]
+    slot_target = list(slot_target)
+    n_s = len(members)
+    if n_s == 0:
+        return members, slot_target
+    tol = 1e-12 * max(1.0, float(np.max(np.where(np.isfinite(dist), dist, 0.0))))
+    for _ in range(20 * (n_u + n_t) + 20):
+        slot = np.full(n_u, -1, dtype=np.int64)
+        for s, mem in enumerate(members):
+            slot[mem] = s
+        ks = np.array(slot_target, dtype=np.int64)
+        cost = np.array([dist[mem, k].max() for mem, k in zip(members, slot_target, strict=True)])
+        other = np.zeros(n_u)  # largest distance of the other members of one's team
+        for s, mem in enumerate(members):
+            for i in mem:
+                rest = [j for j in mem if j != i]
+                other[i] = dist[rest, slot_target[s]].max() if rest else 0.0
+        assigned = slot >= 0
+        sl = np.maximum(slot, 0)
+        # x[a, b]: cost change of b's team when a takes b's place (b free: 0).
+        x = np.where(assigned[None, :],
+                     np.maximum(other[None, :], dist[:, ks[sl]]) - cost[sl][None, :], 0.0)
+        same = slot[:, None] == slot[None, :]
+        swap = x + x.T
+        swap[same] = np.inf
+        a, b = divmod(int(np.argmin(swap)), n_u)
+        if swap[a, b] < -tol:
+            _move(members, slot, [(a, b), (b, a)])
+            continue
+        tc = np.array([dist[mem].max(axis=0) for mem in members])  # (n_s, n_t)
+        owner = np.full(n_t, -1, dtype=np.int64)
+        owner[ks] = np.arange(n_s)
+        own = owner >= 0
+        ow = np.maximum(owner, 0)
+        # delta[s, k]: team s to target k, k's team (if any) to s's target.
+        delta = (tc - cost[:, None] + np.where(own, tc[ow][:, ks].T - cost[ow], 0.0))
+        delta[np.arange(n_s), ks] = np.inf
+        s, k = divmod(int(np.argmin(delta)), n_t)
+        if delta[s, k] < -tol:
+            t = int(owner[k])
+            if t >= 0:
+                slot_target[t] = slot_target[s]
+            slot_target[s] = k
+            continue
+        # Three-cycles a -> b's place -> c's place -> a's place, distinct teams.
+        if n_u > _CYCLE_MAX_UAVS:
+            break
+        x3 = np.where(same, np.inf, x)
+        cyc = x3[:, :, None] + x3[None, :, :] + x3.T[:, None, :]
+        a, b, c = np.unravel_index(int(np.argmin(cyc)), cyc.shape)
+        if cyc[a, b, c] < -tol:
+            _move(members, slot, [(int(a), int(b)), (int(b), int(c)), (int(c), int(a))])
+            continue
+        break
+    return members, slot_target
+
+
+def _move(members: list[list[int]], slot: IntArray, moves: list[tuple[int, int]]) -> None:
+    """Apply simultaneous moves (a, b): UAV a takes UAV b's place (in b's team or free)."""
+    for a, b in moves:
+        t = int(slot[b])
+        if t >= 0:
+            members[t][members[t].index(b)] = -1 - a
+    for mem in members:
+        mem[:] = [-1 - i if i < 0 else i for i in mem]
 
 
 def _ok(res: object) -> None:

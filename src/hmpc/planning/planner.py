@@ -29,6 +29,7 @@ be formed).  A pair whose UAV or target lies inside a zone has no path either wa
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -318,7 +319,9 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
     all, or assigned: heuristic lengths for the assignment, then rollout on the assigned
     paths), exact (tangent visibility graph).  ``variable_last_step`` applies to the
     heuristic and to the rollout's base policy (the exact planner has no steps).
-    ``assignment``: exhaustive (section 4.4.1) or milp.  ``shortcut`` (not a scenario
+    ``assignment``: exhaustive (section 4.4.1) or milp; ``assignment_gap`` > 0 lets the
+    integer program take a rounded LP solution certified within (1 + gap) of the optimum
+    (:func:`hmpc.planning.assignment.assign_teams_milp`).  ``shortcut`` (not a scenario
     field) shortens the rollout's paths by string pulling
     (:func:`hmpc.planning.shortcut.shortcut_path`).  The path parameters become one
     :class:`hmpc.planning.params.PathParams`, validated here.  ``fallback``: "exact"
@@ -368,6 +371,10 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
         raise ValueError(
             f"unknown assignment {cfg.assignment!r}; known: {', '.join(sorted(ASSIGNERS))}"
         ) from None
+    gap = float(getattr(cfg, "assignment_gap", 0.0))
+    if gap > 0.0:
+        gap_aware: Callable[..., Assignment] = assign  # both ASSIGNERS take ``gap``
+        assign = functools.partial(gap_aware, gap=gap)
     if warm_start and cfg.name != "exact" and isinstance(sp, ShortestPathMatrix):
         tol = 0.5 * params.step
         sp = WarmStartPaths(sp, step=params.step, margin=params.margin, target_tol=tol,
