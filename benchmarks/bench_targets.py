@@ -275,8 +275,8 @@ def markdown(table: dict[str, Any]) -> str:
             "yes" if got >= need else f"no: {got:.1f}x of {need:.0f}x")
         ratios = " / ".join(f"{v['baseline'] / v[lab]:.1f}x" if v[lab] == v[lab] else "-"
                             for lab in ("now", "fast"))
-        notes = "; ".join(row[lab]["note"] for lab in ("baseline", "now", "fast")
-                          if lab in row and row[lab]["note"])
+        notes = "; ".join(dict.fromkeys(row[lab]["note"] for lab in ("baseline", "now", "fast")
+                                        if lab in row and row[lab]["note"]))
         out.append(f"| {row['work']}{' (' + notes + ')' if notes else ''} | "
                    f"{_fmt(row['issue_before'])} | {_fmt(v['baseline'])} | {_fmt(v['now'])} | "
                    f"{_fmt(v['fast'])} | {ratios} | {_fmt(target)} | {met} |")
