@@ -23,6 +23,7 @@ def _run(args: list[str]) -> int:
     return main(["run", *args, "--quiet"])
 
 
+@pytest.mark.slow
 def test_run_writes_contract_and_reproduces(
     tmp_path: Path, write_json: Any, minimal: dict[str, Any]
 ) -> None:
@@ -82,6 +83,7 @@ def test_schema_command(capsys: pytest.CaptureFixture[str]) -> None:
     assert "no_fly_zones" in json.loads(capsys.readouterr().out)["properties"]
 
 
+@pytest.mark.slow
 def test_another_process_gives_identical_tables(
     tmp_path: Path, write_json: Any, minimal: dict[str, Any]
 ) -> None:

@@ -25,6 +25,7 @@ def test_every_example_is_tested() -> None:
         assert f'"{f.name}"' in here, f"{f.name} has no test"
 
 
+@pytest.mark.slow
 def test_run_scenario(tmp_path: Path) -> None:
     out = _run("run_scenario.py", "--duration", "120", "--out", str(tmp_path / "r"),
                cwd=tmp_path)
@@ -49,6 +50,7 @@ def test_custom_controller(tmp_path: Path) -> None:
     assert out.count(", 0 zone intrusions") == 2
 
 
+@pytest.mark.slow
 def test_online_controller(tmp_path: Path) -> None:
     out = _run("online_controller.py", "--duration", "60", cwd=tmp_path)
     m = re.search(r"(\d+) of (\d+) commands identical", out)

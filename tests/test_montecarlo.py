@@ -137,6 +137,7 @@ def test_flatten_summary() -> None:
     assert flatten_summary(s)["time_to_localize_all_s"] == 100.0
 
 
+@pytest.mark.slow
 def test_common_random_numbers_across_variants(spec_file: Path) -> None:
     """Same seed: the variants share the emitters' truth (and so the digest in the row);
     another seed: different truth."""

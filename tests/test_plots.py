@@ -28,6 +28,7 @@ def result() -> Any:
     return simulate(parse_scenario({**MINIMAL, "duration_s": 120.0}))
 
 
+@pytest.mark.slow
 def test_importing_and_plotting_leave_the_backend_alone(tmp_path: Path) -> None:
     code = textwrap.dedent(f"""
         import sys

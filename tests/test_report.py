@@ -140,6 +140,7 @@ def test_statistics_of_a_synthetic_campaign(campaign_dir: Path) -> None:
     assert st.crn["thesis-4.6.1"] == (39, 39)
 
 
+@pytest.mark.slow
 def test_report_command(campaign_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "rep"
     assert main(["report", str(campaign_dir), "--out", str(out), "--resamples", "500"]) == 0

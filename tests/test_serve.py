@@ -84,6 +84,7 @@ def test_bad_lines_get_errors_and_change_nothing() -> None:
     assert a.lines == [m for m in msgs if m["type"] == "command"]
 
 
+@pytest.mark.slow
 def test_degree_fields_alone_give_the_same_decisions() -> None:
     """With only design.md's degree fields the options chosen are the same; headings agree
     to rounding (a degree value need not convert back to the same radian float)."""
