@@ -80,11 +80,7 @@ def assemble(scn: Scenario) -> Components:
         fixed-wing UAV, a planner that cannot be built).
     """
     zones = scn.zones()
-    sensor = SensorModel(
-        detection_range=scn.sensor.detection_range_m,
-        bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
-        range_sigma_frac=scn.sensor.range_sigma_frac,
-    )
+    sensor = build_sensor(scn)
     cruise = np.array([u.speed for u in scn.uavs], dtype=float)
     dm, c = scn.dynamics, scn.controller
     fixed_wing = dm.model == "fixed-wing"
@@ -147,6 +143,15 @@ def assemble(scn: Scenario) -> Components:
         tracker=build_tracker(scn),
         associator=PerfectAssociator(),
         incremental_crossings=scn.numerics.crossings == "incremental",
+    )
+
+
+def build_sensor(scn: Scenario) -> SensorModel:
+    """The ``[sensor]`` table's ES sensor model, in SI units."""
+    return SensorModel(
+        detection_range=scn.sensor.detection_range_m,
+        bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
+        range_sigma_frac=scn.sensor.range_sigma_frac,
     )
 
 

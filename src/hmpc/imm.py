@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.tracking import predict, update
+from hmpc.tracking import initial_state, predict, update
 
 FloatArray = NDArray[np.float64]
 
@@ -153,14 +153,11 @@ class ImmTracker:
         return emitter in self.tracks
 
     def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Single-point initiation of every model, as :meth:`hmpc.tracking.TrackTable.initiate`."""
+        """Single-point initiation of every model (:func:`hmpc.tracking.initial_state`)."""
         if emitter in self.tracks:
             raise ValueError(f"emitter {emitter} already has a track")
         m = len(self.sigmas)
-        x = np.array([z[0], 0.0, z[1], 0.0])
-        p = np.diag([0.0, self.init_velocity_sigma**2, 0.0, self.init_velocity_sigma**2])
-        r = R * self.init_r_scale
-        p[np.ix_(_POS, _POS)] = 0.5 * (r + r.T)
+        x, p = initial_state(z, R * self.init_r_scale, self.init_velocity_sigma)
         mu = (np.full(m, 1.0 / m) if self.initial_probs is None
               else np.array(self.initial_probs, dtype=float))
         self.tracks[emitter] = ImmTrack(float(t), np.tile(x, (m, 1)), np.tile(p, (m, 1, 1)),

@@ -98,13 +98,11 @@ class RunResult:
         (:func:`hmpc.bound.track_quality`; computed once).
         """
         if self._quality is None:
+            from hmpc.assembly import build_sensor
             from hmpc.bound import track_quality
-            from hmpc.sensing import SensorModel
 
             scn = self.scenario
-            sensor = SensorModel(scn.sensor.detection_range_m,
-                                 np.deg2rad(scn.sensor.bearing_sigma_deg),
-                                 scn.sensor.range_sigma_frac)
+            sensor = build_sensor(scn)
             traj = self.trajectories
             out = {}
             for k, e in enumerate(scn.emitters):

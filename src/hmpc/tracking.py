@@ -197,6 +197,24 @@ def nees(x_true: ArrayLike, x: ArrayLike, P: ArrayLike) -> FloatArray:
     return np.asarray(np.sum(e * sol, axis=-1))
 
 
+def initial_state(z: ArrayLike, R: ArrayLike,
+                  velocity_sigma: float) -> tuple[FloatArray, FloatArray]:
+    """State (4,) and covariance (4, 4) of a track started from one fix (single-point
+    initiation, :meth:`TrackTable.initiate`): ``x = [z_x, 0, z_y, 0]``, P's position block
+    ``R`` (symmetrised), its velocity block ``velocity_sigma^2 I`` (m/s).
+    """
+    if not (np.isfinite(velocity_sigma) and velocity_sigma > 0):
+        raise ValueError(f"velocity_sigma must be > 0 m/s, got {velocity_sigma}")
+    zv = np.asarray(z, dtype=float)
+    rm = np.asarray(R, dtype=float)
+    if zv.shape != (2,) or rm.shape != (2, 2):
+        raise ValueError("z must have shape (2,) and R shape (2, 2)")
+    x = np.array([zv[0], 0.0, zv[1], 0.0])
+    p = np.diag([0.0, velocity_sigma**2, 0.0, velocity_sigma**2])
+    p[np.ix_(_POS, _POS)] = 0.5 * (rm + rm.T)
+    return x, p
+
+
 @dataclass
 class Track:
     """One emitter's Kalman filter state.
@@ -315,15 +333,7 @@ class TrackTable:
         """
         if emitter_id in self.tracks:
             raise ValueError(f"emitter {emitter_id} already has a track")
-        if not (np.isfinite(velocity_sigma) and velocity_sigma > 0):
-            raise ValueError(f"velocity_sigma must be > 0 m/s, got {velocity_sigma}")
-        zv = np.asarray(z, dtype=float)
-        rm = np.asarray(R, dtype=float)
-        if zv.shape != (2,) or rm.shape != (2, 2):
-            raise ValueError("z must have shape (2,) and R shape (2, 2)")
-        x = np.array([zv[0], 0.0, zv[1], 0.0])
-        p = np.diag([0.0, velocity_sigma**2, 0.0, velocity_sigma**2])
-        p[np.ix_(_POS, _POS)] = 0.5 * (rm + rm.T)
+        x, p = initial_state(z, R, velocity_sigma)
         track = Track(emitter_id, float(t), x, p, 1, float(t), float(t))
         self.tracks[emitter_id] = track
         return track

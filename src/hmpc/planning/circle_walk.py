@@ -291,25 +291,11 @@ def circle_walk(
 
 def _half_width_sq(dd: FloatArray, dd2: FloatArray, r: FloatArray, r2: FloatArray,
                    s: FloatArray, s2: FloatArray, r_plus_s: FloatArray) -> FloatArray:
-    """:func:`_half_width` on (C, B) arrays with ``dd**2``, ``r**2``, ``s**2`` and ``r + s``
-    given (the same operations on the same values, bit for bit; ``r``, ``r2``: (C, 1);
-    ``s``: 0-d or (B,)).
+    """The reference kernel's ``_half_width`` (:mod:`hmpc.planning.circle_walk_reference`) on
+    (C, B) arrays with ``dd**2``, ``r**2``, ``s**2`` and ``r + s`` given (the same operations
+    on the same values, bit for bit; ``r``, ``r2``: (C, 1); ``s``: 0-d or (B,)).
     """
     with np.errstate(divide="ignore", invalid="ignore"):
         tangent = np.arcsin(np.clip(r / dd, -1.0, 1.0))
         end = np.arccos(np.clip((dd2 + s2 - r2) / (2 * dd * s), -1.0, 1.0))
     return np.asarray(np.where(dd < r_plus_s, np.where(dd2 - r2 <= s2, tangent, end), 0.0))
-
-
-def _half_width(dd: FloatArray, r: FloatArray, s: float | FloatArray) -> FloatArray:
-    """Half-width (rad) of the headings whose step of length s from distance dd enters a
-    circle of radius r (0: none).
-    """
-    s = np.asarray(s, dtype=float)
-    s = s[:, None] if s.ndim == 1 else s
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tangent = np.arcsin(np.clip(r / dd, -1.0, 1.0))
-        end = np.arccos(np.clip((dd**2 + s**2 - r**2) / (2 * dd * s), -1.0, 1.0))
-    reach_tangent = dd**2 - r**2 <= s**2
-    out = np.where(reach_tangent, tangent, end)
-    return np.asarray(np.where(dd < r + s, out, 0.0))

@@ -259,14 +259,7 @@ class ExactField:
             m = int(self.pred[n])
             pts.append(self._edge_points(n, m))
             n = m
-        path = np.concatenate(pts)
-        keep = np.ones(len(path), dtype=bool)
-        keep[1:] = np.hypot(*np.diff(path, axis=0).T) > 1e-6
-        keep[-1] = True
-        path = path[keep]
-        if len(path) == 1:
-            path = np.vstack([path, path])
-        return path, escape + float(d[0])
+        return _joined(pts), escape + float(d[0])
 
     def paths(self, starts: ArrayLike) -> list[tuple[FloatArray | None, float]]:
         """:meth:`path` from each of ``starts`` (P, 2), m, bit for bit, with the first hops
@@ -304,14 +297,7 @@ class ExactField:
                 start_angle = math.atan2(hop[j, 1] - cy, hop[j, 0] - cx)
                 pts.append(_arc_points(obs.circles[c], start_angle, arc[j]))
             pts += self._tail(n, tails)
-            path = np.concatenate(pts)
-            keep = np.ones(len(path), dtype=bool)
-            keep[1:] = np.hypot(*np.diff(path, axis=0).T) > 1e-6
-            keep[-1] = True
-            path = path[keep]
-            if len(path) == 1:
-                path = np.vstack([path, path])
-            out[i] = (path, escape + float(d[j]))
+            out[i] = (_joined(pts), escape + float(d[j]))
         return out
 
     def _tail(self, n: int, cache: dict[int, list[FloatArray]]) -> list[FloatArray]:
@@ -376,3 +362,17 @@ def exact_shortest_path(
         True length (arcs as arcs); ``inf`` when unreachable.
     """
     return ExactField(ZoneGraph.build(zones, margin), target).path(start)
+
+
+def _joined(pts: list[FloatArray]) -> FloatArray:
+    """The pieces of a path as one (N >= 2, 2) polyline, m, without repeated points (closer
+    than 1e-6 m to the previous one; the goal always kept).
+    """
+    path = np.concatenate(pts)
+    keep = np.ones(len(path), dtype=bool)
+    keep[1:] = np.hypot(*np.diff(path, axis=0).T) > 1e-6
+    keep[-1] = True
+    path = path[keep]
+    if len(path) == 1:
+        path = np.vstack([path, path])
+    return path
