@@ -23,7 +23,7 @@ from hmpc.geometry import Zones
 from hmpc.planning.planner import build_planner
 from hmpc.safety import build_lookahead
 from hmpc.scenario import Scenario, ScenarioError
-from hmpc.sensing import SensorModel
+from hmpc.sensing import BearingOnlySensor, SensorModel
 from hmpc.tracking import KalmanTracker, PerfectAssociator
 
 
@@ -146,8 +146,13 @@ def assemble(scn: Scenario) -> Components:
     )
 
 
-def build_sensor(scn: Scenario) -> SensorModel:
-    """The ``[sensor]`` table's ES sensor model, in SI units."""
+def build_sensor(scn: Scenario) -> MeasurementModel:
+    """The ``[sensor]`` table's sensor model, in SI units: the ES sensor of section 4.3, or
+    :class:`~hmpc.sensing.BearingOnlySensor`.
+    """
+    if scn.sensor.model == "bearing-only":
+        return BearingOnlySensor(detection_range=scn.sensor.detection_range_m,
+                                 bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg))
     return SensorModel(
         detection_range=scn.sensor.detection_range_m,
         bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
@@ -161,6 +166,13 @@ def build_tracker(scn: Scenario) -> Tracker:
     # R of an ES fix scales with range squared (both its range and cross-range terms), so
     # R at the upper range r / (1 - k f) is R at r times this.
     scale = 1.0 / (1.0 - t.init_range_sigmas * scn.sensor.range_sigma_frac) ** 2
+    if t.model == "bearing-ekf":
+        from hmpc.bearing_ekf import BearingEkfTracker
+
+        return BearingEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                                 init_r_scale=scale,
+                                 bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+                                 iterations=t.ekf_iterations)
     if t.model == "imm":
         from hmpc.imm import ImmTracker
 

@@ -66,7 +66,7 @@ def transition(dt: ArrayLike) -> FloatArray:
 
 
 def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float,
-          velocity_sigma: float) -> FloatArray:
+          velocity_sigma: float, det_info: FloatArray | None = None) -> FloatArray:
     """Bound on the full state covariance at ``sample_t``, from detections of one emitter.
 
     The information recursion ``J <- (F J^-1 F^T + Q)^-1 + H^T R^-1 H`` run in covariance
@@ -85,6 +85,12 @@ def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float
         Spectral density of the emitter's acceleration noise (0: none).
     velocity_sigma : float, m/s
         Prior velocity standard deviation per axis at the first detection.
+    det_info : (D, 2, 2) float array, 1/m^2, optional
+        Position information ``J`` of each detection, for sensors whose ``R`` is singular
+        or infinite (a bearing-only sensor's rank-one ``J``).  Given, detections after the
+        first update by ``P <- P - P H^T J (I + H P H^T J)^-1 H P`` (the information
+        update ``(P^-1 + H^T J H)^-1`` by the Woodbury identity), and ``det_cov[0]`` is
+        only the first detection's starting covariance.
 
     Returns
     -------
@@ -107,10 +113,14 @@ def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float
         if gaps[j - 1] > 0:
             p = fs[j - 1] @ p @ fs[j - 1].T + qs[j - 1]
         ph = p[:, _POS]  # P H^T
-        s = ph[_POS] + det_cov[j]
-        det = s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0]
-        s_inv = np.array([[s[1, 1], -s[0, 1]], [-s[1, 0], s[0, 0]]]) / det
-        p = p - ph @ s_inv @ ph.T
+        if det_info is None:
+            s = ph[_POS] + det_cov[j]
+            det = s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0]
+            s_inv = np.array([[s[1, 1], -s[0, 1]], [-s[1, 0], s[0, 0]]]) / det
+            p = p - ph @ s_inv @ ph.T
+        else:
+            jz = det_info[j]
+            p = p - ph @ jz @ np.linalg.solve(np.eye(2) + ph[_POS] @ jz, ph.T)
         p = 0.5 * (p + p.T)
         post[j] = p
     idx = np.searchsorted(det_t, sample_t, side="right") - 1
@@ -155,11 +165,16 @@ class TrackQuality:
 def track_quality(tracks: dict[str, FloatArray], detections: dict[str, FloatArray],
                   truth_at: Callable[[FloatArray], FloatArray],
                   covariance: Callable[[FloatArray], FloatArray], emitter: int, q: float,
-                  velocity_sigma: float) -> TrackQuality:
+                  velocity_sigma: float,
+                  information: Callable[[FloatArray], FloatArray] | None = None,
+                  ) -> TrackQuality:
     """Bound and NEES of emitter ``emitter``'s rows of a recording's tracks table.
 
     ``truth_at(t)``: (N, 2) true emitter position at times ``t`` (s), m.
     ``covariance(delta)``: (N, 2, 2) R (m^2) at emitter-minus-UAV offsets (m).
+    ``information(delta)``: (N, 2, 2) its information (1/m^2), for a sensor whose R is not
+    finite (bearing-only): then the detections after the first add it (:func:`pcrlb`'s
+    ``det_info``) and ``covariance`` is the first detection's starting covariance.
     The detections table must carry the true UAV positions (``uav_x``, ``uav_y``).
     """
     rows = np.flatnonzero(tracks["emitter"] == emitter)
@@ -169,8 +184,10 @@ def track_quality(tracks: dict[str, FloatArray], detections: dict[str, FloatArra
     order = np.argsort(dt_, kind="stable")
     dt_ = dt_[order]
     uav = np.stack([detections["uav_x"][sel][order], detections["uav_y"][sel][order]], -1)
-    cov = covariance(truth_at(dt_) - uav) if len(dt_) else np.zeros((0, 2, 2))
-    bound = pcrlb(dt_, cov, t, q, velocity_sigma)
+    delta = truth_at(dt_) - uav if len(dt_) else np.zeros((0, 2))
+    cov = covariance(delta) if len(dt_) else np.zeros((0, 2, 2))
+    info = None if information is None or not len(dt_) else information(delta)
+    bound = pcrlb(dt_, cov, t, q, velocity_sigma, det_info=info)
     pcrlb_m = np.sqrt(bound[:, 0, 0] + bound[:, 2, 2])
     truth = truth_at(t)
     est = np.stack([tracks["x"][rows], tracks["y"][rows]], -1)

@@ -141,6 +141,16 @@ class Tracker(Protocol):
         """Predict the track to ``t`` (s) and update it with the fix."""
         ...
 
+    def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
+             sensor: MeasurementModel) -> None:
+        """Start or update ``emitter``'s track with detection ``m`` made from ``uav_pos``
+        (2,), m, by ``sensor``: what the mission calls for every associated detection.
+
+        A Cartesian-fix tracker uses ``m.z`` (:func:`hmpc.tracking.fuse_fix`); a bearing
+        filter uses ``m.bearing`` (:class:`hmpc.bearing_ekf.BearingEkfTracker`).
+        """
+        ...
+
     def predicted(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
         """State [x, x', y, y'] (4,) and covariance (4, 4) predicted to ``t``; no change."""
         ...

@@ -28,11 +28,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.tracking import initial_state, predict, update
+from hmpc.tracking import fuse_fix, initial_state, predict, update
+
+if TYPE_CHECKING:
+    from hmpc.components import MeasurementModel
+    from hmpc.sensing import Measurement
 
 FloatArray = NDArray[np.float64]
 
@@ -182,6 +187,13 @@ class ImmTracker:
         tr.mu = w / total if total > 0 and math.isfinite(total) else c
         tr.t = tr.t_last_update = float(t)
         tr.n_updates += 1
+
+    def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
+             sensor: MeasurementModel) -> None:
+        """Start or update ``emitter``'s track with the Cartesian fix of ``m``
+        (:func:`hmpc.tracking.fuse_fix`).
+        """
+        fuse_fix(self, emitter, m, uav_pos, sensor)
 
     def predicted(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
         """The mixture's state (4,) and covariance (4, 4) predicted to ``t`` (s); no change."""

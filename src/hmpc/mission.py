@@ -61,13 +61,7 @@ class Mission:
         k = self.associator.associate(m)
         if k is None:
             return None
-        if k in self.tracker:
-            # R at the predicted geometry, not the measured one: with a coarse range a
-            # short measured range would shrink R and pull the estimate toward the UAV.
-            pos_pred, _ = self.tracker.position(k, m.t)
-            self.tracker.update(k, m.t, m.z, self.parts.sensor.covariance(pos_pred - uav_pos))
-        else:
-            self.tracker.initiate(k, m.t, m.z, m.R)
+        self.tracker.fuse(k, m, uav_pos, self.parts.sensor)
         return k
 
     def tick(self, t: float, state: UavState) -> tuple[Command, Context]:

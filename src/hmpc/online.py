@@ -25,7 +25,7 @@ from hmpc.components import Command
 from hmpc.dynamics import UavState, heading_of
 from hmpc.mission import Mission
 from hmpc.scenario import Scenario
-from hmpc.sensing import Measurement, fix
+from hmpc.sensing import BearingOnlySensor, Measurement, fix
 
 FloatArray = NDArray[np.float64]
 
@@ -82,7 +82,9 @@ class OnlineController:
         Without ``emitter`` the detection goes to the nearest track inside a 99 % gate,
         else it starts a new track.  Without ``range`` the range of that track's predicted
         position is used (a new track: half the detection range), with the sensor's range
-        error.  Returns the id of the track it updated or started.
+        error.  A bearing-only sensor (``sensor.model = "bearing-only"``) ignores ``range``:
+        the bearing is fused as the simulation fuses it.  Returns the id of the track it
+        updated or started.
         """
         i = self._uav(uav)
         self._time(t)
@@ -96,11 +98,19 @@ class OnlineController:
         uav_pos = self._positions(t)[i]
         if emitter is None:
             emitter = self._gate(t, uav_pos, bearing, range)
-        if range is None:
-            range = (float(np.linalg.norm(self.mission.tracker.position(emitter, t)[0] - uav_pos))
-                     if emitter in self.mission.tracker
-                     else 0.5 * self.parts.sensor.detection_range)
-        z, r = fix(uav_pos, bearing, range, self.parts.sensor)
+        sensor = self.parts.sensor
+        if isinstance(sensor, BearingOnlySensor):
+            # What the simulated sensor reports: the bearing, its range-prior fix, no range
+            # (a range given is ignored: this sensor model has none).
+            z, r = sensor.fix(uav_pos, bearing)
+            range = math.nan
+        else:
+            if range is None:
+                range = (float(np.linalg.norm(self.mission.tracker.position(emitter, t)[0]
+                                              - uav_pos))
+                         if emitter in self.mission.tracker
+                         else 0.5 * sensor.detection_range)
+            z, r = fix(uav_pos, bearing, range, sensor)
         m = Measurement(t=t, uav=int(uav), emitter=int(emitter), z=z, R=r,
                         bearing=bearing, range=range)
         key = self.mission.detection(m, uav_pos)
@@ -192,7 +202,8 @@ def detection_message(m: Measurement) -> dict[str, Any]:
     """``{"type": "detection", ...}`` of one detection."""
     return {"type": "detection", "t": m.t, "uav": int(m.uav),
             "bearing_deg": math.degrees(m.bearing), "bearing_rad": float(m.bearing),
-            "range_m": float(m.range), "emitter": int(m.emitter)}
+            **({"range_m": float(m.range)} if math.isfinite(m.range) else {}),
+            "emitter": int(m.emitter)}
 
 
 def command_message(t: float, uav_ids: NDArray[np.int64], cmd: Command,

@@ -103,6 +103,9 @@ class RunResult:
 
             scn = self.scenario
             sensor = build_sensor(scn)
+            # A bearing-only sensor's R is infinite along the line of sight: its detections
+            # enter the bound as (rank-one) information.
+            bearing_only = scn.sensor.model == "bearing-only"
             traj = self.trajectories
             out = {}
             for k, e in enumerate(scn.emitters):
@@ -113,7 +116,8 @@ class RunResult:
                 out[e.id] = track_quality(
                     self.recording.tracks, self.recording.detections, truth_at,
                     sensor.covariance, e.id, q=e.accel_sigma**2 * scn.truth_accel_interval_s,
-                    velocity_sigma=scn.tracker.init_velocity_sigma)
+                    velocity_sigma=scn.tracker.init_velocity_sigma,
+                    information=sensor.information if bearing_only else None)
             object.__setattr__(self, "_quality", out)
             return out
         return self._quality

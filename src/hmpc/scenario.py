@@ -209,6 +209,14 @@ class Emitter(_Model):
 class Sensor(_Model):
     """The ES sensor carried by every UAV (thesis 4.6.1)."""
 
+    model: Literal["es", "bearing-only"] = Field(
+        "es",
+        description=(
+            "es: bearing and a coarse range from received power (thesis 4.3); bearing-only: "
+            "no range (hmpc.sensing.BearingOnlySensor, not in the thesis; needs "
+            "tracker.model = 'bearing-ekf')"
+        ),
+    )
     detection_range_m: Positive = Field(40000.0, description="detection range, m (thesis: 40 km)")
     bearing_sigma_deg: Positive = Field(5.0, description="bearing error 1-sigma, deg (thesis: 5)")
     range_sigma_frac: Positive = Field(
@@ -224,12 +232,21 @@ class Sensor(_Model):
 class Tracker(_Model):
     """The centralized tracker: one Kalman filter per emitter (thesis 4.3), or an IMM."""
 
-    model: Literal["kalman", "imm"] = Field(
+    model: Literal["kalman", "imm", "bearing-ekf"] = Field(
         "kalman",
         description=(
             "kalman: one constant-velocity Kalman filter per emitter with accel_sigma (thesis "
             "4.3); imm: interacting multiple model of constant-velocity filters with "
-            "imm_sigmas (hmpc.imm, not in the thesis)"
+            "imm_sigmas (hmpc.imm, not in the thesis); bearing-ekf: a constant-velocity "
+            "extended Kalman filter updated with bearings only (hmpc.bearing_ekf, not in the "
+            "thesis; for sensor.model = 'bearing-only', or an ES sensor's range ignored)"
+        ),
+    )
+    ekf_iterations: int = Field(
+        1, ge=1, le=50,
+        description=(
+            "bearing-ekf: 1 = the extended Kalman filter; more = the iterated EKF, "
+            "relinearised this many times per bearing (hmpc.bearing_ekf)"
         ),
     )
 
@@ -571,6 +588,14 @@ class Scenario(_Model):
             data["emitters"] = [{k: v for k, v in e.items() if k != "beamwidth_deg"}
                                 if isinstance(e, dict) else e for e in ems]
         return data
+
+    @model_validator(mode="after")
+    def _sensor_tracker(self) -> Scenario:
+        if self.sensor.model == "bearing-only" and self.tracker.model != "bearing-ekf":
+            raise ValueError(
+                f"tracker.model: {self.tracker.model!r} needs a position fix with range; with "
+                "sensor.model = 'bearing-only' use tracker.model = 'bearing-ekf'")
+        return self
 
     @model_validator(mode="after")
     def _init_range(self) -> Scenario:

@@ -17,11 +17,14 @@ reported bearing and range are those of ``z`` seen from the UAV.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+from hmpc.angles import wrap_angle
 
 if TYPE_CHECKING:
     from hmpc.components import MeasurementModel
@@ -200,3 +203,79 @@ def fix(uav_pos: FloatArray, bearing: float, range_m: float,
     """
     dz = range_m * np.array([np.cos(bearing), np.sin(bearing)])
     return np.asarray(uav_pos, float) + dz, model.covariance(dz)
+
+
+@dataclass(frozen=True)
+class BearingOnlySensor:
+    """A passive sensor that measures bearing only: no range (``sensor.model =
+    "bearing-only"``; not in the thesis, whose ES sensor also gives a coarse range).
+
+    A detection reports the bearing ``theta = atan2(dy, dx) + w``, ``w ~ N(0,
+    bearing_sigma^2)``, and no range (``Measurement.range`` is NaN).  Its Fisher information
+    about the emitter's position is rank one, across the line of sight,
+
+        J = u u^T / (r^2 sigma_theta^2),   u = (-sin theta, cos theta),
+
+    which is what C_E adds (:meth:`information`); along the line of sight a single bearing
+    says nothing.  A track therefore starts from the bearing with a range *prior*: the
+    emitter is somewhere within the detection range ``R_d``, uniformly over the disc's
+    area (range density ``2 r / R_d^2``), matched in mean and variance
+    (``r0 = 2 R_d / 3``, ``sigma_r0 = R_d / sqrt(18)``).  :meth:`covariance` is that starting
+    covariance, and ``Measurement.z`` the point ``r0`` along the bearing; a filter updates
+    with the bearing itself (:class:`hmpc.bearing_ekf.BearingEkfTracker`).
+
+    Attributes
+    ----------
+    detection_range : float, m
+    bearing_sigma : float, rad
+    """
+
+    detection_range: float
+    bearing_sigma: float
+
+    @property
+    def prior_range(self) -> tuple[float, float]:
+        """Mean and 1-sigma of the range prior of a new track, m."""
+        return 2.0 * self.detection_range / 3.0, self.detection_range / math.sqrt(18.0)
+
+    def covariance(self, delta: FloatArray) -> FloatArray:
+        """(..., 2, 2) m^2: one bearing at the geometry ``delta`` (..., 2), m, combined with
+        the range prior: ``Rot diag(sigma_r0^2, r^2 sigma_theta^2) Rot^T``.
+        """
+        d = np.asarray(delta, dtype=float)
+        r = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1.0)
+        c, s = d[..., 0] / r, d[..., 1] / r
+        var_r = self.prior_range[1] ** 2
+        var_t = (r * self.bearing_sigma) ** 2
+        out = np.empty(d.shape[:-1] + (2, 2))
+        out[..., 0, 0] = var_r * c * c + var_t * s * s
+        out[..., 1, 1] = var_r * s * s + var_t * c * c
+        out[..., 0, 1] = out[..., 1, 0] = (var_r - var_t) * c * s
+        return out
+
+    def information(self, delta: FloatArray) -> FloatArray:
+        """Rank-one Fisher information (..., 2, 2), 1/m^2, of one bearing at ``delta``."""
+        d = np.asarray(delta, dtype=float)
+        r2 = np.maximum(d[..., 0] ** 2 + d[..., 1] ** 2, 1.0)
+        w = 1.0 / (r2 * r2 * self.bearing_sigma**2)  # u = (-dy, dx) / r
+        out = np.empty(d.shape[:-1] + (2, 2))
+        out[..., 0, 0] = w * d[..., 1] ** 2
+        out[..., 1, 1] = w * d[..., 0] ** 2
+        out[..., 0, 1] = out[..., 1, 0] = -w * d[..., 0] * d[..., 1]
+        return out
+
+    def measure(self, t: float, uav: int, emitter: int, uav_pos: FloatArray,
+                emitter_pos: FloatArray, rng: np.random.Generator) -> Measurement:
+        """One simulated bearing; ``z`` and ``R`` are the range-prior fix (:meth:`fix`)."""
+        d = np.asarray(emitter_pos, float) - np.asarray(uav_pos, float)
+        bearing = float(wrap_angle(float(np.arctan2(d[1], d[0]))
+                                   + self.bearing_sigma * rng.standard_normal()))
+        z, r_fix = self.fix(uav_pos, bearing)
+        return Measurement(t=t, uav=uav, emitter=emitter, z=z, R=r_fix, bearing=bearing,
+                           range=math.nan)
+
+    def fix(self, uav_pos: FloatArray, bearing: float) -> tuple[FloatArray, FloatArray]:
+        """The starting fix of a bearing: z (2,) at the prior range ``r0``, m, and
+        :meth:`covariance` there, m^2.
+        """
+        return fix(uav_pos, bearing, self.prior_range[0], self)

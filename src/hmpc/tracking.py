@@ -17,10 +17,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from hmpc.components import MeasurementModel
+    from hmpc.sensing import Measurement
 
 FloatArray = NDArray[np.float64]
 
@@ -374,6 +378,21 @@ class TrackTable:
         track.n_updates += 1
         return nu, s
 
+    def set_posterior(self, emitter_id: int, t: float, x: FloatArray, P: FloatArray) -> None:
+        """Replace a track's state by a posterior at ``t`` (s) that a filter outside this
+        table computed (e.g. :class:`hmpc.bearing_ekf.BearingEkfTracker`'s update): one
+        more measurement incorporated at ``t``, not before the track's time.
+        """
+        track = self._get(emitter_id)
+        if t < track.t:
+            raise ValueError(
+                f"measurement at t = {t} s is before emitter {emitter_id}'s track time "
+                f"{track.t} s; measurements must come in time order per track"
+            )
+        track.t = track.t_last_update = float(t)
+        track.x, track.P = np.asarray(x, dtype=float), np.asarray(P, dtype=float)
+        track.n_updates += 1
+
     def predicted(self, emitter_id: int, t: float) -> tuple[FloatArray, FloatArray]:
         """State and covariance of a track predicted to ``t`` (>= the track's time); no change.
 
@@ -456,6 +475,13 @@ class KalmanTracker:
         """Kalman update at ``t`` (:meth:`TrackTable.update`)."""
         self.table.update(emitter, t, z, R)
 
+    def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
+             sensor: MeasurementModel) -> None:
+        """Start or update ``emitter``'s track with the Cartesian fix of ``m``
+        (:func:`fuse_fix`).
+        """
+        fuse_fix(self, emitter, m, uav_pos, sensor)
+
     def predicted(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
         """State (4,) and covariance (4, 4) predicted to ``t`` (s)."""
         return self.table.predicted(emitter, t)
@@ -476,6 +502,29 @@ class KalmanTracker:
     def ids(self) -> list[int]:
         """Sorted ids of every track."""
         return sorted(self.table.tracks)
+
+
+class _FixTracker(Protocol):
+    def __contains__(self, emitter: object) -> bool: ...
+    def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None: ...
+    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None: ...
+    def position(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]: ...
+
+
+def fuse_fix(tracker: _FixTracker, emitter: int, m: Measurement, uav_pos: FloatArray,
+             sensor: MeasurementModel) -> None:
+    """Section 4.3's fusion of one detection as a Cartesian fix ``m.z`` (m).
+
+    A new track starts from ``m.z`` with ``m.R`` (R at the measured geometry).  An existing
+    track is updated with R at the *predicted* geometry, not the measured one: with a
+    coarse range a short measured range would shrink R and pull the estimate toward the
+    UAV at ``uav_pos`` (2,), m.
+    """
+    if emitter in tracker:
+        pos_pred, _ = tracker.position(emitter, m.t)
+        tracker.update(emitter, m.t, m.z, sensor.covariance(pos_pred - uav_pos))
+    else:
+        tracker.initiate(emitter, m.t, m.z, m.R)
 
 
 class Detection(Protocol):

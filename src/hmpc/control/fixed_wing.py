@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.components import Command, Context, TickSchedule
+from hmpc.components import Command, Context, MeasurementModel, TickSchedule
 from hmpc.control.lookahead import Variant, arc_clear, can_avoid
 from hmpc.control.one_step import (
     ControllerParams,
@@ -31,7 +31,6 @@ from hmpc.control.one_step import (
 from hmpc.control.terminal import LoiterSet, loiter_reach
 from hmpc.dynamics import FixedWingDynamics, UavState, coordinated_turn
 from hmpc.geometry import Zones, distance_to_zones
-from hmpc.sensing import SensorModel
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -118,7 +117,7 @@ def decide_fixed_wing(
     assignment: IntArray,
     legs: FloatArray,
     zones: Zones,
-    sensor: SensorModel,
+    sensor: MeasurementModel,
     params: ControllerParams,
     look: LookaheadParams,
     extrapolate: bool = True,
@@ -147,7 +146,7 @@ def decide_fixed_wing(
         Planner legs (NaN for unassigned).
     zones : Zones
         No-fly zones.
-    sensor : SensorModel
+    sensor : MeasurementModel
         ES sensor model.
     params : ControllerParams
         Cost weights, minimum range, margin.
@@ -234,7 +233,7 @@ class FixedWingController:
         ``horizon`` is T: options are evaluated where they lead after one update.
     lookahead : LookaheadParams
     dynamics : FixedWingDynamics
-    sensor : SensorModel
+    sensor : MeasurementModel
     zones : Zones
     extrapolate : bool
         Algorithm 5.2 (True) or the chapter 4 approximation.
@@ -243,7 +242,7 @@ class FixedWingController:
     params: ControllerParams
     lookahead: LookaheadParams
     dynamics: FixedWingDynamics
-    sensor: SensorModel
+    sensor: MeasurementModel
     zones: Zones
     extrapolate: bool = True
 

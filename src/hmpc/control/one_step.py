@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
-from hmpc.components import Command, Context, TickSchedule
+from hmpc.components import Command, Context, MeasurementModel, TickSchedule
 from hmpc.control.costs import min_eigenvalue_sym, path_cost, posterior_lambda_max
 from hmpc.dynamics import ControlOptions, IdealizedDynamics, UavState
 from hmpc.geometry import Zones, _edge_table, segments_intersect
@@ -138,7 +138,7 @@ def evaluate_options(
     assignment: IntArray,
     legs: FloatArray,
     cruise_speed: FloatArray,
-    sensor: SensorModel,
+    sensor: MeasurementModel,
     params: ControllerParams,
 ) -> FloatArray:
     """C = C_d + C_v + sum_{j in S} C_E (+ C_R) for the options of UAVs ``rows``.
@@ -160,7 +160,7 @@ def evaluate_options(
         Current planner leg of each UAV (NaN for unassigned).
     cruise_speed : (U,) float array, m/s
         v_M of each UAV.
-    sensor : SensorModel
+    sensor : MeasurementModel
         ES sensor model (R of the expected measurements, detection range).
     params : ControllerParams
         Weights, minimum range and its mode.
@@ -218,7 +218,7 @@ def evaluate_sequential(
     assignment: IntArray,
     legs: FloatArray,
     cruise_speed: FloatArray,
-    sensor: SensorModel,
+    sensor: MeasurementModel,
     params: ControllerParams,
     pick: Callable[[int, FloatArray], int],
 ) -> tuple[FloatArray, IntArray]:
@@ -345,7 +345,7 @@ def option_costs(
     legs: FloatArray,
     cruise_speed: FloatArray,
     zones: Zones,
-    sensor: SensorModel,
+    sensor: MeasurementModel,
     params: ControllerParams,
 ) -> FloatArray:
     """Chapter 4 cost of every option of every UAV (all UAVs at once), ``inf`` where excluded.
@@ -369,7 +369,7 @@ def option_costs(
         v_M of each UAV.
     zones : Zones
         No-fly zones (options whose segment enters one, inflated by the margin, are excluded).
-    sensor : SensorModel
+    sensor : MeasurementModel
         ES sensor model (R of the expected measurements, detection range).
     params : ControllerParams
         Weights, horizon, minimum range.
@@ -399,7 +399,7 @@ def _estimation_cost(
     in_range_own: NDArray[np.bool_],
     targets: TargetPrediction,
     assignment: IntArray,
-    sensor: SensorModel,
+    sensor: MeasurementModel,
     params: ControllerParams,
 ) -> FloatArray:
     """sum_{j in S} k_lambda lambda_max(P_pij(k+1|k+1)), (N, P)."""
@@ -432,7 +432,7 @@ def decide(
     legs: FloatArray,
     cruise_speed: FloatArray,
     zones: Zones,
-    sensor: SensorModel,
+    sensor: MeasurementModel,
     params: ControllerParams,
     *,
     fused: bool = True,
@@ -698,7 +698,7 @@ class OneStepController:
     params : ControllerParams
     dynamics : IdealizedDynamics
         Its options (heading increments, stop) and the cruise speeds v_M.
-    sensor : SensorModel
+    sensor : MeasurementModel
         The measurement model behind C_E.
     zones : Zones
     max_interval_s : float, s
@@ -707,7 +707,7 @@ class OneStepController:
 
     params: ControllerParams
     dynamics: IdealizedDynamics
-    sensor: SensorModel
+    sensor: MeasurementModel
     zones: Zones
     max_interval_s: float
 
