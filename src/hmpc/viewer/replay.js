@@ -1,0 +1,577 @@
+// hmpc replay page: draws a run (data embedded by hmpc.view) on two canvases.
+// Units as in hmpc: metres, seconds, radians; x east, y north, heading from +x
+// counter-clockwise.  No network, no framework.
+(function () {
+  "use strict";
+
+  var data = JSON.parse(document.getElementById("hmpc-data").textContent);
+  var T = data.t;
+  var N = T.length;
+  var CHI2_95_2DOF = 5.991;
+  var UAV_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2",
+                    "#17becf", "#bcbd22", "#7f7f7f"];
+  var EMITTER_COLORS = ["#6a3d9a", "#b15928", "#1b9e77", "#e7298a", "#666666", "#a6761d"];
+  var ZONE_FILL = "rgba(214, 39, 40, 0.22)";
+  var ZONE_EDGE = "#d62728";
+
+  var mapCanvas = document.getElementById("map");
+  var errCanvas = document.getElementById("errors");
+  var slider = document.getElementById("slider");
+  var playButton = document.getElementById("play");
+  var speedSelect = document.getElementById("speed");
+  var clock = document.getElementById("clock");
+
+  var t0 = N ? T[0] : 0;
+  var t1 = N ? T[N - 1] : 0;
+  var current = t0;
+  var playing = false;
+  var lastFrame = null;
+
+  function uavColor(k) { return UAV_COLORS[k % UAV_COLORS.length]; }
+  function emitterColor(k) { return EMITTER_COLORS[k % EMITTER_COLORS.length]; }
+  var emitterIndex = {};
+  data.emitters.forEach(function (e, k) { emitterIndex[e.id] = k; });
+
+  // -- time ------------------------------------------------------------------------------
+
+  // Largest i with T[i] <= t (0 if t is before the first time).
+  function floorIndex(t) {
+    var lo = 0, hi = N - 1;
+    if (N === 0 || t <= T[0]) { return 0; }
+    if (t >= T[hi]) { return hi; }
+    while (hi - lo > 1) {
+      var mid = (lo + hi) >> 1;
+      if (T[mid] <= t) { lo = mid; } else { hi = mid; }
+    }
+    return lo;
+  }
+
+  // Value of series a at time t, linear between grid times; null where unknown.
+  function lerp(a, i, f) {
+    var v0 = a[i];
+    var v1 = i + 1 < N ? a[i + 1] : null;
+    if (v0 === null) { return f >= 0.5 ? v1 : null; }
+    if (v1 === null || f <= 0) { return v0; }
+    return v0 + (v1 - v0) * f;
+  }
+
+  function lerpAngle(a, i, f) {
+    var v0 = a[i];
+    var v1 = i + 1 < N ? a[i + 1] : null;
+    if (v0 === null) { return v1; }
+    if (v1 === null || f <= 0) { return v0; }
+    var d = Math.atan2(Math.sin(v1 - v0), Math.cos(v1 - v0));
+    return v0 + d * f;
+  }
+
+  function where(t) {
+    var i = floorIndex(t);
+    var f = (i + 1 < N && T[i + 1] > T[i]) ? (t - T[i]) / (T[i + 1] - T[i]) : 0;
+    return { i: i, f: Math.min(Math.max(f, 0), 1) };
+  }
+
+  function uavState(u, t) {
+    var w = where(t);
+    var x = lerp(u.x, w.i, w.f), y = lerp(u.y, w.i, w.f);
+    if (x === null || y === null) { return null; }
+    return { x: x, y: y, heading: lerpAngle(u.heading, w.i, w.f), assigned: u.assigned[w.i] };
+  }
+
+  // -- the map's view: world metres -> canvas pixels ---------------------------------------
+
+  var bounds = (function () {
+    var xs = [], ys = [];
+    function add(ax, ay) {
+      for (var k = 0; k < ax.length; k++) {
+        if (ax[k] !== null && ay[k] !== null) { xs.push(ax[k]); ys.push(ay[k]); }
+      }
+    }
+    data.uavs.forEach(function (u) { add(u.x, u.y); });
+    data.emitters.forEach(function (e) { add(e.x, e.y); });
+    data.zones.forEach(function (z) {
+      z.circles.forEach(function (c) {
+        xs.push(c[0] - c[2], c[0] + c[2]); ys.push(c[1] - c[2], c[1] + c[2]);
+      });
+      z.polygons.forEach(function (p) { p.forEach(function (v) { xs.push(v[0]); ys.push(v[1]); }); });
+    });
+    if (!xs.length) { return { x0: -1000, x1: 1000, y0: -1000, y1: 1000 }; }
+    var x0 = Math.min.apply(null, xs), x1 = Math.max.apply(null, xs);
+    var y0 = Math.min.apply(null, ys), y1 = Math.max.apply(null, ys);
+    var pad = 0.05 * Math.max(x1 - x0, y1 - y0, 2000);
+    return { x0: x0 - pad, x1: x1 + pad, y0: y0 - pad, y1: y1 + pad };
+  })();
+
+  var view = { cx: 0, cy: 0, scale: 1 };  // world centre (m) and pixels per metre
+  var mapSize = { w: 1, h: 1 };
+
+  function resetView() {
+    view.cx = 0.5 * (bounds.x0 + bounds.x1);
+    view.cy = 0.5 * (bounds.y0 + bounds.y1);
+    view.scale = Math.min(mapSize.w / (bounds.x1 - bounds.x0), mapSize.h / (bounds.y1 - bounds.y0));
+  }
+  function sx(x) { return mapSize.w / 2 + (x - view.cx) * view.scale; }
+  function sy(y) { return mapSize.h / 2 - (y - view.cy) * view.scale; }
+  function wx(px) { return view.cx + (px - mapSize.w / 2) / view.scale; }
+  function wy(py) { return view.cy - (py - mapSize.h / 2) / view.scale; }
+
+  function fitCanvas(canvas) {
+    var r = canvas.getBoundingClientRect();
+    var dpr = window.devicePixelRatio || 1;
+    canvas.width = Math.max(1, Math.round(r.width * dpr));
+    canvas.height = Math.max(1, Math.round(r.height * dpr));
+    var ctx = canvas.getContext("2d");
+    ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    return { ctx: ctx, w: r.width, h: r.height };
+  }
+
+  // A "nice" step (1, 2 or 5 times a power of ten) near span / n.
+  function niceStep(span, n) {
+    var raw = span / n, p = Math.pow(10, Math.floor(Math.log10(raw)));
+    var m = raw / p;
+    return (m < 1.5 ? 1 : m < 3.5 ? 2 : m < 7.5 ? 5 : 10) * p;
+  }
+
+  function km(v) {
+    var s = (v / 1000).toFixed(Math.abs(v) % 1000 === 0 ? 0 : 1);
+    return s === "-0" ? "0" : s;
+  }
+
+  // -- drawing the map ---------------------------------------------------------------------
+
+  function drawGrid(ctx) {
+    var step = niceStep(mapSize.w / view.scale, 8);
+    var xa = wx(0), xb = wx(mapSize.w), ya = wy(mapSize.h), yb = wy(0);
+    ctx.strokeStyle = "#eee";
+    ctx.lineWidth = 1;
+    ctx.fillStyle = "#999";
+    ctx.font = "10px sans-serif";
+    ctx.beginPath();
+    var x, y;
+    for (x = Math.ceil(xa / step) * step; x <= xb; x += step) {
+      ctx.moveTo(sx(x), 0); ctx.lineTo(sx(x), mapSize.h);
+    }
+    for (y = Math.ceil(ya / step) * step; y <= yb; y += step) {
+      ctx.moveTo(0, sy(y)); ctx.lineTo(mapSize.w, sy(y));
+    }
+    ctx.stroke();
+    ctx.textAlign = "center"; ctx.textBaseline = "bottom";
+    for (x = Math.ceil(xa / step) * step; x <= xb; x += step) {
+      ctx.fillText(km(x), sx(x), mapSize.h - 2);
+    }
+    ctx.textAlign = "left"; ctx.textBaseline = "middle";
+    for (y = Math.ceil(ya / step) * step; y <= yb; y += step) {
+      ctx.fillText(km(y), 3, sy(y));
+    }
+    ctx.textAlign = "right"; ctx.textBaseline = "bottom";
+    ctx.fillText("x east, y north (km)", mapSize.w - 4, mapSize.h - 14);
+  }
+
+  function drawZones(ctx) {
+    data.zones.forEach(function (z) {
+      ctx.fillStyle = ZONE_FILL;
+      ctx.strokeStyle = ZONE_EDGE;
+      ctx.lineWidth = 1;
+      var lx = 0, ly = -Infinity;  // label at the zone's northernmost point
+      z.circles.forEach(function (c) {
+        ctx.beginPath();
+        ctx.arc(sx(c[0]), sy(c[1]), c[2] * view.scale, 0, 2 * Math.PI);
+        ctx.fill(); ctx.stroke();
+        if (c[1] + c[2] > ly) { lx = c[0]; ly = c[1] + c[2]; }
+      });
+      z.polygons.forEach(function (p) {
+        if (!p.length) { return; }
+        ctx.beginPath();
+        p.forEach(function (v, k) {
+          if (k === 0) { ctx.moveTo(sx(v[0]), sy(v[1])); } else { ctx.lineTo(sx(v[0]), sy(v[1])); }
+          if (v[1] > ly) { lx = v[0]; ly = v[1]; }
+        });
+        ctx.closePath();
+        ctx.fill(); ctx.stroke();
+      });
+      if (ly > -Infinity) {
+        ctx.fillStyle = "#a01010";
+        ctx.font = "bold 11px sans-serif";
+        ctx.textAlign = "center"; ctx.textBaseline = "bottom";
+        ctx.fillText(z.name, sx(lx), sy(ly) - 3);
+      }
+    });
+  }
+
+  function drawTrail(ctx, ax, ay, i, last, color, width) {
+    ctx.strokeStyle = color;
+    ctx.lineWidth = width;
+    ctx.beginPath();
+    var pen = false;
+    for (var k = 0; k <= i; k++) {
+      if (ax[k] === null || ay[k] === null) { pen = false; continue; }
+      if (pen) { ctx.lineTo(sx(ax[k]), sy(ay[k])); } else { ctx.moveTo(sx(ax[k]), sy(ay[k])); }
+      pen = true;
+    }
+    if (pen && last) { ctx.lineTo(sx(last.x), sy(last.y)); }
+    ctx.stroke();
+  }
+
+  // 95 % error ellipse of covariance [[pxx, pxy], [pxy, pyy]] (m^2) centred at (x, y).
+  function drawEllipse(ctx, x, y, pxx, pxy, pyy, color) {
+    var mean = 0.5 * (pxx + pyy);
+    var d = Math.sqrt(0.25 * (pxx - pyy) * (pxx - pyy) + pxy * pxy);
+    var a = Math.sqrt(CHI2_95_2DOF * Math.max(mean + d, 0));
+    var b = Math.sqrt(CHI2_95_2DOF * Math.max(mean - d, 0));
+    var angle = 0.5 * Math.atan2(2 * pxy, pxx - pyy);  // major axis, from +x CCW
+    ctx.beginPath();
+    ctx.ellipse(sx(x), sy(y), Math.max(a * view.scale, 0.5), Math.max(b * view.scale, 0.5),
+                -angle, 0, 2 * Math.PI);
+    ctx.globalAlpha = 0.12; ctx.fillStyle = color; ctx.fill();
+    ctx.globalAlpha = 1; ctx.strokeStyle = color; ctx.lineWidth = 1.5; ctx.stroke();
+  }
+
+  function drawUav(ctx, s, color, label) {
+    var px = sx(s.x), py = sy(s.y), h = s.heading === null ? 0 : s.heading;
+    ctx.save();
+    ctx.translate(px, py);
+    ctx.rotate(-h);  // screen y points down: a heading CCW from +x turns clockwise on screen
+    ctx.beginPath();
+    ctx.moveTo(11, 0); ctx.lineTo(-7, 6.5); ctx.lineTo(-3, 0); ctx.lineTo(-7, -6.5);
+    ctx.closePath();
+    ctx.fillStyle = color; ctx.fill();
+    ctx.strokeStyle = "#111"; ctx.lineWidth = 0.8; ctx.stroke();
+    ctx.restore();
+    ctx.fillStyle = color;
+    ctx.font = "bold 11px sans-serif";
+    ctx.textAlign = "left"; ctx.textBaseline = "top";
+    ctx.fillText(label, px + 8, py + 6);
+  }
+
+  function drawMap() {
+    var c = fitCanvas(mapCanvas), ctx = c.ctx;
+    mapSize.w = c.w; mapSize.h = c.h;
+    if (!view.fitted) { resetView(); view.fitted = true; }
+    ctx.fillStyle = "#fff";
+    ctx.fillRect(0, 0, c.w, c.h);
+    drawGrid(ctx);
+    drawZones(ctx);
+    var w = where(current), i = w.i;
+
+    // emitter truth: trail and triangle
+    data.emitters.forEach(function (e) {
+      var x = lerp(e.x, i, w.f), y = lerp(e.y, i, w.f);
+      drawTrail(ctx, e.x, e.y, i, x === null ? null : { x: x, y: y }, "#222", 1.5);
+      if (x === null) { return; }
+      ctx.beginPath();
+      ctx.moveTo(sx(x), sy(y) - 7); ctx.lineTo(sx(x) + 6, sy(y) + 5); ctx.lineTo(sx(x) - 6, sy(y) + 5);
+      ctx.closePath();
+      ctx.fillStyle = "#111"; ctx.fill();
+      ctx.font = "bold 11px sans-serif"; ctx.textAlign = "left"; ctx.textBaseline = "bottom";
+      ctx.fillText("E" + e.id, sx(x) + 7, sy(y) - 4);
+    });
+
+    // estimates: 95 % ellipse and cross, at the latest grid time (a step function)
+    data.emitters.forEach(function (e, k) {
+      var s = e.est;
+      if (s.x[i] === null || s.y[i] === null) { return; }
+      var color = emitterColor(k), px = sx(s.x[i]), py = sy(s.y[i]);
+      if (s.pxx[i] !== null) { drawEllipse(ctx, s.x[i], s.y[i], s.pxx[i], s.pxy[i], s.pyy[i], color); }
+      ctx.strokeStyle = color; ctx.lineWidth = 2;
+      ctx.beginPath();
+      ctx.moveTo(px - 5, py - 5); ctx.lineTo(px + 5, py + 5);
+      ctx.moveTo(px - 5, py + 5); ctx.lineTo(px + 5, py - 5);
+      ctx.stroke();
+    });
+
+    // UAVs: trails, assignment lines, markers
+    var states = data.uavs.map(function (u) { return uavState(u, current); });
+    data.uavs.forEach(function (u, k) {
+      drawTrail(ctx, u.x, u.y, i, states[k], uavColor(k), 1.4);
+    });
+    ctx.setLineDash([6, 4]);
+    data.uavs.forEach(function (u, k) {
+      var s = states[k];
+      if (!s || s.assigned === null || !(s.assigned in emitterIndex)) { return; }
+      var est = data.emitters[emitterIndex[s.assigned]].est;
+      if (est.x[i] === null) { return; }
+      ctx.strokeStyle = uavColor(k); ctx.lineWidth = 1.2; ctx.globalAlpha = 0.8;
+      ctx.beginPath(); ctx.moveTo(sx(s.x), sy(s.y)); ctx.lineTo(sx(est.x[i]), sy(est.y[i]));
+      ctx.stroke();
+      ctx.globalAlpha = 1;
+    });
+    ctx.setLineDash([]);
+    data.uavs.forEach(function (u, k) {
+      if (states[k]) { drawUav(ctx, states[k], uavColor(k), String(u.id)); }
+    });
+    if (!N) {
+      ctx.fillStyle = "#555"; ctx.font = "14px sans-serif"; ctx.textAlign = "center";
+      ctx.fillText("no samples recorded", c.w / 2, c.h / 2);
+    }
+  }
+
+  // -- drawing the error curves ------------------------------------------------------------
+
+  var errLayout = null;
+
+  function drawErrors() {
+    var c = fitCanvas(errCanvas), ctx = c.ctx;
+    var m = { l: 58, r: 12, t: 8, b: 30 };
+    var pw = c.w - m.l - m.r, ph = c.h - m.t - m.b;
+    ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, c.w, c.h);
+    var lo = Infinity, hi = -Infinity;
+    data.emitters.forEach(function (e) {
+      [e.error, e.pcrlb || []].forEach(function (a) {
+        a.forEach(function (v) { if (v !== null && v > 0) { lo = Math.min(lo, v); hi = Math.max(hi, v); } });
+      });
+    });
+    var thr = data.meta.threshold_m;
+    if (thr) { lo = Math.min(lo, thr); hi = Math.max(hi, thr); }
+    var any = hi > 0 && isFinite(lo);
+    var d0 = any ? Math.floor(Math.log10(Math.max(lo, 0.1))) : 0;
+    var d1 = any ? Math.ceil(Math.log10(hi)) : 4;
+    if (d1 <= d0) { d1 = d0 + 1; }
+    var span = t1 > t0 ? t1 - t0 : 1;
+    function px(t) { return m.l + (t - t0) / span * pw; }
+    function py(v) { return m.t + ph - (Math.log10(Math.max(v, 0.1)) - d0) / (d1 - d0) * ph; }
+    errLayout = { m: m, pw: pw };
+
+    ctx.strokeStyle = "#e6e6e6"; ctx.lineWidth = 1; ctx.fillStyle = "#666";
+    ctx.font = "10px sans-serif";
+    ctx.beginPath();
+    for (var d = d0; d <= d1; d++) { ctx.moveTo(m.l, py(Math.pow(10, d))); ctx.lineTo(m.l + pw, py(Math.pow(10, d))); }
+    var ts = niceStep(span, 10);
+    for (var t = Math.ceil(t0 / ts) * ts; t <= t1; t += ts) { ctx.moveTo(px(t), m.t); ctx.lineTo(px(t), m.t + ph); }
+    ctx.stroke();
+    ctx.textAlign = "right"; ctx.textBaseline = "middle";
+    for (d = d0; d <= d1; d++) {
+      var v = Math.pow(10, d);
+      ctx.fillText(v >= 1000 ? (v / 1000) + " km" : v + " m", m.l - 4, py(v));
+    }
+    ctx.textAlign = "center"; ctx.textBaseline = "top";
+    for (t = Math.ceil(t0 / ts) * ts; t <= t1; t += ts) { ctx.fillText(String(Math.round(t)), px(t), m.t + ph + 3); }
+    ctx.fillText("time (s)", m.l + pw / 2, m.t + ph + 15);
+    ctx.save();
+    ctx.translate(11, m.t + ph / 2); ctx.rotate(-Math.PI / 2);
+    ctx.textBaseline = "middle"; ctx.fillText("position error", 0, 0);
+    ctx.restore();
+    ctx.strokeStyle = "#bbb"; ctx.strokeRect(m.l, m.t, pw, ph);
+
+    ctx.save();
+    ctx.beginPath(); ctx.rect(m.l, m.t, pw, ph); ctx.clip();
+    if (thr) {
+      ctx.setLineDash([5, 4]); ctx.strokeStyle = "#888"; ctx.lineWidth = 1;
+      ctx.beginPath(); ctx.moveTo(m.l, py(thr)); ctx.lineTo(m.l + pw, py(thr)); ctx.stroke();
+      ctx.setLineDash([]);
+    }
+    data.emitters.forEach(function (e, k) {
+      var color = emitterColor(k);
+      [[e.error, [], 1.4], [e.pcrlb, [2, 3], 1.2]].forEach(function (spec) {
+        var a = spec[0];
+        if (!a) { return; }
+        ctx.setLineDash(spec[1]); ctx.strokeStyle = color; ctx.lineWidth = spec[2];
+        ctx.beginPath();
+        var pen = false;
+        for (var j = 0; j < N; j++) {
+          if (a[j] === null) { pen = false; continue; }
+          if (pen) { ctx.lineTo(px(T[j]), py(a[j])); } else { ctx.moveTo(px(T[j]), py(a[j])); }
+          pen = true;
+        }
+        ctx.stroke();
+      });
+      ctx.setLineDash([]);
+      var ttl = e.time_to_localize_s;
+      if (ttl !== null && ttl !== undefined && thr) {
+        ctx.fillStyle = color;
+        ctx.beginPath(); ctx.arc(px(ttl), py(thr), 4, 0, 2 * Math.PI); ctx.fill();
+      }
+    });
+    ctx.strokeStyle = "#d62728"; ctx.lineWidth = 1.5;
+    ctx.beginPath(); ctx.moveTo(px(current), m.t); ctx.lineTo(px(current), m.t + ph); ctx.stroke();
+    ctx.restore();
+    if (!any) {
+      ctx.fillStyle = "#555"; ctx.font = "13px sans-serif"; ctx.textAlign = "center";
+      ctx.fillText("no emitter detected: no position error to show", m.l + pw / 2, m.t + ph / 2);
+    }
+  }
+
+  // -- legend, header, controls ------------------------------------------------------------
+
+  function swatch(kind, color) {
+    var s = document.createElement("canvas");
+    s.className = "sw"; s.width = 26; s.height = 14;
+    var ctx = s.getContext("2d");
+    ctx.strokeStyle = color; ctx.fillStyle = color; ctx.lineWidth = 2;
+    if (kind === "line" || kind === "dash" || kind === "dot") {
+      ctx.setLineDash(kind === "dash" ? [5, 3] : kind === "dot" ? [2, 3] : []);
+      ctx.beginPath(); ctx.moveTo(1, 7); ctx.lineTo(25, 7); ctx.stroke();
+    } else if (kind === "uav") {
+      ctx.beginPath(); ctx.moveTo(22, 7); ctx.lineTo(6, 1); ctx.lineTo(10, 7); ctx.lineTo(6, 13);
+      ctx.closePath(); ctx.fill();
+    } else if (kind === "triangle") {
+      ctx.beginPath(); ctx.moveTo(13, 1); ctx.lineTo(19, 13); ctx.lineTo(7, 13); ctx.closePath(); ctx.fill();
+    } else if (kind === "ellipse") {
+      ctx.lineWidth = 1.5;
+      ctx.beginPath(); ctx.ellipse(13, 7, 11, 5, -0.3, 0, 2 * Math.PI); ctx.stroke();
+      ctx.beginPath(); ctx.moveTo(10, 4); ctx.lineTo(16, 10); ctx.moveTo(10, 10); ctx.lineTo(16, 4); ctx.stroke();
+    } else if (kind === "zone") {
+      ctx.fillStyle = ZONE_FILL; ctx.fillRect(1, 1, 24, 12);
+      ctx.lineWidth = 1; ctx.strokeStyle = ZONE_EDGE; ctx.strokeRect(1.5, 1.5, 23, 11);
+    } else if (kind === "dotmark") {
+      ctx.beginPath(); ctx.arc(13, 7, 4, 0, 2 * Math.PI); ctx.fill();
+    }
+    return s;
+  }
+
+  function legendRow(parent, kind, color, text) {
+    var row = document.createElement("div");
+    row.className = "row";
+    row.appendChild(swatch(kind, color));
+    var span = document.createElement("span");
+    span.textContent = text;
+    row.appendChild(span);
+    parent.appendChild(row);
+  }
+
+  function heading(parent, text) {
+    var h = document.createElement("h2");
+    h.textContent = text;
+    parent.appendChild(h);
+  }
+
+  function buildLegend() {
+    var lg = document.getElementById("legend");
+    heading(lg, "map");
+    data.uavs.forEach(function (u, k) { legendRow(lg, "uav", uavColor(k), "UAV " + u.id + " (trail, heading)"); });
+    legendRow(lg, "triangle", "#111", "emitter truth (trail)");
+    data.emitters.forEach(function (e, k) { legendRow(lg, "ellipse", emitterColor(k), "E" + e.id + " estimate, 95 % ellipse"); });
+    legendRow(lg, "dash", "#555", "UAV to its assigned estimate");
+    data.zones.forEach(function (z) { legendRow(lg, "zone", ZONE_EDGE, "no-fly zone " + z.name); });
+    heading(lg, "error curves");
+    data.emitters.forEach(function (e, k) { legendRow(lg, "line", emitterColor(k), "E" + e.id + " |estimate - truth|"); });
+    if (data.emitters.some(function (e) { return e.pcrlb; })) { legendRow(lg, "dot", "#555", "PCRLB (sqrt trace)"); }
+    if (data.meta.threshold_m) {
+      legendRow(lg, "dash", "#888", "localize threshold " + data.meta.threshold_m + " m");
+      legendRow(lg, "dotmark", "#555", "time to localize");
+    }
+    legendRow(lg, "line", "#d62728", "current time");
+  }
+
+  function buildHeader() {
+    var m = data.meta;
+    document.getElementById("title").textContent = "hmpc replay: " + (m.scenario || "run");
+    var parts = [];
+    if (m.controller) { parts.push(m.controller + " controller"); }
+    if (m.planner) { parts.push(m.planner + " planner"); }
+    if (m.dynamics) { parts.push(m.dynamics + " UAVs"); }
+    if (m.seed !== null && m.seed !== undefined) { parts.push("seed " + m.seed); }
+    if (m.nfz_intrusions !== null && m.nfz_intrusions !== undefined) { parts.push(m.nfz_intrusions + " zone intrusions"); }
+    if (m.interrupted) { parts.push("interrupted"); }
+    if (N < m.steps_recorded) { parts.push(N + " of " + m.steps_recorded + " samples shown"); }
+    document.getElementById("subtitle").textContent = (m.description ? m.description + " | " : "") + parts.join(", ");
+  }
+
+  function mmss(t) {
+    var s = Math.max(0, Math.round(t));
+    return Math.floor(s / 60) + ":" + String(s % 60).padStart(2, "0");
+  }
+
+  function redraw() {
+    drawMap();
+    drawErrors();
+    clock.textContent = "t = " + current.toFixed(1) + " s (" + mmss(current) + " of " + mmss(t1) + ")";
+  }
+
+  function setTime(t) {
+    t = Number(t);
+    if (!isFinite(t)) { return current; }
+    current = Math.min(Math.max(t, t0), t1);
+    if (Number(slider.value) !== current) { slider.value = String(current); }
+    redraw();
+    return current;
+  }
+
+  function setPlaying(on) {
+    playing = on && N > 1;
+    playButton.innerHTML = playing ? "&#10074;&#10074; pause" : "&#9654; play";
+    lastFrame = null;
+    if (playing) {
+      if (current >= t1) { setTime(t0); }
+      window.requestAnimationFrame(frame);
+    }
+  }
+
+  function frame(now) {
+    if (!playing) { return; }
+    if (lastFrame !== null) {
+      var next = current + (now - lastFrame) / 1000 * Number(speedSelect.value);
+      setTime(next);
+      if (next >= t1) { setPlaying(false); return; }
+    }
+    lastFrame = now;
+    window.requestAnimationFrame(frame);
+  }
+
+  slider.min = String(t0);
+  slider.max = String(t1 > t0 ? t1 : t0 + 1);
+  slider.value = String(t0);
+  slider.addEventListener("input", function () { setTime(Number(slider.value)); });
+  playButton.addEventListener("click", function () { setPlaying(!playing); });
+  document.addEventListener("keydown", function (ev) {
+    if (ev.key === " " && ev.target.tagName !== "BUTTON" && ev.target.tagName !== "SELECT") {
+      ev.preventDefault(); setPlaying(!playing);
+    }
+  });
+  errCanvas.addEventListener("click", function (ev) {
+    if (!errLayout) { return; }
+    var r = errCanvas.getBoundingClientRect();
+    var f = (ev.clientX - r.left - errLayout.m.l) / errLayout.pw;
+    setTime(t0 + Math.min(Math.max(f, 0), 1) * (t1 - t0));
+  });
+
+  // zoom (wheel, about the cursor), pan (drag), whole run (double-click)
+  var drag = null;
+  mapCanvas.addEventListener("wheel", function (ev) {
+    ev.preventDefault();
+    var r = mapCanvas.getBoundingClientRect();
+    var mx = ev.clientX - r.left, my = ev.clientY - r.top;
+    var x = wx(mx), y = wy(my);
+    view.scale *= Math.exp(-ev.deltaY * 0.0015);
+    view.cx = x - (mx - mapSize.w / 2) / view.scale;
+    view.cy = y + (my - mapSize.h / 2) / view.scale;
+    drawMap();
+  }, { passive: false });
+  mapCanvas.addEventListener("mousedown", function (ev) { drag = { x: ev.clientX, y: ev.clientY }; });
+  window.addEventListener("mouseup", function () { drag = null; });
+  window.addEventListener("mousemove", function (ev) {
+    if (!drag) { return; }
+    view.cx -= (ev.clientX - drag.x) / view.scale;
+    view.cy += (ev.clientY - drag.y) / view.scale;
+    drag = { x: ev.clientX, y: ev.clientY };
+    drawMap();
+  });
+  mapCanvas.addEventListener("dblclick", function () { resetView(); drawMap(); });
+  window.addEventListener("resize", function () { view.fitted = false; redraw(); });
+
+  buildHeader();
+  buildLegend();
+  redraw();
+
+  // A small API for scripts and tests: times in s, positions in m.
+  window.hmpcReplay = {
+    ready: true,
+    t0: t0,
+    t1: t1,
+    steps: N,
+    setTime: setTime,
+    time: function () { return current; },
+    play: function () { setPlaying(true); },
+    pause: function () { setPlaying(false); },
+    playing: function () { return playing; },
+    uavPositions: function () {
+      return data.uavs.map(function (u) {
+        var s = uavState(u, current);
+        return s ? [u.id, s.x, s.y] : [u.id, null, null];
+      });
+    },
+    // page (CSS pixel) coordinates of a world point on the map
+    toPage: function (x, y) {
+      var r = mapCanvas.getBoundingClientRect();
+      return [r.left + sx(x), r.top + sy(y)];
+    }
+  };
+})();
