@@ -11,7 +11,9 @@ The grid is the run's own sample times (those of ``uavs.parquet``), thinned to a
 value on the grid is a recorded value at that very time (no resampling), so the page, which
 interpolates linearly between grid times, shows the recorded positions exactly at grid
 times; between two grid times dt apart a UAV with lateral acceleration at most a leaves the
-chord by at most a dt^2 / 8 (0.6 m for 5 m/s^2 and dt = 1 s).  Positions are rounded to
+chord by at most a dt^2 / 8 (0.6 m for 5 m/s^2 and dt = 1 s).  Track estimates on the grid
+are the latest track row (after an update or at a sample); the error curves have their own
+times, the tracks' sample times (thinned the same way).  Positions are rounded to
 0.1 m, times to 1 ms, headings to 1 mrad, covariances to 6 significant digits.
 """
 
@@ -108,15 +110,16 @@ def _read_json(path: Path) -> dict[str, Any]:
 
 
 def _on_grid(t: FloatArray, cols: dict[str, np.ndarray], grid: FloatArray,
-             names: tuple[str, ...]) -> dict[str, FloatArray]:
-    """Columns ``names`` of one entity's rows (times ``t``, s) at the grid times: the last
-    row recorded at exactly that time, NaN where there is none.
+             names: tuple[str, ...], max_age: float = _ATOL_T) -> dict[str, FloatArray]:
+    """Columns ``names`` of one entity's rows (times ``t``, s) at the grid times (s): the
+    last row recorded at or before each grid time and at most ``max_age`` (s) older than it
+    (by default: recorded at that very time), NaN where there is none.
     """
     order = np.argsort(t, kind="stable")
     ts = t[order]
-    idx = np.searchsorted(ts, grid, side="right") - 1
+    idx = np.searchsorted(ts, grid + _ATOL_T, side="right") - 1
     ok = idx >= 0
-    ok[ok] = np.isclose(ts[idx[ok]], grid[ok], rtol=0.0, atol=_ATOL_T)
+    ok[ok] = grid[ok] - ts[idx[ok]] <= max_age
     out = {}
     for name in names:
         col = np.full(len(grid), np.nan)
@@ -132,6 +135,25 @@ def _rounded(a: FloatArray, decimals: int) -> list[float | None]:
 
 def _significant(a: FloatArray, digits: int) -> list[float | None]:
     return [None if np.isnan(v) else float(f"{v:.{digits}g}") for v in a.tolist()]
+
+
+def _error_curve(te: FloatArray, e: dict[str, np.ndarray], sel: NDArray[np.bool_],
+                 k: dict[str, np.ndarray], ks: NDArray[np.bool_], max_steps: int
+                 ) -> dict[str, Any]:
+    """One emitter's error curve: ``error_t`` (s), ``error`` (m) and ``pcrlb`` (m, or None
+    when not recorded) at its track's sample times that have a truth row (those of
+    :func:`hmpc.metrics.error_curves`), thinned to ``max_steps``.
+    """
+    tk = np.unique(np.asarray(k["t"][ks], float))
+    if len(tk):
+        tk = tk[sample_grid(tk, max_steps)]
+    truth = _on_grid(te, {c: e[c][sel] for c in ("x", "y")}, tk, ("x", "y"))
+    names = ("x", "y") + (("pcrlb_m",) if "pcrlb_m" in k else ())
+    est = _on_grid(np.asarray(k["t"][ks], float), {c: k[c][ks] for c in names}, tk, names)
+    ok = ~np.isnan(truth["x"])
+    error = np.hypot(est["x"] - truth["x"], est["y"] - truth["y"])[ok]
+    return {"error_t": _rounded(tk[ok], 3), "error": _significant(error, 4),
+            "pcrlb": _significant(est["pcrlb_m"][ok], 4) if "pcrlb_m" in est else None}
 
 
 def _zones(scenario: dict[str, Any]) -> list[dict[str, Any]]:
@@ -163,9 +185,11 @@ def replay_data(folder: str | Path, max_steps: int = MAX_STEPS) -> dict[str, Any
         ``meta`` (scenario, seed, planner, controller, dynamics, threshold_m, ...), ``t``
         (grid times, s), ``uavs`` (per UAV ``id``, ``x``, ``y`` (m), ``heading`` (rad, from
         +x counter-clockwise), ``assigned`` (emitter id or None) on the grid), ``emitters``
-        (per emitter ``id``, truth ``x``, ``y`` (m), the track estimate ``est`` with ``x``,
-        ``y`` (m) and ``pxx``, ``pxy``, ``pyy`` (m^2), its ``error`` (m) and, when recorded,
-        ``pcrlb`` (m), None before the first detection; ``time_to_localize_s``) and
+        (per emitter ``id``, truth ``x``, ``y`` (m) on the grid, the track estimate ``est``
+        with ``x``, ``y`` (m) and ``pxx``, ``pxy``, ``pyy`` (m^2) on the grid (the latest
+        track row, None before the first detection and once a track is dropped), the error
+        curve ``error_t`` (s), ``error`` (m) and ``pcrlb`` (m, None when not recorded) at
+        the track's own sample times, ``time_to_localize_s``) and
         ``zones`` (``name``, ``circles`` [[x, y, r]], ``polygons`` [[[x, y], ...]], m).
 
     Raises
@@ -198,25 +222,25 @@ def replay_data(folder: str | Path, max_steps: int = MAX_STEPS) -> dict[str, Any
 
     per_emitter = {int(s["id"]): s for s in summary.get("emitters") or []
                    if isinstance(s, dict) and "id" in s}
+    # Track rows come after each update and at each record sample (every record_interval_s);
+    # the map shows the latest row, the error curves the samples alone.
+    interval = float(scenario.get("record_interval_s") or 1.0)
     sample = ~np.asarray(k["update"], bool) if "update" in k else np.ones(len(k["t"]), bool)
-    est_names = ("x", "y", "pxx", "pxy", "pyy") + (("pcrlb_m",) if "pcrlb_m" in k else ())
+    est_names = ("x", "y", "pxx", "pxy", "pyy")
     emitters = []
     for eid in np.unique(e["emitter"]).tolist():
         sel = e["emitter"] == eid
-        truth = _on_grid(np.asarray(e["t"][sel], float), {c: e[c][sel] for c in ("x", "y")},
-                         grid, ("x", "y"))
-        ks = sample & (k["emitter"] == eid)
-        est = _on_grid(np.asarray(k["t"][ks], float), {c: k[c][ks] for c in est_names},
-                       grid, est_names)
-        error = np.hypot(est["x"] - truth["x"], est["y"] - truth["y"])
-        info = per_emitter.get(int(eid), {})
+        te = np.asarray(e["t"][sel], float)
+        truth = _on_grid(te, {c: e[c][sel] for c in ("x", "y")}, grid, ("x", "y"))
+        mine = k["emitter"] == eid
+        est = _on_grid(np.asarray(k["t"][mine], float), {c: k[c][mine] for c in est_names},
+                       grid, est_names, max_age=1.5 * interval)
         emitters.append({
             "id": int(eid), "x": _rounded(truth["x"], 1), "y": _rounded(truth["y"], 1),
             "est": {"x": _rounded(est["x"], 1), "y": _rounded(est["y"], 1),
                     **{c: _significant(est[c], 6) for c in ("pxx", "pxy", "pyy")}},
-            "error": _significant(error, 4),
-            "pcrlb": _significant(est["pcrlb_m"], 4) if "pcrlb_m" in est else None,
-            "time_to_localize_s": info.get("time_to_localize_s"),
+            **_error_curve(te, e, sel, k, sample & mine, max_steps),
+            "time_to_localize_s": per_emitter.get(int(eid), {}).get("time_to_localize_s"),
         })
 
     meta = {key: summary.get(key) for key in (
@@ -227,6 +251,7 @@ def replay_data(folder: str | Path, max_steps: int = MAX_STEPS) -> dict[str, Any
     meta["threshold_m"] = summary.get("localize_threshold_m",
                                       scenario.get("localize_threshold_m"))
     meta["steps_recorded"] = int(len(times))
+    meta["record_interval_s"] = interval
     return {"meta": meta, "t": _rounded(grid, 3), "uavs": uavs, "emitters": emitters,
             "zones": _zones(scenario)}
 

@@ -97,7 +97,7 @@
     if (!xs.length) { return { x0: -1000, x1: 1000, y0: -1000, y1: 1000 }; }
     var x0 = Math.min.apply(null, xs), x1 = Math.max.apply(null, xs);
     var y0 = Math.min.apply(null, ys), y1 = Math.max.apply(null, ys);
-    var pad = 0.05 * Math.max(x1 - x0, y1 - y0, 2000);
+    var pad = 0.08 * Math.max(x1 - x0, y1 - y0, 2000);
     return { x0: x0 - pad, x1: x1 + pad, y0: y0 - pad, y1: y1 + pad };
   })();
 
@@ -360,16 +360,19 @@
     }
     data.emitters.forEach(function (e, k) {
       var color = emitterColor(k);
+      var et = e.error_t, n = et.length;
+      // a gap much longer than the sampling step (a dropped track) lifts the pen
+      var gap = 3 * Math.max(data.meta.record_interval_s || 1, n > 1 ? (et[n - 1] - et[0]) / (n - 1) : 0);
       [[e.error, [], 1.4], [e.pcrlb, [2, 3], 1.2]].forEach(function (spec) {
         var a = spec[0];
         if (!a) { return; }
         ctx.setLineDash(spec[1]); ctx.strokeStyle = color; ctx.lineWidth = spec[2];
         ctx.beginPath();
-        var pen = false;
-        for (var j = 0; j < N; j++) {
-          if (a[j] === null) { pen = false; continue; }
-          if (pen) { ctx.lineTo(px(T[j]), py(a[j])); } else { ctx.moveTo(px(T[j]), py(a[j])); }
-          pen = true;
+        var last = -Infinity;
+        for (var j = 0; j < n; j++) {
+          if (a[j] === null) { continue; }
+          if (et[j] - last <= gap) { ctx.lineTo(px(et[j]), py(a[j])); } else { ctx.moveTo(px(et[j]), py(a[j])); }
+          last = et[j];
         }
         ctx.stroke();
       });

@@ -1,0 +1,302 @@
+"""hmpc view: the replay page's data, its self-containment, and the page in headless Chromium."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+import hmpc
+from hmpc import metrics
+from hmpc.cli import main
+from hmpc.view import RunDirError, replay_data, replay_html, sample_grid, write_replay
+
+DATA_RE = re.compile(r'<script type="application/json" id="hmpc-data">(.*?)</script>', re.S)
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Any]:
+    """A 150 s run of thesis-4.6.1 (4 UAVs, 2 moving emitters, a zone): UAVs move ~4.5 km."""
+    scn = hmpc.load_scenario("thesis-4.6.1").with_overrides(duration_s=150.0)
+    res = hmpc.simulate(scn)
+    out = tmp_path_factory.mktemp("view") / "run"
+    res.write(out, plots=False)
+    return out, res
+
+
+def _uavs(folder: Path) -> dict[str, np.ndarray]:
+    tab = pq.read_table(folder / "uavs.parquet")
+    return {c: tab.column(c).to_numpy(zero_copy_only=False) for c in tab.column_names}
+
+
+def _truth_position(u: dict[str, np.ndarray], uid: int, t: float) -> tuple[float, float]:
+    """Recorded UAV position (m) at time t (s), linear between samples."""
+    sel = u["uav"] == uid
+    return (float(np.interp(t, u["t"][sel], u["x"][sel])),
+            float(np.interp(t, u["t"][sel], u["y"][sel])))
+
+
+# -- the grid --------------------------------------------------------------------------------
+
+def test_sample_grid_keeps_all_or_thins_evenly() -> None:
+    rng = np.random.default_rng(0)
+    t = np.cumsum(rng.uniform(0.1, 1.0, 5000))
+    assert np.array_equal(sample_grid(t[:40], 40), np.arange(40))
+    idx = sample_grid(t, 200)
+    assert len(idx) <= 200 and idx[0] == 0 and idx[-1] == len(t) - 1
+    assert np.all(np.diff(idx) > 0)
+    gaps = np.diff(t[idx])
+    step = (t[-1] - t[0]) / 199
+    assert gaps.max() < step + 2.0 and gaps.min() > step - 2.0  # nearest of 0.1-1 s samples
+    with pytest.raises(ValueError, match="max_steps"):
+        sample_grid(t, 1)
+
+
+# -- the embedded data -----------------------------------------------------------------------
+
+def test_page_data_matches_the_tables(run_dir: tuple[Path, Any]) -> None:
+    folder, res = run_dir
+    data = replay_data(folder)
+    u = _uavs(folder)
+    times = np.unique(u["t"])
+    assert len(data["t"]) == len(times)  # 150 s at ~1 s: nothing thinned
+    np.testing.assert_allclose(data["t"], times, atol=5e-4)
+    assert [d["id"] for d in data["uavs"]] == [1, 2, 3, 4]
+    for d in data["uavs"]:
+        sel = u["uav"] == d["id"]
+        np.testing.assert_allclose(d["x"], u["x"][sel], atol=0.051)
+        np.testing.assert_allclose(d["y"], u["y"][sel], atol=0.051)
+        np.testing.assert_allclose(d["heading"], u["heading"][sel], atol=5.1e-4)
+        recorded = [None if np.isnan(a) else int(a) for a in u["assigned_emitter"][sel]]
+        assert d["assigned"] == recorded
+    assert any(a is not None for d in data["uavs"] for a in d["assigned"])
+    # position errors: those of metrics.error_curves, at the same sample times
+    curves = metrics.error_curves(res.recording)
+    trk = {c: np.asarray(v) for c, v in res.tables()["tracks"].to_pydict().items()}
+    grid = times  # unrounded (the page's times are rounded to 1 ms)
+    for e in data["emitters"]:
+        c = curves[e["id"]]
+        assert len(c.t) > 50
+        np.testing.assert_allclose(e["error_t"], c.t, atol=5e-4)
+        np.testing.assert_allclose(e["error"], c.error, rtol=6e-4)
+        # the map's estimate: the latest track row (update or sample) at each grid time
+        mine = np.flatnonzero(trk["emitter"] == e["id"])
+        first = trk["t"][mine[0]]
+        for j in range(0, len(grid), 7):
+            if grid[j] < first - 1e-3:
+                assert e["est"]["x"][j] is None
+                continue
+            row = mine[np.flatnonzero(trk["t"][mine] <= grid[j] + 1e-9)[-1]]
+            assert e["est"]["x"][j] == pytest.approx(trk["x"][row], abs=0.051)
+            for name in ("pxx", "pxy", "pyy"):
+                assert e["est"][name][j] == pytest.approx(trk[name][row], rel=1e-5)
+    assert data["zones"][0]["name"] and data["zones"][0]["circles"]
+    assert data["meta"]["scenario"] == "thesis-4.6.1"
+    assert data["meta"]["threshold_m"] == 500.0
+
+
+def test_thinned_grid_holds_recorded_values(run_dir: tuple[Path, Any]) -> None:
+    folder, _ = run_dir
+    data = replay_data(folder, max_steps=20)
+    u = _uavs(folder)
+    assert 10 < len(data["t"]) <= 20
+    assert data["meta"]["steps_recorded"] == len(np.unique(u["t"]))
+    for d in data["uavs"]:
+        sel = u["uav"] == d["id"]
+        for t, x, y in zip(data["t"], d["x"], d["y"], strict=True):
+            row = np.flatnonzero(sel & np.isclose(u["t"], t, atol=5e-4))
+            assert len(row) == 1
+            assert (x, y) == pytest.approx((u["x"][row[0]], u["y"][row[0]]), abs=0.051)
+
+
+def test_html_is_self_contained(run_dir: tuple[Path, Any]) -> None:
+    folder, _ = run_dir
+    page = replay_html(replay_data(folder))
+    assert not re.search(r"<script[^>]*\ssrc\s*=", page, re.I)
+    assert not re.search(r"<link\b", page, re.I)
+    assert not re.search(r"""(src|href)\s*=\s*["']?\s*(https?:)?//""", page, re.I)
+    assert not re.search(r"https?://", page)  # no URL at all: nothing to fetch
+    assert not re.search(r"@import|url\(", page)
+    blob = DATA_RE.search(page)
+    assert blob is not None
+    assert json.loads(blob.group(1)) == json.loads(json.dumps(replay_data(folder)))
+
+
+def test_data_cannot_close_its_script_element(run_dir: tuple[Path, Any]) -> None:
+    folder, _ = run_dir
+    data = replay_data(folder)
+    data["meta"]["description"] = "a </script><script>alert(1)</script> zone"
+    page = replay_html(data)
+    blob = DATA_RE.search(page)
+    assert blob is not None
+    assert json.loads(blob.group(1))["meta"]["description"] == data["meta"]["description"]
+    assert page.lower().count("</script") == 2
+
+
+# -- the command -----------------------------------------------------------------------------
+
+def test_cli_writes_default_and_out(run_dir: tuple[Path, Any], tmp_path: Path,
+                                    capsys: pytest.CaptureFixture[str]) -> None:
+    folder, _ = run_dir
+    assert main(["view", str(folder)]) == 0
+    assert (folder / "replay.html").is_file()
+    assert "replay.html" in capsys.readouterr().out
+    out = tmp_path / "r.html"
+    assert main(["view", str(folder), "--out", str(out)]) == 0
+    assert out.read_text(encoding="utf-8") == (folder / "replay.html").read_text("utf-8")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.html"]  # no temporary left
+
+
+def test_cli_bad_dir_exits_2_naming_it(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                       ) -> None:
+    missing = tmp_path / "nope"
+    assert main(["view", str(missing)]) == 2
+    err = capsys.readouterr().err
+    assert "DIR" in err and str(missing) in err and "Traceback" not in err
+    (tmp_path / "scenario.json").write_text("{}")
+    assert main(["view", str(tmp_path)]) == 2
+    assert "summary.json is missing" in capsys.readouterr().err
+    with pytest.raises(RunDirError, match="not a directory"):
+        write_replay(tmp_path / "scenario.json")
+
+
+def test_cli_bad_out_and_max_steps(run_dir: tuple[Path, Any], tmp_path: Path,
+                                   capsys: pytest.CaptureFixture[str]) -> None:
+    folder, _ = run_dir
+    assert main(["view", str(folder), "--out", str(tmp_path / "no" / "r.html")]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert main(["view", str(folder), "--out", str(tmp_path)]) == 2
+    assert "is a directory" in capsys.readouterr().err
+    assert main(["view", str(folder), "--max-steps", "1"]) == 2
+    assert "--max-steps" in capsys.readouterr().err
+
+
+# -- the page in a real browser --------------------------------------------------------------
+
+CHROME_ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+               "--disable-background-networking", "--disable-component-update",
+               "--disable-sync", "--no-first-run", "--window-size=1280,900"]
+
+
+def _browser_paths() -> tuple[str, str]:
+    """(chromium, chromedriver); skips when absent, unless HMPC_REQUIRE_BROWSER=1 (CI)."""
+    chromium, driver = shutil.which("chromium"), shutil.which("chromedriver")
+    if chromium is None or driver is None:
+        why = "chromium and chromedriver are needed (apt-get install chromium chromium-driver)"
+        if os.environ.get("HMPC_REQUIRE_BROWSER") == "1":
+            pytest.fail(why)
+        pytest.skip(why)
+    return chromium, driver
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    chromium, driver_path = _browser_paths()
+    try:
+        from selenium import webdriver
+        from selenium.webdriver.chrome.service import Service
+    except ImportError:
+        if os.environ.get("HMPC_REQUIRE_BROWSER") == "1":
+            pytest.fail("selenium is needed (pip install -e '.[test]')")
+        pytest.skip("selenium is not installed")
+    opts = webdriver.ChromeOptions()
+    for arg in CHROME_ARGS:
+        opts.add_argument(arg)
+    opts.add_argument(f"--user-data-dir={tmp_path_factory.mktemp('chromium-profile')}")
+    opts.binary_location = chromium
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    # An explicit driver path: Selenium Manager (which could download) is never run.
+    drv = webdriver.Chrome(service=Service(driver_path), options=opts)
+    try:
+        yield drv
+    finally:
+        drv.quit()
+
+
+def _set_slider(drv: Any, t: float) -> None:
+    drv.execute_script("var s = document.getElementById('slider'); s.value = arguments[0];"
+                       "s.dispatchEvent(new Event('input', {bubbles: true}));", t)
+
+
+@pytest.mark.slow
+def test_page_in_headless_chromium(run_dir: tuple[Path, Any], browser: Any,
+                                   tmp_path: Path) -> None:
+    import matplotlib.image as mpimg
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    folder, _ = run_dir
+    page = write_replay(folder, tmp_path / "replay.html")
+    browser.get(page.resolve().as_uri())
+    WebDriverWait(browser, 20).until(
+        lambda d: d.execute_script("return !!(window.hmpcReplay && hmpcReplay.ready)"))
+
+    # nothing fetched, nothing logged as an error
+    assert browser.execute_script("return performance.getEntriesByType('resource').length") == 0
+    severe = [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+    assert severe == []
+
+    # the slider moves the UAVs, to where uavs.parquet has them
+    u = _uavs(folder)
+    seen = {}
+    for t in (20.0, 101.37):  # a sample time and a time between two samples
+        _set_slider(browser, t)
+        assert browser.execute_script("return hmpcReplay.time()") == pytest.approx(t)
+        assert f"t = {t:.1f} s" in browser.find_element(By.ID, "clock").text
+        got = browser.execute_script("return hmpcReplay.uavPositions()")
+        assert [g[0] for g in got] == [1, 2, 3, 4]
+        for uid, x, y in got:
+            # recorded rows are kept whole (150 s): only the 0.1 m rounding differs
+            assert (x, y) == pytest.approx(_truth_position(u, uid, t), abs=0.2)
+        seen[t] = np.array([g[1:] for g in got])
+    moved = np.hypot(*(seen[101.37] - seen[20.0]).T)
+    assert np.all(moved > 1000.0)  # 30 m/s for 81 s
+
+    # a real click on the slider drives the same path
+    slider = browser.find_element(By.ID, "slider")
+    ActionChains(browser).move_to_element_with_offset(
+        slider, int(slider.size["width"] * 0.25), 0).click().perform()
+    t_click = browser.execute_script("return hmpcReplay.time()")
+    assert 0.6 * 150 < t_click < 0.9 * 150
+    got = browser.execute_script("return hmpcReplay.uavPositions()")
+    assert (got[0][1], got[0][2]) == pytest.approx(_truth_position(u, 1, t_click), abs=0.2)
+
+    # play advances the time; pause stops it (at 10x the 150 s run lasts 14 s)
+    _set_slider(browser, 10.0)
+    browser.execute_script("document.getElementById('speed').value = '10'")
+    browser.find_element(By.ID, "play").click()
+    WebDriverWait(browser, 10).until(lambda d: d.execute_script("return hmpcReplay.time()") > 12)
+    browser.find_element(By.ID, "play").click()
+    assert browser.execute_script("return hmpcReplay.playing()") is False
+    t_paused = browser.execute_script("return hmpcReplay.time()")
+    assert 12 < t_paused < 150
+
+    # the screenshot shows the scene: a varied map, and UAV 1's colour where UAV 1 is
+    _set_slider(browser, 120.0)
+    shot = tmp_path / "replay.png"
+    assert browser.save_screenshot(str(shot))
+    img = mpimg.imread(shot)[..., :3]
+    ratio = img.shape[1] / browser.execute_script("return window.innerWidth")
+    rect = browser.execute_script(
+        "var r = document.getElementById('map').getBoundingClientRect();"
+        "return [r.left, r.top, r.width, r.height];")
+    x0, y0, w, h = (int(round(v * ratio)) for v in rect)
+    assert w > 300 and h > 200
+    area = img[y0 + 2:y0 + h - 2, x0 + 2:x0 + w - 2]
+    colours = np.unique((area * 255).astype(np.uint8).reshape(-1, 3), axis=0)
+    assert len(colours) > 50
+    assert np.mean(np.any(area < 0.9, axis=-1)) > 0.02  # not a blank canvas
+    x, y = browser.execute_script("return hmpcReplay.uavPositions()")[0][1:]
+    px, py = browser.execute_script("return hmpcReplay.toPage(arguments[0], arguments[1])", x, y)
+    near = img[int(py * ratio) - 1:int(py * ratio) + 2, int(px * ratio) - 1:int(px * ratio) + 2]
+    blue = np.array([0x1F, 0x77, 0xB4]) / 255  # UAV 1's colour
+    assert np.min(np.linalg.norm(near - blue, axis=-1)) < 0.15
+    assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
