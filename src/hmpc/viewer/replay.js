@@ -428,7 +428,22 @@
     span.textContent = text;
     row.appendChild(span);
     parent.appendChild(row);
+    return span;
   }
+
+  // legend rows whose text follows the current time: [span, base text, function(w) -> suffix]
+  var liveRows = [];
+  function live(span, text, suffix) { liveRows.push([span, text, suffix]); }
+
+  function errorAt(e, t) {
+    var et = e.error_t, lo = 0, hi = et.length - 1;
+    if (hi < 0 || t < et[0]) { return null; }
+    while (hi - lo > 1) { var mid = (lo + hi) >> 1; if (et[mid] <= t) { lo = mid; } else { hi = mid; } }
+    var j = et[hi] <= t ? hi : lo;
+    return e.error[j];
+  }
+
+  function fmtMetres(v) { return v >= 1000 ? (v / 1000).toFixed(2) + " km" : Math.round(v) + " m"; }
 
   function heading(parent, text) {
     var h = document.createElement("h2");
@@ -438,14 +453,27 @@
 
   function buildLegend() {
     var lg = document.getElementById("legend");
-    heading(lg, "map");
-    data.uavs.forEach(function (u, k) { legendRow(lg, "uav", uavColor(k), "UAV " + u.id + " (trail, heading)"); });
+    heading(lg, "UAVs: trail, heading, assigned emitter");
+    data.uavs.forEach(function (u, k) {
+      var text = "UAV " + u.id;
+      live(legendRow(lg, "uav", uavColor(k), text), text, function (w) {
+        var a = u.assigned[w.i];
+        return a === null ? "" : " \u2192 E" + a;
+      });
+    });
+    heading(lg, "emitters and zones");
     legendRow(lg, "triangle", "#111", "emitter truth (trail)");
     data.emitters.forEach(function (e, k) { legendRow(lg, "ellipse", emitterColor(k), "E" + e.id + " estimate, 95 % ellipse"); });
     legendRow(lg, "dash", "#555", "UAV to its assigned estimate");
     data.zones.forEach(function (z) { legendRow(lg, "zone", ZONE_EDGE, "no-fly zone " + z.name); });
-    heading(lg, "error curves");
-    data.emitters.forEach(function (e, k) { legendRow(lg, "line", emitterColor(k), "E" + e.id + " |estimate - truth|"); });
+    heading(lg, "error curves: |estimate - truth|");
+    data.emitters.forEach(function (e, k) {
+      var text = "E" + e.id + " error";
+      live(legendRow(lg, "line", emitterColor(k), text), text, function () {
+        var v = errorAt(e, current);
+        return v === null ? "" : ": " + fmtMetres(v);
+      });
+    });
     if (data.emitters.some(function (e) { return e.pcrlb; })) { legendRow(lg, "dot", "#555", "PCRLB (sqrt trace)"); }
     if (data.meta.threshold_m) {
       legendRow(lg, "dash", "#888", "localize threshold " + data.meta.threshold_m + " m");
@@ -476,6 +504,8 @@
   function redraw() {
     drawMap();
     drawErrors();
+    var w = where(current);
+    liveRows.forEach(function (r) { r[0].textContent = r[1] + r[2](w); });
     clock.textContent = "t = " + current.toFixed(1) + " s (" + mmss(current) + " of " + mmss(t1) + ")";
   }
 
