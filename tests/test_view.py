@@ -16,7 +16,15 @@ import pytest
 import hmpc
 from hmpc import metrics
 from hmpc.cli import main
-from hmpc.view import RunDirError, replay_data, replay_html, sample_grid, write_replay
+from hmpc.view import (
+    MAX_STEPS,
+    RunDirError,
+    default_steps,
+    replay_data,
+    replay_html,
+    sample_grid,
+    write_replay,
+)
 
 DATA_RE = re.compile(r'<script type="application/json" id="hmpc-data">(.*?)</script>', re.S)
 
@@ -57,6 +65,12 @@ def test_sample_grid_keeps_all_or_thins_evenly() -> None:
     assert gaps.max() < step + 2.0 and gaps.min() > step - 2.0  # nearest of 0.1-1 s samples
     with pytest.raises(ValueError, match="max_steps"):
         sample_grid(t, 1)
+
+
+def test_default_steps_shrink_for_large_teams() -> None:
+    assert default_steps(4) == default_steps(16) == MAX_STEPS == 3000
+    assert default_steps(64) == 750  # 48000 UAV samples
+    assert default_steps(1000) == 500
 
 
 # -- the embedded data -----------------------------------------------------------------------

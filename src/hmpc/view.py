@@ -35,12 +35,17 @@ from hmpc.scenario import ScenarioError
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["MAX_STEPS", "RunDirError", "replay_data", "replay_html", "sample_grid",
-           "write_replay"]
+__all__ = ["MAX_STEPS", "MAX_UAV_SAMPLES", "MIN_STEPS", "RunDirError", "default_steps",
+           "replay_data", "replay_html", "sample_grid", "write_replay"]
 
 #: Default largest number of time steps embedded in a page (a 30-minute run sampled every
-#: second fits whole; a page then weighs about 1 MB).
+#: second fits whole; with 4 UAVs a page then weighs about 0.5 MB).
 MAX_STEPS = 3000
+
+#: Default largest number of UAV samples (UAVs x time steps) embedded: a large team gets
+#: fewer time steps (never under :data:`MIN_STEPS`), so its page stays a few MB.
+MAX_UAV_SAMPLES = 48_000
+MIN_STEPS = 500
 
 _TABLES = ("uavs", "emitters", "tracks")
 _ATOL_T = 1e-9  # s: a grid time finds the row recorded at that very time
@@ -79,6 +84,14 @@ def sample_grid(t: FloatArray, max_steps: int = MAX_STEPS) -> NDArray[np.intp]:
     left = right - 1
     nearest = np.where(targets - t[left] <= t[right] - targets, left, right)
     return np.unique(nearest)
+
+
+def default_steps(n_uavs: int) -> int:
+    """The default largest number of time steps of a page for a team of ``n_uavs``:
+    :data:`MAX_STEPS`, less for teams over 16 UAVs (:data:`MAX_UAV_SAMPLES`), at least
+    :data:`MIN_STEPS`.
+    """
+    return min(MAX_STEPS, max(MIN_STEPS, MAX_UAV_SAMPLES // max(n_uavs, 1)))
 
 
 def _read_tables(folder: Path) -> dict[str, dict[str, np.ndarray]]:
@@ -169,15 +182,16 @@ def _zones(scenario: dict[str, Any]) -> list[dict[str, Any]]:
     return zones
 
 
-def replay_data(folder: str | Path, max_steps: int = MAX_STEPS) -> dict[str, Any]:
+def replay_data(folder: str | Path, max_steps: int | None = None) -> dict[str, Any]:
     """The data a replay page embeds, read from a run directory.
 
     Parameters
     ----------
     folder : path
         A run directory (``hmpc run --out``, :meth:`hmpc.result.RunResult.write`).
-    max_steps : int
-        Largest number of time steps kept (:func:`sample_grid`).
+    max_steps : int, optional
+        Largest number of time steps kept (:func:`sample_grid`); default
+        :func:`default_steps` of the team's size.
 
     Returns
     -------
@@ -206,6 +220,8 @@ def replay_data(folder: str | Path, max_steps: int = MAX_STEPS) -> dict[str, Any
     u, e, k = tabs["uavs"], tabs["emitters"], tabs["tracks"]
 
     times = np.unique(np.asarray(u["t"], dtype=float))
+    if max_steps is None:
+        max_steps = default_steps(len(np.unique(u["uav"])))
     grid = times[sample_grid(times, max_steps)] if len(times) else times
 
     uavs = []
@@ -279,10 +295,10 @@ def replay_html(data: dict[str, Any]) -> str:
 
 
 def write_replay(folder: str | Path, out: str | Path | None = None,
-                 max_steps: int = MAX_STEPS) -> Path:
+                 max_steps: int | None = None) -> Path:
     """Write the replay page of the run directory ``folder`` to ``out`` (default
     ``folder/replay.html``), atomically (a temporary file beside it, renamed); returns
-    ``out``.
+    ``out``.  ``max_steps`` as for :func:`replay_data`.
     """
     folder = Path(folder)
     page = replay_html(replay_data(folder, max_steps))

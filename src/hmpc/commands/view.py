@@ -19,7 +19,7 @@ def register(subparsers: Any) -> None:
         "view", help="write an interactive replay of a run (one self-contained HTML file)",
         description=("Write one HTML file that replays a run directory: time slider and "
                      "play button, UAV trails and headings, no-fly zones, emitter truth and "
-                     "estimates with 95 %% error ellipses, assignments, and the error "
+                     "estimates with 95 % error ellipses, assignments, and the error "
                      "curves. Scripts and data are inline; it loads nothing from the "
                      "network."),
     )
@@ -28,18 +28,18 @@ def register(subparsers: Any) -> None:
                    help="the HTML file to write (default: DIR/replay.html); written to a "
                         "temporary name beside it and renamed")
     p.add_argument("--max-steps", type=int, default=None, metavar="N",
-                   help="largest number of time steps embedded (default: 3000); longer runs "
-                        "are thinned evenly in time")
+                   help="largest number of time steps embedded (default: 3000, fewer for "
+                        "teams over 16 UAVs, at least 500); longer runs are thinned evenly "
+                        "in time")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Write the page; returns the exit code."""
-    from hmpc.view import MAX_STEPS, write_replay
+    from hmpc.view import write_replay
 
-    max_steps = MAX_STEPS if args.max_steps is None else args.max_steps
-    if max_steps < 2:
-        raise ScenarioError(f"--max-steps: must be at least 2 (got {max_steps})")
-    path = write_replay(args.dir, args.out, max_steps)
+    if args.max_steps is not None and args.max_steps < 2:
+        raise ScenarioError(f"--max-steps: must be at least 2 (got {args.max_steps})")
+    path = write_replay(args.dir, args.out, args.max_steps)
     print(f"replay: {path} ({path.stat().st_size / 1e6:.2f} MB)")
     return 0

@@ -156,11 +156,11 @@
     ctx.stroke();
     ctx.textAlign = "center"; ctx.textBaseline = "bottom";
     for (x = Math.ceil(xa / step) * step; x <= xb; x += step) {
-      ctx.fillText(km(x), sx(x), mapSize.h - 2);
+      if (sx(x) > 14 && sx(x) < mapSize.w - 14) { ctx.fillText(km(x), sx(x), mapSize.h - 2); }
     }
     ctx.textAlign = "left"; ctx.textBaseline = "middle";
     for (y = Math.ceil(ya / step) * step; y <= yb; y += step) {
-      ctx.fillText(km(y), 3, sy(y));
+      if (sy(y) > 8 && sy(y) < mapSize.h - 8) { ctx.fillText(km(y), 3, sy(y)); }
     }
     ctx.textAlign = "right"; ctx.textBaseline = "bottom";
     ctx.fillText("x east, y north (km)", mapSize.w - 4, mapSize.h - 14);
