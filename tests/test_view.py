@@ -314,3 +314,17 @@ def test_page_in_headless_chromium(run_dir: tuple[Path, Any], browser: Any,
     blue = np.array([0x1F, 0x77, 0xB4]) / 255  # UAV 1's colour
     assert np.min(np.linalg.norm(near - blue, axis=-1)) < 0.15
     assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
+
+
+def test_run_without_detections(minimal: dict[str, Any], write_json: Any,
+                                tmp_path: Path) -> None:
+    minimal["emitters"][0]["y"] = 300_000.0  # far beyond the 40 km detection range
+    minimal["duration_s"] = 20.0
+    res = hmpc.simulate(hmpc.load_scenario(write_json(minimal)))
+    folder = res.write(tmp_path / "run", plots=False)
+    data = replay_data(folder)
+    (e,) = data["emitters"]
+    assert e["error"] == [] and e["error_t"] == []
+    assert all(v is None for v in e["est"]["x"])
+    assert e["x"][0] == 0.0 and e["y"][0] == 300_000.0
+    json.loads(DATA_RE.search(replay_html(data)).group(1))  # type: ignore[union-attr]

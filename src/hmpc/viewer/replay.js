@@ -314,6 +314,7 @@
     var pw = c.w - m.l - m.r, ph = c.h - m.t - m.b;
     ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, c.w, c.h);
     var lo = Infinity, hi = -Infinity;
+    var detected = data.emitters.some(function (e) { return e.error.length > 0; });
     data.emitters.forEach(function (e) {
       [e.error, e.pcrlb || []].forEach(function (a) {
         a.forEach(function (v) { if (v !== null && v > 0) { lo = Math.min(lo, v); hi = Math.max(hi, v); } });
@@ -386,7 +387,7 @@
     ctx.strokeStyle = "#d62728"; ctx.lineWidth = 1.5;
     ctx.beginPath(); ctx.moveTo(px(current), m.t); ctx.lineTo(px(current), m.t + ph); ctx.stroke();
     ctx.restore();
-    if (!any) {
+    if (!detected) {
       ctx.fillStyle = "#555"; ctx.font = "13px sans-serif"; ctx.textAlign = "center";
       ctx.fillText("no emitter detected: no position error to show", m.l + pw / 2, m.t + ph / 2);
     }
