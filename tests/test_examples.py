@@ -55,3 +55,15 @@ def test_online_controller(tmp_path: Path) -> None:
     out = _run("online_controller.py", "--duration", "60", cwd=tmp_path)
     m = re.search(r"(\d+) of (\d+) commands identical", out)
     assert m is not None and m.group(1) == m.group(2) and int(m.group(2)) > 20
+
+
+@pytest.mark.slow
+def test_pandas_tables(tmp_path: Path) -> None:
+    out = _run("pandas_tables.py", "--duration", "120", "--out", str(tmp_path / "r"),
+               cwd=tmp_path)
+    flown = re.findall(r"UAV (\d+): (\d+) m flown, (\d+) detections", out)
+    # thesis-4.6.1: four UAVs at 30 m/s for 120 s.
+    assert [f[0] for f in flown] == ["1", "2", "3", "4"]
+    assert all(abs(int(f[1]) - 30 * 120) <= 30 for f in flown)
+    assert all(int(f[2]) > 0 for f in flown)
+    assert "same uavs table in memory: True" in out

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
+    import pandas as pd
     import pyarrow as pa
 
     from hmpc.bound import TrackQuality
@@ -140,6 +141,26 @@ class RunResult:
         cols = {name: getattr(self.recording, name) for name in TABLES}
         cols["tracks"] = self.track_columns()
         return {name: table(c) for name, c in cols.items()}
+
+    def to_pandas(self) -> dict[str, pd.DataFrame]:
+        """:meth:`tables` as pandas DataFrames, one per table (same columns and units).
+
+        Needs pandas, which hmpc does not require: ``pip install 'hmpc[pandas]'``. A run
+        directory's tables read the same way: ``pandas.read_parquet("DIR/uavs.parquet")``.
+
+        Raises
+        ------
+        ImportError
+            pandas is not installed; the message names the ``pandas`` extra.
+        """
+        try:
+            import pandas  # noqa: F401
+        except ImportError as err:
+            raise ImportError(
+                "RunResult.to_pandas() needs pandas, an optional extra: "
+                "pip install 'hmpc[pandas]' (or pip install pandas)"
+            ) from err
+        return {name: tab.to_pandas() for name, tab in self.tables().items()}
 
     def write(self, out: str | Path, plots: bool = True, force: bool = False) -> Path:
         """Write the run directory of design.md into ``out``; returns its path.
