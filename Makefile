@@ -5,7 +5,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 TSTAMP := $(VENV)/.installed-test
 
-.PHONY: run test test-fast lint bench clean
+.PHONY: run test test-fast lint bench docs clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -23,15 +23,18 @@ run: $(STAMP)
 	$(BIN)/hmpc run $(ARGS)
 
 test: $(TSTAMP)
-	$(BIN)/ruff check src tests benchmarks examples
+	$(BIN)/ruff check src tests benchmarks examples docs_hooks.py
 	$(BIN)/mypy
 	$(BIN)/pytest -n auto --dist loadfile
 
 test-fast: $(TSTAMP)
 	$(BIN)/pytest -m "not slow" -x -n auto --dist loadfile
 
+docs: $(TSTAMP)
+	$(BIN)/mkdocs build --strict -d site
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_targets.py --json benchmarks/results-targets.json
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) runs site .pytest_cache .mypy_cache .ruff_cache

@@ -44,6 +44,8 @@ class OnlineController:
     parts : Components, optional
         Default :func:`hmpc.assembly.assemble` of ``scenario``.
 
+    Notes
+    -----
     Every method takes ``t`` in seconds from mission start, never decreasing; a call that
     cannot be used raises ValueError and changes nothing.
     """

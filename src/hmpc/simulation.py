@@ -225,6 +225,8 @@ def simulate(
         The scenario's warnings, if already known; else ``RunResult.summary()`` finds them
         (:func:`hmpc.safety.narrow_passages`), outside the run's timing.
 
+    Notes
+    -----
     A KeyboardInterrupt ends the run early; the result then holds everything up to that
     time and ``interrupted`` is True.
     """

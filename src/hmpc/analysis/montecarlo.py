@@ -448,6 +448,8 @@ def run_sweep(
     command : str, optional
         Appended to ``commands.log``.
 
+    Notes
+    -----
     KeyboardInterrupt propagates once the cluster is shut down; what was written stays.
     """
     t0 = time.perf_counter()

@@ -1,0 +1,76 @@
+# The docs site: `make docs` builds it into site/ (mkdocs build --strict).
+site_name: hmpc
+site_description: Hierarchical model predictive control of UAV teams with passive ES sensors
+docs_dir: docs
+site_dir: site
+theme:
+  name: mkdocs
+  navigation_depth: 3
+  # Code is highlighted by Pygments at build time (CSS from docs_hooks.py): no CDN script.
+  highlightjs: false
+extra_css:
+  - assets/pygments.css
+# The examples/ gallery is generated at build time from examples/*.py (never stale).
+hooks:
+  - docs_hooks.py
+exclude_docs: |
+  *.parquet
+markdown_extensions:
+  - toc:
+      permalink: true
+  - admonition
+  - pymdownx.highlight
+  - pymdownx.superfences
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            heading_level: 2
+            members_order: source
+            filters: ["!^_"]
+            merge_init_into_class: true
+            separate_signature: true
+            show_signature_annotations: true
+            show_if_no_docstring: false
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+nav:
+  - Home: index.md
+  - Topics:
+      - Performance: performance.md
+      - Safety: safety.md
+      - Tracking: tracking.md
+      - Sweeps: sweeps.md
+      - Stability: stability.md
+      - Campaigns:
+          - campaigns/README.md
+          - thesis-4.6.1: campaigns/thesis-4.6.1/report.md
+          - thesis-4.6.2: campaigns/thesis-4.6.2/report.md
+          - thesis-5.5: campaigns/thesis-5.5/report.md
+          - trackers: campaigns/trackers/report.md
+  - API reference:
+      - hmpc: api/hmpc.md
+      - hmpc.scenario: api/scenario.md
+      - hmpc.components: api/components.md
+      - hmpc.plots: api/plots.md
+      - hmpc.geometry: api/geometry.md
+      - hmpc.tracking: api/tracking.md
+      - hmpc.imm: api/imm.md
+      - hmpc.bound: api/bound.md
+      - hmpc.planning: api/planning.md
+      - hmpc.control: api/control.md
+      - hmpc.analysis: api/analysis.md
+      - More modules: api/more.md
+  # docs_hooks.py fills this section with one page per examples/*.py.
+  - Gallery: gallery/index.md
