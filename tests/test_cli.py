@@ -379,3 +379,33 @@ def test_set_error_of_a_flag_is_not_blamed_on_set(
     err = capsys.readouterr().err
     assert "hmpc: error: minimal: duration_s: Input should be greater than 0" in err
     assert "--set" not in err
+
+
+def test_quiet_run_still_says_where_the_outputs_are(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any], capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "o"
+    assert _run([str(write_json(minimal)), "--out", str(out), "--duration", "10",
+                 "--no-plots"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out == f"outputs in {out}\n"  # that line only: no table
+    assert captured.err == ""  # no progress bar
+    assert (out / "summary.json").exists()
+
+
+@pytest.mark.slow
+def test_reused_out_keeps_no_plot_of_the_older_run(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any]
+) -> None:
+    out = tmp_path / "o"
+    # 120 s of the minimal scenario: a pair forms around emitter 1 (all four plots) ...
+    assert _run([str(write_json(minimal)), "--out", str(out), "--duration", "120"]) == 0
+    names = ["errors.png", "pair_geometry.png", "terminal.png", "trajectories.png"]
+    assert sorted(p.name for p in (out / "plots").iterdir()) == names
+    # ... an emitter out of every UAV's range: no track, no pair, no assignment
+    far = {**minimal, "emitters": [{"id": 1, "x": 0.0, "y": 900_000.0}]}
+    assert _run([str(write_json(far, "far.json")), "--out", str(out), "--duration", "30",
+                 "--force"]) == 0
+    assert sorted(p.name for p in (out / "plots").iterdir()) == ["errors.png", "trajectories.png"]
+    assert json.loads((out / "summary.json").read_text())["emitters"][0]["first_detection_s"] \
+        is None

@@ -154,9 +154,15 @@ def test_report_command(campaign_dir: Path, tmp_path: Path) -> None:
     assert html.count("<table>") == md.count("\n|---") and "<img src='errors-" in html
     for png in ("time_to_localize.png", "errors-thesis-4.6.1.png"):
         assert (out / png).stat().st_size > 10_000
-    # Same inputs, same report (the bootstrap is seeded).
+    # Same inputs, same report (the bootstrap is seeded); an older report's scenario figure
+    # in the reused --out goes, a file of the user's stays.
+    (out / "errors-an-older-scenario.png").write_bytes(b"old")
+    (out / "notes.txt").write_text("mine")
     assert main(["report", str(campaign_dir), "--out", str(out), "--resamples", "500"]) == 0
     assert (out / "report.md").read_text() == md
+    assert sorted(p.name for p in out.iterdir()) == [
+        "errors-thesis-4.6.1.png", "notes.txt", "report.html", "report.md",
+        "time_to_localize.png"]
 
 
 def test_report_bad_input(campaign_dir: Path, tmp_path: Path,

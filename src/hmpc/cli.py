@@ -86,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "are replaced whole.  Repeatable, later wins; --seed, --planner, "
                         "--controller and --duration are applied after, so they win")
     r.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
-    r.add_argument("--quiet", action="store_true", help="no progress bar or table")
+    r.add_argument("--quiet", action="store_true",
+                   help="no progress bar or table: only the line saying where the outputs are")
     sub.add_parser("scenarios", help="list the built-in scenarios")
     sub.add_parser("schema", help="print the scenario JSON schema")
     for module in _command_modules():
@@ -343,7 +344,7 @@ def _cmd_run(args: argparse.Namespace, received: list[int]) -> int:
         summary = _run_into(tmp, scn, simulate, args, warnings)
     if not args.quiet:
         print(format_summary(summary))
-        print(f"outputs in {out}")
+    print(f"outputs in {out}")  # even with --quiet: where the outputs went
     if summary["interrupted"]:
         print(f"hmpc: interrupted at {summary['sim_time_s']:.0f} s simulated; the outputs so "
               f"far are in {out}", file=sys.stderr)

@@ -17,6 +17,7 @@ run directory.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -25,11 +26,12 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle as CirclePatch
+from matplotlib.patches import Patch
 from matplotlib.patches import Polygon as PolygonPatch
 from numpy.typing import NDArray
 
 from hmpc import metrics
-from hmpc.geometry import Zones
+from hmpc.geometry import Zones, distance_to_zones
 from hmpc.metrics import ErrorCurve, PairGeometry
 from hmpc.recorder import Recording
 
@@ -40,8 +42,10 @@ if TYPE_CHECKING:
 
 __all__ = [
     "draw_zones",
+    "emitter_marker",
     "errors",
     "figure_of",
+    "final_velocity",
     "finish_map",
     "pair_geometry",
     "run_bounds",
@@ -50,12 +54,17 @@ __all__ = [
     "terminal",
     "trajectories",
     "write_run_plots",
+    "zone_label_points",
 ]
 
 #: Resolution of the PNG files written by :func:`save_figure`, dots per inch.
 DPI = 110
 
 _ZONE_STYLE = {"facecolor": "#d62728", "alpha": 0.25, "edgecolor": "#d62728", "lw": 1.0}
+_ZONE_TEXT = "#8c1c1c"
+
+#: Below this speed (m/s) an emitter's end marker is non-directional (a star).
+STATIONARY_SPEED = 0.5
 
 
 # -- helpers ---------------------------------------------------------------------------------
@@ -110,31 +119,94 @@ def _recording(data: Any, what: str) -> Recording:
     return rec
 
 
-def draw_zones(ax: Axes, zones: Zones) -> None:
-    """No-fly zones as translucent red shapes, axes in km."""
-    for cx, cy, r in zones.circles:
-        ax.add_patch(CirclePatch((cx / 1e3, cy / 1e3), r / 1e3, **_ZONE_STYLE))
-    for poly in zones.polygons:
-        ax.add_patch(PolygonPatch(poly / 1e3, closed=True, **_ZONE_STYLE))
+def draw_zones(ax: Axes, zones: Zones, *, names: bool = True,
+               label: str | None = "no-fly zone") -> None:
+    """No-fly zones as translucent red shapes, axes in km; with ``names``, each zone's name
+    written inside it (at :func:`zone_label_points`); ``label``: the zones' one legend
+    entry (None: none).
+    """
+    patches: list[Patch] = [CirclePatch((cx / 1e3, cy / 1e3), r / 1e3, **_ZONE_STYLE)
+                            for cx, cy, r in zones.circles]
+    patches += [PolygonPatch(poly / 1e3, closed=True, **_ZONE_STYLE) for poly in zones.polygons]
+    for k, patch in enumerate(patches):
+        if k == 0 and label is not None:
+            patch.set_label(label)
+        ax.add_patch(patch)
+    if names:
+        for name, (x, y) in zip(zones.names, zone_label_points(zones), strict=True):
+            ax.text(x / 1e3, y / 1e3, name, ha="center", va="center", fontsize=8,
+                    color=_ZONE_TEXT, clip_on=True)
 
 
-def finish_map(ax: Axes, title: str | None) -> None:
-    """Style a plan view: equal axes in km, grid, legend, title."""
+def finish_map(ax: Axes, title: str | None, *, legend_outside: bool = False) -> None:
+    """Style a plan view: equal axes in km, grid, legend (``legend_outside``: to the right
+    of the axes, off the map), title.
+    """
     ax.set_aspect("equal")
     ax.set_xlabel("x (km)")
     ax.set_ylabel("y (km)")
     if title:
         ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    _legend(ax, loc="best", fontsize=8)
+    if legend_outside:
+        _legend(ax, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0,
+                fontsize=8)
+    else:
+        _legend(ax, loc="best", fontsize=8)
 
 
 # -- the figures -----------------------------------------------------------------------------
 
+def emitter_marker(vx: float, vy: float) -> tuple[Any, str]:
+    """The marker of an emitter's last position: a triangle pointing along its velocity
+    (``vx``, ``vy``, m/s), or, below :data:`STATIONARY_SPEED` m/s, a non-directional star.
+
+    Returns
+    -------
+    (marker, kind)
+        A matplotlib marker (``(3, 0, angle_deg)``: a triangle rotated counter-clockwise from
+        pointing up, so ``angle_deg = heading - 90`` deg) and ``"moving"`` or
+        ``"stationary"``.
+    """
+    if math.hypot(vx, vy) < STATIONARY_SPEED:
+        return "*", "stationary"
+    heading = math.degrees(math.atan2(vy, vx))
+    return (3, 0, heading - 90.0), "moving"
+
+
+def final_velocity(t: FloatArray, x: FloatArray, y: FloatArray) -> tuple[float, float]:
+    """Velocity (m/s) over the last sample interval of a track sampled at times ``t`` (s)
+    with positions ``x``, ``y`` (m); (0, 0) with fewer than two samples.
+    """
+    if len(t) < 2 or t[-1] <= t[-2]:
+        return 0.0, 0.0
+    dt = float(t[-1] - t[-2])
+    return float(x[-1] - x[-2]) / dt, float(y[-1] - y[-2]) / dt
+
+
+def zone_label_points(zones: Zones, n: int = 41) -> FloatArray:
+    """(n_zones, 2) points (m) to write each zone's name at: of an ``n`` x ``n`` grid over
+    the zone's bounding box and its circles' centres, the point deepest inside the zone
+    (largest distance to its boundary; for a concave zone, not the outside centroid).
+    """
+    out = np.zeros((zones.n_zones, 2))
+    for k in range(zones.n_zones):
+        z = zones.subset(k)
+        c = z.circles
+        pts = np.vstack([c[:, :2] - c[:, 2:3], c[:, :2] + c[:, 2:3], *z.polygons])
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        gx, gy = np.meshgrid(np.linspace(lo[0], hi[0], n), np.linspace(lo[1], hi[1], n))
+        cand = np.vstack([c[:, :2], np.stack([gx.ravel(), gy.ravel()], -1)])
+        out[k] = cand[int(np.argmin(distance_to_zones(z, cand)))]
+    return out
+
+
 def trajectories(data: Any, zones: Zones | None = None, title: str | None = None, *,
                  ax: Axes | None = None) -> Figure:
-    """UAV and emitter trajectories (km) with the no-fly zones; squares mark the starts,
-    circles the ends of the UAVs, triangles the emitters' last positions.
+    """UAV and emitter trajectories (km) with the no-fly zones and their names; squares mark
+    the UAVs' starts, open circles their ends; a triangle marks each emitter's last
+    position, pointing along its final velocity (a star: a stationary emitter, slower than
+    :data:`STATIONARY_SPEED`).
 
     Parameters
     ----------
@@ -146,7 +218,8 @@ def trajectories(data: Any, zones: Zones | None = None, title: str | None = None
     title : str, optional
         Axes title.
     ax : Axes, optional
-        Draw into this Axes instead of a new 7 x 7 in figure.
+        Draw into this Axes instead of a new 8.6 x 7 in figure (whose legend is then
+        placed beside the map, else inside the axes).
 
     Returns
     -------
@@ -158,7 +231,7 @@ def trajectories(data: Any, zones: Zones | None = None, title: str | None = None
     if scn is not None:
         zones = scn.zones() if zones is None else zones
         title = run_title(scn) if title is None else title
-    fig, ax, new = _axes(ax, (7, 7))
+    fig, ax, new = _axes(ax, (8.6, 7))
     if zones is not None:
         draw_zones(ax, zones)
     u = rec.uavs
@@ -169,13 +242,26 @@ def trajectories(data: Any, zones: Zones | None = None, title: str | None = None
         ax.plot(x[0], y[0], "s", color=line.get_color(), ms=4)
         ax.plot(x[-1], y[-1], "o", color=line.get_color(), ms=5, mfc="none")
     e = rec.emitters
+    kinds = set()
     for eid in np.unique(e["emitter"]):
         sel = e["emitter"] == eid
-        x, y = e["x"][sel] / 1e3, e["y"][sel] / 1e3
-        ax.plot(x, y, "k-", lw=2)
-        ax.plot(x[-1], y[-1], "k^", ms=7)
-        ax.annotate(f"E{eid}", (x[-1], y[-1]), textcoords="offset points", xytext=(5, 5))
-    finish_map(ax, title)
+        x, y = e["x"][sel], e["y"][sel]
+        marker, kind = emitter_marker(*final_velocity(e["t"][sel], x, y))
+        kinds.add(kind)
+        ax.plot(x / 1e3, y / 1e3, "k-", lw=2)
+        ax.plot(x[-1] / 1e3, y[-1] / 1e3, color="k", marker=marker, ls="none", ms=8,
+                gid=f"emitter {eid} end")
+        ax.annotate(f"E{eid}", (x[-1] / 1e3, y[-1] / 1e3), textcoords="offset points",
+                    xytext=(5, 5))
+    # one legend entry per kind of marker, drawn off-data (no second marker on the map)
+    if len(u["uav"]):
+        ax.plot([], [], "s", color="0.4", ms=4, label="start")
+        ax.plot([], [], "o", color="0.4", ms=5, mfc="none", label="end")
+    if "moving" in kinds:
+        ax.plot([], [], "k-", lw=2, marker=">", ms=7, label="emitter (end: along its course)")
+    if "stationary" in kinds:
+        ax.plot([], [], "k*", ms=8, label="stationary emitter")
+    finish_map(ax, title, legend_outside=new)
     if new:
         fig.tight_layout()
     return fig
@@ -183,8 +269,10 @@ def trajectories(data: Any, zones: Zones | None = None, title: str | None = None
 
 def errors(data: Any, threshold: float | None = None, title: str | None = None, *,
            ax: Axes | None = None,
-           bounds: Mapping[int, tuple[FloatArray, FloatArray]] | None = None) -> Figure:
-    """Emitter position estimation error (m, log scale) against time (s).
+           bounds: Mapping[int, tuple[FloatArray, FloatArray]] | None = None,
+           end: float | None = None) -> Figure:
+    """Emitter position estimation error (m, log scale) against time (s); without any
+    track sample the axes say "no detections: no tracks".
 
     Parameters
     ----------
@@ -192,7 +280,9 @@ def errors(data: Any, threshold: float | None = None, title: str | None = None, 
         The curves, or what :func:`hmpc.metrics.error_curves` computes them from.  From a
         result the threshold and the title default to the scenario's.
     threshold : float, optional, m
-        Draws the localize threshold as a dashed line.
+        Draws the localize threshold as a dashed line, and each emitter's time to localize
+        (:func:`hmpc.metrics.time_to_localize`, the summary's ``time_to_localize_s``) as a
+        dash-dotted vertical line in its colour.
     title : str, optional
         Axes title.
     ax : Axes, optional
@@ -200,6 +290,9 @@ def errors(data: Any, threshold: float | None = None, title: str | None = None, 
     bounds : mapping emitter id -> (t, pcrlb_m), optional
         The PCRLB (sqrt of the trace of the position bound, m, :mod:`hmpc.bound`) at times t
         (s), drawn dotted in each emitter's colour; from a run result, its own.
+    end : float, optional, s
+        The time axis runs from 0 to ``end`` (default: a recording's last sample time;
+        for bare curves, the curves' extent).
 
     Returns
     -------
@@ -216,16 +309,29 @@ def errors(data: Any, threshold: float | None = None, title: str | None = None, 
     if isinstance(raw, Mapping):
         curves = raw
     else:
-        curves = metrics.error_curves(_recording(raw, "errors"))
+        rec = _recording(raw, "errors")
+        curves = metrics.error_curves(rec)
+        if end is None and len(rec.uavs["t"]):
+            end = float(np.max(rec.uavs["t"]))
     fig, ax, new = _axes(ax, (8, 4))
     for eid, c in curves.items():
-        (line,) = ax.semilogy(c.t, np.maximum(c.error, 1e-1), lw=1.0, label=f"emitter {eid}")
+        label = f"emitter {eid}" if len(c.t) else f"emitter {eid}: no track"
+        (line,) = ax.semilogy(c.t, np.maximum(c.error, 1e-1), lw=1.0, label=label)
         if bounds is not None and eid in bounds:
             tb, b = bounds[eid]
             ax.semilogy(tb, b, ls=":", lw=1.2, color=line.get_color(),
                         label=f"emitter {eid} PCRLB")
+        ttl = None if threshold is None else metrics.time_to_localize(c, threshold)
+        if ttl is not None:
+            ax.axvline(ttl, color=line.get_color(), ls="-.", lw=1.0,
+                       label=f"emitter {eid} localized at {ttl:.0f} s", gid=f"localized {eid}")
     if threshold is not None:
         ax.axhline(threshold, color="gray", ls="--", lw=1, label="localize threshold")
+    if not any(len(c.t) for c in curves.values()):
+        ax.text(0.5, 0.5, "no detections: no tracks", transform=ax.transAxes, ha="center",
+                va="center", fontsize=12, color="0.3")
+    if end is not None and end > 0:
+        ax.set_xlim(0.0, end)
     ax.set_yscale("log")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("position error (m)")
@@ -287,7 +393,7 @@ def terminal(data: Any, zones: Zones | None = None, emitter_id: int | None = Non
     ids = np.unique(u["uav"][final])
     fig, ax, new = _axes(ax, (6, 6))
     if zones is not None:
-        draw_zones(ax, zones)
+        draw_zones(ax, zones, label=None)  # a zoom: the zones are often out of view
     sel = (e["emitter"] == emitter_id) & (e["t"] >= start)
     ex, ey = e["x"][sel] / 1e3, e["y"][sel] / 1e3
     ax.plot(ex, ey, "k-", lw=2, label=f"emitter {emitter_id}")
@@ -410,7 +516,8 @@ def write_run_plots(folder: str | Path, scn: Scenario, rec: Recording,
     curves = metrics.error_curves(rec) if curves is None else curves
     written = [
         save_figure(trajectories(rec, zones, title), folder / "trajectories.png"),
-        save_figure(errors(curves, scn.localize_threshold_m, title, bounds=bounds),
+        save_figure(errors(curves, scn.localize_threshold_m, title, bounds=bounds,
+                           end=float(np.max(rec.uavs["t"])) if len(rec.uavs["t"]) else None),
                     folder / "errors.png"),
     ]
     geometry = {e.id: metrics.pair_geometry(rec, e.id) for e in scn.emitters}

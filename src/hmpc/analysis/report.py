@@ -331,6 +331,9 @@ def build_report(
 ) -> Path:
     """Write ``report.md``, ``report.html`` and the PNG figures of a campaign into ``out``.
 
+    ``out`` is written in place (other files in it are kept), except that an
+    ``errors-*.png`` this report does not draw (an older report's) is removed.
+
     Returns the path of ``report.md``.
     """
     data = load_campaign_data(root)
@@ -350,6 +353,10 @@ def build_report(
         raise ScenarioError(f"--out: cannot create {out} ({err})") from None
     ok_ids = [r["run_id"] for runs in data.ok.values() for r in runs.values()]
     figs = plot_all(out, data, load_curves(root, ok_ids))
+    written = {name for name, _ in figs}
+    for stale in out.glob("errors-*.png"):  # an older report's scenario figure, not this one's
+        if stale.name not in written:
+            stale.unlink()
     blocks = _header(data, st, baseline, n_resamples, seed)
     blocks += _tables(data, st, baseline)
     blocks.append(("h2", "Figures"))

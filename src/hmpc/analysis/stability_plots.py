@@ -17,6 +17,8 @@ from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
@@ -141,6 +143,8 @@ def idealized_check(
     a.set_title(f"any heading: $\\Delta V<0$ at {frac:.2%} of the grid")
     a.set_xlabel(r"$\theta_k$ (rad)")
     a.set_ylabel(r"$y_k$ (m)")
+    for a in axes:  # at most 5 intervals on each x axis: labels like -3000 never touch
+        a.xaxis.set_major_locator(MaxNLocator(5, steps=[1, 2, 5, 10]))
     a = axes[1]
     a.plot(y, dv_stationary, color="tab:blue")
     a.set_title(r"from a stopped UAV (equation 6.16)")
@@ -194,6 +198,14 @@ def transitions(
     ax.set_ylabel("distance y (m)")
     ax.set_title(f"Figure 6.6: single-step transitions (brute force), "
                  f"{np.mean(decreasing):.1%} decreasing")
+    handles = [
+        Line2D([], [], ls="none", marker="o", mfc="none", mec="0.3", ms=5, label="state at k"),
+        Line2D([], [], ls="none", marker="o", color="0.3", ms=2.5, label="state at k + 1"),
+        Line2D([], [], color=_DECREASE, lw=1.2, label="$C_P$ decreases"),
+        Line2D([], [], color=_INCREASE, lw=1.2, label="$C_P$ does not decrease"),
+    ]
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=4,
+              fontsize=8, frameon=False)
     if new:
         fig.tight_layout()
     return fig

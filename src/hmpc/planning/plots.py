@@ -73,8 +73,10 @@ def plan_paths(
             if len(p) < 60:  # stepped paths: mark the vertices as the thesis's figures do
                 ax.plot(p[:, 0] / 1e3, p[:, 1] / 1e3, ".", color=color, ms=3)
         ax.plot(uavs[i, 0] / 1e3, uavs[i, 1] / 1e3, "s", color=color, ms=5)
+    if len(paths):
+        ax.plot([], [], "s", color="0.4", ms=5, label="start")
     for k, t in enumerate(targets):
-        ax.plot(t[0] / 1e3, t[1] / 1e3, "k^", ms=8)
+        ax.plot(t[0] / 1e3, t[1] / 1e3, "k^", ms=8, label="target" if k == 0 else None)
         ax.annotate(target_labels[k], (t[0] / 1e3, t[1] / 1e3), textcoords="offset points",
                     xytext=(5, 5))
     finish_map(ax, title)
