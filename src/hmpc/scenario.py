@@ -15,9 +15,19 @@ import math
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    SerializerFunctionWrapHandler,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_serializer,
+    model_validator,
+)
 
 from hmpc.geometry import Zones, make_zones
 
@@ -35,6 +45,37 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+class _DropNone(_Model):
+    """A model whose optional fields in :attr:`_drop_none` are left out of its dump while None.
+
+    New optional fields (the geodetic inputs) so leave the ``scenario.json`` of every older
+    scenario, and the run ids hashed from it, as they were.
+    """
+
+    _drop_none: ClassVar[tuple[str, ...]] = ()
+
+    @model_serializer(mode="wrap")
+    def _without_none(self, handler: SerializerFunctionWrapHandler) -> Any:
+        out = handler(self)
+        if isinstance(out, dict):
+            for k in self._drop_none:
+                if out.get(k, 0) is None:
+                    del out[k]
+        return out
+
+
+#: Largest disagreement between a position's x/y and its lat_deg/lon_deg, m.
+GEODETIC_TOLERANCE_M = 1e-3
+
+
+class Origin(_Model):
+    """The tangent point of a geodetic scenario (hmpc.geodesy; not in the thesis)."""
+
+    lat_deg: float = Field(ge=-90, le=90, description="latitude, deg (WGS84)")
+    lon_deg: float = Field(ge=-180, le=180, description="longitude, deg (WGS84)")
+    alt_m: float = Field(0.0, description="height of the tangent point above the ellipsoid, m")
+
+
 class Circle(_Model):
     """A circular part of a no-fly zone."""
 
@@ -43,13 +84,24 @@ class Circle(_Model):
     radius: Positive = Field(description="radius, m")
 
 
-class NoFlyZone(_Model):
+class NoFlyZone(_DropNone):
     """A no-fly zone: the union of its circles and simple polygons (thesis 4.4.1, 4.4.4)."""
+
+    _drop_none = ("source",)
 
     name: str
     circles: list[Circle] = Field(default_factory=list)
     polygons: list[list[tuple[float, float]]] = Field(
         default_factory=list, description="simple polygons, each a list of [x, y] vertices, m"
+    )
+    source: str | None = Field(
+        None,
+        description=(
+            "set by hmpc for a zone resolved from no_fly_zones_geojson: 'geojson:FILE#K,...' "
+            "(the file as given, its feature indexes); while any zone has a source the "
+            "GeoJSON files are not read again, so scenario.json reproduces the run without "
+            "them; none: given here"
+        ),
     )
 
     @field_validator("polygons")
@@ -75,12 +127,20 @@ class NoFlyZone(_Model):
         return self
 
 
-class Uav(_Model):
+class Uav(_DropNone):
     """One UAV with its ES sensor."""
 
+    _drop_none = ("lat_deg", "lon_deg")
+
     id: int = Field(ge=0)
-    x: float = Field(description="start x, m")
-    y: float = Field(description="start y, m")
+    x: float = Field(description="start x, m (east of origin in a geodetic scenario)")
+    y: float = Field(description="start y, m (north of origin in a geodetic scenario)")
+    lat_deg: float | None = Field(
+        None, ge=-90, le=90,
+        description="start latitude, deg (WGS84), with lon_deg instead of x/y; needs origin")
+    lon_deg: float | None = Field(
+        None, ge=-180, le=180,
+        description="start longitude, deg (WGS84), with lat_deg instead of x/y; needs origin")
     heading_deg: float = Field(90.0, description="start heading, deg from +x (east) CCW")
     speed: Positive = Field(30.0, description="cruise speed v_M, m/s (thesis: 30)")
 
@@ -107,12 +167,20 @@ class Manoeuvre(_Model):
         return self
 
 
-class Emitter(_Model):
+class Emitter(_DropNone):
     """One scanning radar emitter (truth)."""
 
+    _drop_none = ("lat_deg", "lon_deg")
+
     id: int = Field(ge=0)
-    x: float = Field(description="start x, m")
-    y: float = Field(description="start y, m")
+    x: float = Field(description="start x, m (east of origin in a geodetic scenario)")
+    y: float = Field(description="start y, m (north of origin in a geodetic scenario)")
+    lat_deg: float | None = Field(
+        None, ge=-90, le=90,
+        description="start latitude, deg (WGS84), with lon_deg instead of x/y; needs origin")
+    lon_deg: float | None = Field(
+        None, ge=-180, le=180,
+        description="start longitude, deg (WGS84), with lat_deg instead of x/y; needs origin")
     vx: float = Field(0.0, description="initial velocity x, m/s")
     vy: float = Field(0.0, description="initial velocity y, m/s")
     accel_sigma: NonNegative = Field(
@@ -516,8 +584,10 @@ class Numerics(_Model):
     )
 
 
-class Scenario(_Model):
+class Scenario(_DropNone):
     """A complete, validated scenario."""
+
+    _drop_none = ("origin", "no_fly_zones_geojson")
 
     name: str = "custom"
     description: str = ""
@@ -543,6 +613,25 @@ class Scenario(_Model):
     uavs: list[Uav]
     emitters: list[Emitter]
     no_fly_zones: list[NoFlyZone] = Field(default_factory=list)
+    origin: Origin | None = Field(
+        None,
+        description=(
+            "geodetic scenario: the tangent point of the local plane (x east, y north, m; "
+            "hmpc.geodesy, WGS84 via pymap3d), e.g. {lat_deg = 47.0, lon_deg = 8.0}; then "
+            "uavs and emitters may give lat_deg/lon_deg instead of x/y (scenario.json keeps "
+            "both), and no_fly_zones_geojson may be used"
+        ),
+    )
+    no_fly_zones_geojson: str | list[str] | None = Field(
+        None,
+        description=(
+            "GeoJSON file(s) of further no-fly zones, relative to the scenario file (needs "
+            "origin): Polygon and MultiPolygon features (outer rings; holes are refused) and "
+            "Point features with a radius_m property (circles, m), named by their name "
+            "property (features sharing a name form one zone; unnamed: geojson-K); resolved "
+            "into no_fly_zones, marked with their source"
+        ),
+    )
 
     @model_validator(mode="before")
     @classmethod
@@ -571,6 +660,18 @@ class Scenario(_Model):
             data["emitters"] = [{k: v for k, v in e.items() if k != "beamwidth_deg"}
                                 if isinstance(e, dict) else e for e in ems]
         return data
+
+    @model_validator(mode="before")
+    @classmethod
+    def _geodetic(cls, data: Any, info: ValidationInfo) -> Any:
+        """Resolve lat_deg/lon_deg positions and ``no_fly_zones_geojson`` onto the local plane.
+
+        The validation context's ``base_dir`` (the scenario file's directory; default the
+        working directory) locates the GeoJSON files.
+        """
+        if not isinstance(data, dict):
+            return data
+        return _resolve_geodetic(data, (info.context or {}).get("base_dir"))
 
     @model_validator(mode="after")
     def _init_range(self) -> Scenario:
@@ -678,6 +779,89 @@ class Scenario(_Model):
 #: The default on windows of an emitter: from 0 to the end of the run, s.
 _ALWAYS_ON: list[tuple[float, float | None]] = [(0.0, None)]
 
+def _resolve_geodetic(data: dict[str, Any], base_dir: Path | str | None) -> dict[str, Any]:
+    """``data`` with geodetic positions given x/y and GeoJSON zones added (see Scenario)."""
+    origin = _origin_of(data.get("origin"))
+    out = dict(data)
+    for label in ("uavs", "emitters"):
+        items = data.get(label)
+        if isinstance(items, list) and any(
+                isinstance(it, dict) and ("lat_deg" in it or "lon_deg" in it) for it in items):
+            out[label] = [_resolve_position(it, origin, f"{label}[{k}]")
+                          if isinstance(it, dict) else it for k, it in enumerate(items)]
+    files = data.get("no_fly_zones_geojson")
+    zones = data.get("no_fly_zones", [])
+    resolved = isinstance(zones, list) and any(
+        isinstance(z, dict) and z.get("source") is not None for z in zones)
+    if files is not None and not resolved:
+        if isinstance(files, str):
+            files = [files]
+        if not (isinstance(files, list) and files and all(isinstance(f, str) for f in files)):
+            raise ValueError("no_fly_zones_geojson: a file name or a non-empty list of them")
+        if origin is None:
+            raise ValueError("no_fly_zones_geojson: needs origin = {lat_deg, lon_deg} (the "
+                             "tangent point of the local plane)")
+        from hmpc.geozones import read_zones
+
+        base = Path.cwd() if base_dir is None else Path(base_dir)
+        extra = read_zones(files, base, origin)
+        out["no_fly_zones"] = [*(zones if isinstance(zones, list) else []), *extra]
+    return out
+
+
+def _origin_of(raw: Any) -> tuple[float, float, float] | None:
+    """The origin's (lat_deg, lon_deg, alt_m), or None; a bad one raises naming its field."""
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        raise ValueError("origin: must be a table {lat_deg, lon_deg[, alt_m]}")
+    lat = _degrees("origin.lat_deg", raw.get("lat_deg"), 90)
+    lon = _degrees("origin.lon_deg", raw.get("lon_deg"), 180)
+    alt = raw.get("alt_m", 0.0)
+    if isinstance(alt, bool) or not isinstance(alt, int | float) or not math.isfinite(alt):
+        raise ValueError(f"origin.alt_m: must be a finite number, m (got {alt!r})")
+    return lat, lon, float(alt)
+
+
+def _degrees(field: str, v: Any, limit: float) -> float:
+    if v is None:
+        raise ValueError(f"{field}: required")
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise ValueError(f"{field}: must be a finite number of degrees (got {v!r})")
+    if not -limit <= v <= limit:
+        raise ValueError(f"{field}: {v} outside [-{limit:g}, {limit:g}]")
+    return float(v)
+
+
+def _resolve_position(item: dict[str, Any], origin: tuple[float, float, float] | None,
+                      where: str) -> dict[str, Any]:
+    """A UAV or emitter with lat_deg/lon_deg given its local x/y (kept if given and agreeing)."""
+    if "lat_deg" not in item and "lon_deg" not in item:
+        return item
+    for a, b in (("lat_deg", "lon_deg"), ("lon_deg", "lat_deg")):
+        if a in item and b not in item:
+            raise ValueError(f"{where}.{b}: required with {a}")
+    if origin is None:
+        raise ValueError(f"{where}.lat_deg: a geodetic position needs origin = "
+                         "{lat_deg, lon_deg} (the tangent point of the local plane)")
+    lat = _degrees(f"{where}.lat_deg", item["lat_deg"], 90)
+    lon = _degrees(f"{where}.lon_deg", item["lon_deg"], 180)
+    from hmpc.geodesy import to_local
+
+    ex, ny = (float(v) for v in to_local(lat, lon, *origin))
+    out = dict(item)
+    for key, local in (("x", ex), ("y", ny)):
+        given = item.get(key)
+        if given is None:
+            out[key] = local
+        elif (isinstance(given, int | float) and not isinstance(given, bool)
+              and abs(given - local) > GEODETIC_TOLERANCE_M):
+            raise ValueError(
+                f"{where}.{key}: {given} m disagrees with lat_deg/lon_deg ({lat}, {lon}), "
+                f"which give {local:.3f} m at the origin; give one or the other")
+    return out
+
+
 def _finite_seconds(field: str, v: Any) -> float:
     """A time given by a shorthand field: a finite number >= 0, s."""
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
@@ -712,10 +896,15 @@ def format_validation_error(err: ValidationError, source: str) -> str:
     return "\n".join(lines)
 
 
-def parse_scenario(data: dict[str, Any], source: str = "scenario") -> Scenario:
-    """Validate a mapping into a :class:`Scenario`; raise :class:`ScenarioError` on failure."""
+def parse_scenario(data: dict[str, Any], source: str = "scenario",
+                   base_dir: Path | str | None = None) -> Scenario:
+    """Validate a mapping into a :class:`Scenario`; raise :class:`ScenarioError` on failure.
+
+    ``base_dir``: where relative ``no_fly_zones_geojson`` files are (the scenario file's
+    directory; default the working directory).
+    """
     try:
-        return Scenario.model_validate(data)
+        return Scenario.model_validate(data, context={"base_dir": base_dir})
     except ValidationError as err:
         raise ScenarioError(format_validation_error(err, source)) from None
 
@@ -758,10 +947,11 @@ def load_scenario(spec: str | Path | None = None) -> Scenario:
     except (OSError, UnicodeDecodeError) as err:
         raise ScenarioError(f"{spec_s}: cannot read file ({err})") from None
     kind = "json" if path.suffix.lower() == ".json" else "toml"
-    return _parse_text(text, kind, spec_s)
+    return _parse_text(text, kind, spec_s, base_dir=path.parent)
 
 
-def _parse_text(text: str, kind: str, source: str) -> Scenario:
+def _parse_text(text: str, kind: str, source: str,
+                base_dir: Path | str | None = None) -> Scenario:
     try:
         data = json.loads(text) if kind == "json" else tomllib.loads(text)
     except json.JSONDecodeError as err:
@@ -770,7 +960,7 @@ def _parse_text(text: str, kind: str, source: str) -> Scenario:
         raise ScenarioError(f"{source}: invalid TOML: {err}") from None
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: the top level must be a table/object")
-    return parse_scenario(data, source)
+    return parse_scenario(data, source, base_dir=base_dir)
 
 
 def schema() -> dict[str, Any]:
