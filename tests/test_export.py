@@ -1,0 +1,209 @@
+"""``hmpc export``: GeoJSON in [lon, lat] that converts back to the run, CZML, CSV."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow.parquet as pq
+import pymap3d
+import pytest
+
+import hmpc
+from hmpc.cli import main
+from hmpc.export import CHI2_95_2DOF, RING_VERTICES, circle_ring, ellipse_ring
+from hmpc.scenario import load_scenario
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "geodetic" / "scenario.toml"
+ORIGIN = (51.2, -1.9, 0.0)
+
+
+@pytest.fixture(scope="module")
+def geo_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The geodetic example, 60 s, exact planner (fast; its scenario has an origin)."""
+    out = tmp_path_factory.mktemp("geo") / "run"
+    scn = load_scenario(EXAMPLE).with_overrides(duration_s=60, **{"planner.name": "exact"})
+    hmpc.simulate(scn).write(out, plots=False)
+    return out
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """thesis-4.4.4, 120 s: local metres only."""
+    out = tmp_path_factory.mktemp("local") / "run"
+    scn = load_scenario("thesis-4.4.4").with_overrides(duration_s=120)
+    hmpc.simulate(scn).write(out, plots=False)
+    return out
+
+
+def _export(run: Path, *args: str) -> int:
+    return main(["export", str(run), *args])
+
+
+def _local(lon_lat: Any, origin: tuple[float, float, float] = ORIGIN) -> np.ndarray:
+    a = np.asarray(lon_lat, float).reshape(-1, 2)
+    e, n, _ = pymap3d.geodetic2enu(a[:, 1], a[:, 0], 0.0, *origin)
+    return np.column_stack([e, n])
+
+
+def _signed_area(ring: np.ndarray) -> float:
+    x, y = ring[:, 0], ring[:, 1]
+    return float(np.sum(x[:-1] * y[1:] - x[1:] * y[:-1]) / 2)
+
+
+def test_rings_closed_ccw_and_the_ellipse_is_the_95_percent_contour() -> None:
+    c = circle_ring(100.0, -50.0, 2000.0)
+    assert len(c) == RING_VERTICES + 1 and np.array_equal(c[0], c[-1])
+    np.testing.assert_allclose(np.hypot(c[:, 0] - 100, c[:, 1] + 50), 2000.0, rtol=1e-12)
+    assert _signed_area(c) > 0
+    rot = np.radians(30.0)
+    r = np.array([[np.cos(rot), -np.sin(rot)], [np.sin(rot), np.cos(rot)]])
+    p = r @ np.diag([400.0**2, 100.0**2]) @ r.T
+    ring = ellipse_ring(10.0, 20.0, p[0, 0], p[0, 1], p[1, 1])
+    d = ring - [10.0, 20.0]
+    np.testing.assert_allclose(np.einsum("ij,jk,ik->i", d, np.linalg.inv(p), d), 5.991,
+                               rtol=1e-3)
+    assert np.hypot(*d.T).max() == pytest.approx(np.sqrt(CHI2_95_2DOF) * 400.0, rel=1e-9)
+    assert np.hypot(*d.T).min() == pytest.approx(np.sqrt(CHI2_95_2DOF) * 100.0, rel=1e-9)
+    assert np.array_equal(ring[0], ring[-1]) and _signed_area(ring) > 0
+    flipped = ellipse_ring(0.0, 0.0, p[0, 0], -p[0, 1], p[1, 1])
+    assert _signed_area(flipped) > 0
+
+
+def test_geojson_is_rfc7946_and_converts_back_to_the_run(geo_run: Path) -> None:
+    out = geo_run.parent / "run.geojson"
+    assert _export(geo_run, "--format", "geojson", "--out", str(out)) == 0
+    doc = json.loads(out.read_text())
+    assert doc["type"] == "FeatureCollection"
+    feats = doc["features"]
+    kinds = [f["properties"]["kind"] for f in feats]
+    assert kinds.count("uav-track") == 4 and kinds.count("zone") == 2
+    assert kinds.count("emitter-truth") == 2
+    assert kinds.count("emitter-estimate") == kinds.count("error-ellipse-95") >= 1
+    for f in feats:
+        g = f["geometry"]
+        pts = np.asarray(g["coordinates"], float).reshape(-1, 2)
+        assert np.all(np.abs(pts[:, 0]) <= 180) and np.all(np.abs(pts[:, 1]) <= 90)
+        # [lon, lat]: the example lies within 0.3 deg of (51.2 N, 1.9 W)
+        assert np.all(np.abs(pts[:, 0] + 1.9) < 0.3) and np.all(np.abs(pts[:, 1] - 51.2) < 0.3)
+        if g["type"] == "Polygon":
+            ring = np.asarray(g["coordinates"][0])
+            assert np.array_equal(ring[0], ring[-1]) and len(ring) >= 4
+            assert _signed_area(ring) > 0  # counter-clockwise (right-hand rule)
+    uavs = pq.read_table(geo_run / "uavs.parquet").to_pydict()
+    rows = [k for k, u in enumerate(uavs["uav"]) if u == 1]
+    track = next(f for f in feats if f["properties"].get("uav") == 1)
+    assert track["geometry"]["type"] == "LineString"
+    assert track["properties"]["times_s"] == [uavs["t"][k] for k in rows]
+    back = _local(track["geometry"]["coordinates"])
+    np.testing.assert_allclose(back[0], [uavs["x"][rows[0]], uavs["y"][rows[0]]], atol=1e-3,
+                               rtol=0)
+    np.testing.assert_allclose(back, np.column_stack([[uavs["x"][k] for k in rows],
+                                                      [uavs["y"][k] for k in rows]]),
+                               atol=1e-3, rtol=0)
+    scn = json.loads((geo_run / "scenario.json").read_text())
+    zones = {f["properties"]["name"]: f for f in feats if f["properties"]["kind"] == "zone"}
+    poly = _local(zones["range danger area"]["geometry"]["coordinates"])
+    local = np.asarray(scn["no_fly_zones"][0]["polygons"][0])
+    assert _signed_area(np.vstack([local, local[:1]])) > 0  # given counter-clockwise: kept
+    np.testing.assert_allclose(poly[:-1], local, atol=1e-3, rtol=0)
+    circ = scn["no_fly_zones"][1]["circles"][0]
+    mast = _local(zones["mast"]["geometry"]["coordinates"])
+    np.testing.assert_allclose(np.hypot(mast[:, 0] - circ["x"], mast[:, 1] - circ["y"]),
+                               circ["radius"], atol=1e-3, rtol=0)
+
+
+def test_geojson_ellipses_match_the_final_covariance(geo_run: Path) -> None:
+    out = geo_run.parent / "e.geojson"
+    assert _export(geo_run, "--out", str(out)) == 0  # geojson is the default format
+    feats = json.loads(out.read_text())["features"]
+    trk = pq.read_table(geo_run / "tracks.parquet").to_pydict()
+    for ell in (f for f in feats if f["properties"]["kind"] == "error-ellipse-95"):
+        e = ell["properties"]["emitter"]
+        k = max((j for j, v in enumerate(trk["emitter"]) if v == e), key=lambda j: trk["t"][j])
+        p = np.array([[trk["pxx"][k], trk["pxy"][k]], [trk["pxy"][k], trk["pyy"][k]]])
+        semi = np.sqrt(5.991 * np.linalg.eigvalsh(p))
+        d = np.hypot(*(_local(ell["geometry"]["coordinates"]) - [trk["x"][k], trk["y"][k]]).T)
+        assert d.max() == pytest.approx(semi[1], rel=1e-3)
+        assert d.min() == pytest.approx(semi[0], rel=1e-3)
+        est = next(f for f in feats if f["properties"]["kind"] == "emitter-estimate"
+                   and f["properties"]["emitter"] == e)
+        np.testing.assert_allclose(_local(est["geometry"]["coordinates"])[0],
+                                   [trk["x"][k], trk["y"][k]], atol=1e-3, rtol=0)
+
+
+def test_czml_document_first_and_positions_are_quadruples(geo_run: Path) -> None:
+    out = geo_run.parent / "run.czml"
+    assert _export(geo_run, "--format", "czml", "--out", str(out),
+                   "--epoch", "2025-06-01T12:00:00Z") == 0
+    packets = json.loads(out.read_text())
+    doc = packets[0]
+    assert doc["id"] == "document" and doc["version"] == "1.0"
+    assert doc["clock"]["interval"] == "2025-06-01T12:00:00Z/2025-06-01T12:01:00Z"
+    ids = [p["id"] for p in packets]
+    assert len(ids) == len(set(ids))
+    assert {"uav-1", "uav-4", "emitter-1-truth", "emitter-2-truth"} <= set(ids)
+    assert sum(1 for p in packets if "polygon" in p and p["properties"]["kind"] == "zone") == 2
+    uavs = pq.read_table(geo_run / "uavs.parquet").to_pydict()
+    uav1 = next(p for p in packets if p["id"] == "uav-1")
+    assert uav1["position"]["epoch"] == "2025-06-01T12:00:00Z"
+    q = np.asarray(uav1["position"]["cartographicDegrees"]).reshape(-1, 4)
+    assert len(q) == uavs["uav"].count(1) and np.all(np.diff(q[:, 0]) > 0)
+    assert np.all(q[:, 3] == 0) and np.all(np.abs(q[:, 2] - 51.2) < 0.3)
+    k = uavs["uav"].index(1)
+    assert q[0, 0] == uavs["t"][k]
+    np.testing.assert_allclose(_local(q[0, 1:3])[0], [uavs["x"][k], uavs["y"][k]], atol=1e-3,
+                               rtol=0)
+
+
+def test_csv_has_every_row(local_run: Path, tmp_path: Path) -> None:
+    assert _export(local_run, "--format", "csv", "--out", str(tmp_path / "csv")) == 0
+    for name in ("uavs", "emitters", "tracks", "detections"):
+        table = pq.read_table(local_run / f"{name}.parquet")
+        with (tmp_path / "csv" / f"{name}.csv").open() as f:
+            rows = list(csv.reader(f))
+        assert rows[0] == table.column_names
+        assert len(rows) - 1 == table.num_rows > 0
+    assert _export(local_run, "--format", "csv") == 0  # default: DIR/export/
+    assert (local_run / "export" / "tracks.csv").stat().st_size > 1000
+
+
+def test_a_local_run_needs_an_origin(local_run: Path, tmp_path: Path,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "x.geojson"
+    assert _export(local_run, "--out", str(out)) == 2
+    assert "needs --origin LAT,LON" in capsys.readouterr().err
+    assert not out.exists()
+    assert _export(local_run, "--format", "czml", "--out", str(tmp_path / "x.czml")) == 2
+    assert _export(local_run, "--out", str(out), "--origin", "47.0,8.0") == 0
+    feats = json.loads(out.read_text())["features"]
+    uavs = pq.read_table(local_run / "uavs.parquet").to_pydict()
+    track = next(f for f in feats if f["properties"].get("uav") == uavs["uav"][0])
+    np.testing.assert_allclose(_local(track["geometry"]["coordinates"][0], (47.0, 8.0, 0.0))[0],
+                               [uavs["x"][0], uavs["y"][0]], atol=1e-3, rtol=0)
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--origin", "north"], "--origin: expected LAT,LON"),
+    (["--origin", "95,0"], "--origin: latitude 95.0 outside [-90, 90]"),
+    (["--origin", "50,-1.9"], "disagrees with the scenario's origin"),
+    (["--format", "czml", "--epoch", "yesterday"], "--epoch: not an ISO 8601 time"),
+])
+def test_bad_arguments_exit_2(geo_run: Path, args: list[str], message: str,
+                              capsys: pytest.CaptureFixture[str]) -> None:
+    assert _export(geo_run, *args) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_bad_dir_exits_2(tmp_path: Path, geo_run: Path,
+                         capsys: pytest.CaptureFixture[str]) -> None:
+    assert _export(tmp_path / "missing") == 2
+    assert "no such directory" in capsys.readouterr().err
+    assert _export(tmp_path) == 2
+    assert "not a run directory" in capsys.readouterr().err
+    assert _export(geo_run, "--out", str(tmp_path)) == 2
+    assert "is a directory" in capsys.readouterr().err
