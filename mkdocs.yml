@@ -67,10 +67,12 @@ nav:
       - hmpc.geometry: api/geometry.md
       - hmpc.tracking: api/tracking.md
       - hmpc.imm: api/imm.md
+      - hmpc.bearing_ekf: api/bearing_ekf.md
       - hmpc.bound: api/bound.md
       - hmpc.planning: api/planning.md
       - hmpc.control: api/control.md
       - hmpc.analysis: api/analysis.md
+      - Geodesy, export, replay: api/ecosystem.md
       - More modules: api/more.md
   # docs_hooks.py fills this section with one page per examples/*.py.
   - Gallery: gallery/index.md
