@@ -39,7 +39,11 @@ def memory_estimate(scn: Scenario) -> list[tuple[float, str, str]]:
     tick_field = "dynamics.update_interval_s" if fixed_wing else "controller.max_interval_s"
     tick_dt = scn.dynamics.update_interval_s if fixed_wing else scn.controller.max_interval_s
     ticks = dur / tick_dt
-    detections = dur * n_u * sum(e.scan_rate_deg_s for e in scn.emitters) / 360.0
+    # Radars: one crossing per scan; comms: a burst's start plus one per dwell_s of it.
+    per_s = sum(e.scan_rate_deg_s for e in scn.emitters if e.kind == "radar") / 360.0
+    per_s += sum((1.0 + (0.0 if e.dwell_s is None else e.burst_length_s / e.dwell_s))
+                 / e.burst_interval_s for e in scn.emitters if e.kind == "comms")
+    detections = dur * n_u * per_s
     options = 360.0 / scn.dynamics.heading_increment_deg
     # Chapter 4: every detection is also a controller tick, recorded for all UAVs and emitters.
     det_rows = 2 + (0 if fixed_wing else n_u + n_e)
@@ -55,8 +59,10 @@ def memory_estimate(scn: Scenario) -> list[tuple[float, str, str]]:
          f"shorten duration_s or lengthen {tick_field}"),
         (detections * det_rows * _ROW_BYTES,
          f"{detections:.3g} detections (duration_s x {n_u} UAVs x scans per second, "
-         "emitters[].scan_rate_deg_s / 360)",
-         "shorten duration_s or lower emitters[].scan_rate_deg_s"),
+         "emitters[].scan_rate_deg_s / 360, or comms detections per second, (1 + "
+         "burst_length_s / dwell_s) / burst_interval_s)",
+         "shorten duration_s, lower emitters[].scan_rate_deg_s or raise "
+         "emitters[].burst_interval_s or dwell_s"),
         # Not accumulated: the idealized controller's options of one tick, all UAVs at once.
         (0.0 if fixed_wing else n_u * options * _OPTION_BYTES,
          f"{options:.3g} heading options per UAV and tick (360 deg / "

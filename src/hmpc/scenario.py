@@ -108,9 +108,18 @@ class Manoeuvre(_Model):
 
 
 class Emitter(_Model):
-    """One scanning radar emitter (truth)."""
+    """One emitter (truth): a scanning radar, or a bursty omnidirectional comms transmitter."""
 
     id: int = Field(ge=0)
+    kind: Literal["radar", "comms"] = Field(
+        "radar",
+        description=(
+            "radar: a mechanically scanned radar, detected when its main beam sweeps over a "
+            "UAV (thesis 4.1); comms: an omnidirectional transmitter radiating in random "
+            "bursts, detected by every UAV in range during a burst (hmpc.bursts, not in the "
+            "thesis; scan_rate_deg_s unused)"
+        ),
+    )
     x: float = Field(description="start x, m")
     y: float = Field(description="start y, m")
     vx: float = Field(0.0, description="initial velocity x, m/s")
@@ -130,6 +139,23 @@ class Emitter(_Model):
             "times the emitter radiates, s: sorted, non-overlapping [start, end) pairs, e.g. "
             "[[0, 600], [900, 1800]]; the last end may be omitted ([900]) or null: on until "
             "the end of the run (default [[0, null]]: always on)"
+        ),
+    )
+    burst_interval_s: Positive = Field(
+        30.0,
+        description=(
+            "comms: mean time between burst starts, s (a Poisson process: exponential gaps)"
+        ),
+    )
+    burst_length_s: Positive = Field(
+        3.0, description="comms: mean burst length, s (exponential, independent of the gaps)"
+    )
+    dwell_s: Positive | None = Field(
+        1.0,
+        description=(
+            "comms: a UAV in range gets a bearing at a burst's start and then every dwell_s "
+            "while the burst lasts, s (the receiver's integration time; null: only at the "
+            "start)"
         ),
     )
     on_s: NonNegative | None = Field(

@@ -1,4 +1,5 @@
-"""The truth side of a simulation: emitter motion, scanning beams, on windows, noise streams.
+"""The truth side of a simulation: emitter motion, scanning beams, comms bursts, on windows,
+noise streams.
 
 Randomness follows design.md: the master seed is split with ``numpy.random.SeedSequence``
 into independent streams per subsystem and per emitter or (UAV, emitter) pair, so changing
@@ -15,6 +16,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.bursts import (
+    BurstSchedule,
+    detection_instants,
+    draw_bursts,
+    next_detections,
+    pad_instants,
+)
 from hmpc.components import MeasurementModel
 from hmpc.dynamics import MotionFn
 from hmpc.emitters import EmitterTrajectories, in_windows, next_crossings, simulate_trajectories
@@ -27,6 +35,7 @@ FloatArray = NDArray[np.float64]
 STREAM_EMITTER_MOTION = 0
 STREAM_BEAM_PHASE = 1
 STREAM_MEASUREMENT = 2
+STREAM_COMMS_BURSTS = 3
 
 
 def stream(seed: int, *key: int) -> np.random.Generator:
@@ -52,6 +61,14 @@ class Truth:
         Scenario ids, in scenario order.
     meas_rng : list of lists of Generator
         ``meas_rng[i][k]``: the noise stream of UAV index i and emitter index k.
+    comms : (E,) bool array, optional
+        Which emitters are bursty comms transmitters (:mod:`hmpc.bursts`); None: none
+        (every emitter a scanning radar).
+    bursts : list of BurstSchedule or None
+        Per emitter, its burst schedule (None for a radar).
+    instants : (E, N) float array, s
+        Per emitter, the detection instants of its bursts inside its on windows, padded
+        with inf (:func:`hmpc.bursts.pad_instants`; a radar row is all inf).
     """
 
     trajectories: EmitterTrajectories
@@ -62,6 +79,9 @@ class Truth:
     emitter_ids: NDArray[np.int64]
     uav_ids: NDArray[np.int64]
     meas_rng: list[list[np.random.Generator]]
+    comms: NDArray[np.bool_] | None = None
+    bursts: list[BurstSchedule | None] | None = None
+    instants: FloatArray | None = None
     _last_positions: tuple[float, FloatArray] | None = field(
         default=None, init=False, repr=False, compare=False)
 
@@ -69,8 +89,14 @@ class Truth:
     def max_step_s(self) -> float:
         """Half the fastest scan period, s: the loop never jumps further, so a crossing found
         invalid (out of range, emitter off) is looked at again before the next one.
+
+        Comms emitters do not count (their detection times are solved to the first one in
+        range); with no radar at all, inf.
         """
-        return 0.5 * float(np.min(2 * np.pi / self.omega))
+        if self.comms is None:
+            return 0.5 * float(np.min(2 * np.pi / self.omega))
+        radar = ~self.comms
+        return 0.5 * float(np.min(2 * np.pi / self.omega[radar])) if radar.any() else np.inf
 
     def positions_at(self, t: float) -> FloatArray:
         """(E, 2) true emitter positions at ``t`` (s), m (read-only).
@@ -88,7 +114,9 @@ class Truth:
                   detection_range: float) -> tuple[FloatArray, FloatArray]:
         """Next beam crossings after ``t`` of every (emitter, UAV) pair under ``motion``.
 
-        ``t`` (s) is one time, or an (E, U) array of per-pair search starts.
+        ``t`` (s) is one time, or an (E, U) array of per-pair search starts.  A comms
+        emitter's "crossing" is its next detection instant with the UAV in range
+        (:func:`hmpc.bursts.next_detections`), in both outputs.
 
         Returns
         -------
@@ -97,6 +125,8 @@ class Truth:
         valid : (E, U) float array, s
             ``tc`` where that crossing is a detection (in range, emitter on), else inf.
         """
+        if self.comms is not None and self.comms.all():
+            return self._comms_crossings(t, motion, detection_range)
         tc = next_crossings(t, self.phase0, self.omega, self.trajectories.state, motion,
                             n_uavs=len(self.uav_ids))
         e_pos, _ = self.trajectories.state(tc)
@@ -107,7 +137,22 @@ class Truth:
         dist = np.sqrt(d[..., 0] + d[..., 1])
         on = in_windows(tc, self.win_start, self.win_end)
         on &= dist <= detection_range
-        return tc, np.where(on, tc, np.inf)
+        valid = np.where(on, tc, np.inf)
+        if self.comms is not None and self.comms.any():
+            tb, _ = self._comms_crossings(t, motion, detection_range)
+            rows = self.comms[:, None]
+            tc, valid = np.where(rows, tb, tc), np.where(rows, tb, valid)
+        return tc, valid
+
+    def _comms_crossings(self, t: float | FloatArray, motion: MotionFn,
+                         detection_range: float) -> tuple[FloatArray, FloatArray]:
+        """The comms rows of :meth:`crossings` (radar rows inf), twice."""
+        assert self.comms is not None and self.instants is not None
+        shape = (len(self.emitter_ids), len(self.uav_ids))
+        t_from = np.broadcast_to(np.asarray(t, dtype=float), shape)
+        tb = next_detections(t_from, self.instants, self.comms, self.trajectories.state,
+                             motion, detection_range)
+        return tb, tb
 
     def measure(self, t: float, uav: int, emitter: int, uav_pos: FloatArray,
                 sensor: MeasurementModel) -> Measurement:
@@ -150,6 +195,16 @@ def build_truth(scn: Scenario) -> Truth:
         for j, (start, end) in enumerate(e.windows):
             win_start[k, j] = start
             win_end[k, j] = np.inf if end is None else end
+    comms = np.array([e.kind == "comms" for e in em])
+    bursts: list[BurstSchedule | None] = [
+        draw_bursts(stream(scn.seed, STREAM_COMMS_BURSTS, k), e.burst_interval_s,
+                    e.burst_length_s, scn.duration_s) if e.kind == "comms" else None
+        for k, e in enumerate(em)
+    ]
+    instants = pad_instants([
+        None if b is None else detection_instants(b, e.dwell_s, win_start[k], win_end[k])
+        for k, (b, e) in enumerate(zip(bursts, em, strict=True))
+    ])
     return Truth(
         trajectories=traj,
         phase0=phase0,
@@ -160,4 +215,7 @@ def build_truth(scn: Scenario) -> Truth:
         uav_ids=np.array([u.id for u in scn.uavs], dtype=np.int64),
         meas_rng=[[stream(scn.seed, STREAM_MEASUREMENT, i, k) for k in range(n_e)]
                   for i in range(len(scn.uavs))],
+        comms=comms if comms.any() else None,
+        bursts=bursts if comms.any() else None,
+        instants=instants if comms.any() else None,
     )
