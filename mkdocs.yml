@@ -51,6 +51,7 @@ nav:
       - Performance: performance.md
       - Safety: safety.md
       - Tracking: tracking.md
+      - Comms emitters: sensors-comms-emitters.md
       - Sweeps: sweeps.md
       - Stability: stability.md
       - Campaigns:

@@ -1,9 +1,11 @@
 """The event loop: truth, asynchronous ES detections, and the mission's decisions.
 
-Events, in time order: an ES detection (an emitter's main beam sweeping over a UAV within
+Events, in time order: an ES detection (a radar's main beam sweeping over a UAV within
 range, found analytically by :func:`hmpc.emitters.next_crossings` for the current UAV
-motion), a recorder sample, a controller tick, the end.  Between events nothing changes
-course, so the loop jumps from event to event and never steps finely.
+motion; or a comms emitter's burst instant with the UAV in range,
+:func:`hmpc.bursts.next_detections`), a recorder sample, a controller tick, the end.
+Between events nothing changes course, so the loop jumps from event to event and never
+steps finely.
 
 Order of work at one time: detections (tracker updates), then the recorder sample, then,
 at a controller tick, the planner (when due) and the controller, whose command takes effect
