@@ -147,9 +147,19 @@ def assemble(scn: Scenario) -> Components:
 
 
 def build_sensor(scn: Scenario) -> MeasurementModel:
-    """The ``[sensor]`` table's sensor model, in SI units: the ES sensor of section 4.3, or
-    :class:`~hmpc.sensing.BearingOnlySensor`.
+    """The ``[sensor]`` table's sensor model, in SI units: the ES sensor of section 4.3,
+    :class:`~hmpc.sensing.BearingOnlySensor` or :class:`~hmpc.power.ReceivedPowerSensor`
+    (which also carries the emitters' true powers, to simulate with).
     """
+    if scn.sensor.model == "received-power":
+        from hmpc.power import ReceivedPowerSensor
+
+        return ReceivedPowerSensor(
+            detection_range=scn.sensor.detection_range_m,
+            bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+            path_loss_exponent=scn.sensor.path_loss_exponent,
+            shadowing_db=scn.sensor.shadowing_db,
+            powers=tuple((e.id, e.power_dbm) for e in scn.emitters))
     if scn.sensor.model == "bearing-only":
         return BearingOnlySensor(detection_range=scn.sensor.detection_range_m,
                                  bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg))
@@ -161,8 +171,20 @@ def build_sensor(scn: Scenario) -> MeasurementModel:
 
 
 def build_tracker(scn: Scenario) -> Tracker:
-    """The ``[tracker]`` table's tracker: ``kalman`` (section 4.3) or ``imm``."""
+    """The ``[tracker]`` table's tracker: ``kalman`` (section 4.3), ``imm``, ``bearing-ekf``
+    or ``power-ekf``.
+    """
     t = scn.tracker
+    if t.model == "power-ekf":
+        from hmpc.power_ekf import PowerEkfTracker
+
+        return PowerEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                               bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+                               shadowing_db=scn.sensor.shadowing_db,
+                               path_loss_exponent=scn.sensor.path_loss_exponent,
+                               power_prior_dbm=t.power_prior_dbm,
+                               power_prior_sigma=t.power_prior_sigma_db,
+                               iterations=t.ekf_iterations)
     # R of an ES fix scales with range squared (both its range and cross-range terms), so
     # R at the upper range r / (1 - k f) is R at r times this.
     scale = 1.0 / (1.0 - t.init_range_sigmas * scn.sensor.range_sigma_frac) ** 2

@@ -24,6 +24,7 @@ from hmpc.assembly import Components, assemble
 from hmpc.components import Command
 from hmpc.dynamics import UavState, heading_of
 from hmpc.mission import Mission
+from hmpc.power import ReceivedPowerSensor
 from hmpc.scenario import Scenario
 from hmpc.sensing import BearingOnlySensor, Measurement, fix
 
@@ -77,7 +78,8 @@ class OnlineController:
         self.t = t
 
     def observe_detection(self, t: float, uav: int, bearing: float,
-                          range: float | None = None, emitter: int | None = None) -> int:
+                          range: float | None = None, emitter: int | None = None,
+                          power_dbm: float | None = None) -> int:
         """An ES detection by UAV ``uav`` at ``t``: bearing (rad, from +x anticlockwise) and,
         when the sensor gives one, range (m).
 
@@ -85,8 +87,9 @@ class OnlineController:
         else it starts a new track.  Without ``range`` the range of that track's predicted
         position is used (a new track: half the detection range), with the sensor's range
         error.  A bearing-only sensor (``sensor.model = "bearing-only"``) ignores ``range``:
-        the bearing is fused as the simulation fuses it.  Returns the id of the track it
-        updated or started.
+        the bearing is fused as the simulation fuses it.  A received-power sensor
+        (``sensor.model = "received-power"``) needs ``power_dbm`` (dBm) and ignores
+        ``range``.  Returns the id of the track it updated or started.
         """
         i = self._uav(uav)
         self._time(t)
@@ -95,16 +98,23 @@ class OnlineController:
             _finite(range=range)
             if range <= 0:
                 raise ValueError(f"range must be > 0 m, got {range}")
+        power = math.nan
+        if isinstance(self.parts.sensor, ReceivedPowerSensor):
+            if power_dbm is None:
+                raise ValueError("power_dbm is required with sensor.model = 'received-power'")
+            _finite(power_dbm=power_dbm)
+            power = float(power_dbm)
         if emitter is not None and not isinstance(emitter, int | np.integer):
             raise ValueError(f"emitter must be an integer id, got {emitter!r}")
         uav_pos = self._positions(t)[i]
         if emitter is None:
             emitter = self._gate(t, uav_pos, bearing, range)
         sensor = self.parts.sensor
-        if isinstance(sensor, BearingOnlySensor):
+        if isinstance(sensor, BearingOnlySensor | ReceivedPowerSensor):
             # What the simulated sensor reports: the bearing, its range-prior fix, no range
             # (a range given is ignored: this sensor model has none).
-            z, r = sensor.fix(uav_pos, bearing)
+            bo = sensor if isinstance(sensor, BearingOnlySensor) else sensor.bearings
+            z, r = bo.fix(uav_pos, bearing)
             range = math.nan
         else:
             if range is None:
@@ -114,7 +124,7 @@ class OnlineController:
                          else 0.5 * sensor.detection_range)
             z, r = fix(uav_pos, bearing, range, sensor)
         m = Measurement(t=t, uav=int(uav), emitter=int(emitter), z=z, R=r,
-                        bearing=bearing, range=range)
+                        bearing=bearing, range=range, power_dbm=power)
         key = self.mission.detection(m, uav_pos)
         self.t = t
         if key is not None and key >= self._next_track_id:
@@ -205,6 +215,7 @@ def detection_message(m: Measurement) -> dict[str, Any]:
     return {"type": "detection", "t": m.t, "uav": int(m.uav),
             "bearing_deg": math.degrees(m.bearing), "bearing_rad": float(m.bearing),
             **({"range_m": float(m.range)} if math.isfinite(m.range) else {}),
+            **({"power_dbm": float(m.power_dbm)} if math.isfinite(m.power_dbm) else {}),
             "emitter": int(m.emitter)}
 
 

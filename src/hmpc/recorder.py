@@ -25,7 +25,8 @@ class Recording:
     ``tracks``: t, emitter, x, y, vx, vy, pxx, pxy, pyy, update (True: right after an update,
     False: a sample, i.e. the prediction to a recorder time).
     ``detections``: t, uav, emitter, bearing, range, zx, zy, uav_x, uav_y (the detecting
-    UAV's true position, m, which the PCRLB of :mod:`hmpc.bound` is evaluated at).
+    UAV's true position, m, which the PCRLB of :mod:`hmpc.bound` is evaluated at),
+    power_dbm (received power, dBm; NaN unless ``sensor.model = "received-power"``).
     Ids are the scenario's UAV and emitter ids.
     """
 
@@ -94,14 +95,14 @@ class Recorder:
 
     def detection(
         self, t: float, uav: int, emitter: int, bearing: float, rng: float, z: FloatArray,
-        uav_pos: FloatArray
+        uav_pos: FloatArray, power_dbm: float = np.nan
     ) -> None:
         """Record one ES detection by UAV id ``uav`` (true position ``uav_pos``, m) of emitter
-        id ``emitter``.
+        id ``emitter``; ``power_dbm``: its received power, dBm, if the sensor reports one.
         """
         self._det.append(
             (t, int(uav), int(emitter), bearing, rng,
-             float(z[0]), float(z[1]), float(uav_pos[0]), float(uav_pos[1]))
+             float(z[0]), float(z[1]), float(uav_pos[0]), float(uav_pos[1]), power_dbm)
         )
 
     def finish(self) -> Recording:
@@ -109,7 +110,7 @@ class Recorder:
         u = np.concatenate(self._uav) if self._uav else np.zeros((0, 9))
         e = np.concatenate(self._emi) if self._emi else np.zeros((0, 4))
         k = np.array(self._trk, dtype=float).reshape(-1, 10)
-        d = np.array(self._det, dtype=float).reshape(-1, 9)
+        d = np.array(self._det, dtype=float).reshape(-1, 10)
         return Recording(
             uavs={
                 "t": u[:, 0], "uav": u[:, 1].astype(np.int64), "x": u[:, 2], "y": u[:, 3],
@@ -126,6 +127,6 @@ class Recorder:
             detections={
                 "t": d[:, 0], "uav": d[:, 1].astype(np.int64), "emitter": d[:, 2].astype(np.int64),
                 "bearing": d[:, 3], "range": d[:, 4], "zx": d[:, 5], "zy": d[:, 6],
-                "uav_x": d[:, 7], "uav_y": d[:, 8],
+                "uav_x": d[:, 7], "uav_y": d[:, 8], "power_dbm": d[:, 9],
             },
         )

@@ -101,6 +101,8 @@ class RunResult:
         if self._quality is None:
             from hmpc.assembly import build_sensor
             from hmpc.bound import track_quality
+            from hmpc.power import ReceivedPowerSensor
+            from hmpc.power import track_quality as power_track_quality
 
             scn = self.scenario
             sensor = build_sensor(scn)
@@ -114,9 +116,17 @@ class RunResult:
                     tt = np.broadcast_to(np.asarray(t, float), (traj.n_emitters, len(t)))
                     return traj.state(tt)[0][k]
 
+                q = e.accel_sigma**2 * scn.truth_accel_interval_s
+                if isinstance(sensor, ReceivedPowerSensor):
+                    # P_t is a nuisance parameter: the bound of the augmented state.
+                    out[e.id] = power_track_quality(
+                        self.recording.tracks, self.recording.detections, truth_at, sensor,
+                        e.id, q=q, velocity_sigma=scn.tracker.init_velocity_sigma,
+                        power_sigma=scn.tracker.power_prior_sigma_db)
+                    continue
                 out[e.id] = track_quality(
                     self.recording.tracks, self.recording.detections, truth_at,
-                    sensor.covariance, e.id, q=e.accel_sigma**2 * scn.truth_accel_interval_s,
+                    sensor.covariance, e.id, q=q,
                     velocity_sigma=scn.tracker.init_velocity_sigma,
                     information=sensor.information if bearing_only else None)
             object.__setattr__(self, "_quality", out)

@@ -123,6 +123,15 @@ class Emitter(_Model):
         ),
     )
     scan_rate_deg_s: Positive = Field(72.0, description="mechanical scan rate, deg/s (thesis: 72)")
+    power_dbm: float = Field(
+        80.0,
+        description=(
+            "sensor.model = 'received-power': the emitter's power P_t, dBm, as received at the "
+            "1 m reference distance (EIRP less the 1 m path loss, with the receiver's gain; "
+            "truth, unknown to the tracker; 80 dBm: a 1 MW, 32 dBi radar's main beam, 122 dBm "
+            "EIRP less the 42 dB free-space loss of the first metre at 3 GHz; hmpc.power)"
+        ),
+    )
     windows: list[tuple[NonNegative, float | None]] = Field(
         default_factory=lambda: _ALWAYS_ON.copy(),
         min_length=1,
@@ -209,12 +218,15 @@ class Emitter(_Model):
 class Sensor(_Model):
     """The ES sensor carried by every UAV (thesis 4.6.1)."""
 
-    model: Literal["es", "bearing-only"] = Field(
+    model: Literal["es", "bearing-only", "received-power"] = Field(
         "es",
         description=(
             "es: bearing and a coarse range from received power (thesis 4.3); bearing-only: "
             "no range (hmpc.sensing.BearingOnlySensor, not in the thesis; needs "
-            "tracker.model = 'bearing-ekf')"
+            "tracker.model = 'bearing-ekf'); received-power: bearing and the received power "
+            "in dBm, log-distance path loss with log-normal shadowing and an unknown "
+            "emitters[].power_dbm (hmpc.power, not in the thesis; needs tracker.model = "
+            "'power-ekf')"
         ),
     )
     detection_range_m: Positive = Field(40000.0, description="detection range, m (thesis: 40 km)")
@@ -227,26 +239,58 @@ class Sensor(_Model):
             "5 deg cross-range error, about a 1.7 dB power uncertainty since range ~ power^-1/2)"
         ),
     )
+    path_loss_exponent: float = Field(
+        2.0, gt=0.0, le=10.0,
+        description=(
+            "received-power: path-loss exponent n of P = P_t - 10 n log10(r / 1 m) + s "
+            "(2: free space, the line-of-sight air-to-ground link; 2-4 in Rappaport's table)"
+        ),
+    )
+    shadowing_db: float = Field(
+        4.0, gt=0.0, le=30.0,
+        description=(
+            "received-power: 1-sigma log-normal shadowing s, dB, independent per detection "
+            "(4: the upper end of measured air-to-ground line-of-sight channels, 2-4 dB, and "
+            "the lower end of Rappaport's terrestrial 4-12 dB)"
+        ),
+    )
 
 
 class Tracker(_Model):
     """The centralized tracker: one Kalman filter per emitter (thesis 4.3), or an IMM."""
 
-    model: Literal["kalman", "imm", "bearing-ekf"] = Field(
+    model: Literal["kalman", "imm", "bearing-ekf", "power-ekf"] = Field(
         "kalman",
         description=(
             "kalman: one constant-velocity Kalman filter per emitter with accel_sigma (thesis "
             "4.3); imm: interacting multiple model of constant-velocity filters with "
             "imm_sigmas (hmpc.imm, not in the thesis); bearing-ekf: a constant-velocity "
             "extended Kalman filter updated with bearings only (hmpc.bearing_ekf, not in the "
-            "thesis; for sensor.model = 'bearing-only', or an ES sensor's range ignored)"
+            "thesis; for sensor.model = 'bearing-only', or an ES sensor's range ignored); "
+            "power-ekf: an EKF on [x, x', y, y', P_t] updated with bearing and received power "
+            "(hmpc.power_ekf, not in the thesis; for sensor.model = 'received-power')"
         ),
     )
     ekf_iterations: int = Field(
         1, ge=1, le=50,
         description=(
-            "bearing-ekf: 1 = the extended Kalman filter; more = the iterated EKF, "
-            "relinearised this many times per bearing (hmpc.bearing_ekf)"
+            "bearing-ekf, power-ekf: 1 = the extended Kalman filter; more = the iterated "
+            "EKF, relinearised this many times per detection (hmpc.bearing_ekf)"
+        ),
+    )
+    power_prior_dbm: float = Field(
+        80.0,
+        description=(
+            "power-ekf: prior mean of an emitter's P_t (emitters[].power_dbm), dBm: the "
+            "middle of 60-100 dBm, i.e. EIRPs of 100-140 dBm (10 kW at 30 dBi to 1 MW at "
+            "50 dBi) less the 42 dB 1 m loss at 3 GHz"
+        ),
+    )
+    power_prior_sigma_db: float = Field(
+        12.0, gt=0.0, le=100.0,
+        description=(
+            "power-ekf: prior 1-sigma of P_t, dB (12: about the sd of a uniform 60-100 dBm, "
+            "40 / sqrt 12 = 11.5)"
         ),
     )
 
@@ -595,6 +639,11 @@ class Scenario(_Model):
             raise ValueError(
                 f"tracker.model: {self.tracker.model!r} needs a position fix with range; with "
                 "sensor.model = 'bearing-only' use tracker.model = 'bearing-ekf'")
+        if (self.sensor.model == "received-power") != (self.tracker.model == "power-ekf"):
+            raise ValueError(
+                f"tracker.model: {self.tracker.model!r} with sensor.model = "
+                f"{self.sensor.model!r}: sensor.model = 'received-power' and tracker.model = "
+                "'power-ekf' go together (the filter estimates the unknown power)")
         return self
 
     @model_validator(mode="after")

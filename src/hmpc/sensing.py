@@ -156,7 +156,9 @@ class Measurement:
     bearing : float, rad
         Bearing of z from the UAV, from +x counter-clockwise.
     range : float, m
-        Range of z from the UAV.
+        Range of z from the UAV (NaN: the sensor reports none).
+    power_dbm : float, dBm
+        Received power (:class:`hmpc.power.ReceivedPowerSensor`); NaN: not reported.
     """
 
     t: float
@@ -166,6 +168,7 @@ class Measurement:
     R: FloatArray
     bearing: float
     range: float
+    power_dbm: float = math.nan
 
 
 def measure(

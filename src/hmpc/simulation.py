@@ -121,7 +121,8 @@ class _Run:
         """Measure and fuse every (emitter, UAV) pair whose crossing is at ``t``."""
         for k, i in zip(*np.nonzero(tc == t), strict=True):
             m = self.truth.measure(t, int(i), int(k), self.state.pos[i], self.sensor)
-            self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z, self.state.pos[i])
+            self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z, self.state.pos[i],
+                               m.power_dbm)
             if self.log is not None:
                 self._log_uavs(t)
                 self.log.append(online.detection_message(m))

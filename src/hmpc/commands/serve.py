@@ -4,7 +4,8 @@ One JSON object per line on stdin, ``t`` in seconds from mission start, never de
 (design.md, "The controller as an online component"):
 
 - ``{"type": "uav", "t", "id", "x", "y", "heading_deg", "speed"}``: a UAV's state;
-- ``{"type": "detection", "t", "uav", "bearing_deg", "range_m"?, "emitter"?}``;
+- ``{"type": "detection", "t", "uav", "bearing_deg", "range_m"?, "emitter"?,
+  "power_dbm"?}`` (``power_dbm``: received power, for ``sensor.model = "received-power"``);
 - ``{"type": "tick", "t"}``: answered by ``{"type": "command", "t", "uavs": [...]}``.
 
 ``heading_rad`` and ``bearing_rad`` may replace (and, when both are given, win over) the
@@ -88,7 +89,7 @@ def handle(ctrl: Any, line: str) -> dict[str, Any] | None:
     if kind == "detection":
         rng = msg.get("range_m")
         ctrl.observe_detection(_get(msg, "t"), _get(msg, "uav"), _angle(msg, "bearing"),
-                               rng, msg.get("emitter"))
+                               rng, msg.get("emitter"), msg.get("power_dbm"))
         return None
     if kind == "tick":
         t = _get(msg, "t")
