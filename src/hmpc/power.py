@@ -193,10 +193,13 @@ def power_pcrlb(det_t: FloatArray, delta: FloatArray, sample_t: FloatArray, q: f
     delta : (D, 2) float array, m
         True emitter minus UAV position at each.
     sample_t : (S,) float array, s
+        Times at which the bound is wanted.
     q : float, m^2/s^3
         Spectral density of the emitter's acceleration.
     velocity_sigma : float, m/s
+        Prior velocity 1-sigma per axis (``tracker.init_velocity_sigma``).
     sensor : ReceivedPowerSensor
+        Its bearing sigma, path-loss exponent and shadowing.
     power_sigma : float, dB
         Prior 1-sigma of ``P_t`` (``tracker.power_prior_sigma_db``).
 

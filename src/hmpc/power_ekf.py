@@ -33,7 +33,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.angles import wrap_angle
 from hmpc.power import measurement_jacobian
 from hmpc.tracking import KalmanTracker, cv_transition
 
@@ -54,13 +53,20 @@ def power_update(x: FloatArray, P: FloatArray, z: FloatArray, sensor_pos: FloatA
 
     Parameters
     ----------
-    x, P : the prediction, ``[x, x', y, y', P_t]`` in m, m/s, dBm
+    x : (5,) float array
+        Predicted ``[x, x', y, y', P_t]``, m, m/s and dBm.
+    P : (5, 5) float array
+        Its covariance.
     z : (2,) float array
         ``[bearing (rad), power (dBm)]``.
     sensor_pos : (2,) float array, m
+        Sensor position at the detection.
     bearing_sigma : float, rad
+        Bearing error 1-sigma.
     shadowing_db : float, dB
+        Shadowing 1-sigma.
     path_loss_exponent : float
+        ``n``.
     iterations : int
         1: the EKF; more: the iterated EKF.
     components : tuple of int
@@ -77,7 +83,7 @@ def power_update(x: FloatArray, P: FloatArray, z: FloatArray, sensor_pos: FloatA
     if iterations < 1:
         raise ValueError(f"iterations must be >= 1, got {iterations}")
     use = list(components)
-    r = np.diag([bearing_sigma**2, shadowing_db**2])[np.ix_(use, use)]
+    r = np.diag(np.array([bearing_sigma**2, shadowing_db**2])[use])
     zz = np.asarray(z, dtype=float)[use]
     xi = x
     nu0 = s0 = np.empty(0)
@@ -85,17 +91,25 @@ def power_update(x: FloatArray, P: FloatArray, z: FloatArray, sensor_pos: FloatA
         h, hj = measurement_jacobian(xi, sensor_pos, path_loss_exponent)
         h, hj = h[use], hj[use]
         resid = zz - h
-        if 0 in use:
-            resid[0] = float(wrap_angle(float(resid[0])))
+        if use[0] == 0:
+            resid[0] = math.remainder(float(resid[0]), 2.0 * math.pi)  # wrapped to [-pi, pi]
         ph = P @ hj.T
         s = hj @ ph + r
-        gain = np.linalg.solve(s, ph.T).T
+        gain = ph @ _inverse(s)
         if i == 0:
             nu0, s0 = resid, s
         xi = x + gain @ (resid - hj @ (x - xi))
     a = _I5 - gain @ hj
     pu = a @ P @ a.T + gain @ r @ gain.T
     return xi, 0.5 * (pu + pu.T), nu0, s0
+
+
+def _inverse(s: FloatArray) -> FloatArray:
+    """Inverse of a 1 x 1 or 2 x 2 (innovation) covariance, in closed form."""
+    if s.shape == (1, 1):
+        return 1.0 / s
+    det = s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0]
+    return np.array([[s[1, 1], -s[0, 1]], [-s[1, 0], s[0, 0]]]) / det
 
 
 @dataclass
