@@ -26,7 +26,8 @@ class Recording:
     False: a sample, i.e. the prediction to a recorder time).
     ``detections``: t, uav, emitter, bearing, range, zx, zy, uav_x, uav_y (the detecting
     UAV's true position, m, which the PCRLB of :mod:`hmpc.bound` is evaluated at),
-    power_dbm (received power, dBm; NaN unless ``sensor.model = "received-power"``).
+    and, only when the sensor reports it (``sensor.model = "received-power"``), power_dbm
+    (received power, dBm).
     Ids are the scenario's UAV and emitter ids.
     """
 
@@ -111,6 +112,13 @@ class Recorder:
         e = np.concatenate(self._emi) if self._emi else np.zeros((0, 4))
         k = np.array(self._trk, dtype=float).reshape(-1, 10)
         d = np.array(self._det, dtype=float).reshape(-1, 10)
+        detections = {
+            "t": d[:, 0], "uav": d[:, 1].astype(np.int64), "emitter": d[:, 2].astype(np.int64),
+            "bearing": d[:, 3], "range": d[:, 4], "zx": d[:, 5], "zy": d[:, 6],
+            "uav_x": d[:, 7], "uav_y": d[:, 8],
+        }
+        if np.isfinite(d[:, 9]).any():
+            detections["power_dbm"] = d[:, 9]
         return Recording(
             uavs={
                 "t": u[:, 0], "uav": u[:, 1].astype(np.int64), "x": u[:, 2], "y": u[:, 3],
@@ -124,9 +132,5 @@ class Recorder:
                 "vx": k[:, 4], "vy": k[:, 5], "pxx": k[:, 6], "pxy": k[:, 7], "pyy": k[:, 8],
                 "update": k[:, 9].astype(bool),
             },
-            detections={
-                "t": d[:, 0], "uav": d[:, 1].astype(np.int64), "emitter": d[:, 2].astype(np.int64),
-                "bearing": d[:, 3], "range": d[:, 4], "zx": d[:, 5], "zy": d[:, 6],
-                "uav_x": d[:, 7], "uav_y": d[:, 8], "power_dbm": d[:, 9],
-            },
+            detections=detections,
         )
