@@ -51,6 +51,7 @@ nav:
       - Performance: performance.md
       - Safety: safety.md
       - Tracking: tracking.md
+      - "Sensors: received power": sensors-received-power.md
       - Sweeps: sweeps.md
       - Stability: stability.md
       - Campaigns:
