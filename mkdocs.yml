@@ -51,7 +51,8 @@ nav:
       - Performance: performance.md
       - Safety: safety.md
       - Tracking: tracking.md
-      - Comms emitters: sensors-comms-emitters.md
+      - "Sensors: comms emitters": sensors-comms-emitters.md
+      - "Sensors: received power": sensors-received-power.md
       - Sweeps: sweeps.md
       - Stability: stability.md
       - Campaigns:
