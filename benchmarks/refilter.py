@@ -44,6 +44,13 @@ VARIANTS: dict[str, dict[str, Any]] = {
                         "tracker.imm_sigmas": [0.01, 1.0]},
     "imm k2 0.003/0.03/1.0": {"tracker.model": "imm", "tracker.init_range_sigmas": 2.0,
                               "tracker.imm_sigmas": [0.003, 0.03, 1.0]},
+    "imm k2 sojourn 20000": {"tracker.model": "imm", "tracker.init_range_sigmas": 2.0,
+                             "tracker.imm_sojourn_s": 20000.0},
+    "imm k2 sojourn 100000": {"tracker.model": "imm", "tracker.init_range_sigmas": 2.0,
+                              "tracker.imm_sojourn_s": 100000.0},
+    "imm k2 sojourn 20000 0.01/0.1": {"tracker.model": "imm", "tracker.init_range_sigmas": 2.0,
+                                      "tracker.imm_sojourn_s": 20000.0,
+                                      "tracker.imm_sigmas": [0.01, 0.1]},
 }
 
 
@@ -129,12 +136,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache", type=Path, default=Path("runs/refilter"))
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=JSON")
+    ap.add_argument("--variants", default=None, metavar="REGEX",
+                    help="only the variants whose name matches")
     args = ap.parse_args(argv)
     sets = {k: json.loads(v) for k, v in (s.split("=", 1) for s in args.set)}
     runs = simulate_runs(args.scenario, args.seeds, args.cache, sets)
     rng = np.random.default_rng(0)
     table = {}
+    import re
+
     for name, ov in VARIANTS.items():
+        if args.variants and not re.search(args.variants, name):
+            continue
         t0 = time.process_time()
         rows = np.array([r for run in runs for r in refilter(run, ov)])
         mse, bnd = rows[:, 0], rows[:, 1]

@@ -417,7 +417,14 @@ class Tracker(_Model):
         ),
     )
     imm_sojourn_s: Positive = Field(
-        1800.0, description="imm: mean time an emitter stays in one mode, s")
+        20000.0,
+        description=(
+            "imm: mean time an emitter stays in one mode, s (not in the thesis; 20000 s: "
+            "re-filtering 40 thesis-4.6.1 runs gave RMSE/PCRLB 1.19 at 1800 s, 1.09 at "
+            "7200 s, 1.065 at 20000 s, 1.055 at 1e5 s, benchmarks/refilter.py; a scenario of "
+            "manoeuvring emitters wants it short, e.g. manoeuvring-emitters' 300 s)"
+        ),
+    )
 
 
 class Planner(_Model):
