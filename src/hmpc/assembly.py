@@ -172,8 +172,20 @@ def build_sensor(scn: Scenario) -> MeasurementModel:
 
 def build_tracker(scn: Scenario) -> Tracker:
     """The ``[tracker]`` table's tracker: ``kalman`` (section 4.3), ``imm``, ``bearing-ekf``
-    or ``power-ekf``.
+    or ``power-ekf``; with ``association = "gnn"`` wrapped in
+    :class:`hmpc.association.GnnTracker`.
     """
+    t = scn.tracker
+    if t.association == "gnn":
+        from hmpc.association import GnnTracker
+
+        return GnnTracker(_build_filter(scn), gate_probability=t.gate_probability,
+                          confirm_m=t.confirm_m, confirm_n=t.confirm_n,
+                          confirm_slot_s=t.confirm_slot_s, timeout_s=t.track_timeout_s)
+    return _build_filter(scn)
+
+
+def _build_filter(scn: Scenario) -> Tracker:
     t = scn.tracker
     if t.model == "power-ekf":
         from hmpc.power_ekf import PowerEkfTracker

@@ -64,6 +64,25 @@ class Mission:
         self.tracker.fuse(k, m, uav_pos, self.parts.sensor)
         return k
 
+    @property
+    def associating(self) -> bool:
+        """Whether the tracker associates unlabelled detections itself
+        (:class:`hmpc.association.GnnTracker`): then :meth:`detections` is the entry point.
+        """
+        return callable(getattr(self.tracker, "fuse_batch", None))
+
+    def detections(self, batch: list[Measurement], uav_pos: FloatArray) -> list[int | None]:
+        """Associate and fuse one UAV's detections made at one time from ``uav_pos`` (2,), m.
+
+        An associating tracker assigns the batch jointly (GNN); otherwise each detection
+        goes through :meth:`detection` in turn.  Returns each one's track id (None:
+        discarded).
+        """
+        fuse_batch = getattr(self.tracker, "fuse_batch", None)
+        if callable(fuse_batch):
+            return list(fuse_batch(batch, uav_pos, self.parts.sensor))
+        return [self.detection(m, uav_pos) for m in batch]
+
     def tick(self, t: float, state: UavState) -> tuple[Command, Context]:
         """Planner (when due) and controller at ``t`` (s); the command and what it saw."""
         active = tuple(self.tracker.active(t))

@@ -23,7 +23,9 @@ class Recording:
     ``uavs``: t, uav, x, y, vx, vy, heading, assigned_emitter (-1: none), in_zone.
     ``emitters``: t, emitter, x, y.
     ``tracks``: t, emitter, x, y, vx, vy, pxx, pxy, pyy, update (True: right after an update,
-    False: a sample, i.e. the prediction to a recorder time).
+    False: a sample, i.e. the prediction to a recorder time); with ``tracker.association =
+    "gnn"`` the emitter column holds the *track* id and a ``confirmed`` column is added.
+    ``detections``: the emitter is the true source, -1 for a false alarm.
     ``detections``: t, uav, emitter, bearing, range, zx, zy, uav_x, uav_y (the detecting
     UAV's true position, m, which the PCRLB of :mod:`hmpc.bound` is evaluated at),
     and, only when the sensor reports it (``sensor.model = "received-power"``), power_dbm
@@ -47,6 +49,7 @@ class Recorder:
     _emi: list[FloatArray] = field(default_factory=list)
     _trk: list[tuple[float, ...]] = field(default_factory=list)
     _det: list[tuple[float, ...]] = field(default_factory=list)
+    _conf: list[tuple[int, bool]] = field(default_factory=list)
     _last_sample_t: float = -np.inf
 
     def sample(
@@ -85,8 +88,13 @@ class Recorder:
         self._emi.append(e)
         self._last_sample_t = t
 
-    def track(self, t: float, emitter: int, x: FloatArray, p: FloatArray, update: bool) -> None:
-        """Record one track estimate (state x (4,), covariance p (4, 4)) of emitter id."""
+    def track(self, t: float, emitter: int, x: FloatArray, p: FloatArray, update: bool,
+              confirmed: bool | None = None) -> None:
+        """Record one track estimate (state x (4,), covariance p (4, 4)) of emitter id (of
+        track id, with ``tracker.association = "gnn"``; then ``confirmed`` is given).
+        """
+        if confirmed is not None:
+            self._conf.append((len(self._trk), confirmed))
         # plain floats (exact), one array at finish(): no small array per row
         x0, x1, x2, x3 = x.tolist()
         p0, p2 = p[0].tolist(), p[2].tolist()
@@ -119,6 +127,16 @@ class Recorder:
         }
         if np.isfinite(d[:, 9]).any():
             detections["power_dbm"] = d[:, 9]
+        tracks = {
+            "t": k[:, 0], "emitter": k[:, 1].astype(np.int64), "x": k[:, 2], "y": k[:, 3],
+            "vx": k[:, 4], "vy": k[:, 5], "pxx": k[:, 6], "pxy": k[:, 7], "pyy": k[:, 8],
+            "update": k[:, 9].astype(bool),
+        }
+        if self._conf:
+            conf = np.zeros(len(k), dtype=bool)
+            rows = np.array([r for r, _ in self._conf], dtype=np.int64)
+            conf[rows] = [c for _, c in self._conf]
+            tracks["confirmed"] = conf
         return Recording(
             uavs={
                 "t": u[:, 0], "uav": u[:, 1].astype(np.int64), "x": u[:, 2], "y": u[:, 3],
@@ -127,10 +145,6 @@ class Recorder:
             },
             emitters={"t": e[:, 0], "emitter": e[:, 1].astype(np.int64), "x": e[:, 2],
                       "y": e[:, 3]},
-            tracks={
-                "t": k[:, 0], "emitter": k[:, 1].astype(np.int64), "x": k[:, 2], "y": k[:, 3],
-                "vx": k[:, 4], "vy": k[:, 5], "pxx": k[:, 6], "pxy": k[:, 7], "pyy": k[:, 8],
-                "update": k[:, 9].astype(bool),
-            },
+            tracks=tracks,
             detections=detections,
         )

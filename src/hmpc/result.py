@@ -15,6 +15,7 @@ if TYPE_CHECKING:
 
     from hmpc.bound import TrackQuality
     from hmpc.emitters import EmitterTrajectories
+    from hmpc.ospa import ClutterView
     from hmpc.planning.planner import Plan
     from hmpc.recorder import Recording
     from hmpc.scenario import Scenario
@@ -61,6 +62,7 @@ class RunResult:
     messages: list[dict[str, Any]] | None = None
     _quality: dict[int, TrackQuality] | None = field(default=None, init=False, repr=False,
                                                      compare=False)
+    _view: ClutterView | None = field(default=None, init=False, repr=False, compare=False)
 
     def summary(self) -> dict[str, Any]:
         """The ``summary.json`` contents (design.md contract)."""
@@ -68,8 +70,9 @@ class RunResult:
         from hmpc.version import version_info
 
         scn = self.scenario
+        view = self.clutter_view()
         out = summarize(
-            self.recording,
+            self.recording if view is None else view.recording,
             scenario=scn.name,
             seed=scn.seed,
             planner=scn.planner.name if scn.controller.name == "hierarchical" else "none",
@@ -82,6 +85,24 @@ class RunResult:
             p_e=scn.controller.p_e,
             quality=self.track_quality(),
         )
+        if view is not None:
+            # Unlabelled tracks: the per-emitter metrics on the OSPA mapping, where a sample
+            # no confirmed track stands for counts as not localized.
+            from hmpc.metrics import time_to_localize
+
+            for e in out["emitters"]:
+                c = view.curves[e["id"]]
+                e["time_to_localize_s"] = time_to_localize(c, scn.localize_threshold_m)
+                fin = float(c.error[-1]) if len(c.error) else np.inf
+                e["final_error_m"] = fin if np.isfinite(fin) else None
+                e["covered_frac"] = float(np.mean(np.isfinite(c.error))) if len(c.error) \
+                    else 0.0
+            out["association"] = {
+                **view.summary,
+                "false_alarms": int(np.count_nonzero(self.recording.detections["emitter"] < 0)),
+                "p_detection": scn.sensor.p_detection,
+                "false_alarm_rate_hz": scn.sensor.false_alarm_rate_hz,
+            }
         out["interrupted"] = self.interrupted
         if self.warnings is None:
             from hmpc.safety import narrow_passages
@@ -93,6 +114,21 @@ class RunResult:
         out["planner_fallbacks"] = sum(p.n_fallbacks for p in self.plans)
         out.update(version_info())
         return out
+
+    def clutter_view(self) -> ClutterView | None:
+        """With ``tracker.association = "gnn"``: the OSPA evaluation and the emitter view of
+        the tracks (:func:`hmpc.ospa.clutter_summary`; computed once); else None.
+        """
+        scn = self.scenario
+        if scn.tracker.association != "gnn":
+            return None
+        if self._view is None:
+            from hmpc.ospa import clutter_summary
+
+            object.__setattr__(self, "_view", clutter_summary(
+                self.recording, c=scn.ospa_cutoff_m, p=scn.ospa_order,
+                record_interval_s=scn.record_interval_s, end=self.sim_time_s))
+        return self._view
 
     def track_quality(self) -> dict[int, TrackQuality]:
         """Per emitter id, the PCRLB and the NEES of each row of its track
@@ -110,6 +146,11 @@ class RunResult:
             # enter the bound as (rank-one) information.
             bearing_only = scn.sensor.model == "bearing-only"
             traj = self.trajectories
+            view = self.clutter_view()
+            # Unlabelled tracks: the bound on each emitter's true detections (P_d-conditioned,
+            # without the clutter's information loss: a lower bound), at the emitter view's
+            # rows (hmpc.ospa).
+            rec = self.recording if view is None else view.recording
             out = {}
             for k, e in enumerate(scn.emitters):
                 def truth_at(t: FloatArray, k: int = k) -> FloatArray:
@@ -120,12 +161,12 @@ class RunResult:
                 if isinstance(sensor, ReceivedPowerSensor):
                     # P_t is a nuisance parameter: the bound of the augmented state.
                     out[e.id] = power_track_quality(
-                        self.recording.tracks, self.recording.detections, truth_at, sensor,
+                        rec.tracks, rec.detections, truth_at, sensor,
                         e.id, q=q, velocity_sigma=scn.tracker.init_velocity_sigma,
                         power_sigma=scn.tracker.power_prior_sigma_db)
                     continue
                 out[e.id] = track_quality(
-                    self.recording.tracks, self.recording.detections, truth_at,
+                    rec.tracks, rec.detections, truth_at,
                     sensor.covariance, e.id, q=q,
                     velocity_sigma=scn.tracker.init_velocity_sigma,
                     information=sensor.information if bearing_only else None)
@@ -140,6 +181,10 @@ class RunResult:
         trk = dict(self.recording.tracks)
         n = len(trk["t"])
         pcrlb, nees = np.full(n, np.nan), np.full(n, np.nan)
+        if self.scenario.tracker.association == "gnn":
+            # the bound's rows are the emitter view's (clutter_view), not these
+            trk["pcrlb_m"], trk["nees"] = pcrlb, nees
+            return trk
         for q in self.track_quality().values():
             pcrlb[q.rows] = q.pcrlb_m
             nees[q.rows] = q.nees
@@ -207,5 +252,9 @@ def write_plots(folder: Path, res: RunResult) -> None:
     """Trajectories, errors, pair geometry and the terminal phase of emitter 1's pair."""
     from hmpc.plots import run_bounds, write_run_plots
 
+    view = res.clutter_view()
+    if view is not None:  # the emitter view: each emitter's estimate by the OSPA mapping
+        write_run_plots(folder, res.scenario, view.recording)
+        return
     write_run_plots(folder, res.scenario, res.recording,
                     bounds=run_bounds(res.track_columns()))

@@ -348,6 +348,22 @@ class Sensor(_Model):
             "the lower end of Rappaport's terrestrial 4-12 dB)"
         ),
     )
+    p_detection: float = Field(
+        1.0, gt=0.0, le=1.0,
+        description=(
+            "probability that an in-range detection opportunity (a beam crossing, a burst) "
+            "is detected, independently each time (hmpc.clutter, not in the thesis; 1: "
+            "every one, the thesis's)"
+        ),
+    )
+    false_alarm_rate_hz: NonNegative = Field(
+        0.0,
+        description=(
+            "false alarms per second per UAV, a Poisson process, each from a false source "
+            "uniform over the area of the UAV's detection disc, measured like an emitter "
+            "(hmpc.clutter, not in the thesis); > 0 needs tracker.association = 'gnn'"
+        ),
+    )
 
 
 class Tracker(_Model):
@@ -418,6 +434,26 @@ class Tracker(_Model):
     )
     imm_sojourn_s: Positive = Field(
         1800.0, description="imm: mean time an emitter stays in one mode, s")
+    association: Literal["perfect", "gnn"] = Field(
+        "perfect",
+        description=(
+            "perfect: each detection's true emitter labels its track (thesis 4.3); gnn: "
+            "unlabelled detections, global nearest neighbour over chi-square-gated "
+            "Mahalanobis costs, M-of-N confirmation, deletion after track_timeout_s "
+            "(hmpc.association, not in the thesis; the planner and controller see confirmed "
+            "tracks only)"
+        ),
+    )
+    gate_probability: float = Field(
+        0.99, gt=0.0, lt=1.0,
+        description="gnn: probability P_G of the chi-square (2 dof) gate")
+    confirm_m: int = Field(3, ge=1, description="gnn: M of the M-of-N confirmation")
+    confirm_n: int = Field(5, ge=1, description="gnn: N of the M-of-N confirmation")
+    confirm_slot_s: Positive = Field(
+        5.0,
+        description=(
+            "gnn: length of an M-of-N slot, s (one radar scan period: 5 s at 72 deg/s)"),
+    )
 
 
 class Planner(_Model):
@@ -691,6 +727,11 @@ class Scenario(_DropNone):
     truth_accel_interval_s: Positive = Field(
         1.0, description="emitters' truth acceleration is constant over intervals of this, s"
     )
+    ospa_cutoff_m: Positive = Field(
+        2000.0, description="OSPA cutoff c, m (summary.json with tracker.association = 'gnn')")
+    ospa_order: float = Field(
+        2.0, ge=1.0, le=10.0,
+        description="OSPA order p (summary.json with tracker.association = 'gnn')")
     sensor: Sensor = Field(default_factory=Sensor)
     tracker: Tracker = Field(default_factory=Tracker)
     planner: Planner = Field(default_factory=Planner)
@@ -771,6 +812,26 @@ class Scenario(_DropNone):
                 f"tracker.model: {self.tracker.model!r} with sensor.model = "
                 f"{self.sensor.model!r}: sensor.model = 'received-power' and tracker.model = "
                 "'power-ekf' go together (the filter estimates the unknown power)")
+        return self
+
+    @model_validator(mode="after")
+    def _association(self) -> Scenario:
+        t = self.tracker
+        if self.sensor.false_alarm_rate_hz > 0 and t.association != "gnn":
+            raise ValueError(
+                "sensor.false_alarm_rate_hz: false alarms carry no emitter label; with "
+                f"false_alarm_rate_hz > 0 use tracker.association = 'gnn' (got "
+                f"{t.association!r})")
+        if t.association == "gnn" and (self.sensor.model != "es"
+                                      or t.model not in ("kalman", "imm")):
+            raise ValueError(
+                f"tracker.association: 'gnn' needs sensor.model = 'es' and tracker.model = "
+                f"'kalman' or 'imm' (got {self.sensor.model!r} and {t.model!r}): it gates position "
+                "fixes")
+        if t.confirm_m > t.confirm_n:
+            raise ValueError(
+                f"tracker.confirm_m: {t.confirm_m} must not exceed tracker.confirm_n "
+                f"({t.confirm_n})")
         return self
 
     @model_validator(mode="after")

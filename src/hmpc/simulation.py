@@ -33,6 +33,7 @@ from hmpc.mission import Mission
 from hmpc.recorder import Recorder
 from hmpc.result import RunResult
 from hmpc.scenario import Scenario
+from hmpc.sensing import Measurement
 from hmpc.world import (
     STREAM_BEAM_PHASE,
     STREAM_EMITTER_MOTION,
@@ -119,10 +120,25 @@ class _Run:
         self._follow = (np.where(redo, np.nan, new_tc), new_valid)
         return np.where(redo, new_tc, tc), np.where(redo, new_valid, valid)
 
-    def detect(self, t: float, tc: FloatArray) -> None:
-        """Measure and fuse every (emitter, UAV) pair whose crossing is at ``t``."""
+    def detect(self, t: float, tc: FloatArray) -> bool:
+        """Measure and fuse every (emitter, UAV) pair whose crossing is at ``t`` (each kept
+        with probability P_d); whether any was detected.
+        """
+        if self.mission.associating:
+            batches: dict[int, list[Measurement]] = {}
+            for k, i in zip(*np.nonzero(tc == t), strict=True):
+                m = self.truth.measure(t, int(i), int(k), self.state.pos[i], self.sensor)
+                if self.truth.detected(int(i), int(k)):
+                    batches.setdefault(int(i), []).append(m)
+            for i, batch in sorted(batches.items()):
+                self.fuse_batch(t, i, batch)
+            return bool(batches)
+        n = 0
         for k, i in zip(*np.nonzero(tc == t), strict=True):
             m = self.truth.measure(t, int(i), int(k), self.state.pos[i], self.sensor)
+            if not self.truth.detected(int(i), int(k)):
+                continue
+            n += 1
             self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z, self.state.pos[i],
                                m.power_dbm)
             if self.log is not None:
@@ -132,6 +148,30 @@ class _Run:
             if key is not None:
                 _, x, p = self.mission.tracker.estimate(key)
                 self.rec.track(t, key, x, p, update=True)
+        return n > 0
+
+    def fuse_batch(self, t: float, i: int, batch: list[Measurement]) -> None:
+        """Record, log and fuse UAV index ``i``'s detections at ``t`` as one batch."""
+        pos = self.state.pos[i]
+        for m in batch:
+            self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z, pos, m.power_dbm)
+            if self.log is not None:
+                self._log_uavs(t)
+                self.log.append(online.detection_message(m))
+        keys = self.mission.detections(batch, pos)
+        tracker = self.mission.tracker
+        confirmed = getattr(tracker, "is_confirmed", None)
+        for key in dict.fromkeys(k for k in keys if k is not None):
+            _, x, p = tracker.estimate(key)
+            self.rec.track(t, key, x, p, update=True,
+                           confirmed=None if confirmed is None else bool(confirmed(key)))
+
+    def false_alarm(self, k: int) -> None:
+        """False alarm number ``k`` (its time is now): measured, recorded, fused."""
+        assert self.truth.false_alarms is not None
+        i = int(self.truth.false_alarms.uav[k])
+        m = self.truth.measure_false_alarm(k, self.state.pos[i], self.sensor)
+        self.fuse_batch(self.t, i, [m])
 
     def sample(self, t: float) -> None:
         """Recorder sample of UAVs, emitter truth and track predictions at ``t``."""
@@ -141,9 +181,12 @@ class _Run:
 
     def sample_tracks(self, t: float) -> None:
         """Record every track predicted to ``t``."""
-        for k in self.mission.tracker.ids():
-            x, p = self.mission.tracker.predicted(k, t)
-            self.rec.track(t, k, x, p, update=False)
+        tracker = self.mission.tracker
+        confirmed = getattr(tracker, "is_confirmed", None)
+        for k in tracker.ids():
+            x, p = tracker.predicted(k, t)
+            self.rec.track(t, k, x, p, update=False,
+                           confirmed=None if confirmed is None else bool(confirmed(k)))
 
     def tick(self, t: float) -> None:
         """Planner (when due) and controller at time ``t``."""
@@ -176,17 +219,23 @@ class _Run:
         k_rec = 1
         t_tick = t
         k_tick = 1
+        k_fa = 0
+        t_fa = self.truth.next_false_alarm(k_fa)
         while t < end:
             t_det, tc = self.next_detection(t)
             t_rec = min(k_rec * rec_dt, end)
             t_due = k_tick * sched.interval_s if sched.fixed_grid else t_tick + sched.interval_s
-            t_next = min(t_det, t_rec, t_due, t + max_step, end)
+            t_next = min(t_det, t_rec, t_due, t + max_step, end, t_fa)
             self.state = self.dyn.advance(self.state, t_next - t)
             t = self.t = t_next
             ticked = False
             if t_det <= t:
-                self.detect(t, tc)
+                ticked = self.detect(t, tc) and sched.on_detection
+            while t_fa <= t:
+                self.false_alarm(k_fa)
                 ticked = sched.on_detection
+                k_fa += 1
+                t_fa = self.truth.next_false_alarm(k_fa)
             if t >= t_rec:
                 self.sample(t)
                 self.sample_tracks(t)

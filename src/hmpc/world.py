@@ -23,6 +23,7 @@ from hmpc.bursts import (
     next_detections,
     pad_instants,
 )
+from hmpc.clutter import FALSE_ALARM, FalseAlarms, detected, draw_false_alarms, merge
 from hmpc.components import MeasurementModel
 from hmpc.dynamics import MotionFn
 from hmpc.emitters import EmitterTrajectories, in_windows, next_crossings, simulate_trajectories
@@ -36,6 +37,8 @@ STREAM_EMITTER_MOTION = 0
 STREAM_BEAM_PHASE = 1
 STREAM_MEASUREMENT = 2
 STREAM_COMMS_BURSTS = 3
+STREAM_DETECTION = 4
+STREAM_CLUTTER = 5
 
 
 def stream(seed: int, *key: int) -> np.random.Generator:
@@ -69,6 +72,14 @@ class Truth:
     instants : (E, N) float array, s
         Per emitter, the detection instants of its bursts inside its on windows, padded
         with inf (:func:`hmpc.bursts.pad_instants`; a radar row is all inf).
+    p_detection : float
+        Probability an in-range detection opportunity is detected (:mod:`hmpc.clutter`).
+    detect_rng : list of lists of Generator, optional
+        ``detect_rng[i][k]``: the P_d draws of UAV index i and emitter index k (None: P_d 1).
+    false_alarms : FalseAlarms, optional
+        Every UAV's false alarms in time order (None: none).
+    fa_rng : list of Generator, optional
+        Per UAV index, the measurement noise stream of its false alarms.
     """
 
     trajectories: EmitterTrajectories
@@ -82,6 +93,10 @@ class Truth:
     comms: NDArray[np.bool_] | None = None
     bursts: list[BurstSchedule | None] | None = None
     instants: FloatArray | None = None
+    p_detection: float = 1.0
+    detect_rng: list[list[np.random.Generator]] | None = None
+    false_alarms: FalseAlarms | None = None
+    fa_rng: list[np.random.Generator] | None = None
     _last_positions: tuple[float, FloatArray] | None = field(
         default=None, init=False, repr=False, compare=False)
 
@@ -154,6 +169,28 @@ class Truth:
                              motion, detection_range)
         return tb, tb
 
+    def detected(self, uav: int, emitter: int) -> bool:
+        """Whether the current opportunity of UAV index ``uav`` and emitter index
+        ``emitter`` is detected (P_d thinning; always True at P_d = 1, nothing drawn).
+        """
+        if self.detect_rng is None:
+            return True
+        return detected(self.detect_rng[uav][emitter], self.p_detection)
+
+    def next_false_alarm(self, k: int) -> float:
+        """Time (s) of false alarm number ``k`` (inf: none left)."""
+        fa = self.false_alarms
+        return float(fa.t[k]) if fa is not None and k < len(fa) else np.inf
+
+    def measure_false_alarm(self, k: int, uav_pos: FloatArray,
+                            sensor: MeasurementModel) -> Measurement:
+        """False alarm number ``k``: its source measured from ``uav_pos`` (emitter -1)."""
+        fa = self.false_alarms
+        assert fa is not None and self.fa_rng is not None
+        i = int(fa.uav[k])
+        return sensor.measure(float(fa.t[k]), int(self.uav_ids[i]), FALSE_ALARM, uav_pos,
+                              fa.source(k, uav_pos), self.fa_rng[i])
+
     def measure(self, t: float, uav: int, emitter: int, uav_pos: FloatArray,
                 sensor: MeasurementModel) -> Measurement:
         """The detection of emitter index ``emitter`` by UAV index ``uav`` at ``t``."""
@@ -205,6 +242,16 @@ def build_truth(scn: Scenario) -> Truth:
         None if b is None else detection_instants(b, e.dwell_s, win_start[k], win_end[k])
         for k, (b, e) in enumerate(zip(bursts, em, strict=True))
     ])
+    sn = scn.sensor
+    n_u = len(scn.uavs)
+    false_alarms = fa_rng = None
+    if sn.false_alarm_rate_hz > 0:
+        false_alarms = merge([
+            draw_false_alarms(stream(scn.seed, STREAM_CLUTTER, i, 0), sn.false_alarm_rate_hz,
+                              scn.duration_s, sn.detection_range_m) for i in range(n_u)])
+        fa_rng = [stream(scn.seed, STREAM_CLUTTER, i, 1) for i in range(n_u)]
+    detect_rng = None if sn.p_detection >= 1 else [
+        [stream(scn.seed, STREAM_DETECTION, i, k) for k in range(n_e)] for i in range(n_u)]
     return Truth(
         trajectories=traj,
         phase0=phase0,
@@ -218,4 +265,8 @@ def build_truth(scn: Scenario) -> Truth:
         comms=comms if comms.any() else None,
         bursts=bursts if comms.any() else None,
         instants=instants if comms.any() else None,
+        p_detection=sn.p_detection,
+        detect_rng=detect_rng,
+        false_alarms=false_alarms,
+        fa_rng=fa_rng,
     )
