@@ -53,6 +53,7 @@ nav:
       - Tracking: tracking.md
       - "Sensors: comms emitters": sensors-comms-emitters.md
       - "Sensors: received power": sensors-received-power.md
+      - "Sensors: clutter and association": sensors-clutter.md
       - Sweeps: sweeps.md
       - Stability: stability.md
       - Campaigns:

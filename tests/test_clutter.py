@@ -17,7 +17,7 @@ from hmpc.association import GnnTracker, chi2_gate, gnn_assign, m_of_n, mahalano
 from hmpc.clutter import detected, draw_false_alarms, merge
 from hmpc.ospa import ospa, ospa_assignment
 from hmpc.scenario import ScenarioError, load_scenario
-from hmpc.sensing import SensorModel, measure
+from hmpc.sensing import SensorModel
 from hmpc.simulation import simulate
 from hmpc.tracking import KalmanTracker
 from hmpc.world import build_truth, stream
