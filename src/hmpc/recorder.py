@@ -25,9 +25,9 @@ class Recording:
     ``tracks``: t, emitter, x, y, vx, vy, pxx, pxy, pyy, update (True: right after an update,
     False: a sample, i.e. the prediction to a recorder time); with ``tracker.association =
     "gnn"`` the emitter column holds the *track* id and a ``confirmed`` column is added.
-    ``detections``: the emitter is the true source, -1 for a false alarm.
-    ``detections``: t, uav, emitter, bearing, range, zx, zy, uav_x, uav_y (the detecting
-    UAV's true position, m, which the PCRLB of :mod:`hmpc.bound` is evaluated at),
+    ``detections``: t, uav, emitter (the true source, -1 for a false alarm), bearing, range,
+    zx, zy, uav_x, uav_y (the detecting UAV's true position, m, which the PCRLB of
+    :mod:`hmpc.bound` is evaluated at),
     and, only when the sensor reports it (``sensor.model = "received-power"``), power_dbm
     (received power, dBm).
     Ids are the scenario's UAV and emitter ids.
