@@ -148,8 +148,9 @@ def assemble(scn: Scenario) -> Components:
 
 def build_sensor(scn: Scenario) -> MeasurementModel:
     """The ``[sensor]`` table's sensor model, in SI units: the ES sensor of section 4.3,
-    :class:`~hmpc.sensing.BearingOnlySensor` or :class:`~hmpc.power.ReceivedPowerSensor`
-    (which also carries the emitters' true powers, to simulate with).
+    :class:`~hmpc.sensing.BearingOnlySensor`, :class:`~hmpc.power.ReceivedPowerSensor`
+    (which also carries the emitters' true powers, to simulate with) or
+    :class:`~hmpc.scan.ScanSensor`.
     """
     if scn.sensor.model == "received-power":
         from hmpc.power import ReceivedPowerSensor
@@ -160,6 +161,14 @@ def build_sensor(scn: Scenario) -> MeasurementModel:
             path_loss_exponent=scn.sensor.path_loss_exponent,
             shadowing_db=scn.sensor.shadowing_db,
             powers=tuple((e.id, e.power_dbm) for e in scn.emitters))
+    if scn.sensor.model == "scan-based":
+        from hmpc.scan import ScanSensor
+
+        return ScanSensor(
+            detection_range=scn.sensor.detection_range_m,
+            bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+            timing_sigma=scn.sensor.scan_timing_sigma_s,
+            scan_rate=float(np.deg2rad(nominal_scan_rate_deg_s(scn))))
     if scn.sensor.model == "bearing-only":
         return BearingOnlySensor(detection_range=scn.sensor.detection_range_m,
                                  bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg))
@@ -170,11 +179,33 @@ def build_sensor(scn: Scenario) -> MeasurementModel:
     )
 
 
+def nominal_scan_rate_deg_s(scn: Scenario) -> float:
+    """The scan rate C_E assumes, deg/s: the emitters' mean rate when the tracker knows
+    them (``tracker.scan_rate_known``), else the tracker's prior mean.
+    """
+    if scn.tracker.scan_rate_known:
+        return float(np.mean([e.scan_rate_deg_s for e in scn.emitters]))
+    return scn.tracker.scan_rate_prior_deg_s
+
+
 def build_tracker(scn: Scenario) -> Tracker:
-    """The ``[tracker]`` table's tracker: ``kalman`` (section 4.3), ``imm``, ``bearing-ekf``
-    or ``power-ekf``.
+    """The ``[tracker]`` table's tracker: ``kalman`` (section 4.3), ``imm``, ``bearing-ekf``,
+    ``power-ekf`` or ``scan-ekf``.
     """
     t = scn.tracker
+    if t.model == "scan-ekf":
+        from hmpc.scan_ekf import ScanEkfTracker
+
+        rates = tuple((e.id, float(np.deg2rad(e.scan_rate_deg_s))) for e in scn.emitters)
+        return ScanEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                              bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+                              timing_sigma=scn.sensor.scan_timing_sigma_s,
+                              scan_rates=rates if t.scan_rate_known else (),
+                              rate_prior=float(np.deg2rad(t.scan_rate_prior_deg_s)),
+                              rate_prior_sigma=float(np.deg2rad(t.scan_rate_prior_sigma_deg_s)),
+                              phase_prior_sigma=float(np.deg2rad(t.scan_phase_prior_sigma_deg)),
+                              fuse_bearings=t.scan_fuse_bearings,
+                              iterations=t.ekf_iterations)
     if t.model == "power-ekf":
         from hmpc.power_ekf import PowerEkfTracker
 

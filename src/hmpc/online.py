@@ -25,6 +25,7 @@ from hmpc.components import Command
 from hmpc.dynamics import UavState, heading_of
 from hmpc.mission import Mission
 from hmpc.power import ReceivedPowerSensor
+from hmpc.scan import ScanSensor
 from hmpc.scenario import Scenario
 from hmpc.sensing import BearingOnlySensor, Measurement, fix
 
@@ -89,7 +90,9 @@ class OnlineController:
         error.  A bearing-only sensor (``sensor.model = "bearing-only"``) ignores ``range``:
         the bearing is fused as the simulation fuses it.  A received-power sensor
         (``sensor.model = "received-power"``) needs ``power_dbm`` (dBm) and ignores
-        ``range``.  Returns the id of the track it updated or started.
+        ``range``.  A scan-based sensor (``sensor.model = "scan-based"``) ignores ``range``
+        and takes ``t`` as the reported beam-crossing time.  Returns the id of the track it
+        updated or started.
         """
         i = self._uav(uav)
         self._time(t)
@@ -110,7 +113,7 @@ class OnlineController:
         if emitter is None:
             emitter = self._gate(t, uav_pos, bearing, range)
         sensor = self.parts.sensor
-        if isinstance(sensor, BearingOnlySensor | ReceivedPowerSensor):
+        if isinstance(sensor, BearingOnlySensor | ReceivedPowerSensor | ScanSensor):
             # What the simulated sensor reports: the bearing, its range-prior fix, no range
             # (a range given is ignored: this sensor model has none).
             bo = sensor if isinstance(sensor, BearingOnlySensor) else sensor.bearings
@@ -123,8 +126,10 @@ class OnlineController:
                          if emitter in self.mission.tracker
                          else 0.5 * sensor.detection_range)
             z, r = fix(uav_pos, bearing, range, sensor)
+        # A scan-based sensor's detection time is its reported beam-crossing time.
+        crossing = t if isinstance(sensor, ScanSensor) else math.nan
         m = Measurement(t=t, uav=int(uav), emitter=int(emitter), z=z, R=r,
-                        bearing=bearing, range=range, power_dbm=power)
+                        bearing=bearing, range=range, power_dbm=power, crossing_time=crossing)
         key = self.mission.detection(m, uav_pos)
         self.t = t
         if key is not None and key >= self._next_track_id:

@@ -103,6 +103,8 @@ class RunResult:
             from hmpc.bound import track_quality
             from hmpc.power import ReceivedPowerSensor
             from hmpc.power import track_quality as power_track_quality
+            from hmpc.scan import ScanPrior, ScanSensor
+            from hmpc.scan import track_quality as scan_track_quality
 
             scn = self.scenario
             sensor = build_sensor(scn)
@@ -123,6 +125,19 @@ class RunResult:
                         self.recording.tracks, self.recording.detections, truth_at, sensor,
                         e.id, q=q, velocity_sigma=scn.tracker.init_velocity_sigma,
                         power_sigma=scn.tracker.power_prior_sigma_db)
+                    continue
+                if isinstance(sensor, ScanSensor):
+                    # The beam phase (and rate) are nuisance parameters: the augmented bound.
+                    tr = scn.tracker
+                    prior = ScanPrior(
+                        phase_sigma=float(np.deg2rad(tr.scan_phase_prior_sigma_deg)),
+                        rate_sigma=None if tr.scan_rate_known else float(
+                            np.deg2rad(tr.scan_rate_prior_sigma_deg_s)),
+                        fuse_bearings=tr.scan_fuse_bearings)
+                    out[e.id] = scan_track_quality(
+                        self.recording.tracks, self.recording.detections, truth_at, sensor,
+                        e.id, q=q, velocity_sigma=tr.init_velocity_sigma,
+                        omega=float(np.deg2rad(e.scan_rate_deg_s)), prior=prior)
                     continue
                 out[e.id] = track_quality(
                     self.recording.tracks, self.recording.detections, truth_at,

@@ -312,7 +312,7 @@ class Emitter(_DropNone):
 class Sensor(_Model):
     """The ES sensor carried by every UAV (thesis 4.6.1)."""
 
-    model: Literal["es", "bearing-only", "received-power"] = Field(
+    model: Literal["es", "bearing-only", "received-power", "scan-based"] = Field(
         "es",
         description=(
             "es: bearing and a coarse range from received power (thesis 4.3); bearing-only: "
@@ -320,7 +320,9 @@ class Sensor(_Model):
             "tracker.model = 'bearing-ekf'); received-power: bearing and the received power "
             "in dBm, log-distance path loss with log-normal shadowing and an unknown "
             "emitters[].power_dbm (hmpc.power, not in the thesis; needs tracker.model = "
-            "'power-ekf')"
+            "'power-ekf'); scan-based: bearing and the time the radar's scanning beam crosses "
+            "the UAV (hmpc.scan, scan-based localization, the thesis's reference [12] / "
+            "section 7.2 [23]; needs tracker.model = 'scan-ekf' and radar emitters)"
         ),
     )
     detection_range_m: Positive = Field(40000.0, description="detection range, m (thesis: 40 km)")
@@ -348,12 +350,20 @@ class Sensor(_Model):
             "the lower end of Rappaport's terrestrial 4-12 dB)"
         ),
     )
+    scan_timing_sigma_s: float = Field(
+        0.01, gt=0.0, le=1.0,
+        description=(
+            "scan-based: 1-sigma error of a reported beam-crossing time, s, on a time base "
+            "common to the UAVs (0.01: a tenth of the ~0.1 s dwell of a 7 deg beam at 72 "
+            "deg/s; 0.72 deg of beam angle at 72 deg/s)"
+        ),
+    )
 
 
 class Tracker(_Model):
     """The centralized tracker: one Kalman filter per emitter (thesis 4.3), or an IMM."""
 
-    model: Literal["kalman", "imm", "bearing-ekf", "power-ekf"] = Field(
+    model: Literal["kalman", "imm", "bearing-ekf", "power-ekf", "scan-ekf"] = Field(
         "kalman",
         description=(
             "kalman: one constant-velocity Kalman filter per emitter with accel_sigma (thesis "
@@ -362,7 +372,9 @@ class Tracker(_Model):
             "extended Kalman filter updated with bearings only (hmpc.bearing_ekf, not in the "
             "thesis; for sensor.model = 'bearing-only', or an ES sensor's range ignored); "
             "power-ekf: an EKF on [x, x', y, y', P_t] updated with bearing and received power "
-            "(hmpc.power_ekf, not in the thesis; for sensor.model = 'received-power')"
+            "(hmpc.power_ekf, not in the thesis; for sensor.model = 'received-power'); "
+            "scan-ekf: an EKF on [x, x', y, y', phi] (or [.., phi, omega]) updated with "
+            "bearing and beam-crossing time (hmpc.scan_ekf; for sensor.model = 'scan-based')"
         ),
     )
     ekf_iterations: int = Field(
@@ -385,6 +397,38 @@ class Tracker(_Model):
         description=(
             "power-ekf: prior 1-sigma of P_t, dB (12: about the sd of a uniform 60-100 dBm, "
             "40 / sqrt 12 = 11.5)"
+        ),
+    )
+    scan_rate_known: bool = Field(
+        True,
+        description=(
+            "scan-ekf: true = each emitter's scan rate is known (emitters[].scan_rate_deg_s, "
+            "as from an ELINT library; state [x, x', y, y', phi]); false = estimated, state "
+            "[.., phi, omega] with the prior scan_rate_prior_deg_s"
+        ),
+    )
+    scan_rate_prior_deg_s: float = Field(
+        72.0, gt=0.0,
+        description="scan-ekf with scan_rate_known = false: prior mean of the scan rate, deg/s")
+    scan_rate_prior_sigma_deg_s: float = Field(
+        1.0, gt=0.0, le=30.0,
+        description=(
+            "scan-ekf with scan_rate_known = false: prior 1-sigma of the scan rate, deg/s "
+            "(the phase prediction error over a 5 s scan must stay well below 180 deg)"
+        ),
+    )
+    scan_phase_prior_sigma_deg: float = Field(
+        180.0, gt=0.0, le=1000.0,
+        description=(
+            "scan-ekf: prior 1-sigma of a new track's beam phase about the angle the first "
+            "bearing implies, deg (180: no prior knowledge; the first crossing time sets it)"
+        ),
+    )
+    scan_fuse_bearings: bool = Field(
+        True,
+        description=(
+            "scan-ekf: fuse the ES bearing of every detection; false = the bearing starts "
+            "a track and later detections fuse the crossing times only"
         ),
     )
 
@@ -771,6 +815,17 @@ class Scenario(_DropNone):
                 f"tracker.model: {self.tracker.model!r} with sensor.model = "
                 f"{self.sensor.model!r}: sensor.model = 'received-power' and tracker.model = "
                 "'power-ekf' go together (the filter estimates the unknown power)")
+        if (self.sensor.model == "scan-based") != (self.tracker.model == "scan-ekf"):
+            raise ValueError(
+                f"tracker.model: {self.tracker.model!r} with sensor.model = "
+                f"{self.sensor.model!r}: sensor.model = 'scan-based' and tracker.model = "
+                "'scan-ekf' go together (the filter estimates the unknown beam phase)")
+        if self.sensor.model == "scan-based":
+            for k, e in enumerate(self.emitters):
+                if e.kind != "radar":
+                    raise ValueError(
+                        f"emitters[{k}].kind: {e.kind!r} has no scanning beam; "
+                        "sensor.model = 'scan-based' needs radar emitters")
         return self
 
     @model_validator(mode="after")

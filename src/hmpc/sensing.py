@@ -159,6 +159,9 @@ class Measurement:
         Range of z from the UAV (NaN: the sensor reports none).
     power_dbm : float, dBm
         Received power (:class:`hmpc.power.ReceivedPowerSensor`); NaN: not reported.
+    crossing_time : float, s
+        Reported time the emitter's beam crossed the UAV (:class:`hmpc.scan.ScanSensor`:
+        ``t`` plus the timing error); NaN: not reported.
     """
 
     t: float
@@ -169,6 +172,7 @@ class Measurement:
     bearing: float
     range: float
     power_dbm: float = math.nan
+    crossing_time: float = math.nan
 
 
 def measure(
