@@ -9,7 +9,14 @@ true rate (``tracker.scan_rate_known = true``: the "known scan rate" case, the r
 from the scenario's truth, as from an ELINT library) or a constant state with the prior
 ``N(tracker.scan_rate_prior_deg_s, tracker.scan_rate_prior_sigma_deg_s^2)``.  A detection
 from a UAV at ``s`` gives ``z = [theta, 0]``, ``h`` and ``R`` of :mod:`hmpc.scan`, and the
-update is the EKF's (Joseph form; both innovations wrapped to (-pi, pi]);
+update is the EKF's (Joseph form; both innovations wrapped to (-pi, pi]) with ``R`` enlarged
+by the variance of the measurement's second-order term, ``0.5 tr(B P B P)`` (``B`` the
+Hessian of the angle in the emitter's position, ``P`` the position covariance; the Gaussian
+second-order filter's term, Bar-Shalom, Li and Kirubarajan, *Estimation with Applications
+to Tracking and Navigation*, 2001, section 10.3.3): a new track's position is known to
+~9 km along the first line of sight, over which the angles the next UAVs subtend are far
+from linear, and without it the filter is overconfident (static Monte Carlo: mean NEES 2.6,
+and with the crossing times alone a few tracks diverge; with it 1.8-2.1);
 ``iterations > 1`` makes it the iterated EKF, relinearised at the latest iterate as
 :mod:`hmpc.bearing_ekf` does.  With ``fuse_bearings`` false, detections after the first
 fuse the crossing time only.
@@ -48,7 +55,7 @@ FloatArray = NDArray[np.float64]
 def scan_update(x: FloatArray, P: FloatArray, sensor_pos: FloatArray, bearing: float,
                 dt_rep: float, bearing_sigma: float, timing_sigma: float,
                 omega: float = math.nan, iterations: int = 1,
-                components: tuple[int, ...] = (0, 1),
+                components: tuple[int, ...] = (0, 1), second_order: float = 1.0,
                 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """(Iterated) EKF update of the augmented ``x`` (n,), ``P`` (n, n) with one detection.
 
@@ -74,6 +81,9 @@ def scan_update(x: FloatArray, P: FloatArray, sensor_pos: FloatArray, bearing: f
         1: the EKF; more: the iterated EKF.
     components : tuple of int
         ``(0, 1)`` bearing and crossing time, ``(1,)`` the crossing time alone.
+    second_order : float
+        Weight of the second-order term added to ``R`` (module docstring; 0: the plain
+        EKF).
 
     Returns
     -------
@@ -92,21 +102,35 @@ def scan_update(x: FloatArray, P: FloatArray, sensor_pos: FloatArray, bearing: f
     zz = np.array([bearing, 0.0])[use]
     xi = x
     nu0 = s0 = np.empty(0)
+    sign = np.array([1.0, -1.0])[use]
     for i in range(iterations):
         h, hj = measurement_jacobian(xi, sensor_pos, dt_rep, omega)
         h, hj = h[use], hj[use]
         resid = np.array([math.remainder(float(v), 2.0 * math.pi) for v in zz - h])
         ph = P @ hj.T
-        s = hj @ ph + r
+        s = hj @ ph + r + second_order * np.outer(sign, sign) * _curvature(xi, sensor_pos, P)
         gain = ph @ np.linalg.inv(s)
         if i == 0:
             nu0, s0 = resid, s
         xi = x + gain @ (resid - hj @ (x - xi))
     a = np.eye(n) - gain @ hj
-    pu = a @ P @ a.T + gain @ r @ gain.T
+    r2 = r + second_order * np.outer(sign, sign) * _curvature(x, sensor_pos, P)
+    pu = a @ P @ a.T + gain @ r2 @ gain.T
     xi = xi.copy()
     xi[4] = math.remainder(float(xi[4]), 2.0 * math.pi)
     return xi, 0.5 * (pu + pu.T), nu0, s0
+
+
+def _curvature(x: FloatArray, sensor_pos: FloatArray, P: FloatArray) -> float:
+    """``0.5 tr(B P B P)``, rad^2: the variance of the bearing's second-order term, ``B``
+    the Hessian of ``atan2(dy, dx)`` in the emitter's position and ``P`` its covariance
+    (the position block of the augmented ``P``).
+    """
+    dx, dy = float(x[0] - sensor_pos[0]), float(x[2] - sensor_pos[1])
+    r4 = max(dx * dx + dy * dy, 1.0) ** 2
+    b = np.array([[2 * dx * dy, dy * dy - dx * dx], [dy * dy - dx * dx, -2 * dx * dy]]) / r4
+    bp = b @ P[np.ix_([0, 2], [0, 2])]
+    return 0.5 * float(np.trace(bp @ bp))
 
 
 @dataclass
