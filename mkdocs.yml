@@ -53,6 +53,7 @@ nav:
       - Tracking: tracking.md
       - "Sensors: comms emitters": sensors-comms-emitters.md
       - "Sensors: received power": sensors-received-power.md
+      - "Sensors: scan-based": sensors-scan-based.md
       - Sweeps: sweeps.md
       - Stability: stability.md
       - Campaigns:

@@ -134,7 +134,7 @@ def _check_trials(n: int, known: bool, fuse: bool, mean_tol: float, mse_tol: flo
     mse = float(np.mean(np.sum(err**2, axis=1)))
     assert mse == pytest.approx(bound[0, 0] + bound[2, 2], rel=mse_tol)
     assert bound.shape == ((5, 5) if known else (6, 6))
-    # The crossing times localize: ~160-200 m RMS, where the bearings alone give ~1 km.
+    # The crossing times localize: ~160-200 m RMS, where the bearings alone give ~430 m.
     assert math.sqrt(bound[0, 0] + bound[2, 2]) < 250.0
 
 
