@@ -244,3 +244,26 @@ def test_scan_based_run_localizes_every_emitter_near_the_bound(known: bool) -> N
         assert e["rms_error_last_300s_m"] < 2.0 * e["pcrlb_rms_last_300s_m"]
         assert 1.0 < e["nees_mean"] < 4.5
         assert e["nees_in_band_frac"] > 0.8
+
+
+def test_online_controller_takes_the_detection_time_as_the_crossing_time() -> None:
+    """``hmpc serve``'s path: a scan-based detection's ``t`` is its crossing time, and the
+    track's beam phase follows the truth's beam once two UAVs have seen it."""
+    from hmpc.online import OnlineController
+
+    scn = hmpc.load_scenario("scan-based").with_overrides(duration_s=40.0)
+    res = hmpc.simulate(scn, messages=True)
+    assert res.messages is not None
+    truth = build_truth(scn)
+    ctrl = OnlineController(scn)
+    for m in res.messages:
+        if m["type"] == "detection":
+            ctrl.observe_detection(m["t"], m["uav"], math.radians(m["bearing_deg"]),
+                                   None, m["emitter"])
+    tr = ctrl.mission.tracker
+    assert isinstance(tr, ScanEkfTracker)
+    for k, e in enumerate(scn.emitters):
+        t, _, _ = tr.estimate(e.id)
+        phase, var = tr.scan_phase(e.id)
+        err = math.remainder(phase - (truth.phase0[k] + truth.omega[k] * t), 2 * math.pi)
+        assert abs(err) < 4 * math.sqrt(var) and math.sqrt(var) < math.radians(5.0)
