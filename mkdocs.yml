@@ -54,6 +54,7 @@ nav:
       - "Sensors: comms emitters": sensors-comms-emitters.md
       - "Sensors: received power": sensors-received-power.md
       - "Sensors: clutter and association": sensors-clutter.md
+      - "Sensors: scan-based": sensors-scan-based.md
       - Sweeps: sweeps.md
       - Stability: stability.md
       - Campaigns:
