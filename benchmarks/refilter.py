@@ -138,6 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=JSON")
     ap.add_argument("--variants", default=None, metavar="REGEX",
                     help="only the variants whose name matches")
+    ap.add_argument("--variant", action="append", default=[], metavar="NAME=JSON",
+                    help="an extra variant: a name and a JSON object of overrides")
     args = ap.parse_args(argv)
     sets = {k: json.loads(v) for k, v in (s.split("=", 1) for s in args.set)}
     runs = simulate_runs(args.scenario, args.seeds, args.cache, sets)
@@ -145,7 +147,11 @@ def main(argv: list[str] | None = None) -> int:
     table = {}
     import re
 
-    for name, ov in VARIANTS.items():
+    variants = dict(VARIANTS)
+    for item in args.variant:
+        vname, vjson = item.split("=", 1)
+        variants[vname] = json.loads(vjson)
+    for name, ov in variants.items():
         if args.variants and not re.search(args.variants, name):
             continue
         t0 = time.process_time()
