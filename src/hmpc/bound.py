@@ -162,35 +162,75 @@ class TrackQuality:
     nees: FloatArray
 
 
+def track_quality_with(tracks: dict[str, FloatArray], detections: dict[str, FloatArray],
+                       truth_at: Callable[[FloatArray], FloatArray], emitter: int,
+                       bound_at: Callable[[FloatArray, FloatArray, FloatArray], FloatArray],
+                       ) -> TrackQuality:
+    """Bound and NEES of emitter ``emitter``'s rows of a recording's tracks table, for any
+    bound.
+
+    ``truth_at(t)``: (N, 2) true emitter position at times ``t`` (s), m.
+    ``bound_at(det_t, delta, sample_t)``: the (S, n, n) state bound at ``sample_t`` (s)
+    from this emitter's detection times ``det_t`` (D,), s, non-decreasing, and true
+    emitter-minus-UAV offsets ``delta`` (D, 2), m; state order ``[x, x', y, y', ...]``.
+    The detections table must carry the true UAV positions (``uav_x``, ``uav_y``).
+    """
+    rows = np.flatnonzero(tracks["emitter"] == emitter)
+    t = tracks["t"][rows]
+    sel = detections["emitter"] == emitter
+    det_t = detections["t"][sel]
+    order = np.argsort(det_t, kind="stable")
+    det_t = det_t[order]
+    uav = np.stack([detections["uav_x"][sel][order], detections["uav_y"][sel][order]], -1)
+    delta = truth_at(det_t) - uav if len(det_t) else np.zeros((0, 2))
+    bound = bound_at(det_t, delta, t)
+    pcrlb_m = np.sqrt(bound[:, 0, 0] + bound[:, 2, 2])
+    est = np.stack([tracks["x"][rows], tracks["y"][rows]], -1)
+    nees = position_nees(est - truth_at(t), tracks["pxx"][rows], tracks["pxy"][rows],
+                         tracks["pyy"][rows])
+    return TrackQuality(rows=rows, pcrlb_m=pcrlb_m, nees=nees)
+
+
 def track_quality(tracks: dict[str, FloatArray], detections: dict[str, FloatArray],
                   truth_at: Callable[[FloatArray], FloatArray],
                   covariance: Callable[[FloatArray], FloatArray], emitter: int, q: float,
                   velocity_sigma: float,
                   information: Callable[[FloatArray], FloatArray] | None = None,
                   ) -> TrackQuality:
-    """Bound and NEES of emitter ``emitter``'s rows of a recording's tracks table.
+    """:func:`track_quality_with` the :func:`pcrlb` of a sensor.
 
-    ``truth_at(t)``: (N, 2) true emitter position at times ``t`` (s), m.
     ``covariance(delta)``: (N, 2, 2) R (m^2) at emitter-minus-UAV offsets (m).
     ``information(delta)``: (N, 2, 2) its information (1/m^2), for a sensor whose R is not
     finite (bearing-only): then the detections after the first add it (:func:`pcrlb`'s
     ``det_info``) and ``covariance`` is the first detection's starting covariance.
-    The detections table must carry the true UAV positions (``uav_x``, ``uav_y``).
     """
-    rows = np.flatnonzero(tracks["emitter"] == emitter)
-    t = tracks["t"][rows]
-    sel = detections["emitter"] == emitter
-    dt_ = detections["t"][sel]
-    order = np.argsort(dt_, kind="stable")
-    dt_ = dt_[order]
-    uav = np.stack([detections["uav_x"][sel][order], detections["uav_y"][sel][order]], -1)
-    delta = truth_at(dt_) - uav if len(dt_) else np.zeros((0, 2))
-    cov = covariance(delta) if len(dt_) else np.zeros((0, 2, 2))
-    info = None if information is None or not len(dt_) else information(delta)
-    bound = pcrlb(dt_, cov, t, q, velocity_sigma, det_info=info)
-    pcrlb_m = np.sqrt(bound[:, 0, 0] + bound[:, 2, 2])
-    truth = truth_at(t)
-    est = np.stack([tracks["x"][rows], tracks["y"][rows]], -1)
-    nees = position_nees(est - truth, tracks["pxx"][rows], tracks["pxy"][rows],
-                         tracks["pyy"][rows])
-    return TrackQuality(rows=rows, pcrlb_m=pcrlb_m, nees=nees)
+    def bound_at(det_t: FloatArray, delta: FloatArray, sample_t: FloatArray) -> FloatArray:
+        cov = covariance(delta) if len(det_t) else np.zeros((0, 2, 2))
+        info = None if information is None or not len(det_t) else information(delta)
+        return pcrlb(det_t, cov, sample_t, q, velocity_sigma, det_info=info)
+
+    return track_quality_with(tracks, detections, truth_at, emitter, bound_at)
+
+
+def predict_augmented(p: FloatArray, dt: float, q: float,
+                      f: FloatArray | None = None) -> FloatArray:
+    """``F P F^T + Q`` (n, n) of a state ``[x, x', y, y', nuisance...]`` over ``dt`` (s),
+    symmetric: ``Q`` the white-noise acceleration (``q``, m^2/s^3) on the kinematic block
+    only, ``F`` constant velocity with constant nuisance parameters unless given.
+    """
+    if f is None:
+        f = np.eye(len(p))
+        f[:4, :4] = transition(dt)
+    pp = f @ p @ f.T
+    pp[:4, :4] += white_noise_covariance(dt, q)
+    return np.asarray(0.5 * (pp + pp.T))
+
+
+def update_covariance(p: FloatArray, h: FloatArray, r: FloatArray) -> FloatArray:
+    """The information update ``(P^-1 + H^T R^-1 H)^-1`` in covariance form,
+    ``P - P H^T (H P H^T + R)^-1 H P``, symmetric; ``h`` (m, n), ``r`` (m, m).
+    """
+    ph = p @ h.T
+    s = h @ ph + r
+    pu = p - ph @ np.linalg.solve(s, ph.T)
+    return np.asarray(0.5 * (pu + pu.T))

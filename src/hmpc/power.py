@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
-from hmpc.bound import TrackQuality, position_nees, transition, white_noise_covariance
+from hmpc.bound import TrackQuality, predict_augmented, track_quality_with, update_covariance
 from hmpc.sensing import BearingOnlySensor, Measurement, information_matrix
 
 if TYPE_CHECKING:
@@ -212,46 +212,27 @@ def power_pcrlb(det_t: FloatArray, delta: FloatArray, sample_t: FloatArray, q: f
     out = np.full((len(sample_t), 5, 5), np.nan)
     if len(det_t) == 0:
         return out
-    r_inv = np.diag([1.0 / sensor.bearing_sigma**2, 1.0 / sensor.shadowing_db**2])
+    r = np.diag([sensor.bearing_sigma**2, sensor.shadowing_db**2])
     n = sensor.path_loss_exponent
     p = np.diag([0.0, velocity_sigma**2, 0.0, velocity_sigma**2, power_sigma**2])
     p[np.ix_([0, 2], [0, 2])] = sensor.covariance(delta[0])
     zero = np.zeros(2)
     _, h0 = measurement_jacobian(np.array([delta[0, 0], 0.0, delta[0, 1], 0.0, 0.0]), zero, n)
-    p = _info_update(p, h0[1:], r_inv[1:, 1:])
+    p = update_covariance(p, h0[1:], r[1:, 1:])
     post = np.empty((len(det_t), 5, 5))
     post[0] = p
     for j in range(1, len(det_t)):
         gap = det_t[j] - det_t[j - 1]
         if gap > 0:
-            p = _predict5(p, gap, q)
+            p = predict_augmented(p, gap, q)
         _, hj = measurement_jacobian(np.array([delta[j, 0], 0.0, delta[j, 1], 0.0, 0.0]),
                                      zero, n)
-        p = _info_update(p, hj, r_inv)
+        p = update_covariance(p, hj, r)
         post[j] = p
     idx = np.searchsorted(det_t, sample_t, side="right") - 1
     for s in np.flatnonzero(idx >= 0):
-        out[s] = _predict5(post[idx[s]], float(sample_t[s] - det_t[idx[s]]), q)
+        out[s] = predict_augmented(post[idx[s]], float(sample_t[s] - det_t[idx[s]]), q)
     return out
-
-
-def _predict5(p: FloatArray, dt: float, q: float) -> FloatArray:
-    """``F P F^T + Q`` of the augmented state over ``dt`` (s): constant velocity and a
-    constant ``P_t``; symmetric.
-    """
-    f = np.eye(5)
-    f[:4, :4] = transition(dt)
-    pp = f @ p @ f.T
-    pp[:4, :4] += white_noise_covariance(dt, q)
-    return np.asarray(0.5 * (pp + pp.T))
-
-
-def _info_update(p: FloatArray, h: FloatArray, r_inv: FloatArray) -> FloatArray:
-    """``(P^-1 + H^T R^-1 H)^-1`` in covariance form: ``P - P H^T (H P H^T + R)^-1 H P``."""
-    ph = p @ h.T
-    s = h @ ph + np.linalg.inv(r_inv)
-    pu = p - ph @ np.linalg.solve(s, ph.T)
-    return np.asarray(0.5 * (pu + pu.T))
 
 
 def track_quality(tracks: dict[str, FloatArray], detections: dict[str, FloatArray],
@@ -261,17 +242,7 @@ def track_quality(tracks: dict[str, FloatArray], detections: dict[str, FloatArra
     """:func:`hmpc.bound.track_quality` with :func:`power_pcrlb`'s bound: the position
     block of the augmented 5-state bound at every row of ``emitter``'s track.
     """
-    rows = np.flatnonzero(tracks["emitter"] == emitter)
-    t = tracks["t"][rows]
-    sel = detections["emitter"] == emitter
-    det_t = detections["t"][sel]
-    order = np.argsort(det_t, kind="stable")
-    det_t = det_t[order]
-    uav = np.stack([detections["uav_x"][sel][order], detections["uav_y"][sel][order]], -1)
-    delta = truth_at(det_t) - uav if len(det_t) else np.zeros((0, 2))
-    bound = power_pcrlb(det_t, delta, t, q, velocity_sigma, sensor, power_sigma)
-    pcrlb_m = np.sqrt(bound[:, 0, 0] + bound[:, 2, 2])
-    est = np.stack([tracks["x"][rows], tracks["y"][rows]], -1)
-    nees = position_nees(est - truth_at(t), tracks["pxx"][rows], tracks["pxy"][rows],
-                         tracks["pyy"][rows])
-    return TrackQuality(rows=rows, pcrlb_m=pcrlb_m, nees=nees)
+    return track_quality_with(
+        tracks, detections, truth_at, emitter,
+        lambda det_t, delta, t: power_pcrlb(det_t, delta, t, q, velocity_sigma, sensor,
+                                            power_sigma))

@@ -59,7 +59,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
-from hmpc.bound import TrackQuality, position_nees, transition, white_noise_covariance
+from hmpc.bound import (
+    TrackQuality,
+    predict_augmented,
+    track_quality_with,
+    transition,
+    update_covariance,
+)
 from hmpc.sensing import BearingOnlySensor, Measurement
 
 if TYPE_CHECKING:
@@ -259,35 +265,20 @@ def scan_pcrlb(det_t: FloatArray, delta: FloatArray, sample_t: FloatArray, q: fl
         x[0], x[2] = delta[j]
         return measurement_jacobian(x, zero)[1]
 
-    p = _update(p, jac(0)[1:], r_var[1:])
+    p = update_covariance(p, jac(0)[1:], np.diag(r_var[1:]))
     post = np.empty((len(det_t), n, n))
     post[0] = p
     for j in range(1, len(det_t)):
         gap = det_t[j] - det_t[j - 1]
         if gap > 0:
-            p = _predict(p, gap, q)
-        p = _update(p, jac(j)[use], r_var[use])
+            p = predict_augmented(p, gap, q, augmented_transition(gap, n))
+        p = update_covariance(p, jac(j)[use], np.diag(r_var[use]))
         post[j] = p
     idx = np.searchsorted(det_t, sample_t, side="right") - 1
     for s in np.flatnonzero(idx >= 0):
-        out[s] = _predict(post[idx[s]], float(sample_t[s] - det_t[idx[s]]), q)
+        dt = float(sample_t[s] - det_t[idx[s]])
+        out[s] = predict_augmented(post[idx[s]], dt, q, augmented_transition(dt, n))
     return out
-
-
-def _predict(p: FloatArray, dt: float, q: float) -> FloatArray:
-    """``F P F^T + Q`` of the augmented state over ``dt`` (s); symmetric."""
-    f = augmented_transition(dt, len(p))
-    pp = f @ p @ f.T
-    pp[:4, :4] += white_noise_covariance(dt, q)
-    return np.asarray(0.5 * (pp + pp.T))
-
-
-def _update(p: FloatArray, h: FloatArray, r_var: FloatArray) -> FloatArray:
-    """Covariance-form information update ``P - P H^T (H P H^T + R)^-1 H P``."""
-    ph = p @ h.T
-    s = h @ ph + np.diag(r_var)
-    pu = p - ph @ np.linalg.solve(s, ph.T)
-    return np.asarray(0.5 * (pu + pu.T))
 
 
 def track_quality(tracks: dict[str, FloatArray], detections: dict[str, FloatArray],
@@ -298,17 +289,7 @@ def track_quality(tracks: dict[str, FloatArray], detections: dict[str, FloatArra
     of the augmented bound at every row of ``emitter``'s track (``omega``, rad/s: its true
     scan rate).
     """
-    rows = np.flatnonzero(tracks["emitter"] == emitter)
-    t = tracks["t"][rows]
-    sel = detections["emitter"] == emitter
-    det_t = detections["t"][sel]
-    order = np.argsort(det_t, kind="stable")
-    det_t = det_t[order]
-    uav = np.stack([detections["uav_x"][sel][order], detections["uav_y"][sel][order]], -1)
-    delta = truth_at(det_t) - uav if len(det_t) else np.zeros((0, 2))
-    bound = scan_pcrlb(det_t, delta, t, q, velocity_sigma, sensor, omega, prior)
-    pcrlb_m = np.sqrt(bound[:, 0, 0] + bound[:, 2, 2])
-    est = np.stack([tracks["x"][rows], tracks["y"][rows]], -1)
-    nees = position_nees(est - truth_at(t), tracks["pxx"][rows], tracks["pxy"][rows],
-                         tracks["pyy"][rows])
-    return TrackQuality(rows=rows, pcrlb_m=pcrlb_m, nees=nees)
+    return track_quality_with(
+        tracks, detections, truth_at, emitter,
+        lambda det_t, delta, t: scan_pcrlb(det_t, delta, t, q, velocity_sigma, sensor, omega,
+                                           prior))
