@@ -150,7 +150,7 @@ def build_sensor(scn: Scenario) -> MeasurementModel:
     """The ``[sensor]`` table's sensor model, in SI units: the ES sensor of section 4.3,
     :class:`~hmpc.sensing.BearingOnlySensor`, :class:`~hmpc.power.ReceivedPowerSensor`
     (which also carries the emitters' true powers, to simulate with) or
-    :class:`~hmpc.scan.ScanSensor`.
+    :class:`~hmpc.scan.ScanSensor` or :class:`~hmpc.tdoa.TdoaSensor`.
     """
     if scn.sensor.model == "received-power":
         from hmpc.power import ReceivedPowerSensor
@@ -169,6 +169,13 @@ def build_sensor(scn: Scenario) -> MeasurementModel:
             bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
             timing_sigma=scn.sensor.scan_timing_sigma_s,
             scan_rate=float(np.deg2rad(nominal_scan_rate_deg_s(scn))))
+    if scn.sensor.model == "tdoa":
+        from hmpc.tdoa import TdoaSensor
+
+        return TdoaSensor(
+            detection_range=scn.sensor.detection_range_m,
+            bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+            tdoa_sigma=scn.sensor.tdoa_sigma)
     if scn.sensor.model == "bearing-only":
         return BearingOnlySensor(detection_range=scn.sensor.detection_range_m,
                                  bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg))
@@ -190,7 +197,7 @@ def nominal_scan_rate_deg_s(scn: Scenario) -> float:
 
 def build_tracker(scn: Scenario) -> Tracker:
     """The ``[tracker]`` table's tracker: ``kalman`` (section 4.3), ``imm``, ``bearing-ekf``,
-    ``power-ekf`` or ``scan-ekf``; with ``association = "gnn"`` wrapped in
+    ``power-ekf``, ``scan-ekf`` or ``tdoa-ekf``; with ``association = "gnn"`` wrapped in
     :class:`hmpc.association.GnnTracker`.
     """
     t = scn.tracker
@@ -218,6 +225,12 @@ def _build_filter(scn: Scenario) -> Tracker:
                               phase_prior_sigma=float(np.deg2rad(t.scan_phase_prior_sigma_deg)),
                               fuse_bearings=t.scan_fuse_bearings,
                               iterations=t.ekf_iterations)
+    if t.model == "tdoa-ekf":
+        from hmpc.tdoa_ekf import TdoaEkfTracker
+
+        return TdoaEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                              bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+                              tdoa_sigma=scn.sensor.tdoa_sigma, iterations=t.ekf_iterations)
     if t.model == "power-ekf":
         from hmpc.power_ekf import PowerEkfTracker
 

@@ -141,6 +141,8 @@ class RunResult:
             from hmpc.power import track_quality as power_track_quality
             from hmpc.scan import ScanPrior, ScanSensor
             from hmpc.scan import track_quality as scan_track_quality
+            from hmpc.tdoa import TdoaSensor
+            from hmpc.tdoa import track_quality as tdoa_track_quality
 
             scn = self.scenario
             sensor = build_sensor(scn)
@@ -166,6 +168,12 @@ class RunResult:
                         rec.tracks, rec.detections, truth_at, sensor,
                         e.id, q=q, velocity_sigma=scn.tracker.init_velocity_sigma,
                         power_sigma=scn.tracker.power_prior_sigma_db)
+                    continue
+                if isinstance(sensor, TdoaSensor):
+                    # One bound step per emission: bearings plus the receivers' TDOAs.
+                    out[e.id] = tdoa_track_quality(
+                        rec.tracks, rec.detections, truth_at, sensor, e.id, q=q,
+                        velocity_sigma=scn.tracker.init_velocity_sigma)
                     continue
                 if isinstance(sensor, ScanSensor):
                     # The beam phase (and rate) are nuisance parameters: the augmented bound.

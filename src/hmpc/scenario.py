@@ -309,10 +309,16 @@ class Emitter(_DropNone):
         return v
 
 
-class Sensor(_Model):
+#: Default ``sensor.tdoa_sigma_s``, s: 30 ns (hmpc.tdoa).
+TDOA_SIGMA_DEFAULT_S = 3e-8
+
+
+class Sensor(_DropNone):
     """The ES sensor carried by every UAV (thesis 4.6.1)."""
 
-    model: Literal["es", "bearing-only", "received-power", "scan-based"] = Field(
+    _drop_none = ("tdoa_sigma_s",)
+
+    model: Literal["es", "bearing-only", "received-power", "scan-based", "tdoa"] = Field(
         "es",
         description=(
             "es: bearing and a coarse range from received power (thesis 4.3); bearing-only: "
@@ -322,7 +328,10 @@ class Sensor(_Model):
             "emitters[].power_dbm (hmpc.power, not in the thesis; needs tracker.model = "
             "'power-ekf'); scan-based: bearing and the time the radar's scanning beam crosses "
             "the UAV (hmpc.scan, scan-based localization, the thesis's reference [12] / "
-            "section 7.2 [23]; needs tracker.model = 'scan-ekf' and radar emitters)"
+            "section 7.2 [23]; needs tracker.model = 'scan-ekf' and radar emitters); tdoa: "
+            "bearing and the emission's time of arrival, so UAVs receiving the same comms "
+            "burst measure its time difference of arrival (hmpc.tdoa, section 7.2; needs "
+            "tracker.model = 'tdoa-ekf' and a comms emitter)"
         ),
     )
     detection_range_m: Positive = Field(40000.0, description="detection range, m (thesis: 40 km)")
@@ -374,12 +383,26 @@ class Sensor(_Model):
             "deg/s; 0.72 deg of beam angle at 72 deg/s)"
         ),
     )
+    tdoa_sigma_s: float | None = Field(
+        None, gt=0.0, le=1e-3,
+        description=(
+            "tdoa: 1-sigma error of one time difference of arrival between two UAVs, s "
+            "(default, null: 3e-8 = 30 ns, 9 m of range difference; GPS time transfer "
+            "10-20 ns plus a 1 MHz burst's arrival time at 20 dB SNR, ~11 ns per receiver; "
+            "hmpc.tdoa)"
+        ),
+    )
+
+    @property
+    def tdoa_sigma(self) -> float:
+        """``tdoa_sigma_s`` with its default resolved, s."""
+        return TDOA_SIGMA_DEFAULT_S if self.tdoa_sigma_s is None else self.tdoa_sigma_s
 
 
 class Tracker(_Model):
     """The centralized tracker: one Kalman filter per emitter (thesis 4.3), or an IMM."""
 
-    model: Literal["kalman", "imm", "bearing-ekf", "power-ekf", "scan-ekf"] = Field(
+    model: Literal["kalman", "imm", "bearing-ekf", "power-ekf", "scan-ekf", "tdoa-ekf"] = Field(
         "kalman",
         description=(
             "kalman: one constant-velocity Kalman filter per emitter with accel_sigma (thesis "
@@ -390,13 +413,16 @@ class Tracker(_Model):
             "power-ekf: an EKF on [x, x', y, y', P_t] updated with bearing and received power "
             "(hmpc.power_ekf, not in the thesis; for sensor.model = 'received-power'); "
             "scan-ekf: an EKF on [x, x', y, y', phi] (or [.., phi, omega]) updated with "
-            "bearing and beam-crossing time (hmpc.scan_ekf; for sensor.model = 'scan-based')"
+            "bearing and beam-crossing time (hmpc.scan_ekf; for sensor.model = 'scan-based'); "
+            "tdoa-ekf: an iterated EKF updated with each emission's bearings and time "
+            "differences of arrival (hmpc.tdoa_ekf; for sensor.model = 'tdoa')"
         ),
     )
     ekf_iterations: int = Field(
         1, ge=1, le=50,
         description=(
-            "bearing-ekf, power-ekf: 1 = the extended Kalman filter; more = the iterated "
+            "bearing-ekf, power-ekf, scan-ekf, tdoa-ekf: 1 = the extended Kalman filter; "
+            "more = the iterated "
             "EKF, relinearised this many times per detection (hmpc.bearing_ekf)"
         ),
     )
@@ -874,6 +900,15 @@ class Scenario(_DropNone):
                     raise ValueError(
                         f"emitters[{k}].kind: {e.kind!r} has no scanning beam; "
                         "sensor.model = 'scan-based' needs radar emitters")
+        if (self.sensor.model == "tdoa") != (self.tracker.model == "tdoa-ekf"):
+            raise ValueError(
+                f"tracker.model: {self.tracker.model!r} with sensor.model = "
+                f"{self.sensor.model!r}: sensor.model = 'tdoa' and tracker.model = "
+                "'tdoa-ekf' go together (the filter fuses the time differences of arrival)")
+        if self.sensor.model == "tdoa" and not any(e.kind == "comms" for e in self.emitters):
+            raise ValueError(
+                "emitters: sensor.model = 'tdoa' needs a comms emitter (kind = 'comms'): only "
+                "an omnidirectional emission reaches two UAVs at once")
         return self
 
     @model_validator(mode="after")

@@ -162,6 +162,9 @@ class Measurement:
     crossing_time : float, s
         Reported time the emitter's beam crossed the UAV (:class:`hmpc.scan.ScanSensor`:
         ``t`` plus the timing error); NaN: not reported.
+    arrival_time : float, s
+        Reported time of arrival of the emission at the UAV (:class:`hmpc.tdoa.TdoaSensor`:
+        ``t`` plus the propagation delay plus the timing error); NaN: not reported.
     """
 
     t: float
@@ -173,6 +176,7 @@ class Measurement:
     range: float
     power_dbm: float = math.nan
     crossing_time: float = math.nan
+    arrival_time: float = math.nan
 
 
 def measure(

@@ -9,7 +9,9 @@ coordinate-wise approximation to one-step-ahead dynamic programming), and the co
     C_pi = C_d,pi + C_v,pi + sum_{j in S} C_E,pij ,   C_E = k_lambda * lambda_max .
 
 S is the assigned target (if in range) for an assigned UAV, every target in range for an
-unassigned one.  Options whose straight segment enters a no-fly zone, or that come closer
+unassigned one.  A sensor whose measurement spans UAVs (TDOA, :mod:`hmpc.tdoa`) adds the
+information of one emission received jointly by every UAV in range, the evaluated UAV at
+its option and the others where they are (``emission_information``; idealized UAVs).  Options whose straight segment enters a no-fly zone, or that come closer
 than the minimum range to an estimated target, are excluded.  An unassigned UAV with no
 target in range keeps as near as possible to its current heading (the thesis's rule).
 
@@ -412,6 +414,10 @@ def _estimation_cost(
     others = prior_info[None] + info_all.sum(axis=0)[None] - info_all[rows]  # (N, J, 2, 2)
     info_opt = sensor.information(m[None, None, :, :] - q[:, :, None, :])  # (N,P,J,2,2)
     info_opt = np.where((rng_opt <= sensor.detection_range)[..., None, None], info_opt, 0.0)
+    emission = getattr(sensor, "emission_information", None)
+    if emission is not None:
+        info_opt = info_opt + _emission_term(emission, rows, q, sensor_pos, m,
+                                             sensor.detection_range)
     lam = posterior_lambda_max(others[:, None] + info_opt)  # (N, P, J)
     # The set S: assigned target only (hierarchical, assigned), else all targets in range.
     s_mask = in_range_own.copy()
@@ -422,6 +428,23 @@ def _estimation_cost(
         only[np.nonzero(assigned)[0], a[assigned]] = True
         s_mask = np.where(assigned[:, None], s_mask & only, s_mask)
     return np.asarray(params.k_lambda * np.sum(np.where(s_mask[:, None, :], lam, 0.0), axis=-1))
+
+
+def _emission_term(emission: Callable[[FloatArray, NDArray[np.bool_]], FloatArray],
+                   rows: IntArray, q: FloatArray, sensor_pos: FloatArray, m: FloatArray,
+                   detection_range: float) -> FloatArray:
+    """(N, P, J, 2, 2) 1/m^2: the information one emission of each target gives jointly to
+    every UAV in range, UAV ``rows[n]`` at option ``q[n, p]`` (2,), m, the others at
+    ``sensor_pos`` (U, 2), m (the coordinate-wise approximation of the module docstring):
+    a sensor whose measurement spans UAVs (:meth:`hmpc.tdoa.TdoaSensor.emission_information`,
+    the time differences of arrival) exposes ``emission(delta, receiving)``.
+    """
+    n, n_p = q.shape[:2]
+    pos = np.broadcast_to(sensor_pos, (n, n_p) + sensor_pos.shape).copy()  # (N, P, U, 2)
+    pos[np.arange(n), :, rows] = q
+    delta = m[None, None, :, None, :] - pos[:, :, None, :, :]  # (N, P, J, U, 2)
+    receiving = np.hypot(delta[..., 0], delta[..., 1]) <= detection_range
+    return emission(delta, receiving)
 
 
 def decide(
