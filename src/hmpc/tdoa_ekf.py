@@ -14,15 +14,19 @@ bearings and the range differences ``d_i = c (toa_i - toa_1)`` against the first
 
 so the posterior after every receiver is the one given all receivers so far, with the
 differences' correlation through ``toa_1`` exact (fusing them one by one as independent
-would count ``toa_1`` ``n - 1`` times).  ``R_2`` is the second-order term of the Gaussian
-second-order filter (Bar-Shalom, Li and Kirubarajan 2001, section 10.3.3), ``(R_2)_ij =
-0.5 tr(B_i P B_j P)`` with ``B_i = (I - e_i e_i^T) / r_i - (I - e_1 e_1^T) / r_1`` the
-Hessian of ``d_i`` in the position and ``P`` the prior's position covariance: a new
-track's position is uncertain by kilometres along the first line of sight, over which the
-range differences' curvature is many ``sigma_d`` (9 m), and the linearised filter would be
-overconfident.  The update is the iterated EKF (Gauss-Newton on the posterior mode, Bell and
-Cathey 1993; ``tracker.ekf_iterations``), relinearised at each iterate, bearings' residuals
-wrapped; the covariance is the Joseph form at the last linearisation.
+would count ``toa_1`` ``n - 1`` times).  The update is the iterated EKF (Gauss-Newton on the
+posterior mode, Bell and Cathey 1993; ``tracker.ekf_iterations``), relinearised at each
+iterate, bearings' residuals wrapped; the covariance is the Joseph form at the last
+linearisation.  A new track's position is uncertain by kilometres along the first line of
+sight, over which the range differences' curvature is many ``sigma_d`` (9 m): one
+linearisation at the prior is badly overconfident (three receivers 20 km out, 5 draws:
+position NEES 340-1970), four iterations are not (NEES 0.1-6.8, errors 5-250 m).
+``R_2`` (``second_order``, off by default) is the Gaussian second-order filter's term
+(Bar-Shalom, Li and Kirubarajan 2001, section 10.3.3), ``(R_2)_ij = 0.5 tr(B_i P B_j P)``,
+``B_i = (I - e_i e_i^T) / r_i - (I - e_1 e_1^T) / r_1`` the Hessian of ``d_i`` and ``P``
+the prior's position covariance: with the plain EKF it restores consistency, but at a
+kilometre-wide prior it inflates ``R`` a hundredfold and throws the TDOAs away (the same
+5 draws: posterior sd 0.8-2.8 km instead of 0.1 km), so the iterated EKF goes without.
 
 A track starts from its first detection's bearing fix with the area-uniform range prior
 (:meth:`hmpc.sensing.BearingOnlySensor.covariance`, ``Measurement.z``, ``Measurement.R``:
@@ -91,7 +95,7 @@ def curvature(p: FloatArray, sensors: FloatArray, pos_cov: FloatArray) -> FloatA
 
 def emission_update(x: FloatArray, P: FloatArray, sensors: FloatArray, bearings: FloatArray,
                     bearing_rows: NDArray[np.intp], toa: FloatArray, bearing_sigma: float,
-                    tdoa_sigma: float, iterations: int = 1, second_order: float = 1.0,
+                    tdoa_sigma: float, iterations: int = 1, second_order: float = 0.0,
                     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
     """(Iterated) EKF update of ``x`` (4,), ``P`` (4, 4) with one emission.
 
@@ -199,7 +203,7 @@ class TdoaEkfTracker(KalmanTracker):
     bearing_sigma: float = math.nan
     tdoa_sigma: float = math.nan
     iterations: int = 1
-    second_order: float = 1.0
+    second_order: float = 0.0
     emissions: dict[int, _Emission] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
