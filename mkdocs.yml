@@ -55,6 +55,7 @@ nav:
       - "Sensors: received power": sensors-received-power.md
       - "Sensors: clutter and association": sensors-clutter.md
       - "Sensors: scan-based": sensors-scan-based.md
+      - "Sensors: TDOA": sensors-tdoa.md
       - Sweeps: sweeps.md
       - Stability: stability.md
       - Campaigns:
