@@ -101,7 +101,10 @@ def emission_update(x: FloatArray, P: FloatArray, sensors: FloatArray, bearings:
 
     Parameters
     ----------
-    x, P : the prior [x, x', y, y'] (m, m/s) at the emission's time, and its covariance
+    x : (4,) float array
+        The prior [x, x', y, y'] at the emission's time, m and m/s.
+    P : (4, 4) float array
+        Its covariance.
     sensors : (n, 2) float array, m
         Positions of the receivers with an arrival time (``n = 1``: no TDOA) and of those
         whose bearing is fused.
@@ -112,6 +115,7 @@ def emission_update(x: FloatArray, P: FloatArray, sensors: FloatArray, bearings:
     toa : (n,) float array, s
         Arrival times; NaN rows take no part in the TDOAs.
     bearing_sigma : float, rad
+        Bearing error 1-sigma.
     tdoa_sigma : float, s
         ``sigma_t`` of one time difference (``sigma_d = c sigma_t``).
     iterations : int

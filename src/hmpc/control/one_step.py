@@ -11,8 +11,9 @@ coordinate-wise approximation to one-step-ahead dynamic programming), and the co
 S is the assigned target (if in range) for an assigned UAV, every target in range for an
 unassigned one.  A sensor whose measurement spans UAVs (TDOA, :mod:`hmpc.tdoa`) adds the
 information of one emission received jointly by every UAV in range, the evaluated UAV at
-its option and the others where they are (``emission_information``; idealized UAVs).  Options whose straight segment enters a no-fly zone, or that come closer
-than the minimum range to an estimated target, are excluded.  An unassigned UAV with no
+its option and the others where they are (``emission_information``; idealized UAVs).
+Options whose straight segment enters a no-fly zone, or that come closer than the minimum
+range to an estimated target, are excluded.  An unassigned UAV with no
 target in range keeps as near as possible to its current heading (the thesis's rule).
 
 The myopic controller is the same with H = 0: no planner, no C_P, S = every target in range.
