@@ -9,7 +9,9 @@ or ``--set`` overrides), caches their detections and truth, then feeds the *same
 detections to each tracker variant in :data:`VARIANTS` (open loop: the UAV paths do not
 change with the tracker) and reports, pooled over emitter-runs, the RMS position error
 over the last 300 s against the PCRLB on the same samples, the mean NEES and the share of
-samples inside its 95 % band.  Open-loop re-filtering isolates the tracker; the closed
+samples inside its 95 % band.  For emitters with manoeuvres it also gives the ratio to the
+manoeuvre-aware bound (``pcrlb(q_windows=...)``, :mod:`hmpc.bound`; equal to the PCRLB
+without manoeuvres).  Open-loop re-filtering isolates the tracker; the closed
 loop (a campaign) confirms a choice.  The pooled ratio's sampling error is printed too (a
 bootstrap over emitter-runs).
 """
@@ -29,6 +31,7 @@ import numpy as np
 import hmpc
 from hmpc.assembly import build_sensor, build_tracker
 from hmpc.bound import NEES_BAND_95, pcrlb, position_nees
+from hmpc.manoeuvres import white_noise_equivalents
 from hmpc.sensing import Measurement, fix
 
 VARIANTS: dict[str, dict[str, Any]] = {
@@ -82,8 +85,10 @@ def simulate_runs(name: str, seeds: int, cache: Path, sets: dict[str, Any]) -> l
     return runs
 
 
-def refilter(run: dict, overrides: dict[str, Any]) -> list[tuple[float, float, float, float]]:
-    """Per emitter: (mean square error, mean bound trace, mean NEES, in-band share)."""
+def refilter(run: dict, overrides: dict[str, Any]
+             ) -> list[tuple[float, float, float, float, float]]:
+    """Per emitter: (mean square error, mean bound trace, mean NEES, in-band share, mean
+    manoeuvre-aware bound trace)."""
     scn = hmpc.parse_scenario(run["scenario"]).with_overrides(**overrides)
     sensor = build_sensor(scn)
     tracker = build_tracker(scn)
@@ -122,10 +127,15 @@ def refilter(run: dict, overrides: dict[str, Any]) -> list[tuple[float, float, f
         em = next(e for e in scn.emitters if e.id == eid)
         b = pcrlb(dts[o], sensor.covariance(delta), samples,
                   em.accel_sigma**2 * scn.truth_accel_interval_s, scn.tracker.init_velocity_sigma)
+        b_m = pcrlb(dts[o], sensor.covariance(delta), samples,
+                    em.accel_sigma**2 * scn.truth_accel_interval_s,
+                    scn.tracker.init_velocity_sigma,
+                    q_windows=white_noise_equivalents([em.vx, em.vy], em.manoeuvres))
         c = cov[e_idx]
         nees = position_nees(err, c[:, 0, 0], c[:, 0, 1], c[:, 1, 1])
         out.append((float(np.mean(np.sum(err**2, 1))), float(np.mean(b[:, 0, 0] + b[:, 2, 2])),
-                    float(np.mean(nees)), float(np.mean((nees >= lo) & (nees <= hi)))))
+                    float(np.mean(nees)), float(np.mean((nees >= lo) & (nees <= hi))),
+                    float(np.mean(b_m[:, 0, 0] + b_m[:, 2, 2]))))
     return out
 
 
@@ -163,11 +173,15 @@ def main(argv: list[str] | None = None) -> int:
             i = rng.integers(0, len(rows), len(rows))
             boot.append(np.sqrt(mse[i].mean() / bnd[i].mean()))
         lo, hi = np.percentile(boot, [2.5, 97.5])
+        ratio_m = float(np.sqrt(mse.mean() / rows[:, 4].mean()))
         table[name] = {"overrides": ov, "emitter_runs": len(rows), "rmse_over_pcrlb": ratio,
-                       "ci95": [float(lo), float(hi)], "nees_mean": float(rows[:, 2].mean()),
+                       "ci95": [float(lo), float(hi)],
+                       "rmse_over_manoeuvre_aware_bound": ratio_m,
+                       "nees_mean": float(rows[:, 2].mean()),
                        "nees_in_band_frac": float(rows[:, 3].mean())}
         print(f"{name:28s} n={len(rows):3d}  RMSE/PCRLB {ratio:.3f} [{lo:.3f}, {hi:.3f}]  "
-              f"NEES {rows[:, 2].mean():.2f}  in band {rows[:, 3].mean():.2f}  "
+              f"(manoeuvre-aware {ratio_m:.3f})  NEES {rows[:, 2].mean():.2f}  "
+              f"in band {rows[:, 3].mean():.2f}  "
               f"({time.process_time() - t0:.1f} s)", flush=True)
     if args.json:
         args.json.write_text(json.dumps({"scenario": args.scenario, "seeds": args.seeds,

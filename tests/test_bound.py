@@ -7,7 +7,13 @@ import pyarrow.parquet as pq
 import pytest
 
 import hmpc
-from hmpc.bound import NEES_BAND_95, pcrlb, position_nees, transition, white_noise_covariance
+from hmpc.bound import (
+    NEES_BAND_95,
+    pcrlb,
+    position_nees,
+    transition,
+    white_noise_covariance,
+)
 from hmpc.sensing import SensorModel
 from hmpc.tracking import nees, process_noise
 
@@ -56,6 +62,63 @@ def test_bound_equals_batch_fisher_information_on_a_static_emitter() -> None:
                   velocity_sigma=sigma_v)
     for a, b in zip(fewer, got, strict=True):
         assert np.linalg.eigvalsh(a - b).min() >= -1e-9 * np.abs(b).max()
+
+
+def _sensor_run(seed: int) -> tuple[np.ndarray, np.ndarray, SensorModel]:
+    rng = np.random.default_rng(seed)
+    sensor = SensorModel(40e3, np.deg2rad(5.0), 0.1)
+    t = np.round(np.sort(rng.uniform(0.0, 600.0, 30)), 1)
+    uavs = rng.uniform(-20e3, 20e3, (30, 2))
+    return t, _cov(sensor, np.array([1000.0, -2000.0]), uavs), sensor
+
+
+def test_manoeuvre_window_over_the_whole_run_adds_its_density() -> None:
+    """White noises add: a window covering every gap is the bound with ``q + q_m``."""
+    t, cov, _ = _sensor_run(5)
+    samples = np.array([t[3], 250.0, 599.0, 650.0])
+    got = pcrlb(t, cov, samples, 1e-4, 5.0, q_windows=[(-1.0, 1e4, 0.3)])
+    want = pcrlb(t, cov, samples, 1e-4 + 0.3, 5.0)
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-8)
+
+
+def test_manoeuvre_windows_match_a_stepped_recursion() -> None:
+    """Oracle: the covariance recursion stepped on a 0.1 s grid, the noise density switched
+    to ``q + q_m`` on the window's grid steps (exact, since the window's ends and every
+    detection lie on the grid and white noise composes over sub-intervals)."""
+    t, cov, _ = _sensor_run(6)
+    q, windows = 1e-4, [(100.0, 160.0, 0.4), (300.05, 310.0, 5.0)]
+    samples = np.array([120.0, 305.0, 599.9])
+    got = pcrlb(t, cov, samples, q, 5.0, q_windows=windows)
+    dt = 0.05  # half the grid of the times, so 300.05 lies on it
+    h = [0, 2]
+    p = np.diag([0.0, 25.0, 0.0, 25.0])
+    p[np.ix_(h, h)] = cov[0]
+    f, want = transition(dt), {}
+    tk, j = t[0], 1
+    while tk < 600.0 - 1e-9:
+        mid = tk + dt / 2
+        qk = q + sum(qm for s, e, qm in windows if s < mid < e)
+        p = f @ p @ f.T + white_noise_covariance(dt, qk)
+        tk = round(tk + dt, 6)
+        while j < len(t) and abs(t[j] - tk) < 1e-6:
+            s_ = p[np.ix_(h, h)] + cov[j]
+            p = p - p[:, h] @ np.linalg.solve(s_, p[h, :])
+            j += 1
+        for ts in samples:
+            if abs(ts - tk) < 1e-6:
+                want[ts] = p.copy()
+    np.testing.assert_allclose(got, np.stack([want[ts] for ts in samples]), rtol=1e-6)
+
+
+def test_manoeuvre_aware_bound_is_never_below_the_bound() -> None:
+    t, cov, _ = _sensor_run(7)
+    samples = np.linspace(t[0], 600.0, 25)
+    plain = pcrlb(t, cov, samples, 1e-4, 5.0)
+    aware = pcrlb(t, cov, samples, 1e-4, 5.0, q_windows=[(200.0, 230.0, 1.0)])
+    assert np.all(np.linalg.eigvalsh(aware - plain) > -1e-9)
+    before = samples < 200.0
+    np.testing.assert_array_equal(aware[before], plain[before])
+    assert np.trace(aware[-1]) > np.trace(plain[-1])
 
 
 def test_white_noise_covariance_is_the_integral_of_the_held_noise() -> None:

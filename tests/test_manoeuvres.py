@@ -7,7 +7,7 @@ import pytest
 
 import hmpc
 from hmpc.emitters import simulate_trajectories
-from hmpc.manoeuvres import nominal_accelerations, nominal_velocity
+from hmpc.manoeuvres import nominal_accelerations, nominal_velocity, white_noise_equivalents
 from hmpc.scenario import Manoeuvre, ScenarioError, parse_scenario
 
 
@@ -26,6 +26,17 @@ def test_turn_and_ramp_velocity() -> None:
     np.testing.assert_allclose(v[6], [0, 0], atol=1e-12)
     np.testing.assert_allclose(v[7:], [[-4, 0], [-8, 0]], atol=1e-12)
     assert np.allclose(np.hypot(*nominal_velocity([0, 5], [turn], np.linspace(0, 80, 81)).T), 5)
+
+
+def test_white_noise_equivalents_match_the_velocity_change() -> None:
+    """``q = |dv|^2 / (2 d)``: a 90 deg turn at 5 m/s (|dv|^2 = 50) over 60 s, a stop from
+    (5, 0) over 20 s, a go to (-8, 0) over 30 s."""
+    turn = Manoeuvre(kind="turn", start_s=10.0, duration_s=60.0, rate_deg_s=-1.5)
+    stop = Manoeuvre(kind="velocity", start_s=100.0, duration_s=20.0, vx=0.0, vy=0.0)
+    go = Manoeuvre(kind="velocity", start_s=200.0, duration_s=30.0, vx=-8.0, vy=0.0)
+    got = white_noise_equivalents([0.0, 5.0], [turn, stop, go])
+    np.testing.assert_allclose(got, [(10.0, 70.0, 50.0 / 120.0), (100.0, 120.0, 25.0 / 40.0),
+                                     (200.0, 230.0, 64.0 / 60.0)], rtol=1e-12)
 
 
 def test_noise_free_truth_follows_the_nominal_velocity_at_grid_times() -> None:

@@ -19,6 +19,15 @@ this run's detections:
 With no process noise the recursion equals the batch Fisher information of the initial
 state (``tests/test_bound.py`` checks this on a static emitter).
 
+A planned manoeuvre (:mod:`hmpc.manoeuvres`) is a known input to the truth, and a known
+input adds no uncertainty: this bound credits the tracker with knowing every turn, stop
+and relocation.  ``pcrlb(q_windows=...)`` gives a second, *manoeuvre-aware* bound: extra
+white noise of density ``q_m`` over each manoeuvre's window
+(:func:`hmpc.manoeuvres.white_noise_equivalents`), the bound of a tracker told when the
+emitter manoeuvres but not how (conditioned on the true mode sequence of a two-mode
+jump-Markov model).  It is not written to the run's outputs; ``benchmarks/refilter.py``
+reports both.
+
 The NEES of a sample is the 2-degree-of-freedom position statistic
 ``e^T P_pos^-1 e`` (``e``: estimate minus truth), chi-square with 2 degrees of freedom
 for a consistent tracker; its two-sided 95 % band is :data:`NEES_BAND_95`.
@@ -29,7 +38,7 @@ State order ``[x, x', y, y']`` (m, m/s), as :mod:`hmpc.tracking`.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,8 +74,29 @@ def transition(dt: ArrayLike) -> FloatArray:
     return f
 
 
+def windowed_noise(t0: FloatArray, t1: FloatArray,
+                   q_windows: Sequence[tuple[float, float, float]]) -> FloatArray:
+    """(N, 4, 4) covariance at ``t1`` added by white acceleration noise of density ``q_m``
+    (m^2/s^3) on each window ``(start_s, end_s, q_m)``, over the intervals ``[t0, t1]`` (s):
+    a window's overlap ``[s, e]`` adds ``F(t1 - e) Q(e - s, q_m) F(t1 - e)^T``.
+    """
+    t0 = np.asarray(t0, dtype=float)
+    t1 = np.asarray(t1, dtype=float)
+    out = np.zeros(t0.shape + (4, 4))
+    for start, end, qm in q_windows:
+        s = np.maximum(start, t0)
+        e = np.minimum(end, t1)
+        on = e > s
+        if not np.any(on):
+            continue
+        f = transition(t1[on] - e[on])
+        out[on] += f @ white_noise_covariance(e[on] - s[on], qm) @ np.swapaxes(f, -1, -2)
+    return out
+
+
 def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float,
-          velocity_sigma: float, det_info: FloatArray | None = None) -> FloatArray:
+          velocity_sigma: float, det_info: FloatArray | None = None,
+          q_windows: Sequence[tuple[float, float, float]] | None = None) -> FloatArray:
     """Bound on the full state covariance at ``sample_t``, from detections of one emitter.
 
     The information recursion ``J <- (F J^-1 F^T + Q)^-1 + H^T R^-1 H`` run in covariance
@@ -91,6 +121,9 @@ def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float
         first update by ``P <- P - P H^T J (I + H P H^T J)^-1 H P`` (the information
         update ``(P^-1 + H^T J H)^-1`` by the Woodbury identity), and ``det_cov[0]`` is
         only the first detection's starting covariance.
+    q_windows : sequence of (start_s, end_s, q_m), optional
+        Extra white acceleration noise of density ``q_m`` (m^2/s^3) on each window
+        (:func:`windowed_noise`): the manoeuvre-aware bound.  None: the truth's noise only.
 
     Returns
     -------
@@ -109,6 +142,8 @@ def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float
     gaps = np.diff(det_t)
     fs = transition(gaps)
     qs = white_noise_covariance(gaps, q)
+    if q_windows:
+        qs = qs + windowed_noise(det_t[:-1], det_t[1:], q_windows)
     for j in range(1, len(det_t)):
         if gaps[j - 1] > 0:
             p = fs[j - 1] @ p @ fs[j - 1].T + qs[j - 1]
@@ -128,6 +163,8 @@ def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float
     dt = sample_t[ok] - det_t[idx[ok]]
     f = transition(dt)
     pp = f @ post[idx[ok]] @ np.swapaxes(f, -1, -2) + white_noise_covariance(dt, q)
+    if q_windows:
+        pp = pp + windowed_noise(det_t[idx[ok]], sample_t[ok], q_windows)
     out[ok] = 0.5 * (pp + np.swapaxes(pp, -1, -2))
     return out
 

@@ -73,3 +73,20 @@ def nominal_accelerations(v0: ArrayLike, manoeuvres: Sequence[ManoeuvreSpec], t0
     """
     v = nominal_velocity(v0, manoeuvres, t0 + dt * np.arange(n_k + 1))
     return np.asarray(np.diff(v, axis=0) / dt)
+
+
+def white_noise_equivalents(v0: ArrayLike, manoeuvres: Sequence[ManoeuvreSpec]
+                            ) -> list[tuple[float, float, float]]:
+    """Each manoeuvre as white acceleration noise: ``(start_s, end_s, q)`` with ``q`` (m^2/s^3)
+    the spectral density whose velocity spread over the manoeuvre's duration ``d`` matches
+    its velocity change ``dv``: ``E|dv|^2 = 2 q d`` (two axes), so ``q = |dv|^2 / (2 d)``.
+
+    For the manoeuvre-aware bound (:func:`hmpc.bound.pcrlb`'s ``q_windows``): a tracker that
+    knows *when* each manoeuvre happens but not *what* it is.
+    """
+    out = []
+    for m in manoeuvres:
+        v = nominal_velocity(v0, manoeuvres, np.array([m.start_s, m.start_s + m.duration_s]))
+        dv2 = float(np.sum((v[1] - v[0]) ** 2))
+        out.append((float(m.start_s), float(m.start_s + m.duration_s), dv2 / (2.0 * m.duration_s)))
+    return out
