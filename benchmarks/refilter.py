@@ -168,19 +168,23 @@ def main(argv: list[str] | None = None) -> int:
         rows = np.array([r for run in runs for r in refilter(run, ov)])
         mse, bnd = rows[:, 0], rows[:, 1]
         ratio = float(np.sqrt(mse.mean() / bnd.mean()))
-        boot = []
+        boot, boot_m = [], []
         for _ in range(2000):
             i = rng.integers(0, len(rows), len(rows))
             boot.append(np.sqrt(mse[i].mean() / bnd[i].mean()))
+            boot_m.append(np.sqrt(mse[i].mean() / rows[i, 4].mean()))
         lo, hi = np.percentile(boot, [2.5, 97.5])
+        lo_m, hi_m = np.percentile(boot_m, [2.5, 97.5])
         ratio_m = float(np.sqrt(mse.mean() / rows[:, 4].mean()))
         table[name] = {"overrides": ov, "emitter_runs": len(rows), "rmse_over_pcrlb": ratio,
                        "ci95": [float(lo), float(hi)],
                        "rmse_over_manoeuvre_aware_bound": ratio_m,
+                       "manoeuvre_aware_ci95": [float(lo_m), float(hi_m)],
                        "nees_mean": float(rows[:, 2].mean()),
                        "nees_in_band_frac": float(rows[:, 3].mean())}
         print(f"{name:28s} n={len(rows):3d}  RMSE/PCRLB {ratio:.3f} [{lo:.3f}, {hi:.3f}]  "
-              f"(manoeuvre-aware {ratio_m:.3f})  NEES {rows[:, 2].mean():.2f}  "
+              f"(manoeuvre-aware {ratio_m:.3f} [{lo_m:.3f}, {hi_m:.3f}])  "
+              f"NEES {rows[:, 2].mean():.2f}  "
               f"in band {rows[:, 3].mean():.2f}  "
               f"({time.process_time() - t0:.1f} s)", flush=True)
     if args.json:
