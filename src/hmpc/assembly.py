@@ -140,7 +140,7 @@ def assemble(scn: Scenario) -> Components:
         controller=controller,
         planner=planner if params.guided else None,
         replan_interval_s=scn.planner.interval_s,
-        tracker=build_tracker(scn),
+        tracker=_with_oosm(scn, build_tracker(scn)),
         associator=PerfectAssociator(),
         incremental_crossings=scn.numerics.crossings == "incremental",
     )
@@ -201,6 +201,21 @@ def build_tracker(scn: Scenario) -> Tracker:
                           confirm_m=t.confirm_m, confirm_n=t.confirm_n,
                           confirm_slot_s=t.confirm_slot_s, timeout_s=t.track_timeout_s)
     return _build_filter(scn)
+
+
+def _with_oosm(scn: Scenario, tracker: Tracker) -> Tracker:
+    """With late detections (``delays``), ``tracker`` wrapped in the exact re-filter
+    (:class:`hmpc.oosm.RefilterTracker`), keeping the history one latency can reach back
+    (bounded for uniform jitter; all of it for exponential jitter); else ``tracker``.
+    """
+    d = scn.delays
+    if d is None or not d.measurement_delayed:
+        return tracker
+    from hmpc.oosm import RefilterTracker
+
+    reach = (d.measurement_s + d.measurement_jitter_s if d.measurement_jitter == "uniform"
+             else np.inf)
+    return RefilterTracker(tracker, history_s=reach)
 
 
 def _build_filter(scn: Scenario) -> Tracker:

@@ -27,7 +27,7 @@ from hmpc.control.fixed_wing import LookaheadParams, admissible_options
 from hmpc.control.lookahead import ARC_SUBSTEPS
 from hmpc.control.terminal import LoiterSet, loiter_accelerations
 from hmpc.dynamics import FixedWingDynamics, UavState
-from hmpc.geometry import Zones, contains, distance_to_zones
+from hmpc.geometry import Zones, contains, distance_to_zones, segments_intersect
 
 if TYPE_CHECKING:
     from hmpc.scenario import Controller, Dynamics, Scenario
@@ -84,12 +84,26 @@ def start_problems(scn: Scenario) -> list[str]:
             f"{margin:g} m margin (controller.nfz_margin_m); no admissible move exists"
         )
     dm = scn.dynamics
+    speed = np.array([u.speed for u in scn.uavs], dtype=float)
+    heading = np.deg2rad([u.heading_deg for u in scn.uavs])
+    d_c = 0.0 if scn.delays is None else scn.delays.command_s
+    if d_c > 0:
+        # the first command takes effect at d_c: until then each UAV flies straight on
+        ahead = pos + d_c * np.stack([speed * np.cos(heading), speed * np.sin(heading)], -1)
+        hit = segments_intersect(zones, pos, ahead, margin) & ~inside
+        for k in np.flatnonzero(hit):
+            u = scn.uavs[k]
+            problems.append(
+                f"delays.command_s: uavs[{k}] (id {u.id}) flies straight for {d_c:g} s "
+                "from its start before its first command takes effect, and that enters a "
+                "no-fly zone (within controller.nfz_margin_m)")
+        inside = inside | hit
+        pos = ahead
     if dm.model != "fixed-wing":
         return problems
-    speed = np.array([u.speed for u in scn.uavs], dtype=float)
     dyn = FixedWingDynamics(speed, np.array(dm.accelerations, dtype=float),
                             dm.update_interval_s)
-    state = UavState(pos=pos, heading=np.deg2rad([u.heading_deg for u in scn.uavs]),
+    state = UavState(pos=pos, heading=heading,
                      speed=speed, accel=np.zeros(len(pos)))
     look = build_lookahead(scn.controller, dm, True)
     _, _, ok = admissible_options(state, dyn, zones, margin, look)

@@ -9,7 +9,11 @@ steps finely.
 
 Order of work at one time: detections (tracker updates), then the recorder sample, then,
 at a controller tick, the planner (when due) and the controller, whose command takes effect
-immediately and is recorded.  When the controller ticks is its own
+immediately and is recorded.  With ``[delays]`` (:mod:`hmpc.delays`) two more events: a
+detection's arrival at the fusion centre (it is fused then, :mod:`hmpc.oosm` placing a late
+one; a detection itself is only recorded and sent), and a pending command taking effect
+(first of all at its time); the controller then decides for the state predicted to the
+time its command takes effect.  Without delays neither event exists.  When the controller ticks is its own
 :class:`~hmpc.components.TickSchedule` (chapter 4: at every measurement and at least every
 ``controller.max_interval_s``; chapter 5: every T).
 
@@ -19,6 +23,7 @@ none and asks no part what kind it is.  Randomness: :mod:`hmpc.world`.
 
 from __future__ import annotations
 
+import heapq
 import time as _time
 from collections.abc import Callable
 from typing import Any
@@ -28,6 +33,8 @@ from numpy.typing import NDArray
 
 from hmpc import online
 from hmpc.assembly import Components, assemble
+from hmpc.components import Command
+from hmpc.delays import predicted_state
 from hmpc.geometry import contains
 from hmpc.mission import Mission
 from hmpc.recorder import Recorder
@@ -71,6 +78,12 @@ class _Run:
         self._crossings: tuple[FloatArray, FloatArray] | None = None
         # incremental crossings: each pair's crossing after its pending one (NaN: unknown)
         self._follow: tuple[FloatArray, FloatArray] | None = None
+        # delays (hmpc.delays): detections in transit, a heap of (arrival time, number,
+        # detection, UAV position at detection); commands pending, (effect time, command)
+        self.command_delay = 0.0 if scn.delays is None else scn.delays.command_s
+        self._transit: list[tuple[float, int, Measurement, FloatArray]] = []
+        self._pending: list[tuple[float, Command]] = []
+        self._sent = 0
 
     # -- events ---------------------------------------------------------------------------
     def next_detection(self, t: float) -> tuple[float, FloatArray]:
@@ -138,9 +151,12 @@ class _Run:
             m = self.truth.measure(t, int(i), int(k), self.state.pos[i], self.sensor)
             if not self.truth.detected(int(i), int(k)):
                 continue
-            n += 1
             self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z, self.state.pos[i],
                                m.power_dbm)
+            if self.truth.delay_rng is not None:
+                self.send(m, int(i), int(k))
+                continue
+            n += 1
             if self.log is not None:
                 self._log_uavs(t)
                 self.log.append(online.detection_message(m))
@@ -149,6 +165,38 @@ class _Run:
                 _, x, p = self.mission.tracker.estimate(key)
                 self.rec.track(t, key, x, p, update=True)
         return n > 0
+
+    def send(self, m: Measurement, i: int, k: int) -> None:
+        """Put UAV index ``i``'s detection ``m`` of emitter index ``k`` in transit to the
+        fusion centre, with its latency (:meth:`hmpc.world.Truth.latency`).
+        """
+        t_arrive = m.t + self.truth.latency(i, k)
+        heapq.heappush(self._transit, (t_arrive, self._sent, m, self.state.pos[i].copy()))
+        self._sent += 1
+
+    def arrive(self, t: float) -> bool:
+        """Fuse every detection in transit that has arrived by ``t`` (in arrival order;
+        the tracker places a late one, :mod:`hmpc.oosm`); whether any arrived.
+        """
+        n = 0
+        while self._transit and self._transit[0][0] <= t:
+            _, _, m, pos = heapq.heappop(self._transit)
+            n += 1
+            if self.log is not None:
+                self._log_uavs(t)
+                self.log.append(online.detection_message(m))
+            key = self.mission.detection(m, pos)
+            if key is not None:
+                t_post, x, p = self.mission.tracker.estimate(key)
+                self.rec.track(t_post, key, x, p, update=True)
+        return n > 0
+
+    def apply_due(self, t: float) -> None:
+        """Apply the pending commands due by ``t`` (command latency)."""
+        while self._pending and self._pending[0][0] <= t:
+            _, command = self._pending.pop(0)
+            self._crossings = None  # the motion changes
+            self.state = self.dyn.apply(self.state, command)
 
     def fuse_batch(self, t: float, i: int, batch: list[Measurement]) -> None:
         """Record, log and fuse UAV index ``i``'s detections at ``t`` as one batch."""
@@ -193,9 +241,16 @@ class _Run:
         if self.log is not None:
             self._log_uavs(t)
             self.log.append({"type": "tick", "t": t})
-        command, _ = self.mission.tick(t, self.state)
-        self._crossings = None  # the motion changes
-        self.state = self.dyn.apply(self.state, command)
+        if self.command_delay > 0:
+            # decided for the state the command will meet; applied by apply_due
+            t_eff = t + self.command_delay
+            ahead = predicted_state(self.dyn, self.state, t, self._pending, t_eff)
+            command, _ = self.mission.tick(t_eff, ahead)
+            self._pending.append((t_eff, command))
+        else:
+            command, _ = self.mission.tick(t, self.state)
+            self._crossings = None  # the motion changes
+            self.state = self.dyn.apply(self.state, command)
         if self.log is not None:
             self.log.append(online.command_message(
                 t, self.parts.uav_ids, command, self.mission.assigned_ids()))
@@ -225,12 +280,18 @@ class _Run:
             t_det, tc = self.next_detection(t)
             t_rec = min(k_rec * rec_dt, end)
             t_due = k_tick * sched.interval_s if sched.fixed_grid else t_tick + sched.interval_s
-            t_next = min(t_det, t_rec, t_due, t + max_step, end, t_fa)
+            t_arr = self._transit[0][0] if self._transit else np.inf
+            t_cmd = self._pending[0][0] if self._pending else np.inf
+            t_next = min(t_det, t_rec, t_due, t + max_step, end, t_fa, t_arr, t_cmd)
             self.state = self.dyn.advance(self.state, t_next - t)
             t = self.t = t_next
+            if t_cmd <= t:
+                self.apply_due(t)
             ticked = False
             if t_det <= t:
                 ticked = self.detect(t, tc) and sched.on_detection
+            if t_arr <= t:
+                ticked = (self.arrive(t) and sched.on_detection) or ticked
             while t_fa <= t:
                 self.false_alarm(k_fa)
                 ticked = sched.on_detection

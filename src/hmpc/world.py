@@ -39,6 +39,7 @@ STREAM_MEASUREMENT = 2
 STREAM_COMMS_BURSTS = 3
 STREAM_DETECTION = 4
 STREAM_CLUTTER = 5
+STREAM_DELAY = 6
 
 
 def stream(seed: int, *key: int) -> np.random.Generator:
@@ -80,6 +81,13 @@ class Truth:
         Every UAV's false alarms in time order (None: none).
     fa_rng : list of Generator, optional
         Per UAV index, the measurement noise stream of its false alarms.
+    delay_rng : list of lists of Generator, optional
+        ``delay_rng[i][k]``: the latency draws of UAV index i and emitter index k
+        (:mod:`hmpc.delays`; None: detections reach the fusion centre at once).
+    delay_fixed_s, delay_jitter_s : float, s
+        The latency's fixed part and its jitter's mean (exponential) or width (uniform).
+    delay_uniform : bool
+        Uniform jitter instead of exponential.
     """
 
     trajectories: EmitterTrajectories
@@ -97,6 +105,10 @@ class Truth:
     detect_rng: list[list[np.random.Generator]] | None = None
     false_alarms: FalseAlarms | None = None
     fa_rng: list[np.random.Generator] | None = None
+    delay_rng: list[list[np.random.Generator]] | None = None
+    delay_fixed_s: float = 0.0
+    delay_jitter_s: float = 0.0
+    delay_uniform: bool = False
     _last_positions: tuple[float, FloatArray] | None = field(
         default=None, init=False, repr=False, compare=False)
 
@@ -177,6 +189,18 @@ class Truth:
             return True
         return detected(self.detect_rng[uav][emitter], self.p_detection)
 
+    def latency(self, uav: int, emitter: int) -> float:
+        """Latency (s) of the current detection of UAV index ``uav`` and emitter index
+        ``emitter``: the fixed part plus one jitter draw from that pair's own stream, so the
+        n-th detection of a pair always waits the same (0 without delays, nothing drawn).
+        """
+        if self.delay_rng is None:
+            return 0.0
+        from hmpc.delays import draw_latency
+
+        return draw_latency(self.delay_rng[uav][emitter], self.delay_fixed_s,
+                            self.delay_jitter_s, self.delay_uniform)
+
     def next_false_alarm(self, k: int) -> float:
         """Time (s) of false alarm number ``k`` (inf: none left)."""
         fa = self.false_alarms
@@ -252,6 +276,9 @@ def build_truth(scn: Scenario) -> Truth:
         fa_rng = [stream(scn.seed, STREAM_CLUTTER, i, 1) for i in range(n_u)]
     detect_rng = None if sn.p_detection >= 1 else [
         [stream(scn.seed, STREAM_DETECTION, i, k) for k in range(n_e)] for i in range(n_u)]
+    dl = scn.delays
+    delay_rng = None if dl is None or not dl.measurement_delayed else [
+        [stream(scn.seed, STREAM_DELAY, i, k) for k in range(n_e)] for i in range(n_u)]
     return Truth(
         trajectories=traj,
         phase0=phase0,
@@ -269,4 +296,8 @@ def build_truth(scn: Scenario) -> Truth:
         detect_rng=detect_rng,
         false_alarms=false_alarms,
         fa_rng=fa_rng,
+        delay_rng=delay_rng,
+        delay_fixed_s=0.0 if dl is None else dl.measurement_s,
+        delay_jitter_s=0.0 if dl is None else dl.measurement_jitter_s,
+        delay_uniform=dl is not None and dl.measurement_jitter == "uniform",
     )
