@@ -13,9 +13,9 @@ immediately and is recorded.  With ``[delays]`` (:mod:`hmpc.delays`) two more ev
 detection's arrival at the fusion centre (it is fused then, :mod:`hmpc.oosm` placing a late
 one; a detection itself is only recorded and sent), and a pending command taking effect
 (first of all at its time); the controller then decides for the state predicted to the
-time its command takes effect.  Without delays neither event exists.  When the controller ticks is its own
-:class:`~hmpc.components.TickSchedule` (chapter 4: at every measurement and at least every
-``controller.max_interval_s``; chapter 5: every T).
+time its command takes effect.  Without delays neither event exists.  When the controller
+ticks is its own :class:`~hmpc.components.TickSchedule` (chapter 4: at every measurement
+and at least every ``controller.max_interval_s``; chapter 5: every T).
 
 The loop receives its parts (:func:`hmpc.assembly.assemble`, :mod:`hmpc.world`); it builds
 none and asks no part what kind it is.  Randomness: :mod:`hmpc.world`.

@@ -125,7 +125,8 @@ def follow_delayed(theta0: FloatArray, y0: FloatArray, table: TurnTable,
 
 def converged_fraction(run: DelayedRun, tolerance: float = 0.01, hold: int = 50) -> float:
     """Fraction of the starts whose C_P (at the ticks) stays <= ``tolerance`` for ``hold``
-    consecutive steps within the horizon (docs/stability.md's test)."""
+    consecutive steps within the horizon (docs/stability.md's test).
+    """
     return float(np.mean(convergence_steps(run.cost, tolerance, hold) >= 0))
 
 
@@ -141,7 +142,8 @@ def delay_margin(table: TurnTable, params: StabilityParams, theta0: FloatArray,
                  y0: FloatArray, n_steps: int, step_s: float = 0.25,
                  max_s: float = 12.0) -> float:
     """The largest delay on the grid 0, step_s, 2 step_s, ... (up to ``max_s``) up to which
-    the naive controller converges from every start; inf if it does up to ``max_s``."""
+    the naive controller converges from every start; inf if it does up to ``max_s``.
+    """
     d = 0.0
     last = -np.inf
     while d <= max_s + 1e-12:
