@@ -57,6 +57,7 @@ nav:
       - "Sensors: scan-based": sensors-scan-based.md
       - Sweeps: sweeps.md
       - Stability: stability.md
+      - Delays: delays.md
       - Campaigns:
           - campaigns/README.md
           - thesis-4.6.1: campaigns/thesis-4.6.1/report.md
