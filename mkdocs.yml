@@ -64,6 +64,7 @@ nav:
           - thesis-4.6.2: campaigns/thesis-4.6.2/report.md
           - thesis-5.5: campaigns/thesis-5.5/report.md
           - trackers: campaigns/trackers/report.md
+          - delays: campaigns/delays/report.md
   - API reference:
       - hmpc: api/hmpc.md
       - hmpc.scenario: api/scenario.md
