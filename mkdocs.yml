@@ -59,6 +59,7 @@ nav:
       - Sweeps: sweeps.md
       - Stability: stability.md
       - "Mixed platforms (sketch)": mixed-platforms.md
+      - Delays: delays.md
       - Campaigns:
           - campaigns/README.md
           - thesis-4.6.1: campaigns/thesis-4.6.1/report.md
@@ -67,6 +68,7 @@ nav:
           - trackers: campaigns/trackers/report.md
           - trackers (IMM at its default): campaigns/trackers-imm/report.md
           - trackers-5.5: campaigns/trackers-5.5/report.md
+          - delays: campaigns/delays/report.md
   - API reference:
       - hmpc: api/hmpc.md
       - hmpc.scenario: api/scenario.md
