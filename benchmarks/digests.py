@@ -20,7 +20,7 @@ from typing import Any
 REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "data" / "digests.json"
 BUILTINS = ("thesis-fig4.1", "thesis-4.4.4", "thesis-4.6.1", "thesis-4.6.2", "thesis-5.5",
             "manoeuvring-emitters", "comms-emitters", "received-power", "clutter", "scan-based",
-            "tdoa")
+            "tdoa", "delays")
 SHORT_S = 300.0
 
 
