@@ -21,6 +21,7 @@ from hmpc.sensing import SensorModel
 from hmpc.simulation import simulate
 from hmpc.tracking import KalmanTracker
 from hmpc.world import build_truth, stream
+from invariants import assert_no_zone_entry
 
 
 # -- the false-alarm process --------------------------------------------------------------
@@ -262,6 +263,7 @@ def test_clutter_builtin_closed_loop() -> None:
     res = simulate(load_scenario("clutter"))
     s = res.summary()
     assert s["nfz_intrusions"] == 0
+    assert_no_zone_entry(res.scenario.zones(), res.recording.uavs)
     for e in s["emitters"]:
         assert e["time_to_localize_s"] is not None
         assert e["pcrlb_rms_last_300s_m"] is not None

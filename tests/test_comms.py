@@ -17,6 +17,7 @@ from hmpc.bursts import detection_instants, draw_bursts, in_burst, next_detectio
 from hmpc.emitters import in_windows
 from hmpc.scenario import ScenarioError, parse_scenario
 from hmpc.world import STREAM_COMMS_BURSTS, build_truth, stream
+from invariants import assert_no_zone_entry
 
 RANGE = 10000.0
 
@@ -245,6 +246,7 @@ def test_builtin_localizes_every_emitter_with_no_intrusion() -> None:
     res = hmpc.simulate(hmpc.load_scenario("comms-emitters"))
     s = res.summary()
     assert s["nfz_intrusions"] == 0
+    assert_no_zone_entry(res.scenario.zones(), res.recording.uavs)
     for e in s["emitters"]:
         assert e["time_to_localize_s"] is not None, e
         assert 0 < e["pcrlb_rms_last_300s_m"] < e["rms_error_last_300s_m"] < 500.0

@@ -11,6 +11,7 @@ import sys
 from typing import Any
 
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 
 import hmpc
@@ -24,6 +25,7 @@ from hmpc.sensing import Measurement, SensorModel
 from hmpc.simulation import _Run
 from hmpc.tracking import KalmanTracker
 from hmpc.world import build_truth, stream
+from invariants import assert_no_zone_entry
 
 SENSOR = SensorModel(40000.0, np.deg2rad(5.0), 0.2)
 
@@ -256,6 +258,8 @@ def test_delays_scenario_end_to_end(tmp_path: Any) -> None:
     assert done.returncode == 0, done.stderr
     summary = json.loads(next(tmp_path.rglob("summary.json")).read_text())
     assert summary["nfz_intrusions"] == 0
+    uavs = pq.read_table(next(tmp_path.rglob("uavs.parquet"))).to_pydict()
+    assert_no_zone_entry(load_scenario("delays").zones(), uavs)
     for e in summary["emitters"]:
         assert e["time_to_localize_s"] is not None
         assert e["pcrlb_rms_last_300s_m"] > 0

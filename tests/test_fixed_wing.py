@@ -31,6 +31,7 @@ from hmpc.metrics import pair_geometry
 from hmpc.scenario import load_scenario
 from hmpc.sensing import SensorModel
 from hmpc.simulation import RunResult, simulate
+from invariants import assert_no_zone_entry
 
 V, T, A_MAX = 30.0, 3.0, 5.0
 SENSOR = SensorModel(40000.0, np.deg2rad(5.0), 0.2)
@@ -254,11 +255,10 @@ def run_55(planner: str) -> RunResult:
 @pytest.mark.parametrize("planner", ["heuristic", "rollout"])
 def test_thesis_55_invariants(planner: str) -> None:
     """On every recorded step: speed 30 m/s, heading rate at most a_max / v = 0.1667 rad/s,
-    no sample inside a zone."""
+    no sample inside a zone and no straight flight between samples crossing one."""
     res = run_55(planner)
     u = res.recording.uavs
-    assert not np.any(u["in_zone"])
-    assert not np.any(contains(res.scenario.zones(), np.stack([u["x"], u["y"]], -1)))
+    assert_no_zone_entry(res.scenario.zones(), u)
     for uid in np.unique(u["uav"]):
         sel = u["uav"] == uid
         t, vx, vy = u["t"][sel], u["vx"][sel], u["vy"][sel]

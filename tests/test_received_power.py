@@ -24,6 +24,7 @@ from hmpc.power_ekf import PowerEkfTracker, power_update
 from hmpc.scenario import ScenarioError
 from hmpc.sensing import Measurement, SensorModel
 from hmpc.tracking import initial_state
+from invariants import assert_no_zone_entry
 
 SIGMA = math.radians(2.0)
 PRIOR_DBM, PRIOR_SD = 80.0, 12.0
@@ -252,6 +253,7 @@ def test_received_power_run_localizes_every_emitter_near_the_bound() -> None:
     res = hmpc.simulate(hmpc.load_scenario("received-power"))
     s = res.summary()
     assert s["nfz_intrusions"] == 0
+    assert_no_zone_entry(res.scenario.zones(), res.recording.uavs)
     det = res.tables()["detections"].to_pydict()
     assert all(math.isnan(r) for r in det["range"])  # no range reported
     assert all(math.isfinite(p) for p in det["power_dbm"])

@@ -15,6 +15,7 @@ from hmpc.scan_ekf import ScanEkfTracker
 from hmpc.scenario import ScenarioError
 from hmpc.sensing import BearingOnlySensor, Measurement
 from hmpc.world import build_truth
+from invariants import assert_no_zone_entry
 
 SIGMA = math.radians(5.0)
 TIMING = 0.01
@@ -237,6 +238,7 @@ def test_scan_based_run_localizes_every_emitter_near_the_bound(known: bool) -> N
     res = hmpc.simulate(scn)
     s = res.summary()
     assert s["nfz_intrusions"] == 0
+    assert_no_zone_entry(res.scenario.zones(), res.recording.uavs)
     det = res.tables()["detections"].to_pydict()
     assert all(math.isnan(r) for r in det["range"])  # no range reported
     for e in s["emitters"]:

@@ -13,6 +13,7 @@ from hmpc.geometry import segments_intersect
 from hmpc.metrics import error_curves, trapped_uavs
 from hmpc.scenario import Scenario, builtin_names, load_scenario, parse_scenario
 from hmpc.simulation import RunResult, simulate
+from invariants import assert_no_zone_entry
 
 
 @cache
@@ -52,19 +53,51 @@ def test_thesis_461_myopic_traps_a_uav_hierarchical_does_not() -> None:
         assert np.linalg.norm(p - q) < 5000.0
 
 
+#: Built-ins whose full default run another end-to-end test already flies and checks with
+#: :func:`invariants.assert_no_zone_entry` (so it is not flown twice in ``make test``).
+CHECKED_ELSEWHERE = {
+    "thesis-5.5": "test_fixed_wing.py::test_thesis_55_invariants[heuristic]",
+    "clutter": "test_clutter.py::test_clutter_builtin_closed_loop",
+    "comms-emitters": "test_comms.py::test_builtin_localizes_every_emitter_with_no_intrusion",
+    "received-power": "test_received_power.py::"
+                      "test_received_power_run_localizes_every_emitter_near_the_bound",
+    "scan-based": "test_scan_based.py::"
+                  "test_scan_based_run_localizes_every_emitter_near_the_bound[True]",
+    "delays": "test_delays.py::test_delays_scenario_end_to_end",
+}
+
+
+def test_builtins_checked_elsewhere_exist() -> None:
+    assert set(CHECKED_ELSEWHERE) <= set(builtin_names())
+
+
+def test_zone_entry_check_sees_a_sample_and_a_crossing_segment() -> None:
+    """The shared check fails on a sample inside a zone and on two samples either side of
+    one (a straight flight through it), and passes a track that goes round."""
+    from hmpc.geometry import make_zones
+
+    zones = make_zones([("Z", [(0.0, 0.0, 1000.0)], [])])
+    through = {"uav": [1, 1], "x": [-2000.0, 2000.0], "y": [0.0, 0.0], "in_zone": [0, 0]}
+    inside = {"uav": [1], "x": [0.0], "y": [500.0], "in_zone": [0]}
+    around = {"uav": [1, 1, 1], "x": [-2000.0, 0.0, 2000.0], "y": [0.0, 1500.0, 0.0],
+              "in_zone": [0, 0, 0]}
+    for bad in (through, inside):
+        with pytest.raises(AssertionError):
+            assert_no_zone_entry(zones, bad)
+    assert_no_zone_entry(zones, around)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", builtin_names())
+@pytest.mark.parametrize(
+    "name", [n for n in builtin_names() if n not in CHECKED_ELSEWHERE])
 def test_no_intrusion_in_builtins(name: str) -> None:
     """Zero intrusions: no recorded sample inside a zone, and no straight flight between two
     consecutive samples (the UAV flies straight between them) crossing one."""
     res = run_builtin(name)
-    zones = res.scenario.zones()
     u = res.recording.uavs
-    assert not np.any(u["in_zone"])
+    assert_no_zone_entry(res.scenario.zones(), u)
     for uid in np.unique(u["uav"]):
         sel = u["uav"] == uid
-        p = np.stack([u["x"][sel], u["y"][sel]], axis=-1)
-        assert not np.any(segments_intersect(zones, p[:-1], p[1:]))
         # Idealized UAV: cruise speed or stopped, nothing else.
         speed = np.hypot(u["vx"][sel], u["vy"][sel])
         assert np.all(np.isclose(speed, 30.0) | np.isclose(speed, 0.0))

@@ -86,7 +86,10 @@ def test_default_is_reference():
 @pytest.mark.slow
 def test_thesis_5_5_no_zone_cut():
     scn = hmpc.load_scenario("thesis-5.5").with_overrides(
-        **{"planner.name": "rollout", "numerics.planner_warm_start": True})
+        **{"planner.name": "rollout", "numerics.planner_warm_start": True,
+           # 15 warm-started replans while the paths still go round the zones (the
+           # targets are reached at about 18 min; the terminal phase replans straight lines)
+           "duration_s": 900.0})
     res = hmpc.simulate(scn)
     zones = assemble(scn).zones
     for plan in res.plans:
