@@ -2,7 +2,8 @@
 
 Usage::
 
-    python benchmarks/refilter.py [--scenario NAME] [--seeds N] [--cache DIR] [--json PATH]
+    python benchmarks/refilter.py [--scenario NAME] [--seeds N] [--first-seed K]
+        [--cache DIR] [--json PATH] [--variants REGEX] [--variant NAME=JSON ...]
 
 Simulates ``--seeds`` runs of a scenario once (closed loop, with the scenario's own tracker,
 or ``--set`` overrides), caches their detections and truth, then feeds the *same*
@@ -57,10 +58,11 @@ VARIANTS: dict[str, dict[str, Any]] = {
 }
 
 
-def simulate_runs(name: str, seeds: int, cache: Path, sets: dict[str, Any]) -> list[dict]:
+def simulate_runs(name: str, seeds: int, cache: Path, sets: dict[str, Any],
+                  first_seed: int = 1) -> list[dict]:
     cache.mkdir(parents=True, exist_ok=True)
     runs = []
-    for seed in range(1, seeds + 1):
+    for seed in range(first_seed, first_seed + seeds):
         f = cache / f"{name}-{seed}.pkl"
         if f.exists():
             runs.append(pickle.loads(f.read_bytes()))
@@ -143,6 +145,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="thesis-4.6.1")
     ap.add_argument("--seeds", type=int, default=40)
+    ap.add_argument("--first-seed", type=int, default=1,
+                    help="seeds first-seed .. first-seed + seeds - 1 (a held-out set)")
     ap.add_argument("--cache", type=Path, default=Path("runs/refilter"))
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=JSON")
@@ -152,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="an extra variant: a name and a JSON object of overrides")
     args = ap.parse_args(argv)
     sets = {k: json.loads(v) for k, v in (s.split("=", 1) for s in args.set)}
-    runs = simulate_runs(args.scenario, args.seeds, args.cache, sets)
+    runs = simulate_runs(args.scenario, args.seeds, args.cache, sets, args.first_seed)
     rng = np.random.default_rng(0)
     table = {}
     import re
@@ -189,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
               f"({time.process_time() - t0:.1f} s)", flush=True)
     if args.json:
         args.json.write_text(json.dumps({"scenario": args.scenario, "seeds": args.seeds,
+                                         "first_seed": args.first_seed,
                                          "sets": sets, "variants": table}, indent=2) + "\n")
     return 0
 

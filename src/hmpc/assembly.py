@@ -252,9 +252,12 @@ def _build_filter(scn: Scenario) -> Tracker:
                                  bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
                                  iterations=t.ekf_iterations)
     if t.model == "imm":
-        from hmpc.imm import ImmTracker
+        from hmpc.imm import ImmMode, ImmTracker
 
+        modes = None if t.imm_models is None else tuple(
+            ImmMode(md.kind, md.accel_sigma, float(np.deg2rad(md.rate_deg_s)), md.sojourn_s)
+            for md in t.imm_models)
         return ImmTracker(tuple(t.imm_sigmas), t.imm_sojourn_s, t.init_velocity_sigma,
-                          t.track_timeout_s, init_r_scale=scale)
+                          t.track_timeout_s, init_r_scale=scale, modes=modes)
     return KalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
                          init_r_scale=scale)

@@ -22,6 +22,23 @@ or relocates.  The IMM runs one filter per model ``j`` (acceleration noise
 
 A prediction without a fix (:meth:`ImmTracker.predicted`) does steps 1, 2 (prediction
 only) and 4.  State order ``[x, x', y, y']`` (m, m/s), as :mod:`hmpc.tracking`.
+
+**Mode kinds** (:class:`ImmMode`, ``tracker.imm_models``; the default is one ``cv`` mode per
+``tracker.imm_sigmas``).  Every mode shares the 4-D state, so the mixing of step 1 is exact,
+and every mode is linear, so each filter is a Kalman filter:
+
+- ``cv``: constant velocity, ``F = cv_transition(T)``, ``Q = process_noise(T, sigma)``
+  (section 4.3);
+- ``stop``: a stopped emitter, ``F = diag(1, 0, 1, 0)`` (position held, velocity reset to
+  zero), then the same held-acceleration noise ``Q = process_noise(T, sigma)``: the velocity
+  restarts from zero at each fix, so a stopped emitter's track averages every fix since it
+  stopped instead of learning a velocity;
+- ``turn``: a coordinated turn at a *known* rate ``omega`` (rad/s, positive CCW), the
+  velocity rotated by ``omega T`` and the position moved along the arc
+  (:func:`mode_transition`), with ``Q = process_noise(T, sigma)`` (the usual approximation
+  of the known-rate turn model, Bar-Shalom, Li and Kirubarajan 2001, section 11.7).
+
+Each mode may carry its own mean sojourn (:func:`mode_transition_matrix`).
 """
 
 from __future__ import annotations
@@ -33,7 +50,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.tracking import fuse_fix, initial_state, predict, update
+from hmpc.tracking import cv_transition, fuse_fix, initial_state, predict, process_noise, update
 
 if TYPE_CHECKING:
     from hmpc.components import MeasurementModel
@@ -82,6 +99,90 @@ def transition_matrix(dt: float, n_models: int, sojourn_s: float) -> FloatArray:
     return out
 
 
+MODE_KINDS = ("cv", "stop", "turn")
+
+
+@dataclass(frozen=True)
+class ImmMode:
+    """One IMM mode (module docstring, *Mode kinds*).
+
+    Attributes
+    ----------
+    kind : str
+        ``"cv"``, ``"stop"`` or ``"turn"``.
+    sigma : float, m/s^2
+        Acceleration noise of the mode's ``Q``.
+    rate : float, rad/s
+        ``turn``: the known turn rate (positive: counter-clockwise); 0 otherwise.
+    sojourn_s : float or None, s
+        Mean time in this mode; None: the tracker's ``sojourn_s``.
+    """
+
+    kind: str
+    sigma: float
+    rate: float = 0.0
+    sojourn_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in MODE_KINDS:
+            raise ValueError(f"kind must be one of {MODE_KINDS}, got {self.kind!r}")
+        if not (math.isfinite(self.sigma) and self.sigma >= 0):
+            raise ValueError(f"sigma must be finite and >= 0 m/s^2, got {self.sigma}")
+        if not math.isfinite(self.rate) or (self.kind == "turn") != (self.rate != 0):
+            raise ValueError(f"rate: a turn needs a finite non-zero rate and other kinds 0, "
+                             f"got {self.kind!r} with {self.rate}")
+        if self.sojourn_s is not None and not (math.isfinite(self.sojourn_s)
+                                               and self.sojourn_s > 0):
+            raise ValueError(f"sojourn_s must be > 0 s, got {self.sojourn_s}")
+
+
+def mode_transition(mode: ImmMode, dt: float) -> FloatArray:
+    """(4, 4) state transition of ``mode`` over ``dt`` (s), state ``[x, x', y, y']``.
+
+    ``cv``: :func:`hmpc.tracking.cv_transition`.  ``stop``: ``diag(1, 0, 1, 0)``.  ``turn``
+    at rate ``w``: with ``s = sin(w T)``, ``c = cos(w T)``, ``x += (s v_x - (1 - c) v_y) / w``,
+    ``y += ((1 - c) v_x + s v_y) / w``, ``v <- [[c, -s], [s, c]] v`` (the exact path of a
+    constant-speed turn).
+    """
+    if mode.kind == "cv":
+        return cv_transition(dt)
+    if mode.kind == "stop":
+        return np.diag([1.0, 0.0, 1.0, 0.0])
+    w = mode.rate
+    s, c = math.sin(w * dt), math.cos(w * dt)
+    a, b = s / w, (1.0 - c) / w
+    return np.array([[1.0, a, 0.0, -b], [0.0, c, 0.0, -s],
+                     [0.0, b, 1.0, a], [0.0, s, 0.0, c]])
+
+
+def mode_predict(mode: ImmMode, x: FloatArray, P: FloatArray,
+                 dt: float) -> tuple[FloatArray, FloatArray]:
+    """Prediction of one mode's filter over ``dt`` (s): ``F x``, ``F P F^T + Q``
+    (a ``cv`` mode is :func:`hmpc.tracking.predict`, bit for bit).
+    """
+    if mode.kind == "cv":
+        return predict(x, P, dt, mode.sigma)
+    if dt < 0 or not math.isfinite(dt):
+        raise ValueError(f"dt must be finite and >= 0 s, got {dt}")
+    f = mode_transition(mode, dt)
+    pp = f @ P @ f.T + process_noise(dt, mode.sigma)
+    return f @ x, 0.5 * (pp + pp.T)
+
+
+def mode_transition_matrix(dt: float, sojourns: tuple[float, ...]) -> FloatArray:
+    """(M, M) mode transition probabilities over ``dt`` (s) with a mean sojourn per mode
+    (s): mode ``i`` stays with ``exp(-dt / sojourns[i])``, else moves to each other mode
+    with equal probability.  Equal sojourns give :func:`transition_matrix`.
+    """
+    m = len(sojourns)
+    if m == 1:
+        return np.ones((1, 1))
+    stay = np.exp(-dt / np.asarray(sojourns, dtype=float))
+    out = np.repeat(((1.0 - stay) / (m - 1))[:, None], m, axis=1)
+    np.fill_diagonal(out, stay)
+    return out
+
+
 def combine(x: FloatArray, p: FloatArray, w: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Moment-matched mixture of states ``x`` (M, n) and covariances ``p`` (M, n, n) with
     weights ``w`` (M,): the mean (n,) and covariance (n, n), symmetric.
@@ -92,11 +193,15 @@ def combine(x: FloatArray, p: FloatArray, w: FloatArray) -> tuple[FloatArray, Fl
     return mean, 0.5 * (cov + cov.T)
 
 
-def _mix(tr: ImmTrack, dt: float, sojourn_s: float) -> tuple[FloatArray, FloatArray,
-                                                               FloatArray]:
-    """Step 1: predicted mode probabilities c (M,), mixed states (M, 4) and covariances."""
+def _mix(tr: ImmTrack, dt: float, sojourn_s: float,
+         sojourns: tuple[float, ...] | None = None) -> tuple[FloatArray, FloatArray,
+                                                             FloatArray]:
+    """Step 1: predicted mode probabilities c (M,), mixed states (M, 4) and covariances;
+    ``sojourns``: one per mode (:func:`mode_transition_matrix`), None: ``sojourn_s`` for all.
+    """
     m = len(tr.mu)
-    pij = transition_matrix(dt, m, sojourn_s)
+    pij = (transition_matrix(dt, m, sojourn_s) if sojourns is None
+           else mode_transition_matrix(dt, sojourns))
     c = tr.mu @ pij
     w = pij * tr.mu[:, None] / np.maximum(c, 1e-300)[None, :]  # w[i, j] = mu_i|j
     x0 = np.empty_like(tr.x)
@@ -133,6 +238,10 @@ class ImmTracker:
         Mode probabilities of a new track (default: equal).
     init_r_scale : float
         The initiating fix's R is multiplied by this (``tracker.init_range_sigmas``).
+    modes : tuple of ImmMode or None
+        The modes (``tracker.imm_models``); None: one ``cv`` mode per entry of ``sigmas``
+        (``sigmas`` is then ignored otherwise).  A mode without its own sojourn uses
+        ``sojourn_s``.
     """
 
     sigmas: tuple[float, ...]
@@ -141,13 +250,26 @@ class ImmTracker:
     timeout_s: float
     initial_probs: tuple[float, ...] | None = None
     init_r_scale: float = 1.0
+    modes: tuple[ImmMode, ...] | None = None
     tracks: dict[int, ImmTrack] = field(default_factory=dict)
+    _modes: tuple[ImmMode, ...] = field(init=False, repr=False)
+    _sojourns: tuple[float, ...] | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        if self.modes is not None:
+            if not self.modes:
+                raise ValueError("modes: at least one mode")
+            self.sigmas = tuple(md.sigma for md in self.modes)
         if not self.sigmas or any(not (math.isfinite(s) and s >= 0) for s in self.sigmas):
             raise ValueError(f"sigmas must be finite and >= 0 m/s^2, got {self.sigmas}")
         if not (math.isfinite(self.sojourn_s) and self.sojourn_s > 0):
             raise ValueError(f"sojourn_s must be > 0 s, got {self.sojourn_s}")
+        self._modes = (self.modes if self.modes is not None
+                       else tuple(ImmMode("cv", s) for s in self.sigmas))
+        # Per-mode sojourns only when some mode has its own (else the original matrix).
+        self._sojourns = (None if all(md.sojourn_s is None for md in self._modes) else
+                          tuple(self.sojourn_s if md.sojourn_s is None else md.sojourn_s
+                                for md in self._modes))
         if self.initial_probs is not None and (
                 len(self.initial_probs) != len(self.sigmas)
                 or abs(sum(self.initial_probs) - 1) > 1e-9
@@ -175,10 +297,10 @@ class ImmTracker:
         if dt < 0:
             raise ValueError(f"measurement at t = {t} s is before emitter {emitter}'s track "
                              f"time {tr.t} s")
-        c, x0, p0 = _mix(tr, dt, self.sojourn_s)
-        lik = np.empty(len(self.sigmas))
-        for j, sigma in enumerate(self.sigmas):
-            xp, pp = predict(x0[j], p0[j], dt, sigma)
+        c, x0, p0 = _mix(tr, dt, self.sojourn_s, self._sojourns)
+        lik = np.empty(len(self._modes))
+        for j, mode in enumerate(self._modes):
+            xp, pp = mode_predict(mode, x0[j], p0[j], dt)
             tr.x[j], tr.P[j], nu, s = update(xp, pp, z, R)
             lik[j] = _gauss_likelihood(nu, s)
         w = c * lik
@@ -201,11 +323,11 @@ class ImmTracker:
         dt = float(t) - tr.t
         if dt < 0:
             raise ValueError(f"cannot predict emitter {emitter}'s track back to t = {t} s")
-        c, x0, p0 = _mix(tr, dt, self.sojourn_s)
+        c, x0, p0 = _mix(tr, dt, self.sojourn_s, self._sojourns)
         xs = np.empty_like(x0)
         ps = np.empty_like(p0)
-        for j, sigma in enumerate(self.sigmas):
-            xs[j], ps[j] = predict(x0[j], p0[j], dt, sigma)
+        for j, mode in enumerate(self._modes):
+            xs[j], ps[j] = mode_predict(mode, x0[j], p0[j], dt)
         return combine(xs, ps, c)
 
     def position(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:

@@ -399,8 +399,33 @@ class Sensor(_DropNone):
         return TDOA_SIGMA_DEFAULT_S if self.tdoa_sigma_s is None else self.tdoa_sigma_s
 
 
-class Tracker(_Model):
+class ImmModel(_Model):
+    """One mode of the IMM tracker (``tracker.imm_models``, hmpc.imm; not in the thesis)."""
+
+    kind: Literal["cv", "stop", "turn"] = Field(
+        description=(
+            "cv: constant velocity; stop: position held, velocity reset to zero at each "
+            "prediction; turn: constant-speed turn at the known rate_deg_s"))
+    accel_sigma: NonNegative = Field(
+        description="acceleration noise of the mode's process noise, m/s^2")
+    rate_deg_s: float = Field(
+        0.0, description="turn: turn rate, deg/s (positive: counter-clockwise; 0 otherwise)")
+    sojourn_s: Positive | None = Field(
+        None, description="mean time in this mode, s (none: tracker.imm_sojourn_s)")
+
+    @model_validator(mode="after")
+    def _rate(self) -> ImmModel:
+        if self.kind == "turn" and self.rate_deg_s == 0:
+            raise ValueError("a turn mode needs a non-zero rate_deg_s")
+        if self.kind != "turn" and self.rate_deg_s != 0:
+            raise ValueError(f"rate_deg_s is for turn modes only (kind {self.kind!r})")
+        return self
+
+
+class Tracker(_DropNone):
     """The centralized tracker: one Kalman filter per emitter (thesis 4.3), or an IMM."""
+
+    _drop_none = ("imm_models",)
 
     model: Literal["kalman", "imm", "bearing-ekf", "power-ekf", "scan-ekf", "tdoa-ekf"] = Field(
         "kalman",
@@ -491,6 +516,14 @@ class Tracker(_Model):
         description=(
             "imm: acceleration noise of each constant-velocity model, m/s^2 (quiet, drifting, "
             "manoeuvring; the built-in emitters' truth is 0.01)"
+        ),
+    )
+    imm_models: list[ImmModel] | None = Field(
+        None, min_length=1,
+        description=(
+            "imm: the modes, each a table {kind = 'cv' | 'stop' | 'turn', accel_sigma, "
+            "rate_deg_s (turn), sojourn_s (optional)}, all on the state [x, x', y, y'] "
+            "(hmpc.imm); none: one cv mode per imm_sigmas"
         ),
     )
     init_range_sigmas: NonNegative = Field(
