@@ -169,7 +169,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.variants and not re.search(args.variants, name):
             continue
         t0 = time.process_time()
-        rows = np.array([r for run in runs for r in refilter(run, ov)])
+        per = [(run["seed"], r) for run in runs for r in refilter(run, ov)]
+        rows = np.array([r for _, r in per])
         mse, bnd = rows[:, 0], rows[:, 1]
         ratio = float(np.sqrt(mse.mean() / bnd.mean()))
         boot, boot_m = [], []
@@ -185,7 +186,10 @@ def main(argv: list[str] | None = None) -> int:
                        "rmse_over_manoeuvre_aware_bound": ratio_m,
                        "manoeuvre_aware_ci95": [float(lo_m), float(hi_m)],
                        "nees_mean": float(rows[:, 2].mean()),
-                       "nees_in_band_frac": float(rows[:, 3].mean())}
+                       "nees_in_band_frac": float(rows[:, 3].mean()),
+                       # Per emitter-run (seed, mean square error, mean bound trace), m^2:
+                       # for paired comparisons of variants on the same detections.
+                       "per_emitter_run": [[sd, r[0], r[1]] for sd, r in per]}
         print(f"{name:28s} n={len(rows):3d}  RMSE/PCRLB {ratio:.3f} [{lo:.3f}, {hi:.3f}]  "
               f"(manoeuvre-aware {ratio_m:.3f} [{lo_m:.3f}, {hi_m:.3f}])  "
               f"NEES {rows[:, 2].mean():.2f}  "
