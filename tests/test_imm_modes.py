@@ -181,8 +181,11 @@ def test_noiseless_stop_mode_is_the_weighted_mean_of_the_fixes() -> None:
 
 
 def test_scenario_field() -> None:
+    # Left out of dumps while unset (every other built-in); kept where set.
+    assert "imm_models" not in hmpc.load_scenario("thesis-4.6.1").model_dump(mode="json")["tracker"]
     scn = hmpc.load_scenario("manoeuvring-emitters")
-    assert "imm_models" not in scn.model_dump(mode="json")["tracker"]
+    dumped = scn.model_dump(mode="json")["tracker"]["imm_models"]
+    assert [m["kind"] for m in dumped] == ["cv", "cv", "cv", "stop"]
     models = [{"kind": "cv", "accel_sigma": 0.01}, {"kind": "stop", "accel_sigma": 0.01},
               {"kind": "turn", "accel_sigma": 0.1, "rate_deg_s": -1.5, "sojourn_s": 60.0}]
     s2 = scn.with_overrides(**{"tracker.imm_models": models})
