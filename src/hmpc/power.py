@@ -47,7 +47,12 @@ from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
 from hmpc.bound import TrackQuality, predict_augmented, track_quality_with, update_covariance
-from hmpc.sensing import BearingOnlySensor, Measurement, information_matrix
+from hmpc.sensing import (
+    BearingOnlySensor,
+    Measurement,
+    information_matrix,
+    require_positive,
+)
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -121,10 +126,7 @@ class ReceivedPowerSensor:
     powers: tuple[tuple[int, float], ...] = ()
 
     def __post_init__(self) -> None:
-        for name in ("bearing_sigma", "path_loss_exponent", "shadowing_db"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be > 0, got {v}")
+        require_positive(self, "bearing_sigma", "path_loss_exponent", "shadowing_db")
 
     @property
     def bearings(self) -> BearingOnlySensor:

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.power import measurement_jacobian
+from hmpc.sensing import require_positive
 from hmpc.tracking import KalmanTracker, cv_transition
 
 if TYPE_CHECKING:
@@ -142,11 +143,8 @@ class PowerEkfTracker(KalmanTracker):
     power: dict[int, tuple[float, FloatArray, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("bearing_sigma", "shadowing_db", "path_loss_exponent",
-                     "power_prior_sigma"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be > 0, got {v}")
+        require_positive(self, "bearing_sigma", "shadowing_db", "path_loss_exponent",
+                         "power_prior_sigma")
         if self.iterations < 1:
             raise ValueError(f"iterations must be >= 1, got {self.iterations}")
         super().__post_init__()

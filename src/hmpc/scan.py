@@ -66,7 +66,7 @@ from hmpc.bound import (
     transition,
     update_covariance,
 )
-from hmpc.sensing import BearingOnlySensor, Measurement
+from hmpc.sensing import BearingOnlySensor, Measurement, require_positive
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -134,10 +134,7 @@ class ScanSensor:
     scan_rate: float
 
     def __post_init__(self) -> None:
-        for name in ("bearing_sigma", "timing_sigma", "scan_rate"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be > 0, got {v}")
+        require_positive(self, "bearing_sigma", "timing_sigma", "scan_rate")
 
     @property
     def bearings(self) -> BearingOnlySensor:

@@ -43,6 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.scan import measurement_jacobian
+from hmpc.sensing import require_positive
 from hmpc.tracking import KalmanTracker, cv_transition
 
 if TYPE_CHECKING:
@@ -172,11 +173,8 @@ class ScanEkfTracker(KalmanTracker):
         default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("bearing_sigma", "timing_sigma", "rate_prior", "rate_prior_sigma",
-                     "phase_prior_sigma"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be > 0, got {v}")
+        require_positive(self, "bearing_sigma", "timing_sigma", "rate_prior", "rate_prior_sigma",
+                         "phase_prior_sigma")
         if self.iterations < 1:
             raise ValueError(f"iterations must be >= 1, got {self.iterations}")
         super().__post_init__()

@@ -66,6 +66,16 @@ class SensorModel:
         return measure(t, uav, emitter, uav_pos, emitter_pos, self, rng)
 
 
+def require_positive(params: object, *names: str) -> None:
+    """Raise ValueError unless every attribute ``names`` of ``params`` is finite and > 0
+    (the parameter checks of the sensor models and their trackers).
+    """
+    for name in names:
+        v = getattr(params, name)
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be > 0, got {v}")
+
+
 def measurement_covariance(
     delta: FloatArray, bearing_sigma: float, range_sigma_frac: float, min_range: float = 1.0
 ) -> FloatArray:

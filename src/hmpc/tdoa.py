@@ -58,7 +58,7 @@ from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
 from hmpc.bound import TrackQuality, pcrlb, track_quality_with
-from hmpc.sensing import BearingOnlySensor, Measurement
+from hmpc.sensing import BearingOnlySensor, Measurement, require_positive
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -118,10 +118,7 @@ class TdoaSensor:
     tdoa_sigma: float
 
     def __post_init__(self) -> None:
-        for name in ("bearing_sigma", "tdoa_sigma"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be > 0, got {v}")
+        require_positive(self, "bearing_sigma", "tdoa_sigma")
 
     @property
     def bearings(self) -> BearingOnlySensor:

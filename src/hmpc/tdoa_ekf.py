@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.sensing import require_positive
 from hmpc.tdoa import C, range_differences
 from hmpc.tracking import KalmanTracker
 
@@ -211,10 +212,7 @@ class TdoaEkfTracker(KalmanTracker):
     emissions: dict[int, _Emission] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("bearing_sigma", "tdoa_sigma"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be > 0, got {v}")
+        require_positive(self, "bearing_sigma", "tdoa_sigma")
         if self.iterations < 1:
             raise ValueError(f"iterations must be >= 1, got {self.iterations}")
         super().__post_init__()
