@@ -54,7 +54,7 @@ from hmpc.analysis.campaign import (
     run_id,
 )
 from hmpc.analysis.fields import apply_overrides, oracle_row, valid_field
-from hmpc.analysis.montecarlo import SweepResult, load_summary, run_sweep
+from hmpc.analysis.montecarlo import SchedulerLost, SweepResult, load_summary, run_sweep
 from hmpc.scenario import parse_scenario
 
 DYNAMICS = ("idealized", "fixed-wing")
@@ -218,6 +218,9 @@ def main(argv: list[str] | None = None) -> int:
         try:
             sweep = run_sweep(campaign_of(tasks, seeds), args.out, workers=args.workers,
                               progress=not args.quiet, command=" ".join(sys.argv))
+        except SchedulerLost as err:
+            print(f"stopped: {err}", file=sys.stderr)
+            return 1
         except KeyboardInterrupt:
             print(f"interrupted: what is done stays in {args.out}; the same command resumes, "
                   "--report-only writes its record", file=sys.stderr)

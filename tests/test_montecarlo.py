@@ -272,3 +272,42 @@ def test_failing_run_is_recorded_and_does_not_stop(spec_file: Path, client: Any,
     assert run_sweep(c, tmp_path, client=client, progress=False).ran == 0
     again = run_sweep(c, tmp_path, client=client, progress=False, retry_failed=True)
     assert (again.ran, again.failed) == (1, 1)
+
+
+@pytest.mark.slow
+def test_a_small_window_runs_everything_once(spec_file: Path, reference: Path, client: Any,
+                                             tmp_path: Path,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    """One run in flight per worker (2 of 6 at a time): every run is submitted as an
+    earlier one finishes, once, with the reference's numbers."""
+    import hmpc.analysis.montecarlo as mc
+
+    monkeypatch.setattr(mc, "IN_FLIGHT_PER_WORKER", 1)
+    res = run_sweep(load_campaign(spec_file), tmp_path, client=client, progress=False)
+    assert (res.total, res.ran, res.failed) == (6, 6, 0)
+    _assert_same(tmp_path, reference)
+
+
+def test_a_cancelled_future_is_not_a_failed_run(spec_file: Path, tmp_path: Path) -> None:
+    """A lost scheduler cancels every pending future: that must stop the sweep, not record
+    thousands of error rows that a resumed sweep would then skip.  A future that fails
+    otherwise (a dead worker) is recorded as the run's error."""
+    from distributed.client import FutureCancelledError
+
+    from hmpc.analysis.montecarlo import SchedulerLost, outcome_of
+
+    task = load_campaign(spec_file).tasks[0]
+
+    class Cancelled:
+        def result(self) -> None:
+            raise FutureCancelledError("hmpc-run-x", reason="scheduler-connection-lost")
+
+    class Died:
+        def result(self) -> None:
+            raise RuntimeError("KilledWorker: worker died three times")
+
+    with pytest.raises(SchedulerLost, match="same command resumes"):
+        outcome_of(Cancelled(), task, tmp_path)
+    out = outcome_of(Died(), task, tmp_path)
+    assert (out.run_id, out.status) == (task.run_id, "error")
+    assert "KilledWorker" in out.row["error"]

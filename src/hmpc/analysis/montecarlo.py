@@ -474,29 +474,77 @@ def run_sweep(
                        wall_s=time.perf_counter() - t0, workers=n_workers)
 
 
+#: Runs in flight per worker thread: enough to keep every worker busy while the driver
+#: writes, few enough that the scheduler never holds a whole campaign's task payloads.
+IN_FLIGHT_PER_WORKER = 4
+
+
+class SchedulerLost(RuntimeError):
+    """The Dask scheduler went away mid-sweep (not a failure of any run)."""
+
+
+def outcome_of(fut: Any, task: RunTask, root: Path) -> RunOutcome:
+    """The outcome of a finished future: :func:`run_one`'s, or, when the future failed
+    without one (its worker died, which the run may have caused), an error row.
+
+    Raises :class:`SchedulerLost` for a *cancelled* future: the scheduler connection was
+    lost or the cluster is shutting down, which says nothing about the run, so nothing may
+    be recorded for it (an error row would make a resumed sweep skip it).
+    """
+    from concurrent.futures import CancelledError
+
+    try:
+        return fut.result()
+    except CancelledError as err:
+        raise SchedulerLost(
+            f"the Dask scheduler was lost ({type(err).__name__}); the runs done are kept "
+            f"in {root}: the same command resumes") from None
+    except Exception as err:  # noqa: BLE001 - a dead worker: record, keep going
+        return failed_outcome(task, err)
+
+
 def _execute(client: Any, todo: list[RunTask], store: ResultStore, name: str, skipped: int,
              progress: bool) -> None:
+    """Run ``todo`` on ``client``, at most :data:`IN_FLIGHT_PER_WORKER` per worker thread
+    at a time, writing each outcome as it arrives.
+
+    A run that raises on its worker comes back as ``status = "error"`` from
+    :func:`run_one`; a future that fails without an outcome (its worker died) is recorded as
+    an error too, since the run may have killed it.  A *cancelled* future is not a run's
+    failure (:func:`outcome_of`): nothing is written for it, and :class:`SchedulerLost`
+    stops the sweep; rerunning resumes.
+    """
     from distributed import as_completed
     from tqdm import tqdm
 
     nonce = uuid.uuid4().hex[:8]
-    pending = {}
-    for t in todo:
-        fut = client.submit(run_one, t, key=f"hmpc-run-{t.run_id}-{nonce}", pure=False)
-        pending[fut.key] = (fut, t)
+    window = max(1, IN_FLIGHT_PER_WORKER * max(1, sum(client.nthreads().values())))
+    queue = iter(todo)
+    pending: dict[str, tuple[Any, RunTask]] = {}
+
+    def submit(n: int) -> list[Any]:
+        futs = []
+        for t in (next(queue, None) for _ in range(n)):
+            if t is None:
+                break
+            fut = client.submit(run_one, t, key=f"hmpc-run-{t.run_id}-{nonce}", pure=False)
+            pending[fut.key] = (fut, t)
+            futs.append(fut)
+        return futs
+
     n_failed = 0
     bar = tqdm(total=len(todo), unit="run", desc=f"{name} ({skipped} done before)",
                file=sys.stderr, disable=not progress, dynamic_ncols=True)
     try:
         bar.set_postfix_str("failed 0")
-        for fut in as_completed([f for f, _ in pending.values()]):
+        stream = as_completed(submit(window))
+        for fut in stream:
             _, task = pending.pop(fut.key)
-            try:
-                outcome = fut.result()
-            except Exception as err:  # noqa: BLE001 - a dead worker: record, keep going
-                outcome = failed_outcome(task, err)
+            outcome = outcome_of(fut, task, store.root)
             if outcome.status == "interrupted":
-                continue
+                continue  # shutting down: submit no more
+            for more in submit(1):
+                stream.add(more)
             store.write(outcome)
             n_failed += outcome.status == "error"
             bar.set_postfix_str(f"failed {n_failed}", refresh=False)
@@ -504,4 +552,5 @@ def _execute(client: Any, todo: list[RunTask], store: ResultStore, name: str, sk
     finally:
         bar.close()
         if pending:
-            client.cancel([f for f, _ in pending.values()])
+            with contextlib.suppress(Exception):
+                client.cancel([f for f, _ in pending.values()])
