@@ -116,37 +116,128 @@ def signed_area(vertices: ArrayLike) -> float:
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
 
+def _next(v: FloatArray) -> FloatArray:
+    """``numpy.roll(v, -1, axis=0)`` (each vertex's successor) without its overhead."""
+    return np.concatenate((v[1:], v[:1]))
+
+
 def _edges(polygons: tuple[FloatArray, ...]) -> tuple[FloatArray, FloatArray]:
     if not polygons:
         return np.zeros((0, 2)), np.zeros((0, 2))
     a = np.concatenate(polygons)
-    b = np.concatenate([np.roll(p, -1, axis=0) for p in polygons])
+    b = np.concatenate([_next(p) for p in polygons])
     return a, b
+
+
+@dataclass(frozen=True, eq=False)
+class _Polygon:
+    """One polygon's edges as arrays, m: vertex ``k`` to vertex ``k + 1`` (cyclic).
+
+    ``a``, ``b`` (V, 2) are the edges' end points, ``xa``, ``ya`` (V,) the components of
+    ``a`` and ``dx``, ``dy`` (V,) those of ``b - a``.
+    """
+
+    a: FloatArray
+    b: FloatArray
+    xa: FloatArray
+    ya: FloatArray
+    dx: FloatArray
+    dy: FloatArray
+
+    @classmethod
+    def of(cls, poly: FloatArray) -> _Polygon:
+        """The edge arrays of vertices ``poly`` (V, 2)."""
+        b = _next(poly)
+        xa, ya = poly[:, 0], poly[:, 1]
+        return cls(poly, b, xa, ya, b[:, 0] - xa, b[:, 1] - ya)
+
+
+@dataclass(frozen=True, eq=False)
+class _PolygonTable:
+    """The polygons of a :class:`Zones` as :class:`_Polygon` edge arrays, with their
+    bounding boxes ``(xmin, ymin, xmax, ymax)`` (P, 4), m, and a padding ``pad`` (m)
+    far above the rounding error of any test on them (see :func:`_far_from_polygons`).
+    """
+
+    polygons: tuple[_Polygon, ...]
+    box: FloatArray
+    pad: float
+
+
+def _polygon_table(zones: Zones) -> _PolygonTable:
+    """The zones' polygons as edge arrays, built once per :class:`Zones` and kept on it."""
+    table = zones.__dict__.get("_polygon_table")
+    if table is None:
+        polys = tuple(_Polygon.of(p) for p in zones.polygons)
+        box = np.array([[*p.min(axis=0), *p.max(axis=0)] for p in zones.polygons]
+                       ).reshape(-1, 4)
+        scale = float(np.max(np.abs(box))) if len(box) else 0.0
+        table = _PolygonTable(polys, box, _BOX_PAD * (1.0 + scale))
+        object.__setattr__(zones, "_polygon_table", table)  # a cache, not a field
+    return table
+
+
+#: Relative padding of the polygon boxes for :func:`_far_from_polygons`: about 10^7 times
+#: the rounding error of the ray-casting and distance arithmetic.
+_BOX_PAD = 1e-9
+
+
+def _far_from_polygons(table: _PolygonTable, p: FloatArray, margin: float) -> BoolArray:
+    """(..., P): whether point ``p`` (..., 2) lies outside polygon ``k``'s box grown by
+    ``max(margin, 0)`` plus the padding.
+
+    Such a point is outside the polygon for :func:`_point_in_polygon` exactly, not just
+    mathematically: above or below the box no edge straddles its ray, right of it every
+    edge crossing lies left of the point, left of it every one of the (even number of)
+    straddling edges is crossed.  And its distance from every edge exceeds ``margin``.
+    """
+    g = max(margin, 0.0) + table.pad
+    box = table.box
+    x, y = p[..., 0, None], p[..., 1, None]
+    far = (x < box[:, 0] - g) | (x > box[:, 2] + g)
+    far |= (y < box[:, 1] - g) | (y > box[:, 3] + g)
+    return np.asarray(far)
 
 
 def _point_in_polygon(points: FloatArray, poly: FloatArray) -> BoolArray:
     """Even-odd ray casting; points (..., 2) -> bool (...). Boundary points may go either way."""
+    return _crossings_odd(points, _Polygon.of(poly))
+
+
+def _crossings_odd(points: FloatArray, e: _Polygon) -> BoolArray:
+    """:func:`_point_in_polygon` on a polygon's precomputed edge arrays."""
     x = points[..., 0, None]
     y = points[..., 1, None]
-    xa, ya = poly[:, 0], poly[:, 1]
-    xb, yb = np.roll(xa, -1), np.roll(ya, -1)
-    straddle = (ya > y) != (yb > y)
+    ya = e.ya
+    straddle = (ya > y) != (e.b[:, 1] > y)
     with np.errstate(divide="ignore", invalid="ignore"):
-        xcross = xa + (y - ya) * (xb - xa) / (yb - ya)
+        xcross = e.xa + (y - ya) * e.dx / e.dy
     crossings = straddle & (x < xcross)
     return np.asarray(np.count_nonzero(crossings, axis=-1) % 2 == 1)
 
 
 def point_segment_distance(p: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
     """Distance (m) from points ``p`` to segments ``a``-``b``; all (..., 2), broadcast."""
-    ab = b - a
-    ap = p - a
-    denom = np.sum(ab * ab, axis=-1)
+    return _point_segment_distance(p[..., 0], p[..., 1], a[..., 0], a[..., 1],
+                                   b[..., 0] - a[..., 0], b[..., 1] - a[..., 1])
+
+
+def _point_segment_distance(px: FloatArray, py: FloatArray, ax: FloatArray, ay: FloatArray,
+                            abx: FloatArray, aby: FloatArray) -> FloatArray:
+    """:func:`point_segment_distance` on components: point ``(px, py)``, segment start
+    ``(ax, ay)`` and direction ``(abx, aby)`` (end minus start), all broadcast, m.
+
+    The arithmetic of the vector form term for term (a sum over a last axis of length 2
+    is its two terms added in order, a norm the square root of that sum).
+    """
+    apx, apy = px - ax, py - ay
+    denom = abx * abx + aby * aby
     with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(denom > 0, np.sum(ap * ab, axis=-1) / denom, 0.0)
+        s = np.where(denom > 0, (apx * abx + apy * aby) / denom, 0.0)
     s = np.clip(s, 0.0, 1.0)
-    closest = a + s[..., None] * ab
-    return np.asarray(np.linalg.norm(p - closest, axis=-1))
+    ox = px - (ax + s * abx)
+    oy = py - (ay + s * aby)
+    return np.asarray(np.sqrt(ox * ox + oy * oy))
 
 
 def _cross(u: FloatArray, v: FloatArray) -> FloatArray:
@@ -157,17 +248,21 @@ def segment_segment_distance(
     a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray
 ) -> FloatArray:
     """Distance (m) between segments ``a-b`` and ``c-d`` (all (..., 2)); 0 if they cross."""
-    r = b - a
-    s = d - c
-    denom = _cross(r, s)
-    ca = c - a
+    ax, ay, bx, by = a[..., 0], a[..., 1], b[..., 0], b[..., 1]
+    cx, cy, dx, dy = c[..., 0], c[..., 1], d[..., 0], d[..., 1]
+    rx, ry = bx - ax, by - ay
+    sx, sy = dx - cx, dy - cy
+    denom = rx * sy - ry * sx
+    cax, cay = cx - ax, cy - ay
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = _cross(ca, s) / denom
-        u = _cross(ca, r) / denom
+        t = (cax * sy - cay * sx) / denom
+        u = (cax * ry - cay * rx) / denom
     crossing = (denom != 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
     dist = np.minimum(
-        np.minimum(point_segment_distance(a, c, d), point_segment_distance(b, c, d)),
-        np.minimum(point_segment_distance(c, a, b), point_segment_distance(d, a, b)),
+        np.minimum(_point_segment_distance(ax, ay, cx, cy, sx, sy),
+                   _point_segment_distance(bx, by, cx, cy, sx, sy)),
+        np.minimum(_point_segment_distance(cx, cy, ax, ay, rx, ry),
+                   _point_segment_distance(dx, dy, ax, ay, rx, ry)),
     )
     return np.asarray(np.where(crossing, 0.0, dist))
 
@@ -213,13 +308,17 @@ def contains(zones: Zones, points: ArrayLike, margin: float = 0.0) -> BoolArray:
         c = zones.circles
         d2 = (p[..., None, 0] - c[:, 0]) ** 2 + (p[..., None, 1] - c[:, 1]) ** 2
         out |= np.any(d2 < (c[:, 2] + margin) ** 2, axis=-1)
-    for poly in zones.polygons:
-        inside = _point_in_polygon(p, poly)
-        if margin > 0:
-            a, b = _edges((poly,))
-            near = np.min(point_segment_distance(p[..., None, :], a, b), axis=-1) < margin
-            inside = inside | near
-        out |= inside
+    if zones.polygons:
+        table = _polygon_table(zones)
+        todo = ~_far_from_polygons(table, p, margin)  # (..., P)
+        for k in np.flatnonzero(todo.reshape(-1, len(table.polygons)).any(axis=0)):
+            e = table.polygons[k]
+            inside = _crossings_odd(p, e)
+            if margin > 0:
+                dist = _point_segment_distance(p[..., 0, None], p[..., 1, None],
+                                               e.xa, e.ya, e.dx, e.dy)
+                inside = inside | (np.min(dist, axis=-1) < margin)
+            out |= inside
     return out
 
 
@@ -403,9 +502,9 @@ def distance_to_zones(zones: Zones, points: ArrayLike) -> FloatArray:
         c = zones.circles
         d = np.hypot(p[..., None, 0] - c[:, 0], p[..., None, 1] - c[:, 1]) - c[:, 2]
         best = np.minimum(best, np.min(d, axis=-1))
-    for poly in zones.polygons:
-        a, b = _edges((poly,))
-        d = np.min(point_segment_distance(p[..., None, :], a, b), axis=-1)
-        d = np.where(_point_in_polygon(p, poly), -d, d)
+    for e in _polygon_table(zones).polygons:
+        d = np.min(_point_segment_distance(p[..., 0, None], p[..., 1, None],
+                                           e.xa, e.ya, e.dx, e.dy), axis=-1)
+        d = np.where(_crossings_odd(p, e), -d, d)
         best = np.minimum(best, d)
     return best

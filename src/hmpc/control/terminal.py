@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.geometry import Zones, _edges, _point_in_polygon, point_segment_distance
+from hmpc.geometry import Zones, _crossings_odd, _point_segment_distance, _polygon_table
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -109,10 +109,10 @@ def circle_curve_clear(
     for cx, cy, r in zones.circles:
         d = np.hypot(c[..., 0] - cx, c[..., 1] - cy)
         ok &= (d > big_r + r + m) | (d + r + m < big_r)
-    for poly in zones.polygons:
-        a, b = _edges((poly,))
-        d_min = np.min(point_segment_distance(c[..., None, :], a, b), axis=-1)
-        d_min = np.where(_point_in_polygon(c, poly), 0.0, d_min)
+    for poly, e in zip(zones.polygons, _polygon_table(zones).polygons, strict=True):
+        d_min = np.min(_point_segment_distance(c[..., 0, None], c[..., 1, None],
+                                               e.xa, e.ya, e.dx, e.dy), axis=-1)
+        d_min = np.where(_crossings_odd(c, e), 0.0, d_min)
         d_max = np.max(np.hypot(c[..., None, 0] - poly[:, 0], c[..., None, 1] - poly[:, 1]),
                        axis=-1)
         ok &= (d_min > big_r + m) | (d_max + m < big_r)
