@@ -174,3 +174,24 @@ def test_margin_segments_and_circle_curves_match_vector_form() -> None:
                            axis=-1)
             ref &= (d_min > radii + 2.0) | (d_max + 2.0 < radii)
         assert np.array_equal(ok, ref)
+
+
+def test_circles_at_once_matches_one_at_a_time(monkeypatch: pytest.MonkeyPatch) -> None:
+    """:func:`_segments_hit_circles`'s all-circles-at-once branch against its loop over
+    circles, on segments through, tangent to, ending on and degenerate near circles."""
+    from hmpc import geometry
+
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        n = int(rng.integers(1, 7))
+        c = np.column_stack([np.round(rng.uniform(-5, 5, (n, 2))), rng.integers(1, 4, n) * 1.0])
+        a = np.round(rng.uniform(-8, 8, (50, 3, 2)))
+        b = np.round(rng.uniform(-8, 8, (50, 3, 2)))
+        b[::7] = a[::7]
+        for margin in (0.0, 0.5, -0.25):
+            fast = geometry._segments_hit_circles(c, a, b, margin)
+            monkeypatch.setattr(geometry, "_CIRCLES_AT_ONCE", 0)
+            slow = geometry._segments_hit_circles(c, a, b, margin)
+            monkeypatch.undo()
+            assert fast.shape == slow.shape == (50, 3)
+            assert np.array_equal(fast, slow)

@@ -216,17 +216,30 @@ def coordinated_turn(
     pos, vel : (..., 2) float arrays
         State after ``dt``.
     """
-    p = np.asarray(pos, dtype=float)
+    v = np.asarray(vel, dtype=float)
+    return _turn(np.asarray(pos, dtype=float), v, turn_rate(v, accel), dt)
+
+
+def turn_rate(vel: FloatArray, accel: FloatArray | float) -> FloatArray:
+    """Equation 5.2: the turn rate ``omega = a_t / v`` (rad/s) of velocities ``vel``
+    (..., 2), m/s, under transverse accelerations ``accel`` (m/s^2); 0 where v = 0.
+    """
     v = np.asarray(vel, dtype=float)
     a = np.asarray(accel, dtype=float)
-    t = np.asarray(dt, dtype=float)
     speed = np.hypot(v[..., 0], v[..., 1])
     moving = speed > 0
     if moving.all():
-        omega = a / speed  # what the masked form below gives when every UAV moves
-    else:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            omega = np.where(moving, a / np.where(moving, speed, 1.0), 0.0)
+        return np.asarray(a / speed)  # what the masked form below gives when every UAV moves
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.asarray(np.where(moving, a / np.where(moving, speed, 1.0), 0.0))
+
+
+def _turn(p: FloatArray, v: FloatArray, omega: FloatArray, dt: FloatArray | float
+          ) -> tuple[FloatArray, FloatArray]:
+    """:func:`coordinated_turn` from position ``p`` and velocity ``v`` (..., 2) at the turn
+    rate ``omega`` (rad/s) from :func:`turn_rate`, for ``dt`` s.
+    """
+    t = np.asarray(dt, dtype=float)
     wt = omega * t
     s, c = turn_coefficients(wt)
     vx, vy = v[..., 0], v[..., 1]
@@ -296,10 +309,12 @@ class FixedWingDynamics:
 
     def motion(self, state: UavState, t0: float) -> MotionFn:
         """Arcs from ``t0``: ``f(t) -> (pos (..., U, 2), vel (..., U, 2))``."""
-        p0, v0, a = state.pos, state.vel, state.turn_accel
+        p0 = np.asarray(state.pos, dtype=float)
+        v0 = np.asarray(state.vel, dtype=float)
+        omega = turn_rate(v0, state.turn_accel)  # once per motion, not per evaluation
 
         def f(t: FloatArray) -> tuple[FloatArray, FloatArray]:
             dt = np.asarray(t, dtype=float) - t0
-            return coordinated_turn(p0, v0, a, dt)
+            return _turn(p0, v0, omega, dt)
 
         return f

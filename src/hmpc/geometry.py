@@ -267,16 +267,30 @@ def segment_segment_distance(
     return np.asarray(np.where(crossing, 0.0, dist))
 
 
+#: Largest number of segment-circle pairs that :func:`_segments_hit_circles` tests in one
+#: array operation (above it, one circle at a time).
+_CIRCLES_AT_ONCE = 4096
+
+
 def _segments_hit_circles(c: FloatArray, a: FloatArray, b: FloatArray, margin: float) -> BoolArray:
     """Whether segments a-b (..., 2) pass within ``r + margin`` of any circle centre.
 
     The hot path of every planner and controller: squared distances, per-component
-    arithmetic, one circle at a time (few circles, many segments).
+    arithmetic, one circle at a time (few circles, many segments); up to
+    :data:`_CIRCLES_AT_ONCE` segment-circle pairs, all circles at once with the same
+    arithmetic (fewer, larger array operations).
     """
     ax, ay = a[..., 0], a[..., 1]
     dx, dy = b[..., 0] - ax, b[..., 1] - ay
     dd = dx * dx + dy * dy
     inv = np.divide(1.0, dd, out=np.zeros_like(dd), where=dd > 0)
+    if ax.size * len(c) <= _CIRCLES_AT_ONCE:
+        r2 = np.array([(r + margin) ** 2 for r in c[:, 2]])  # the scalar arithmetic below
+        dx, dy, inv = dx[..., None], dy[..., None], inv[..., None]
+        fx, fy = ax[..., None] - c[:, 0], ay[..., None] - c[:, 1]
+        s = np.clip(-(fx * dx + fy * dy) * inv, 0.0, 1.0)
+        px, py = fx + s * dx, fy + s * dy
+        return np.asarray((px * px + py * py < r2).any(axis=-1))
     hit = np.zeros(ax.shape, dtype=bool)
     for cx, cy, r in c:
         fx, fy = ax - cx, ay - cy
