@@ -56,7 +56,7 @@ def velocity(heading: FloatArray, speed: FloatArray) -> FloatArray:
     """Velocity vectors (..., 2) in m/s from heading (rad) and speed (m/s)."""
     h = np.asarray(heading, dtype=float)
     v = np.asarray(speed, dtype=float)
-    out = np.empty(np.broadcast_shapes(h.shape, v.shape) + (2,))
+    out = np.empty(np.broadcast(h, v).shape + (2,))  # np.broadcast_shapes, cheaper
     np.multiply(v, np.cos(h), out=out[..., 0])
     np.multiply(v, np.sin(h), out=out[..., 1])
     return out
@@ -243,7 +243,7 @@ def _turn(p: FloatArray, v: FloatArray, omega: FloatArray, dt: FloatArray | floa
     wt = omega * t
     s, c = turn_coefficients(wt)
     vx, vy = v[..., 0], v[..., 1]
-    shape = np.broadcast_shapes(p.shape, v.shape, wt.shape + (2,))
+    shape = np.broadcast(p, v, np.asarray(wt)[..., None]).shape  # np.broadcast_shapes, cheaper
     new_p = np.empty(shape)
     new_v = np.empty(shape)
     new_p[..., 0] = p[..., 0] + t * (s * vx - c * vy)

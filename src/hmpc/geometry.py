@@ -248,8 +248,14 @@ def segment_segment_distance(
     a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray
 ) -> FloatArray:
     """Distance (m) between segments ``a-b`` and ``c-d`` (all (..., 2)); 0 if they cross."""
-    ax, ay, bx, by = a[..., 0], a[..., 1], b[..., 0], b[..., 1]
-    cx, cy, dx, dy = c[..., 0], c[..., 1], d[..., 0], d[..., 1]
+    return _segment_segment_distance(a[..., 0], a[..., 1], b[..., 0], b[..., 1],
+                                     c[..., 0], c[..., 1], d[..., 0], d[..., 1])
+
+
+def _segment_segment_distance(ax: FloatArray, ay: FloatArray, bx: FloatArray, by: FloatArray,
+                              cx: FloatArray, cy: FloatArray, dx: FloatArray, dy: FloatArray
+                              ) -> FloatArray:
+    """:func:`segment_segment_distance` on the end points' components (broadcast), m."""
     rx, ry = bx - ax, by - ay
     sx, sy = dx - cx, dy - cy
     denom = rx * sy - ry * sx
@@ -374,14 +380,16 @@ def segments_intersect(
         table = _edge_table(zones)
         flat = out.reshape(-1)
         af, bf = a.reshape(-1, 2), b.reshape(-1, 2)
-        todo = np.flatnonzero(~flat & table.near(af, bf, 0.0))
+        lo, hi = np.minimum(af, bf), np.maximum(af, bf)
+        todo = np.flatnonzero(~flat & table.near(lo, hi, 0.0))
         if len(todo):
             flat[todo] = _segments_enter_polygons(table, af[todo], bf[todo])
         if margin > 0:
-            todo = np.flatnonzero(~flat & table.near(af, bf, margin))
+            todo = np.flatnonzero(~flat & table.near(lo, hi, margin))
             if len(todo):
-                ea, eb = table.a, table.a + table.d
-                dist = segment_segment_distance(af[todo, None, :], bf[todo, None, :], ea, eb)
+                dist = _segment_segment_distance(
+                    af[todo, 0, None], af[todo, 1, None], bf[todo, 0, None], bf[todo, 1, None],
+                    table.ax, table.ay, table.bx, table.by)
                 flat[todo] = np.any(dist < margin, axis=-1)
         out = flat.reshape(out.shape)
     return out
@@ -398,7 +406,8 @@ class _EdgeTable:
     """All polygon edges of a :class:`Zones` as flat component arrays (E,), m.
 
     ``start`` holds the index of each polygon's first edge (for ``np.*.reduceat``),
-    ``box`` each polygon's bounding box ``(xmin, ymin, xmax, ymax)`` (P, 4).
+    ``box`` each polygon's bounding box ``(xmin, ymin, xmax, ymax)`` (P, 4), ``bx``, ``by``
+    the edges' ends ``a + d``.
     """
 
     ax: FloatArray
@@ -407,25 +416,25 @@ class _EdgeTable:
     dy: FloatArray
     start: NDArray[np.intp]
     box: FloatArray
+    bx: FloatArray = field(init=False)
+    by: FloatArray = field(init=False)
 
-    def near(self, a: FloatArray, b: FloatArray, margin: float) -> BoolArray:
-        """Whether each segment's bounding box meets some polygon's box grown by ``margin``
-        (a segment that does not can neither enter nor come within ``margin`` of one).
+    def __post_init__(self) -> None:
+        # The edges' ends as the margin test has always taken them: start + direction.
+        object.__setattr__(self, "bx", self.ax + self.dx)
+        object.__setattr__(self, "by", self.ay + self.dy)
+
+    def near(self, lo: FloatArray, hi: FloatArray, margin: float) -> BoolArray:
+        """Whether each segment's bounding box, from corner ``lo`` to corner ``hi`` (S, 2),
+        meets some polygon's box grown by ``margin`` (a segment that does not can neither
+        enter nor come within ``margin`` of one).
         """
-        lo = np.minimum(a, b)[:, None, :]
-        hi = np.maximum(a, b)[:, None, :]
+        lo = lo[:, None, :]
+        hi = hi[:, None, :]
         box = self.box
         hit = (hi[..., 0] >= box[:, 0] - margin) & (lo[..., 0] <= box[:, 2] + margin)
         hit &= (hi[..., 1] >= box[:, 1] - margin) & (lo[..., 1] <= box[:, 3] + margin)
         return np.asarray(hit.any(axis=1))
-
-    @property
-    def a(self) -> FloatArray:
-        return np.stack([self.ax, self.ay], axis=-1)
-
-    @property
-    def d(self) -> FloatArray:
-        return np.stack([self.dx, self.dy], axis=-1)
 
 
 def _edge_table(zones: Zones) -> _EdgeTable:
