@@ -270,7 +270,8 @@ def _build_filter(scn: Scenario) -> Tracker:
         from hmpc.imm import ImmMode, ImmTracker
 
         modes = None if t.imm_models is None else tuple(
-            ImmMode(md.kind, md.accel_sigma, float(np.deg2rad(md.rate_deg_s)), md.sojourn_s)
+            ImmMode(md.kind, md.accel_sigma, float(np.deg2rad(md.rate_deg_s)), md.sojourn_s,
+                    None if md.exit_to is None else tuple(md.exit_to))
             for md in t.imm_models)
         return ImmTracker(tuple(t.imm_sigmas), t.imm_sojourn_s, t.init_velocity_sigma,
                           t.track_timeout_s, init_r_scale=scale, modes=modes)

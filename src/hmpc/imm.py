@@ -39,6 +39,21 @@ and every mode is linear, so each filter is a Kalman filter:
   of the known-rate turn model, Bar-Shalom, Li and Kirubarajan 2001, section 11.7).
 
 Each mode may carry its own mean sojourn (:func:`mode_transition_matrix`).
+
+**Where a mode goes when it leaves** (``ImmMode.exits``, ``tracker.imm_models[].exit_to``;
+opt-in).  By default a mode that leaves moves to each other mode equally.  The transition
+probabilities are a design parameter of the IMM, chosen from what is known of the
+target's motion (Bar-Shalom, Li and Kirubarajan 2001, *Estimation with Applications to
+Tracking and Navigation*, section 11.6.6; Li and Jilkov 2005, "Survey of maneuvering
+target tracking, Part V: multiple-model methods", section 3): a manoeuvre is a short
+excursion from a quiet motion, so a manoeuvre mode (a high-noise ``cv``) should have a short
+sojourn and return to the quiet modes, not to another manoeuvre mode.  With ``exits``, mode
+``i`` stays with ``exp(-T / tau_i)`` and otherwise moves to each mode in ``exits`` equally
+(:func:`mode_transition_matrix`).  Without it two modes that the fixes cannot tell apart
+(a ``cv`` of 0.01 and one of 0.1 m/s^2, whose predictions differ by metres against fixes of
+hundreds of metres) share the probability after a manoeuvre for as long as their sojourns
+allow, and the mixture keeps the noisier filter's short velocity memory
+(docs/tracking.md, "Where the excess error comes from").
 """
 
 from __future__ import annotations
@@ -116,12 +131,16 @@ class ImmMode:
         ``turn``: the known turn rate (positive: counter-clockwise); 0 otherwise.
     sojourn_s : float or None, s
         Mean time in this mode; None: the tracker's ``sojourn_s``.
+    exits : tuple of int or None
+        Indices (0-based, into the tracker's modes) of the modes this mode moves to when it
+        leaves, each equally likely (module docstring); None: every other mode.
     """
 
     kind: str
     sigma: float
     rate: float = 0.0
     sojourn_s: float | None = None
+    exits: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in MODE_KINDS:
@@ -134,6 +153,9 @@ class ImmMode:
         if self.sojourn_s is not None and not (math.isfinite(self.sojourn_s)
                                                and self.sojourn_s > 0):
             raise ValueError(f"sojourn_s must be > 0 s, got {self.sojourn_s}")
+        if self.exits is not None and (not self.exits or len(set(self.exits)) != len(self.exits)
+                                       or min(self.exits) < 0):
+            raise ValueError(f"exits must be distinct mode indices >= 0, got {self.exits}")
 
 
 def mode_transition(mode: ImmMode, dt: float) -> FloatArray:
@@ -169,17 +191,41 @@ def mode_predict(mode: ImmMode, x: FloatArray, P: FloatArray,
     return f @ x, 0.5 * (pp + pp.T)
 
 
-def mode_transition_matrix(dt: float, sojourns: tuple[float, ...]) -> FloatArray:
+def mode_transition_matrix(dt: float, sojourns: tuple[float, ...],
+                           exits: FloatArray | None = None) -> FloatArray:
     """(M, M) mode transition probabilities over ``dt`` (s) with a mean sojourn per mode
     (s): mode ``i`` stays with ``exp(-dt / sojourns[i])``, else moves to each other mode
     with equal probability.  Equal sojourns give :func:`transition_matrix`.
+
+    ``exits`` (M, M), optional: row ``i`` is 1 on the modes mode ``i`` may move to and 0
+    elsewhere (:func:`exit_shares`); its leaving probability ``1 - exp(-dt / sojourns[i])``
+    is split equally among them.  None: among every other mode.
     """
     m = len(sojourns)
     if m == 1:
         return np.ones((1, 1))
     stay = np.exp(-dt / np.asarray(sojourns, dtype=float))
+    if exits is not None:
+        out = ((1.0 - stay) / exits.sum(axis=1))[:, None] * exits
+        np.fill_diagonal(out, stay)
+        return out
     out = np.repeat(((1.0 - stay) / (m - 1))[:, None], m, axis=1)
     np.fill_diagonal(out, stay)
+    return out
+
+
+def exit_shares(modes: tuple[ImmMode, ...]) -> FloatArray:
+    """(M, M) exits of :func:`mode_transition_matrix` from each mode's ``exits``: row ``i``
+    is 1 on ``exits_i`` (every other mode where None), 0 elsewhere.
+    """
+    m = len(modes)
+    out = np.zeros((m, m))
+    for i, md in enumerate(modes):
+        to = [j for j in range(m) if j != i] if md.exits is None else list(md.exits)
+        if any(j == i or j >= m for j in to):
+            raise ValueError(f"mode {i}: exits must name other modes among 0..{m - 1}, "
+                             f"got {md.exits}")
+        out[i, to] = 1.0
     return out
 
 
@@ -194,14 +240,15 @@ def combine(x: FloatArray, p: FloatArray, w: FloatArray) -> tuple[FloatArray, Fl
 
 
 def _mix(tr: ImmTrack, dt: float, sojourn_s: float,
-         sojourns: tuple[float, ...] | None = None) -> tuple[FloatArray, FloatArray,
-                                                             FloatArray]:
+         sojourns: tuple[float, ...] | None = None,
+         exits: FloatArray | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Step 1: predicted mode probabilities c (M,), mixed states (M, 4) and covariances;
-    ``sojourns``: one per mode (:func:`mode_transition_matrix`), None: ``sojourn_s`` for all.
+    ``sojourns``: one per mode (:func:`mode_transition_matrix`), None: ``sojourn_s`` for all;
+    ``exits``: the exit shares (:func:`exit_shares`; needs ``sojourns``), None: equal.
     """
     m = len(tr.mu)
     pij = (transition_matrix(dt, m, sojourn_s) if sojourns is None
-           else mode_transition_matrix(dt, sojourns))
+           else mode_transition_matrix(dt, sojourns, exits))
     c = tr.mu @ pij
     w = pij * tr.mu[:, None] / np.maximum(c, 1e-300)[None, :]  # w[i, j] = mu_i|j
     x0 = np.empty_like(tr.x)
@@ -254,6 +301,7 @@ class ImmTracker:
     tracks: dict[int, ImmTrack] = field(default_factory=dict)
     _modes: tuple[ImmMode, ...] = field(init=False, repr=False)
     _sojourns: tuple[float, ...] | None = field(init=False, repr=False)
+    _exits: FloatArray | None = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.modes is not None:
@@ -266,10 +314,14 @@ class ImmTracker:
             raise ValueError(f"sojourn_s must be > 0 s, got {self.sojourn_s}")
         self._modes = (self.modes if self.modes is not None
                        else tuple(ImmMode("cv", s) for s in self.sigmas))
-        # Per-mode sojourns only when some mode has its own (else the original matrix).
-        self._sojourns = (None if all(md.sojourn_s is None for md in self._modes) else
+        # Per-mode sojourns only when some mode has its own sojourn or exits (else the
+        # original matrix, bit for bit).
+        has_exits = any(md.exits is not None for md in self._modes)
+        self._sojourns = (None if not has_exits and all(md.sojourn_s is None
+                                                        for md in self._modes) else
                           tuple(self.sojourn_s if md.sojourn_s is None else md.sojourn_s
                                 for md in self._modes))
+        self._exits = exit_shares(self._modes) if has_exits else None
         if self.initial_probs is not None and (
                 len(self.initial_probs) != len(self.sigmas)
                 or abs(sum(self.initial_probs) - 1) > 1e-9
@@ -297,7 +349,7 @@ class ImmTracker:
         if dt < 0:
             raise ValueError(f"measurement at t = {t} s is before emitter {emitter}'s track "
                              f"time {tr.t} s")
-        c, x0, p0 = _mix(tr, dt, self.sojourn_s, self._sojourns)
+        c, x0, p0 = _mix(tr, dt, self.sojourn_s, self._sojourns, self._exits)
         lik = np.empty(len(self._modes))
         for j, mode in enumerate(self._modes):
             xp, pp = mode_predict(mode, x0[j], p0[j], dt)
@@ -323,7 +375,7 @@ class ImmTracker:
         dt = float(t) - tr.t
         if dt < 0:
             raise ValueError(f"cannot predict emitter {emitter}'s track back to t = {t} s")
-        c, x0, p0 = _mix(tr, dt, self.sojourn_s, self._sojourns)
+        c, x0, p0 = _mix(tr, dt, self.sojourn_s, self._sojourns, self._exits)
         xs = np.empty_like(x0)
         ps = np.empty_like(p0)
         for j, mode in enumerate(self._modes):

@@ -399,8 +399,10 @@ class Sensor(_DropNone):
         return TDOA_SIGMA_DEFAULT_S if self.tdoa_sigma_s is None else self.tdoa_sigma_s
 
 
-class ImmModel(_Model):
+class ImmModel(_DropNone):
     """One mode of the IMM tracker (``tracker.imm_models``, hmpc.imm; not in the thesis)."""
+
+    _drop_none = ("exit_to",)
 
     kind: Literal["cv", "stop", "turn"] = Field(
         description=(
@@ -412,6 +414,12 @@ class ImmModel(_Model):
         0.0, description="turn: turn rate, deg/s (positive: counter-clockwise; 0 otherwise)")
     sojourn_s: Positive | None = Field(
         None, description="mean time in this mode, s (none: tracker.imm_sojourn_s)")
+    exit_to: list[int] | None = Field(
+        None, min_length=1,
+        description=(
+            "the modes (0-based indices into imm_models) this mode moves to when it leaves, "
+            "each equally likely (none: every other mode; hmpc.imm, e.g. a manoeuvre mode "
+            "that returns to the quiet modes)"))
 
     @model_validator(mode="after")
     def _rate(self) -> ImmModel:
@@ -564,6 +572,19 @@ class Tracker(_DropNone):
         description=(
             "gnn: length of an M-of-N slot, s (one radar scan period: 5 s at 72 deg/s)"),
     )
+
+    @model_validator(mode="after")
+    def _exit_to(self) -> Tracker:
+        models = self.imm_models or []
+        for i, md in enumerate(models):
+            if md.exit_to is None:
+                continue
+            bad = [j for j in md.exit_to if not 0 <= j < len(models) or j == i]
+            if bad or len(set(md.exit_to)) != len(md.exit_to):
+                raise ValueError(
+                    f"imm_models[{i}].exit_to must list distinct other modes among 0.."
+                    f"{len(models) - 1}, got {md.exit_to}")
+        return self
 
 
 class Planner(_Model):
