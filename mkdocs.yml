@@ -69,6 +69,7 @@ nav:
           - trackers (IMM at its default): campaigns/trackers-imm/report.md
           - trackers-5.5: campaigns/trackers-5.5/report.md
           - delays: campaigns/delays/report.md
+          - manoeuvring: campaigns/manoeuvring/report.md
   - API reference:
       - hmpc: api/hmpc.md
       - hmpc.scenario: api/scenario.md
