@@ -1,7 +1,7 @@
 """``hmpc serve [SCENARIO]``: the controller as an online component, JSON lines in and out.
 
 One JSON object per line on stdin, ``t`` in seconds from mission start, never decreasing
-(design.md, "The controller as an online component"):
+(README, "The controller online: `hmpc serve`"):
 
 - ``{"type": "uav", "t", "id", "x", "y", "heading_deg", "speed"}``: a UAV's state;
 - ``{"type": "detection", "t", "uav", "bearing_deg", "range_m"?, "emitter"?,

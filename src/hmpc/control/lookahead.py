@@ -67,7 +67,7 @@ def arc_clear(
         Duration, s.
     margin : float
         Zone inflation, m.  The chords are tested with ``max(margin, sagitta)``, the
-        sagitta being the largest gap between an arc and its chord (0.63 m for 1 s at
+        sagitta being the largest gap between an arc and its chord (0.62 m for 1 s at
         30 m/s and 5 m/s^2), so the arc itself never enters a zone even with no margin.
     substeps : int
         Chords per arc.
