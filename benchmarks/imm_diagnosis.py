@@ -29,7 +29,6 @@ import hmpc
 from hmpc.assembly import build_sensor, build_tracker
 from hmpc.bound import pcrlb, position_nees
 from hmpc.manoeuvres import white_noise_equivalents
-from hmpc.sensing import Measurement, fix
 from hmpc.world import build_truth
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -63,25 +62,9 @@ def run_series(run: dict, overrides: dict[str, Any],
     sensor = build_sensor(scn)
     tracker = (make_tracker or build_tracker)(scn)
     det = run["det"]
-    order = np.argsort(det["t"], kind="stable")
     samples = np.arange(0.0, scn.duration_s + 1e-9, STEP_S)
     ids = run["emitter_ids"]
-    est = np.full((len(ids), len(samples), 2), np.nan)
-    cov = np.full((len(ids), len(samples), 2, 2), np.nan)
-    j = 0
-    for s_i, ts in enumerate(samples):
-        while j < len(order) and det["t"][order[j]] <= ts:
-            d = order[j]
-            k = int(det["emitter"][d])
-            uav_pos = np.array([det["uav_x"][d], det["uav_y"][d]])
-            z, r = fix(uav_pos, float(det["bearing"][d]), float(det["range"][d]), sensor)
-            m = Measurement(t=float(det["t"][d]), uav=int(det["uav"][d]), emitter=k, z=z,
-                            R=r, bearing=float(det["bearing"][d]), range=float(det["range"][d]))
-            tracker.fuse(k, m, uav_pos, sensor)
-            j += 1
-        for e_idx, eid in enumerate(ids):
-            if eid in tracker:
-                est[e_idx, s_i], cov[e_idx, s_i] = tracker.position(eid, float(ts))
+    est, cov = refilter.track_at(run, tracker, sensor, samples)
     traj = build_truth(scn).trajectories
     truth = traj.state(np.broadcast_to(samples, (len(ids), len(samples))))[0]
     out = {}

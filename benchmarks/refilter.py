@@ -87,17 +87,13 @@ def simulate_runs(name: str, seeds: int, cache: Path, sets: dict[str, Any],
     return runs
 
 
-def refilter(run: dict, overrides: dict[str, Any]
-             ) -> list[tuple[float, float, float, float, float]]:
-    """Per emitter: (mean square error, mean bound trace, mean NEES, in-band share, mean
-    manoeuvre-aware bound trace)."""
-    scn = hmpc.parse_scenario(run["scenario"]).with_overrides(**overrides)
-    sensor = build_sensor(scn)
-    tracker = build_tracker(scn)
+def track_at(run: dict, tracker: Any, sensor: Any, samples: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """Fuse a cached run's detections into ``tracker`` in time order and return each
+    emitter's position estimate (E, S, 2), m, and covariance (E, S, 2, 2), m², predicted to
+    every sample time ``samples`` (S,), s (NaN before its track exists)."""
     det = run["det"]
     order = np.argsort(det["t"], kind="stable")
-    out = []
-    samples = run["samples"]
     ids = run["emitter_ids"]
     est = np.full((len(ids), len(samples), 2), np.nan)
     cov = np.full((len(ids), len(samples), 2, 2), np.nan)
@@ -115,6 +111,20 @@ def refilter(run: dict, overrides: dict[str, Any]
         for e_idx, eid in enumerate(ids):
             if eid in tracker:
                 est[e_idx, s_i], cov[e_idx, s_i] = tracker.position(eid, float(ts))
+    return est, cov
+
+
+def refilter(run: dict, overrides: dict[str, Any]
+             ) -> list[tuple[float, float, float, float, float]]:
+    """Per emitter: (mean square error, mean bound trace, mean NEES, in-band share, mean
+    manoeuvre-aware bound trace)."""
+    scn = hmpc.parse_scenario(run["scenario"]).with_overrides(**overrides)
+    sensor = build_sensor(scn)
+    tracker = build_tracker(scn)
+    det = run["det"]
+    out = []
+    samples = run["samples"]
+    est, cov = track_at(run, tracker, sensor, samples)
     lo, hi = NEES_BAND_95
     for e_idx, eid in enumerate(run["emitter_ids"]):
         if eid not in tracker:
