@@ -7,9 +7,9 @@ import pytest
 
 import hmpc
 from hmpc.assembly import build_tracker
-from hmpc.imm import ImmMode, ImmTracker, _mix, exit_shares, mode_transition_matrix
+from hmpc.imm import ImmMode, ImmTracker, exit_shares, mode_transition_matrix
 from hmpc.scenario import ScenarioError
-from test_imm_modes import _fixes
+from test_imm_modes import _fixes, drive_checking_mixing
 
 SOJ = (3000.0, 100.0, 30.0, 3000.0)
 # Quiet cv, drifting cv, manoeuvring cv, stop; the two noisy modes return to cv 0.01 or stop.
@@ -72,18 +72,8 @@ def test_all_other_modes_is_the_default_bit_for_bit() -> None:
 
 def test_exit_modes_keep_covariances_positive_definite() -> None:
     imm = ImmTracker((), 300.0, 10.0, 60.0, modes=_modes())
-    for j, (t, z, r) in enumerate(_fixes(3)):
-        if j == 0:
-            imm.initiate(1, t, z, r)
-            continue
-        tr = imm.tracks[1]
-        c, _, p0 = _mix(tr, t - tr.t, imm.sojourn_s, imm._sojourns, imm._exits)
-        assert c.sum() == pytest.approx(1.0)
-        for p in (*p0, imm.predicted(1, t)[1]):
-            np.testing.assert_array_equal(p, p.T)
-            assert np.linalg.eigvalsh(p).min() > 0
-        imm.update(1, t, z, r)
-        assert imm.mode_probabilities(1).sum() == pytest.approx(1.0)
+    assert imm._exits is not None
+    drive_checking_mixing(imm)
 
 
 def test_exits_name_other_modes() -> None:

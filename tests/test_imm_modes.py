@@ -122,14 +122,17 @@ def _six_modes() -> tuple[ImmMode, ...]:
             ImmMode("turn", 0.1, -w, 60.0))
 
 
-def test_mixing_keeps_covariances_positive_definite() -> None:
-    imm = ImmTracker((), 300.0, 10.0, 60.0, modes=_six_modes())
-    for j, (t, z, r) in enumerate(_fixes(3)):
+def drive_checking_mixing(imm: ImmTracker, n: int = 3) -> None:
+    """Feed ``imm`` track 1 ``n`` fixes; before each update, the mixing step's
+    probabilities sum to 1 and every mixed and predicted covariance is symmetric positive
+    definite; after it, the mode probabilities sum to 1 and every mode's and the mixture's
+    covariance is positive definite."""
+    for j, (t, z, r) in enumerate(_fixes(n)):
         if j == 0:
             imm.initiate(1, t, z, r)
             continue
         tr = imm.tracks[1]
-        c, x0, p0 = _mix(tr, t - tr.t, imm.sojourn_s, imm._sojourns)
+        c, _, p0 = _mix(tr, t - tr.t, imm.sojourn_s, imm._sojourns, imm._exits)
         assert c.sum() == pytest.approx(1.0)
         for p in (*p0, imm.predicted(1, t)[1]):
             np.testing.assert_array_equal(p, p.T)
@@ -138,6 +141,12 @@ def test_mixing_keeps_covariances_positive_definite() -> None:
         assert imm.mode_probabilities(1).sum() == pytest.approx(1.0)
         for p in (*imm.tracks[1].P, imm.estimate(1)[2]):
             assert np.linalg.eigvalsh(p).min() > 0
+
+
+def test_mixing_keeps_covariances_positive_definite() -> None:
+    imm = ImmTracker((), 300.0, 10.0, 60.0, modes=_six_modes())
+    assert imm._exits is None  # the same mixing call as without exit_to
+    drive_checking_mixing(imm)
 
 
 def test_default_modes_and_one_cv_mode_are_exact() -> None:
