@@ -48,6 +48,7 @@ validation:
 nav:
   - Home: index.md
   - Topics:
+      - Architecture: architecture.md
       - Performance: performance.md
       - Safety: safety.md
       - Tracking: tracking.md

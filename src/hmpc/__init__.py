@@ -1,6 +1,6 @@
 """hmpc: hierarchical MPC of UAVs for passive emitter localization.
 
-The public API (design.md, "Python API")::
+The public API (README, "Python API")::
 
     import hmpc
     scn = hmpc.load_scenario("thesis-4.6.1")        # a built-in name or a path

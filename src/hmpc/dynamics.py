@@ -4,7 +4,7 @@ Chapter 4's idealized UAV (section 4.5): constant pre-set speed v_M, instantaneo
 changes in fixed increments, or zero speed.  Between controller ticks a UAV flies straight.
 
 State convention: positions (U, 2) m, heading (U,) rad from +x counter-clockwise, speed (U,)
-m/s.  ``velocity = speed * (cos heading, sin heading)`` as in design.md.
+m/s.  ``velocity = speed * (cos heading, sin heading)`` (docs/architecture.md, conventions).
 """
 
 from __future__ import annotations

@@ -237,7 +237,7 @@ def summarize(
     p_e: float = 0.95,
     quality: dict[int, TrackQuality] | None = None,
 ) -> dict[str, Any]:
-    """The ``summary.json`` contents (design.md contract).
+    """The ``summary.json`` contents (the README's Outputs contract).
 
     ``p_e``: probability P_e of the error ellipse whose major axis (section 4.5) is reported
     per emitter as ``final_ellipse_major_axis_m`` (the last recorded estimate's).

@@ -4,7 +4,7 @@
 shared by the simulation (:mod:`hmpc.simulation`) and the online controller
 (:mod:`hmpc.online`), so both process the same inputs the same way, bit for bit.
 
-Per tick (design.md data flow): the planner runs at the first tick after the set of
+Per tick (docs/architecture.md, data flow): the planner runs at the first tick after the set of
 active tracks changes (first detection of an emitter, a track going stale) and every
 ``T_P``; the controller then decides on the active tracks predicted to its horizon.
 """

@@ -3,7 +3,7 @@
 :class:`OnlineController` runs the same :class:`~hmpc.mission.Mission` as the simulation
 (tracker, planner every T_P, controller per tick) on UAV states and ES detections that
 arrive from outside, in time order.  ``hmpc serve`` (:mod:`hmpc.commands.serve`) exposes
-it as JSON lines (design.md, "The controller as an online component").
+it as JSON lines (README, "The controller online").
 
 Fed the UAV states and detections of a simulated run (``simulate(..., messages=True)``),
 it returns that run's commands bit for bit.  For that, the messages may carry angles in
@@ -203,7 +203,7 @@ def _finite(**values: Any) -> None:
             raise ValueError(f"{name} must be finite, got {v}")
 
 
-# -- the JSON-lines messages (design.md) ----------------------------------------------------
+# -- the JSON-lines messages (README) ----------------------------------------------------
 
 def uav_messages(t: float, uav_ids: NDArray[np.int64], state: UavState) -> list[dict[str, Any]]:
     """``{"type": "uav", ...}`` of every UAV at ``t``."""

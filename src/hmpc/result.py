@@ -65,7 +65,7 @@ class RunResult:
     _view: ClutterView | None = field(default=None, init=False, repr=False, compare=False)
 
     def summary(self) -> dict[str, Any]:
-        """The ``summary.json`` contents (design.md contract)."""
+        """The ``summary.json`` contents (the README's Outputs contract)."""
         from hmpc.metrics import summarize
         from hmpc.version import version_info
 
@@ -245,7 +245,7 @@ class RunResult:
         return {name: tab.to_pandas() for name, tab in self.tables().items()}
 
     def write(self, out: str | Path, plots: bool = True, force: bool = False) -> Path:
-        """Write the run directory of design.md into ``out``; returns its path.
+        """Write the run directory of the README's Outputs section into ``out``; returns its path.
 
         ``out`` must be missing or empty unless ``force`` (then it is replaced whole); it is
         built beside and renamed into place, so it is never half-written.

@@ -1,7 +1,7 @@
 """An interactive replay of a run directory: one self-contained HTML file.
 
 :func:`replay_data` reads a run directory (``scenario.json``, ``summary.json`` and the
-Parquet tables of design.md) into plain JSON-able data on one common time grid;
+Parquet tables of the README's Outputs section) into plain JSON-able data on one common time grid;
 :func:`replay_html` puts that data, the page's script and its styles (package data in
 ``hmpc/viewer/``) into one HTML document that loads nothing from the network;
 :func:`write_replay` writes it atomically (``hmpc view DIR``).

@@ -1,7 +1,7 @@
 """The truth side of a simulation: emitter motion, scanning beams, comms bursts, on windows,
 noise streams.
 
-Randomness follows design.md: the master seed is split with ``numpy.random.SeedSequence``
+Randomness follows the conventions (docs/architecture.md): the master seed is split with ``numpy.random.SeedSequence``
 into independent streams per subsystem and per emitter or (UAV, emitter) pair, so changing
 the controller changes neither the emitters' motion nor their beams' phases, and the n-th
 measurement of a given UAV-emitter pair draws the same noise.
