@@ -121,8 +121,12 @@ def assemble(scn: Scenario) -> Components:
             allow_stop=dm.allow_stop,
         )
         controller = OneStepController(params, dynamics, sensor, zones, c.max_interval_s)
+    kernels = scn.numerics.kernels
+    if kernels == "numba":
+        require_numba(scn.name)
     try:
-        planner = build_planner(scn.planner, warm_start=scn.numerics.planner_warm_start)
+        planner = build_planner(scn.planner, warm_start=scn.numerics.planner_warm_start,
+                                kernels=kernels)
     except ValueError as err:
         raise ScenarioError(f"{scn.name}: planner: {err}") from None
     state = UavState(
@@ -144,6 +148,15 @@ def assemble(scn: Scenario) -> Components:
         associator=PerfectAssociator(),
         incremental_crossings=scn.numerics.crossings == "incremental",
     )
+
+
+def require_numba(name: str) -> None:
+    """Raise a ScenarioError naming ``numerics.kernels`` when numba cannot be imported."""
+    import importlib.util
+
+    if importlib.util.find_spec("numba") is None:
+        raise ScenarioError(f"{name}: numerics.kernels: 'numba' needs numba, which is not "
+                            "installed (pip install hmpc[fast])")
 
 
 def build_sensor(scn: Scenario) -> MeasurementModel:

@@ -796,8 +796,17 @@ class Numerics(_Model):
     measured approximation (issue 13, docs/performance.md).
 
     Every default reproduces the stored regression digests bit for bit; each option says what
-    it changes and by how much.
+    it changes and by how much.  ``kernels`` is left out of the dump while "numpy", so the
+    ``scenario.json`` (and the run ids hashed from it) of every older scenario stay as they
+    were.
     """
+
+    @model_serializer(mode="wrap")
+    def _without_default_kernels(self, handler: SerializerFunctionWrapHandler) -> Any:
+        out = handler(self)
+        if isinstance(out, dict) and out.get("kernels") == "numpy":
+            del out["kernels"]
+        return out
 
     lookahead_table: bool = Field(
         False,
@@ -834,6 +843,16 @@ class Numerics(_Model):
             "differ from the reference's (at most 2 (UAV offset + target move) longer than "
             "the previous path's remainder), first legs can be shorter than step_m; never a "
             "path cutting a zone, never no path where the reference finds one"
+        ),
+    )
+    kernels: Literal["numpy", "numba"] = Field(
+        "numpy",
+        description=(
+            "hot loops in numpy (the reference) or compiled by numba (pip install "
+            "hmpc[fast]): the rollout planner's circle walk (hmpc.planning.circle_walk_numba)"
+            ". The same decisions; the C library's atan2/hypot/asin/acos/sin/cos can differ "
+            "from numpy's in the last bit, so path lengths differ by rounding (measured "
+            "< 1e-15 relative, docs/performance.md); the first run compiles (cached on disk)"
         ),
     )
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit  # type: ignore[import-untyped]
+from numba import njit
 from numpy.typing import NDArray
 
 from hmpc.planning.circle_walk import Leaves
@@ -62,7 +62,7 @@ def circle_walk_numba(
     return Leaves(pair, length, lab_n, lab_bits)
 
 
-@njit(cache=True, error_model="numpy")  # type: ignore[misc]
+@njit(cache=True, error_model="numpy")
 def _clip1(v: float) -> float:
     """``np.clip(v, -1, 1)`` (NaN stays NaN)."""
     if v > 1.0:
@@ -72,7 +72,7 @@ def _clip1(v: float) -> float:
     return v
 
 
-@njit(cache=True, error_model="numpy")  # type: ignore[misc]
+@njit(cache=True, error_model="numpy")
 def _half_width(dd: float, r: float, s: float) -> float:
     """Half-width (rad) of the headings whose step of length ``s`` (m) from distance ``dd``
     (m) enters a circle of radius ``r`` (m); 0: none (``circle_walk._half_width_sq``).
@@ -85,15 +85,20 @@ def _half_width(dd: float, r: float, s: float) -> float:
     return math.acos(_clip1((dd2 + s2 - r2) / (2 * dd * s)))
 
 
-@njit(cache=True, error_model="numpy")  # type: ignore[misc]
+@njit(cache=True, error_model="numpy")
 def _rem(a: float) -> float:
     """``np.remainder(a, 2 pi)``: in [0, 2 pi), the sign of the divisor."""
     return a % _TWO_PI  # numba: Python's float modulo, numpy's algorithm (fmod, adjusted)
 
 
-@njit(cache=True, error_model="numpy")  # type: ignore[misc]
-def _walk(starts, targets, circles, step, n_head, heading_step, max_branches,  # type: ignore[no-untyped-def]  # noqa: ANN001, PLR0913, PLR0912, PLR0915, C901
-          variable_last_step, max_steps, has_want, want_n, want_bits, backoff):
+@njit(cache=True, error_model="numpy")
+def _walk(starts: FloatArray, targets: FloatArray, circles: FloatArray, step: float,
+          n_head: int, heading_step: float, max_branches: int, variable_last_step: bool,
+          max_steps: IntArray, has_want: bool, want_n: IntArray, want_bits: IntArray,
+          backoff: float) -> tuple[IntArray, FloatArray, IntArray, IntArray]:
+    """The rounds of :func:`hmpc.planning.circle_walk.circle_walk`, one branch at a time
+    (``circle_walk_numba``'s arguments unpacked; lengths in m, angles in rad).
+    """
     n_c = circles.shape[0]
     cx, cy, cr = circles[:, 0], circles[:, 1], circles[:, 2]
     n_pairs = starts.shape[0]

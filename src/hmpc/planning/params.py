@@ -23,6 +23,8 @@ from numpy.typing import ArrayLike, NDArray
 FloatArray = NDArray[np.float64]
 
 StepTest = Literal["segment", "endpoint"]
+#: Implementations of the hot loops (``numerics.kernels``): numpy, or compiled by numba.
+Kernels = Literal["numpy", "numba"]
 
 
 @dataclass(frozen=True)
@@ -68,6 +70,11 @@ class PathParams:
         Rollout: base-policy evaluations per call (>= 0, all pairs together) after which
         the unfinished rollouts finish along their incumbents (deterministic budget;
         None: none).
+    kernels : {"numpy", "numba"}
+        Rollout: the base policy's circle walk in numpy
+        (:func:`hmpc.planning.circle_walk.circle_walk`, default) or compiled
+        (:func:`hmpc.planning.circle_walk_numba.circle_walk_numba`, the same decisions,
+        lengths equal to within rounding; needs numba).
 
     Raises
     ------
@@ -87,6 +94,7 @@ class PathParams:
     shortcut: bool = False
     rollout_max_steps: int | None = None
     max_evaluations: int | None = None
+    kernels: Kernels = "numpy"
 
     def __post_init__(self) -> None:
         if not (self.step > 0 and math.isfinite(self.step)):
@@ -97,6 +105,8 @@ class PathParams:
             raise ValueError(f"margin must be a finite distance >= 0 m, got {self.margin}")
         if self.step_test not in ("segment", "endpoint"):
             raise ValueError(f"step_test must be 'segment' or 'endpoint', got {self.step_test!r}")
+        if self.kernels not in ("numpy", "numba"):
+            raise ValueError(f"kernels must be 'numpy' or 'numba', got {self.kernels!r}")
         if self.max_branches < 1:
             raise ValueError(f"max_branches must be >= 1, got {self.max_branches}")
         for name in ("max_steps", "rollout_max_steps", "max_evaluations"):

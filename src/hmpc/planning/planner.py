@@ -48,7 +48,7 @@ from hmpc.planning.algorithms import (
     get_shortest_path,
 )
 from hmpc.planning.assignment import Assignment, assign_teams, assign_teams_milp
-from hmpc.planning.params import PathParams
+from hmpc.planning.params import Kernels, PathParams
 from hmpc.planning.warm_start import WarmStartPaths
 
 if TYPE_CHECKING:
@@ -311,8 +311,8 @@ def _refine(
 PlannerFn = Callable[[float, ArrayLike, ArrayLike, Zones], Plan]
 
 
-def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool = False
-                  ) -> PlannerFn:
+def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool = False,
+                  kernels: Kernels = "numpy") -> PlannerFn:
     """The planner step configured by a scenario's ``[planner]`` table.
 
     ``name``: heuristic (Algorithm 4.1), rollout (section 4.4.3; ``rollout_variant`` best,
@@ -332,7 +332,9 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
     ``numerics.planner_warm_start``, not in the thesis) reuses the previous step's paths
     where they still hold and goes straight where the line to the target is clear
     (:class:`hmpc.planning.warm_start.WarmStartPaths`, tolerances half of ``step_m``); the
-    heuristic and rollout only, the exact planner is left as is.
+    heuristic and rollout only, the exact planner is left as is.  ``kernels`` (not a planner
+    field: ``numerics.kernels``) becomes ``PathParams.kernels``: "numba" runs the rollout's
+    circle walk compiled (:mod:`hmpc.planning.circle_walk_numba`).
 
     Raises
     ------
@@ -350,6 +352,7 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
         variable_last_step=cfg.variable_last_step,
         shortcut=shortcut,
         max_evaluations=getattr(cfg, "rollout_max_evaluations", ROLLOUT_MAX_EVALUATIONS),
+        kernels=kernels,
     )
     refine: ShortestPath | None = None
     if cfg.name == "heuristic":

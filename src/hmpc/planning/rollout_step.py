@@ -12,13 +12,14 @@ fortified choice.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.geometry import Zones, contains, segments_intersect
-from hmpc.planning.circle_walk import circle_walk
+from hmpc.planning.circle_walk import Leaves, circle_walk
 from hmpc.planning.exact import ExactField
 from hmpc.planning.heuristic import heuristic_search
 from hmpc.planning.params import PathParams
@@ -26,6 +27,8 @@ from hmpc.planning.params import PathParams
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 Label = tuple[int, ...]
+#: The circle walk's signature (:func:`hmpc.planning.circle_walk.circle_walk`).
+CircleWalkFn = Callable[..., Leaves]
 
 #: Options per rollout whose base path is evaluated in one batch (in lower-bound order);
 #: one batch per step (all options that can still win) measured fastest.
@@ -78,19 +81,23 @@ class RolloutContext:
     deadline : float, optional
         :func:`time.perf_counter` value (s) when the rollouts stop (module docstring of
         :mod:`hmpc.planning.rollout`, "Budgets").
+    walk : callable, optional
+        The circle walk for circle-only zones (``params.kernels``, :func:`walk_kernel`);
+        None: :func:`hmpc.planning.circle_walk.circle_walk`.
     """
 
     zones: Zones
     params: PathParams
     base: PathParams
     deadline: float | None = None
+    walk: CircleWalkFn | None = None
 
     @classmethod
     def of(cls, zones: Zones, params: PathParams, deadline: float | None = None
            ) -> RolloutContext:
         """The context of a call with ``params``: the base policy's parameters derived."""
         base = replace(params, heading_step_deg=math.degrees(params.heading_step_rad))
-        return cls(zones, params, base, deadline)
+        return cls(zones, params, base, deadline, walk_kernel(params.kernels))
 
     @property
     def step(self) -> float:
@@ -168,7 +175,8 @@ def evaluate(
         want_n = np.array([-1 if lb is None else len(lb) for lb in labels], dtype=np.int64)
         want_bits = np.array([_bits(lb) for lb in labels], dtype=np.int64)
         circles = o.zones.circles + np.array([0.0, 0.0, o.margin])
-        lv = circle_walk(ends, targets, circles, o.params, limit, want_n, want_bits)
+        walk = circle_walk if o.walk is None else o.walk
+        lv = walk(ends, targets, circles, o.params, limit, want_n, want_bits)
         if all(lb is None for lb in labels):  # the thesis's variant: any branch, no labels
             np.minimum.at(h, lv.pair, lv.length)
             return h, [None] * n
@@ -184,6 +192,17 @@ def evaluate(
         if length < h[pr] and _fits(search.label[i], labels[pr]):
             h[pr], out[pr] = length, search.label[i]
     return h, out
+
+
+def walk_kernel(kernels: str) -> CircleWalkFn | None:
+    """The circle walk of ``PathParams.kernels``: None (numpy, :func:`circle_walk`) or the
+    numba kernel, imported only here (numba's import and compilation cost nothing otherwise).
+    """
+    if kernels == "numba":
+        from hmpc.planning.circle_walk_numba import circle_walk_numba
+
+        return circle_walk_numba
+    return None
 
 
 def _bits(label: Label | None) -> int:
