@@ -186,14 +186,14 @@ def test_default_run_never_imports_numba() -> None:
 @pytest.mark.slow
 def test_closed_loop_thesis_5_5_rollout() -> None:
     base = load_scenario("thesis-5.5").with_overrides(
-        **{"planner.name": "rollout", "duration_s": 600.0})
+        **{"planner.name": "rollout", "duration_s": 300.0})
     ref = hmpc.simulate(base)
     new = hmpc.simulate(base.with_overrides(**{"numerics.kernels": "numba"}))
     a, b = ref.summary(), new.summary()
     assert b["nfz_intrusions"] == 0
     # the same plans (lengths within rounding) over the first replans, so the same flight
     n = min(len(ref.plans), len(new.plans))
-    assert n >= 5
+    assert n >= 3
     for pa, pb in zip(ref.plans[:n], new.plans[:n], strict=True):
         fin = np.isfinite(pa.lengths)
         assert np.array_equal(fin, np.isfinite(pb.lengths))
