@@ -10,7 +10,7 @@ m/s.  ``velocity = speed * (cos heading, sin heading)`` (docs/architecture.md, c
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -148,19 +148,7 @@ class IdealizedDynamics:
 
     def motion(self, state: UavState, t0: float) -> MotionFn:
         """Straight-line motion from ``t0``: ``f(t) -> (pos (..., U, 2), vel (..., U, 2))``."""
-        p0 = state.pos
-        v0 = state.vel
-        views: dict[tuple[int, ...], FloatArray] = {}  # read-only broadcasts, per shape
-
-        def f(t: FloatArray) -> tuple[FloatArray, FloatArray]:
-            dt = np.asarray(t, dtype=float) - t0
-            pos = p0 + v0 * dt[..., None]
-            vel = views.get(pos.shape)
-            if vel is None:
-                vel = views[pos.shape] = np.broadcast_to(v0, pos.shape)
-            return pos, vel
-
-        return f
+        return UavMotion(state.pos, state.vel, t0)
 
 
 #: The 11 transverse-acceleration options of section 5.1, m/s^2.
@@ -309,12 +297,44 @@ class FixedWingDynamics:
 
     def motion(self, state: UavState, t0: float) -> MotionFn:
         """Arcs from ``t0``: ``f(t) -> (pos (..., U, 2), vel (..., U, 2))``."""
-        p0 = np.asarray(state.pos, dtype=float)
         v0 = np.asarray(state.vel, dtype=float)
-        omega = turn_rate(v0, state.turn_accel)  # once per motion, not per evaluation
+        # the turn rates once per motion, not per evaluation
+        return UavMotion(np.asarray(state.pos, dtype=float), v0, t0,
+                         turn_rate(v0, state.turn_accel))
 
-        def f(t: FloatArray) -> tuple[FloatArray, FloatArray]:
-            dt = np.asarray(t, dtype=float) - t0
-            return _turn(p0, v0, omega, dt)
 
-        return f
+@dataclass(frozen=True, eq=False)
+class UavMotion:
+    """Every UAV's motion from ``t0`` under fixed controls, as a callable
+    ``f(t) -> (pos (..., U, 2), vel (..., U, 2))`` and as the data behind it (for compiled
+    solvers, :mod:`hmpc.crossings_numba`).
+
+    Attributes
+    ----------
+    p0, v0 : (U, 2) float arrays
+        Position (m) and velocity (m/s) at ``t0``.
+    t0 : float, s
+    omega : (U,) float array or None
+        Turn rates (rad/s) of the coordinated turns (eq. 5.1); None: straight lines
+        (chapter 4's idealized UAV between ticks).
+    """
+
+    p0: FloatArray
+    v0: FloatArray
+    t0: float
+    omega: FloatArray | None = None
+    # read-only broadcasts of v0 per shape, for straight lines
+    _views: dict[tuple[int, ...], FloatArray] = field(default_factory=dict, repr=False)
+
+    def __call__(self, t: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Positions (..., U, 2), m, and velocities (..., U, 2), m/s, at times ``t`` (...),
+        s.
+        """
+        dt = np.asarray(t, dtype=float) - self.t0
+        if self.omega is not None:
+            return _turn(self.p0, self.v0, self.omega, dt)
+        pos = self.p0 + self.v0 * dt[..., None]
+        vel = self._views.get(pos.shape)
+        if vel is None:
+            vel = self._views[pos.shape] = np.broadcast_to(self.v0, pos.shape)
+        return pos, vel

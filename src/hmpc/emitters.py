@@ -149,6 +149,16 @@ class EmitterTrajectories:
         """Positions of all emitters at one time ``t`` (s): (E, 2) float array, m."""
         return self.state(np.full(self.n_emitters, float(t)))[0]
 
+    def table(self) -> tuple[FloatArray, NDArray[np.intp], tuple[float, float, float]]:
+        """The data :meth:`state` evaluates, for compiled solvers (:mod:`hmpc.crossings_numba`).
+
+        Returns ``columns`` (7, E (K + 2)): rows (t_anchor, px, py, vx, vy, ax, ay) per
+        segment; ``row0`` (E,): emitter e's column for segment index 0 (segment j of
+        emitter e is column ``row0[e] + clip(floor((t - t_0) / dt), -1, K)``); and
+        ``(t_0, 1 / dt, K)``.  Read-only views: do not modify.
+        """
+        return self._columns, self._row0, self._grid
+
 
 def simulate_trajectories(
     p0: ArrayLike,

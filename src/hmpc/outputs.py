@@ -1,6 +1,7 @@
 """Writing a run's directory: scenario.json, summary.json, Parquet tables, plots.
 
-The layout is the public contract of the README's Outputs section; extra columns are allowed, renames are not.
+The layout is the public contract of the README's Outputs section; extra columns are
+allowed, renames are not.
 
 A command that writes a directory builds it in a temporary folder beside it
 (:func:`staged_dir`) and renames that into place at the end, so the directory is either

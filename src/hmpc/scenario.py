@@ -850,9 +850,12 @@ class Numerics(_Model):
         description=(
             "hot loops in numpy (the reference) or compiled by numba (pip install "
             "hmpc[fast]): the rollout planner's circle walk (hmpc.planning.circle_walk_numba)"
-            ". The same decisions; the C library's atan2/hypot/asin/acos/sin/cos can differ "
-            "from numpy's in the last bit, so path lengths differ by rounding (measured "
-            "< 1e-15 relative, docs/performance.md); the first run compiles (cached on disk)"
+            " and the beam crossings' Newton solve (hmpc.crossings_numba). The same "
+            "decisions; the C library's atan2/hypot/asin/acos/sin/cos can differ from "
+            "numpy's in the last bit, so path lengths differ by rounding (measured < 1e-15 "
+            "relative) and crossing times by solver rounding (measured < 2e-14 s, asserted "
+            "1e-9 s), which the closed loop may amplify (docs/performance.md); the first run "
+            "compiles (cached on disk)"
         ),
     )
 

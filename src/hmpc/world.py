@@ -1,10 +1,11 @@
 """The truth side of a simulation: emitter motion, scanning beams, comms bursts, on windows,
 noise streams.
 
-Randomness follows the conventions (docs/architecture.md): the master seed is split with ``numpy.random.SeedSequence``
-into independent streams per subsystem and per emitter or (UAV, emitter) pair, so changing
-the controller changes neither the emitters' motion nor their beams' phases, and the n-th
-measurement of a given UAV-emitter pair draws the same noise.
+Randomness follows the conventions (docs/architecture.md): the master seed is split with
+``numpy.random.SeedSequence`` into independent streams per subsystem and per emitter or
+(UAV, emitter) pair, so changing the controller changes neither the emitters' motion nor
+their beams' phases, and the n-th measurement of a given UAV-emitter pair draws the same
+noise.
 """
 
 from __future__ import annotations
@@ -88,6 +89,9 @@ class Truth:
         The latency's fixed part and its jitter's mean (exponential) or width (uniform).
     delay_uniform : bool
         Uniform jitter instead of exponential.
+    solver : callable
+        The beam-crossing solver, :func:`hmpc.emitters.next_crossings` or its compiled form
+        (``numerics.kernels = "numba"``, :func:`hmpc.crossings_numba.crossing_solver`).
     """
 
     trajectories: EmitterTrajectories
@@ -109,6 +113,7 @@ class Truth:
     delay_fixed_s: float = 0.0
     delay_jitter_s: float = 0.0
     delay_uniform: bool = False
+    solver: Callable[..., FloatArray] = next_crossings
     _last_positions: tuple[float, FloatArray] | None = field(
         default=None, init=False, repr=False, compare=False)
 
@@ -154,8 +159,8 @@ class Truth:
         """
         if self.comms is not None and self.comms.all():
             return self._comms_crossings(t, motion, detection_range)
-        tc = next_crossings(t, self.phase0, self.omega, self.trajectories.state, motion,
-                            n_uavs=len(self.uav_ids))
+        tc = self.solver(t, self.phase0, self.omega, self.trajectories.state, motion,
+                         n_uavs=len(self.uav_ids))
         e_pos, _ = self.trajectories.state(tc)
         u_pos, _ = motion(tc)
         d = e_pos - u_pos
@@ -300,4 +305,17 @@ def build_truth(scn: Scenario) -> Truth:
         delay_fixed_s=0.0 if dl is None else dl.measurement_s,
         delay_jitter_s=0.0 if dl is None else dl.measurement_jitter_s,
         delay_uniform=dl is not None and dl.measurement_jitter == "uniform",
+        solver=_crossing_solver(scn, traj),
     )
+
+
+def _crossing_solver(scn: Scenario, traj: EmitterTrajectories) -> Callable[..., FloatArray]:
+    """The crossing solver of ``numerics.kernels``; numba is imported only for "numba"."""
+    if scn.numerics.kernels == "numba":
+        from hmpc.assembly import require_numba
+
+        require_numba(scn.name)
+        from hmpc.crossings_numba import crossing_solver
+
+        return crossing_solver(traj)
+    return next_crossings

@@ -1,0 +1,194 @@
+"""Beam crossings with the Newton solve compiled: ``numerics.kernels = "numba"``.
+
+The same algorithm as :func:`hmpc.emitters.next_crossings`: a linear first guess from
+``g'(t_now)``, then Newton on ``g(t) = phase0 + omega t - beta(t) = 2 pi n`` for the pairs
+far from their emitter, where it is safe; near pairs, and any pair whose Newton does not
+converge, go to the same numpy marching fallback (:func:`hmpc.emitters._march`).  The
+compiled part works pair by pair on scalars: the emitters' piecewise-quadratic trajectory
+table (:meth:`hmpc.emitters.EmitterTrajectories.table`) and the UAVs' straight legs or arcs
+(:class:`hmpc.dynamics.UavMotion`) are handed over as arrays, not as Python callables.
+
+What can differ from the numpy solver, and by how much:
+
+- numba calls the C library's ``atan2``, ``sin`` and ``cos``, which may differ from numpy's
+  in the last bit; each bearing then differs by about 1e-16 rad;
+- each pair stops iterating when its own step is below ``tol``, while the numpy solver
+  iterates every pair until all have converged (a converged pair then moves by a few ulp).
+
+A root found by Newton is exact to about ``1e-12`` s either way, so the two solvers'
+crossing times agree to about that (``tests/test_crossings_numba.py`` asserts ``1e-9`` s,
+the solver's own tolerance); the runs differ only by rounding that the closed loop may
+amplify.  A motion that is not a :class:`~hmpc.dynamics.UavMotion` (a user's own dynamics)
+is solved by the numpy solver.
+
+This module imports numba: :func:`crossing_solver` imports it only when the option is on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+from numba import njit
+from numpy.typing import ArrayLike, NDArray
+
+from hmpc.dynamics import UavMotion
+from hmpc.emitters import EmitterTrajectories, _march, next_crossings
+
+FloatArray = NDArray[np.float64]
+
+_TWO_PI = 2.0 * math.pi
+_EPS = float(np.finfo(np.float64).eps)
+
+
+@njit(cache=True, inline="always")
+def _sinc(x: float) -> float:  # pragma: no cover - compiled
+    y = math.pi * x
+    if y == 0.0:
+        y = _EPS
+    return math.sin(y) / y
+
+
+@njit(cache=True, inline="always")
+def _emitter(cols: FloatArray, row: int, t0: float, inv_dt: float, n_k: float,
+             t: float) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
+    """Emitter position and velocity at ``t`` from its trajectory table (see
+    :meth:`EmitterTrajectories.state`).
+    """
+    x = min(max(float(math.floor((t - t0) * inv_dt)), -1.0), n_k)
+    j = int(x) + row
+    tau = t - cols[0, j]
+    h = 0.5 * tau * tau
+    return (cols[1, j] + tau * cols[3, j] + h * cols[5, j],
+            cols[2, j] + tau * cols[4, j] + h * cols[6, j],
+            cols[3, j] + tau * cols[5, j],
+            cols[4, j] + tau * cols[6, j])
+
+
+@njit(cache=True, inline="always")
+def _uav(p0: FloatArray, v0: FloatArray, om: FloatArray, turning: bool, tm0: float, u: int,
+         t: float) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
+    """UAV position and velocity at ``t``: the straight leg or the arc of eq. (5.1)."""
+    dt = t - tm0
+    vx, vy = v0[u, 0], v0[u, 1]
+    if not turning:
+        return p0[u, 0] + vx * dt, p0[u, 1] + vy * dt, vx, vy
+    wt = om[u] * dt
+    s = _sinc(wt / math.pi)
+    half = _sinc(wt / (2.0 * math.pi))
+    c = 0.5 * wt * half * half
+    cw, sw = math.cos(wt), math.sin(wt)
+    return (p0[u, 0] + dt * (s * vx - c * vy), p0[u, 1] + dt * (c * vx + s * vy),
+            cw * vx - sw * vy, sw * vx + cw * vy)
+
+
+@njit(cache=True)
+def _newton(tn: FloatArray, ph: FloatArray, omv: FloatArray, cols: FloatArray,
+            rows: FloatArray, t0: float, inv_dt: float, n_k: float, p0: FloatArray,
+            v0: FloatArray, om: FloatArray, turning: bool, tm0: float, tol: float
+            ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray, FloatArray
+                       ]:  # pragma: no cover - compiled
+    """Per pair (E, U): the crossing time, whether Newton settled it, ``d0`` and ``beta0``."""
+    n_e, n_u = tn.shape
+    out = np.empty((n_e, n_u))
+    ok = np.zeros((n_e, n_u), dtype=np.bool_)
+    d0s = np.empty((n_e, n_u))
+    b0s = np.empty((n_e, n_u))
+    for e in range(n_e):
+        w = abs(omv[e])
+        s = 1.0 if omv[e] > 0 else -1.0
+        row = int(rows[e])
+        for u in range(n_u):
+            t_now = tn[e, u]
+            pex, pey, vex, vey = _emitter(cols, row, t0, inv_dt, n_k, t_now)
+            pux, puy, vux, vuy = _uav(p0, v0, om, turning, tm0, u, t_now)
+            rx, ry = pux - pex, puy - pey
+            r2 = rx * rx + ry * ry
+            rate0 = (rx * (vuy - vey) - ry * (vux - vex)) / max(r2, 1e-300)
+            beta0 = math.atan2(ry, rx)
+            speed0 = math.hypot(vux, vuy) + math.hypot(vex, vey)
+            g0 = s * (ph[e] + omv[e] * t_now - beta0)
+            d0 = _TWO_PI * (math.floor((g0 + 100.0 * w * tol + 1e-12) / _TWO_PI) + 1.0) - g0
+            d0s[e, u] = d0
+            b0s[e, u] = beta0
+            t = t_now + d0 / max(w - s * rate0, 0.5 * w)
+            if math.sqrt(r2) < 30.0 * speed0 / w:  # near: the fallback decides
+                out[e, u] = t
+                continue
+            conv = False
+            for _ in range(8):
+                pex, pey, vex, vey = _emitter(cols, row, t0, inv_dt, n_k, t)
+                pux, puy, vux, vuy = _uav(p0, v0, om, turning, tm0, u, t)
+                rx, ry = pux - pex, puy - pey
+                r2 = max(rx * rx + ry * ry, 1e-300)
+                rate = (rx * (vuy - vey) - ry * (vux - vex)) / r2
+                wrapped = math.atan2(ry, rx) - beta0 + math.pi
+                wrapped = (wrapped - _TWO_PI * math.floor(wrapped / _TWO_PI)) - math.pi
+                resid = w * (t - t_now) - s * wrapped - d0
+                resid /= max(w - s * rate, 0.5 * w)
+                t = t - resid
+                if abs(resid) < tol:
+                    conv = True
+                    break
+            out[e, u] = t
+            ok[e, u] = conv and t > t_now
+    return out, ok, d0s, b0s
+
+
+def next_crossings_numba(
+    t_now: ArrayLike,
+    phase0: ArrayLike,
+    omega: ArrayLike,
+    trajectories: EmitterTrajectories,
+    motion: UavMotion,
+    tol: float = 1e-9,
+    *,
+    n_uavs: int | None = None,
+    max_periods: float = 20.0,
+) -> FloatArray:
+    """:func:`hmpc.emitters.next_crossings` with the Newton part compiled; (E, U), s.
+
+    Same arguments, except that the emitters come as their trajectory table and the UAVs
+    as a :class:`~hmpc.dynamics.UavMotion` (the data behind the callables).
+    """
+    ph = np.asarray(phase0, dtype=float)
+    om = np.asarray(omega, dtype=float)
+    tn = np.asarray(t_now, dtype=float)
+    if tn.ndim == 0:
+        if n_uavs is None:
+            raise ValueError("n_uavs is required when t_now is a scalar")
+        tn = np.full((ph.shape[0], n_uavs), float(tn))
+    cols, rows, (t0, inv_dt, n_k) = trajectories.table()
+    turning = motion.omega is not None
+    om_u = motion.omega if motion.omega is not None else np.zeros(len(motion.p0))
+    t, ok, d0, beta0 = _newton(np.ascontiguousarray(tn), ph, om, cols,
+                               rows.astype(np.float64), t0, inv_dt, n_k,
+                               np.ascontiguousarray(motion.p0), np.ascontiguousarray(motion.v0),
+                               np.ascontiguousarray(om_u, dtype=float), turning,
+                               float(motion.t0), float(tol))
+    if ok.all():
+        return t
+    w = np.abs(om)[:, None]
+    s = np.sign(om)[:, None]
+    fallback = _march(tn, d0, beta0, w, s, ~ok, trajectories.state, motion, tol, max_periods)
+    return np.where(ok, t, fallback)
+
+
+CrossingSolver = Callable[..., FloatArray]
+
+
+def crossing_solver(trajectories: EmitterTrajectories) -> CrossingSolver:
+    """A solver with :func:`next_crossings`'s signature (callables for the states) that
+    runs the compiled kernel whenever the UAV motion is a :class:`UavMotion`.
+    """
+
+    def solve(t_now: ArrayLike, phase0: ArrayLike, omega: ArrayLike, emitter_state: Callable,
+              uav_state: Callable, tol: float = 1e-9, **kw: object) -> FloatArray:
+        if isinstance(uav_state, UavMotion) and emitter_state == trajectories.state:
+            return next_crossings_numba(t_now, phase0, omega, trajectories, uav_state, tol,
+                                        **kw)  # type: ignore[arg-type]
+        return next_crossings(t_now, phase0, omega, emitter_state, uav_state, tol,
+                              **kw)  # type: ignore[arg-type]
+
+    return solve
