@@ -52,6 +52,10 @@ class Components:
     incremental_crossings : bool
         ``numerics.crossings = "incremental"``: the loop solves again only the beam
         crossings that have passed (:meth:`hmpc.simulation._Run.next_detection`).
+    closed_form_positions : bool
+        ``numerics.uav_positions = "closed-form"``: the loop evaluates UAV positions from
+        the state at the last motion change instead of advancing every UAV at every event
+        (:attr:`hmpc.simulation._Run.state`).
     """
 
     uav_ids: NDArray[np.int64]
@@ -65,6 +69,7 @@ class Components:
     tracker: Tracker
     associator: Associator
     incremental_crossings: bool = False
+    closed_form_positions: bool = False
 
 
 def assemble(scn: Scenario) -> Components:
@@ -143,6 +148,7 @@ def assemble(scn: Scenario) -> Components:
         tracker=_with_oosm(scn, build_tracker(scn)),
         associator=PerfectAssociator(),
         incremental_crossings=scn.numerics.crossings == "incremental",
+        closed_form_positions=scn.numerics.uav_positions == "closed-form",
     )
 
 

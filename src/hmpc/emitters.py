@@ -18,6 +18,7 @@ Conventions: metres, seconds, radians; x east, y north; angles from +x counter-c
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -148,6 +149,23 @@ class EmitterTrajectories:
     def positions_at(self, t: float) -> FloatArray:
         """Positions of all emitters at one time ``t`` (s): (E, 2) float array, m."""
         return self.state(np.full(self.n_emitters, float(t)))[0]
+
+    def position(self, emitter: int, t: float) -> tuple[float, float]:
+        """Position (x, y), m, of emitter index ``emitter`` at one time ``t`` (s).
+
+        :meth:`state`'s arithmetic on Python floats, operation for operation (IEEE
+        products and sums, no fused multiply-add), so the same bits as
+        ``positions_at(t)[emitter]`` without evaluating every emitter.
+        """
+        t = float(t)
+        t0, inv_dt, n_k = self._grid
+        x = min(max(math.floor((t - t0) * inv_dt), -1.0), n_k)
+        j = int(x) + int(self._row0[emitter])
+        tab = self._columns
+        tau = t - float(tab[0, j])
+        h = 0.5 * tau * tau
+        return (float(tab[3, j]) * tau + float(tab[1, j]) + h * float(tab[5, j]),
+                float(tab[4, j]) * tau + float(tab[2, j]) + h * float(tab[6, j]))
 
 
 def simulate_trajectories(

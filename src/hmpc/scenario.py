@@ -796,8 +796,20 @@ class Numerics(_Model):
     measured approximation (issue 13, docs/performance.md).
 
     Every default reproduces the stored regression digests bit for bit; each option says what
-    it changes and by how much.
+    it changes and by how much.  Options in :attr:`_drop_default` are left out of a dump
+    while at their default (so older scenario dumps, and run ids, stay as they were).
     """
+
+    _drop_default: ClassVar[dict[str, Any]] = {"uav_positions": "advance"}
+
+    @model_serializer(mode="wrap")
+    def _without_defaults(self, handler: SerializerFunctionWrapHandler) -> Any:
+        out = handler(self)
+        if isinstance(out, dict):
+            for k, default in self._drop_default.items():
+                if out.get(k) == default:
+                    del out[k]
+        return out
 
     lookahead_table: bool = Field(
         False,
@@ -819,6 +831,20 @@ class Numerics(_Model):
             "that one passes (both valid until the next controller tick changes the motion). "
             "Same crossings to about 1e-10 s (solver rounding and tolerance), so runs differ "
             "only by rounding that the closed loop may amplify; fewer solver calls"
+        ),
+    )
+    uav_positions: Literal["advance", "closed-form"] = Field(
+        "advance",
+        description=(
+            "UAV positions in the event loop. advance: every UAV is advanced to every "
+            "event's time, chaining the motion event to event (the reference); closed-form: "
+            "the state at the last motion change (a controller tick or a delayed command "
+            "taking effect) is kept and a position is evaluated from it and the elapsed time "
+            "(dynamics.motion, the arc of eq. (5.1) or the straight line), only for the "
+            "detecting UAV at a detection and for all UAVs at ticks, samples and logs.  "
+            "Applies to every configuration.  Same positions to rounding (measured: below "
+            "1e-9 m over a 3 s tick at 64 UAVs), so runs differ only by rounding that the "
+            "closed loop may amplify; no per-event advance of every UAV"
         ),
     )
     planner_warm_start: bool = Field(

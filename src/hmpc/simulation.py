@@ -35,6 +35,7 @@ from hmpc import online
 from hmpc.assembly import Components, assemble
 from hmpc.components import Command
 from hmpc.delays import predicted_state
+from hmpc.dynamics import MotionFn, UavState
 from hmpc.geometry import contains
 from hmpc.mission import Mission
 from hmpc.recorder import Recorder
@@ -70,11 +71,17 @@ class _Run:
         self.mission = Mission(parts)
         self.dyn = parts.dynamics
         self.sensor = parts.sensor
-        self.state = parts.initial_state
+        self.t = 0.0
+        # closed-form positions (numerics.uav_positions): the state at the last motion
+        # change and its time (the anchor), its motion, and the positions last evaluated
+        self.closed_form = parts.closed_form_positions
+        self._motion: MotionFn | None = None
+        self._pos_at: tuple[float, FloatArray] | None = None
+        self._state_t = self._anchor_t = 0.0
+        self._state = self._anchor = parts.initial_state
         self.rec = Recorder(parts.uav_ids, truth.emitter_ids)
         self.log = log
         self._logged_t = -np.inf
-        self.t = 0.0
         self._crossings: tuple[FloatArray, FloatArray] | None = None
         # incremental crossings: each pair's crossing after its pending one (NaN: unknown)
         self._follow: tuple[FloatArray, FloatArray] | None = None
@@ -84,6 +91,46 @@ class _Run:
         self._transit: list[tuple[float, int, Measurement, FloatArray]] = []
         self._pending: list[tuple[float, Command]] = []
         self._sent = 0
+
+    # -- UAV state ------------------------------------------------------------------------
+    @property
+    def state(self) -> UavState:
+        """The UAVs' state at the current time ``self.t``.
+
+        Reference: the state the loop advanced to this time.  Closed-form positions
+        (``Components.closed_form_positions``): evaluated from the anchor (the state at the
+        last motion change) for the elapsed time, once per time, only when asked for.
+        """
+        if self._state_t != self.t:
+            self._state = self.dyn.advance(self._anchor, self.t - self._anchor_t)
+            self._state_t = self.t
+        return self._state
+
+    @state.setter
+    def state(self, value: UavState) -> None:
+        """A new state at ``self.t``: for closed-form positions, the new anchor."""
+        self._state = self._anchor = value
+        self._state_t = self._anchor_t = self.t
+        self._motion = None
+        self._pos_at = None
+
+    def motion(self) -> MotionFn:
+        """The UAVs' motion from the current state (reference) or from the anchor."""
+        if not self.closed_form:
+            return self.dyn.motion(self.state, self.t)
+        if self._motion is None:
+            self._motion = self.dyn.motion(self._anchor, self._anchor_t)
+        return self._motion
+
+    def uav_pos(self, i: int) -> FloatArray:
+        """UAV index ``i``'s position (2,) at ``self.t``, m: from the state (reference), or
+        from the anchor's motion without evaluating the whole state (closed-form).
+        """
+        if not self.closed_form or self._state_t == self.t:
+            return self.state.pos[i]
+        if self._pos_at is None or self._pos_at[0] != self.t:
+            self._pos_at = (self.t, self.motion()(np.array(self.t))[0])
+        return self._pos_at[1][i]
 
     # -- events ---------------------------------------------------------------------------
     def next_detection(self, t: float) -> tuple[float, FloatArray]:
@@ -95,14 +142,16 @@ class _Run:
         ``Components.incremental_crossings`` only the passed ones (:meth:`_incremental`).
         """
         if self._crossings is None:
-            self._crossings = self.truth.crossings(t, self.dyn.motion(self.state, t),
-                                                   self.sensor.detection_range)
+            tc, valid = self.truth.crossings(t, self.motion(), self.sensor.detection_range)
+            # incremental: this loop's own copies, changed in place (_incremental)
+            self._crossings = ((tc.copy(), valid.copy()) if self.parts.incremental_crossings
+                               else (tc, valid))
             self._follow = None
         elif np.any(self._crossings[0] <= t):
             if self.parts.incremental_crossings:
                 self._crossings = self._incremental(t)
             else:
-                self._crossings = self.truth.crossings(t, self.dyn.motion(self.state, t),
+                self._crossings = self.truth.crossings(t, self.motion(),
                                                        self.sensor.detection_range)
         valid = self._crossings[1]
         return float(valid.min()), valid
@@ -118,17 +167,21 @@ class _Run:
         """
         assert self._crossings is not None
         tc, valid = self._crossings
+        passed = tc <= t
         if self._follow is not None:
-            use = (tc <= t) & (self._follow[0] > t)
-            if use.any():
-                tc = np.where(use, self._follow[0], tc)
-                valid = np.where(use, self._follow[1], valid)
-                self._follow = (np.where(use, np.nan, self._follow[0]), self._follow[1])
-        redo = (tc <= t) | np.isinf(tc)
-        if not (tc <= t).any():
+            f_tc, f_valid = self._follow
+            use = np.nonzero(passed & (f_tc > t))
+            if len(use[0]):
+                # in place, only the passed pairs (the arrays are this loop's own)
+                tc[use] = f_tc[use]
+                valid[use] = f_valid[use]
+                f_tc[use] = np.nan
+                passed[use] = False
+        if not passed.any():
             return tc, valid
+        redo = passed | np.isinf(tc)
         t_from = np.where(redo, t, tc)
-        new_tc, new_valid = self.truth.crossings(t_from, self.dyn.motion(self.state, t),
+        new_tc, new_valid = self.truth.crossings(t_from, self.motion(),
                                                  self.sensor.detection_range)
         self._follow = (np.where(redo, np.nan, new_tc), new_valid)
         return np.where(redo, new_tc, tc), np.where(redo, new_valid, valid)
@@ -140,7 +193,7 @@ class _Run:
         if self.mission.associating:
             batches: dict[int, list[Measurement]] = {}
             for k, i in zip(*np.nonzero(tc == t), strict=True):
-                m = self.truth.measure(t, int(i), int(k), self.state.pos[i], self.sensor)
+                m = self.truth.measure(t, int(i), int(k), self.uav_pos(int(i)), self.sensor)
                 if self.truth.detected(int(i), int(k)):
                     batches.setdefault(int(i), []).append(m)
             for i, batch in sorted(batches.items()):
@@ -148,11 +201,11 @@ class _Run:
             return bool(batches)
         n = 0
         for k, i in zip(*np.nonzero(tc == t), strict=True):
-            m = self.truth.measure(t, int(i), int(k), self.state.pos[i], self.sensor)
+            m = self.truth.measure(t, int(i), int(k), self.uav_pos(int(i)), self.sensor)
             if not self.truth.detected(int(i), int(k)):
                 continue
-            self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z, self.state.pos[i],
-                               m.power_dbm)
+            pos = self.uav_pos(int(i))
+            self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z, pos, m.power_dbm)
             if self.truth.delay_rng is not None:
                 self.send(m, int(i), int(k))
                 continue
@@ -160,7 +213,7 @@ class _Run:
             if self.log is not None:
                 self._log_uavs(t)
                 self.log.append(online.detection_message(m))
-            key = self.mission.detection(m, self.state.pos[i])
+            key = self.mission.detection(m, pos)
             if key is not None:
                 _, x, p = self.mission.tracker.estimate(key)
                 self.rec.track(t, key, x, p, update=True)
@@ -171,7 +224,7 @@ class _Run:
         fusion centre, with its latency (:meth:`hmpc.world.Truth.latency`).
         """
         t_arrive = m.t + self.truth.latency(i, k)
-        heapq.heappush(self._transit, (t_arrive, self._sent, m, self.state.pos[i].copy()))
+        heapq.heappush(self._transit, (t_arrive, self._sent, m, self.uav_pos(i).copy()))
         self._sent += 1
 
     def arrive(self, t: float) -> bool:
@@ -200,7 +253,7 @@ class _Run:
 
     def fuse_batch(self, t: float, i: int, batch: list[Measurement]) -> None:
         """Record, log and fuse UAV index ``i``'s detections at ``t`` as one batch."""
-        pos = self.state.pos[i]
+        pos = self.uav_pos(i)
         for m in batch:
             self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z, pos, m.power_dbm)
             if self.log is not None:
@@ -218,7 +271,7 @@ class _Run:
         """False alarm number ``k`` (its time is now): measured, recorded, fused."""
         assert self.truth.false_alarms is not None
         i = int(self.truth.false_alarms.uav[k])
-        m = self.truth.measure_false_alarm(k, self.state.pos[i], self.sensor)
+        m = self.truth.measure_false_alarm(k, self.uav_pos(i), self.sensor)
         self.fuse_batch(self.t, i, [m])
 
     def sample(self, t: float) -> None:
@@ -283,8 +336,12 @@ class _Run:
             t_arr = self._transit[0][0] if self._transit else np.inf
             t_cmd = self._pending[0][0] if self._pending else np.inf
             t_next = min(t_det, t_rec, t_due, t + max_step, end, t_fa, t_arr, t_cmd)
-            self.state = self.dyn.advance(self.state, t_next - t)
-            t = self.t = t_next
+            if self.closed_form:
+                t = self.t = t_next  # the state is evaluated from the anchor when asked for
+            else:
+                advanced = self.dyn.advance(self.state, t_next - t)
+                t = self.t = t_next
+                self.state = advanced
             if t_cmd <= t:
                 self.apply_due(t)
             ticked = False

@@ -217,9 +217,13 @@ class Truth:
 
     def measure(self, t: float, uav: int, emitter: int, uav_pos: FloatArray,
                 sensor: MeasurementModel) -> Measurement:
-        """The detection of emitter index ``emitter`` by UAV index ``uav`` at ``t``."""
+        """The detection of emitter index ``emitter`` by UAV index ``uav`` at ``t``.
+
+        The emitter's true position is that one emitter's (the same bits as
+        :meth:`positions_at`'s row, :meth:`EmitterTrajectories.position`).
+        """
         return sensor.measure(t, int(self.uav_ids[uav]), int(self.emitter_ids[emitter]),
-                              uav_pos, self.positions_at(t)[emitter],
+                              uav_pos, np.array(self.trajectories.position(emitter, t)),
                               self.meas_rng[uav][emitter])
 
 
