@@ -122,3 +122,31 @@ def test_closed_form_flag_reaches_the_loop_and_is_validated() -> None:
     assert assemble(on).closed_form_positions is True
     with pytest.raises(ScenarioError, match="uav_positions"):
         scn.with_overrides(**{"numerics.uav_positions": "lazy"})
+
+
+def _covariance_as_before(d: np.ndarray, sig_b: float, sig_r: float) -> np.ndarray:
+    """measurement_covariance as it was before its one-geometry path (numpy scalars)."""
+    r = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1.0)
+    c, s = d[..., 0] / r, d[..., 1] / r
+    var_r, var_t = (sig_r * r) ** 2, (r * sig_b) ** 2
+    out = np.empty(d.shape[:-1] + (2, 2))
+    out[..., 0, 0] = var_r * c * c + var_t * s * s
+    out[..., 1, 1] = var_r * s * s + var_t * c * c
+    out[..., 0, 1] = out[..., 1, 0] = (var_r - var_t) * c * s
+    return out
+
+
+def test_one_geometry_covariance_is_as_before() -> None:
+    """measurement_covariance's scalar path (one (2,) geometry) gives the bits the numpy
+    scalar arithmetic gave, over ranges from inside the 1 m floor to 200 km, every bearing."""
+    from hmpc.sensing import measurement_covariance
+
+    rng = np.random.default_rng(7)
+    r = np.concatenate([rng.uniform(0.0, 2.0, 200), 10 ** rng.uniform(0, 5.3, 20000)])
+    a = rng.uniform(-np.pi, np.pi, len(r))
+    d = np.stack([r * np.cos(a), r * np.sin(a)], axis=-1)
+    d[:3] = [[0.0, 0.0], [0.5, 0.0], [-0.0, 3.0]]
+    for sig_b, sig_r in ((np.deg2rad(5.0), 0.3), (np.deg2rad(1.0), 0.05)):
+        for k in range(len(d)):
+            np.testing.assert_array_equal(measurement_covariance(d[k], sig_b, sig_r),
+                                          _covariance_as_before(d[k], sig_b, sig_r))

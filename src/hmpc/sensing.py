@@ -97,6 +97,16 @@ def measurement_covariance(
     (..., 2, 2) float array, m^2
     """
     d = np.asarray(delta, dtype=float)
+    if d.shape == (2,):
+        # one geometry (every detection, up to three times): the operations numpy performs
+        # on its 0-d scalars here (``** 2`` is C pow, as numpy's scalar power), on Python
+        # floats: the same bits without the array overhead
+        dx, dy = float(d[0]), float(d[1])
+        r1 = max(float(np.hypot(dx, dy)), min_range)
+        c1, s1 = dx / r1, dy / r1
+        vr, vt = (range_sigma_frac * r1) ** 2, (r1 * bearing_sigma) ** 2
+        xy = (vr - vt) * c1 * s1
+        return np.array([[vr * c1 * c1 + vt * s1 * s1, xy], [xy, vr * s1 * s1 + vt * c1 * c1]])
     r = np.maximum(np.hypot(d[..., 0], d[..., 1]), min_range)
     c = d[..., 0] / r
     s = d[..., 1] / r
