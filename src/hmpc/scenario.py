@@ -842,9 +842,11 @@ class Numerics(_Model):
             "taking effect) is kept and a position is evaluated from it and the elapsed time "
             "(dynamics.motion, the arc of eq. (5.1) or the straight line), only for the "
             "detecting UAV at a detection and for all UAVs at ticks, samples and logs.  "
-            "Applies to every configuration.  Same positions to rounding (measured: below "
-            "1e-9 m over a 3 s tick at 64 UAVs), so runs differ only by rounding that the "
-            "closed loop may amplify; no per-event advance of every UAV"
+            "Applies to every configuration.  Same positions to rounding (measured: same "
+            "detections, times within 5e-13 s, UAVs within 1.5e-9 m, final errors within "
+            "6e-11 m and the same times to localize on thesis-5.5 and the 64/32 field), so "
+            "runs differ only by rounding that the closed loop may amplify; no per-event "
+            "advance of every UAV"
         ),
     )
     planner_warm_start: bool = Field(
