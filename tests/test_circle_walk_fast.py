@@ -69,3 +69,25 @@ def test_random_fields_match_reference(variable_last_step):
         _same(circle_walk(s, t, c, p, limit, want_n, want_bits),
               circle_walk_reference(s, t, c, p, limit, want_n, want_bits))
 
+
+
+def test_ring_fields_match_reference():
+    """Starts inside rings of circles, where a bypass finds every heading on its side
+    blocked: the branch is dead (no leaf), as in the reference.  Before the fix the fast
+    kernel kept the last blocked heading when the only change in a round was a jump past
+    the last heading, and walked through a circle (3 such fields among these 620)."""
+    rng = np.random.default_rng(0)
+    dead_in_reference = 0
+    for _ in range(620):
+        n = int(rng.integers(2, 9))
+        ring, ang = rng.uniform(1500, 5000), np.sort(rng.uniform(0, 2 * np.pi, n))
+        c = np.column_stack([ring * np.cos(ang), ring * np.sin(ang),
+                             rng.uniform(300, 2500, n)])
+        s = rng.uniform(-300, 300, (1, 2))
+        t = rng.uniform(-3e4, 3e4, (1, 2))
+        p = PathParams(step=float(rng.choice([1000.0, 2000.0])),
+                       heading_step_deg=float(rng.choice([5.0, 10.0, 30.0])))
+        ref = circle_walk_reference(s, t, c, p, np.array([60]))
+        _same(circle_walk(s, t, c, p, np.array([60])), ref)
+        dead_in_reference += len(ref.length) == 0
+    assert dead_in_reference >= 3

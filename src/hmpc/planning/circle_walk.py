@@ -168,10 +168,12 @@ def circle_walk(
                         inside, np.ceil((kh + two_a - rel) / heading_step - 1e-12), kr
                     ).max(axis=0, initial=0).astype(np.int64)
                     # k never decreases: a branch at k >= n_head is dead whatever k becomes.
+                    # Store every change, a jump past n_head too (the reference does), and
+                    # iterate on the branches still moving below it.
                     moved = (k_new != kr) & (k_new < n_head)
+                    k[rows] = k_new
                     if not moved.any():
                         break
-                    k[rows] = k_new
                     mv_r = np.flatnonzero(moved)
                     rows, kr, lo, two_a = rows[mv_r], k_new[mv_r], lo[:, mv_r], two_a[:, mv_r]
             straight = k == 0
