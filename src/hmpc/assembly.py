@@ -10,6 +10,7 @@ To plug in a part of one's own, replace it in the result::
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -18,13 +19,15 @@ from numpy.typing import NDArray
 from hmpc.components import Associator, Controller, Dynamics, MeasurementModel, Planner, Tracker
 from hmpc.control.fixed_wing import FixedWingController
 from hmpc.control.one_step import ControllerParams, OneStepController
-from hmpc.dynamics import FixedWingDynamics, IdealizedDynamics, UavState
+from hmpc.dynamics import FixedWingDynamics, IdealizedDynamics, MotionFn, UavState
 from hmpc.geometry import Zones
 from hmpc.planning.planner import build_planner
 from hmpc.safety import build_lookahead
 from hmpc.scenario import Scenario, ScenarioError
 from hmpc.sensing import BearingOnlySensor, SensorModel
 from hmpc.tracking import KalmanTracker, PerfectAssociator
+
+FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,11 @@ class Components:
         ``numerics.uav_positions = "closed-form"``: the loop evaluates UAV positions from
         the state at the last motion change instead of advancing every UAV at every event
         (:attr:`hmpc.simulation._Run.state`).
+    uav_position : callable or None
+        ``f(motion, i, t) -> (2,)``, m: UAV index ``i``'s position at ``t`` (s) under the
+        motion of the last change, for a detection with closed-form positions; None: the
+        loop evaluates every UAV's and takes row ``i`` (the reference).  With
+        ``numerics.kernels = "numba"``: :func:`hmpc.detection_numba.uav_position`.
     """
 
     uav_ids: NDArray[np.int64]
@@ -70,6 +78,7 @@ class Components:
     associator: Associator
     incremental_crossings: bool = False
     closed_form_positions: bool = False
+    uav_position: Callable[[MotionFn, int, float], FloatArray] | None = None
 
 
 def assemble(scn: Scenario) -> Components:
@@ -85,6 +94,9 @@ def assemble(scn: Scenario) -> Components:
         fixed-wing UAV, a planner that cannot be built).
     """
     zones = scn.zones()
+    kernels = scn.numerics.kernels
+    if kernels == "numba":
+        require_numba(scn.name)
     sensor = build_sensor(scn)
     cruise = np.array([u.speed for u in scn.uavs], dtype=float)
     dm, c = scn.dynamics, scn.controller
@@ -126,9 +138,6 @@ def assemble(scn: Scenario) -> Components:
             allow_stop=dm.allow_stop,
         )
         controller = OneStepController(params, dynamics, sensor, zones, c.max_interval_s)
-    kernels = scn.numerics.kernels
-    if kernels == "numba":
-        require_numba(scn.name)
     try:
         planner = build_planner(scn.planner, warm_start=scn.numerics.planner_warm_start,
                                 kernels=kernels)
@@ -153,7 +162,19 @@ def assemble(scn: Scenario) -> Components:
         associator=PerfectAssociator(),
         incremental_crossings=scn.numerics.crossings == "incremental",
         closed_form_positions=scn.numerics.uav_positions == "closed-form",
+        uav_position=_uav_position(kernels),
     )
+
+
+def _uav_position(kernels: str) -> Callable[[MotionFn, int, float], FloatArray] | None:
+    """The one-UAV position of ``numerics.kernels`` (None: the reference's every-UAV one);
+    numba is imported only for "numba".
+    """
+    if kernels != "numba":
+        return None
+    from hmpc.detection_numba import uav_position
+
+    return uav_position
 
 
 def require_numba(name: str) -> None:
@@ -198,6 +219,14 @@ def build_sensor(scn: Scenario) -> MeasurementModel:
     if scn.sensor.model == "bearing-only":
         return BearingOnlySensor(detection_range=scn.sensor.detection_range_m,
                                  bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg))
+    if scn.numerics.kernels == "numba":
+        from hmpc.detection_numba import CompiledSensorModel
+
+        return CompiledSensorModel(
+            detection_range=scn.sensor.detection_range_m,
+            bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
+            range_sigma_frac=scn.sensor.range_sigma_frac,
+        )
     return SensorModel(
         detection_range=scn.sensor.detection_range_m,
         bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
@@ -294,5 +323,12 @@ def _build_filter(scn: Scenario) -> Tracker:
             for md in t.imm_models)
         return ImmTracker(tuple(t.imm_sigmas), t.imm_sojourn_s, t.init_velocity_sigma,
                           t.track_timeout_s, init_r_scale=scale, modes=modes)
+    if scn.numerics.kernels == "numba":
+        from hmpc.detection_numba import CompiledKalmanTracker
+
+        es = build_sensor(scn)
+        return CompiledKalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                                     init_r_scale=scale,
+                                     sensor=es if isinstance(es, SensorModel) else None)
     return KalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
                          init_r_scale=scale)

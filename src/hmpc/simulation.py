@@ -77,6 +77,7 @@ class _Run:
         self.closed_form = parts.closed_form_positions
         self._motion: MotionFn | None = None
         self._pos_at: tuple[float, FloatArray] | None = None
+        self._one_at: tuple[float, int, FloatArray] | None = None
         self._state_t = self._anchor_t = 0.0
         self._state = self._anchor = parts.initial_state
         self.rec = Recorder(parts.uav_ids, truth.emitter_ids)
@@ -112,7 +113,7 @@ class _Run:
         self._state = self._anchor = value
         self._state_t = self._anchor_t = self.t
         self._motion = None
-        self._pos_at = None
+        self._pos_at = self._one_at = None
 
     def motion(self) -> MotionFn:
         """The UAVs' motion from the current state (reference) or from the anchor."""
@@ -124,10 +125,17 @@ class _Run:
 
     def uav_pos(self, i: int) -> FloatArray:
         """UAV index ``i``'s position (2,) at ``self.t``, m: from the state (reference), or
-        from the anchor's motion without evaluating the whole state (closed-form).
+        from the anchor's motion without evaluating the whole state (closed-form), that
+        UAV's alone where ``Components.uav_position`` is given.
         """
         if not self.closed_form or self._state_t == self.t:
             return self.state.pos[i]
+        if self.parts.uav_position is not None:  # that UAV only (numerics.kernels)
+            one = self._one_at
+            if one is None or one[0] != self.t or one[1] != i:
+                one = self._one_at = (self.t, i, self.parts.uav_position(self.motion(), i,
+                                                                         self.t))
+            return one[2]
         if self._pos_at is None or self._pos_at[0] != self.t:
             self._pos_at = (self.t, self.motion()(np.array(self.t))[0])
         return self._pos_at[1][i]
