@@ -869,11 +869,17 @@ class Numerics(_Model):
         description=(
             "hot loops in numpy (the reference) or compiled by numba (pip install "
             "hmpc[fast]): the rollout planner's circle walk (hmpc.planning.circle_walk_numba)"
-            " and the beam crossings' Newton solve (hmpc.crossings_numba). The same "
+            ", the beam crossings' Newton solve (hmpc.crossings_numba) and the per-detection"
+            " path (hmpc.detection_numba: the ES measurement after the same normal draws, "
+            "the Kalman predict and Joseph-form update, and with uav_positions = "
+            "'closed-form' the detecting UAV's position alone). The same "
             "decisions; the C library's atan2/hypot/asin/acos/sin/cos can differ from "
             "numpy's in the last bit, so path lengths differ by rounding (measured < 1e-15 "
-            "relative) and crossing times by solver rounding (measured < 2e-14 s, asserted "
-            "1e-9 s), which the closed loop may amplify (docs/performance.md); the first run "
+            "relative), crossing times by solver rounding (measured < 2e-14 s, asserted "
+            "1e-9 s) and track covariances by a few ulp (asserted within the entrywise "
+            "product bounds), which the closed loop may amplify (docs/performance.md; "
+            "thesis-5.5 200 s: same detections, final errors within 1e-12 m; 64/32 "
+            "fixed-wing with the fast options: 2.6-2.9x the whole run); the first run "
             "compiles (cached on disk)"
         ),
     )
