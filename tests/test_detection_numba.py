@@ -274,3 +274,13 @@ def test_closed_loop_64_uav_field() -> None:
         "seed": 64, "numerics.crossings": "incremental", "numerics.lookahead_table": True,
         "numerics.uav_positions": "closed-form"}))
     _compare(scn, 1e-6)
+
+
+def test_coincident_points_as_the_reference() -> None:
+    """UAV exactly over the emitter: the compiled R is the reference's diag(var_r, var_t)
+    at the 1 m floor (bearing 0), not the zero matrix."""
+    from hmpc.detection_numba import covariance_nb
+    from hmpc.sensing import measurement_covariance
+
+    assert np.array_equal(covariance_nb(0.0, 0.0, 0.087, 0.35),
+                          measurement_covariance(np.zeros(2), 0.087, 0.35))

@@ -50,3 +50,19 @@ def test_measurement_noise_statistics() -> None:
     m = measure(0.0, 0, 0, uav, emi, model, np.random.default_rng(3))
     assert np.isclose(m.range, np.hypot(*(m.z - uav)))
     assert np.isclose(m.bearing, np.arctan2(m.z[1] - uav[1], m.z[0] - uav[0]))
+
+
+def test_coincident_points_give_a_positive_definite_covariance() -> None:
+    """A UAV exactly over the emitter: bearing 0 (atan2's convention) at the 1 m range floor,
+    so R = diag(var_r, var_t) and its inverse, not the zero matrix (whose Cholesky factor
+    does not exist); a detection there is simulated, not a crash."""
+    bs, rf = 0.087, 0.35
+    want = np.diag([rf**2, bs**2])  # at r = 1 m
+    for d in (np.zeros(2), np.zeros((3, 2))):
+        r_mat = measurement_covariance(d, bs, rf)
+        assert np.array_equal(r_mat, np.broadcast_to(want, r_mat.shape))
+        assert np.allclose(information_matrix(d, bs, rf), np.linalg.inv(r_mat), rtol=1e-12)
+    model = SensorModel(detection_range=4e4, bearing_sigma=bs, range_sigma_frac=rf)
+    m = measure(0.0, 1, 1, np.array([5.0, 7.0]), np.array([5.0, 7.0]), model,
+                np.random.default_rng(1))
+    assert np.all(np.isfinite(m.z)) and np.all(np.linalg.eigvalsh(m.R) > 0)

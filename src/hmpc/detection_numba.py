@@ -59,6 +59,8 @@ def _cov(dx: float, dy: float, bs: float, rsf: float
     """Entries ``(xx, xy, yy)`` of R (m^2) at the geometry ``(dx, dy)``, m (section 4.3)."""
     r = max(math.hypot(dx, dy), _MIN_RANGE)
     c, s = dx / r, dy / r
+    if dx == 0.0 and dy == 0.0:  # coincident points: bearing 0, as the reference
+        c = 1.0
     vr = (rsf * r) ** 2
     vt = (r * bs) ** 2
     return vr * c * c + vt * s * s, (vr - vt) * c * s, vr * s * s + vt * c * c

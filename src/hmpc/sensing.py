@@ -90,7 +90,8 @@ def measurement_covariance(
     range_sigma_frac : float
         sigma_r = range_sigma_frac * r.
     min_range : float, m
-        Range floor, keeps R positive definite when the two points coincide.
+        Range floor, keeps R positive definite when the two points coincide (then the
+        bearing is taken as 0, atan2's convention, so R = diag(var_r, var_t) at the floor).
 
     Returns
     -------
@@ -103,13 +104,16 @@ def measurement_covariance(
         # floats: the same bits without the array overhead
         dx, dy = float(d[0]), float(d[1])
         r1 = max(float(np.hypot(dx, dy)), min_range)
-        c1, s1 = dx / r1, dy / r1
+        c1, s1 = (dx / r1, dy / r1) if dx or dy else (1.0, 0.0)
         vr, vt = (range_sigma_frac * r1) ** 2, (r1 * bearing_sigma) ** 2
         xy = (vr - vt) * c1 * s1
         return np.array([[vr * c1 * c1 + vt * s1 * s1, xy], [xy, vr * s1 * s1 + vt * c1 * c1]])
     r = np.maximum(np.hypot(d[..., 0], d[..., 1]), min_range)
     c = d[..., 0] / r
     s = d[..., 1] / r
+    zero = (d[..., 0] == 0) & (d[..., 1] == 0)
+    if zero.any():  # coincident points: bearing 0
+        c = np.where(zero, 1.0, c)
     var_r = (range_sigma_frac * r) ** 2
     var_t = (r * bearing_sigma) ** 2
     out = np.empty(d.shape[:-1] + (2, 2))
@@ -149,6 +153,9 @@ def information_components(
     r = np.maximum(np.hypot(dx, dy), min_range)
     c = dx / r
     s = dy / r
+    zero = (dx == 0) & (dy == 0)
+    if np.any(zero):  # coincident points: bearing 0, as measurement_covariance
+        c = np.where(zero, 1.0, c)
     inv_r = 1.0 / (range_sigma_frac * r) ** 2
     inv_t = 1.0 / (r * bearing_sigma) ** 2
     if out is None:
