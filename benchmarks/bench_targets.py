@@ -130,7 +130,8 @@ def field_64(model: str = "fixed-wing", duration_s: float = 600.0) -> Scenario:
 def planner_step(scn: Scenario, **planner: Any) -> Callable[[], Any]:
     """One planner step on ``scn``'s start positions, with ``[planner]`` overrides."""
     cfg = scn.planner.model_copy(update=planner)
-    step = build_planner(cfg, kernels=scn.numerics.kernels)
+    kernels = getattr(scn.numerics, "kernels", None)  # None: older code (the baseline)
+    step = build_planner(cfg) if kernels is None else build_planner(cfg, kernels=kernels)
     uavs = np.array([[u.x, u.y] for u in scn.uavs])
     targets = np.array([[e.x, e.y] for e in scn.emitters])
     zones = scn.zones()
