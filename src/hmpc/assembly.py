@@ -116,7 +116,8 @@ def assemble(scn: Scenario) -> Components:
             accelerations=np.array(dm.accelerations, dtype=float),
             update_interval=dm.update_interval_s,
         )
-        look = replace(build_lookahead(c, dm), table=scn.numerics.lookahead_table)
+        look = replace(build_lookahead(c, dm), table=scn.numerics.lookahead_table,
+                       kernels=scn.numerics.kernels)
         controller = FixedWingController(params, look, dynamics, sensor, zones,
                                          extrapolate=approx == "extrapolate")
     else:

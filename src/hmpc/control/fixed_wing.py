@@ -54,6 +54,10 @@ class LookaheadParams:
     table : bool
         ``numerics.lookahead_table``: the cheap proofs of the search from a rotated
         manoeuvre table (:func:`hmpc.control.lookahead.can_avoid`).
+    kernels : {"numpy", "numba"}
+        ``numerics.kernels``: "numba" answers the depth-first search's question (variant
+        "dfs") compiled and conservatively (:mod:`hmpc.control.lookahead_numba`), in place
+        of the numpy search and of the table proofs.
     """
 
     variant: Variant
@@ -61,6 +65,7 @@ class LookaheadParams:
     subset: FloatArray
     terminal: LoiterSet | None = None
     table: bool = False
+    kernels: str = "numpy"
 
 
 @dataclass(frozen=True)
@@ -81,7 +86,10 @@ def admissible_options(
 
     UAVs farther from every zone than they can fly in N_s updates skip the search: every
     option of theirs is admissible.  ``shared``: :func:`can_avoid`'s prefix-tree proofs
-    (the same answer, bit for bit) or its reference level-by-level loop.
+    (the same answer, bit for bit) or its reference level-by-level loop.  With
+    ``look.kernels = "numba"`` (and ``shared``, variant "dfs") the near UAVs' options are
+    decided by :func:`hmpc.control.lookahead_numba.admissible_numba`, which admits a subset
+    of what this function admits otherwise (equal but within 1e-6 m of an inflated zone).
     """
     n_u, n_p = len(state.pos), len(dyn.accelerations)
     t = dyn.update_interval
@@ -94,6 +102,13 @@ def admissible_options(
         reach = reach + loiter_reach(state.speed, look.terminal)
     near = np.flatnonzero(distance_to_zones(zones, state.pos) <= reach)
     if len(near) == 0:
+        return q, v, ok
+    if look.kernels == "numba" and shared and look.variant == "dfs":
+        from hmpc.control.lookahead_numba import admissible_numba
+
+        ok[near] = admissible_numba(zones, state.pos[near], state.vel[near],
+                                    dyn.accelerations, look.subset, look.n_steps, t, margin,
+                                    look.terminal)
         return q, v, ok
     pos0 = np.broadcast_to(state.pos[near, None, :], (len(near), n_p, 2))
     vel0 = np.broadcast_to(state.vel[near, None, :], (len(near), n_p, 2))
