@@ -869,12 +869,17 @@ class Numerics(_Model):
         description=(
             "hot loops in numpy (the reference) or compiled by numba (pip install "
             "hmpc[fast]): the rollout planner's circle walk (hmpc.planning.circle_walk_numba)"
-            " and the beam crossings' Newton solve (hmpc.crossings_numba). The same "
+            ", the beam crossings' Newton solve (hmpc.crossings_numba) and the fixed-wing "
+            "look-ahead's admissibility, Algorithm 5.1's depth-first search "
+            "(hmpc.control.lookahead_numba; lookahead_table is then unused). The same "
             "decisions; the C library's atan2/hypot/asin/acos/sin/cos can differ from "
             "numpy's in the last bit, so path lengths differ by rounding (measured < 1e-15 "
             "relative) and crossing times by solver rounding (measured < 2e-14 s, asserted "
-            "1e-9 s), which the closed loop may amplify (docs/performance.md); the first run "
-            "compiles (cached on disk)"
+            "1e-9 s), which the closed loop may amplify (docs/performance.md); the look-ahead "
+            "tests every clearance 1e-6 m more strictly than the reference, so it never "
+            "admits an option the reference rejects (measured: 0 of 110,550 admissibility "
+            "decisions differ on thesis-5.5 and 4 random fields; fixed-wing decision 3.2x "
+            "faster than the numpy path); the first run compiles (cached on disk)"
         ),
     )
 
