@@ -194,7 +194,9 @@ def main() -> None:
         rng = np.random.default_rng(64)
         d = np.linalg.norm(rng.uniform(0, 60e3, (64, 1, 2)) - rng.uniform(0, 60e3, (1, 32, 2)),
                            axis=-1)
-        res["milp-64"] = _cpu(lambda: assign_teams_milp(d, 2), rep)
+        gap = float(ov.get("planner.assignment_gap", 0.0))  # --set applies it here too
+        res["milp-64"] = _cpu(lambda: assign_teams_milp(d, 2, gap=gap) if gap
+                              else assign_teams_milp(d, 2), rep)
     if "exact-64" in rows and big is not None:
         res["exact-64"] = _cpu(planner_step(big, name="exact", assignment="milp"), rep)
     if "run-64" in rows and big is not None:
