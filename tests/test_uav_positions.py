@@ -128,6 +128,8 @@ def _covariance_as_before(d: np.ndarray, sig_b: float, sig_r: float) -> np.ndarr
     """measurement_covariance as it was before its one-geometry path (numpy scalars)."""
     r = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1.0)
     c, s = d[..., 0] / r, d[..., 1] / r
+    # coincident points: bearing 0 (since the zero matrix was found to break the Cholesky)
+    c = np.where((d[..., 0] == 0) & (d[..., 1] == 0), 1.0, c)
     var_r, var_t = (sig_r * r) ** 2, (r * sig_b) ** 2
     out = np.empty(d.shape[:-1] + (2, 2))
     out[..., 0, 0] = var_r * c * c + var_t * s * s
