@@ -119,6 +119,7 @@ def assemble(scn: Scenario) -> Components:
         range_cost_k=c.k_r if mode == "cost" else 0.0,
         terminal_range=c.terminal_range_m,
         nfz_check_time=0.0 if fixed_wing else c.max_interval_s,
+        kernels="numba" if kernels == "numba" and not fixed_wing else "numpy",
     )
     dynamics: IdealizedDynamics | FixedWingDynamics
     controller: Controller

@@ -73,6 +73,10 @@ class ControllerParams:
         Idealized UAVs: an option's straight segment is checked against the zones over
         ``max(horizon, nfz_check_time)``, the longest it can be flown before the next tick
         (the controller's ``max_interval_s``), so a UAV never flies past what was checked.
+    kernels : {"numpy", "numba"}
+        ``numerics.kernels``: "numba" runs :func:`decide`'s fused ES path compiled
+        (:mod:`hmpc.control.one_step_numba`; costs within rounding, admissibility
+        conservative by 1e-6 m).
     """
 
     horizon: float
@@ -85,6 +89,7 @@ class ControllerParams:
     range_cost_k: float = 0.0
     terminal_range: float = 0.0
     nfz_check_time: float = 0.0
+    kernels: str = "numpy"
 
 
 @dataclass(frozen=True)
@@ -471,7 +476,14 @@ def decide(
 
     ``fused`` (default) evaluates :func:`idealized_options` and :func:`evaluate_options` in
     one pass (:func:`_fused_costs`), bit for bit; False runs the two reference functions.
+    With ``params.kernels = "numba"`` the fused path runs compiled
+    (:func:`hmpc.control.one_step_numba.decide_numba`).
     """
+    if fused and params.kernels == "numba" and isinstance(sensor, SensorModel):
+        compiled = _decide_compiled(state, opts, targets, assignment, legs, cruise_speed,
+                                    zones, sensor, params)
+        if compiled is not None:
+            return compiled
     nearest: FloatArray | None = None
     if fused and isinstance(sensor, SensorModel):
         cost, zone_ok, nearest = _fused_costs(state, opts, targets, assignment, legs,
@@ -506,6 +518,27 @@ def decide(
         choice = np.where(blocked, -1, choice)
     return Decision(heading=heading, speed=speed, choice=choice.astype(np.int64), cost=cost)
 
+
+def _decide_compiled(state: UavState, opts: ControlOptions, targets: TargetPrediction,
+                     assignment: IntArray, legs: FloatArray, cruise_speed: FloatArray,
+                     zones: Zones, sensor: SensorModel, params: ControllerParams
+                     ) -> Decision | None:
+    """:func:`decide` by :func:`hmpc.control.one_step_numba.decide_numba` (None: a singular
+    prior covariance, left to the reference to report).
+    """
+    from hmpc.control.one_step_numba import decide_numba
+
+    out = decide_numba(state.pos, state.heading, opts.heading, opts.speed, targets.pos,
+                       targets.pos_cov, assignment, legs, cruise_speed, zones,
+                       sensor.detection_range, sensor.bearing_sigma, sensor.range_sigma_frac,
+                       params.horizon, max(params.horizon, params.nfz_check_time),
+                       params.nfz_margin, params.k_lambda, params.k_d, params.k_v,
+                       params.min_range, params.range_cost_k, params.terminal_range,
+                       params.guided, _KEEP_HEADING_WEIGHT)
+    if out is None:
+        return None
+    cost, _, heading, speed, choice = out
+    return Decision(heading=heading, speed=speed, choice=choice, cost=cost)
 
 
 def _may_reach_zones(zones: Zones, pos: FloatArray, reach: FloatArray,
