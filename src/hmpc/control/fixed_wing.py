@@ -31,6 +31,7 @@ from hmpc.control.one_step import (
 from hmpc.control.terminal import LoiterSet, loiter_reach
 from hmpc.dynamics import FixedWingDynamics, UavState, coordinated_turn
 from hmpc.geometry import Zones, distance_to_zones
+from hmpc.sensing import SensorModel
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -189,7 +190,19 @@ def decide_fixed_wing(
     n_u = len(state.pos)
     cost = np.empty(ok.shape)
     choice = np.empty(n_u, dtype=np.int64)
-    if extrapolate and shared:
+    if extrapolate and shared and look.kernels == "numba" and _compiled_costs(sensor):
+        from hmpc.control.sequential_numba import evaluate_sequential_numba
+
+        sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
+        opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
+        fallback = np.zeros(n_u, dtype=np.int64)
+        if len(none) and not zones.empty:  # _pick's last rule, for UAVs it can reach
+            for k in np.flatnonzero(~ok.any(axis=1)):
+                fallback[k] = int(np.argmax(distance_to_zones(zones, q[k])))
+        assert isinstance(sensor, SensorModel)
+        cost, choice = evaluate_sequential_numba(opts, sensor_pos, targets, assignment, legs,
+                                                 dyn.cruise_speed, sensor, params, fallback)
+    elif extrapolate and shared:
         sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
         opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
         cost, choice = evaluate_sequential(
@@ -213,6 +226,14 @@ def decide_fixed_wing(
     return FixedWingDecision(
         accel=dyn.accelerations[choice], choice=choice, cost=cost, admissible=ok
     )
+
+
+def _compiled_costs(sensor: MeasurementModel) -> bool:
+    """True for the ES sensor of section 4.3, whose information the compiled Algorithm 5.2
+    (:mod:`hmpc.control.sequential_numba`) computes in closed form.
+    """
+    return isinstance(sensor, SensorModel) and (
+        type(sensor).information is SensorModel.information)
 
 
 def _pick(
