@@ -66,7 +66,8 @@ def _info(dx: float, dy: float, sb: float,
 
 @njit(cache=True)
 def sequential_nb(q: FloatArray, v: FloatArray, deviation: FloatArray,
-                  admissible: NDArray[np.bool_], ref0: FloatArray, m: FloatArray, pos_cov: FloatArray, assignment: IntArray,
+                  admissible: NDArray[np.bool_], ref0: FloatArray, m: FloatArray,
+                  pos_cov: FloatArray, assignment: IntArray,
                   legs: FloatArray, cruise: FloatArray, fallback: IntArray,
                   detection_range: float, sb: float, sr: float, k_lambda: float, k_d: float,
                   k_v: float, min_range: float, range_cost_k: float, guided: bool,
