@@ -6,7 +6,10 @@ Each case is simulated once with the numpy controller, recording every tick's in
 (``bench_controller.record``); then at every recorded tick the fixed-wing admissibility
 (:func:`hmpc.control.fixed_wing.admissible_options`, at the margin and at half of it, as
 ``decide_fixed_wing`` asks) and the whole decision are computed with
-``numerics.kernels = "numpy"`` and ``"numba"``, and the differences are counted.  Cases:
+``numerics.kernels = "numpy"`` and ``"numba"``, and the differences are counted; "cost
+choices" compares the compiled decision with the compiled look-ahead and numpy costs
+(:mod:`hmpc.control.sequential_numba` off), with the largest relative difference of the
+finite costs ("cost rel").  Cases:
 thesis-5.5 and ``--fields`` random fixed-wing fields of
 :func:`hmpc.analysis.fields.valid_field` (seeds 1..N: circles, notches, convex and concave
 polygons, U pockets).  "admits more" must be 0: the compiled look-ahead is conservative.
@@ -23,6 +26,7 @@ from typing import Any
 import numpy as np
 
 import hmpc
+import hmpc.control.fixed_wing as fw
 from hmpc.analysis.fields import apply_overrides, valid_field
 from hmpc.control.fixed_wing import FixedWingController, admissible_options
 from hmpc.scenario import parse_scenario
@@ -47,7 +51,8 @@ def compare(scn: Any, max_ticks: int) -> dict[str, int]:
     ctl, ticks = record(scn, max_ticks)
     assert isinstance(ctl, FixedWingController)
     fast = replace(ctl, lookahead=replace(ctl.lookahead, kernels="numba"))
-    n = differ = more = choices = choice_differ = 0
+    n = differ = more = choices = choice_differ = cost_differ = inf_differ = 0
+    cost_rel = 0.0
     for state, ctx in ticks:
         for m in (ctl.params.nfz_margin, 0.5 * ctl.params.nfz_margin):
             a = admissible_options(state, ctl.dynamics, ctl.zones, m, ctl.lookahead)[2]
@@ -59,8 +64,25 @@ def compare(scn: Any, max_ticks: int) -> dict[str, int]:
         assert ca is not None and cb is not None
         choices += len(ca)
         choice_differ += int(np.count_nonzero(ca != cb))
+        args = (state, fast.dynamics, ctx.targets, ctx.assignment, ctx.legs, fast.zones,
+                fast.sensor, fast.params, fast.lookahead, fast.extrapolate)
+        compiled = fw._compiled_costs
+        fw._compiled_costs = lambda sensor: False  # type: ignore[assignment]
+        try:
+            da = fw.decide_fixed_wing(*args)
+        finally:
+            fw._compiled_costs = compiled  # type: ignore[assignment]
+        db = fw.decide_fixed_wing(*args)
+        cost_differ += int(np.count_nonzero(da.choice != db.choice))
+        fin = np.isfinite(da.cost) & np.isfinite(db.cost)
+        inf_differ += int(np.count_nonzero(np.isfinite(da.cost) != np.isfinite(db.cost)))
+        if fin.any():
+            rel = np.abs(da.cost[fin] - db.cost[fin]) / np.maximum(np.abs(da.cost[fin]),
+                                                                   1e-300)
+            cost_rel = max(cost_rel, float(rel.max()))
     return {"ticks": len(ticks), "decisions": n, "differ": differ, "admits_more": more,
-            "choices": choices, "choices_differ": choice_differ}
+            "choices": choices, "choices_differ": choice_differ, "cost_differ": cost_differ,
+            "inf_differ": inf_differ, "cost_rel": cost_rel}
 
 
 def main() -> None:
@@ -70,17 +92,22 @@ def main() -> None:
     p.add_argument("--max-ticks", type=int, default=400)
     a = p.parse_args()
     print(f"{'case':12s} {'ticks':>6s} {'admissibility':>14s} {'differ':>7s} "
-          f"{'admits more':>12s} {'choices':>8s} {'differ':>7s}")
-    total = dict.fromkeys(("decisions", "differ", "admits_more", "choices", "choices_differ"),
-                          0)
+          f"{'admits more':>12s} {'choices':>8s} {'differ':>7s} {'cost choices':>12s} "
+          f"{'inf':>4s} {'cost rel':>9s}")
+    total = dict.fromkeys(("decisions", "differ", "admits_more", "choices", "choices_differ",
+                           "cost_differ", "inf_differ"), 0)
+    worst = 0.0
     for label, scn in cases(a.fields, a.duration).items():
         r = compare(scn, a.max_ticks)
         for k in total:
             total[k] += r[k]
+        worst = max(worst, r["cost_rel"])
         print(f"{label:12s} {r['ticks']:6d} {r['decisions']:14d} {r['differ']:7d} "
-              f"{r['admits_more']:12d} {r['choices']:8d} {r['choices_differ']:7d}", flush=True)
+              f"{r['admits_more']:12d} {r['choices']:8d} {r['choices_differ']:7d} "
+              f"{r['cost_differ']:12d} {r['inf_differ']:4d} {r['cost_rel']:9.1e}", flush=True)
     print(f"{'total':12s} {'':6s} {total['decisions']:14d} {total['differ']:7d} "
-          f"{total['admits_more']:12d} {total['choices']:8d} {total['choices_differ']:7d}")
+          f"{total['admits_more']:12d} {total['choices']:8d} {total['choices_differ']:7d} "
+          f"{total['cost_differ']:12d} {total['inf_differ']:4d} {worst:9.1e}")
 
 
 if __name__ == "__main__":
