@@ -206,7 +206,7 @@ def main() -> None:
             res["run-64"] *= 600.0 / dur
             notes["run-64"] = f"{dur:.0f} s simulated, scaled to 600 s"
     if "mc-4.6.1" in rows:
-        res["mc-4.6.1"], notes["mc-4.6.1"] = monte_carlo(args.mc_runs)
+        res["mc-4.6.1"], notes["mc-4.6.1"] = monte_carlo(args.mc_runs, ov)
     if "make-test" in rows:
         t0 = time.perf_counter()
         subprocess.run(["make", "test"], check=True, capture_output=True)
@@ -292,16 +292,22 @@ def _fmt(v: float) -> str:
     return f"{v * 1e3:.2f} ms" if v < 1.0 else f"{v:.2f} s"
 
 
-def monte_carlo(n_runs: int) -> tuple[float, str]:
+def monte_carlo(n_runs: int, ov: dict[str, str] | None = None) -> tuple[float, str]:
     """Wall time of ``n_runs`` runs of the thesis-4.6.1 campaign on a 2-worker Dask cluster,
-    scaled to 1,000 runs (cluster start-up counted once)."""
+    scaled to 1,000 runs (cluster start-up counted once); ``ov``: the ``--set`` overrides,
+    applied to every run's scenario."""
     from distributed import Client, LocalCluster
 
     from hmpc.analysis.campaign import load_campaign
     from hmpc.analysis.montecarlo import run_sweep
 
     full = load_campaign("thesis-4.6.1")
-    camp = dataclasses.replace(full, tasks=full.tasks[:n_runs])
+    tasks = full.tasks[:n_runs]
+    if ov:
+        tasks = [dataclasses.replace(t, run_id=f"{t.run_id}-fast",
+                                     scenario_json=apply_overrides(t.scenario_json, ov))
+                 for t in tasks]
+    camp = dataclasses.replace(full, tasks=tasks)
     t0 = time.perf_counter()
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=":0") as cluster, Client(cluster) as client:
