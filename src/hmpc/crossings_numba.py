@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from hmpc.dynamics import UavMotion
 from hmpc.emitters import EmitterTrajectories, _march, next_crossings
+from hmpc.scalar_numba import sinc as _sinc
 
 FloatArray = NDArray[np.float64]
 
@@ -42,12 +43,6 @@ _TWO_PI = 2.0 * math.pi
 _EPS = float(np.finfo(np.float64).eps)
 
 
-@njit(cache=True, inline="always")
-def _sinc(x: float) -> float:  # pragma: no cover - compiled
-    y = math.pi * x
-    if y == 0.0:
-        y = _EPS
-    return math.sin(y) / y
 
 
 @njit(cache=True, inline="always")

@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 
 from hmpc.components import MeasurementModel
 from hmpc.dynamics import MotionFn, UavMotion
+from hmpc.scalar_numba import sinc as _sinc
 from hmpc.sensing import Measurement, SensorModel
 from hmpc.tracking import KalmanTracker, Track, TrackTable, fuse_fix
 
@@ -327,12 +328,6 @@ class CompiledKalmanTracker(KalmanTracker):
 
 
 # -- the detecting UAV's position (eq. (5.1)) -------------------------------------------------
-@njit(cache=True, inline="always")
-def _sinc(x: float) -> float:  # pragma: no cover - compiled
-    y = math.pi * x
-    if y == 0.0:
-        y = _EPS
-    return math.sin(y) / y
 
 
 @njit(cache=True)

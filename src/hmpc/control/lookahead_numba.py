@@ -52,6 +52,7 @@ from numpy.typing import NDArray
 from hmpc.control.lookahead import ARC_SUBSTEPS
 from hmpc.control.terminal import LoiterSet, chord_sagitta
 from hmpc.geometry import Zones
+from hmpc.scalar_numba import sinc as _sinc
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -67,13 +68,6 @@ _HALF_PI = 0.5 * math.pi
 _ZoneData = tuple[FloatArray, FloatArray, IntArray, FloatArray]
 
 
-@njit(cache=True, inline="always")
-def _sinc(x: float) -> float:  # pragma: no cover - compiled
-    """``numpy.sinc`` of a scalar (:func:`hmpc.dynamics._sinc`)."""
-    y = math.pi * x
-    if y == 0.0:
-        y = _EPS
-    return math.sin(y) / y
 
 
 @njit(cache=True, inline="always")

@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 
 from hmpc.control.lookahead_numba import KERNEL_TOLERANCE_M, _chord_hits, _zone_data
 from hmpc.geometry import Zones
+from hmpc.scalar_numba import information as _info
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -50,19 +51,6 @@ IntArray = NDArray[np.int64]
 _TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True, inline="always")
-def _info(dx: float, dy: float, bearing_sigma: float, range_sigma_frac: float
-          ) -> tuple[float, float, float]:  # pragma: no cover - compiled
-    """R^-1 entries (xx, yy, xy), 1/m^2 (:func:`hmpc.sensing.information_components`)."""
-    r = max(math.hypot(dx, dy), 1.0)
-    c = dx / r
-    s = dy / r
-    if dx == 0.0 and dy == 0.0:
-        c = 1.0
-    inv_r = 1.0 / (range_sigma_frac * r) ** 2
-    inv_t = 1.0 / (r * bearing_sigma) ** 2
-    return (inv_r * c * c + inv_t * s * s, inv_r * s * s + inv_t * c * c,
-            (inv_r - inv_t) * c * s)
 
 
 @njit(cache=True)

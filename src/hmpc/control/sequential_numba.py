@@ -39,6 +39,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from hmpc.control.one_step import ControllerParams, OptionSet, TargetPrediction
+from hmpc.scalar_numba import information as _info
 from hmpc.sensing import SensorModel
 
 FloatArray = NDArray[np.float64]
@@ -48,20 +49,6 @@ IntArray = NDArray[np.int64]
 _KEEP_HEADING_WEIGHT = 1.0
 
 
-@njit(cache=True, inline="always")
-def _info(dx: float, dy: float, sb: float,
-          sr: float) -> tuple[float, float, float]:  # pragma: no cover
-    """R^-1 entries (xx, yy, xy), 1/m^2, of :func:`hmpc.sensing.information_components`
-    (1 m range floor, bearing 0 at coincident points), the same operations.
-    """
-    r = max(math.hypot(dx, dy), 1.0)
-    c = dx / r
-    s = dy / r
-    if dx == 0.0 and dy == 0.0:
-        c = 1.0
-    inv_r = 1.0 / (sr * r) ** 2
-    inv_t = 1.0 / (r * sb) ** 2
-    return inv_r * c * c + inv_t * s * s, inv_r * s * s + inv_t * c * c, (inv_r - inv_t) * c * s
 
 
 @njit(cache=True)
