@@ -335,6 +335,20 @@ def test_set_values_are_toml() -> None:
         parse_set_value("[1, 2")
 
 
+def test_set_reaches_fields_a_dump_leaves_out_at_their_default(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any]
+) -> None:
+    """``numerics.uav_positions`` and ``numerics.kernels`` are not in a default dump (run ids
+    stay as they were), but ``--set`` must still reach them."""
+    out = tmp_path / "s"
+    assert _run([str(write_json(minimal)), "--out", str(out), "--no-plots",
+                 "--set", "duration_s=20", "--set", "numerics.uav_positions=closed-form",
+                 "--set", "numerics.kernels=numpy"]) == 0
+    numerics = json.loads((out / "scenario.json").read_text())["numerics"]
+    assert numerics["uav_positions"] == "closed-form"
+    assert "kernels" not in numerics  # set to its default: still left out of the dump
+
+
 @pytest.mark.parametrize("args, message", [
     (["--set", "controller.k_dd=1"],
      "hmpc: error: --set controller.k_dd=1: controller.k_dd: unknown field (did you mean "

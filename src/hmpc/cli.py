@@ -257,8 +257,9 @@ def set_overrides(scn: Scenario, items: Sequence[tuple[str, str]]) -> dict[str, 
         A bad value or path; the message starts with the flag (``--set KEY=VALUE: ...``).
     """
     from hmpc.analysis.campaign import flatten_overrides
+    from hmpc.scenario import KEEP_ALL
 
-    dump = scn.model_dump(mode="json")
+    dump = scn.model_dump(mode="json", context=KEEP_ALL)
     out: dict[str, dict[str, Any]] = {}
     for key, raw in items:
         flag = f"--set {key}={raw}"

@@ -34,8 +34,8 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.dynamics import UavMotion
-from hmpc.emitters import EmitterTrajectories, _march, next_crossings
-from hmpc.scalar_numba import sinc as _sinc
+from hmpc.emitters import EmitterTrajectories, _march, crossing_inputs, next_crossings
+from hmpc.scalar_numba import turn as _turn
 
 FloatArray = NDArray[np.float64]
 
@@ -69,13 +69,7 @@ def _uav(p0: FloatArray, v0: FloatArray, om: FloatArray, turning: bool, tm0: flo
     vx, vy = v0[u, 0], v0[u, 1]
     if not turning:
         return p0[u, 0] + vx * dt, p0[u, 1] + vy * dt, vx, vy
-    wt = om[u] * dt
-    s = _sinc(wt / math.pi)
-    half = _sinc(wt / (2.0 * math.pi))
-    c = 0.5 * wt * half * half
-    cw, sw = math.cos(wt), math.sin(wt)
-    return (p0[u, 0] + dt * (s * vx - c * vy), p0[u, 1] + dt * (c * vx + s * vy),
-            cw * vx - sw * vy, sw * vx + cw * vy)
+    return _turn(p0[u, 0], p0[u, 1], vx, vy, om[u], dt)
 
 
 @njit(cache=True)
@@ -147,13 +141,7 @@ def next_crossings_numba(
     Same arguments, except that the emitters come as their trajectory table and the UAVs
     as a :class:`~hmpc.dynamics.UavMotion` (the data behind the callables).
     """
-    ph = np.asarray(phase0, dtype=float)
-    om = np.asarray(omega, dtype=float)
-    tn = np.asarray(t_now, dtype=float)
-    if tn.ndim == 0:
-        if n_uavs is None:
-            raise ValueError("n_uavs is required when t_now is a scalar")
-        tn = np.full((ph.shape[0], n_uavs), float(tn))
+    ph, om, tn = crossing_inputs(t_now, phase0, omega, tol, n_uavs)
     cols, rows, (t0, inv_dt, n_k) = trajectories.table()
     turning = motion.omega is not None
     om_u = motion.omega if motion.omega is not None else np.zeros(len(motion.p0))

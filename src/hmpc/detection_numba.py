@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 
 from hmpc.components import MeasurementModel
 from hmpc.dynamics import MotionFn, UavMotion
-from hmpc.scalar_numba import sinc as _sinc
+from hmpc.scalar_numba import turn as _turn
 from hmpc.sensing import Measurement, SensorModel
 from hmpc.tracking import KalmanTracker, Track, TrackTable, fuse_fix
 
@@ -342,12 +342,7 @@ def uav_position_nb(p0: FloatArray, v0: FloatArray, om: FloatArray, turning: boo
     if not turning:
         out[0], out[1] = p0[u, 0] + vx * dt, p0[u, 1] + vy * dt
         return out
-    wt = om[u] * dt
-    s = _sinc(wt / math.pi)
-    half = _sinc(wt / (2.0 * math.pi))
-    c = 0.5 * wt * half * half
-    out[0] = p0[u, 0] + dt * (s * vx - c * vy)
-    out[1] = p0[u, 1] + dt * (c * vx + s * vy)
+    out[0], out[1], _, _ = _turn(p0[u, 0], p0[u, 1], vx, vy, om[u], dt)
     return out
 
 

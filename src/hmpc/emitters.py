@@ -301,6 +301,29 @@ def _geometry(
     return np.arctan2(ry, rx), rate, np.sqrt(r2), speeds
 
 
+def crossing_inputs(t_now: ArrayLike, phase0: ArrayLike, omega: ArrayLike, tol: float,
+                    n_uavs: int | None) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`next_crossings`' arguments checked and as arrays: ``(phase0, omega, t_now)``,
+    (E,) rad, (E,) rad/s and (E, U) s (a scalar ``t_now`` repeated over ``n_uavs`` UAVs).
+    """
+    ph = np.asarray(phase0, dtype=float)
+    om = np.asarray(omega, dtype=float)
+    if ph.ndim != 1 or om.shape != ph.shape:
+        raise ValueError("phase0 and omega must both have shape (E,)")
+    if not (om.all() and np.isfinite(om).all()):
+        raise ValueError("omega must be finite and non-zero")
+    if not tol > 0:
+        raise ValueError(f"tol must be > 0 s, got {tol}")
+    tn = np.asarray(t_now, dtype=float)
+    if tn.ndim == 0:
+        if n_uavs is None:
+            raise ValueError("n_uavs is required when t_now is a scalar")
+        tn = np.full((ph.shape[0], n_uavs), float(tn))
+    elif tn.ndim != 2 or tn.shape[0] != ph.shape[0]:
+        raise ValueError(f"t_now must be a scalar or have shape (E, U), got {tn.shape}")
+    return ph, om, tn
+
+
 def next_crossings(
     t_now: ArrayLike,
     phase0: ArrayLike,
@@ -362,21 +385,7 @@ def next_crossings(
     (E, U) float array, s
         Crossing times, each ``> t_now`` (``inf`` where none was found).
     """
-    ph = np.asarray(phase0, dtype=float)
-    om = np.asarray(omega, dtype=float)
-    if ph.ndim != 1 or om.shape != ph.shape:
-        raise ValueError("phase0 and omega must both have shape (E,)")
-    if not (om.all() and np.isfinite(om).all()):
-        raise ValueError("omega must be finite and non-zero")
-    if not tol > 0:
-        raise ValueError(f"tol must be > 0 s, got {tol}")
-    tn = np.asarray(t_now, dtype=float)
-    if tn.ndim == 0:
-        if n_uavs is None:
-            raise ValueError("n_uavs is required when t_now is a scalar")
-        tn = np.full((ph.shape[0], n_uavs), float(tn))
-    elif tn.ndim != 2 or tn.shape[0] != ph.shape[0]:
-        raise ValueError(f"t_now must be a scalar or have shape (E, U), got {tn.shape}")
+    ph, om, tn = crossing_inputs(t_now, phase0, omega, tol, n_uavs)
     # Work in the scan's own sense: s g increases at the rate w - s beta'.
     w = np.abs(om)[:, None]
     s = np.sign(om)[:, None]

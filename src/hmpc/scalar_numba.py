@@ -39,3 +39,19 @@ def information(dx: float, dy: float, bearing_sigma: float, range_sigma_frac: fl
     inv_t = 1.0 / (r * bearing_sigma) ** 2
     return (inv_r * c * c + inv_t * s * s, inv_r * s * s + inv_t * c * c,
             (inv_r - inv_t) * c * s)
+
+
+@njit(cache=True, inline="always")
+def turn(px: float, py: float, vx: float, vy: float, omega: float, t: float
+         ) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
+    """Eq. (5.1), the coordinated turn, for ``t`` s at turn rate ``omega`` (rad/s) from
+    position ``(px, py)`` (m) and velocity ``(vx, vy)`` (m/s): the new position (m) and
+    velocity (m/s), the arithmetic of :func:`hmpc.dynamics._turn` on one UAV.
+    """
+    wt = omega * t
+    s = sinc(wt / math.pi)
+    half = sinc(wt / (2.0 * math.pi))
+    c = 0.5 * wt * half * half
+    cw, sw = math.cos(wt), math.sin(wt)
+    return (px + t * (s * vx - c * vy), py + t * (c * vx + s * vy),
+            cw * vx - sw * vy, sw * vx + cw * vy)

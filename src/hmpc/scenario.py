@@ -21,6 +21,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    SerializationInfo,
     SerializerFunctionWrapHandler,
     ValidationError,
     ValidationInfo,
@@ -45,6 +46,16 @@ class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+#: ``model_dump(context=KEEP_ALL)``: every field, the ones a dump leaves out at their default
+#: included (what ``--set`` and sweep overrides may name).
+KEEP_ALL: dict[str, bool] = {"keep_all": True}
+
+
+def _keep_all(info: SerializationInfo) -> bool:
+    ctx = info.context
+    return isinstance(ctx, dict) and bool(ctx.get("keep_all"))
+
+
 class _DropNone(_Model):
     """A model whose optional fields in :attr:`_drop_none` are left out of its dump while None.
 
@@ -55,9 +66,10 @@ class _DropNone(_Model):
     _drop_none: ClassVar[tuple[str, ...]] = ()
 
     @model_serializer(mode="wrap")
-    def _without_none(self, handler: SerializerFunctionWrapHandler) -> Any:
+    def _without_none(self, handler: SerializerFunctionWrapHandler,
+                      info: SerializationInfo) -> Any:
         out = handler(self)
-        if isinstance(out, dict):
+        if isinstance(out, dict) and not _keep_all(info):
             for k in self._drop_none:
                 if out.get(k, 0) is None:
                     del out[k]
@@ -803,9 +815,10 @@ class Numerics(_Model):
     _drop_default: ClassVar[dict[str, Any]] = {"kernels": "numpy", "uav_positions": "advance"}
 
     @model_serializer(mode="wrap")
-    def _without_defaults(self, handler: SerializerFunctionWrapHandler) -> Any:
+    def _without_defaults(self, handler: SerializerFunctionWrapHandler,
+                          info: SerializationInfo) -> Any:
         out = handler(self)
-        if isinstance(out, dict):
+        if isinstance(out, dict) and not _keep_all(info):
             for k, default in self._drop_default.items():
                 if out.get(k) == default:
                     del out[k]

@@ -49,7 +49,13 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from hmpc.scenario import Scenario, ScenarioError, format_validation_error, load_scenario
+from hmpc.scenario import (
+    KEEP_ALL,
+    Scenario,
+    ScenarioError,
+    format_validation_error,
+    load_scenario,
+)
 
 _NAME = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
 Name = Annotated[str, Field(pattern=_NAME, max_length=100)]
@@ -307,7 +313,7 @@ def resolve(
             raise ScenarioError(f"{where}: {err}") from None
         if any(s == base.name for s, _ in configs):
             raise ScenarioError(f"{where}: duplicate scenario name {base.name!r}")
-        dump = base.model_dump(mode="json")
+        dump = base.model_dump(mode="json", context=KEEP_ALL)
         _check_paths(dump, common, f"{source}: campaign.overrides")
         for j, v in enumerate(spec.variants):
             where_v = f"{source}: variants[{j}] ({v.name}).overrides"

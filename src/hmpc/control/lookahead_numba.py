@@ -52,7 +52,7 @@ from numpy.typing import NDArray
 from hmpc.control.lookahead import ARC_SUBSTEPS
 from hmpc.control.terminal import LoiterSet, chord_sagitta
 from hmpc.geometry import Zones
-from hmpc.scalar_numba import sinc as _sinc
+from hmpc.scalar_numba import turn as _turn
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -68,19 +68,6 @@ _HALF_PI = 0.5 * math.pi
 _ZoneData = tuple[FloatArray, FloatArray, IntArray, FloatArray]
 
 
-
-
-@njit(cache=True, inline="always")
-def _turn(px: float, py: float, vx: float, vy: float, omega: float, t: float
-          ) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
-    """Eq. (5.1) for ``t`` s at turn rate ``omega`` (:func:`hmpc.dynamics._turn`), m, m/s."""
-    wt = omega * t
-    s = _sinc(wt / math.pi)
-    half = _sinc(wt / (2.0 * math.pi))
-    c = 0.5 * wt * half * half
-    cw, sw = math.cos(wt), math.sin(wt)
-    return (px + t * (s * vx - c * vy), py + t * (c * vx + s * vy),
-            cw * vx - sw * vy, sw * vx + cw * vy)
 
 
 @njit(cache=True, inline="always")
