@@ -10,7 +10,8 @@ m/s.  ``velocity = speed * (cos heading, sin heading)`` (docs/architecture.md, c
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -46,10 +47,14 @@ class UavState:
         """(U,) applied transverse acceleration, m/s^2 (zeros if none)."""
         return np.zeros(len(self.pos)) if self.accel is None else self.accel
 
-    @property
+    @cached_property
     def vel(self) -> FloatArray:
-        """(U, 2) velocity, m/s."""
-        return velocity(self.heading, self.speed)
+        """(U, 2) velocity, m/s (computed once per state, read-only: the event loop asks
+        for it at every event).
+        """
+        v = velocity(self.heading, self.speed)
+        v.flags.writeable = False
+        return v
 
 
 def velocity(heading: FloatArray, speed: FloatArray) -> FloatArray:
@@ -140,11 +145,15 @@ class IdealizedDynamics:
 
     def apply(self, state: UavState, command: Command) -> UavState:
         """The commanded heading and speed, at once (section 4.5)."""
-        return replace(state, heading=command.heading, speed=command.speed)
+        # the constructor, not dataclasses.replace: the same state, less overhead per tick
+        return UavState(state.pos, command.heading, command.speed, state.accel)
 
     def advance(self, state: UavState, dt: float) -> UavState:
-        """Straight-line motion for ``dt`` s."""
-        return replace(state, pos=state.pos + state.vel * dt)
+        """Straight-line motion for ``dt`` s (heading and speed, so the velocity, kept)."""
+        vel = state.vel
+        out = UavState(state.pos + vel * dt, state.heading, state.speed, state.accel)
+        out.__dict__["vel"] = vel  # the same heading and speed: the same (read-only) velocity
+        return out
 
     def motion(self, state: UavState, t0: float) -> MotionFn:
         """Straight-line motion from ``t0``: ``f(t) -> (pos (..., U, 2), vel (..., U, 2))``."""
@@ -288,12 +297,15 @@ class FixedWingDynamics:
 
     def apply(self, state: UavState, command: Command) -> UavState:
         """The commanded transverse acceleration, held until the next update."""
-        return replace(state, accel=command.accel)
+        out = UavState(state.pos, state.heading, state.speed, command.accel)
+        if "vel" in state.__dict__:  # the same heading and speed: the same velocity
+            out.__dict__["vel"] = state.__dict__["vel"]
+        return out
 
     def advance(self, state: UavState, dt: float) -> UavState:
         """The coordinated turn of the applied accelerations for ``dt`` s."""
         pos, vel = coordinated_turn(state.pos, state.vel, state.turn_accel, dt)
-        return replace(state, pos=pos, heading=heading_of(vel))
+        return UavState(pos, heading_of(vel), state.speed, state.accel)
 
     def motion(self, state: UavState, t0: float) -> MotionFn:
         """Arcs from ``t0``: ``f(t) -> (pos (..., U, 2), vel (..., U, 2))``."""
@@ -336,5 +348,9 @@ class UavMotion:
         pos = self.p0 + self.v0 * dt[..., None]
         vel = self._views.get(pos.shape)
         if vel is None:
-            vel = self._views[pos.shape] = np.broadcast_to(self.v0, pos.shape)
+            # v0 repeated, read-only (cheaper than np.broadcast_to for one motion's few calls)
+            vel = np.empty(pos.shape)
+            vel[...] = self.v0
+            vel.flags.writeable = False
+            self._views[pos.shape] = vel
         return pos, vel

@@ -33,6 +33,11 @@ BoolArray = NDArray[np.bool_]
 StateFn = Callable[[FloatArray], tuple[FloatArray, FloatArray]]
 """Motion callable: times ``t`` (E, U), s -> ``(pos, vel)``, each (E, U, 2), m and m/s."""
 
+#: Largest number of emitters whose positions at one time :meth:`EmitterTrajectories.
+#: positions_at` evaluates one by one, on Python floats (the same bits either way).
+_SCALAR_EMITTERS = 16
+
+
 @dataclass(frozen=True)
 class EmitterTrajectories:
     """Truth trajectories of E emitters on a common grid, evaluable at any time.
@@ -147,8 +152,15 @@ class EmitterTrajectories:
         return out[..., :2], out[..., 2:]
 
     def positions_at(self, t: float) -> FloatArray:
-        """Positions of all emitters at one time ``t`` (s): (E, 2) float array, m."""
-        return self.state(np.full(self.n_emitters, float(t)))[0]
+        """Positions of all emitters at one time ``t`` (s): (E, 2) float array, m.
+
+        Up to :data:`_SCALAR_EMITTERS` emitters, :meth:`position` per emitter (the same
+        bits as :meth:`state`, with far less overhead for a few); more, :meth:`state`.
+        """
+        n_e = self.n_emitters
+        if n_e > _SCALAR_EMITTERS or not math.isfinite(t):
+            return self.state(np.full(n_e, float(t)))[0]
+        return np.array([self.position(k, t) for k in range(n_e)], dtype=float).reshape(n_e, 2)
 
     def table(self) -> tuple[FloatArray, NDArray[np.intp], tuple[float, float, float]]:
         """The data :meth:`state` evaluates, for compiled solvers (:mod:`hmpc.crossings_numba`).

@@ -306,6 +306,19 @@ def _segments_hit_circles(c: FloatArray, a: FloatArray, b: FloatArray, margin: f
     return hit
 
 
+def _circle_columns(zones: Zones) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The zones' circle centres' x and y and their radii (C,), m, contiguous, read-only,
+    built once per :class:`Zones` and kept on it.
+    """
+    cols = zones.__dict__.get("_circle_columns")
+    if cols is None:
+        cols = tuple(np.ascontiguousarray(zones.circles[:, k]) for k in range(3))
+        for a in cols:
+            a.flags.writeable = False
+        object.__setattr__(zones, "_circle_columns", cols)  # a cache, not a field
+    return cols  # type: ignore[return-value]
+
+
 def contains(zones: Zones, points: ArrayLike, margin: float = 0.0) -> BoolArray:
     """Whether each point lies strictly inside any zone inflated by ``margin``.
 
@@ -323,11 +336,20 @@ def contains(zones: Zones, points: ArrayLike, margin: float = 0.0) -> BoolArray:
     (...) bool array
     """
     p = np.asarray(points, dtype=float)
-    out = np.zeros(p.shape[:-1], dtype=bool)
     if len(zones.circles):
-        c = zones.circles
-        d2 = (p[..., None, 0] - c[:, 0]) ** 2 + (p[..., None, 1] - c[:, 1]) ** 2
-        out |= np.any(d2 < (c[:, 2] + margin) ** 2, axis=-1)
+        # (x - cx)^2 + (y - cy)^2 < (r + margin)^2, in place on contiguous columns (kept
+        # on the zones): the same products and sums, fewer numpy calls per recorder sample
+        cx, cy, r = _circle_columns(zones)
+        d2 = p[..., 0, None] - cx
+        d2 *= d2
+        dy = p[..., 1, None] - cy
+        dy *= dy
+        d2 += dy
+        r2 = r + margin
+        r2 *= r2
+        out = np.asarray((d2 < r2).any(axis=-1))
+    else:
+        out = np.zeros(p.shape[:-1], dtype=bool)
     if zones.polygons:
         table = _polygon_table(zones)
         todo = ~_far_from_polygons(table, p, margin)  # (..., P)

@@ -52,6 +52,7 @@ class Mission:
         self.active_prev: tuple[int, ...] = ()
         self._assignment_memo: tuple[tuple[Plan | None, tuple[int, ...]], IntArray,
                                      FloatArray] | None = None
+        self._assigned_memo: tuple[Plan | None, list[int], IntArray] | None = None
 
     def detection(self, m: Measurement, uav_pos: FloatArray) -> int | None:
         """Associate and fuse one detection made from ``uav_pos`` (2,), m.
@@ -140,9 +141,18 @@ class Mission:
         self.plans.append(self.plan)
 
     def assigned_ids(self) -> IntArray:
-        """(U,) emitter id the current plan assigns to each UAV, -1 if none."""
+        """(U,) emitter id the current plan assigns to each UAV, -1 if none (read-only:
+        kept until the plan changes, every recorder sample asks for it).
+        """
+        memo = self._assigned_memo
+        if memo is not None and memo[0] is self.plan and memo[1] is self.plan_ids:
+            return memo[2]
         if self.plan is None:
-            return np.full(self.n_uavs, -1, dtype=np.int64)
-        a = self.plan.assignment
-        ids = np.array(self.plan_ids, dtype=np.int64)
-        return np.where(a >= 0, ids[np.maximum(a, 0)] if len(ids) else -1, -1)
+            out = np.full(self.n_uavs, -1, dtype=np.int64)
+        else:
+            a = self.plan.assignment
+            ids = np.array(self.plan_ids, dtype=np.int64)
+            out = np.where(a >= 0, ids[np.maximum(a, 0)] if len(ids) else -1, -1)
+        out.setflags(write=False)
+        self._assigned_memo = (self.plan, self.plan_ids, out)
+        return out

@@ -155,7 +155,7 @@ class _Run:
             self._crossings = ((tc.copy(), valid.copy()) if self.parts.incremental_crossings
                                else (tc, valid))
             self._follow = None
-        elif np.any(self._crossings[0] <= t):
+        elif (self._crossings[0] <= t).any():
             if self.parts.incremental_crossings:
                 self._crossings = self._incremental(t)
             else:

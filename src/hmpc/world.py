@@ -27,7 +27,7 @@ from hmpc.bursts import (
 from hmpc.clutter import FALSE_ALARM, FalseAlarms, detected, draw_false_alarms, merge
 from hmpc.components import MeasurementModel
 from hmpc.dynamics import MotionFn
-from hmpc.emitters import EmitterTrajectories, in_windows, next_crossings, simulate_trajectories
+from hmpc.emitters import EmitterTrajectories, next_crossings, simulate_trajectories
 from hmpc.scenario import Scenario
 from hmpc.sensing import Measurement
 
@@ -116,6 +116,8 @@ class Truth:
     solver: Callable[..., FloatArray] = next_crossings
     _last_positions: tuple[float, FloatArray] | None = field(
         default=None, init=False, repr=False, compare=False)
+    _window_columns: list[tuple[FloatArray, FloatArray]] | None = field(
+        default=None, init=False, repr=False, compare=False)
 
     @property
     def max_step_s(self) -> float:
@@ -167,7 +169,7 @@ class Truth:
         # |d| as np.linalg.norm computes it (sqrt of x^2 + y^2, same bits), fewer calls
         d *= d
         dist = np.sqrt(d[..., 0] + d[..., 1])
-        on = in_windows(tc, self.win_start, self.win_end)
+        on = self._on(tc)
         on &= dist <= detection_range
         valid = np.where(on, tc, np.inf)
         if self.comms is not None and self.comms.any():
@@ -175,6 +177,30 @@ class Truth:
             rows = self.comms[:, None]
             tc, valid = np.where(rows, tb, tc), np.where(rows, tb, valid)
         return tc, valid
+
+    def _on(self, tc: FloatArray) -> NDArray[np.bool_]:
+        """(E, U): whether each emitter radiates at its row of times ``tc`` (E, U), s:
+        :func:`hmpc.emitters.in_windows`'s booleans, one window column at a time (the
+        columns (E, 1) kept; padding windows ``[inf, inf)`` never hold, so skipped when a
+        whole column is padding).
+        """
+        cols = self._window_columns
+        if cols is None:
+            keep = [j for j in range(self.win_start.shape[1])
+                    if not np.all(np.isinf(self.win_start[:, j]) & (self.win_start[:, j] > 0))]
+            cols = self._window_columns = [
+                (np.ascontiguousarray(self.win_start[:, j:j + 1]),
+                 np.ascontiguousarray(self.win_end[:, j:j + 1])) for j in keep]
+        if not cols:
+            return np.zeros(tc.shape, dtype=bool)
+        s, e = cols[0]
+        on = tc >= s
+        on &= tc < e
+        for s, e in cols[1:]:
+            on_j = tc >= s
+            on_j &= tc < e
+            on |= on_j
+        return on
 
     def _comms_crossings(self, t: float | FloatArray, motion: MotionFn,
                          detection_range: float) -> tuple[FloatArray, FloatArray]:
