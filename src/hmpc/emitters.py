@@ -183,11 +183,11 @@ class EmitterTrajectories:
         t0, inv_dt, n_k = self._grid
         x = min(max(math.floor((t - t0) * inv_dt), -1.0), n_k)
         j = int(x) + int(self._row0[emitter])
-        tab = self._columns
-        tau = t - float(tab[0, j])
+        # one column as Python floats: t_anchor, px, py, vx, vy, ax, ay
+        ta, px, py, vx, vy, ax, ay = self._columns[:, j].tolist()
+        tau = t - ta
         h = 0.5 * tau * tau
-        return (float(tab[3, j]) * tau + float(tab[1, j]) + h * float(tab[5, j]),
-                float(tab[4, j]) * tau + float(tab[2, j]) + h * float(tab[6, j]))
+        return (vx * tau + px + h * ax, vy * tau + py + h * ay)
 
 
 def simulate_trajectories(
