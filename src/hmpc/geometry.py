@@ -316,7 +316,7 @@ def _circle_columns(zones: Zones) -> tuple[FloatArray, FloatArray, FloatArray]:
         for a in cols:
             a.flags.writeable = False
         object.__setattr__(zones, "_circle_columns", cols)  # a cache, not a field
-    return cols  # type: ignore[return-value]
+    return cols
 
 
 def contains(zones: Zones, points: ArrayLike, margin: float = 0.0) -> BoolArray:

@@ -1,0 +1,70 @@
+"""The event loop's cheaper per-event paths give the reference's numbers bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hmpc import emitters
+from hmpc.dynamics import IdealizedDynamics, UavState, velocity
+from hmpc.emitters import in_windows, simulate_trajectories
+from hmpc.geometry import Zones, contains
+from hmpc.world import Truth
+
+
+def _traj(n_e: int, seed: int = 3) -> emitters.EmitterTrajectories:
+    rng = np.random.default_rng(seed)
+    return simulate_trajectories(rng.uniform(-3e4, 3e4, (n_e, 2)), rng.normal(0, 8, (n_e, 2)),
+                                 np.full(n_e, 0.5), 200.0, 1.0,
+                                 [np.random.default_rng(seed + k) for k in range(n_e)])
+
+
+@pytest.mark.parametrize("n_e", [1, 2, 16, 17])
+def test_positions_at_is_state_bit_for_bit(n_e: int) -> None:
+    traj = _traj(n_e)
+    # inside the grid, on grid times, before it and after it (straight-line extrapolation)
+    for t in [0.0, 0.3, 1.0, 57.123456789, 199.999, 200.0, 250.5, -7.25]:
+        ref = traj.state(np.full(n_e, t))[0]
+        got = traj.positions_at(t)
+        assert got.shape == (n_e, 2)
+        assert np.array_equal(got.view(np.int64), np.ascontiguousarray(ref).view(np.int64))
+
+
+def test_cached_velocity_is_read_only_and_kept_by_advance() -> None:
+    rng = np.random.default_rng(1)
+    s = UavState(pos=rng.normal(0, 1e4, (4, 2)), heading=rng.uniform(-np.pi, np.pi, 4),
+                 speed=np.array([30.0, 30.0, 0.0, 25.0]))
+    assert np.array_equal(s.vel, velocity(s.heading, s.speed))
+    with pytest.raises(ValueError):
+        s.vel[0, 0] = 1.0
+    dyn = IdealizedDynamics(cruise_speed=np.full(4, 30.0), heading_increment=np.deg2rad(5))
+    a = dyn.advance(s, 2.5)
+    assert np.array_equal(a.pos, s.pos + velocity(s.heading, s.speed) * 2.5)
+    assert np.array_equal(a.vel, velocity(a.heading, a.speed))
+
+
+def test_contains_matches_the_squared_distance_rule() -> None:
+    c = np.array([[0.0, 0.0, 5000.0], [9000.0, 1000.0, 3000.0]])
+    zones = Zones(circles=c, circle_zone=np.array([0, 0]), names=("z",))
+    rng = np.random.default_rng(2)
+    p = rng.uniform(-9000, 15000, (500, 2))
+    p[:2] = [[5000.0, 0.0], [4999.999, 0.0]]  # on the boundary (outside), just inside
+    for margin in (0.0, 10.0):
+        d2 = (p[:, None, 0] - c[:, 0]) ** 2 + (p[:, None, 1] - c[:, 1]) ** 2
+        ref = np.any(d2 < (c[:, 2] + margin) ** 2, axis=-1)
+        assert np.array_equal(contains(zones, p, margin), ref)
+    assert list(contains(zones, p[:2])) == [False, True]
+    assert contains(zones, p[1]).shape == ()
+
+
+def test_window_columns_match_in_windows() -> None:
+    inf = np.inf
+    starts = np.array([[0.0, 100.0, inf], [50.0, inf, inf], [0.0, 20.0, 40.0]])
+    ends = np.array([[30.0, inf, inf], [60.0, inf, inf], [10.0, 30.0, 45.0]])
+    truth = Truth(trajectories=_traj(3), phase0=np.zeros(3), omega=np.ones(3),
+                  win_start=starts, win_end=ends, emitter_ids=np.arange(3),
+                  uav_ids=np.arange(4), meas_rng=[])
+    rng = np.random.default_rng(4)
+    tc = rng.uniform(-5, 130, (3, 4))
+    tc[0, 0], tc[1, 1], tc[2, 2], tc[0, 3] = inf, 50.0, 10.0, np.nan  # edges, none, NaN
+    assert np.array_equal(truth._on(tc), in_windows(tc, starts, ends))
