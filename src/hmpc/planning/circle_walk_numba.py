@@ -33,6 +33,10 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 _TWO_PI = 2.0 * math.pi
+#: A squared distance above ``(r + step)**2`` times this is surely ``>= r + step`` after
+#: ``hypot``'s rounding (far above the few ulp either side can be off), so the circle is
+#: skipped without ``hypot`` and ``atan2``; nearer circles take the exact test.
+_FAR = 1.0 + 1e-9
 
 
 def circle_walk_numba(
@@ -87,7 +91,17 @@ def _half_width(dd: float, r: float, s: float) -> float:
 
 @njit(cache=True, error_model="numpy")
 def _rem(a: float) -> float:
-    """``np.remainder(a, 2 pi)``: in [0, 2 pi), the sign of the divisor."""
+    """``np.remainder(a, 2 pi)``: in [0, 2 pi), the sign of the divisor.
+
+    Within one turn of 0 the remainder is exact without ``fmod``: ``fmod(a, 2 pi)`` is ``a``
+    itself for ``0 < |a| < 2 pi``, and numpy (like Python's float modulo) then adds the
+    divisor when the signs differ, so ``a`` or ``a + 2 pi``, bit for bit.  Other values (0,
+    one turn or more, NaN) take the general path.
+    """
+    if 0.0 < a < _TWO_PI:
+        return a
+    if -_TWO_PI < a < 0.0:
+        return a + _TWO_PI
     return a % _TWO_PI  # numba: Python's float modulo, numpy's algorithm (fmod, adjusted)
 
 
@@ -120,6 +134,9 @@ def _walk(starts: FloatArray, targets: FloatArray, circles: FloatArray, step: fl
     for i in range(n_b):
         x[i], y[i] = starts[pair[i], 0], starts[pair[i], 1]
     mode = np.zeros(n_b, np.int64)
+    # dist_to[i]: hypot of the branch's offset to its target, known from the last round's
+    # bound for a branch that goes on (the same arguments, so the same value); NaN: not yet.
+    dist_to = np.full(n_b, np.nan)
     n_steps = np.zeros(n_b, np.int64)
     length = np.zeros(n_b)
     lab_n = np.zeros(n_b, np.int64)
@@ -139,35 +156,45 @@ def _walk(starts: FloatArray, targets: FloatArray, circles: FloatArray, step: fl
         fork = np.zeros(n_b, np.bool_)
         partial = np.zeros(n_b, np.int64)
         nx = x.copy()
+        togo = np.empty(n_b)
         ny = y.copy()
         for i in range(n_b):
             p = pair[i]
             tx, ty = targets[p, 0], targets[p, 1]
             dx, dy = tx - x[i], ty - y[i]
-            dist = math.hypot(dx, dy)
+            dist = dist_to[i]
+            if math.isnan(dist):
+                dist = math.hypot(dx, dy)
             if mode[i] != 0:
                 # BypassAnticlockwise / BypassClockwise: the smallest clear heading.
                 m = float(mode[i])
                 phi_t = math.atan2(dy, dx)
                 s0 = min(step, dist)
                 blocked = False
+                n_near = 0  # circles a step can enter: the others block no heading
                 for c in range(n_c):
                     ox, oy = cx[c] - x[i], cy[c] - y[i]
+                    reach_c = cr[c] + step
+                    if ox * ox + oy * oy > reach_c * reach_c * _FAR:
+                        continue  # hypot(ox, oy) >= r + step: half-widths 0 (_half_width)
                     dd = math.hypot(ox, oy)
+                    if not dd < reach_c:
+                        continue
                     beta = math.atan2(oy, ox)
                     a = _half_width(dd, cr[c], step)
                     a0 = _half_width(dd, cr[c], s0) if s0 < step else a
                     gamma0 = abs(_rem(phi_t - beta + math.pi) - math.pi)
                     if gamma0 < a0:
                         blocked = True
-                    alpha[c] = a
-                    lo[c] = _rem(m * (beta - phi_t) - a)
+                    alpha[n_near] = a
+                    lo[n_near] = _rem(m * (beta - phi_t) - a)
+                    n_near += 1
                 k = 1 if blocked else 0
                 if blocked:
                     for _ in range(n_c + 1):
                         kh = k * heading_step
                         k_new = 0
-                        for c in range(n_c):
+                        for c in range(n_near):
                             two_a = 2 * alpha[c]
                             rel = _rem(kh - lo[c])
                             if rel > 0 and rel < two_a:
@@ -257,9 +284,10 @@ def _walk(starts: FloatArray, targets: FloatArray, circles: FloatArray, step: fl
             p = pair[i]
             if reach[i]:
                 keep[i] = False
-            if keep[i] and not (length[i] + math.hypot(targets[p, 0] - nx[i],
-                                                       targets[p, 1] - ny[i]) < best[p]):
-                keep[i] = False
+            if keep[i]:
+                togo[i] = math.hypot(targets[p, 0] - nx[i], targets[p, 1] - ny[i])
+                if not length[i] + togo[i] < best[p]:
+                    keep[i] = False
         # Forks: the branch in straight mode met a zone; cap per pair as in heuristic.py.
         allowed = np.zeros(n_b, np.bool_)
         n_fork = 0
@@ -278,12 +306,14 @@ def _walk(starts: FloatArray, targets: FloatArray, circles: FloatArray, step: fl
         tot = n_new + 2 * n_fork
         pair2 = np.empty(tot, np.int64)
         x2, y2, len2 = np.empty(tot), np.empty(tot), np.empty(tot)
+        dist2 = np.full(tot, np.nan)
         steps2, mode2 = np.empty(tot, np.int64), np.empty(tot, np.int64)
         bits2, n2 = np.empty(tot, np.int64), np.empty(tot, np.int64)
         o = 0
         for i in range(n_b):
             if keep[i]:
                 pair2[o], x2[o], y2[o], len2[o] = pair[i], nx[i], ny[i], length[i]
+                dist2[o] = togo[i]
                 steps2[o], mode2[o], bits2[o], n2[o] = n_steps[i], mode[i], lab_bits[i], lab_n[i]
                 o += 1
         for side in (1, -1):
@@ -294,7 +324,7 @@ def _walk(starts: FloatArray, targets: FloatArray, circles: FloatArray, step: fl
                     bits2[o] = lab_bits[i] * 2 + (1 if side == 1 else 0)
                     n2[o] = lab_n[i] + 1
                     o += 1
-        pair, x, y, length, n_steps = pair2, x2, y2, len2, steps2
+        pair, x, y, length, n_steps, dist_to = pair2, x2, y2, len2, steps2, dist2
         mode, lab_bits, lab_n = mode2, bits2, n2
         n_b = tot
     n_out = len(out_pair)
