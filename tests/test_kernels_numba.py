@@ -109,6 +109,33 @@ def test_surrounded_start_gets_no_leaf() -> None:
     _close(circle_walk_numba(s, t, ring, PathParams(), lim), ref)
 
 
+def test_segment_kernel_matches_geometry_bit_for_bit() -> None:
+    # hmpc.planning.segments_numba against geometry.segments_intersect (both of its paths:
+    # all circles at once below 4096 segment-circle pairs, one circle at a time above),
+    # with segments grazing a circle at r + margin, zero-length ones and ones ending inside
+    from hmpc.geometry import Zones, segments_intersect
+    from hmpc.planning.segments_numba import segments_hit_circles_numba
+
+    rng = np.random.default_rng(17)
+    for n_seg, n_c in ((40, 3), (300, 7), (2000, 5)):
+        c = np.column_stack([rng.uniform(0, 2e4, n_c), rng.uniform(0, 2e4, n_c),
+                             rng.uniform(5e2, 4e3, n_c)])
+        zones = Zones(circles=c)
+        a = rng.uniform(-2e3, 2.2e4, (n_seg, 2))
+        b = a + rng.normal(0, 4e3, (n_seg, 2))
+        b[:5] = a[:5]  # zero length
+        a[5:10] = c[0, :2] + np.array([0.0, 1.0]) * (c[0, 2] + 100.0)  # tangent lines
+        b[5:10] = a[5:10] + np.array([1.0, 0.0]) * rng.uniform(1e3, 5e3, (5, 1))
+        for margin in (0.0, 100.0):
+            ref = segments_intersect(zones, a, b, margin)
+            got = segments_hit_circles_numba(zones, a, b, margin)
+            assert got.dtype == ref.dtype and np.array_equal(got, ref)
+            assert 0 < ref.sum() < n_seg  # both answers occur
+        grid = segments_hit_circles_numba(zones, a[:12].reshape(3, 4, 2), b[:1], 100.0)
+        assert np.array_equal(grid, segments_intersect(zones, a[:12].reshape(3, 4, 2),
+                                                       b[:1], 100.0))
+
+
 def test_planner_calls_match_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
     calls = []
 

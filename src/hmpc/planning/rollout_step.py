@@ -29,6 +29,8 @@ IntArray = NDArray[np.int64]
 Label = tuple[int, ...]
 #: The circle walk's signature (:func:`hmpc.planning.circle_walk.circle_walk`).
 CircleWalkFn = Callable[..., Leaves]
+#: The segment test's signature (:func:`hmpc.geometry.segments_intersect`).
+SegmentsFn = Callable[[Zones, FloatArray, FloatArray, float], NDArray[np.bool_]]
 
 #: Options per rollout whose base path is evaluated in one batch (in lower-bound order);
 #: one batch per step (all options that can still win) measured fastest.
@@ -84,6 +86,9 @@ class RolloutContext:
     walk : callable, optional
         The circle walk for circle-only zones (``params.kernels``, :func:`walk_kernel`);
         None: :func:`hmpc.planning.circle_walk.circle_walk`.
+    segments : callable, optional
+        The segment test for circle-only zones (``params.kernels``, :func:`segment_kernel`);
+        None: :func:`hmpc.geometry.segments_intersect`.
     """
 
     zones: Zones
@@ -91,13 +96,15 @@ class RolloutContext:
     base: PathParams
     deadline: float | None = None
     walk: CircleWalkFn | None = None
+    segments: SegmentsFn | None = None
 
     @classmethod
     def of(cls, zones: Zones, params: PathParams, deadline: float | None = None
            ) -> RolloutContext:
         """The context of a call with ``params``: the base policy's parameters derived."""
         base = replace(params, heading_step_deg=math.degrees(params.heading_step_rad))
-        return cls(zones, params, base, deadline, walk_kernel(params.kernels))
+        segments = segment_kernel(params.kernels) if not zones.polygons else None
+        return cls(zones, params, base, deadline, walk_kernel(params.kernels), segments)
 
     @property
     def step(self) -> float:
@@ -143,7 +150,12 @@ class RolloutContext:
         """Whether steps ``a``-``b`` are "in obstacle" (as the base policy tests them)."""
         if self.endpoint:
             return np.asarray(contains(self.zones, b, self.margin))
-        return segments_intersect(self.zones, a, b, self.margin)
+        return self.crosses(a, b)
+
+    def crosses(self, a: FloatArray, b: FloatArray) -> NDArray[np.bool_]:
+        """Whether segments ``a``-``b`` (..., 2, m) enter a zone (the segment test)."""
+        seg = segments_intersect if self.segments is None else self.segments
+        return seg(self.zones, a, b, self.margin)
 
 
 def _fits(label: Label, remaining: Label | None) -> bool:
@@ -202,6 +214,17 @@ def walk_kernel(kernels: str) -> CircleWalkFn | None:
         from hmpc.planning.circle_walk_numba import circle_walk_numba
 
         return circle_walk_numba
+    return None
+
+
+def segment_kernel(kernels: str) -> SegmentsFn | None:
+    """The segment test of ``PathParams.kernels`` for circle-only zones: None (numpy,
+    :func:`hmpc.geometry.segments_intersect`) or the numba kernel, imported only here.
+    """
+    if kernels == "numba":
+        from hmpc.planning.segments_numba import segments_hit_circles_numba
+
+        return segments_hit_circles_numba
     return None
 
 
@@ -269,7 +292,7 @@ def _q_factors(
     q[arrive, 0] = dist[arrive]  # the target within one clear step: Q = its distance
     todo = clear & ~arrive[:, None]
     if not o.endpoint:  # a clear line to the target: Algorithm 4.1 goes straight
-        los = todo & ~segments_intersect(o.zones, ends, t[:, None, :], o.margin)
+        los = todo & ~o.crosses(ends, np.broadcast_to(t[:, None, :], ends.shape))
         q[los] = (length + np.hypot(*(t[:, None, :] - ends).transpose(2, 0, 1)))[los]
         todo &= ~los
     lower = np.where(todo, length, np.inf)
