@@ -11,6 +11,7 @@ fortified choice.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -163,8 +164,11 @@ def _fits(label: Label, remaining: Label | None) -> bool:
     return remaining is None or label == remaining[len(remaining) - len(label) :]
 
 
+@functools.lru_cache(maxsize=8)
 def _preference(n_head: int) -> IntArray:
-    """Tie-break order of heading options: straight, then smallest turn, anticlockwise first."""
+    """Tie-break order of heading options: straight, then smallest turn, anticlockwise first
+    (cached: do not modify the array).
+    """
     k = np.arange(n_head)
     key = np.minimum(k, n_head - k) * 2 + (k > n_head // 2)
     return np.asarray(np.argsort(key, kind="stable"), dtype=np.int64)
@@ -184,12 +188,16 @@ def evaluate(
             limit = (4 * np.hypot(*(targets - ends).T) / o.step).astype(np.int64) + 50
         else:
             limit = np.full(n, o.base.max_steps, dtype=np.int64)
-        want_n = np.array([-1 if lb is None else len(lb) for lb in labels], dtype=np.int64)
-        want_bits = np.array([_bits(lb) for lb in labels], dtype=np.int64)
+        any_label = all(lb is None for lb in labels)  # the thesis's variant: no labels
+        if any_label:
+            want_n, want_bits = np.full(n, -1, dtype=np.int64), np.zeros(n, dtype=np.int64)
+        else:
+            want_n = np.array([-1 if lb is None else len(lb) for lb in labels], dtype=np.int64)
+            want_bits = np.array([_bits(lb) for lb in labels], dtype=np.int64)
         circles = o.zones.circles + np.array([0.0, 0.0, o.margin])
         walk = circle_walk if o.walk is None else o.walk
         lv = walk(ends, targets, circles, o.params, limit, want_n, want_bits)
-        if all(lb is None for lb in labels):  # the thesis's variant: any branch, no labels
+        if any_label:
             np.minimum.at(h, lv.pair, lv.length)
             return h, [None] * n
         for i, (pr, length) in enumerate(zip(lv.pair.tolist(), lv.length.tolist(), strict=True)):
@@ -321,9 +329,9 @@ def _q_factors(
         h, hl = evaluate(ends[rows, cols], t[rows], [states[r].label for r in rows], o)
         q[rows, cols] = length[rows, cols] + h
         todo[rows, cols] = False
-        for i, (r, c) in enumerate(zip(rows.tolist(), cols.tolist(), strict=True)):
-            labels[r, c] = hl[i]
-            states[r].evaluations += 1
+        labels.update(zip(zip(rows.tolist(), cols.tolist(), strict=True), hl, strict=True))
+        for r, n_eval in enumerate(np.bincount(rows, minlength=n_s).tolist()):
+            states[r].evaluations += n_eval
     return q, ends, length, labels
 
 
@@ -336,8 +344,9 @@ def rollout_step(
     """One rollout step, equations 4.5-4.7, for every unfinished rollout."""
     q, ends, length, labels = _q_factors(states, targets, fields, o)
     pref = _preference(q.shape[1])
+    best = pref[np.argmin(q[:, pref], axis=1)].tolist()  # 4.7; ties to the smallest turn
     for s, st in enumerate(states):
-        u = int(pref[np.argmin(q[s, pref])])  # 4.7; ties to the smallest turn
+        u = best[s]
         qs = float(q[s, u])
         total = st.traveled + qs
         if not math.isfinite(qs) or (o.fortified and total > st.incumbent + EPS):
@@ -348,9 +357,10 @@ def rollout_step(
             st.inc_end, st.inc_label = ends[s, u].copy(), labels.get((s, u), ())
         if st.label is not None:
             st.label = labels.get((s, u), ())
-        st.verts.append(ends[s, u].copy())
+        end = ends[s, u].copy()
+        st.verts.append(end)
         st.traveled += float(length[s, u])
-        if np.array_equal(st.pos, targets[st.pair]):
+        if end[0] == targets[st.pair, 0] and end[1] == targets[st.pair, 1]:  # on the target
             st.finished = True
         elif len(st.verts) > st.limit:
             st.fallback = st.finished = True
