@@ -109,6 +109,23 @@ def test_surrounded_start_gets_no_leaf() -> None:
     _close(circle_walk_numba(s, t, ring, PathParams(), lim), ref)
 
 
+def test_remainder_shortcut_is_numpys_bit_for_bit() -> None:
+    # circle_walk_numba._rem skips fmod within one turn of 0: the same bits as np.remainder
+    from hmpc.planning.circle_walk_numba import _rem
+
+    two_pi = 2 * np.pi
+    rng = np.random.default_rng(3)
+    edges = [0.0, -0.0, two_pi, -two_pi, np.nextafter(two_pi, 0), np.nextafter(-two_pi, 0),
+             np.nextafter(two_pi, 7), np.nextafter(-two_pi, -7), 5e-324, -5e-324, -1e-17,
+             np.pi, -np.pi, 3 * two_pi, np.inf, np.nan]
+    vals = np.concatenate([rng.uniform(-3 * two_pi, 3 * two_pi, 3000), edges])
+    got = np.array([_rem(float(v)) for v in vals])
+    with np.errstate(invalid="ignore"):  # inf: NaN, as the kernel's general path gives
+        ref = np.remainder(vals, two_pi)
+    assert np.array_equal(got.view(np.int64)[~np.isnan(ref)], ref.view(np.int64)[~np.isnan(ref)])
+    assert np.array_equal(np.isnan(got), np.isnan(ref))
+
+
 def test_segment_kernel_matches_geometry_bit_for_bit() -> None:
     # hmpc.planning.segments_numba against geometry.segments_intersect (both of its paths:
     # all circles at once below 4096 segment-circle pairs, one circle at a time above),
