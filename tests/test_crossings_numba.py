@@ -129,3 +129,53 @@ def test_closed_loop_same_detections(name: str) -> None:
     assert np.array_equal(new["uav"], ref["uav"]) and np.array_equal(new["emitter"],
                                                                      ref["emitter"])
     assert np.max(np.abs(np.asarray(new["t"]) - np.asarray(ref["t"]))) <= 1e-6
+
+
+def _truth(traj, ph, w, n_u, solver, rng):  # type: ignore[no-untyped-def]
+    from hmpc.world import Truth
+
+    n_e = len(ph)
+    # two on windows per emitter, random; the last emitter's second is padding
+    start = np.sort(rng.uniform(0, 200, (n_e, 2)), axis=1)
+    end = start + rng.uniform(5, 60, (n_e, 2))
+    start[-1, 1] = end[-1, 1] = np.inf
+    end[0, 1] = np.inf  # an open end
+    return Truth(trajectories=traj, phase0=ph, omega=w, win_start=start, win_end=end,
+                 emitter_ids=np.arange(n_e), uav_ids=np.arange(n_u), meas_rng=[],
+                 solver=solver)
+
+
+@pytest.mark.parametrize("turning", [False, True])
+def test_compiled_validity_gives_numpys_booleans(turning: bool) -> None:
+    """``with_valid`` (range and on-window tests compiled) against the numpy tests after
+    the same compiled solve: the same crossing times and the same ``valid``, bit for bit
+    (the emitter and straight-leg positions are the same IEEE arithmetic; a turn's range
+    within ``RANGE_GUARD_M`` of the detection range is left to numpy)."""
+    rng = np.random.default_rng(11 + turning)
+    traj = _emitters(rng, 3)
+    ph = rng.uniform(0, 2 * np.pi, 3)
+    w = np.deg2rad([72.0, -36.0, 50.0])
+    solve = crossing_solver(traj)
+    both = _truth(traj, ph, w, 5, solve, np.random.default_rng(1))
+    ref = _truth(traj, ph, w, 5, lambda *a, **k: solve(*a, **k), np.random.default_rng(1))
+    n_valid = 0
+    for k in range(60):
+        p0 = rng.uniform(0, 4e4, (5, 2))
+        if k % 4 == 0:  # some near their emitter: the marching fallback
+            p0[:2] = traj.positions_at(50.0)[0] + rng.uniform(-300, 300, (2, 2))
+        m = _motion(rng, p0, turning)
+        t = float(rng.uniform(0, 200)) if k % 2 else m.t0 + rng.uniform(0, 20, (3, 5))
+        r = float(rng.uniform(5e3, 3e4))
+        tc, valid = both.crossings(t, m, r)
+        tc_ref, valid_ref = ref.crossings(t, m, r)
+        assert np.array_equal(tc, tc_ref)
+        assert np.array_equal(valid, valid_ref)
+        n_valid += int(np.isfinite(valid).sum())
+        # a range exactly at the detection range (the guard band): numpy's answer
+        e_pos, _ = traj.state(tc)
+        d = e_pos[0, 0] - m(np.array(tc[0, 0]))[0][0]
+        edge = float(np.sqrt(d[0] * d[0] + d[1] * d[1]))
+        for r_edge in (edge, np.nextafter(edge, 0.0)):
+            assert np.array_equal(both.crossings(t, m, r_edge)[1],
+                                  ref.crossings(t, m, r_edge)[1])
+    assert 0 < n_valid < 60 * 15  # both outcomes occur

@@ -158,20 +158,131 @@ def next_crossings_numba(
     return np.where(ok, t, fallback)
 
 
-CrossingSolver = Callable[..., FloatArray]
+#: Half-width (m) of the band around the detection range inside which the compiled range
+#: test defers to numpy's (:func:`crossings_and_valid`): the compiled UAV position of a
+#: turn may differ from numpy's by a few ulp (C library sin and cos), ~1e-11 m here.
+RANGE_GUARD_M = 1e-6
 
 
-def crossing_solver(trajectories: EmitterTrajectories) -> CrossingSolver:
-    """A solver with :func:`next_crossings`'s signature (callables for the states) that
-    runs the compiled kernel whenever the UAV motion is a :class:`UavMotion`.
+@njit(cache=True)
+def _valid(tc: FloatArray, cols: FloatArray, rows: FloatArray, t0: float, inv_dt: float,
+           n_k: float, p0: FloatArray, v0: FloatArray, om: FloatArray, turning: bool,
+           tm0: float, win_s: FloatArray, win_e: FloatArray, detection_range: float,
+           guard: float, out: FloatArray) -> bool:  # pragma: no cover - compiled
+    """Write into ``out`` (E, U): ``tc`` where the pair is in range at ``tc`` and the emitter
+    on (some window ``win_s <= tc < win_e``), else inf; NaN where the range lies within
+    ``guard`` m of ``detection_range`` (numpy decides those).  Whether any is NaN.
+
+    The emitter position is :meth:`EmitterTrajectories.state`'s arithmetic and a straight
+    UAV leg :class:`UavMotion`'s (the same IEEE products and sums: the same bits).
+    """
+    n_e, n_u = tc.shape
+    unsure = False
+    for e in range(n_e):
+        row = int(rows[e])
+        for u in range(n_u):
+            t = tc[e, u]
+            on = False
+            for j in range(win_s.shape[1]):
+                if t >= win_s[e, j] and t < win_e[e, j]:
+                    on = True
+                    break
+            if not on:
+                out[e, u] = math.inf
+                continue
+            pex, pey, _, _ = _emitter(cols, row, t0, inv_dt, n_k, t)
+            pux, puy, _, _ = _uav(p0, v0, om, turning, tm0, u, t)
+            dx, dy = pex - pux, pey - puy
+            dist = math.sqrt(dx * dx + dy * dy)
+            if abs(dist - detection_range) <= guard:
+                out[e, u] = math.nan
+                unsure = True
+            else:
+                out[e, u] = t if dist <= detection_range else math.inf
+    return unsure
+
+
+class CompiledCrossings:
+    """The crossing solver with :func:`next_crossings`'s signature (callables for the
+    states; the compiled kernel whenever the UAV motion is a :class:`UavMotion`), and
+    :meth:`with_valid`, the crossings and their validity in compiled code.
     """
 
-    def solve(t_now: ArrayLike, phase0: ArrayLike, omega: ArrayLike, emitter_state: Callable,
-              uav_state: Callable, tol: float = 1e-9, **kw: object) -> FloatArray:
-        if isinstance(uav_state, UavMotion) and emitter_state == trajectories.state:
-            return next_crossings_numba(t_now, phase0, omega, trajectories, uav_state, tol,
-                                        **kw)  # type: ignore[arg-type]
+    def __init__(self, trajectories: EmitterTrajectories) -> None:
+        self.trajectories = trajectories
+        cols, rows, grid = trajectories.table()
+        self._table = (cols, rows.astype(np.float64), grid)
+        self._checked: tuple[object, object, FloatArray, FloatArray] | None = None
+
+    def __call__(self, t_now: ArrayLike, phase0: ArrayLike, omega: ArrayLike,
+                 emitter_state: Callable, uav_state: Callable, tol: float = 1e-9,
+                 **kw: object) -> FloatArray:
+        """(E, U) crossing times, s, as :func:`next_crossings` (compiled for a UavMotion)."""
+        if isinstance(uav_state, UavMotion) and emitter_state == self.trajectories.state:
+            return next_crossings_numba(t_now, phase0, omega, self.trajectories, uav_state,
+                                        tol, **kw)  # type: ignore[arg-type]
         return next_crossings(t_now, phase0, omega, emitter_state, uav_state, tol,
                               **kw)  # type: ignore[arg-type]
 
-    return solve
+    def with_valid(self, t_now: float | FloatArray, phase0: FloatArray, omega: FloatArray,
+                   motion: object, n_uavs: int, win_start: FloatArray, win_end: FloatArray,
+                   detection_range: float, tol: float = 1e-9
+                   ) -> tuple[FloatArray, FloatArray] | None:
+        """``(tc, valid)`` (E, U), s, of :meth:`hmpc.world.Truth.crossings` for a radar-only
+        truth: the crossings (:func:`next_crossings_numba`), and ``tc`` where that crossing
+        is a detection (in range, emitter on) else inf, the tests compiled (:func:`_valid`)
+        with numpy's booleans; None for a motion that is not a :class:`UavMotion`.
+        """
+        if not isinstance(motion, UavMotion):
+            return None
+        chk = self._checked
+        if chk is None or chk[0] is not phase0 or chk[1] is not omega:
+            ph, om, _ = crossing_inputs(0.0, phase0, omega, tol, 1)
+            chk = self._checked = (phase0, omega, ph, om)
+        ph, om = chk[2], chk[3]
+        if not tol > 0:
+            raise ValueError(f"tol must be > 0 s, got {tol}")
+        if isinstance(t_now, float):
+            tn = np.full((ph.shape[0], n_uavs), t_now)
+        else:
+            _, _, tn = crossing_inputs(t_now, ph, om, tol, n_uavs)
+            tn = np.ascontiguousarray(tn)
+        cols, rows, (t0, inv_dt, n_k) = self._table
+        turning = motion.omega is not None
+        om_u = motion.omega if motion.omega is not None else _NO_TURN
+        p0 = np.ascontiguousarray(motion.p0)
+        v0 = np.ascontiguousarray(motion.v0)
+        om_u = np.ascontiguousarray(om_u, dtype=float)
+        tm0 = float(motion.t0)
+        t, ok, d0, beta0 = _newton(tn, ph, om, cols, rows, t0, inv_dt, n_k, p0, v0, om_u,
+                                   turning, tm0, float(tol))
+        if not ok.all():
+            w = np.abs(om)[:, None]
+            s = np.sign(om)[:, None]
+            fallback = _march(tn, d0, beta0, w, s, ~ok, self.trajectories.state, motion,
+                              tol, 20.0)
+            t = np.where(ok, t, fallback)
+        valid = np.empty_like(t)
+        if _valid(t, cols, rows, t0, inv_dt, n_k, p0, v0, om_u, turning, tm0, win_start,
+                  win_end, float(detection_range), RANGE_GUARD_M, valid):
+            again = np.isnan(valid)
+            e_pos, _ = self.trajectories.state(t)
+            u_pos, _ = motion(t)
+            d = e_pos - u_pos
+            d *= d
+            near = np.sqrt(d[..., 0] + d[..., 1]) <= detection_range
+            valid[again] = np.where(near, t, np.inf)[again]
+        return t, valid
+
+
+_NO_TURN = np.zeros(0)
+
+CrossingSolver = Callable[..., FloatArray]
+
+
+def crossing_solver(trajectories: EmitterTrajectories) -> CompiledCrossings:
+    """A solver with :func:`next_crossings`'s signature (callables for the states) that
+    runs the compiled kernel whenever the UAV motion is a :class:`UavMotion`
+    (:class:`CompiledCrossings`, with :meth:`~CompiledCrossings.with_valid`).
+    """
+    return CompiledCrossings(trajectories)

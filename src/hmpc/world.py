@@ -91,7 +91,9 @@ class Truth:
         Uniform jitter instead of exponential.
     solver : callable
         The beam-crossing solver, :func:`hmpc.emitters.next_crossings` or its compiled form
-        (``numerics.kernels = "numba"``, :func:`hmpc.crossings_numba.crossing_solver`).
+        (``numerics.kernels = "numba"``, :func:`hmpc.crossings_numba.crossing_solver`);
+        one with a ``with_valid`` method (:class:`hmpc.crossings_numba.CompiledCrossings`)
+        also tests range and on windows in compiled code (:meth:`crossings`).
     """
 
     trajectories: EmitterTrajectories
@@ -161,6 +163,17 @@ class Truth:
         """
         if self.comms is not None and self.comms.all():
             return self._comms_crossings(t, motion, detection_range)
+        with_valid = getattr(self.solver, "with_valid", None)
+        both = None if with_valid is None else with_valid(
+            t, self.phase0, self.omega, motion, len(self.uav_ids), self.win_start,
+            self.win_end, detection_range)
+        if both is not None:  # compiled: the same crossings and booleans
+            tc, valid = both
+            if self.comms is not None and self.comms.any():
+                tb, _ = self._comms_crossings(t, motion, detection_range)
+                rows = self.comms[:, None]
+                tc, valid = np.where(rows, tb, tc), np.where(rows, tb, valid)
+            return tc, valid
         tc = self.solver(t, self.phase0, self.omega, self.trajectories.state, motion,
                          n_uavs=len(self.uav_ids))
         e_pos, _ = self.trajectories.state(tc)
