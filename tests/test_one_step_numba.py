@@ -204,3 +204,42 @@ def test_closed_loop_thesis_4_6_1() -> None:
     for ua, ub in zip(a["uavs"], b["uavs"], strict=True):  # the same choices: the same flight
         assert ua["path_length_m"] == pytest.approx(ub["path_length_m"], rel=1e-9)
         assert ua["min_emitter_range_m"] == pytest.approx(ub["min_emitter_range_m"], rel=1e-9)
+
+
+def test_reach_prefilter_keeps_the_segment_tests_booleans() -> None:
+    """UAVs placed around the prefilter's threshold (reach + margin + 1 m from a circle or
+    a polygon's box, +- 20 m): the kernel's admissibility equals the segment test
+    (``_chord_hits``) of every option, run without the prefilter."""
+    from hmpc.control.lookahead_numba import _chord_hits, _zone_data
+
+    rng = np.random.default_rng(17)
+    zones = _zones()
+    circles, edges, start, box = _zone_data(zones)
+    margin, t_check, n_clear = 200.0, 10.0, 0
+    for _ in range(40):
+        args, params = _case(rng, n_u=8, margin=margin)
+        state = args[0]
+        opts = IdealizedDynamics(cruise_speed=args[5], heading_increment=np.deg2rad(5.0),
+                                 allow_stop=True).options(state)
+        reach = np.max(np.abs(opts.speed), axis=1) * t_check + margin + TOL + 1.0
+        ang = rng.uniform(-np.pi, np.pi, 8)
+        off = reach + rng.uniform(-20.0, 20.0, 8)
+        pos = np.where((np.arange(8) % 2 == 0)[:, None],  # circle A, or box B's west side
+                       (3000.0 + off)[:, None] * np.c_[np.cos(ang), np.sin(ang)],
+                       np.c_[box[0, 0] - off, rng.uniform(box[0, 1], box[0, 3], 8)])
+        out = kn.decide_numba(pos, state.heading, opts.heading, opts.speed, args[2].pos,
+                              args[2].pos_cov, args[3], args[4], args[5], zones,
+                              SENSOR.detection_range, SENSOR.bearing_sigma,
+                              SENSOR.range_sigma_frac, 2.5, t_check, margin, 1e-2, 1e-4,
+                              1e-2, 2000.0, 0.0, 0.0, True, 1.0)
+        assert out is not None
+        vel = opts.vel
+        hits = np.array([[_chord_hits(pos[i, 0], pos[i, 1],
+                                      pos[i, 0] + np.cos(opts.heading[i, p]) * opts.speed[i, p]
+                                      * t_check,
+                                      pos[i, 1] + np.sin(opts.heading[i, p]) * opts.speed[i, p]
+                                      * t_check, circles, edges, start, box, margin + TOL)
+                          for p in range(vel.shape[1])] for i in range(8)])
+        assert np.array_equal(out[1], ~hits)
+        n_clear += int(np.all(~hits, axis=1).sum())
+    assert 0 < n_clear < 40 * 8  # both: some UAVs fully clear, some with options blocked

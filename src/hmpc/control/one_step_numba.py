@@ -54,6 +54,27 @@ _TWO_PI = 2.0 * math.pi
 
 
 @njit(cache=True)
+def _may_reach(px: float, py: float, reach: float, circles: FloatArray, box: FloatArray
+               ) -> bool:  # pragma: no cover - compiled
+    """False only where no point within ``reach`` m of ``(px, py)`` (m) can be within
+    ``reach``'s slack of a circle or a polygon's bounding box: the caller adds the margin
+    and 1 m (far above any rounding) to ``reach``, so every segment from ``(px, py)`` no
+    longer than the speed times the check time then misses every inflated zone
+    (:func:`hmpc.control.one_step._may_reach_zones`' rule; NaN counts as near).
+    """
+    for j in range(circles.shape[0]):
+        dx, dy = px - circles[j, 0], py - circles[j, 1]
+        lim = circles[j, 2] + reach
+        if not dx * dx + dy * dy > lim * lim:
+            return True
+    for p in range(box.shape[0]):
+        if not (px < box[p, 0] - reach or px > box[p, 2] + reach
+                or py < box[p, 1] - reach or py > box[p, 3] + reach):
+            return True
+    return False
+
+
+@njit(cache=True)
 def _decide(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: FloatArray,
             m: FloatArray, cov: FloatArray, assignment: IntArray, legs: FloatArray,
             cruise: FloatArray, circles: FloatArray, edges: FloatArray, start: IntArray,
@@ -62,15 +83,17 @@ def _decide(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: FloatAr
             range_sigma_frac: float, k_lambda: float, k_d: float, k_v: float,
             min_range: float, range_cost_k: float, terminal_range: float, guided: bool,
             keep_weight: float
-            ) -> tuple[FloatArray, BoolArray, FloatArray, FloatArray, FloatArray, IntArray,
-                       bool]:  # pragma: no cover - compiled
-    """Costs (U, P), zone admissibility (U, P), nearest target ranges (U, P) m, and the
-    chosen heading (U,) rad, speed (U,) m/s and option (U,) (-1: emergency stop); the last
-    flag is False when a prior covariance is singular (the caller then runs the reference).
+            ) -> tuple[FloatArray, bool]:  # pragma: no cover - compiled
+    """One flat array (one result to hand back): the costs (U, P), zone admissibility
+    (U, P) as 1.0 / 0.0, and the chosen heading (U,) rad, speed (U,) m/s and option (U,)
+    (-1: emergency stop), in that order (:func:`decide_numba` takes it apart); the flag is
+    False when a prior covariance is singular (the caller then runs the reference).
     """
     n_u, n_p = h.shape
     n_j = m.shape[0]
-    cost = np.zeros((n_u, n_p))
+    up = n_u * n_p
+    buf = np.zeros(2 * up + 3 * n_u)
+    cost = buf[:up].reshape((n_u, n_p))
     zone_ok = np.ones((n_u, n_p), dtype=np.bool_)
     nearest = np.full((n_u, n_p), np.inf)
     # The prior information P^-1(k+1|k) (xx, yy, xy) of each target.
@@ -79,8 +102,7 @@ def _decide(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: FloatAr
         a, b, c, d = cov[j, 0, 0], cov[j, 0, 1], cov[j, 1, 0], cov[j, 1, 1]
         det = a * d - b * c
         if not det > 0.0:
-            return (cost, zone_ok, nearest, np.zeros(n_u), np.zeros(n_u),
-                    np.zeros(n_u, dtype=np.int64), False)
+            return buf, False
         prior[0, j] = d / det
         prior[1, j] = a / det
         prior[2, j] = -b / det
@@ -99,9 +121,9 @@ def _decide(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: FloatAr
         for j in range(n_j):
             for k in range(3):
                 total[k, j] += now[k, i, j]
-    heading = np.empty(n_u)
-    speed = np.empty(n_u)
-    choice = np.empty(n_u, dtype=np.int64)
+    heading = buf[2 * up:2 * up + n_u]
+    speed = buf[2 * up + n_u:2 * up + 2 * n_u]
+    choice = buf[2 * up + 2 * n_u:]
     for i in range(n_u):
         px, py = pos[i, 0], pos[i, 1]
         a_i = assignment[i]
@@ -123,10 +145,19 @@ def _decide(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: FloatAr
             l1y = 0.0 if math.isnan(l1y) else l1y
         ax, ay = l1x - l0x, l1y - l0y
         norm = math.hypot(ax, ay)
+        test_i = zone_test
+        if test_i:  # no zone within reach: every option's segment is clear
+            reach = 0.0
+            finite = True
+            for p in range(n_p):
+                reach = max(reach, abs(sp[i, p]))
+                finite = finite and math.isfinite(sp[i, p])
+            test_i = not finite or _may_reach(px, py, reach * t_check + zone_m + 1.0,
+                                              circles, box)
         for p in range(n_p):
             vx = math.cos(h[i, p]) * sp[i, p]
             vy = math.sin(h[i, p]) * sp[i, p]
-            if zone_test:
+            if test_i:
                 zone_ok[i, p] = not _chord_hits(px, py, px + vx * t_check, py + vy * t_check,
                                                 circles, edges, start, box, zone_m)
             qx, qy = px + vx * horizon, py + vy * horizon
@@ -187,7 +218,11 @@ def _decide(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: FloatAr
             heading[i], speed[i], choice[i] = h[i, best], sp[i, best], best
         else:  # nothing is zone-admissible: an emergency stop, heading kept
             heading[i], speed[i], choice[i] = heading_now[i], 0.0, -1
-    return cost, zone_ok, nearest, heading, speed, choice, True
+    zone = buf[up:2 * up].reshape((n_u, n_p))
+    for i in range(n_u):
+        for p in range(n_p):
+            zone[i, p] = 1.0 if zone_ok[i, p] else 0.0
+    return buf, True
 
 
 def decide_numba(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: FloatArray,
@@ -216,7 +251,11 @@ def decide_numba(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: Fl
                   float(k_lambda), float(k_d), float(k_v), float(min_range),
                   float(range_cost_k), float(terminal_range), bool(guided),
                   float(keep_weight))
-    cost, zone_ok, _, heading, speed, choice, ok = out
+    buf, ok = out
     if not ok:
         return None
-    return cost, zone_ok, heading, speed, choice
+    n_u, n_p = np.shape(h)
+    up = n_u * n_p
+    return (buf[:up].reshape(n_u, n_p), buf[up:2 * up].reshape(n_u, n_p) > 0.0,
+            buf[2 * up:2 * up + n_u], buf[2 * up + n_u:2 * up + 2 * n_u],
+            buf[2 * up + 2 * n_u:].astype(np.int64))
