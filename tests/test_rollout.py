@@ -204,3 +204,23 @@ def test_base_policy_uses_the_step_cap_of_algorithm_4_1():
         assert [r.base_length for r in res] == pytest.approx(expected, rel=1e-12)
         assert math.isinf(expected[1])  # the cap binds for UAV 2 at 8 and at 12 steps
         assert all(r.length <= r.base_length for r in res)
+
+
+def test_budget_spent_at_once_returns_each_pairs_own_base_path_with_polygons():
+    """With no evaluation to spend every rollout falls back to its base path, which the
+    rollout keeps from its first run over all pairs (rollout._base_from_starts): it must be,
+    vertex for vertex, the shortest Algorithm 4.1 path of a run over that pair alone."""
+    sq = [[-3000.0, 8000.0], [3000.0, 8000.0], [3000.0, 14000.0], [-3000.0, 14000.0]]
+    z = make_zones([("S", [(9000.0, 20000.0, 3000.0)], [sq])])
+    starts = np.array([[500.0, 0.0], [-4000.0, 1000.0], [12000.0, 30000.0], [0.0, 10000.0]])
+    goals = np.array([[0.0, 22000.0], [9500.0, 27000.0], [-1000.0, 3000.0], [0.0, 30000.0]])
+    params = PathParams(max_evaluations=0)
+    res = rollout_paths(starts, goals, z, params)
+    assert res[3].path is None and res[3].length == math.inf  # the start is in the square
+    for i in range(3):
+        alone = heuristic_search(starts[i : i + 1], goals[i : i + 1], z, params)
+        best = int(alone.best(1)[0])
+        assert res[i].fallback and res[i].evaluations == 0
+        np.testing.assert_array_equal(res[i].path, alone.path(best))
+        assert res[i].base_length == alone.length[best]
+        assert res[i].length == pytest.approx(alone.length[best], rel=1e-12)

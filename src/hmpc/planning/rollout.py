@@ -71,7 +71,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -166,11 +166,11 @@ def rollout_paths(
     p0, t = check_pairs(starts, targets)
     o = RolloutContext.of(zones, params, deadline)
     t_base = time.perf_counter()
-    base, _ = evaluate(p0, t, [None] * len(p0), o)  # the base policy from the starts
+    base, kept = _base_from_starts(p0, t, o)  # the base policy from the starts
     o = _reserve(o, time.perf_counter() - t_base)
     init = [(p, float(b), None, None) for p, b in enumerate(base.tolist()) if math.isfinite(b)]
     out = [RolloutResult(None, math.inf, math.inf)] * len(p0)
-    for pair, res in _run(p0, t, init, o):
+    for pair, res in _run(p0, t, init, o, kept):
         out[pair] = _shortened(res, zones, o.margin) if params.shortcut else res
     return out
 
@@ -196,7 +196,7 @@ def rollout_all_branches(
     o = RolloutContext.of(zones, params, deadline)
     base = heuristic_search(p0, t, zones, params, deadline=deadline)
     t_base = time.perf_counter()
-    best, _ = evaluate(p0, t, [None] * len(p0), o)  # as rollout_paths starts
+    best, kept = _base_from_starts(p0, t, o)  # as rollout_paths starts
     o = _reserve(o, time.perf_counter() - t_base)
     init: list[tuple[int, float, FloatArray | None, Label | None]] = [
         (p, float(b), None, None) for p, b in enumerate(best.tolist()) if math.isfinite(b)]
@@ -207,7 +207,7 @@ def rollout_all_branches(
     np.minimum.at(base_len, base.pair, base.length)
     np.minimum.at(base_len, np.arange(len(p0)), best)
     evals = np.zeros(len(p0), dtype=np.int64)
-    for pair, res in _run(p0, t, init, o):
+    for pair, res in _run(p0, t, init, o, kept):
         evals[pair] += res.evaluations
         res = _shortened(res, zones, o.margin) if params.shortcut else res
         if res.length < out[pair].length:
@@ -218,6 +218,40 @@ def rollout_all_branches(
     ]
 
 
+#: The base policy's path from pair ``p``'s start (None: none), kept from the first run.
+KeptPaths = Callable[[int], FloatArray | None]
+
+
+def _base_from_starts(starts: FloatArray, targets: FloatArray, o: RolloutContext
+                      ) -> tuple[FloatArray, KeptPaths | None]:
+    """H from the starts (the base lengths, as :func:`evaluate` gives them) and, where the
+    base policy is Algorithm 4.1's lock-step walk and it ran to the end, its best paths.
+
+    :func:`_finish_all` needs the base path of every rollout that falls back or ends longer
+    than its base policy; it is the shortest leaf of this same run (each pair's branches
+    advance on their own, so a run over fewer pairs finds the same leaves), kept here
+    instead of walked again.  A run the deadline may have cut short (it returned after the
+    deadline) is not kept, and the finish walks afresh without a deadline as before.
+    The closed-form circle walk builds no paths: nothing is kept.
+    """
+    if o.circles_only:
+        return evaluate(starts, targets, [None] * len(starts), o)[0], None
+    search = heuristic_search(starts, targets, o.zones, o.base, deadline=o.deadline)
+    h = np.full(len(starts), np.inf)
+    leaf = [-1] * len(starts)
+    for i, (pr, length) in enumerate(zip(search.pair.tolist(), search.length.tolist(),
+                                         strict=True)):
+        if length < h[pr]:  # evaluate's rule (any label fits): the first shortest leaf
+            h[pr], leaf[pr] = length, i
+    if o.deadline is not None and time.perf_counter() > o.deadline:
+        return h, None
+
+    def kept(p: int) -> FloatArray | None:
+        return search.path(leaf[p]) if leaf[p] >= 0 else None
+
+    return h, kept
+
+
 def _shortened(r: RolloutResult, zones: Zones, margin: float) -> RolloutResult:
     if r.path is None:
         return r
@@ -225,13 +259,17 @@ def _shortened(r: RolloutResult, zones: Zones, margin: float) -> RolloutResult:
     return RolloutResult(p, path_length(p), r.base_length, r.fallback, r.evaluations)
 
 
-def _finish_all(states: list[RolloutState], targets: FloatArray, o: RolloutContext
-                ) -> list[RolloutResult]:
-    """:func:`_finish` for every state, the base paths it needs computed in one run."""
+def _finish_all(states: list[RolloutState], targets: FloatArray, o: RolloutContext,
+                kept: KeptPaths | None = None) -> list[RolloutResult]:
+    """:func:`_finish` for every state, the base paths it needs computed in one run
+    (``kept``: the unrestricted base paths from the starts, :func:`_base_from_starts`).
+    """
     need: list[tuple[int, str, FloatArray, Label | None]] = []
     for i, st in enumerate(states):
         if not st.fallback and st.traveled <= st.base_length + EPS:
             continue
+        if st.base_path is None and kept is not None and st.label_at_start is None:
+            st.base_path = kept(st.pair)
         if st.base_path is None:
             need.append((i, "base", st.verts[0], st.label_at_start))
         if st.fallback and st.inc_at >= 0 and st.inc_end is not None:
@@ -276,6 +314,7 @@ def _run(
     targets: FloatArray,
     init: Sequence[tuple[int, float, FloatArray | None, Label | None]],
     o: RolloutContext,
+    kept: KeptPaths | None = None,
 ) -> list[tuple[int, RolloutResult]]:
     """Run rollouts ``(pair, base length, base path or None, branch label)`` in lock step;
     once the deadline or ``params.max_evaluations`` is spent, the unfinished ones fall back.
@@ -311,6 +350,6 @@ def _run(
         rollout_step(active, targets, fields, o)
     # The incumbents' base paths were all found once within the budget: no deadline here.
     untimed = replace(o, deadline=None)
-    return [(st.pair, r) for st, r in zip(states, _finish_all(states, targets, untimed),
+    return [(st.pair, r) for st, r in zip(states, _finish_all(states, targets, untimed, kept),
                                           strict=True)]
 
