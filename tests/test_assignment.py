@@ -321,8 +321,48 @@ def test_gap_rounding_is_used_and_certified_at_scale():
         got = assign_teams_milp(d, 2, gap=0.1)
     finally:
         mod._round_lp = orig
-    assert calls and calls[0] is not None
+    assert calls and calls[0][0] is not None
     _check_feasible(got, d, 2)
+
+
+def test_failed_certificate_skips_the_cover_solve_with_the_same_result():
+    """When the rounding covers the cover LP's bound but its cost misses the gap, the exact
+    solve that follows takes that bound as the most targets coverable (one integer solve
+    fewer) and returns what the exact solver returns (unreachable pairs present)."""
+    import scipy.optimize
+
+    from hmpc.planning import assignment as mod
+
+    cases = []
+    for seed in (1, 3):
+        rng = np.random.default_rng(seed)
+        cases += [_finite_random(rng, n_u, n_t, 0.3) for n_u, n_t in [(13, 6), (20, 10), (25, 12)]]
+    seen = []
+    for d in cases:
+        n_u, n_t = d.shape
+        rounded, known = mod._round_lp(mod._LeaderModel(d, 2, mod._team_structure(
+            n_u, n_t, 2)[1]), d, 2, mod._team_structure(n_u, n_t, 2)[1], 0.0,
+            {"disp": False, "mip_rel_gap": 0.0, "time_limit": 60.0})
+        exact = assign_teams_milp(d, 2)
+        if known is not None:
+            assert known == exact.n_covered
+        solves: list[bool] = []
+        orig = scipy.optimize.milp
+
+        def spy(c, solves=solves, orig=orig, **kw):
+            solves.append(bool(kw["integrality"].any()))
+            return orig(c, **kw)
+
+        scipy.optimize.milp = spy
+        try:
+            got = assign_teams_milp(d, 2, gap=1e-12)
+        finally:
+            scipy.optimize.milp = orig
+        if rounded is None:  # not certified: the exact program ran
+            assert got.target.tolist() == exact.target.tolist() and got.cost == exact.cost
+            assert solves.count(True) == (1 if known is not None else 2)
+            seen.append(known is not None)
+    assert True in seen and False in seen  # both ways of the exact solve were exercised
 
 
 def test_gap_zero_is_the_exact_solver():

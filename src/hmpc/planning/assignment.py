@@ -315,12 +315,15 @@ def assign_teams_milp(d: ArrayLike, team_size: int = 2, time_limit_s: float = 60
     model = _LeaderModel(dist, team_size, partial)
     opts = {"disp": False, "mip_rel_gap": 0.0, "time_limit": float(time_limit_s)}
     cons = [model.constraint()]
+    known: int | None = None  # the most targets that can be covered, when proved
     if gap > 0.0:
-        rounded = _round_lp(model, dist, team_size, partial, float(gap), opts)
+        rounded, known = _round_lp(model, dist, team_size, partial, float(gap), opts)
         if rounded is not None:
             return rounded
     if finite.all():
         covered = p + (1 if partial else 0)
+    elif known is not None:  # the rounding attained the cover LP's bound: that is the optimum
+        covered = known
     else:
         res = milp(-model.cover, constraints=cons, bounds=model.bounds(),
                    integrality=model.integrality, options=opts)
@@ -426,12 +429,15 @@ class _LeaderModel:
 
 
 def _round_lp(model: _LeaderModel, dist: NDArray[np.float64], team_size: int, partial: int,
-              gap: float, opts: Mapping[str, object]) -> Assignment | None:
-    """Rounded LP relaxation of :func:`assign_teams_milp`, or None where not certified.
+              gap: float, opts: Mapping[str, object]) -> tuple[Assignment | None, int | None]:
+    """Rounded LP relaxation of :func:`assign_teams_milp`, or None where not certified;
+    and the most targets that can be covered where this proved it (else None).
 
     The number of covered targets is bounded by the cover LP (skipped when every d_ik is
     finite), the cost by the cost LP with that many covered; the rounding must reach the
-    first bound exactly and the second within the factor (1 + gap).
+    first bound exactly and the second within the factor (1 + gap).  A rounding with finite
+    cost covers the cover LP's bound, so it proves that bound is the integer program's
+    optimum, and the exact solve after a failed certificate can skip its cover solve.
     """
     from scipy.optimize import LinearConstraint, milp
 
@@ -446,15 +452,15 @@ def _round_lp(model: _LeaderModel, dist: NDArray[np.float64], team_size: int, pa
         res = milp(-model.cover, constraints=cons, bounds=model.bounds(),
                    integrality=no_int, options=lp_opts)
         if res.status != 0:
-            return None
+            return None, None
         covered = int(math.floor(-res.fun + 1e-6))
     if covered <= 0:
-        return None
+        return None, None
     cons.append(LinearConstraint(model.cover[None, :], covered, covered))
     res = milp(model.cost, constraints=cons, bounds=model.bounds(), integrality=no_int,
                options=lp_opts)
     if res.status != 0 or res.x is None:
-        return None
+        return None, None
     bound = float(res.fun)
     nx = n_u * n_t
     x = (res.x[:nx] + res.x[nx : 2 * nx]).reshape(n_u, n_t)
@@ -462,7 +468,7 @@ def _round_lp(model: _LeaderModel, dist: NDArray[np.float64], team_size: int, pa
     w = res.x[model.iw : model.iw + n_t]
     teams = _lp_teams(dist, x, z, w, team_size, partial, covered)
     if teams is None:
-        return None
+        return None, None
     best: Assignment | None = None
     starts = [teams, _lsa_teams(dist, teams[1], [len(m) for m in teams[0]])]
     for start in starts:
@@ -476,8 +482,21 @@ def _round_lp(model: _LeaderModel, dist: NDArray[np.float64], team_size: int, pa
         if math.isfinite(cost) and (best is None or cost < best.cost):
             best = Assignment(target=target, cost=cost)
         if best is not None and best.cost <= (1.0 + gap) * bound + 1e-9:
-            return best
-    return None
+            return best, covered
+    proved = best is not None and not model.finite.all() and _covers(best, covered, team_size,
+                                                                    partial)
+    return None, (covered if proved else None)
+
+
+def _covers(a: Assignment, covered: int, team_size: int, partial: int) -> bool:
+    """Whether ``a`` covers ``covered`` targets with teams the integer program allows: full
+    teams of ``team_size`` and at most one partial team of ``partial``.
+    """
+    sizes = np.bincount(a.target[a.target >= 0]).tolist()
+    teams = [n for n in sizes if n > 0]
+    n_partial = sum(1 for n in teams if n != team_size)
+    return len(teams) == covered and (n_partial == 0 or (
+        n_partial == 1 and partial > 0 and teams.count(partial) >= 1))
 
 
 def _lsa_teams(dist: NDArray[np.float64], slot_target: list[int],
