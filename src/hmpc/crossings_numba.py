@@ -142,24 +142,46 @@ def next_crossings_numba(
     as a :class:`~hmpc.dynamics.UavMotion` (the data behind the callables).
     """
     ph, om, tn = crossing_inputs(t_now, phase0, omega, tol, n_uavs)
-    cols, rows, (t0, inv_dt, n_k) = trajectories.table()
+    cols, rows, grid = trajectories.table()
+    t, _ = _solve(tn, ph, om, (cols, rows.astype(np.float64), grid), trajectories, motion,
+                  tol, max_periods)
+    return t
+
+
+_NO_TURN = np.zeros(0)
+
+#: A UAV motion's data as the kernels take it: p0 (U, 2) m, v0 (U, 2) m/s, turn rates (U,)
+#: rad/s (empty on straight legs), turning, t0 s.
+MotionData = tuple[FloatArray, FloatArray, FloatArray, bool, float]
+
+
+def _solve(tn: FloatArray, ph: FloatArray, om: FloatArray,
+           table: tuple[FloatArray, FloatArray, tuple[float, float, float]],
+           trajectories: EmitterTrajectories, motion: UavMotion, tol: float,
+           max_periods: float) -> tuple[FloatArray, MotionData]:
+    """The crossings (E, U), s, after checked inputs (:func:`hmpc.emitters.crossing_inputs`):
+    the compiled Newton solve, and :func:`hmpc.emitters._march` for the pairs it leaves;
+    with the motion's data as passed to the kernels (for :func:`_valid`).
+    """
+    cols, rows, (t0, inv_dt, n_k) = table
     turning = motion.omega is not None
-    om_u = motion.omega if motion.omega is not None else np.zeros(len(motion.p0))
-    t, ok, d0, beta0 = _newton(np.ascontiguousarray(tn), ph, om, cols,
-                               rows.astype(np.float64), t0, inv_dt, n_k,
-                               np.ascontiguousarray(motion.p0), np.ascontiguousarray(motion.v0),
-                               np.ascontiguousarray(om_u, dtype=float), turning,
-                               float(motion.t0), float(tol))
-    if ok.all():
-        return t
-    w = np.abs(om)[:, None]
-    s = np.sign(om)[:, None]
-    fallback = _march(tn, d0, beta0, w, s, ~ok, trajectories.state, motion, tol, max_periods)
-    return np.where(ok, t, fallback)
+    data: MotionData = (
+        np.ascontiguousarray(motion.p0), np.ascontiguousarray(motion.v0),
+        np.ascontiguousarray(motion.omega if motion.omega is not None else _NO_TURN,
+                             dtype=float), turning, float(motion.t0))
+    t, ok, d0, beta0 = _newton(np.ascontiguousarray(tn), ph, om, cols, rows, t0, inv_dt, n_k,
+                               *data, float(tol))
+    if not ok.all():
+        w = np.abs(om)[:, None]
+        s = np.sign(om)[:, None]
+        fallback = _march(tn, d0, beta0, w, s, ~ok, trajectories.state, motion, tol,
+                          max_periods)
+        t = np.where(ok, t, fallback)
+    return t, data
 
 
 #: Half-width (m) of the band around the detection range inside which the compiled range
-#: test defers to numpy's (:func:`crossings_and_valid`): the compiled UAV position of a
+#: test defers to numpy's (:meth:`CompiledCrossings.with_valid`): the compiled UAV position of a
 #: turn may differ from numpy's by a few ulp (C library sin and cos), ~1e-11 m here.
 RANGE_GUARD_M = 1e-6
 
@@ -246,25 +268,11 @@ class CompiledCrossings:
             tn = np.full((ph.shape[0], n_uavs), t_now)
         else:
             _, _, tn = crossing_inputs(t_now, ph, om, tol, n_uavs)
-            tn = np.ascontiguousarray(tn)
+        t, data = _solve(tn, ph, om, self._table, self.trajectories, motion, tol, 20.0)
         cols, rows, (t0, inv_dt, n_k) = self._table
-        turning = motion.omega is not None
-        om_u = motion.omega if motion.omega is not None else _NO_TURN
-        p0 = np.ascontiguousarray(motion.p0)
-        v0 = np.ascontiguousarray(motion.v0)
-        om_u = np.ascontiguousarray(om_u, dtype=float)
-        tm0 = float(motion.t0)
-        t, ok, d0, beta0 = _newton(tn, ph, om, cols, rows, t0, inv_dt, n_k, p0, v0, om_u,
-                                   turning, tm0, float(tol))
-        if not ok.all():
-            w = np.abs(om)[:, None]
-            s = np.sign(om)[:, None]
-            fallback = _march(tn, d0, beta0, w, s, ~ok, self.trajectories.state, motion,
-                              tol, 20.0)
-            t = np.where(ok, t, fallback)
         valid = np.empty_like(t)
-        if _valid(t, cols, rows, t0, inv_dt, n_k, p0, v0, om_u, turning, tm0, win_start,
-                  win_end, float(detection_range), RANGE_GUARD_M, valid):
+        if _valid(t, cols, rows, t0, inv_dt, n_k, *data, win_start, win_end,
+                  float(detection_range), RANGE_GUARD_M, valid):
             again = np.isnan(valid)
             e_pos, _ = self.trajectories.state(t)
             u_pos, _ = motion(t)
@@ -274,8 +282,6 @@ class CompiledCrossings:
             valid[again] = np.where(near, t, np.inf)[again]
         return t, valid
 
-
-_NO_TURN = np.zeros(0)
 
 CrossingSolver = Callable[..., FloatArray]
 

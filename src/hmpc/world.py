@@ -169,11 +169,17 @@ class Truth:
             self.win_end, detection_range)
         if both is not None:  # compiled: the same crossings and booleans
             tc, valid = both
-            if self.comms is not None and self.comms.any():
-                tb, _ = self._comms_crossings(t, motion, detection_range)
-                rows = self.comms[:, None]
-                tc, valid = np.where(rows, tb, tc), np.where(rows, tb, valid)
-            return tc, valid
+        else:
+            tc, valid = self._radar_crossings(t, motion, detection_range)
+        if self.comms is not None and self.comms.any():
+            tb, _ = self._comms_crossings(t, motion, detection_range)
+            rows = self.comms[:, None]
+            tc, valid = np.where(rows, tb, tc), np.where(rows, tb, valid)
+        return tc, valid
+
+    def _radar_crossings(self, t: float | FloatArray, motion: MotionFn,
+                         detection_range: float) -> tuple[FloatArray, FloatArray]:
+        """:meth:`crossings` of every row as a scanning radar, in numpy."""
         tc = self.solver(t, self.phase0, self.omega, self.trajectories.state, motion,
                          n_uavs=len(self.uav_ids))
         e_pos, _ = self.trajectories.state(tc)
@@ -184,12 +190,7 @@ class Truth:
         dist = np.sqrt(d[..., 0] + d[..., 1])
         on = self._on(tc)
         on &= dist <= detection_range
-        valid = np.where(on, tc, np.inf)
-        if self.comms is not None and self.comms.any():
-            tb, _ = self._comms_crossings(t, motion, detection_range)
-            rows = self.comms[:, None]
-            tc, valid = np.where(rows, tb, tc), np.where(rows, tb, valid)
-        return tc, valid
+        return tc, np.where(on, tc, np.inf)
 
     def _on(self, tc: FloatArray) -> NDArray[np.bool_]:
         """(E, U): whether each emitter radiates at its row of times ``tc`` (E, U), s:
