@@ -174,7 +174,9 @@ def test_planner_calls_match_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
 @pytest.mark.parametrize("name", ["thesis-4.4.4", "thesis-5.5"])
 def test_planner_step_same_plan(name: str) -> None:
     scn = load_scenario(name)
-    cfg = scn.planner.model_copy(update={"name": "rollout"})
+    # No wall-clock budget: a first compilation of the kernels (cold cache, busy machine)
+    # must not cut the compiled step short; the evaluation budget keeps it bounded.
+    cfg = scn.planner.model_copy(update={"name": "rollout", "time_budget_s": None})
     uavs = np.array([[u.x, u.y] for u in scn.uavs])
     targets = np.array([[e.x, e.y] for e in scn.emitters])
     ref = build_planner(cfg)(0.0, uavs, targets, scn.zones())
