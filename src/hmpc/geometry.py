@@ -12,8 +12,9 @@ A ``margin`` (m) inflates every zone by that distance (a safety buffer).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -164,17 +165,31 @@ class _PolygonTable:
     pad: float
 
 
+_T = TypeVar("_T")
+
+
+def _kept(zones: Zones, key: str, build: Callable[[], _T]) -> _T:
+    """``build()``, computed once per :class:`Zones` and kept on it under ``key`` (a cache
+    on the frozen dataclass, not a field).
+    """
+    value = zones.__dict__.get(key)
+    if value is None:
+        value = build()
+        object.__setattr__(zones, key, value)
+    return value
+
+
 def _polygon_table(zones: Zones) -> _PolygonTable:
     """The zones' polygons as edge arrays, built once per :class:`Zones` and kept on it."""
-    table = zones.__dict__.get("_polygon_table")
-    if table is None:
+
+    def build() -> _PolygonTable:
         polys = tuple(_Polygon.of(p) for p in zones.polygons)
         box = np.array([[*p.min(axis=0), *p.max(axis=0)] for p in zones.polygons]
                        ).reshape(-1, 4)
         scale = float(np.max(np.abs(box))) if len(box) else 0.0
-        table = _PolygonTable(polys, box, _BOX_PAD * (1.0 + scale))
-        object.__setattr__(zones, "_polygon_table", table)  # a cache, not a field
-    return table
+        return _PolygonTable(polys, box, _BOX_PAD * (1.0 + scale))
+
+    return _kept(zones, "_polygon_table", build)
 
 
 #: Relative padding of the polygon boxes for :func:`_far_from_polygons`: about 10^7 times
@@ -310,13 +325,14 @@ def _circle_columns(zones: Zones) -> tuple[FloatArray, FloatArray, FloatArray]:
     """The zones' circle centres' x and y and their radii (C,), m, contiguous, read-only,
     built once per :class:`Zones` and kept on it.
     """
-    cols = zones.__dict__.get("_circle_columns")
-    if cols is None:
-        cols = tuple(np.ascontiguousarray(zones.circles[:, k]) for k in range(3))
-        for a in cols:
+
+    def build() -> tuple[FloatArray, FloatArray, FloatArray]:
+        cx, cy, r = (np.ascontiguousarray(zones.circles[:, k]) for k in range(3))
+        for a in (cx, cy, r):
             a.flags.writeable = False
-        object.__setattr__(zones, "_circle_columns", cols)  # a cache, not a field
-    return cols
+        return cx, cy, r
+
+    return _kept(zones, "_circle_columns", build)
 
 
 def contains(zones: Zones, points: ArrayLike, margin: float = 0.0) -> BoolArray:
@@ -461,16 +477,16 @@ class _EdgeTable:
 
 def _edge_table(zones: Zones) -> _EdgeTable:
     """The zones' polygon edges, built once per :class:`Zones` and kept on it."""
-    table = zones.__dict__.get("_edge_table")
-    if table is None:
+
+    def build() -> _EdgeTable:
         ea, eb = _edges(zones.polygons)
         d = eb - ea
         start = np.cumsum([0] + [len(p) for p in zones.polygons[:-1]]).astype(np.intp)
         box = np.array([[*p.min(axis=0), *p.max(axis=0)] for p in zones.polygons])
-        table = _EdgeTable(ea[:, 0].copy(), ea[:, 1].copy(), d[:, 0].copy(), d[:, 1].copy(),
-                           start, box)
-        object.__setattr__(zones, "_edge_table", table)  # a cache, not a field
-    return table
+        return _EdgeTable(ea[:, 0].copy(), ea[:, 1].copy(), d[:, 0].copy(), d[:, 1].copy(),
+                          start, box)
+
+    return _kept(zones, "_edge_table", build)
 
 
 def _segments_enter_polygons(e: _EdgeTable, a: FloatArray, b: FloatArray) -> BoolArray:
