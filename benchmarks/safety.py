@@ -3,15 +3,19 @@
 Usage::
 
     python benchmarks/safety.py [--runs N] [--workers W] [--out DIR] [--duration S]
-                                [--json PATH] [--first-seed K] [--quiet] [--report-only]
+                                [--json PATH] [--first-seed K] [--set KEY=VALUE ...]
+                                [--quiet] [--report-only]
 
 Run ``k`` (0-based) flies field ``first_seed + k // 8`` (:func:`hmpc.analysis.fields.
 valid_field`: 1-3 zones of overlapping circles, convex and concave polygons, U pockets and
 mixtures; 2-6 UAVs, some started in a notch's mouth, in a pocket or just outside a zone
 heading at it; 1-3 emitters, some inside a zone) in configuration ``k % 8``: both dynamics
 models x (the hierarchical controller with each planner, and the myopic controller, for
-which the planner plays no part).  A field that validation rejects for any configuration
-is redrawn from the next sub-seed and counted as a *rejected start*.
+which the planner plays no part).  ``--set KEY=VALUE`` (as in ``hmpc run``)
+adds a dotted override to every configuration, e.g. ``--set numerics.kernels=numba`` to fly
+the compiled kernels; it is part of each run's resolved scenario, so such runs have their own
+ids and belong in their own DIR and record.  A field that validation rejects for any
+configuration is redrawn from the next sub-seed and counted as a *rejected start*.
 
 The runs go through the project's sweep machinery (:func:`hmpc.analysis.montecarlo.
 run_sweep`, a Dask LocalCluster of ``--workers`` processes) into DIR, one atomic summary row
@@ -55,16 +59,17 @@ from hmpc.analysis.campaign import (
 )
 from hmpc.analysis.fields import apply_overrides, oracle_row, valid_field
 from hmpc.analysis.montecarlo import SchedulerLost, SweepResult, load_summary, run_sweep
-from hmpc.scenario import parse_scenario
+from hmpc.cli import _key_value, set_overrides
+from hmpc.scenario import ScenarioError, load_scenario, parse_scenario
 
 DYNAMICS = ("idealized", "fixed-wing")
 PLANNERS = ("heuristic", "rollout", "exact")
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def configurations() -> list[tuple[str, dict[str, Any]]]:
+def configurations(extra: dict[str, Any] | None = None) -> list[tuple[str, dict[str, Any]]]:
     """The 8 (name, dotted overrides) configurations: dynamics x (hierarchical x planner,
-    myopic)."""
+    myopic), each with the dotted overrides ``extra`` (``--set``) added."""
     out = []
     for dyn in DYNAMICS:
         for planner in PLANNERS:
@@ -72,13 +77,15 @@ def configurations() -> list[tuple[str, dict[str, Any]]]:
                 "dynamics.model": dyn, "controller.name": "hierarchical",
                 "planner.name": planner}))
         out.append((f"{dyn}.myopic", {"dynamics.model": dyn, "controller.name": "myopic"}))
-    return out
+    return [(name, ov | (extra or {})) for name, ov in out]
 
 
-def build_tasks(n_runs: int, first_seed: int, duration: float) -> tuple[
+def build_tasks(n_runs: int, first_seed: int, duration: float,
+                extra: dict[str, Any] | None = None) -> tuple[
         list[RunTask], list[str], list[int]]:
-    """The first ``n_runs`` runs, the rejected starts met on the way, the field seeds."""
-    configs = configurations()
+    """The first ``n_runs`` runs, the rejected starts met on the way, the field seeds
+    (``extra``: dotted overrides added to every configuration)."""
+    configs = configurations(extra)
     n_fields = math.ceil(n_runs / len(configs))
     tasks: list[RunTask] = []
     rejected: list[str] = []
@@ -97,13 +104,14 @@ def build_tasks(n_runs: int, first_seed: int, duration: float) -> tuple[
     return tasks[:n_runs], rejected, seeds
 
 
-def campaign_of(tasks: list[RunTask], seeds: list[int]) -> Campaign:
+def campaign_of(tasks: list[RunTask], seeds: list[int],
+                extra: dict[str, Any] | None = None) -> Campaign:
     """A :class:`Campaign` whose scenarios are generated per seed (no shared base)."""
     spec = CampaignSpec(
         campaign=CampaignSection(
             name="safety", description="benchmarks/safety.py: random no-fly-zone fields",
             scenarios=["hmpc.analysis.fields.valid_field(seed)"], seeds=seeds),
-        variants=[Variant(name=n, overrides=ov) for n, ov in configurations()],
+        variants=[Variant(name=n, overrides=ov) for n, ov in configurations(extra)],
     )
     return Campaign(spec=spec, source="benchmarks/safety.py", text="", configs={},
                     tasks=tasks)
@@ -203,12 +211,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=600.0, help="simulated time per run, s")
     ap.add_argument("--first-seed", type=int, default=1, help="seed of the first field")
     ap.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "results-safety.json")
+    ap.add_argument("--set", action="append", default=[], type=_key_value,
+                    metavar="KEY=VALUE", dest="set_",
+                    help="dotted override added to every configuration (repeatable), e.g. "
+                         "--set numerics.kernels=numba; VALUE as in hmpc run --set")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     ap.add_argument("--report-only", action="store_true",
                     help="run nothing: write the record of the runs DIR already holds")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    tasks, rejected, seeds = build_tasks(args.runs, args.first_seed, args.duration)
+    try:  # the paths and values checked as hmpc run --set checks them
+        extra = {k: v for ov in set_overrides(load_scenario(), args.set_).values()
+                 for k, v in ov.items()}
+    except ScenarioError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    tasks, rejected, seeds = build_tasks(args.runs, args.first_seed, args.duration, extra)
     t_gen = time.perf_counter() - t0
     load0 = os.getloadavg()
     if args.report_only:
@@ -216,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
                             workers=0)
     else:
         try:
-            sweep = run_sweep(campaign_of(tasks, seeds), args.out, workers=args.workers,
+            sweep = run_sweep(campaign_of(tasks, seeds, extra), args.out, workers=args.workers,
                               progress=not args.quiet, command=" ".join(sys.argv))
         except SchedulerLost as err:
             print(f"stopped: {err}", file=sys.stderr)
@@ -229,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
         "benchmark": "safety", "hmpc_version": hmpc.__version__,
         "machine": platform.platform(), "python": platform.python_version(),
         "cpus": os.cpu_count(), "command": " ".join(sys.argv), "out": str(args.out),
-        "duration_s": args.duration, "first_seed": args.first_seed,
+        "duration_s": args.duration, "first_seed": args.first_seed, "set": extra,
         "generation_s": t_gen,
         "sweep": {"total": sweep.total, "skipped": sweep.skipped, "ran": sweep.ran,
                   "failed": sweep.failed, "wall_s": sweep.wall_s, "workers": sweep.workers,
