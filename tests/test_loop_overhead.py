@@ -68,3 +68,47 @@ def test_window_columns_match_in_windows() -> None:
     tc = rng.uniform(-5, 130, (3, 4))
     tc[0, 0], tc[1, 1], tc[2, 2], tc[0, 3] = inf, 50.0, 10.0, np.nan  # edges, none, NaN
     assert np.array_equal(truth._on(tc), in_windows(tc, starts, ends))
+
+
+@pytest.mark.parametrize("n_e", [0, 2, 17])
+def test_recorder_columns_left_to_finish_are_the_per_sample_values(n_e: int) -> None:
+    """The recorder's in-zone and emitter-truth columns, evaluated once at finish(), hold the
+    per-sample values bit for bit (circle and polygon zones, a replaced sample included)."""
+    from hmpc.recorder import Recorder
+
+    traj = _traj(max(n_e, 1))
+    truth_ids = np.arange(n_e) + 10
+    zones = Zones(circles=np.array([[0.0, 0.0, 5000.0]]), circle_zone=np.array([0]),
+                  polygons=(np.array([[6000.0, -2000.0], [9000.0, -2000.0], [7500.0, 3000.0]]),),
+                  polygon_zone=np.array([1]), names=("c", "p"))
+    uav_ids = np.array([1, 2, 3])
+    lazy = Recorder(uav_ids, truth_ids, zone_test=lambda p: contains(zones, p),
+                    emitter_truth=lambda ts: np.stack([traj.positions_at(t)[:n_e] for t in ts]))
+    eager = Recorder(uav_ids, truth_ids)
+    rng = np.random.default_rng(5)
+    times = [0.0, 1.0, 1.0, 2.5, 7.0, 199.0, 230.0]  # 1.0 twice: the second replaces the first
+    for t in times:
+        pos = rng.uniform(-6000, 10000, (3, 2))
+        pos[0] = [7500.0, 0.0] if t == 2.5 else pos[0]  # inside the polygon
+        vel, head, asg = rng.normal(0, 30, (3, 2)), rng.uniform(-3, 3, 3), np.array([0, -1, 1])
+        eager.sample(t, pos, vel, head, asg, contains(zones, pos), traj.positions_at(t)[:n_e])
+        lazy.sample(t, pos, vel, head, asg, None, None)
+    a, b = eager.finish(), lazy.finish()
+    for table in ("uavs", "emitters"):
+        ta, tb = getattr(a, table), getattr(b, table)
+        assert ta.keys() == tb.keys()
+        for k in ta:
+            assert ta[k].dtype == tb[k].dtype and np.array_equal(ta[k], tb[k]), (table, k)
+    assert len(a.uavs["t"]) == 3 * (len(times) - 1) and len(a.emitters["t"]) == n_e * 6
+    assert a.uavs["in_zone"].sum() >= 1
+
+
+def test_truth_positions_over_is_positions_at_bit_for_bit() -> None:
+    from hmpc.scenario import load_scenario
+    from hmpc.world import build_truth
+
+    truth = build_truth(load_scenario("manoeuvring-emitters").with_overrides(duration_s=120))
+    ts = np.array([0.0, 0.5, 33.3, 119.9])
+    got = truth.positions_over(ts)
+    ref = np.stack([truth.trajectories.positions_at(t) for t in ts])
+    assert got.shape == ref.shape and np.array_equal(got, ref)

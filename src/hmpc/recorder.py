@@ -7,6 +7,7 @@ reduces to the summary.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -41,12 +42,23 @@ class Recording:
 
 @dataclass
 class Recorder:
-    """Accumulates rows during a run (see :class:`Recording` for the columns)."""
+    """Accumulates rows during a run (see :class:`Recording` for the columns).
+
+    Two columns can be left to :meth:`finish`, which evaluates them once over every sample
+    (the same elementwise arithmetic, so the same values, with far fewer calls):
+    ``zone_test`` maps UAV positions (N, 2), m, to whether each is inside a zone (the
+    ``in_zone`` column; then :meth:`sample` takes ``in_zone=None``), and ``emitter_truth``
+    maps sample times (T,), s, to the emitters' true positions (T, E, 2), m (then
+    :meth:`sample` takes ``emitter_pos=None``).
+    """
 
     uav_ids: NDArray[np.int64]
     emitter_ids: NDArray[np.int64]
+    zone_test: Callable[[FloatArray], NDArray[np.bool_]] | None = None
+    emitter_truth: Callable[[FloatArray], FloatArray] | None = None
     _uav: list[FloatArray] = field(default_factory=list)
     _emi: list[FloatArray] = field(default_factory=list)
+    _times: list[float] = field(default_factory=list)
     _trk: list[tuple[float, ...]] = field(default_factory=list)
     _det: list[tuple[float, ...]] = field(default_factory=list)
     _conf: list[tuple[int, bool]] = field(default_factory=list)
@@ -59,19 +71,21 @@ class Recorder:
         vel: FloatArray,
         heading: FloatArray,
         assigned: NDArray[np.int64],
-        in_zone: NDArray[np.bool_],
-        emitter_pos: FloatArray,
+        in_zone: NDArray[np.bool_] | None,
+        emitter_pos: FloatArray | None,
     ) -> None:
         """Record UAVs (U rows) and emitter truth (E rows) at time ``t`` (s).
 
         A second sample at the same time replaces the first (a controller tick that falls
         on a recorder time yields one row, with the newly applied velocity).
+        ``in_zone``/``emitter_pos`` are None where ``zone_test``/``emitter_truth`` give them.
         """
         n_u = len(pos)
-        n_e = len(emitter_pos)
         if t == self._last_sample_t:
             del self._uav[-1]
-            del self._emi[-1]
+            del self._times[-1]
+            if self.emitter_truth is None:
+                del self._emi[-1]
         u = np.empty((n_u, 9))
         u[:, 0] = t
         u[:, 1] = self.uav_ids
@@ -79,13 +93,17 @@ class Recorder:
         u[:, 4:6] = vel
         u[:, 6] = heading
         u[:, 7] = assigned
-        u[:, 8] = in_zone
+        if self.zone_test is None:
+            u[:, 8] = in_zone
         self._uav.append(u)
-        e = np.empty((n_e, 4))
-        e[:, 0] = t
-        e[:, 1] = self.emitter_ids
-        e[:, 2:4] = emitter_pos
-        self._emi.append(e)
+        self._times.append(t)
+        if self.emitter_truth is None:
+            assert emitter_pos is not None
+            e = np.empty((len(emitter_pos), 4))
+            e[:, 0] = t
+            e[:, 1] = self.emitter_ids
+            e[:, 2:4] = emitter_pos
+            self._emi.append(e)
         self._last_sample_t = t
 
     def track(self, t: float, emitter: int, x: FloatArray, p: FloatArray, update: bool,
@@ -117,7 +135,19 @@ class Recorder:
     def finish(self) -> Recording:
         """Stack everything into columns."""
         u = np.concatenate(self._uav) if self._uav else np.zeros((0, 9))
-        e = np.concatenate(self._emi) if self._emi else np.zeros((0, 4))
+        if self.zone_test is not None:
+            u[:, 8] = self.zone_test(u[:, 2:4])
+        if self.emitter_truth is not None:
+            times = np.array(self._times, dtype=float)
+            n_e = len(self.emitter_ids)
+            rows = np.empty((len(times), n_e, 4))
+            rows[:, :, 0] = times[:, None]
+            rows[:, :, 1] = self.emitter_ids
+            if len(times) and n_e:
+                rows[:, :, 2:4] = self.emitter_truth(times)
+            e = rows.reshape(-1, 4)
+        else:
+            e = np.concatenate(self._emi) if self._emi else np.zeros((0, 4))
         k = np.array(self._trk, dtype=float).reshape(-1, 10)
         d = np.array(self._det, dtype=float).reshape(-1, 10)
         detections = {

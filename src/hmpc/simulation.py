@@ -80,7 +80,10 @@ class _Run:
         self._one_at: tuple[float, int, FloatArray] | None = None
         self._state_t = self._anchor_t = 0.0
         self._state = self._anchor = parts.initial_state
-        self.rec = Recorder(parts.uav_ids, truth.emitter_ids)
+        zones = parts.zones
+        self.rec = Recorder(parts.uav_ids, truth.emitter_ids,
+                            zone_test=lambda p: contains(zones, p),
+                            emitter_truth=truth.positions_over)
         self.log = log
         self._logged_t = -np.inf
         self._crossings: tuple[FloatArray, FloatArray] | None = None
@@ -285,8 +288,7 @@ class _Run:
     def sample(self, t: float) -> None:
         """Recorder sample of UAVs, emitter truth and track predictions at ``t``."""
         s = self.state
-        self.rec.sample(t, s.pos, s.vel, s.heading, self.mission.assigned_ids(),
-                        contains(self.parts.zones, s.pos), self.truth.positions_at(t))
+        self.rec.sample(t, s.pos, s.vel, s.heading, self.mission.assigned_ids(), None, None)
 
     def sample_tracks(self, t: float) -> None:
         """Record every track predicted to ``t``."""

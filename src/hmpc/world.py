@@ -146,6 +146,14 @@ class Truth:
             self._last_positions = (t, pos)
         return self._last_positions[1]
 
+    def positions_over(self, times: FloatArray) -> FloatArray:
+        """(T, E, 2) true emitter positions at each of ``times`` (T,), s, m: the values
+        :meth:`positions_at` gives at each time (the recorder's emitter rows, in one call).
+        """
+        tt = np.broadcast_to(np.asarray(times, dtype=float), (self.trajectories.n_emitters,
+                                                               len(times)))
+        return np.asarray(self.trajectories.state(tt)[0].transpose(1, 0, 2))
+
     def crossings(self, t: float | FloatArray, motion: MotionFn,
                   detection_range: float) -> tuple[FloatArray, FloatArray]:
         """Next beam crossings after ``t`` of every (emitter, UAV) pair under ``motion``.
