@@ -88,8 +88,8 @@ class RolloutContext:
         The circle walk for circle-only zones (``params.kernels``, :func:`walk_kernel`);
         None: :func:`hmpc.planning.circle_walk.circle_walk`.
     segments : callable, optional
-        The segment test for circle-only zones (``params.kernels``, :func:`segment_kernel`);
-        None: :func:`hmpc.geometry.segments_intersect`.
+        The segment test (``params.kernels``, :func:`segment_kernel`); None:
+        :func:`hmpc.geometry.segments_intersect`.
     """
 
     zones: Zones
@@ -104,7 +104,7 @@ class RolloutContext:
            ) -> RolloutContext:
         """The context of a call with ``params``: the base policy's parameters derived."""
         base = replace(params, heading_step_deg=math.degrees(params.heading_step_rad))
-        segments = segment_kernel(params.kernels) if not zones.polygons else None
+        segments = segment_kernel(params.kernels, bool(zones.polygons))
         return cls(zones, params, base, deadline, walk_kernel(params.kernels), segments)
 
     @property
@@ -225,14 +225,19 @@ def walk_kernel(kernels: str) -> CircleWalkFn | None:
     return None
 
 
-def segment_kernel(kernels: str) -> SegmentsFn | None:
-    """The segment test of ``PathParams.kernels`` for circle-only zones: None (numpy,
-    :func:`hmpc.geometry.segments_intersect`) or the numba kernel, imported only here.
+def segment_kernel(kernels: str, polygons: bool = False) -> SegmentsFn | None:
+    """The segment test of ``PathParams.kernels``: None (numpy,
+    :func:`hmpc.geometry.segments_intersect`) or a numba kernel with the same booleans,
+    imported only here: the circle test for circle-only zones, the general one when the
+    zones have ``polygons``.
     """
     if kernels == "numba":
-        from hmpc.planning.segments_numba import segments_hit_circles_numba
+        from hmpc.planning.segments_numba import (
+            segments_hit_circles_numba,
+            segments_intersect_numba,
+        )
 
-        return segments_hit_circles_numba
+        return segments_intersect_numba if polygons else segments_hit_circles_numba
     return None
 
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,6 +38,8 @@ from hmpc.planning.params import PathParams, check_pairs
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
+#: The segment test's signature (:func:`hmpc.geometry.segments_intersect`).
+SegmentsFn = Callable[[Zones, FloatArray, FloatArray, float], BoolArray]
 
 _STRAIGHT = 0
 _ANTICLOCKWISE = 1
@@ -63,6 +66,7 @@ class _Setup:
     sin_k: FloatArray
     obstacles: Obstacles | None = None
     endpoint: bool = False
+    segments: SegmentsFn = segments_intersect
 
     @property
     def chunk(self) -> int:
@@ -73,7 +77,7 @@ class _Setup:
         """Whether each step ``a``-``b`` is "in obstacle"."""
         if self.endpoint:
             return np.asarray(contains(self.zones, b, self.margin))
-        return segments_intersect(self.zones, a, b, self.margin)
+        return self.segments(self.zones, a, b, self.margin)
 
     @property
     def n_head(self) -> int:
@@ -348,6 +352,17 @@ def _round(
     return out
 
 
+def segment_test(kernels: str) -> SegmentsFn:
+    """The step test of ``PathParams.kernels``: :func:`hmpc.geometry.segments_intersect`
+    (numpy) or :func:`hmpc.planning.segments_numba.segments_intersect_numba` (the same
+    booleans, compiled; numba is imported only here).
+    """
+    if kernels == "numba":
+        from hmpc.planning.segments_numba import segments_intersect_numba
+
+        return segments_intersect_numba
+    return segments_intersect
+
 
 def walk(
     starts: ArrayLike,
@@ -365,7 +380,8 @@ def walk(
     zones : Zones
         No-fly zones.
     params : PathParams
-        Step, heading increment, margin, step test, variable last step and caps.
+        Step, heading increment, margin, step test, variable last step, caps and kernels
+        (``"numba"``: the steps are tested by :func:`segment_test`'s compiled test).
     deadline : float, optional
         :func:`time.perf_counter` value (s): no round starts after it.
 
@@ -390,7 +406,7 @@ def walk(
     obstacles = Obstacles.from_zones(zones, margin) if params.variable_last_step else None
     s = _Setup(
         zones, t, step, margin, limit, params.max_branches, cos_k, sin_k, obstacles,
-        params.endpoint,
+        params.endpoint, segment_test(params.kernels),
     )
 
     tree = Tree()
