@@ -30,11 +30,13 @@ This module imports numba: import it only when the option is on
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from hmpc.geometry import _PARAM_EPS, _TOUCH_M, Zones, _edge_table
+from hmpc.geometry import _PARAM_EPS, _TOUCH_M, Zones, _edge_table, _kept
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -47,15 +49,41 @@ _TOUCH2 = _TOUCH_M**2
 
 
 def _flat(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray, tuple[int, ...]]:
-    a, b = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    """``a``, ``b`` (..., 2) broadcast, as contiguous (S, 2) arrays, and their shape (...)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    if a.shape != b.shape:
+        a, b = np.broadcast_arrays(a, b)
     return (np.ascontiguousarray(a.reshape(-1, 2)), np.ascontiguousarray(b.reshape(-1, 2)),
             a.shape[:-1])
 
 
 def _circle_args(zones: Zones, margin: float) -> tuple[FloatArray, FloatArray, FloatArray]:
-    c = zones.circles
-    r2 = np.array([(r + margin) ** 2 for r in c[:, 2]])  # as geometry squares them
-    return np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1]), r2
+    """The circles' centres' x and y and ``(r + margin)**2`` (C,), kept on ``zones`` per
+    margin (a few margins per run).
+    """
+    kept: dict[float, tuple[FloatArray, FloatArray, FloatArray]] = _kept(
+        zones, "_numba_circle_args", dict)
+    args = kept.get(margin)
+    if args is None:
+        c = zones.circles
+        r2 = np.array([(r + margin) ** 2 for r in c[:, 2]])  # as geometry squares them
+        args = kept[margin] = (np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1]),
+                               r2)
+    return args
+
+
+def _edge_args(zones: Zones) -> tuple[NDArray[Any], ...]:
+    """The zones' polygon edge table (``geometry._edge_table``) as :func:`_polygons`'s
+    arguments, kept on ``zones``.
+    """
+
+    def build() -> tuple[NDArray[Any], ...]:
+        e = _edge_table(zones)
+        return (e.ax, e.ay, e.dx, e.dy, e.bx, e.by, np.asarray(e.start, dtype=np.int64),
+                np.ascontiguousarray(e.box, dtype=float))
+
+    return _kept(zones, "_numba_edge_args", build)
 
 
 def segments_hit_circles_numba(zones: Zones, a: FloatArray, b: FloatArray,
@@ -78,9 +106,7 @@ def segments_intersect_numba(zones: Zones, a: FloatArray, b: FloatArray,
     af, bf, shape = _flat(a, b)
     out = _hit(af, bf, *_circle_args(zones, margin))
     if zones.polygons:
-        e = _edge_table(zones)
-        _polygons(af, bf, float(margin), out, e.ax, e.ay, e.dx, e.dy, e.bx, e.by,
-                  np.asarray(e.start, dtype=np.int64), np.ascontiguousarray(e.box))
+        _polygons(af, bf, float(margin), out, *_edge_args(zones))
     return out.reshape(shape)
 
 
