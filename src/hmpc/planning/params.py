@@ -74,7 +74,10 @@ class PathParams:
         Rollout: the base policy's circle walk in numpy
         (:func:`hmpc.planning.circle_walk.circle_walk`, default) or compiled
         (:func:`hmpc.planning.circle_walk_numba.circle_walk_numba`, the same decisions,
-        lengths equal to within rounding; needs numba).
+        lengths equal to within rounding; needs numba).  Algorithm 4.1's lock-step walk
+        (:mod:`hmpc.planning.walk`) and the rollout's option steps: "numba" tests the
+        steps with :func:`hmpc.planning.segments_numba.segments_intersect_numba` (the
+        same booleans as :func:`hmpc.geometry.segments_intersect`).
 
     Raises
     ------
