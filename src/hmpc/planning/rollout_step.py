@@ -90,6 +90,10 @@ class RolloutContext:
     segments : callable, optional
         The segment test for circle-only zones (``params.kernels``, :func:`segment_kernel`);
         None: :func:`hmpc.geometry.segments_intersect`.
+    compiled : bool
+        Whether :func:`rollout_step` takes its Q-factors from the compiled kernel
+        (:mod:`hmpc.planning.rollout_step_numba`; ``kernels = "numba"`` with circle-only zones
+        and the segment test); False: :func:`_q_factors`.
     """
 
     zones: Zones
@@ -98,6 +102,7 @@ class RolloutContext:
     deadline: float | None = None
     walk: CircleWalkFn | None = None
     segments: SegmentsFn | None = None
+    compiled: bool = False
 
     @classmethod
     def of(cls, zones: Zones, params: PathParams, deadline: float | None = None
@@ -105,7 +110,9 @@ class RolloutContext:
         """The context of a call with ``params``: the base policy's parameters derived."""
         base = replace(params, heading_step_deg=math.degrees(params.heading_step_rad))
         segments = segment_kernel(params.kernels) if not zones.polygons else None
-        return cls(zones, params, base, deadline, walk_kernel(params.kernels), segments)
+        compiled = params.kernels == "numba" and not zones.polygons and not params.endpoint
+        return cls(zones, params, base, deadline, walk_kernel(params.kernels), segments,
+                   compiled)
 
     @property
     def step(self) -> float:
@@ -342,9 +349,16 @@ def rollout_step(
     o: RolloutContext,
 ) -> None:
     """One rollout step, equations 4.5-4.7, for every unfinished rollout."""
-    q, ends, length, labels = _q_factors(states, targets, fields, o)
-    pref = _preference(q.shape[1])
-    best = pref[np.argmin(q[:, pref], axis=1)].tolist()  # 4.7; ties to the smallest turn
+    if o.compiled:
+        q, ends, length, label_of, best = _q_compiled(states, targets, o)
+    else:
+        q, ends, length, labels = _q_factors(states, targets, fields, o)
+        pref = _preference(q.shape[1])
+        best = pref[np.argmin(q[:, pref], axis=1)].tolist()  # 4.7; ties to the smallest turn
+
+        def label_of(s: int, u: int) -> Label | None:
+            return labels.get((s, u), ())
+
     for s, st in enumerate(states):
         u = best[s]
         qs = float(q[s, u])
@@ -354,9 +368,9 @@ def rollout_step(
             continue
         if total < st.incumbent - EPS:
             st.incumbent, st.inc_at = total, len(st.verts)
-            st.inc_end, st.inc_label = ends[s, u].copy(), labels.get((s, u), ())
+            st.inc_end, st.inc_label = ends[s, u].copy(), label_of(s, u)
         if st.label is not None:
-            st.label = labels.get((s, u), ())
+            st.label = label_of(s, u)
         end = ends[s, u].copy()
         st.verts.append(end)
         st.traveled += float(length[s, u])
@@ -365,3 +379,32 @@ def rollout_step(
         elif len(st.verts) > st.limit:
             st.fallback = st.finished = True
 
+
+def _q_compiled(states: list[RolloutState], targets: FloatArray, o: RolloutContext
+                ) -> tuple[FloatArray, FloatArray, FloatArray,
+                           Callable[[int, int], Label | None], list[int]]:
+    """:func:`_q_factors` and the argmin (4.7) by the compiled kernel
+    (:func:`hmpc.planning.rollout_step_numba.q_factors_numba`): Q-factors, ends and lengths
+    (S, H), each option's label, the chosen options; the evaluations added to the states.
+    """
+    from hmpc.planning.rollout_step_numba import q_factors_numba
+
+    n_s = len(states)
+    want_n = np.full(n_s, -1, dtype=np.int64)
+    want_bits = np.zeros(n_s, dtype=np.int64)
+    for i, st in enumerate(states):
+        if st.label is not None:
+            want_n[i], want_bits[i] = len(st.label), _bits(st.label)
+    q, ends, length, lab_n, lab_bits, evals, best = q_factors_numba(
+        np.array([st.pos for st in states]), targets[[st.pair for st in states]],
+        np.array([st.incumbent - st.traveled for st in states]), want_n, want_bits,
+        o.zones.circles, o.margin, o.params, o.prune, o.fortified,
+        _preference(o.n_head), BATCH, EPS)
+    for st, n_eval in zip(states, evals.tolist(), strict=True):
+        st.evaluations += n_eval
+
+    def label_of(s: int, u: int) -> Label | None:
+        n = int(lab_n[s, u])
+        return None if n < 0 else _label(n, int(lab_bits[s, u]))
+
+    return q, ends, length, label_of, best.tolist()

@@ -41,25 +41,33 @@ def segments_hit_circles_numba(zones: Zones, a: FloatArray, b: FloatArray,
 
 
 @njit(cache=True, error_model="numpy")
+def hit_one(ax: float, ay: float, bx: float, by: float, cx: FloatArray, cy: FloatArray,
+            r2: FloatArray) -> bool:
+    """Whether the segment ``(ax, ay)``-``(bx, by)`` (m) passes within ``sqrt(r2)`` (m) of a
+    centre ``(cx, cy)``: ``geometry._segments_hit_circles``' arithmetic for one segment.
+    """
+    dx, dy = bx - ax, by - ay
+    dd = dx * dx + dy * dy
+    inv = 1.0 / dd if dd > 0 else 0.0
+    for c in range(cx.shape[0]):
+        fx, fy = ax - cx[c], ay - cy[c]
+        s = -(fx * dx + fy * dy) * inv
+        if s < 0.0:  # np.clip(s, 0, 1): NaN stays NaN
+            s = 0.0
+        elif s > 1.0:
+            s = 1.0
+        px, py = fx + s * dx, fy + s * dy
+        if px * px + py * py < r2[c]:
+            return True
+    return False
+
+
+@njit(cache=True, error_model="numpy")
 def _hit(a: FloatArray, b: FloatArray, cx: FloatArray, cy: FloatArray,
          r2: FloatArray) -> BoolArray:
-    """``geometry._segments_hit_circles``' arithmetic, one segment and circle at a time."""
+    """:func:`hit_one` for each segment ``a[i]``-``b[i]``."""
     n = a.shape[0]
     out = np.zeros(n, np.bool_)
     for i in range(n):
-        ax, ay = a[i, 0], a[i, 1]
-        dx, dy = b[i, 0] - ax, b[i, 1] - ay
-        dd = dx * dx + dy * dy
-        inv = 1.0 / dd if dd > 0 else 0.0
-        for c in range(cx.shape[0]):
-            fx, fy = ax - cx[c], ay - cy[c]
-            s = -(fx * dx + fy * dy) * inv
-            if s < 0.0:  # np.clip(s, 0, 1): NaN stays NaN
-                s = 0.0
-            elif s > 1.0:
-                s = 1.0
-            px, py = fx + s * dx, fy + s * dy
-            if px * px + py * py < r2[c]:
-                out[i] = True
-                break
+        out[i] = hit_one(a[i, 0], a[i, 1], b[i, 0], b[i, 1], cx, cy, r2)
     return out
