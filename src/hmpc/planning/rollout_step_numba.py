@@ -97,7 +97,7 @@ def q_factors_numba(
     r2 = np.array([(r + margin) ** 2 for r in c[:, 2]])  # as segments_numba squares them
     walk_circles = c + np.array([0.0, 0.0, margin])  # as evaluate inflates them
     max_steps = -1 if params.max_steps is None else int(params.max_steps)
-    return _step(  # type: ignore[no-any-return]
+    return _step(
         np.ascontiguousarray(pos, dtype=np.float64),
         np.ascontiguousarray(targets, dtype=np.float64), dist, np.cos(ang), np.sin(ang),
         np.ascontiguousarray(room, dtype=np.float64),
