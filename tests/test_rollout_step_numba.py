@@ -28,6 +28,7 @@ from hmpc.planning.rollout import RolloutResult, rollout_all_branches, rollout_p
 from hmpc.scenario import load_scenario
 
 pytest.importorskip("numba")
+from hmpc.planning.rollout_step_numba import CompiledQ  # noqa: E402
 
 REL_TOL = 1e-12
 
@@ -37,7 +38,7 @@ def _numpy_step(monkeypatch: pytest.MonkeyPatch) -> None:
     of = rollout_step.RolloutContext.of.__func__  # type: ignore[attr-defined]
 
     def numpy_of(cls: Any, *args: Any, **kw: Any) -> rollout_step.RolloutContext:
-        return replace(of(cls, *args, **kw), compiled=False)
+        return replace(of(cls, *args, **kw), compiled=None)
 
     monkeypatch.setattr(rollout_step.RolloutContext, "of", classmethod(numpy_of))
 
@@ -146,7 +147,7 @@ def test_wiring() -> None:
     polygon = Zones(circles=circles.circles,
                     polygons=(np.array([[5e3, 5e3], [6e3, 5e3], [6e3, 6e3]]),))
     of = rollout_step.RolloutContext.of
-    assert of(circles, PathParams(kernels="numba")).compiled
-    assert not of(circles, PathParams()).compiled
-    assert not of(polygon, PathParams(kernels="numba")).compiled
-    assert not of(circles, PathParams(kernels="numba", step_test="endpoint")).compiled
+    assert isinstance(of(circles, PathParams(kernels="numba")).compiled, CompiledQ)
+    assert of(circles, PathParams()).compiled is None
+    assert of(polygon, PathParams(kernels="numba")).compiled is None
+    assert of(circles, PathParams(kernels="numba", step_test="endpoint")).compiled is None

@@ -32,6 +32,11 @@ Label = tuple[int, ...]
 CircleWalkFn = Callable[..., Leaves]
 #: The segment test's signature (:func:`hmpc.geometry.segments_intersect`).
 SegmentsFn = Callable[[Zones, FloatArray, FloatArray, float], NDArray[np.bool_]]
+#: The compiled Q-factors' signature (:class:`hmpc.planning.rollout_step_numba.CompiledQ`):
+#: states, targets, room, wanted labels in; Q-factors, ends, lengths, labels, evaluations
+#: and the chosen options out.
+CompiledQFn = Callable[..., tuple[FloatArray, FloatArray, FloatArray, IntArray, IntArray,
+                                  IntArray, IntArray]]
 
 #: Options per rollout whose base path is evaluated in one batch (in lower-bound order);
 #: one batch per step (all options that can still win) measured fastest.
@@ -90,10 +95,10 @@ class RolloutContext:
     segments : callable, optional
         The segment test for circle-only zones (``params.kernels``, :func:`segment_kernel`);
         None: :func:`hmpc.geometry.segments_intersect`.
-    compiled : bool
-        Whether :func:`rollout_step` takes its Q-factors from the compiled kernel
-        (:mod:`hmpc.planning.rollout_step_numba`; ``kernels = "numba"`` with circle-only zones
-        and the segment test); False: :func:`_q_factors`.
+    compiled : callable, optional
+        The compiled Q-factors :func:`rollout_step` takes
+        (:class:`hmpc.planning.rollout_step_numba.CompiledQ`; ``kernels = "numba"`` with
+        circle-only zones and the segment test, :func:`q_kernel`); None: :func:`_q_factors`.
     """
 
     zones: Zones
@@ -102,7 +107,7 @@ class RolloutContext:
     deadline: float | None = None
     walk: CircleWalkFn | None = None
     segments: SegmentsFn | None = None
-    compiled: bool = False
+    compiled: CompiledQFn | None = None
 
     @classmethod
     def of(cls, zones: Zones, params: PathParams, deadline: float | None = None
@@ -110,9 +115,8 @@ class RolloutContext:
         """The context of a call with ``params``: the base policy's parameters derived."""
         base = replace(params, heading_step_deg=math.degrees(params.heading_step_rad))
         segments = segment_kernel(params.kernels) if not zones.polygons else None
-        compiled = params.kernels == "numba" and not zones.polygons and not params.endpoint
-        return cls(zones, params, base, deadline, walk_kernel(params.kernels), segments,
-                   compiled)
+        o = cls(zones, params, base, deadline, walk_kernel(params.kernels), segments)
+        return replace(o, compiled=q_kernel(o))
 
     @property
     def step(self) -> float:
@@ -243,6 +247,18 @@ def segment_kernel(kernels: str) -> SegmentsFn | None:
     return None
 
 
+def q_kernel(o: RolloutContext) -> CompiledQFn | None:
+    """The compiled Q-factors for ``o`` (``kernels = "numba"``, circle-only zones, segment
+    test: :class:`hmpc.planning.rollout_step_numba.CompiledQ`, imported only here), else None.
+    """
+    if o.params.kernels != "numba" or not o.circles_only:
+        return None
+    from hmpc.planning.rollout_step_numba import CompiledQ
+
+    return CompiledQ.of(o.zones.circles, o.margin, o.params, o.prune, o.fortified,
+                        _preference(o.n_head), BATCH, EPS)
+
+
 def _bits(label: Label | None) -> int:
     out = 0
     for d in label or ():
@@ -349,8 +365,8 @@ def rollout_step(
     o: RolloutContext,
 ) -> None:
     """One rollout step, equations 4.5-4.7, for every unfinished rollout."""
-    if o.compiled:
-        q, ends, length, label_of, best = _q_compiled(states, targets, o)
+    if o.compiled is not None:
+        q, ends, length, label_of, best = _q_compiled(states, targets, o.compiled)
     else:
         q, ends, length, labels = _q_factors(states, targets, fields, o)
         pref = _preference(q.shape[1])
@@ -380,26 +396,22 @@ def rollout_step(
             st.fallback = st.finished = True
 
 
-def _q_compiled(states: list[RolloutState], targets: FloatArray, o: RolloutContext
+def _q_compiled(states: list[RolloutState], targets: FloatArray, kernel: CompiledQFn
                 ) -> tuple[FloatArray, FloatArray, FloatArray,
                            Callable[[int, int], Label | None], list[int]]:
     """:func:`_q_factors` and the argmin (4.7) by the compiled kernel
-    (:func:`hmpc.planning.rollout_step_numba.q_factors_numba`): Q-factors, ends and lengths
+    (:class:`hmpc.planning.rollout_step_numba.CompiledQ`): Q-factors, ends and lengths
     (S, H), each option's label, the chosen options; the evaluations added to the states.
     """
-    from hmpc.planning.rollout_step_numba import q_factors_numba
-
     n_s = len(states)
     want_n = np.full(n_s, -1, dtype=np.int64)
     want_bits = np.zeros(n_s, dtype=np.int64)
     for i, st in enumerate(states):
         if st.label is not None:
             want_n[i], want_bits[i] = len(st.label), _bits(st.label)
-    q, ends, length, lab_n, lab_bits, evals, best = q_factors_numba(
+    q, ends, length, lab_n, lab_bits, evals, best = kernel(
         np.array([st.pos for st in states]), targets[[st.pair for st in states]],
-        np.array([st.incumbent - st.traveled for st in states]), want_n, want_bits,
-        o.zones.circles, o.margin, o.params, o.prune, o.fortified,
-        _preference(o.n_head), BATCH, EPS)
+        np.array([st.incumbent - st.traveled for st in states]), want_n, want_bits)
     for st, n_eval in zip(states, evals.tolist(), strict=True):
         st.evaluations += n_eval
 

@@ -25,6 +25,7 @@ This module imports numba: import it only when the option is on
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -39,76 +40,92 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
-def q_factors_numba(
-    pos: FloatArray,
-    targets: FloatArray,
-    room: FloatArray,
-    want_n: IntArray,
-    want_bits: IntArray,
-    circles: FloatArray,
-    margin: float,
-    params: PathParams,
-    prune: bool,
-    fortified: bool,
-    pref: IntArray,
-    batch: int,
-    eps: float,
-) -> tuple[FloatArray, FloatArray, FloatArray, IntArray, IntArray, IntArray, IntArray]:
-    """Q-factors (4.5) of every heading option of S rollouts and the argmin (4.7).
-
-    Parameters
-    ----------
-    pos, targets : (S, 2) float arrays, m
-        Each rollout's state x_k and its target.
-    room : (S,) float array, m
-        The incumbent's length less the length travelled (fortified pruning).
-    want_n, want_bits : (S,) int arrays
-        The remaining branch label of each rollout (n < 0: any), as the circle walk takes it.
-    circles : (C, 3) float array, m
-        ``(cx, cy, r)`` of the zones, without the margin.
-    margin : float, m
-        Zone inflation.
-    params : PathParams
-        Step, heading options and the base policy's parameters.
-    prune, fortified : bool
-        :attr:`RolloutContext.prune`, :attr:`RolloutContext.fortified`.
-    pref : (H,) int array
-        Tie-break order of the options (:func:`hmpc.planning.rollout_step._preference`).
-    batch, eps : int, float (m)
-        :data:`hmpc.planning.rollout_step.BATCH`, :data:`hmpc.planning.rollout_step.EPS`.
-
-    Returns
-    -------
-    q, ends, length : (S, H), (S, H, 2), (S, H) float arrays, m
-        Q-factors (inf: not admissible or pruned), option ends and step lengths.
-    lab_n, lab_bits : (S, H) int arrays
-        The label of each option's base path (``lab_n`` -1: "any", None; not evaluated: 0).
-    evals : (S,) int array
-        Base-policy evaluations made per rollout.
-    best : (S,) int array
-        The chosen option of each rollout.
+@dataclass(frozen=True, eq=False)
+class CompiledQ:
+    """The compiled Q-factors of one rollout call: what its steps share, prepared once
+    (:meth:`of`), and the step itself (:meth:`__call__`).
     """
-    n_head = int(params.n_headings)
-    delta = targets - pos
-    dist = np.hypot(delta[:, 0], delta[:, 1])
-    ang = (np.arctan2(delta[:, 1], delta[:, 0])[:, None]
-           + np.arange(n_head) * params.heading_step_rad)
-    c = np.ascontiguousarray(circles, dtype=np.float64).reshape(-1, 3)
-    r2 = np.array([(r + margin) ** 2 for r in c[:, 2]])  # as segments_numba squares them
-    walk_circles = c + np.array([0.0, 0.0, margin])  # as evaluate inflates them
-    max_steps = -1 if params.max_steps is None else int(params.max_steps)
-    return _step(
-        np.ascontiguousarray(pos, dtype=np.float64),
-        np.ascontiguousarray(targets, dtype=np.float64), dist, np.cos(ang), np.sin(ang),
-        np.ascontiguousarray(room, dtype=np.float64),
-        np.ascontiguousarray(want_n, dtype=np.int64),
-        np.ascontiguousarray(want_bits, dtype=np.int64),
-        np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1]), r2,
-        np.ascontiguousarray(walk_circles), float(params.step), n_head,
-        float(params.heading_step_rad), int(params.max_branches),
-        bool(params.variable_last_step), max_steps, bool(prune), bool(fortified),
-        np.ascontiguousarray(pref, dtype=np.int64), int(batch), float(eps),
-        float(LAST_STEP_BACKOFF_M))
+
+    cx: FloatArray  # circle centres (C,), m
+    cy: FloatArray
+    r2: FloatArray  # (r + margin)**2 as geometry squares it (C,), m^2
+    walk_circles: FloatArray  # (cx, cy, r + margin) (C, 3), m, as evaluate inflates them
+    params: PathParams
+    n_head: int
+    offsets: FloatArray  # heading offsets k * heading_step (H,), rad
+    prune: bool
+    fortified: bool
+    pref: IntArray
+    batch: int
+    eps: float
+
+    @classmethod
+    def of(cls, circles: FloatArray, margin: float, params: PathParams, prune: bool,
+           fortified: bool, pref: IntArray, batch: int, eps: float) -> CompiledQ:
+        """The step's constants.
+
+        Parameters
+        ----------
+        circles : (C, 3) float array, m
+            ``(cx, cy, r)`` of the zones, without the margin.
+        margin : float, m
+            Zone inflation.
+        params : PathParams
+            Step, heading options and the base policy's parameters.
+        prune, fortified : bool
+            :attr:`RolloutContext.prune`, :attr:`RolloutContext.fortified`.
+        pref : (H,) int array
+            Tie-break order of the options (:func:`hmpc.planning.rollout_step._preference`).
+        batch, eps : int, float (m)
+            :data:`hmpc.planning.rollout_step.BATCH`, :data:`hmpc.planning.rollout_step.EPS`.
+        """
+        c = np.ascontiguousarray(circles, dtype=np.float64).reshape(-1, 3)
+        n_head = int(params.n_headings)
+        return cls(np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1]),
+                   np.array([(r + margin) ** 2 for r in c[:, 2]]),  # as segments_numba
+                   np.ascontiguousarray(c + np.array([0.0, 0.0, margin])), params, n_head,
+                   np.asarray(np.arange(n_head) * params.heading_step_rad, dtype=np.float64),
+                   bool(prune), bool(fortified),
+                   np.ascontiguousarray(pref, dtype=np.int64), int(batch), float(eps))
+
+    def __call__(self, pos: FloatArray, targets: FloatArray, room: FloatArray,
+                 want_n: IntArray, want_bits: IntArray
+                 ) -> tuple[FloatArray, FloatArray, FloatArray, IntArray, IntArray, IntArray,
+                            IntArray]:
+        """Q-factors (4.5) of every heading option of S rollouts and the argmin (4.7).
+
+        Parameters
+        ----------
+        pos, targets : (S, 2) float arrays, m
+            Each rollout's state x_k and its target.
+        room : (S,) float array, m
+            The incumbent's length less the length travelled (fortified pruning).
+        want_n, want_bits : (S,) int arrays
+            The remaining branch label of each rollout (n < 0: any; its bits 0 then), as
+            the circle walk takes it.
+
+        Returns
+        -------
+        q, ends, length : (S, H), (S, H, 2), (S, H) float arrays, m
+            Q-factors (inf: not admissible or pruned), option ends and step lengths.
+        lab_n, lab_bits : (S, H) int arrays
+            The label of each option's base path (``lab_n`` -1: "any", None; not
+            evaluated: 0).
+        evals : (S,) int array
+            Base-policy evaluations made per rollout.
+        best : (S,) int array
+            The chosen option of each rollout.
+        """
+        p = self.params
+        delta = targets - pos
+        dist = np.hypot(delta[:, 0], delta[:, 1])  # as _options_of computes them
+        ang = np.arctan2(delta[:, 1], delta[:, 0])[:, None] + self.offsets
+        return _step(
+            pos, targets, dist, np.cos(ang), np.sin(ang), room, want_n, want_bits, self.cx,
+            self.cy, self.r2, self.walk_circles, float(p.step), self.n_head,
+            float(p.heading_step_rad), int(p.max_branches), bool(p.variable_last_step),
+            -1 if p.max_steps is None else int(p.max_steps), self.prune, self.fortified,
+            self.pref, self.batch, self.eps, float(LAST_STEP_BACKOFF_M))
 
 
 @njit(cache=True, error_model="numpy")
@@ -120,7 +137,7 @@ def _step(pos: FloatArray, targets: FloatArray, dist: FloatArray, cos_a: FloatAr
           pref: IntArray, batch: int, eps: float, backoff: float
           ) -> tuple[FloatArray, FloatArray, FloatArray, IntArray, IntArray, IntArray,
                      IntArray]:
-    """:func:`q_factors_numba`'s arrays unpacked (``max_steps`` -1: none): the numpy
+    """:class:`CompiledQ`'s arrays unpacked (``max_steps`` -1: none): the numpy
     ``_q_factors`` and ``rollout_step``'s argmin, one option at a time.
     """
     n_s = pos.shape[0]
