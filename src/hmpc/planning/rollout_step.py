@@ -6,7 +6,10 @@ module holds one step of it for every unfinished rollout of a call at once
 bounds and pruning, the base policy's lengths H_{k+1} (:func:`evaluate`: Algorithm 4.1,
 section 4.4.2, by :func:`hmpc.planning.circle_walk.circle_walk` for circles or
 :func:`hmpc.planning.heuristic.heuristic_search` otherwise), the Q-factors and the
-fortified choice.
+fortified choice.  Under ``kernels = "numba"`` with circle-only zones and the segment test,
+the Q-factors and the argmin are one compiled call per step
+(:mod:`hmpc.planning.rollout_step_numba`, the same results bit for bit); :func:`_q_factors`
+is the reference and the default.
 """
 
 from __future__ import annotations
