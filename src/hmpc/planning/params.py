@@ -74,7 +74,9 @@ class PathParams:
         Rollout: the base policy's circle walk in numpy
         (:func:`hmpc.planning.circle_walk.circle_walk`, default) or compiled
         (:func:`hmpc.planning.circle_walk_numba.circle_walk_numba`, the same decisions,
-        lengths equal to within rounding; needs numba).
+        lengths equal to within rounding; needs numba), and with circle zones and the
+        segment test the whole rollout step compiled around it
+        (:mod:`hmpc.planning.rollout_step_numba`, the numpy step's results bit for bit).
 
     Raises
     ------

@@ -334,7 +334,8 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
     (:class:`hmpc.planning.warm_start.WarmStartPaths`, tolerances half of ``step_m``); the
     heuristic and rollout only, the exact planner is left as is.  ``kernels`` (not a planner
     field: ``numerics.kernels``) becomes ``PathParams.kernels``: "numba" runs the rollout's
-    circle walk compiled (:mod:`hmpc.planning.circle_walk_numba`).
+    circle walk compiled (:mod:`hmpc.planning.circle_walk_numba`), and with circle zones its
+    whole step (:mod:`hmpc.planning.rollout_step_numba`).
 
     Raises
     ------
