@@ -77,7 +77,9 @@ class PathParams:
         lengths equal to within rounding; needs numba).  Algorithm 4.1's lock-step walk
         (:mod:`hmpc.planning.walk`) and the rollout's option steps: "numba" tests the
         steps with :func:`hmpc.planning.segments_numba.segments_intersect_numba` (the
-        same booleans as :func:`hmpc.geometry.segments_intersect`).
+        same booleans as :func:`hmpc.geometry.segments_intersect`); with circle zones and
+        the segment test the whole rollout step is compiled around them
+        (:mod:`hmpc.planning.rollout_step_numba`, the numpy step's results bit for bit).
 
     Raises
     ------

@@ -336,7 +336,8 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
     field: ``numerics.kernels``) becomes ``PathParams.kernels``: "numba" runs the rollout's
     circle walk compiled (:mod:`hmpc.planning.circle_walk_numba`), and the step tests of
     Algorithm 4.1's walk and of the rollout with the compiled segment test
-    (:mod:`hmpc.planning.segments_numba`).
+    (:mod:`hmpc.planning.segments_numba`), and with circle zones the rollout's whole step
+    (:mod:`hmpc.planning.rollout_step_numba`).
 
     Raises
     ------

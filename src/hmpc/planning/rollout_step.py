@@ -6,7 +6,10 @@ module holds one step of it for every unfinished rollout of a call at once
 bounds and pruning, the base policy's lengths H_{k+1} (:func:`evaluate`: Algorithm 4.1,
 section 4.4.2, by :func:`hmpc.planning.circle_walk.circle_walk` for circles or
 :func:`hmpc.planning.heuristic.heuristic_search` otherwise), the Q-factors and the
-fortified choice.
+fortified choice.  Under ``kernels = "numba"`` with circle-only zones and the segment test,
+the Q-factors and the argmin are one compiled call per step
+(:mod:`hmpc.planning.rollout_step_numba`, the same results bit for bit); :func:`_q_factors`
+is the reference and the default.
 """
 
 from __future__ import annotations
@@ -32,6 +35,11 @@ Label = tuple[int, ...]
 CircleWalkFn = Callable[..., Leaves]
 #: The segment test's signature (:func:`hmpc.geometry.segments_intersect`).
 SegmentsFn = Callable[[Zones, FloatArray, FloatArray, float], NDArray[np.bool_]]
+#: The compiled Q-factors' signature (:class:`hmpc.planning.rollout_step_numba.CompiledQ`):
+#: states, targets, room, wanted labels in; Q-factors, ends, lengths, labels, evaluations
+#: and the chosen options out.
+CompiledQFn = Callable[..., tuple[FloatArray, FloatArray, FloatArray, IntArray, IntArray,
+                                  IntArray, IntArray]]
 
 #: Options per rollout whose base path is evaluated in one batch (in lower-bound order);
 #: one batch per step (all options that can still win) measured fastest.
@@ -90,6 +98,10 @@ class RolloutContext:
     segments : callable, optional
         The segment test (``params.kernels``, :func:`segment_kernel`); None:
         :func:`hmpc.geometry.segments_intersect`.
+    compiled : callable, optional
+        The compiled Q-factors :func:`rollout_step` takes
+        (:class:`hmpc.planning.rollout_step_numba.CompiledQ`; ``kernels = "numba"`` with
+        circle-only zones and the segment test, :func:`q_kernel`); None: :func:`_q_factors`.
     """
 
     zones: Zones
@@ -98,6 +110,7 @@ class RolloutContext:
     deadline: float | None = None
     walk: CircleWalkFn | None = None
     segments: SegmentsFn | None = None
+    compiled: CompiledQFn | None = None
 
     @classmethod
     def of(cls, zones: Zones, params: PathParams, deadline: float | None = None
@@ -105,7 +118,8 @@ class RolloutContext:
         """The context of a call with ``params``: the base policy's parameters derived."""
         base = replace(params, heading_step_deg=math.degrees(params.heading_step_rad))
         segments = segment_kernel(params.kernels, bool(zones.polygons))
-        return cls(zones, params, base, deadline, walk_kernel(params.kernels), segments)
+        o = cls(zones, params, base, deadline, walk_kernel(params.kernels), segments)
+        return replace(o, compiled=q_kernel(o))
 
     @property
     def step(self) -> float:
@@ -241,6 +255,18 @@ def segment_kernel(kernels: str, polygons: bool = False) -> SegmentsFn | None:
     return None
 
 
+def q_kernel(o: RolloutContext) -> CompiledQFn | None:
+    """The compiled Q-factors for ``o`` (``kernels = "numba"``, circle-only zones, segment
+    test: :class:`hmpc.planning.rollout_step_numba.CompiledQ`, imported only here), else None.
+    """
+    if o.params.kernels != "numba" or not o.circles_only:
+        return None
+    from hmpc.planning.rollout_step_numba import CompiledQ
+
+    return CompiledQ.of(o.zones.circles, o.margin, o.params, o.prune, o.fortified,
+                        _preference(o.n_head), BATCH, EPS)
+
+
 def _bits(label: Label | None) -> int:
     out = 0
     for d in label or ():
@@ -347,9 +373,16 @@ def rollout_step(
     o: RolloutContext,
 ) -> None:
     """One rollout step, equations 4.5-4.7, for every unfinished rollout."""
-    q, ends, length, labels = _q_factors(states, targets, fields, o)
-    pref = _preference(q.shape[1])
-    best = pref[np.argmin(q[:, pref], axis=1)].tolist()  # 4.7; ties to the smallest turn
+    if o.compiled is not None:
+        q, ends, length, label_of, best = _q_compiled(states, targets, o.compiled)
+    else:
+        q, ends, length, labels = _q_factors(states, targets, fields, o)
+        pref = _preference(q.shape[1])
+        best = pref[np.argmin(q[:, pref], axis=1)].tolist()  # 4.7; ties to the smallest turn
+
+        def label_of(s: int, u: int) -> Label | None:
+            return labels.get((s, u), ())
+
     for s, st in enumerate(states):
         u = best[s]
         qs = float(q[s, u])
@@ -359,9 +392,9 @@ def rollout_step(
             continue
         if total < st.incumbent - EPS:
             st.incumbent, st.inc_at = total, len(st.verts)
-            st.inc_end, st.inc_label = ends[s, u].copy(), labels.get((s, u), ())
+            st.inc_end, st.inc_label = ends[s, u].copy(), label_of(s, u)
         if st.label is not None:
-            st.label = labels.get((s, u), ())
+            st.label = label_of(s, u)
         end = ends[s, u].copy()
         st.verts.append(end)
         st.traveled += float(length[s, u])
@@ -370,3 +403,28 @@ def rollout_step(
         elif len(st.verts) > st.limit:
             st.fallback = st.finished = True
 
+
+def _q_compiled(states: list[RolloutState], targets: FloatArray, kernel: CompiledQFn
+                ) -> tuple[FloatArray, FloatArray, FloatArray,
+                           Callable[[int, int], Label | None], list[int]]:
+    """:func:`_q_factors` and the argmin (4.7) by the compiled kernel
+    (:class:`hmpc.planning.rollout_step_numba.CompiledQ`): Q-factors, ends and lengths
+    (S, H), each option's label, the chosen options; the evaluations added to the states.
+    """
+    n_s = len(states)
+    want_n = np.full(n_s, -1, dtype=np.int64)
+    want_bits = np.zeros(n_s, dtype=np.int64)
+    for i, st in enumerate(states):
+        if st.label is not None:
+            want_n[i], want_bits[i] = len(st.label), _bits(st.label)
+    q, ends, length, lab_n, lab_bits, evals, best = kernel(
+        np.array([st.pos for st in states]), targets[[st.pair for st in states]],
+        np.array([st.incumbent - st.traveled for st in states]), want_n, want_bits)
+    for st, n_eval in zip(states, evals.tolist(), strict=True):
+        st.evaluations += n_eval
+
+    def label_of(s: int, u: int) -> Label | None:
+        n = int(lab_n[s, u])
+        return None if n < 0 else _label(n, int(lab_bits[s, u]))
+
+    return q, ends, length, label_of, best.tolist()
