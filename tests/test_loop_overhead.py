@@ -112,3 +112,32 @@ def test_truth_positions_over_is_positions_at_bit_for_bit() -> None:
     got = truth.positions_over(ts)
     ref = np.stack([truth.trajectories.positions_at(t) for t in ts])
     assert got.shape == ref.shape and np.array_equal(got, ref)
+
+
+def test_coordinated_turn_on_floats_is_the_array_path_bit_for_bit() -> None:
+    """Eq. (5.1) for one state of up to 16 UAVs runs on Python floats (dynamics._turn_floats):
+    the same bits as the array arithmetic, straight legs, tiny and hard turns included."""
+    from hmpc import dynamics
+
+    rng = np.random.default_rng(11)
+    for trial in range(3000):
+        n = int(rng.integers(1, 17))
+        p, v = rng.normal(0, 2e4, (n, 2)), rng.normal(0, 30, (n, 2))
+        if trial % 3 == 0:
+            om = np.full(n, rng.choice([0.0, 1e-12, -1e-9, 5 / 30, -5 / 30]))
+        else:
+            om = rng.normal(0, 0.1, n)
+        t = float(rng.choice([0.0, 1e-6, 0.5, 3.0, 21.0, rng.uniform(0, 300)]))
+        wt = om * np.asarray(t)
+        s, c = dynamics.turn_coefficients(wt)
+        ref_p = np.stack([p[:, 0] + t * (s * v[:, 0] - c * v[:, 1]),
+                          p[:, 1] + t * (c * v[:, 0] + s * v[:, 1])], axis=-1)
+        ref_v = np.stack([np.cos(wt) * v[:, 0] - np.sin(wt) * v[:, 1],
+                          np.sin(wt) * v[:, 0] + np.cos(wt) * v[:, 1]], axis=-1)
+        got_p, got_v = dynamics._turn(p, v, om, t)
+        assert np.array_equal(got_p, ref_p) and np.array_equal(got_v, ref_v), trial
+    # 17 UAVs, or per-UAV times, take the array path: the same function either way
+    p, v, om = rng.normal(0, 1e4, (17, 2)), rng.normal(0, 30, (17, 2)), rng.normal(0, 0.1, 17)
+    a = dynamics._turn(p, v, om, 2.5)
+    b = dynamics._turn(p[:16], v[:16], om[:16], 2.5)
+    assert np.array_equal(a[0][:16], b[0]) and np.array_equal(a[1][:16], b[1])

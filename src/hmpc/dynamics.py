@@ -9,6 +9,7 @@ m/s.  ``velocity = speed * (cos heading, sin heading)`` (docs/architecture.md, c
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -237,6 +238,9 @@ def _turn(p: FloatArray, v: FloatArray, omega: FloatArray, dt: FloatArray | floa
     rate ``omega`` (rad/s) from :func:`turn_rate`, for ``dt`` s.
     """
     t = np.asarray(dt, dtype=float)
+    if t.ndim == 0 and p.ndim == 2 and p.shape == v.shape and len(p) <= _SCALAR_UAVS \
+            and np.shape(omega) == (len(p),):
+        return _turn_floats(p, v, omega, float(t))
     wt = omega * t
     s, c = turn_coefficients(wt)
     vx, vy = v[..., 0], v[..., 1]
@@ -249,6 +253,34 @@ def _turn(p: FloatArray, v: FloatArray, omega: FloatArray, dt: FloatArray | floa
     new_v[..., 0] = cw * vx - sw * vy
     new_v[..., 1] = sw * vx + cw * vy
     return new_p, new_v
+
+
+#: Up to this many UAVs, one state's eq. (5.1) runs on Python floats (:func:`_turn_floats`).
+_SCALAR_UAVS = 16
+_PI = float(np.pi)
+
+
+def _turn_floats(p: FloatArray, v: FloatArray, omega: FloatArray, t: float
+                 ) -> tuple[FloatArray, FloatArray]:
+    """:func:`_turn` for one state of a few UAVs (p, v (U, 2), omega (U,), one ``t``), on
+    Python floats: its arithmetic operation for operation (``_sinc``'s ``pi (x / pi)`` and
+    ``eps`` at 0, ``0.5 wt h h``; ``math.sin``/``math.cos`` give numpy's bits here, tested),
+    so the same bits with far less overhead than numpy on (4, 2) arrays.
+    """
+    out_p, out_v = [], []
+    for (px, py), (vx, vy), w in zip(p.tolist(), v.tolist(), omega.tolist(), strict=True):
+        wt = w * t
+        y = _PI * (wt / _PI)
+        y = y if y != 0 else _EPS
+        s = math.sin(y) / y
+        y = _PI * (wt / (2 * _PI))
+        y = y if y != 0 else _EPS
+        half = math.sin(y) / y
+        c = 0.5 * wt * half * half
+        out_p.append((px + t * (s * vx - c * vy), py + t * (c * vx + s * vy)))
+        cw, sw = math.cos(wt), math.sin(wt)
+        out_v.append((cw * vx - sw * vy, sw * vx + cw * vy))
+    return np.array(out_p, dtype=float), np.array(out_v, dtype=float)
 
 
 def heading_of(vel: FloatArray) -> FloatArray:
