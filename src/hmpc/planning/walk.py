@@ -409,8 +409,13 @@ def walk(
         params.endpoint, segment_test(params.kernels),
     )
 
-    tree = Tree()
     inside = np.asarray(contains(zones, np.stack([p0, t]), margin).any(axis=0)).tolist()
+    if params.kernels == "numba":
+        from hmpc.planning.walk_numba import walk_numba
+
+        tree, found = walk_numba(p0, inside, s, deadline)
+        return p0, t, tree, found
+    tree = Tree()
     front = [
         _Branch(i, x, y, tree.add(x, y, -1), _STRAIGHT, 0, 1)
         for i, (x, y) in enumerate(p0.tolist())
