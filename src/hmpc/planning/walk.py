@@ -113,13 +113,25 @@ class _Branch:
 class Tree:
     """Vertices of all branches with the index of the previous vertex, so forks copy nothing.
 
-    ``length[v]`` is the length (m) of the path from its start to vertex ``v``.
+    ``length[v]`` is the length (m) of the path from its start to vertex ``v``.  A tree made
+    by :meth:`from_arrays` (the compiled walk's) keeps its vertices as the (N, 2) array
+    ``points`` instead of the list ``xy`` and is not added to.
     """
 
     def __init__(self) -> None:
         self.xy: list[tuple[float, float]] = []
         self.parent: list[int] = []
         self.length: list[float] = []
+        self.points: FloatArray | None = None
+
+    @classmethod
+    def from_arrays(cls, points: FloatArray, parent: list[int], length: list[float]) -> Tree:
+        """A finished tree of vertices ``points`` (N, 2), m, their previous vertices and
+        path lengths (m).
+        """
+        tree = cls()
+        tree.points, tree.parent, tree.length = points, parent, length
+        return tree
 
     def add(self, x: float, y: float, parent: int) -> int:
         """Add vertex ``(x, y)`` (m) after vertex ``parent`` (-1: a start); its index."""
@@ -137,9 +149,11 @@ class Tree:
         chain = []
         node = leaf
         while node >= 0:
-            chain.append(self.xy[node])
+            chain.append(node)
             node = self.parent[node]
-        return np.array(chain[::-1], dtype=float)
+        if self.points is not None:
+            return self.points[chain[::-1]]
+        return np.array([self.xy[v] for v in reversed(chain)], dtype=float)
 
 
 #: A branch that reached its target: (pair index, leaf vertex, branch label).
@@ -413,8 +427,7 @@ def walk(
     if params.kernels == "numba":
         from hmpc.planning.walk_numba import walk_numba
 
-        tree, found = walk_numba(p0, inside, s, deadline)
-        return p0, t, tree, found
+        return (p0, t, *walk_numba(p0, inside, s, deadline))
     tree = Tree()
     front = [
         _Branch(i, x, y, tree.add(x, y, -1), _STRAIGHT, 0, 1)

@@ -60,17 +60,34 @@ BoolArray = NDArray[np.bool_]
 # Columns of the front's integer array.
 _PAIR, _NODE, _MODE, _NSTEPS, _WINDOW, _LABEL = range(6)
 _T27 = 134217729.0  # 2**27 + 1, Veltkamp's splitting constant
+_DBL_MIN = 2.2250738585072014e-308
 
 
 @njit(cache=True, error_model="numpy")
 def _py_hypot(x: float, y: float) -> float:
-    """``math.hypot(x, y)`` of CPython 3.11 (``Modules/mathmodule.c``, ``vector_norm``),
-    operation for operation, for finite inputs (m).
+    """``math.hypot(x, y)`` of CPython 3.11 (``Modules/mathmodule.c``: ``math_hypot`` and
+    ``vector_norm``), operation for operation (m): the same double whenever the larger of
+    ``|x|``, ``|y|`` is a normal number, infinite or NaN (a few ulp off below 2.2e-308).
     """
     x, y = abs(x), abs(y)
-    mx = max(x, y)
-    if mx == 0.0 or mx != mx or math.isinf(mx):
+    if math.isinf(x) or math.isinf(y):
+        return math.inf
+    if x != x or y != y:
+        return math.nan
+    mx = x if x > y else y
+    if mx == 0.0:
         return mx
+    _, e = math.frexp(mx)
+    if e < -1023:  # subnormal: scaled up first, as CPython does
+        return _DBL_MIN * _vector_norm(x / _DBL_MIN, y / _DBL_MIN, mx / _DBL_MIN)
+    return _vector_norm(x, y, mx)
+
+
+@njit(cache=True, error_model="numpy")
+def _vector_norm(x: float, y: float, mx: float) -> float:
+    """CPython 3.11's ``vector_norm`` for two finite, non-negative values of largest
+    ``mx`` > 0 (not subnormal).
+    """
     _, e = math.frexp(mx)
     scale = math.ldexp(1.0, -e)
     csum, frac1, frac2, frac3 = 1.0, 0.0, 0.0, 0.0
@@ -480,26 +497,34 @@ def walk_numba(p0: FloatArray, inside: list[bool], s: _Setup, deadline: float | 
             lpar, lmode, n_lab)
         if len(found):
             found_parts.append(found)
-    tree = Tree()
-    tree.xy = list(zip(tx[:n_tree].tolist(), ty[:n_tree].tolist(), strict=True))
-    tree.parent = tpar[:n_tree].tolist()
-    tree.length = tlen[:n_tree].tolist()
-    return tree, _found(found_parts, lpar[:n_lab].tolist(), lmode[:n_lab].tolist())
+    tree = Tree.from_arrays(np.column_stack([tx[:n_tree], ty[:n_tree]]),
+                            tpar[:n_tree].tolist(), tlen[:n_tree].tolist())
+    if not found_parts:
+        return tree, []
+    rows = np.concatenate(found_parts)
+    start, modes = _labels(rows[:, 2].copy(), lpar, lmode)
+    flat, cut = modes.tolist(), start.tolist()
+    labels = [tuple(flat[cut[i]:cut[i + 1]]) for i in range(len(rows))]
+    return tree, list(zip(rows[:, 0].tolist(), rows[:, 1].tolist(), labels, strict=True))
 
 
-def _found(parts: list[IntArray], lpar: list[int], lmode: list[int]) -> list[Found]:
-    """The found rows (pair, leaf, label node) as :data:`hmpc.planning.walk.Found`."""
-    labels: dict[int, tuple[int, ...]] = {0: ()}
-
-    def label(node: int) -> tuple[int, ...]:
-        chain = []
-        while node not in labels:
-            chain.append(node)
+@njit(cache=True)
+def _labels(nodes: IntArray, lpar: IntArray, lmode: IntArray) -> tuple[IntArray, IntArray]:
+    """The labels of label-tree ``nodes`` (0: the empty label) as one flat array of modes
+    and the offset of each label in it (F + 1,).
+    """
+    start = np.zeros(len(nodes) + 1, np.int64)
+    for i in range(len(nodes)):
+        node, depth = nodes[i], 0
+        while node > 0:
+            depth += 1
             node = lpar[node]
-        lab = labels[node]
-        for v in reversed(chain):
-            lab = labels[v] = (*lab, lmode[v])
-        return lab
-
-    rows = np.concatenate(parts).tolist() if parts else []
-    return [(pair, leaf, label(lab)) for pair, leaf, lab in rows]
+        start[i + 1] = start[i] + depth
+    modes = np.empty(start[-1], np.int64)
+    for i in range(len(nodes)):
+        node, k = nodes[i], start[i + 1]
+        while node > 0:
+            k -= 1
+            modes[k] = lmode[node]
+            node = lpar[node]
+    return start, modes
