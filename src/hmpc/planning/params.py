@@ -75,7 +75,9 @@ class PathParams:
         (:func:`hmpc.planning.circle_walk.circle_walk`, default) or compiled
         (:func:`hmpc.planning.circle_walk_numba.circle_walk_numba`, the same decisions,
         lengths equal to within rounding; needs numba).  Algorithm 4.1's lock-step walk
-        (:mod:`hmpc.planning.walk`) and the rollout's option steps: "numba" tests the
+        (:mod:`hmpc.planning.walk`): "numba" runs its rounds compiled
+        (:mod:`hmpc.planning.walk_numba`, the numpy walk's tree and found branches bit for
+        bit).  It and the rollout's option steps: "numba" tests the
         steps with :func:`hmpc.planning.segments_numba.segments_intersect_numba` (the
         same booleans as :func:`hmpc.geometry.segments_intersect`); with circle zones and
         the segment test the whole rollout step is compiled around them

@@ -334,7 +334,8 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
     (:class:`hmpc.planning.warm_start.WarmStartPaths`, tolerances half of ``step_m``); the
     heuristic and rollout only, the exact planner is left as is.  ``kernels`` (not a planner
     field: ``numerics.kernels``) becomes ``PathParams.kernels``: "numba" runs the rollout's
-    circle walk compiled (:mod:`hmpc.planning.circle_walk_numba`), and the step tests of
+    circle walk compiled (:mod:`hmpc.planning.circle_walk_numba`), Algorithm 4.1's
+    lock-step walk compiled (:mod:`hmpc.planning.walk_numba`), and the step tests of
     Algorithm 4.1's walk and of the rollout with the compiled segment test
     (:mod:`hmpc.planning.segments_numba`), and with circle zones the rollout's whole step
     (:mod:`hmpc.planning.rollout_step_numba`).

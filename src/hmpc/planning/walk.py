@@ -19,6 +19,10 @@ a branch that would branch again is dropped.  A pair whose start or target is in
 has no path and is rejected at once.  With a ``deadline`` (a :func:`time.perf_counter`
 value, s; not in the thesis) the walk stops at the first round that starts after it, and
 what was found by then is returned (possibly nothing for some pairs).
+
+Under ``PathParams.kernels = "numba"`` the rounds run compiled
+(:mod:`hmpc.planning.walk_numba`: the same batches of step tests, the same tree and found
+branches, bit for bit).
 """
 
 from __future__ import annotations
@@ -395,7 +399,8 @@ def walk(
         No-fly zones.
     params : PathParams
         Step, heading increment, margin, step test, variable last step, caps and kernels
-        (``"numba"``: the steps are tested by :func:`segment_test`'s compiled test).
+        (``"numba"``: the rounds run compiled, :func:`hmpc.planning.walk_numba.walk_numba`,
+        and the steps are tested by :func:`segment_test`'s compiled test).
     deadline : float, optional
         :func:`time.perf_counter` value (s): no round starts after it.
 
