@@ -19,6 +19,10 @@ a branch that would branch again is dropped.  A pair whose start or target is in
 has no path and is rejected at once.  With a ``deadline`` (a :func:`time.perf_counter`
 value, s; not in the thesis) the walk stops at the first round that starts after it, and
 what was found by then is returned (possibly nothing for some pairs).
+
+Under ``PathParams.kernels = "numba"`` the rounds run compiled
+(:mod:`hmpc.planning.walk_numba`: the same batches of step tests, the same tree and found
+branches, bit for bit).
 """
 
 from __future__ import annotations
@@ -113,13 +117,25 @@ class _Branch:
 class Tree:
     """Vertices of all branches with the index of the previous vertex, so forks copy nothing.
 
-    ``length[v]`` is the length (m) of the path from its start to vertex ``v``.
+    ``length[v]`` is the length (m) of the path from its start to vertex ``v``.  A tree made
+    by :meth:`from_arrays` (the compiled walk's) keeps its vertices as the (N, 2) array
+    ``points`` instead of the list ``xy`` and is not added to.
     """
 
     def __init__(self) -> None:
         self.xy: list[tuple[float, float]] = []
         self.parent: list[int] = []
         self.length: list[float] = []
+        self.points: FloatArray | None = None
+
+    @classmethod
+    def from_arrays(cls, points: FloatArray, parent: list[int], length: list[float]) -> Tree:
+        """A finished tree of vertices ``points`` (N, 2), m, their previous vertices and
+        path lengths (m).
+        """
+        tree = cls()
+        tree.points, tree.parent, tree.length = points, parent, length
+        return tree
 
     def add(self, x: float, y: float, parent: int) -> int:
         """Add vertex ``(x, y)`` (m) after vertex ``parent`` (-1: a start); its index."""
@@ -137,9 +153,11 @@ class Tree:
         chain = []
         node = leaf
         while node >= 0:
-            chain.append(self.xy[node])
+            chain.append(node)
             node = self.parent[node]
-        return np.array(chain[::-1], dtype=float)
+        if self.points is not None:
+            return self.points[chain[::-1]]
+        return np.array([self.xy[v] for v in reversed(chain)], dtype=float)
 
 
 #: A branch that reached its target: (pair index, leaf vertex, branch label).
@@ -381,7 +399,8 @@ def walk(
         No-fly zones.
     params : PathParams
         Step, heading increment, margin, step test, variable last step, caps and kernels
-        (``"numba"``: the steps are tested by :func:`segment_test`'s compiled test).
+        (``"numba"``: the rounds run compiled, :func:`hmpc.planning.walk_numba.walk_numba`,
+        and the steps are tested by :func:`segment_test`'s compiled test).
     deadline : float, optional
         :func:`time.perf_counter` value (s): no round starts after it.
 
@@ -409,8 +428,12 @@ def walk(
         params.endpoint, segment_test(params.kernels),
     )
 
-    tree = Tree()
     inside = np.asarray(contains(zones, np.stack([p0, t]), margin).any(axis=0)).tolist()
+    if params.kernels == "numba":
+        from hmpc.planning.walk_numba import walk_numba
+
+        return (p0, t, *walk_numba(p0, inside, s, deadline))
+    tree = Tree()
     front = [
         _Branch(i, x, y, tree.add(x, y, -1), _STRAIGHT, 0, 1)
         for i, (x, y) in enumerate(p0.tolist())
