@@ -136,6 +136,8 @@ def test_coordinated_turn_on_floats_is_the_array_path_bit_for_bit() -> None:
                           np.sin(wt) * v[:, 0] + np.cos(wt) * v[:, 1]], axis=-1)
         got_p, got_v = dynamics._turn(p, v, om, t)
         assert np.array_equal(got_p, ref_p) and np.array_equal(got_v, ref_v), trial
+    empty = dynamics._turn(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), 3.0)
+    assert empty[0].shape == empty[1].shape == (0, 2)
     # 17 UAVs, or per-UAV times, take the array path: the same function either way
     p, v, om = rng.normal(0, 1e4, (17, 2)), rng.normal(0, 30, (17, 2)), rng.normal(0, 0.1, 17)
     a = dynamics._turn(p, v, om, 2.5)

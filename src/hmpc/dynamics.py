@@ -280,7 +280,7 @@ def _turn_floats(p: FloatArray, v: FloatArray, omega: FloatArray, t: float
         out_p.append((px + t * (s * vx - c * vy), py + t * (c * vx + s * vy)))
         cw, sw = math.cos(wt), math.sin(wt)
         out_v.append((cw * vx - sw * vy, sw * vx + cw * vy))
-    return np.array(out_p, dtype=float), np.array(out_v, dtype=float)
+    return np.array(out_p, dtype=float).reshape(-1, 2), np.array(out_v, dtype=float).reshape(-1, 2)
 
 
 def heading_of(vel: FloatArray) -> FloatArray:
