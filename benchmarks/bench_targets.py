@@ -152,12 +152,14 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None,
                     help="results file: rows measured now are added under --label")
     ap.add_argument("--markdown", action="store_true",
-                    help="print the stored results (--json) as a Markdown table and exit")
+                    help="print the stored results (--json, default "
+                         "benchmarks/results-targets.json) as a Markdown table and exit")
     ap.add_argument("--label", default="now",
                     help="column name (e.g. 'baseline' when PYTHONPATH points at the old code)")
     args = ap.parse_args()
     if args.markdown:
-        print(markdown(json.loads(args.json.read_text())))
+        path = args.json or Path(__file__).resolve().parent / "results-targets.json"
+        print(markdown(json.loads(path.read_text())))
         return
     rows = args.rows if args.rows is not None else [r for r in ROWS if r != "make-test"]
     ov = dict(kv.split("=", 1) for kv in args.overrides)
