@@ -18,12 +18,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hmpc.analysis.fields import random_field
 from hmpc.geometry import Zones, make_zones, segments_intersect
 from hmpc.planning.heuristic import heuristic_search
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
-from hmpc.scenario import Scenario, parse_scenario
+from hmpc.scenario import Scenario
+from polygon_fields import polygon_field
 
 pytest.importorskip("numba")
 from hmpc.planning.segments_numba import segments_intersect_numba  # noqa: E402
@@ -132,18 +132,9 @@ def test_hand_made_cases() -> None:
 
 
 def _field(seed: int) -> tuple[Scenario, Zones, np.ndarray, np.ndarray]:
-    """A random safety field with a polygon (hmpc.analysis.fields), its zones, UAVs and
-    emitters (m).
-    """
-    for k in range(50):
-        data = random_field(np.random.default_rng([seed, k]), name=f"f{seed}")
-        scn = parse_scenario(data, source=data["name"])
-        zones = scn.zones()
-        if zones.polygons:
-            uavs = np.array([[u.x, u.y] for u in scn.uavs])
-            ems = np.array([[e.x, e.y] for e in scn.emitters])
-            return scn, zones, uavs, ems
-    raise AssertionError("no field with a polygon")
+    """:func:`polygon_field` with its zones."""
+    scn, uavs, ems = polygon_field(seed)
+    return scn, scn.zones(), uavs, ems
 
 
 @pytest.mark.parametrize("variable_last_step", [False, True])

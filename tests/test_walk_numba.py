@@ -19,29 +19,23 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hmpc.analysis.fields import apply_overrides, random_field, valid_field
+from hmpc.analysis.fields import apply_overrides, valid_field
 from hmpc.geometry import Zones, contains
 from hmpc.planning.heuristic import heuristic_search
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
 from hmpc.planning.walk import Tree, walk
 from hmpc.scenario import load_scenario, parse_scenario
+from polygon_fields import polygon_field
 
 pytest.importorskip("numba")
 from hmpc.planning.walk_numba import _py_hypot  # noqa: E402
 
 
 def _field(seed: int) -> tuple[Zones, np.ndarray, np.ndarray]:
-    """A random safety field with a polygon: zones, UAVs, emitters (m)."""
-    for k in range(50):
-        data = random_field(np.random.default_rng([seed, k]), name=f"f{seed}")
-        scn = parse_scenario(data, source=data["name"])
-        zones = scn.zones()
-        if zones.polygons:
-            uavs = np.array([[u.x, u.y] for u in scn.uavs])
-            ems = np.array([[e.x, e.y] for e in scn.emitters])
-            return zones, uavs, ems
-    raise AssertionError("no field with a polygon")
+    """:func:`polygon_field` with its zones."""
+    scn, uavs, ems = polygon_field(seed)
+    return scn.zones(), uavs, ems
 
 
 def _pairs(seed: int, n_extra: int = 6) -> tuple[Zones, np.ndarray, np.ndarray]:
