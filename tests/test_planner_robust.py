@@ -15,6 +15,7 @@ from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
 from hmpc.geometry import Zones, make_zones
+from hmpc.planning.clock import budget_clock
 from hmpc.planning.heuristic import path_length, shortest_heuristic_path
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import (
@@ -157,7 +158,7 @@ def test_expired_deadline_returns_the_base_path() -> None:
     """
     z = make_zones([("A", [(13000.0, 17000.0, 5000.0), (20000.0, 17000.0, 5000.0)], [])])
     s, t = np.array([[16000.0, 5000.0]]), np.array([[10000.0, 45000.0]])
-    res = rollout_paths(s, t, z, deadline=time.perf_counter() - 1.0)[0]
+    res = rollout_paths(s, t, z, deadline=budget_clock() - 1.0)[0]
     base = shortest_heuristic_path(s[0], t[0], z)[1]
     assert res.fallback and res.evaluations == 0
     assert res.length == pytest.approx(base)

@@ -21,6 +21,8 @@ import pytest
 
 from hmpc.analysis.fields import apply_overrides, valid_field
 from hmpc.geometry import Zones, contains
+from hmpc.planning import clock as budget
+from hmpc.planning.clock import budget_clock
 from hmpc.planning.heuristic import heuristic_search
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
@@ -132,10 +134,11 @@ def test_deadlines(monkeypatch: pytest.MonkeyPatch) -> None:
     zones, starts, targets = _pairs(0)
     params = PathParams()
     # a deadline in the past: no round, only the starts
-    tree, found = _same_walk(starts, targets, zones, params, deadline=time.perf_counter() - 1)
+    tree, found = _same_walk(starts, targets, zones, params, deadline=budget_clock() - 1)
     assert found == [] and len(tree.parent) == len(starts)
     # a clock that ticks once per round: both stop after the same rounds
     full = _same_walk(starts, targets, zones, params)[1]
+    monkeypatch.setattr(budget, "_compiling_s", 0.0)  # the budget's clock is perf_counter
     found = []
     for kernels in ("numpy", "numba"):
         clock = iter(range(10**6))

@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from hmpc.dynamics import UavMotion
 from hmpc.emitters import EmitterTrajectories, _march, crossing_inputs, next_crossings
+from hmpc.scalar_numba import kernel_array
 from hmpc.scalar_numba import turn as _turn
 
 FloatArray = NDArray[np.float64]
@@ -166,9 +167,9 @@ def _solve(tn: FloatArray, ph: FloatArray, om: FloatArray,
     cols, rows, (t0, inv_dt, n_k) = table
     turning = motion.omega is not None
     data: MotionData = (
-        np.ascontiguousarray(motion.p0), np.ascontiguousarray(motion.v0),
-        np.ascontiguousarray(motion.omega if motion.omega is not None else _NO_TURN,
-                             dtype=float), turning, float(motion.t0))
+        kernel_array(motion.p0), kernel_array(motion.v0),
+        kernel_array(motion.omega if motion.omega is not None else _NO_TURN),
+        turning, float(motion.t0))
     t, ok, d0, beta0 = _newton(np.ascontiguousarray(tn), ph, om, cols, rows, t0, inv_dt, n_k,
                                *data, float(tol))
     if not ok.all():

@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 
 from hmpc.components import MeasurementModel
 from hmpc.dynamics import MotionFn, UavMotion
+from hmpc.scalar_numba import kernel_array
 from hmpc.scalar_numba import turn as _turn
 from hmpc.sensing import Measurement, SensorModel
 from hmpc.tracking import KalmanTracker, Track, TrackTable, fuse_fix
@@ -355,6 +356,7 @@ def uav_position(motion: MotionFn, i: int, t: float) -> FloatArray:
     """
     if isinstance(motion, UavMotion):
         om = motion.omega
-        return uav_position_nb(motion.p0, motion.v0, _NO_TURN if om is None else om,
+        return uav_position_nb(kernel_array(motion.p0), kernel_array(motion.v0),
+                               _NO_TURN if om is None else kernel_array(om),
                                om is not None, motion.t0, i, float(t))
     return np.asarray(motion(np.array(t))[0][i])

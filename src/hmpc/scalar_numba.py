@@ -14,6 +14,17 @@ from numba import njit
 _EPS = float(np.finfo(np.float64).eps)
 
 
+def kernel_array(a: object, dtype: type = np.float64) -> np.ndarray:
+    """``a`` as a C-contiguous, writable array of ``dtype``, for passing to a kernel.
+
+    numba types a read-only array apart from a writable one, so a read-only argument (a
+    frozen plan's or motion's array) would compile, and cache, a second specialization of
+    the whole kernel.  Copies only where ``a`` is read-only; the values are unchanged.
+    """
+    out: np.ndarray = np.ascontiguousarray(a, dtype=dtype)
+    return out if out.flags.writeable else out.copy()
+
+
 @njit(cache=True, inline="always")
 def sinc(x: float) -> float:  # pragma: no cover - compiled
     """``numpy.sinc`` of a scalar (:func:`hmpc.dynamics._sinc`): ``sin(pi x) / (pi x)``."""

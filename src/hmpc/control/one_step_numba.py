@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from hmpc.control.lookahead_numba import KERNEL_TOLERANCE_M, _chord_hits, _zone_data
 from hmpc.geometry import Zones
 from hmpc.scalar_numba import information as _info
+from hmpc.scalar_numba import kernel_array
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -240,7 +241,7 @@ def decide_numba(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: Fl
     targets (J, 2) m and covariances (J, 2, 2) m^2, legs (U, 2, 2) m, times s.
     """
     circles, edges, start, box = _zone_data(zones)
-    f = np.ascontiguousarray
+    f = kernel_array
     out = _decide(f(pos, dtype=float), f(heading_now, dtype=float), f(h, dtype=float),
                   f(sp, dtype=float), f(target_pos, dtype=float).reshape(-1, 2),
                   f(target_cov, dtype=float).reshape(-1, 2, 2),

@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from hmpc.control.one_step import ControllerParams, OptionSet, TargetPrediction
 from hmpc.scalar_numba import information as _info
+from hmpc.scalar_numba import kernel_array
 from hmpc.sensing import SensorModel
 
 FloatArray = NDArray[np.float64]
@@ -214,7 +215,7 @@ def evaluate_sequential_numba(
     option takes (the pick's last rule; read only for such a UAV).  Returns the (U, P) cost
     table (``inf`` where excluded) and the (U,) choices.
     """
-    f = np.ascontiguousarray
+    f = kernel_array
     return sequential_nb(
         f(opts.q, dtype=float), f(opts.v, dtype=float), f(opts.deviation, dtype=float),
         f(opts.admissible, dtype=np.bool_), f(sensor_pos, dtype=float),

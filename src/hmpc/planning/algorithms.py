@@ -11,7 +11,6 @@ PathParams` and its own options.  The planner step itself is :mod:`hmpc.planning
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
@@ -20,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.geometry import Zones
+from hmpc.planning.clock import budget_clock, load_planner_kernels
 from hmpc.planning.exact import ExactField, zone_graph
 from hmpc.planning.heuristic import shortest_heuristic_path_matrix
 from hmpc.planning.params import DEFAULT_PARAMS, PathParams
@@ -28,8 +28,16 @@ from hmpc.planning.rollout import RolloutResult, rollout_all_branches, rollout_p
 FloatArray = NDArray[np.float64]
 
 
-def _deadline(budget_s: float | None) -> float | None:
-    return None if budget_s is None else time.perf_counter() + budget_s
+def _deadline(budget_s: float | None, params: PathParams) -> float | None:
+    """The :func:`~hmpc.planning.clock.budget_clock` deadline of a ``budget_s`` (s) call,
+    numba and the planner's kernel modules imported first where ``params`` use them (so
+    that neither their import nor their compilation is spent from the budget).
+    """
+    if budget_s is None:
+        return None
+    if params.kernels == "numba":
+        load_planner_kernels()
+    return budget_clock() + budget_s
 
 
 class ShortestPath(Protocol):
@@ -96,7 +104,7 @@ class HeuristicShortestPath:
     ) -> tuple[list[list[FloatArray | None]], FloatArray]:
         """Algorithm 4.1 for every UAV-target combination in one vectorized run."""
         return shortest_heuristic_path_matrix(
-            starts, targets, zones, self.params, deadline=_deadline(self.time_budget_s)
+            starts, targets, zones, self.params, deadline=_deadline(self.time_budget_s, self.params)
         )
 
 
@@ -140,7 +148,8 @@ class RolloutShortestPath:
     def pairs(self, starts: FloatArray, targets: FloatArray, zones: Zones) -> list[RolloutResult]:
         """Rollout results for start-target pairs ``(P, 2)``, all in lock step."""
         fn = rollout_paths if self.variant == "best" else rollout_all_branches
-        return fn(starts, targets, zones, self.params, deadline=_deadline(self.time_budget_s))
+        return fn(starts, targets, zones, self.params,
+                  deadline=_deadline(self.time_budget_s, self.params))
 
     def __call__(
         self, start: FloatArray, target: FloatArray, zones: Zones

@@ -26,8 +26,11 @@ from numba import njit
 from numpy.typing import NDArray
 
 from hmpc.planning.circle_walk import Leaves
+from hmpc.planning.clock import count_numba_compilation
 from hmpc.planning.params import PathParams
 from hmpc.planning.walk import LAST_STEP_BACKOFF_M
+
+count_numba_compilation()  # the planner budget's clock skips compilation
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

@@ -135,7 +135,7 @@ def heuristic_search(
     """Algorithm 4.1 for many pairs at once, as leaves with lengths and branch labels.
 
     Parameters are those of :func:`heuristic_paths_many`; ``deadline`` (s, a
-    :func:`time.perf_counter` value) stops the walk early (module docstring).
+    :func:`~hmpc.planning.clock.budget_clock` value) stops the walk early (module docstring).
     """
     _, _, tree, found = walk(starts, targets, zones, params, deadline)
     return HeuristicSearch(
@@ -260,8 +260,8 @@ def shortest_heuristic_path_matrix(
     zones, params
         As in :func:`heuristic_paths`.
     deadline : float, optional
-        :func:`time.perf_counter` value (s) after which the walk stops; the pairs keep what
-        was found by then (module docstring).
+        :func:`~hmpc.planning.clock.budget_clock` value (s) after which the walk stops;
+        the pairs keep what was found by then (module docstring).
 
     Returns
     -------

@@ -7,8 +7,8 @@ margin, what "a step is in obstacle" tests, and the caps that make them terminat
 :class:`PathParams` holds them all, checked once when it is built, and every planning
 function takes it as one argument; the planner step (:mod:`hmpc.planning.planner`) builds
 one from a scenario's ``[planner]`` table.  Fields marked "rollout" are read by the rollout
-only.  Per-call budgets given as a :func:`time.perf_counter` deadline are arguments of the
-calls, not parameters.
+only.  Per-call budgets given as a :func:`~hmpc.planning.clock.budget_clock` deadline are
+arguments of the calls, not parameters.
 """
 
 from __future__ import annotations

@@ -51,10 +51,10 @@ branch wins, and the unrestricted rollout of the best path is one of the candida
 "all" is never longer than "best"), or only on the paths of the final assignment (done by
 the planner, :func:`hmpc.planning.planner.build_planner`).
 
-Budgets (not in the thesis).  ``deadline`` (a :func:`time.perf_counter` value, s) and
-``max_evaluations`` (base-policy evaluations per call) bound the work: once either is
-spent, every unfinished rollout finishes along its incumbent, the best complete path found
-so far (as the fortified rule does), and :attr:`RolloutResult.fallback` is set.  A
+Budgets (not in the thesis).  ``deadline`` (a :func:`~hmpc.planning.clock.budget_clock`
+value, s) and ``max_evaluations`` (base-policy evaluations per call) bound the work: once
+either is spent, every unfinished rollout finishes along its incumbent, the best complete
+path found so far (as the fortified rule does), and :attr:`RolloutResult.fallback` is set.  A
 deadline also cuts the Algorithm 4.1 runs short (:mod:`hmpc.planning.heuristic`), and the
 rollout stops early enough for that finish (it reserves twice the time the base policy
 took from the starts), so a call overruns its deadline by about one Algorithm 4.1 round
@@ -70,7 +70,6 @@ with its base policy).  One rollout step, equations 4.5-4.7, is
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -78,6 +77,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.geometry import Zones
+from hmpc.planning.clock import budget_clock
 from hmpc.planning.exact import ExactField, zone_graph
 from hmpc.planning.heuristic import heuristic_search, path_length
 from hmpc.planning.params import DEFAULT_PARAMS, PathParams, check_pairs
@@ -154,8 +154,8 @@ def rollout_paths(
         after which unfinished rollouts finish along their incumbents; a step under way
         completes, so the count can exceed it by one step's evaluations).
     deadline : float, optional
-        :func:`time.perf_counter` value (s) after which unfinished rollouts finish along
-        their incumbents (module docstring, "Budgets").
+        :func:`~hmpc.planning.clock.budget_clock` value (s) after which unfinished rollouts
+        finish along their incumbents (module docstring, "Budgets").
 
     Returns
     -------
@@ -165,9 +165,9 @@ def rollout_paths(
     """
     p0, t = check_pairs(starts, targets)
     o = RolloutContext.of(zones, params, deadline)
-    t_base = time.perf_counter()
+    t_base = budget_clock()
     base, kept = _base_from_starts(p0, t, o)  # the base policy from the starts
-    o = _reserve(o, time.perf_counter() - t_base)
+    o = _reserve(o, budget_clock() - t_base)
     init = [(p, float(b), None, None) for p, b in enumerate(base.tolist()) if math.isfinite(b)]
     out = [RolloutResult(None, math.inf, math.inf)] * len(p0)
     for pair, res in _run(p0, t, init, o, kept):
@@ -195,9 +195,9 @@ def rollout_all_branches(
     p0, t = check_pairs(starts, targets)
     o = RolloutContext.of(zones, params, deadline)
     base = heuristic_search(p0, t, zones, params, deadline=deadline)
-    t_base = time.perf_counter()
+    t_base = budget_clock()
     best, kept = _base_from_starts(p0, t, o)  # as rollout_paths starts
-    o = _reserve(o, time.perf_counter() - t_base)
+    o = _reserve(o, budget_clock() - t_base)
     init: list[tuple[int, float, FloatArray | None, Label | None]] = [
         (p, float(b), None, None) for p, b in enumerate(best.tolist()) if math.isfinite(b)]
     init += [(int(p), float(base.length[i]), base.path(i), base.label[i])
@@ -243,7 +243,7 @@ def _base_from_starts(starts: FloatArray, targets: FloatArray, o: RolloutContext
                                          strict=True)):
         if length < h[pr]:  # evaluate's rule (any label fits): the first shortest leaf
             h[pr], leaf[pr] = length, i
-    if o.deadline is not None and time.perf_counter() > o.deadline:
+    if o.deadline is not None and budget_clock() > o.deadline:
         return h, None
 
     def kept(p: int) -> FloatArray | None:
@@ -343,7 +343,7 @@ def _run(
             break
         budget = o.params.max_evaluations
         spent = budget is not None and sum(st.evaluations for st in states) >= budget
-        if spent or (o.deadline is not None and time.perf_counter() > o.deadline):
+        if spent or (o.deadline is not None and budget_clock() > o.deadline):
             for st in active:
                 st.fallback = st.finished = True
             break

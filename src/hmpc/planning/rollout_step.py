@@ -90,8 +90,8 @@ class RolloutContext:
         math.radians(x))``, which is ``x`` for 5 deg but not for every value, e.g. 6 deg),
         as the rollout has always run them.
     deadline : float, optional
-        :func:`time.perf_counter` value (s) when the rollouts stop (module docstring of
-        :mod:`hmpc.planning.rollout`, "Budgets").
+        :func:`~hmpc.planning.clock.budget_clock` value (s) when the rollouts stop (module
+        docstring of :mod:`hmpc.planning.rollout`, "Budgets").
     walk : callable, optional
         The circle walk for circle-only zones (``params.kernels``, :func:`walk_kernel`);
         None: :func:`hmpc.planning.circle_walk.circle_walk`.

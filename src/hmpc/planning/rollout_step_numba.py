@@ -32,9 +32,12 @@ from numba import njit
 from numpy.typing import NDArray
 
 from hmpc.planning.circle_walk_numba import _walk
+from hmpc.planning.clock import count_numba_compilation
 from hmpc.planning.params import PathParams
 from hmpc.planning.segments_numba import hit_one
 from hmpc.planning.walk import LAST_STEP_BACKOFF_M
+
+count_numba_compilation()  # the planner budget's clock skips compilation
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -241,9 +244,12 @@ def _step(pos: FloatArray, targets: FloatArray, dist: FloatArray, cos_a: FloatAr
         if any_label:
             for i in range(n_pick):
                 wn[i], wb[i] = -1, 0
+        # ``has_want`` as a runtime bool, not the literal True: a literal argument would
+        # compile (and cache) a second specialization of the whole walk
+        has_want = n_pick >= 0
         lv_pair, lv_len, lv_n, lv_bits = _walk(
             starts, goals, walk_circles, step, n_head, heading_step, max_branches,
-            variable_last_step, limit, True, wn, wb, backoff)
+            variable_last_step, limit, has_want, wn, wb, backoff)
         hh = np.full(n_pick, np.inf)
         hn = np.zeros(n_pick, np.int64)
         hb = np.zeros(n_pick, np.int64)

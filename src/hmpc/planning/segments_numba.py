@@ -37,6 +37,9 @@ from numba import njit
 from numpy.typing import NDArray
 
 from hmpc.geometry import _PARAM_EPS, _TOUCH_M, Zones, _edge_table, _kept
+from hmpc.planning.clock import count_numba_compilation
+
+count_numba_compilation()  # the planner budget's clock skips compilation
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

@@ -16,9 +16,10 @@ is the same as testing all headings at once.
 Termination.  A branch that takes more than ``max_steps`` steps is dropped (it is circling,
 e.g. in a deep concavity), and once ``max_branches`` branches have been created for a pair,
 a branch that would branch again is dropped.  A pair whose start or target is inside a zone
-has no path and is rejected at once.  With a ``deadline`` (a :func:`time.perf_counter`
-value, s; not in the thesis) the walk stops at the first round that starts after it, and
-what was found by then is returned (possibly nothing for some pairs).
+has no path and is rejected at once.  With a ``deadline`` (a
+:func:`~hmpc.planning.clock.budget_clock` value, s; not in the thesis) the walk stops at
+the first round that starts after it, and what was found by then is returned (possibly
+nothing for some pairs).
 
 Under ``PathParams.kernels = "numba"`` the rounds run compiled
 (:mod:`hmpc.planning.walk_numba`: the same batches of step tests, the same tree and found
@@ -28,7 +29,6 @@ branches, bit for bit).
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.geometry import Zones, contains, segments_intersect
+from hmpc.planning.clock import budget_clock
 from hmpc.planning.obstacles import Obstacles
 from hmpc.planning.params import PathParams, check_pairs
 
@@ -402,7 +403,7 @@ def walk(
         (``"numba"``: the rounds run compiled, :func:`hmpc.planning.walk_numba.walk_numba`,
         and the steps are tested by :func:`segment_test`'s compiled test).
     deadline : float, optional
-        :func:`time.perf_counter` value (s): no round starts after it.
+        :func:`~hmpc.planning.clock.budget_clock` value (s): no round starts after it.
 
     Returns
     -------
@@ -442,7 +443,7 @@ def walk(
     n_created = [1] * len(p0)
     found: list[Found] = []
     while front:
-        if deadline is not None and time.perf_counter() > deadline:
+        if deadline is not None and budget_clock() > deadline:
             break
         front = _round(front, s, tree, n_created, found)
     return p0, t, tree, found

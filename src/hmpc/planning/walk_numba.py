@@ -36,12 +36,12 @@ is on.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from hmpc.planning.clock import budget_clock, count_numba_compilation
 from hmpc.planning.walk import (
     _ANTICLOCKWISE,
     _CLOCKWISE,
@@ -52,6 +52,8 @@ from hmpc.planning.walk import (
     Tree,
     _Setup,
 )
+
+count_numba_compilation()  # the planner budget's clock skips compilation
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -480,7 +482,7 @@ def walk_numba(p0: FloatArray, inside: list[bool], s: _Setup, deadline: float | 
     sin_k = np.ascontiguousarray(s.sin_k)
     found_parts: list[IntArray] = []
     while len(fi):
-        if deadline is not None and time.perf_counter() > deadline:
+        if deadline is not None and budget_clock() > deadline:
             break
         a, b = _build(fx, fi, targets, s.step, chunk, cos_k, sin_k)
         hit = np.ascontiguousarray(s.hits(a, b), dtype=np.bool_)
