@@ -284,3 +284,53 @@ def test_coincident_points_as_the_reference() -> None:
 
     assert np.array_equal(covariance_nb(0.0, 0.0, 0.087, 0.35),
                           measurement_covariance(np.zeros(2), 0.087, 0.35))
+
+
+def test_batch_prediction_is_predict_nb_row_by_row_bit_for_bit() -> None:
+    """The recorder's end-of-run track samples (CompiledKalmanTracker.predict_many): each
+    row the bits of predict_nb (the same inlined prediction), dt = 0 included."""
+    rng = np.random.default_rng(21)
+    n = 300
+    x = rng.normal(0, 1e4, (n, 4))
+    p = np.stack([_spd(rng) for _ in range(n)])
+    dt = rng.choice([0.0, 1e-9, 0.5, 3.0, 60.0, 1234.5], n) * rng.uniform(0.5, 1.5, n)
+    trk = CompiledKalmanTracker(0.7, 5.0, 600.0)
+    xs, ps = trk.predict_many(dt, x, p)
+    for r in range(n):
+        xr, pr = predict_nb(x[r], p[r], float(dt[r]), 0.7)
+        assert np.array_equal(xs[r], xr) and np.array_equal(ps[r], pr), r
+    empty = trk.predict_many(np.zeros(0), np.zeros((0, 4)), np.zeros((0, 4, 4)))
+    assert empty[0].shape == (0, 4) and empty[1].shape == (0, 4, 4)
+
+
+def test_track_samples_left_to_the_end_are_the_per_sample_predictions() -> None:
+    """With the compiled tracker the recorder predicts the tracks to the sample times at the
+    end of the run (Recorder.track_samples): every table of the run is the same, bit for
+    bit, as with the predictions made at each sample (tracker.predicted)."""
+    import dataclasses
+
+    from hmpc.recorder import Recorder
+
+    @dataclasses.dataclass
+    class AtEachSample(CompiledKalmanTracker):
+        predict_many = None  # type: ignore[assignment]
+
+    scn = load_scenario("thesis-4.6.1").with_overrides(**{
+        "duration_s": 400.0, "numerics.kernels": "numba",
+        "numerics.uav_positions": "closed-form"})
+    parts = assemble(scn)
+    t = parts.tracker
+    assert isinstance(t, CompiledKalmanTracker)
+    eager = AtEachSample(t.sigma_a, t.init_velocity_sigma, t.timeout_s,
+                         init_r_scale=t.init_r_scale, sensor=t.sensor)
+    a = hmpc.simulate(scn).recording
+    b = hmpc.simulate(scn, parts=dataclasses.replace(parts, tracker=eager)).recording
+    assert (~a.tracks["update"]).sum() > 100 and a.tracks["update"].sum() > 100
+    for table in ("uavs", "emitters", "tracks", "detections"):
+        ta, tb = getattr(a, table), getattr(b, table)
+        assert ta.keys() == tb.keys()
+        for k in ta:
+            assert ta[k].dtype == tb[k].dtype and np.array_equal(ta[k], tb[k]), (table, k)
+    rec = Recorder(np.arange(2), np.arange(1), track_predict=t.predict_many)
+    with pytest.raises(ValueError, match="back to"):
+        rec.track_samples(1.0, [(0, 2.0, np.zeros(4), np.eye(4))])

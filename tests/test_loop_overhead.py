@@ -103,6 +103,38 @@ def test_recorder_columns_left_to_finish_are_the_per_sample_values(n_e: int) -> 
     assert a.uavs["in_zone"].sum() >= 1
 
 
+def test_recorder_uav_rows_are_the_arrays_given() -> None:
+    """The recorder keeps each sample's arrays and stacks them at finish(): the columns are
+    the values given, sample by sample (a replaced sample dropped, a scalar heading and
+    in-zone flag broadcast as the per-sample rows did)."""
+    from hmpc.recorder import Recorder
+
+    rng = np.random.default_rng(6)
+    uav_ids = np.array([4, 7, 9])
+    rec = Recorder(uav_ids, np.arange(0))
+    kept = []
+    for k, t in enumerate([0.0, 2.0, 2.0, 3.5, 9.0]):
+        pos, vel = rng.normal(0, 1e4, (3, 2)), rng.normal(0, 30, (3, 2))
+        head = np.float64(0.25) if k == 3 else rng.uniform(-3, 3, 3)
+        asg, zone = rng.integers(-1, 3, 3), (rng.uniform(size=3) < 0.5 if k != 4 else True)
+        rec.sample(t, pos, vel, head, asg, zone, np.zeros((0, 2)))  # type: ignore[arg-type]
+        if k != 1:
+            kept.append((t, pos, vel, np.broadcast_to(head, 3), asg, np.broadcast_to(zone, 3)))
+    u = rec.finish().uavs
+    assert len(u["t"]) == 3 * len(kept)
+    assert np.array_equal(u["t"], np.repeat([r[0] for r in kept], 3))
+    assert np.array_equal(u["uav"], np.tile(uav_ids, len(kept)))
+    assert np.array_equal(u["x"], np.concatenate([r[1][:, 0] for r in kept]))
+    assert np.array_equal(u["y"], np.concatenate([r[1][:, 1] for r in kept]))
+    assert np.array_equal(u["vx"], np.concatenate([r[2][:, 0] for r in kept]))
+    assert np.array_equal(u["vy"], np.concatenate([r[2][:, 1] for r in kept]))
+    assert np.array_equal(u["heading"], np.concatenate([r[3] for r in kept]))
+    assert np.array_equal(u["assigned_emitter"], np.concatenate([r[4] for r in kept]))
+    assert np.array_equal(u["in_zone"], np.concatenate([r[5] for r in kept]))
+    assert u["uav"].dtype == np.int64 and u["in_zone"].dtype == bool
+    assert len(Recorder(uav_ids, np.arange(0)).finish().uavs["t"]) == 0
+
+
 def test_truth_positions_over_is_positions_at_bit_for_bit() -> None:
     from hmpc.scenario import load_scenario
     from hmpc.world import build_truth

@@ -96,7 +96,8 @@ def windowed_noise(t0: FloatArray, t1: FloatArray,
 
 def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float,
           velocity_sigma: float, det_info: FloatArray | None = None,
-          q_windows: Sequence[tuple[float, float, float]] | None = None) -> FloatArray:
+          q_windows: Sequence[tuple[float, float, float]] | None = None,
+          kernels: str = "numpy") -> FloatArray:
     """Bound on the full state covariance at ``sample_t``, from detections of one emitter.
 
     The information recursion ``J <- (F J^-1 F^T + Q)^-1 + H^T R^-1 H`` run in covariance
@@ -124,6 +125,10 @@ def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float
     q_windows : sequence of (start_s, end_s, q_m), optional
         Extra white acceleration noise of density ``q_m`` (m^2/s^3) on each window
         (:func:`windowed_noise`): the manoeuvre-aware bound.  None: the truth's noise only.
+    kernels : {"numpy", "numba"}
+        "numba" (``numerics.kernels``): the recursion over the detections compiled
+        (:func:`hmpc.bound_numba.posteriors_numba`, equal to rounding); the process noise and
+        the prediction to the samples stay these numpy lines.
 
     Returns
     -------
@@ -135,16 +140,40 @@ def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float
     out = np.full((len(sample_t), 4, 4), np.nan)
     if len(det_t) == 0:
         return out
-    post = np.empty((len(det_t), 4, 4))
-    p = np.diag([0.0, velocity_sigma**2, 0.0, velocity_sigma**2])
-    p[np.ix_(_POS, _POS)] = det_cov[0]
-    post[0] = p
     gaps = np.diff(det_t)
-    fs = transition(gaps)
     qs = white_noise_covariance(gaps, q)
     if q_windows:
         qs = qs + windowed_noise(det_t[:-1], det_t[1:], q_windows)
-    for j in range(1, len(det_t)):
+    if kernels == "numba":
+        from hmpc.bound_numba import posteriors_numba
+
+        post = posteriors_numba(gaps, qs, det_cov, det_info, velocity_sigma**2)
+    else:
+        post = _posteriors(gaps, qs, det_cov, det_info, velocity_sigma)
+    idx = np.searchsorted(det_t, sample_t, side="right") - 1
+    ok = idx >= 0
+    dt = sample_t[ok] - det_t[idx[ok]]
+    f = transition(dt)
+    pp = f @ post[idx[ok]] @ np.swapaxes(f, -1, -2) + white_noise_covariance(dt, q)
+    if q_windows:
+        pp = pp + windowed_noise(det_t[idx[ok]], sample_t[ok], q_windows)
+    out[ok] = 0.5 * (pp + np.swapaxes(pp, -1, -2))
+    return out
+
+
+def _posteriors(gaps: FloatArray, qs: FloatArray, det_cov: FloatArray,
+                det_info: FloatArray | None, velocity_sigma: float) -> FloatArray:
+    """(D, 4, 4) covariance after each detection (:func:`pcrlb`'s recursion, the
+    reference): ``gaps`` (D - 1,) s between detections, ``qs`` (D - 1, 4, 4) the process
+    noise over each gap.
+    """
+    n = len(gaps) + 1
+    post = np.empty((n, 4, 4))
+    p = np.diag([0.0, velocity_sigma**2, 0.0, velocity_sigma**2])
+    p[np.ix_(_POS, _POS)] = det_cov[0]
+    post[0] = p
+    fs = transition(gaps)
+    for j in range(1, n):
         if gaps[j - 1] > 0:
             p = fs[j - 1] @ p @ fs[j - 1].T + qs[j - 1]
         ph = p[:, _POS]  # P H^T
@@ -158,15 +187,7 @@ def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float
             p = p - ph @ jz @ np.linalg.solve(np.eye(2) + ph[_POS] @ jz, ph.T)
         p = 0.5 * (p + p.T)
         post[j] = p
-    idx = np.searchsorted(det_t, sample_t, side="right") - 1
-    ok = idx >= 0
-    dt = sample_t[ok] - det_t[idx[ok]]
-    f = transition(dt)
-    pp = f @ post[idx[ok]] @ np.swapaxes(f, -1, -2) + white_noise_covariance(dt, q)
-    if q_windows:
-        pp = pp + windowed_noise(det_t[idx[ok]], sample_t[ok], q_windows)
-    out[ok] = 0.5 * (pp + np.swapaxes(pp, -1, -2))
-    return out
+    return post
 
 
 def position_nees(err: FloatArray, pxx: FloatArray, pxy: FloatArray,
@@ -233,18 +254,19 @@ def track_quality(tracks: dict[str, FloatArray], detections: dict[str, FloatArra
                   covariance: Callable[[FloatArray], FloatArray], emitter: int, q: float,
                   velocity_sigma: float,
                   information: Callable[[FloatArray], FloatArray] | None = None,
-                  ) -> TrackQuality:
+                  kernels: str = "numpy") -> TrackQuality:
     """:func:`track_quality_with` the :func:`pcrlb` of a sensor.
 
     ``covariance(delta)``: (N, 2, 2) R (m^2) at emitter-minus-UAV offsets (m).
     ``information(delta)``: (N, 2, 2) its information (1/m^2), for a sensor whose R is not
     finite (bearing-only): then the detections after the first add it (:func:`pcrlb`'s
     ``det_info``) and ``covariance`` is the first detection's starting covariance.
+    ``kernels``: :func:`pcrlb`'s (``numerics.kernels``).
     """
     def bound_at(det_t: FloatArray, delta: FloatArray, sample_t: FloatArray) -> FloatArray:
         cov = covariance(delta) if len(det_t) else np.zeros((0, 2, 2))
         info = None if information is None or not len(det_t) else information(delta)
-        return pcrlb(det_t, cov, sample_t, q, velocity_sigma, det_info=info)
+        return pcrlb(det_t, cov, sample_t, q, velocity_sigma, det_info=info, kernels=kernels)
 
     return track_quality_with(tracks, detections, truth_at, emitter, bound_at)
 

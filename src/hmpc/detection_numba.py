@@ -166,6 +166,22 @@ def predict_nb(x: FloatArray, P: FloatArray, dt: float, sigma_a: float
     return _predict(x, P, dt, sigma_a)
 
 
+@njit(cache=True)
+def predict_many_nb(dt: FloatArray, x: FloatArray, P: FloatArray, sigma_a: float
+                    ) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - compiled
+    """:func:`predict_nb` of each row: states x (N, 4), covariances P (N, 4, 4) over dt (N,)
+    s; the same arithmetic (the same inlined prediction), so the same bits row by row.
+    """
+    n = dt.shape[0]
+    xo = np.empty((n, 4))
+    po = np.empty((n, 4, 4))
+    for r in range(n):
+        xp, pp = _predict(x[r], P[r], dt[r], sigma_a)
+        xo[r] = xp
+        po[r] = pp
+    return xo, po
+
+
 @njit(cache=True, inline="always")
 def _update(x: FloatArray, P: FloatArray, zx: float, zy: float, rxx: float, rxy: float,
             ryy: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray
@@ -314,6 +330,22 @@ class CompiledKalmanTracker(KalmanTracker):
 
     def __post_init__(self) -> None:
         self.table = CompiledTrackTable(self.sigma_a)
+
+    def posteriors(self) -> list[tuple[int, float, FloatArray, FloatArray]]:
+        """``(id, t (s), x (4,), P (4, 4))`` of every track's latest posterior, by id (the
+        arrays are replaced, never written, by an update).
+        """
+        return [(k, tr.t, tr.x, tr.P) for k, tr in sorted(self.table.tracks.items())]
+
+    def predict_many(self, dt: FloatArray, x: FloatArray, P: FloatArray
+                     ) -> tuple[FloatArray, FloatArray]:
+        """States x (N, 4) and covariances P (N, 4, 4) predicted over dt (N,) s
+        (:func:`predict_many_nb`): row by row the bits of :meth:`predicted`.
+        """
+        return predict_many_nb(np.ascontiguousarray(dt, dtype=float),
+                               np.ascontiguousarray(x, dtype=float).reshape(-1, 4),
+                               np.ascontiguousarray(P, dtype=float).reshape(-1, 4, 4),
+                               float(self.table.sigma_a))
 
     def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
              sensor: MeasurementModel) -> None:

@@ -7,6 +7,7 @@ reduces to the summary.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -49,19 +50,29 @@ class Recorder:
     ``zone_test`` maps UAV positions (N, 2), m, to whether each is inside a zone (the
     ``in_zone`` column; then :meth:`sample` takes ``in_zone=None``), and ``emitter_truth``
     maps sample times (T,), s, to the emitters' true positions (T, E, 2), m (then
-    :meth:`sample` takes ``emitter_pos=None``).
+    :meth:`sample` takes ``emitter_pos=None``).  So can the tracks' predictions to the
+    sample times: with ``track_predict`` (states x (N, 4), covariances P (N, 4, 4) and
+    intervals dt (N,), s, to the predicted states and covariances, each row the
+    arithmetic of the tracker's own prediction), :meth:`track_samples` keeps each track's
+    posterior and its time, and :meth:`finish` predicts them all in one call.
     """
 
     uav_ids: NDArray[np.int64]
     emitter_ids: NDArray[np.int64]
     zone_test: Callable[[FloatArray], NDArray[np.bool_]] | None = None
     emitter_truth: Callable[[FloatArray], FloatArray] | None = None
-    _uav: list[FloatArray] = field(default_factory=list)
+    track_predict: Callable[[FloatArray, FloatArray, FloatArray],
+                            tuple[FloatArray, FloatArray]] | None = None
+    # per sample: the arrays given (pos, vel, heading, assigned, in_zone), stacked at finish
+    _uav: list[tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64],
+                     NDArray[np.bool_] | None]] = field(default_factory=list)
     _emi: list[FloatArray] = field(default_factory=list)
     _times: list[float] = field(default_factory=list)
     _trk: list[tuple[float, ...]] = field(default_factory=list)
     _det: list[tuple[float, ...]] = field(default_factory=list)
     _conf: list[tuple[int, bool]] = field(default_factory=list)
+    # track_samples: (row, dt, x, P) of each row predicted at finish
+    _pending: list[tuple[int, float, FloatArray, FloatArray]] = field(default_factory=list)
     _last_sample_t: float = -np.inf
 
     def sample(
@@ -79,23 +90,16 @@ class Recorder:
         A second sample at the same time replaces the first (a controller tick that falls
         on a recorder time yields one row, with the newly applied velocity).
         ``in_zone``/``emitter_pos`` are None where ``zone_test``/``emitter_truth`` give them.
+        The UAV arrays (pos (U, 2), vel (U, 2), heading (U,), assigned (U,), in_zone (U,))
+        are kept as given and copied into the columns at :meth:`finish` (the same values):
+        they must not be written in place meanwhile (the event loop's states never are).
         """
-        n_u = len(pos)
         if t == self._last_sample_t:
             del self._uav[-1]
             del self._times[-1]
             if self.emitter_truth is None:
                 del self._emi[-1]
-        u = np.empty((n_u, 9))
-        u[:, 0] = t
-        u[:, 1] = self.uav_ids
-        u[:, 2:4] = pos
-        u[:, 4:6] = vel
-        u[:, 6] = heading
-        u[:, 7] = assigned
-        if self.zone_test is None:
-            u[:, 8] = in_zone
-        self._uav.append(u)
+        self._uav.append((pos, vel, heading, assigned, in_zone))
         self._times.append(t)
         if self.emitter_truth is None:
             assert emitter_pos is not None
@@ -120,6 +124,18 @@ class Recorder:
             (float(t), float(emitter), x0, x2, x1, x3, p0[0], p0[2], p2[2], float(update))
         )
 
+    def track_samples(self, t: float,
+                      posteriors: list[tuple[int, float, FloatArray, FloatArray]]) -> None:
+        """Record every track predicted to ``t`` (s), from its posterior: ``(emitter id,
+        time t0 (s) <= t, x (4,), P (4, 4))``, predicted over ``t - t0`` at :meth:`finish`
+        by ``track_predict`` (then x and P must not be written in place meanwhile).
+        """
+        for emitter, t0, x, p in posteriors:
+            if t < t0:
+                raise ValueError(f"cannot predict emitter {emitter}'s track back to t = {t} s")
+            self._pending.append((len(self._trk), t - t0, x, p))
+            self._trk.append(_row_pending(t, emitter))
+
     def detection(
         self, t: float, uav: int, emitter: int, bearing: float, rng: float, z: FloatArray,
         uav_pos: FloatArray, power_dbm: float = np.nan
@@ -132,9 +148,28 @@ class Recorder:
              float(z[0]), float(z[1]), float(uav_pos[0]), float(uav_pos[1]), power_dbm)
         )
 
+    def _uav_rows(self) -> FloatArray:
+        """The UAV samples as rows (T U, 9): t, uav, x, y, vx, vy, heading, assigned,
+        in_zone (left 0 for ``zone_test``), each value as :meth:`sample` was given it.
+        """
+        n_u, n_t = len(self.uav_ids), len(self._uav)
+        u = np.zeros((n_t * n_u, 9))
+        if n_t == 0 or n_u == 0:
+            return u
+        cols = list(zip(*self._uav, strict=True))
+        u[:, 0] = np.repeat(np.array(self._times, dtype=float), n_u)
+        u[:, 1] = np.tile(self.uav_ids, n_t)
+        u[:, 2:4] = _rows(list(cols[0]), (n_u, 2))
+        u[:, 4:6] = _rows(list(cols[1]), (n_u, 2))
+        u[:, 6] = _rows(list(cols[2]), (n_u,))
+        u[:, 7] = _rows(list(cols[3]), (n_u,))
+        if self.zone_test is None:
+            u[:, 8] = _rows(list(cols[4]), (n_u,))
+        return u
+
     def finish(self) -> Recording:
         """Stack everything into columns."""
-        u = np.concatenate(self._uav) if self._uav else np.zeros((0, 9))
+        u = self._uav_rows()
         if self.zone_test is not None:
             u[:, 8] = self.zone_test(u[:, 2:4])
         if self.emitter_truth is not None:
@@ -149,6 +184,14 @@ class Recorder:
         else:
             e = np.concatenate(self._emi) if self._emi else np.zeros((0, 4))
         k = np.array(self._trk, dtype=float).reshape(-1, 10)
+        if self._pending:
+            assert self.track_predict is not None
+            rows = np.array([r[0] for r in self._pending], dtype=np.intp)
+            x, p = self.track_predict(np.array([r[1] for r in self._pending], dtype=float),
+                                      np.array([r[2] for r in self._pending], dtype=float),
+                                      np.array([r[3] for r in self._pending], dtype=float))
+            k[rows, 2], k[rows, 3], k[rows, 4], k[rows, 5] = x[:, 0], x[:, 2], x[:, 1], x[:, 3]
+            k[rows, 6], k[rows, 7], k[rows, 8] = p[:, 0, 0], p[:, 0, 2], p[:, 2, 2]
         d = np.array(self._det, dtype=float).reshape(-1, 10)
         detections = {
             "t": d[:, 0], "uav": d[:, 1].astype(np.int64), "emitter": d[:, 2].astype(np.int64),
@@ -178,3 +221,20 @@ class Recorder:
             tracks=tracks,
             detections=detections,
         )
+
+
+def _rows(arrays: list[np.ndarray], shape: tuple[int, ...]) -> np.ndarray:
+    """The samples' arrays, each broadcast to ``shape`` (one sample's rows), end to end."""
+    try:
+        out = np.concatenate(arrays)
+        if out.shape == (len(arrays) * shape[0],) + shape[1:]:
+            return out
+    except ValueError:  # a scalar (0-d) among them
+        pass
+    return np.concatenate([np.broadcast_to(a, shape) for a in arrays])
+
+
+def _row_pending(t: float, emitter: int) -> tuple[float, ...]:
+    """A sample row of the tracks table whose estimate :meth:`Recorder.finish` fills in."""
+    nan = math.nan
+    return (float(t), float(emitter), nan, nan, nan, nan, nan, nan, nan, 0.0)

@@ -192,7 +192,8 @@ class RunResult:
                     rec.tracks, rec.detections, truth_at,
                     sensor.covariance, e.id, q=q,
                     velocity_sigma=scn.tracker.init_velocity_sigma,
-                    information=sensor.information if bearing_only else None)
+                    information=sensor.information if bearing_only else None,
+                    kernels=scn.numerics.kernels)
             object.__setattr__(self, "_quality", out)
             return out
         return self._quality

@@ -81,9 +81,15 @@ class _Run:
         self._state_t = self._anchor_t = 0.0
         self._state = self._anchor = parts.initial_state
         zones = parts.zones
+        # a tracker whose predictions can wait for the end (numerics.kernels): the
+        # recorder's track samples are then predicted in one pass (Recorder.finish)
+        tracker = self.mission.tracker
+        batch = getattr(tracker, "predict_many", None)
+        self._posteriors = getattr(tracker, "posteriors", None) if batch is not None else None
         self.rec = Recorder(parts.uav_ids, truth.emitter_ids,
                             zone_test=lambda p: contains(zones, p),
-                            emitter_truth=truth.positions_over)
+                            emitter_truth=truth.positions_over,
+                            track_predict=batch if self._posteriors is not None else None)
         self.log = log
         self._logged_t = -np.inf
         self._crossings: tuple[FloatArray, FloatArray] | None = None
@@ -291,7 +297,12 @@ class _Run:
         self.rec.sample(t, s.pos, s.vel, s.heading, self.mission.assigned_ids(), None, None)
 
     def sample_tracks(self, t: float) -> None:
-        """Record every track predicted to ``t``."""
+        """Record every track predicted to ``t`` (now, or at the end where the tracker
+        lends its posteriors and a batch prediction of the same arithmetic).
+        """
+        if self._posteriors is not None:
+            self.rec.track_samples(t, self._posteriors())
+            return
         tracker = self.mission.tracker
         confirmed = getattr(tracker, "is_confirmed", None)
         for k in tracker.ids():
