@@ -334,3 +334,26 @@ def test_track_samples_left_to_the_end_are_the_per_sample_predictions() -> None:
     rec = Recorder(np.arange(2), np.arange(1), track_predict=t.predict_many)
     with pytest.raises(ValueError, match="back to"):
         rec.track_samples(1.0, [(0, 2.0, np.zeros(4), np.eye(4))])
+
+
+def test_positions_of_several_tracks_are_position_bit_for_bit() -> None:
+    """CompiledKalmanTracker.positions (the controller's context, one compiled call): each
+    row the bits of position(); an empty list; no prediction back in time."""
+    rng = np.random.default_rng(23)
+    trk = CompiledKalmanTracker(0.5, 5.0, 600.0, sensor=ES)
+    for k in range(6):
+        z = rng.normal(0, 1e4, 2)
+        trk.initiate(k, float(k), z, ES.covariance(z - np.array([1e3, -2e3])))
+        for t in np.sort(rng.uniform(k, 90.0, 3)):
+            trk.update(k, float(t), z + rng.normal(0, 50, 2), np.diag([900.0, 400.0]))
+    ids = [5, 0, 3]
+    for t in (95.0, 130.25):
+        pos, cov = trk.positions(ids, t)
+        assert pos.shape == (3, 2) and cov.shape == (3, 2, 2)
+        for r, k in enumerate(ids):
+            ref_pos, ref_cov = trk.position(k, t)
+            assert np.array_equal(pos[r], ref_pos) and np.array_equal(cov[r], ref_cov)
+    pos, cov = trk.positions([], 95.0)
+    assert pos.shape == (0, 2) and cov.shape == (0, 2, 2)
+    with pytest.raises(ValueError, match="back to"):
+        trk.positions(ids, 1.0)

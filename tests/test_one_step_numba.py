@@ -243,3 +243,46 @@ def test_reach_prefilter_keeps_the_segment_tests_booleans() -> None:
         assert np.array_equal(out[1], ~hits)
         n_clear += int(np.all(~hits, axis=1).sum())
     assert 0 < n_clear < 40 * 8  # both: some UAVs fully clear, some with options blocked
+
+
+@pytest.mark.parametrize("variant", [
+    {}, {"guided": False}, {"range_cost_k": 5.0}, {"terminal": 6000.0}, {"margin": 0.0},
+    {"n_j": 0}, {"n_j": 12},
+])
+@pytest.mark.parametrize("allow_stop", [True, False])
+def test_controller_options_built_in_the_kernel_are_decide_bit_for_bit(
+        variant: dict, allow_stop: bool) -> None:  # type: ignore[type-arg]
+    """OneStepController with kernels = "numba" builds the idealized options inside the
+    compiled decision (decide_idealized_numba): the same commands, bit for bit, as decide()
+    on IdealizedDynamics.options with the compiled kernel."""
+    from hmpc.components import Context
+    from hmpc.control.one_step import OneStepController
+
+    rng = np.random.default_rng(17)
+    for _ in range(15):
+        args, params = _case(rng, **variant)
+        state, _, targets, assignment, legs, cruise, zones, sensor = args
+        dyn = IdealizedDynamics(cruise_speed=cruise, heading_increment=np.deg2rad(5.0),
+                                allow_stop=allow_stop)
+        fast = replace(params, kernels="numba")
+        ref = decide(state, dyn.options(state), targets, assignment, legs, cruise, zones,
+                     sensor, fast)
+        ctrl = OneStepController(fast, dyn, sensor, zones, 10.0)
+        ctx = Context(t=0.0, track_ids=tuple(range(len(targets.pos))), targets=targets,
+                      assignment=assignment, legs=legs)
+        got = ctrl._decide_idealized(state, ctx)
+        assert got is not None
+        for cmd in (got, ctrl.decide(state, ctx)):
+            assert np.array_equal(cmd.heading, ref.heading)
+            assert np.array_equal(cmd.speed, ref.speed)
+            assert np.array_equal(cmd.choice, ref.choice) and cmd.choice.dtype == np.int64
+    # a singular prior: left to decide(), which raises as the reference does
+    cov = targets.pos_cov.copy()
+    if len(cov):
+        cov[0] = 0.0
+        ctx = Context(t=0.0, track_ids=tuple(range(len(cov))),
+                      targets=TargetPrediction(targets.pos, cov), assignment=assignment,
+                      legs=legs)
+        assert ctrl._decide_idealized(state, ctx) is None
+        with pytest.raises(np.linalg.LinAlgError):
+            ctrl.decide(state, ctx)

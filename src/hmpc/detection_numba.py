@@ -35,6 +35,7 @@ on (a default run never imports numba).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -180,6 +181,24 @@ def predict_many_nb(dt: FloatArray, x: FloatArray, P: FloatArray, sigma_a: float
         xo[r] = xp
         po[r] = pp
     return xo, po
+
+
+@njit(cache=True)
+def positions_nb(dt: FloatArray, x: FloatArray, P: FloatArray, sigma_a: float
+                 ) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - compiled
+    """The position block of :func:`predict_nb` of each row: positions (N, 2), m, and their
+    covariances (N, 2, 2), m^2, of states x (N, 4), covariances P (N, 4, 4) predicted over
+    dt (N,) s; the same inlined prediction, so the same bits.
+    """
+    n = dt.shape[0]
+    pos = np.empty((n, 2))
+    cov = np.empty((n, 2, 2))
+    for r in range(n):
+        xp, pp = _predict(x[r], P[r], dt[r], sigma_a)
+        pos[r, 0], pos[r, 1] = xp[0], xp[2]
+        cov[r, 0, 0], cov[r, 0, 1] = pp[0, 0], pp[0, 2]
+        cov[r, 1, 0], cov[r, 1, 1] = pp[2, 0], pp[2, 2]
+    return pos, cov
 
 
 @njit(cache=True, inline="always")
@@ -336,6 +355,24 @@ class CompiledKalmanTracker(KalmanTracker):
         arrays are replaced, never written, by an update).
         """
         return [(k, tr.t, tr.x, tr.P) for k, tr in sorted(self.table.tracks.items())]
+
+    def positions(self, ids: Sequence[int], t: float) -> tuple[FloatArray, FloatArray]:
+        """Positions (J, 2), m, and covariances (J, 2, 2), m^2, of the tracks ``ids``
+        predicted to ``t`` (s): :meth:`position` of each, stacked, in one compiled call
+        (:func:`positions_nb`; the same bits).
+        """
+        table = self.table
+        tracks = [table._get(k) for k in ids]
+        if not tracks:
+            return np.zeros((0, 2)), np.zeros((0, 2, 2))
+        for tr in tracks:
+            if t < tr.t:
+                raise ValueError(
+                    f"cannot predict emitter {tr.emitter_id}'s track back to t = {t} s")
+        return positions_nb(np.array([t - tr.t for tr in tracks], dtype=float),
+                            np.array([tr.x for tr in tracks], dtype=float),
+                            np.array([tr.P for tr in tracks], dtype=float),
+                            float(table.sigma_a))
 
     def predict_many(self, dt: FloatArray, x: FloatArray, P: FloatArray
                      ) -> tuple[FloatArray, FloatArray]:

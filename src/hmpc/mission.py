@@ -53,6 +53,8 @@ class Mission:
         self._assignment_memo: tuple[tuple[Plan | None, tuple[int, ...]], IntArray,
                                      FloatArray] | None = None
         self._assigned_memo: tuple[Plan | None, list[int], IntArray] | None = None
+        # a tracker that predicts several tracks' positions in one call (numerics.kernels)
+        self._positions = getattr(self.tracker, "positions", None)
 
     def detection(self, m: Measurement, uav_pos: FloatArray) -> int | None:
         """Associate and fuse one detection made from ``uav_pos`` (2,), m.
@@ -97,11 +99,15 @@ class Mission:
     def context(self, t: float, active: tuple[int, ...]) -> Context:
         """The active tracks predicted to the controller's horizon, the assignment, legs."""
         tau = t + self.controller.horizon_s
-        preds = [self.tracker.position(k, tau) for k in active]
-        targets = TargetPrediction(
-            pos=np.array([x for x, _ in preds]).reshape(-1, 2),
-            pos_cov=np.array([p for _, p in preds]).reshape(-1, 2, 2),
-        )
+        if self._positions is not None:  # the same predictions, stacked by the tracker
+            pos, cov = self._positions(active, tau)
+            targets = TargetPrediction(pos=pos, pos_cov=cov)
+        else:
+            preds = [self.tracker.position(k, tau) for k in active]
+            targets = TargetPrediction(
+                pos=np.array([x for x, _ in preds]).reshape(-1, 2),
+                pos_cov=np.array([p for _, p in preds]).reshape(-1, 2, 2),
+            )
         assignment, legs = self._assignment(active)
         return Context(t=t, track_ids=active, targets=targets, assignment=assignment,
                        legs=legs)

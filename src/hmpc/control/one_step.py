@@ -785,7 +785,41 @@ class OneStepController:
 
     def decide(self, state: UavState, context: Context) -> Command:
         """:func:`decide` on the context's targets, assignment and legs."""
+        if (self.params.kernels == "numba" and isinstance(self.sensor, SensorModel)
+                and type(self.dynamics).options is IdealizedDynamics.options):
+            # compiled, the options built in the kernel: decide()'s compiled numbers
+            command = self._decide_idealized(state, context)
+            if command is not None:
+                return command
         d = decide(state, self.dynamics.options(state), context.targets, context.assignment,
                    context.legs, self.dynamics.cruise_speed, self.zones, self.sensor,
                    self.params)
         return Command(heading=d.heading, speed=d.speed, accel=None, choice=d.choice)
+
+    def _decide_idealized(self, state: UavState, context: Context) -> Command | None:
+        """:func:`hmpc.control.one_step_numba.decide_idealized_numba`: the idealized
+        options (:meth:`IdealizedDynamics.options`' table and sums) and the decision in one
+        compiled call, the numbers of :func:`decide` with ``kernels = "numba"`` (None: a
+        singular prior covariance, left to :func:`decide`).
+        """
+        from hmpc.control.one_step_numba import decide_idealized_numba, decision_constants
+
+        consts = self.__dict__.get("_numba_constants")  # a cache, not a field
+        if consts is None:
+            p, sensor = self.params, self.sensor
+            assert isinstance(sensor, SensorModel)
+            consts = decision_constants(
+                self.zones, sensor.detection_range, sensor.bearing_sigma,
+                sensor.range_sigma_frac, p.horizon, max(p.horizon, p.nfz_check_time),
+                p.nfz_margin, p.k_lambda, p.k_d, p.k_v, p.min_range, p.range_cost_k,
+                p.terminal_range, p.guided, _KEEP_HEADING_WEIGHT)
+            self.__dict__["_numba_constants"] = consts
+        dh, speed = self.dynamics._option_table(len(state.heading))
+        targets = context.targets
+        out = decide_idealized_numba(state.pos, state.heading, dh, speed, targets.pos,
+                                     targets.pos_cov, context.assignment, context.legs,
+                                     self.dynamics.cruise_speed, self.zones, consts)
+        if out is None:
+            return None
+        heading, speed_out, choice = out
+        return Command(heading=heading, speed=speed_out, accel=None, choice=choice)

@@ -259,3 +259,71 @@ def decide_numba(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: Fl
     return (buf[:up].reshape(n_u, n_p), buf[up:2 * up].reshape(n_u, n_p) > 0.0,
             buf[2 * up:2 * up + n_u], buf[2 * up + n_u:2 * up + 2 * n_u],
             buf[2 * up + 2 * n_u:].astype(np.int64))
+
+
+@njit(cache=True)
+def _decide_idealized(pos: FloatArray, heading_now: FloatArray, dh: FloatArray,
+                      sp: FloatArray, m: FloatArray, cov: FloatArray, assignment: IntArray,
+                      legs: FloatArray, cruise: FloatArray, circles: FloatArray,
+                      edges: FloatArray, start: IntArray, box: FloatArray, consts: FloatArray
+                      ) -> tuple[FloatArray, bool]:  # pragma: no cover - compiled
+    """:func:`_decide` on the idealized UAV's options built here: headings ``heading_now +
+    dh`` (the same sums as :meth:`hmpc.dynamics.IdealizedDynamics.options`) and, when
+    ``sp`` has a column more than ``dh``, the stop option at the current heading; the
+    scalars packed in ``consts`` (:func:`decide_idealized_numba`).
+    """
+    n_u, n_p = sp.shape
+    n_dh = dh.shape[0]
+    h = np.empty((n_u, n_p))
+    for i in range(n_u):
+        for p in range(n_dh):
+            h[i, p] = heading_now[i] + dh[p]
+        for p in range(n_dh, n_p):
+            h[i, p] = heading_now[i]
+    return _decide(pos, heading_now, h, sp, m, cov, assignment, legs, cruise, circles, edges,
+                   start, box, consts[0] != 0.0, consts[1], consts[2], consts[3], consts[4],
+                   consts[5], consts[6], consts[7], consts[8], consts[9], consts[10],
+                   consts[11], consts[12], consts[13] != 0.0, consts[14])
+
+
+def decision_constants(zones: Zones, detection_range: float, bearing_sigma: float,
+                       range_sigma_frac: float, horizon: float, t_check: float, margin: float,
+                       k_lambda: float, k_d: float, k_v: float, min_range: float,
+                       range_cost_k: float, terminal_range: float, guided: bool,
+                       keep_weight: float) -> FloatArray:
+    """:func:`decide_numba`'s scalar arguments as one float array (booleans 1.0 / 0.0), the
+    same float64 values, for :func:`decide_idealized_numba`.
+    """
+    return np.array([float(not zones.empty), float(horizon), float(t_check),
+                     float(margin) + KERNEL_TOLERANCE_M, float(detection_range),
+                     float(bearing_sigma), float(range_sigma_frac), float(k_lambda),
+                     float(k_d), float(k_v), float(min_range), float(range_cost_k),
+                     float(terminal_range), float(bool(guided)), float(keep_weight)])
+
+
+def decide_idealized_numba(pos: FloatArray, heading_now: FloatArray, dh: FloatArray,
+                           sp: FloatArray, target_pos: FloatArray, target_cov: FloatArray,
+                           assignment: IntArray, legs: FloatArray, cruise: FloatArray,
+                           zones: Zones, consts: FloatArray
+                           ) -> tuple[FloatArray, FloatArray, IntArray] | None:
+    """:func:`decide_numba` on the idealized UAV's options (heading changes ``dh`` (P_h,),
+    rad, and the option speeds ``sp`` (U, P), m/s, of
+    :meth:`hmpc.dynamics.IdealizedDynamics.options`, built in the kernel with the same
+    sums) and the scalars of :func:`decision_constants`: the chosen ``(heading, speed,
+    choice)``, the same values as :func:`decide_numba`'s, or None where a prior covariance
+    is singular.
+    """
+    circles, edges, start, box = _zone_data(zones)
+    f = np.ascontiguousarray
+    buf, ok = _decide_idealized(
+        f(pos, dtype=float), f(heading_now, dtype=float), f(dh, dtype=float),
+        f(sp, dtype=float), f(target_pos, dtype=float).reshape(-1, 2),
+        f(target_cov, dtype=float).reshape(-1, 2, 2), f(assignment, dtype=np.int64),
+        f(legs, dtype=float).reshape(-1, 4), f(cruise, dtype=float), circles, edges, start,
+        box, consts)
+    if not ok:
+        return None
+    n_u = len(heading_now)
+    at = 2 * n_u * np.shape(sp)[1]
+    return (buf[at:at + n_u], buf[at + n_u:at + 2 * n_u],
+            buf[at + 2 * n_u:].astype(np.int64))
