@@ -802,23 +802,23 @@ class OneStepController:
         compiled call, the numbers of :func:`decide` with ``kernels = "numba"`` (None: a
         singular prior covariance, left to :func:`decide`).
         """
-        from hmpc.control.one_step_numba import decide_idealized_numba, decision_constants
+        kept = self.__dict__.get("_numba_decide")  # a cache, not a field
+        if kept is None:
+            from hmpc.control.one_step_numba import decide_idealized_numba, decision_constants
 
-        consts = self.__dict__.get("_numba_constants")  # a cache, not a field
-        if consts is None:
             p, sensor = self.params, self.sensor
             assert isinstance(sensor, SensorModel)
-            consts = decision_constants(
+            kept = self.__dict__["_numba_decide"] = (decide_idealized_numba, decision_constants(
                 self.zones, sensor.detection_range, sensor.bearing_sigma,
                 sensor.range_sigma_frac, p.horizon, max(p.horizon, p.nfz_check_time),
                 p.nfz_margin, p.k_lambda, p.k_d, p.k_v, p.min_range, p.range_cost_k,
-                p.terminal_range, p.guided, _KEEP_HEADING_WEIGHT)
-            self.__dict__["_numba_constants"] = consts
+                p.terminal_range, p.guided, _KEEP_HEADING_WEIGHT))
+        run, consts = kept
         dh, speed = self.dynamics._option_table(len(state.heading))
         targets = context.targets
-        out = decide_idealized_numba(state.pos, state.heading, dh, speed, targets.pos,
-                                     targets.pos_cov, context.assignment, context.legs,
-                                     self.dynamics.cruise_speed, self.zones, consts)
+        out = run(state.pos, state.heading, dh, speed, targets.pos, targets.pos_cov,
+                  context.assignment, context.legs, self.dynamics.cruise_speed, self.zones,
+                  consts)
         if out is None:
             return None
         heading, speed_out, choice = out
