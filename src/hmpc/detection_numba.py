@@ -35,6 +35,7 @@ on (a default run never imports numba).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -165,6 +166,40 @@ def predict_nb(x: FloatArray, P: FloatArray, dt: float, sigma_a: float
     P symmetrised; state ``[x, x', y, y']`` (m, m/s), ``sigma_a`` m/s^2.
     """
     return _predict(x, P, dt, sigma_a)
+
+
+@njit(cache=True)
+def predict_many_nb(dt: FloatArray, x: FloatArray, P: FloatArray, sigma_a: float
+                    ) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - compiled
+    """:func:`predict_nb` of each row: states x (N, 4), covariances P (N, 4, 4) over dt (N,)
+    s; the same arithmetic (the same inlined prediction), so the same bits row by row.
+    """
+    n = dt.shape[0]
+    xo = np.empty((n, 4))
+    po = np.empty((n, 4, 4))
+    for r in range(n):
+        xp, pp = _predict(x[r], P[r], dt[r], sigma_a)
+        xo[r] = xp
+        po[r] = pp
+    return xo, po
+
+
+@njit(cache=True)
+def positions_nb(dt: FloatArray, x: FloatArray, P: FloatArray, sigma_a: float
+                 ) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - compiled
+    """The position block of :func:`predict_nb` of each row: positions (N, 2), m, and their
+    covariances (N, 2, 2), m^2, of states x (N, 4), covariances P (N, 4, 4) predicted over
+    dt (N,) s; the same inlined prediction, so the same bits.
+    """
+    n = dt.shape[0]
+    pos = np.empty((n, 2))
+    cov = np.empty((n, 2, 2))
+    for r in range(n):
+        xp, pp = _predict(x[r], P[r], dt[r], sigma_a)
+        pos[r, 0], pos[r, 1] = xp[0], xp[2]
+        cov[r, 0, 0], cov[r, 0, 1] = pp[0, 0], pp[0, 2]
+        cov[r, 1, 0], cov[r, 1, 1] = pp[2, 0], pp[2, 2]
+    return pos, cov
 
 
 @njit(cache=True, inline="always")
@@ -315,6 +350,40 @@ class CompiledKalmanTracker(KalmanTracker):
 
     def __post_init__(self) -> None:
         self.table = CompiledTrackTable(self.sigma_a)
+
+    def posteriors(self) -> list[tuple[int, float, FloatArray, FloatArray]]:
+        """``(id, t (s), x (4,), P (4, 4))`` of every track's latest posterior, by id (the
+        arrays are replaced, never written, by an update).
+        """
+        return [(k, tr.t, tr.x, tr.P) for k, tr in sorted(self.table.tracks.items())]
+
+    def positions(self, ids: Sequence[int], t: float) -> tuple[FloatArray, FloatArray]:
+        """Positions (J, 2), m, and covariances (J, 2, 2), m^2, of the tracks ``ids``
+        predicted to ``t`` (s): :meth:`position` of each, stacked, in one compiled call
+        (:func:`positions_nb`; the same bits).
+        """
+        table = self.table
+        tracks = [table._get(k) for k in ids]
+        if not tracks:
+            return np.zeros((0, 2)), np.zeros((0, 2, 2))
+        for tr in tracks:
+            if t < tr.t:
+                raise ValueError(
+                    f"cannot predict emitter {tr.emitter_id}'s track back to t = {t} s")
+        return positions_nb(np.array([t - tr.t for tr in tracks], dtype=float),
+                            np.array([tr.x for tr in tracks], dtype=float),
+                            np.array([tr.P for tr in tracks], dtype=float),
+                            float(table.sigma_a))
+
+    def predict_many(self, dt: FloatArray, x: FloatArray, P: FloatArray
+                     ) -> tuple[FloatArray, FloatArray]:
+        """States x (N, 4) and covariances P (N, 4, 4) predicted over dt (N,) s
+        (:func:`predict_many_nb`): row by row the bits of :meth:`predicted`.
+        """
+        return predict_many_nb(np.ascontiguousarray(dt, dtype=float),
+                               np.ascontiguousarray(x, dtype=float).reshape(-1, 4),
+                               np.ascontiguousarray(P, dtype=float).reshape(-1, 4, 4),
+                               float(self.table.sigma_a))
 
     def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
              sensor: MeasurementModel) -> None:
