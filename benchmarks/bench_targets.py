@@ -294,6 +294,13 @@ def _fmt(v: float) -> str:
     return f"{v * 1e3:.2f} ms" if v < 1.0 else f"{v:.2f} s"
 
 
+def _warm_worker(task: Any) -> None:
+    """One short run of ``task`` in a Dask worker: its imports and kernel loads."""
+    from hmpc.analysis.montecarlo import run_one
+
+    run_one(task)
+
+
 def monte_carlo(n_runs: int, ov: dict[str, str] | None = None) -> tuple[float, str]:
     """Wall time of ``n_runs`` runs of the thesis-4.6.1 campaign on a 2-worker Dask cluster,
     scaled to 1,000 runs (cluster start-up counted once); ``ov``: the ``--set`` overrides,
@@ -310,9 +317,16 @@ def monte_carlo(n_runs: int, ov: dict[str, str] | None = None) -> tuple[float, s
                                      scenario_json=apply_overrides(t.scenario_json, ov))
                  for t in tasks]
     camp = dataclasses.replace(full, tasks=tasks)
+    # every worker's first run imports hmpc (and numba, and loads the compiled kernels
+    # from numba's cache): once per worker in a sweep of any size, so it is start-up,
+    # measured and counted once, not scaled with the runs
+    warm = dataclasses.replace(tasks[0], run_id=f"{tasks[0].run_id}-warm",
+                               scenario_json=apply_overrides(tasks[0].scenario_json,
+                                                             {"duration_s": 30.0}))
     t0 = time.perf_counter()
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=":0") as cluster, Client(cluster) as client:
+        client.run(_warm_worker, warm)
         startup = time.perf_counter() - t0
         with tempfile.TemporaryDirectory() as d:
             t1 = time.perf_counter()
@@ -321,7 +335,8 @@ def monte_carlo(n_runs: int, ov: dict[str, str] | None = None) -> tuple[float, s
     if r.failed:
         raise RuntimeError(f"{r.failed} Monte Carlo runs failed")
     n = len(camp.tasks)
-    return startup + runs * 1000 / n, (f"{n} runs in {runs:.1f} s + {startup:.1f} s start-up, "
+    return startup + runs * 1000 / n, (f"{n} runs in {runs:.1f} s + {startup:.1f} s start-up "
+                                       "(cluster and each worker's first imports), "
                                        "scaled to 1,000")
 
 
