@@ -5,6 +5,7 @@ Usage::
     python benchmarks/bench_stonesoup.py [--cases fixed-wing idealized] [--ticks N]
                                          [--repeats N] [--ss-repeats N] [--metric M]
                                          [--no-kld] [--duration S] [--json PATH]
+                                         [--set KEY=VALUE ...]
 
 Stone Soup is an optional benchmark extra (``pip install -e .[bench]``, i.e.
 ``stonesoup==1.9.1``); without it this script says so and exits 0.  No test needs it.
@@ -429,9 +430,12 @@ def cpu_times(fn: Any, repeats: int) -> list[float]:
 
 
 def run_case(case: str, n_ticks: int, repeats: int, ss_repeats: int, metric: str, kld: bool,
-             duration_s: float | None) -> dict[str, Any]:
-    """Record a run of the case's scenario, then time both decisions on its ticks."""
-    scn = hmpc.load_scenario(CASES[case])
+             duration_s: float | None, overrides: dict[str, str] | None = None
+             ) -> dict[str, Any]:
+    """Record a run of the case's scenario (with the dotted ``overrides``, e.g. the
+    compiled decisions' ``numerics.kernels = numba``), then time both decisions on its
+    ticks."""
+    scn = hmpc.load_scenario(CASES[case]).with_overrides(**(overrides or {}))
     if duration_s is not None:
         scn = scn.with_overrides(duration_s=duration_s)
     parts, ticks = record_ticks(scn)
@@ -510,14 +514,19 @@ def main() -> int:
     ap.add_argument("--no-kld", action="store_true",
                     help="skip the second Stone Soup column (built-in ExpectedKLDivergence)")
     ap.add_argument("--json", type=Path, default=None, help="write the results here")
+    ap.add_argument("--set", dest="overrides", action="append", default=[],
+                    metavar="KEY=VALUE",
+                    help="dotted scenario override for hmpc's side (repeatable), e.g. "
+                         "--set numerics.kernels=numba for the compiled decisions")
     args = ap.parse_args()
+    ov = dict(kv.split("=", 1) for kv in args.overrides)
     if stonesoup is None:
         print("Stone Soup is not installed; this optional benchmark needs it "
               "(pip install -e .[bench], i.e. stonesoup==1.9.1). Nothing measured.")
         return 0
     load0 = os.getloadavg()
     res = {case: run_case(case, args.ticks, args.repeats, args.ss_repeats, args.metric,
-                          not args.no_kld, args.duration)
+                          not args.no_kld, args.duration, ov)
            for case in args.cases}
     load1 = os.getloadavg()
     print(f"{'decision':34s} {'opts':>4} {'hmpc':>9} {'StoneSoup':>10} {'ratio':>6}"
@@ -539,7 +548,8 @@ def main() -> int:
         table = {"cases": res, "stonesoup": stonesoup.__version__,
                  "load_average": [load0, load1], "machine": platform.platform(),
                  "python": platform.python_version(), "cpus": os.cpu_count(),
-                 "date": time.strftime("%Y-%m-%d %H:%M"), "argv": sys.argv[1:]}
+                 "date": time.strftime("%Y-%m-%d %H:%M"), "argv": sys.argv[1:],
+                 "overrides": ov}
         args.json.write_text(json.dumps(table, indent=2) + "\n")
     return 0
 
