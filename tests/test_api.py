@@ -46,6 +46,7 @@ assert pq.read_table("DIR/uavs.parquet").equals(t["uavs"])
     assert (tmp_path / "DIR" / "plots" / "trajectories.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_import_is_light_and_names_resolve() -> None:
     code = ("import sys, hmpc; heavy = [m for m in ('matplotlib', 'pydantic', 'shapely', "
             "'scipy', 'pyarrow', 'dask') if m in sys.modules]; print(heavy); "
@@ -58,6 +59,7 @@ def test_import_is_light_and_names_resolve() -> None:
     assert second == "[]"
 
 
+@pytest.mark.slow
 def test_python_m_hmpc_version() -> None:
     import hmpc
 

@@ -188,7 +188,8 @@ def test_bad_input():
 # -- the integer program (not in the thesis) against the exhaustive search -------------------
 
 
-@pytest.mark.parametrize("team_size", [1, 2, 3])
+@pytest.mark.parametrize("team_size", [1, pytest.param(2, marks=pytest.mark.slow),
+                                       pytest.param(3, marks=pytest.mark.slow)])
 def test_milp_equals_exhaustive_seeded(team_size):
     rng = np.random.default_rng(100 + team_size)
     for _ in range(40):
@@ -325,6 +326,7 @@ def test_gap_rounding_is_used_and_certified_at_scale():
     _check_feasible(got, d, 2)
 
 
+@pytest.mark.slow
 def test_failed_certificate_skips_the_cover_solve_with_the_same_result():
     """When the rounding covers the cover LP's bound but its cost misses the gap, the exact
     solve that follows takes that bound as the most targets coverable (one integer solve

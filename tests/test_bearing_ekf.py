@@ -86,7 +86,7 @@ def _static_trials(n_trials: int, iterations: int) -> tuple[np.ndarray, np.ndarr
     return nees, err, bound
 
 
-@pytest.mark.parametrize("iterations", [1, 5])
+@pytest.mark.parametrize("iterations", [1, pytest.param(5, marks=pytest.mark.slow)])
 def test_ekf_on_a_static_emitter_is_consistent_and_reaches_the_bound(iterations: int) -> None:
     nees, err, bound = _static_trials(300, iterations)
     # Mean of 300 chi-square(2) draws: sd 2 / sqrt(300) = 0.115; allow 3 sd.

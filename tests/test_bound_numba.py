@@ -83,6 +83,7 @@ def test_compiled_recursion_with_manoeuvre_windows_and_edge_cases() -> None:
     assert none.shape == (len(samples), 4, 4) and np.isnan(none).all()
 
 
+@pytest.mark.slow
 def test_summary_with_compiled_kernels_differs_only_by_the_bound_rounding() -> None:
     """The run summary's bound metrics from the compiled recursion against the reference's
     on the same recording (the fast options' run of thesis-4.6.1, 600 s)."""

@@ -66,6 +66,7 @@ def _matrix_with_a_slow_first_walk(monkeypatch: pytest.MonkeyPatch, hold_lock: b
     return sp.matrix(starts, targets, scn.zones())[1]
 
 
+@pytest.mark.slow
 def test_compilation_does_not_spend_the_budget(monkeypatch: pytest.MonkeyPatch) -> None:
     """A first call that spends twice the budget in numba's compiler plans as an unbudgeted
     call does; the same pause as planning work (outside the lock) exhausts the budget."""

@@ -71,6 +71,7 @@ def test_random_fields_match_reference(variable_last_step):
 
 
 
+@pytest.mark.slow
 def test_ring_fields_match_reference():
     """Starts inside rings of circles, where a bypass finds every heading on its side
     blocked: the branch is dead (no leaf), as in the reference.  Before the fix the fast

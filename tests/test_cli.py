@@ -259,16 +259,22 @@ def test_run_warns_about_narrow_passages(
 
 
 def test_version_flag(capsys: pytest.CaptureFixture[str]) -> None:
-    import os
-    import subprocess
-    import sys
-
     import hmpc
 
     with pytest.raises(SystemExit) as stop:
         main(["--version"])
     assert stop.value.code == 0
     assert capsys.readouterr().out == f"hmpc {hmpc.__version__}\n"
+
+
+@pytest.mark.slow
+def test_version_flag_in_a_subprocess() -> None:
+    import os
+    import subprocess
+    import sys
+
+    import hmpc
+
     src = str(Path(__file__).resolve().parents[1] / "src")
     done = subprocess.run([sys.executable, "-m", "hmpc", "--version"], capture_output=True,
                           text=True, check=True, env={**os.environ, "PYTHONPATH": src})

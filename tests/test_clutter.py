@@ -11,7 +11,6 @@ import math
 
 import numpy as np
 import pytest
-from scipy import stats
 
 from hmpc.association import GnnTracker, chi2_gate, gnn_assign, m_of_n, mahalanobis2
 from hmpc.clutter import detected, draw_false_alarms, merge
@@ -26,6 +25,8 @@ from invariants import assert_no_zone_entry
 
 # -- the false-alarm process --------------------------------------------------------------
 def test_false_alarm_counts_are_poisson() -> None:
+    from scipy import stats  # imported here: scipy.stats is slow to import
+
     rate, dur = 0.05, 600.0  # mean 30 per run
     counts = np.array([len(draw_false_alarms(stream(s, 5, 0, 0), rate, dur, 40e3)[0])
                        for s in range(400)])
@@ -39,6 +40,8 @@ def test_false_alarm_counts_are_poisson() -> None:
 
 
 def test_false_alarm_times_and_positions_are_uniform() -> None:
+    from scipy import stats  # imported here: scipy.stats is slow to import
+
     rd = 40e3
     t, b, r = draw_false_alarms(np.random.default_rng(3), 2.0, 2000.0, rd)
     assert np.all(np.diff(t) >= 0) and t.min() >= 0 and t.max() < 2000.0
@@ -119,6 +122,8 @@ def test_gnn_matches_brute_force() -> None:
 
 
 def test_gate_and_mahalanobis() -> None:
+    from scipy import stats  # imported here: scipy.stats is slow to import
+
     assert math.isclose(chi2_gate(0.99), stats.chi2.ppf(0.99, 2), rel_tol=1e-12)
     z = np.array([[3.0, 4.0]])
     d2 = mahalanobis2(z, np.eye(2)[None] * 1.0, np.zeros((1, 2)), np.eye(2)[None] * 4.0)
@@ -232,6 +237,7 @@ def test_defaults_reproduce_todays_results() -> None:
             np.testing.assert_array_equal(v, getattr(b, name)[k])
 
 
+@pytest.mark.slow
 def test_p_detection_thins_the_detections() -> None:
     scn = load_scenario("thesis-4.6.1").with_overrides(duration_s=100.0)
     full = simulate(scn).recording.detections

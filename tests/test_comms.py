@@ -10,7 +10,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-from scipy import stats
 
 import hmpc
 from hmpc.bursts import detection_instants, draw_bursts, in_burst, next_detections
@@ -48,6 +47,8 @@ def _straight(p0: np.ndarray, v: np.ndarray, t0: float):
 
 
 def test_burst_starts_are_poisson_and_lengths_exponential() -> None:
+    from scipy import stats  # imported here: scipy.stats is slow to import
+
     interval, length, horizon = 30.0, 3.0, 300_000.0
     b = draw_bursts(np.random.default_rng(11), interval, length, horizon)
     n = len(b.starts)

@@ -66,6 +66,7 @@ class CountingTracker:
         return getattr(self.inner, name)
 
 
+@pytest.mark.slow
 def test_a_plugged_in_tracker_sees_every_detection_and_changes_nothing() -> None:
     scn = hmpc.load_scenario("thesis-4.6.1").with_overrides(duration_s=200.0)
     parts = hmpc.assemble(scn)

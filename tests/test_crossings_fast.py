@@ -129,7 +129,8 @@ def test_follow_up_crossings_match_a_fresh_solve() -> None:
             assert abs(fresh[e, u] - follow[e, u]) < 1e-9
 
 
-@pytest.mark.parametrize("name", ["thesis-5.5", "thesis-4.6.1"])
+@pytest.mark.parametrize("name", [pytest.param("thesis-5.5", marks=pytest.mark.slow),
+                                  "thesis-4.6.1"])
 def test_incremental_crossings_reproduce_the_run(name: str) -> None:
     scn = load_scenario(name).with_overrides(duration_s=40.0)
     ref = simulate(scn).recording

@@ -58,8 +58,9 @@ def _state(tr: Any) -> dict[int, tuple[float, np.ndarray, np.ndarray]]:
     return {k: tr.estimate(k) for k in tr.ids()}
 
 
-@pytest.mark.parametrize("kind", sorted(TRACKERS))
-@pytest.mark.parametrize("checkpoint_every", [1, 5])
+@pytest.mark.parametrize(("checkpoint_every", "kind"), [
+    pytest.param(c, k, marks=pytest.mark.slow) if (c, k) == (5, "imm") else (c, k)
+    for c in (1, 5) for k in sorted(TRACKERS)])
 def test_refilter_equals_the_in_sequence_filter_after_every_arrival(
         kind: str, checkpoint_every: int) -> None:
     """After each arrival the re-filtered tracker is the in-sequence filter fed every
@@ -163,6 +164,7 @@ def test_bad_delays_name_the_field(minimal: dict[str, Any], field: str, value: A
     assert why in str(info.value)
 
 
+@pytest.mark.slow
 def test_bad_delay_exits_2(minimal: dict[str, Any], write_json: Any) -> None:
     minimal["delays"] = {"command_s": -3.0}
     done = subprocess.run([sys.executable, "-m", "hmpc", "run", str(write_json(minimal))],
@@ -182,7 +184,8 @@ def test_a_start_that_flies_into_a_zone_before_its_first_command(
         parse_scenario(minimal, "m")
 
 
-@pytest.mark.parametrize("name,d", [("thesis-fig4.1", 2.5), ("thesis-5.5", 4.0)])
+@pytest.mark.parametrize("name,d", [("thesis-fig4.1", 2.5),
+                                    pytest.param("thesis-5.5", 4.0, marks=pytest.mark.slow)])
 def test_commands_take_effect_late_on_the_state_they_were_decided_for(
         name: str, d: float, monkeypatch: pytest.MonkeyPatch) -> None:
     """Every command is applied exactly d after its tick, to the very state the controller

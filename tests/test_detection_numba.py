@@ -303,6 +303,7 @@ def test_batch_prediction_is_predict_nb_row_by_row_bit_for_bit() -> None:
     assert empty[0].shape == (0, 4) and empty[1].shape == (0, 4, 4)
 
 
+@pytest.mark.slow
 def test_track_samples_left_to_the_end_are_the_per_sample_predictions() -> None:
     """With the compiled tracker the recorder predicts the tracks to the sample times at the
     end of the run (Recorder.track_samples): every table of the run is the same, bit for

@@ -21,7 +21,9 @@ _spec.loader.exec_module(tool)
 
 REF = json.loads((ROOT / "tests" / "data" / "digests.json").read_text())["cases"]
 SHORT = tool.cases(full=False)
-FAST = {"thesis-fig4.1/seed1/300s", "thesis-5.5/seed1/300s"}
+# thesis-fig4.1 (idealized UAVs) stays in the fast suite; every other case is a slow test
+# (thesis-5.5 alone takes ~1 s).
+FAST = {"thesis-fig4.1/seed1/300s"}
 
 
 def test_reference_covers_every_builtin_twice_at_full_length() -> None:

@@ -223,8 +223,8 @@ def _scene(seed: int):
     return tr, phase0, omega, t_now, uav
 
 
-@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow),
-                                  pytest.param(2, marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
 def test_next_crossings_match_brute_force_random_geometry(seed: int) -> None:
     tr, phase0, omega, t_now, uav = _scene(seed)
     t1 = next_crossings(t_now, phase0, omega, tr.state, uav, n_uavs=4)

@@ -201,6 +201,7 @@ def test_lookahead_never_enters_a_zone(circles, x0, heading, gx) -> None:
     assert _fly(zones, start, heading, (gx, 8000.0), "dfs") >= 0.0
 
 
+@pytest.mark.slow
 def test_without_lookahead_intrusions_are_found() -> None:
     """The same generator, look-ahead off: hypothesis finds a field the UAV flies into."""
     cases = st.tuples(field, st.floats(-2000, 2000), st.floats(0, 360), st.floats(-3000, 3000))

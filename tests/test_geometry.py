@@ -212,6 +212,7 @@ def _segments(poly: list[tuple[int, int]], spec: list[tuple[int, ...]]) -> list[
     return out
 
 
+@pytest.mark.slow
 @settings(max_examples=120, deadline=None, derandomize=True)
 @given(data=st.data())
 def test_segments_exact_against_shapely(data: st.DataObject) -> None:

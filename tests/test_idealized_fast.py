@@ -61,8 +61,9 @@ class _Check:
 
 @pytest.mark.parametrize("overrides", [
     {},
-    {"controller.name": "myopic"},
-    {"controller.terminal_range_m": 5000.0, "controller.min_range_mode": "cost"},
+    pytest.param({"controller.name": "myopic"}, marks=pytest.mark.slow),
+    pytest.param({"controller.terminal_range_m": 5000.0, "controller.min_range_mode": "cost"},
+                 marks=pytest.mark.slow),
 ])
 def test_fused_decision_is_the_reference_on_a_run(overrides: dict[str, object]) -> None:
     scn = load_scenario("thesis-4.6.1").with_overrides(duration_s=120.0, **overrides)

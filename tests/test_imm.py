@@ -87,6 +87,7 @@ def test_imm_follows_a_turn_that_a_quiet_filter_misses() -> None:
         np.mean(np.square(err_q)[before]))
 
 
+@pytest.mark.slow
 def test_imm_in_a_run_feeds_the_controller() -> None:
     """tracker.model = imm assembles an ImmTracker (the mission's context, hence C_E, asks the
     tracker protocol for the mixture's prediction); its covariances stay positive definite

@@ -218,6 +218,7 @@ def test_missing_numba_names_the_field(monkeypatch: pytest.MonkeyPatch) -> None:
     assemble(load_scenario("thesis-4.4.4"))  # the default needs no numba
 
 
+@pytest.mark.slow
 def test_default_run_never_imports_numba() -> None:
     code = ("import sys, hmpc\n"
             "scn = hmpc.load_scenario('thesis-4.4.4').with_overrides("

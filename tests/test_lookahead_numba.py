@@ -191,6 +191,7 @@ def test_thesis_5_5_ticks_same_admissibility() -> None:
         assert np.array_equal(new, ref) and ref.any() and not ref.all()
 
 
+@pytest.mark.slow
 def test_default_fixed_wing_run_never_imports_numba() -> None:
     code = ("import sys, hmpc\n"
             "scn = hmpc.load_scenario('thesis-5.5').with_overrides(duration_s=9.0)\n"

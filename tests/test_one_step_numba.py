@@ -174,6 +174,7 @@ def test_singular_prior_left_to_reference() -> None:
         decide(*args, replace(params, kernels="numba"))
 
 
+@pytest.mark.slow
 def test_default_idealized_run_never_imports_numba() -> None:
     code = ("import sys, hmpc\n"
             "scn = hmpc.load_scenario('thesis-4.6.1').with_overrides(duration_s=5.0)\n"

@@ -17,7 +17,8 @@ def _plan(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str
     return rc, out.out, out.err
 
 
-@pytest.mark.parametrize("planner", ["heuristic", "rollout", "exact"])
+@pytest.mark.parametrize("planner", ["heuristic", pytest.param("rollout", marks=pytest.mark.slow),
+                                     pytest.param("exact", marks=pytest.mark.slow)])
 def test_plan_json_and_figure(planner: str, tmp_path: Path, capsys: Any) -> None:
     rc, out, _ = _plan(capsys, "thesis-4.4.4", "--planner", planner, "--json",
                        "--out", str(tmp_path))

@@ -11,13 +11,25 @@ from typing import Any
 
 import numpy as np
 import pytest
-from matplotlib.figure import Figure
 
-import hmpc.plots as hp
 from hmpc.metrics import error_curves, pair_geometry
 from hmpc.scenario import parse_scenario
 
 SRC = Path(__file__).resolve().parents[1] / "src"
+
+# hmpc.plots and matplotlib are imported by this module's first test (_plot_modules below),
+# not when pytest collects it: matplotlib is slow to import, and most workers of the fast
+# suite need it for no other test.
+hp: Any = None
+Figure: Any = None
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _plot_modules() -> None:
+    global hp, Figure
+    from matplotlib.figure import Figure
+
+    import hmpc.plots as hp
 
 
 @pytest.fixture(scope="module")
@@ -91,6 +103,7 @@ def test_functions_take_a_run_result(result: Any) -> None:
     assert any(ln.get_label() == "emitter 1" for ln in ax.lines)
 
 
+@pytest.mark.slow
 def test_functions_take_plain_data(result: Any) -> None:
     rec = result.recording
     fig = hp.trajectories(rec)
@@ -125,6 +138,7 @@ def test_ax_draws_into_the_given_axes(result: Any) -> None:
     assert len(pair[0].lines) > 0 and len(pair[1].lines) > 0
 
 
+@pytest.mark.slow
 def test_write_run_plots(tmp_path: Path, result: Any) -> None:
     written = hp.write_run_plots(tmp_path / "plots", result.scenario, result.recording)
     names = ["trajectories.png", "errors.png", "pair_geometry.png", "terminal.png"]
@@ -133,6 +147,7 @@ def test_write_run_plots(tmp_path: Path, result: Any) -> None:
         assert p.parent == tmp_path / "plots" and p.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_plan_and_stability_figures() -> None:
     from hmpc.analysis import stability_plots as sp
     from hmpc.planning.plots import plan_paths
@@ -310,6 +325,7 @@ def _crowded_tick_labels(fig: Figure, space: float = 0.3) -> list[tuple[str, str
     return bad
 
 
+@pytest.mark.slow
 def test_idealized_check_tick_labels_do_not_touch() -> None:
     from hmpc.analysis import stability_plots as sp
 

@@ -178,6 +178,7 @@ def _static_trials(n_trials: int, iterations: int) -> tuple[np.ndarray, ...]:
     return nees2, nees3, err, perr, bound
 
 
+@pytest.mark.slow
 def test_iterated_ekf_on_a_static_emitter_is_consistent_and_reaches_the_bound() -> None:
     # The iterated EKF (3 iterations, as the built-in scenario): the plain EKF, linearised
     # at the 27 km prior range on the first updates, is overconfident here (mean position

@@ -139,6 +139,7 @@ def _check_trials(n: int, known: bool, fuse: bool, mean_tol: float, mse_tol: flo
     assert math.sqrt(bound[0, 0] + bound[2, 2]) < 250.0
 
 
+@pytest.mark.slow
 def test_iterated_ekf_on_a_static_emitter_is_consistent_and_reaches_the_bound() -> None:
     # Known rate, bearings fused.  Mean of 40 chi-square(2) draws: sd 0.32, 3 sd; MSE's
     # relative sd ~ sqrt(2 / 40) = 22 %, 2.7 sd.  (Without the filter's second-order R

@@ -160,6 +160,7 @@ def test_cli_bad_scenario_exit_2(
     assert needle in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_cli_missing_file_exit_2_in_subprocess(tmp_path: Path) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "hmpc.cli", "run", str(tmp_path / "missing.toml")],

@@ -188,6 +188,7 @@ def test_other_sensors_keep_the_numpy_costs() -> None:
                                                     bearing_sigma=0.03))
 
 
+@pytest.mark.slow
 def test_default_fixed_wing_decision_never_imports_numba() -> None:
     code = ("import sys, hmpc\n"
             "scn = hmpc.load_scenario('thesis-5.5').with_overrides(duration_s=7.0)\n"

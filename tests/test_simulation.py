@@ -166,6 +166,7 @@ def test_same_seed_same_run_and_common_random_numbers(minimal: dict[str, Any]) -
     assert not np.array_equal(other.trajectories.positions, a.trajectories.positions)
 
 
+@pytest.mark.slow
 def test_emitter_switching_on_and_off(minimal: dict[str, Any]) -> None:
     """Emitter 2 appears at 200 s; emitter 1 switches off at 400 s.  No detections outside
     their on-times; after emitter 1's track goes stale (60 s) the planner stops assigning UAVs

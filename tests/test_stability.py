@@ -149,6 +149,7 @@ def _states(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     return th, y
 
 
+@pytest.mark.slow
 def test_separable_scores_are_path_cost(brute: st.OneStepController) -> None:
     """The scores' rounding error stays far below the 1e-9 tie tolerance."""
     th, y = _states(np.random.default_rng(2))
@@ -158,7 +159,7 @@ def test_separable_scores_are_path_cost(brute: st.OneStepController) -> None:
     assert np.max(np.abs(scores + const - exact)) < 1e-10
 
 
-@pytest.mark.parametrize("which", ["brute", "eleven"])
+@pytest.mark.parametrize("which", [pytest.param("brute", marks=pytest.mark.slow), "eleven"])
 def test_controller_choice_is_argmin_of_path_cost(which: str, request: pytest.FixtureRequest
                                                   ) -> None:
     ctl: st.OneStepController = request.getfixturevalue(which)

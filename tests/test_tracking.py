@@ -4,7 +4,6 @@ from typing import NamedTuple
 
 import numpy as np
 import pytest
-from scipy.stats import chi2
 
 from hmpc.tracking import (
     Associator,
@@ -190,6 +189,8 @@ def test_track_table_rules() -> None:
 @pytest.mark.slow
 def test_nees_is_chi_square_on_the_linear_gaussian_model() -> None:
     """Monte Carlo: truth simulated with exactly the filter model, random asynchronous dt."""
+    from scipy.stats import chi2  # imported here: scipy.stats is slow to import
+
     rng = np.random.default_rng(3)
     runs, n, sa, sv = 300, 40, 1.0, 5.0
     sig_th = np.deg2rad(5.0)

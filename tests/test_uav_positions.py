@@ -69,7 +69,8 @@ def test_closed_form_differs_from_chained_advances_by_rounding(kind: str) -> Non
     np.testing.assert_allclose(np.sin(chained.heading), np.sin(closed.heading), atol=1e-12)
 
 
-@pytest.mark.parametrize("name", ["thesis-5.5", "thesis-4.6.1"])
+@pytest.mark.parametrize("name", [pytest.param("thesis-5.5", marks=pytest.mark.slow),
+                                  "thesis-4.6.1"])
 def test_closed_form_reproduces_the_run(name: str) -> None:
     """Same detections (pairs, order) and, to rounding the closed loop carries, the same
     times, positions and estimates (measured at 40 s: ~3e-14 s and ~1e-10 m)."""
@@ -88,6 +89,7 @@ def test_closed_form_reproduces_the_run(name: str) -> None:
     np.testing.assert_allclose(new.tracks["pxx"], ref.tracks["pxx"], rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_closed_form_is_deterministic() -> None:
     scn = load_scenario("thesis-5.5").with_overrides(duration_s=30.0, **CLOSED)
     a, b = simulate(scn).recording, simulate(scn).recording
@@ -96,7 +98,7 @@ def test_closed_form_is_deterministic() -> None:
             np.testing.assert_array_equal(col, getattr(b, table)[key])
 
 
-@pytest.mark.parametrize("name", ["delays", "clutter"])
+@pytest.mark.parametrize("name", ["delays", pytest.param("clutter", marks=pytest.mark.slow)])
 def test_closed_form_keeps_delays_and_association_working(name: str) -> None:
     """Delayed commands and detections, and GNN association with clutter: the same run to
     rounding, covariances SPD, no zone entered."""
@@ -138,6 +140,7 @@ def _covariance_as_before(d: np.ndarray, sig_b: float, sig_r: float) -> np.ndarr
     return out
 
 
+@pytest.mark.slow
 def test_one_geometry_covariance_is_as_before() -> None:
     """measurement_covariance's scalar path (one (2,) geometry) gives the bits the numpy
     scalar arithmetic gave, over ranges from inside the 1 m floor to 200 km, every bearing."""

@@ -32,7 +32,8 @@ def test_straight_and_shifted_paths():
     assert shift_path(prev, np.array([1000.0, 900.0]), prev[-1], 500.0, 500.0) is None
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+@pytest.mark.parametrize("seed", [0, 1, pytest.param(2, marks=pytest.mark.slow),
+                                  pytest.param(3, marks=pytest.mark.slow)])
 def test_random_field_invariants(seed):
     """Planner steps with UAVs moving along (and off) their paths and moving targets: every
     warm path clears the zones, and a pair has a path wherever the cold planner has one."""
