@@ -28,7 +28,7 @@ test: $(TSTAMP)
 	$(BIN)/pytest -n auto --dist loadfile
 
 test-fast: $(TSTAMP)
-	$(BIN)/pytest -m "not slow" -x -n auto --dist loadfile
+	PYTHONDONTWRITEBYTECODE= $(BIN)/pytest -m "not slow" -x -n auto --dist loadfile
 
 docs: $(TSTAMP)
 	$(BIN)/mkdocs build --strict -d site
