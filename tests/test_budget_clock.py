@@ -17,21 +17,37 @@ from hmpc.scenario import load_scenario
 
 numba = pytest.importorskip("numba")
 
+#: rounding of ``perf_counter() - compiling`` and back, s: a few ulp of a perf_counter value
+ULP_S = 1e-9
+
+
+def _read() -> tuple[float, float, float, float]:
+    """``(perf_counter before, budget_clock, perf_counter after, compiling_seconds)``: the
+    clock's own perf_counter read lies between the two."""
+    before = time.perf_counter()
+    c = clock.budget_clock()
+    after = time.perf_counter()
+    return before, c, after, clock.compiling_seconds()
+
 
 def test_clock_is_perf_counter_less_compilation() -> None:
-    """Across a compilation the clock falls behind perf_counter by exactly the counted
-    compile time (> 0); across a call that compiles nothing they advance together."""
+    """The clock is perf_counter less the counted compilation, at every read (bracketed by
+    two perf_counter reads, so no timing tolerance, only ``ULP_S`` for the subtraction's
+    rounding); a compilation is counted (> 0), a call
+    that compiles nothing is not."""
     clock.count_numba_compilation()
 
     def add(x: float) -> float:
         return x + 1.0
 
     fn = numba.njit(cache=False)(add)  # a fresh dispatcher: its first call compiles
-    c0, w0, k0 = clock.budget_clock(), time.perf_counter(), clock.compiling_seconds()
+    b0, c0, a0, k0 = _read()
+    assert b0 - ULP_S <= c0 + k0 <= a0 + ULP_S
     assert fn(1.0) == 2.0
-    c1, w1, k1 = clock.budget_clock(), time.perf_counter(), clock.compiling_seconds()
+    b1, c1, a1, k1 = _read()
     assert k1 - k0 > 0.0
-    assert (w1 - w0) - (c1 - c0) == pytest.approx(k1 - k0, abs=1e-6)
+    assert b1 - ULP_S <= c1 + k1 <= a1 + ULP_S
+    assert c1 - c0 <= (a1 - b0) - (k1 - k0) + ULP_S  # the clock skipped the compilation
     assert fn(2.0) == 3.0  # compiled: nothing counted
     assert clock.compiling_seconds() == k1
 
