@@ -22,10 +22,13 @@ $(TSTAMP): pyproject.toml | $(BIN)/python
 run: $(STAMP)
 	$(BIN)/hmpc run $(ARGS)
 
+# PYTHONDONTWRITEBYTECODE cleared for pytest: where the environment sets it, every run (and
+# every worker and subprocess) would recompile hmpc and the tests and re-rewrite the test
+# modules and pytest plugins; the caches go to __pycache__ (ignored by git).
 test: $(TSTAMP)
 	$(BIN)/ruff check src tests benchmarks examples docs_hooks.py
 	$(BIN)/mypy
-	$(BIN)/pytest -n auto --dist loadfile
+	PYTHONDONTWRITEBYTECODE= $(BIN)/pytest -n auto --dist loadfile
 
 test-fast: $(TSTAMP)
 	PYTHONDONTWRITEBYTECODE= $(BIN)/pytest -m "not slow" -x -n auto --dist loadfile
