@@ -28,6 +28,8 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from hmpc.scalar_numba import kernel_array
+
 FloatArray = NDArray[np.float64]
 
 _NO_INFO = np.zeros((0, 2, 2))
@@ -102,8 +104,6 @@ def posteriors_numba(gaps: FloatArray, qs: FloatArray, det_cov: FloatArray,
     over each gap, (m, m/s)^2, ``det_cov`` (D, 2, 2) R, m^2, ``det_info`` (D, 2, 2) J,
     1/m^2, or None, ``vel_var`` the prior velocity variance per axis, (m/s)^2.
     """
-    info = _NO_INFO if det_info is None else np.ascontiguousarray(det_info, dtype=float)
-    return _posteriors(np.ascontiguousarray(gaps, dtype=float),
-                       np.ascontiguousarray(qs, dtype=float),
-                       np.ascontiguousarray(det_cov, dtype=float), info,
+    info = _NO_INFO if det_info is None else kernel_array(det_info)
+    return _posteriors(kernel_array(gaps), kernel_array(qs), kernel_array(det_cov), info,
                        det_info is not None, float(vel_var))

@@ -315,7 +315,7 @@ def decide_idealized_numba(pos: FloatArray, heading_now: FloatArray, dh: FloatAr
     is singular.
     """
     circles, edges, start, box = _zone_data(zones)
-    f = np.ascontiguousarray
+    f = kernel_array
     buf, ok = _decide_idealized(
         f(pos, dtype=float), f(heading_now, dtype=float), f(dh, dtype=float),
         f(sp, dtype=float), f(target_pos, dtype=float).reshape(-1, 2),

@@ -65,12 +65,11 @@ def count_numba_compilation() -> None:
 
 
 def load_planner_kernels() -> None:
-    """Import numba and the planner's kernel modules (which count numba's compilation from
-    then on), before a budget's deadline is set: their import is not planning work either.
+    """Import numba and the planner's kernel modules (each calls
+    :func:`count_numba_compilation` when imported), before a budget's deadline is set:
+    their import is not planning work either.
     """
     import hmpc.planning.circle_walk_numba
     import hmpc.planning.rollout_step_numba
     import hmpc.planning.segments_numba
     import hmpc.planning.walk_numba  # noqa: F401
-
-    count_numba_compilation()
