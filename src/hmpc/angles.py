@@ -16,9 +16,9 @@ a multiple of 2 pi (of an odd multiple of pi for :func:`wrap_angle`) can give ex
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-FloatArray = NDArray[np.float64]
+from hmpc.arraytypes import FloatArray
 
 #: 2 pi, rad.
 TWO_PI = 2.0 * np.pi

@@ -16,6 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.components import Associator, Controller, Dynamics, MeasurementModel, Planner, Tracker
 from hmpc.control.fixed_wing import FixedWingController
 from hmpc.control.one_step import ControllerParams, OneStepController
@@ -26,8 +27,6 @@ from hmpc.safety import build_lookahead
 from hmpc.scenario import Scenario, ScenarioError
 from hmpc.sensing import BearingOnlySensor, SensorModel
 from hmpc.tracking import KalmanTracker, PerfectAssociator
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

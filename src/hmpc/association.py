@@ -42,15 +42,14 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
+
+from hmpc.arraytypes import FloatArray, IntArray
 
 if TYPE_CHECKING:
     from hmpc.components import MeasurementModel, Tracker
     from hmpc.sensing import Measurement
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 _BIG = 1e12  # cost of a forbidden pair in the augmented assignment matrix
 

@@ -31,16 +31,15 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
+from hmpc.arraytypes import FloatArray
 from hmpc.tracking import KalmanTracker
 
 if TYPE_CHECKING:
     from hmpc.components import MeasurementModel
     from hmpc.sensing import Measurement
 
-FloatArray = NDArray[np.float64]
 
 _I4 = np.eye(4)
 

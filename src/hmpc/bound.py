@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-FloatArray = NDArray[np.float64]
+from hmpc.arraytypes import FloatArray
 
 #: Two-sided 95 % band of a chi-square with 2 degrees of freedom (CDF ``1 - exp(-x/2)``).
 NEES_BAND_95 = (-2.0 * math.log(0.975), -2.0 * math.log(0.025))

@@ -26,11 +26,9 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.scalar_numba import kernel_array
-
-FloatArray = NDArray[np.float64]
 
 _NO_INFO = np.zeros((0, 2, 2))
 

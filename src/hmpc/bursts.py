@@ -38,9 +38,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.emitters import StateFn, in_windows
-
-FloatArray = NDArray[np.float64]
 
 #: (gap, length) pairs drawn at a time: a fixed chunk keeps the schedule's prefix
 #: independent of the horizon.

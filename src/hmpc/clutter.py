@@ -28,10 +28,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+from hmpc.arraytypes import FloatArray, IntArray
 
 #: Emitter label of a false alarm in the detections table.
 FALSE_ALARM = -1

@@ -16,8 +16,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.tracking import Associator, PerfectAssociator
 
 if TYPE_CHECKING:
@@ -27,8 +27,6 @@ if TYPE_CHECKING:
     from hmpc.planning.planner import Plan
     from hmpc.sensing import Measurement
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 __all__ = [
     "Associator", "Command", "Context", "Controller", "Dynamics", "MeasurementModel",

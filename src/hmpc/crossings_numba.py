@@ -33,12 +33,11 @@ import numpy as np
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.dynamics import UavMotion
 from hmpc.emitters import EmitterTrajectories, _march, crossing_inputs, next_crossings
 from hmpc.scalar_numba import kernel_array
 from hmpc.scalar_numba import turn as _turn
-
-FloatArray = NDArray[np.float64]
 
 _TWO_PI = 2.0 * math.pi
 _EPS = float(np.finfo(np.float64).eps)

@@ -40,16 +40,14 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.components import MeasurementModel
 from hmpc.dynamics import MotionFn, UavMotion
 from hmpc.scalar_numba import kernel_array
 from hmpc.scalar_numba import turn as _turn
 from hmpc.sensing import Measurement, SensorModel
 from hmpc.tracking import KalmanTracker, Track, TrackTable, fuse_fix
-
-FloatArray = NDArray[np.float64]
 
 _EPS = float(np.finfo(np.float64).eps)
 _MIN_RANGE = 1.0  # m, the range floor of hmpc.sensing.measurement_covariance

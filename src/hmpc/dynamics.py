@@ -16,12 +16,12 @@ from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+
+from hmpc.arraytypes import FloatArray
 
 if TYPE_CHECKING:
     from hmpc.components import Command
 
-FloatArray = NDArray[np.float64]
 MotionFn = Callable[[FloatArray], tuple[FloatArray, FloatArray]]
 
 

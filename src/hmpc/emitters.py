@@ -26,9 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.angles import TWO_PI, wrap_angle
-
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
+from hmpc.arraytypes import BoolArray, FloatArray
 
 StateFn = Callable[[FloatArray], tuple[FloatArray, FloatArray]]
 """Motion callable: times ``t`` (E, U), s -> ``(pos, vel)``, each (E, U, 2), m and m/s."""

@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.geodesy import to_geodetic
 
-FloatArray = NDArray[np.float64]
 #: (lat_deg, lon_deg, alt_m) of the tangent point.
 Origin = tuple[float, float, float]
 

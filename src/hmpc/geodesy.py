@@ -10,9 +10,9 @@ hand-written geodesy beyond the fixed-point inversion in :func:`to_geodetic`.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-FloatArray = NDArray[np.float64]
+from hmpc.arraytypes import FloatArray
 
 
 def to_local(lat_deg: ArrayLike, lon_deg: ArrayLike, origin_lat_deg: float,

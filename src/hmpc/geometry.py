@@ -19,8 +19,7 @@ from typing import TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
+from hmpc.arraytypes import BoolArray, FloatArray
 
 
 @dataclass(frozen=True)

@@ -63,15 +63,14 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.tracking import cv_transition, fuse_fix, initial_state, predict, process_noise, update
 
 if TYPE_CHECKING:
     from hmpc.components import MeasurementModel
     from hmpc.sensing import Measurement
 
-FloatArray = NDArray[np.float64]
 
 _POS = [0, 2]
 

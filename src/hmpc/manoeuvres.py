@@ -22,9 +22,9 @@ from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-FloatArray = NDArray[np.float64]
+from hmpc.arraytypes import FloatArray
 
 
 class ManoeuvreSpec(Protocol):

@@ -12,13 +12,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.geometry import Zones, distance_to_zones, segments_intersect
 from hmpc.recorder import Columns, Recording
 
 if TYPE_CHECKING:
     from hmpc.bound import TrackQuality
 
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -14,17 +14,14 @@ from __future__ import annotations
 import copy
 
 import numpy as np
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.assembly import Components
 from hmpc.components import Command, Context
 from hmpc.control.one_step import TargetPrediction
 from hmpc.dynamics import UavState
 from hmpc.planning.planner import Plan
 from hmpc.sensing import Measurement
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 class Mission:

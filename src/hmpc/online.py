@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.assembly import Components, assemble
 from hmpc.components import Command
 from hmpc.dynamics import UavState, heading_of
@@ -28,8 +29,6 @@ from hmpc.power import ReceivedPowerSensor
 from hmpc.scan import ScanSensor
 from hmpc.scenario import Scenario
 from hmpc.sensing import BearingOnlySensor, Measurement, fix
-
-FloatArray = NDArray[np.float64]
 
 #: Chi-square gate (2 degrees of freedom, 99 %) of the nearest-track association used for
 #: detections that arrive without an emitter label.

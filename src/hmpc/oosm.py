@@ -30,13 +30,13 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+
+from hmpc.arraytypes import FloatArray
 
 if TYPE_CHECKING:
     from hmpc.components import MeasurementModel, Tracker
     from hmpc.sensing import Measurement
 
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

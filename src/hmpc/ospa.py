@@ -21,14 +21,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.metrics import ErrorCurve
 from hmpc.recorder import Columns, Recording
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 def ospa_assignment(x: FloatArray, y: FloatArray, c: float,

@@ -28,14 +28,12 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle as CirclePatch
 from matplotlib.patches import Patch
 from matplotlib.patches import Polygon as PolygonPatch
-from numpy.typing import NDArray
 
 from hmpc import metrics
+from hmpc.arraytypes import FloatArray
 from hmpc.geometry import Zones, distance_to_zones
 from hmpc.metrics import ErrorCurve, PairGeometry
 from hmpc.recorder import Recording
-
-FloatArray = NDArray[np.float64]
 
 if TYPE_CHECKING:
     from hmpc.scenario import Scenario

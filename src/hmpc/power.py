@@ -43,9 +43,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
+from hmpc.arraytypes import FloatArray
 from hmpc.bound import TrackQuality, predict_augmented, track_quality_with, update_covariance
 from hmpc.sensing import (
     BearingOnlySensor,
@@ -57,7 +57,6 @@ from hmpc.sensing import (
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-FloatArray = NDArray[np.float64]
 
 #: The reference distance r_ref of the path-loss model, m.
 REFERENCE_DISTANCE_M = 1.0

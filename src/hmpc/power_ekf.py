@@ -31,8 +31,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.power import measurement_jacobian
 from hmpc.sensing import require_positive
 from hmpc.tracking import KalmanTracker, cv_transition
@@ -41,7 +41,6 @@ if TYPE_CHECKING:
     from hmpc.components import MeasurementModel
     from hmpc.sensing import Measurement
 
-FloatArray = NDArray[np.float64]
 
 _I5 = np.eye(5)
 

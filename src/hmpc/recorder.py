@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from hmpc.arraytypes import FloatArray
+
 Columns = dict[str, np.ndarray]
 
 
@@ -175,12 +176,12 @@ class Recorder:
         if self.emitter_truth is not None:
             times = np.array(self._times, dtype=float)
             n_e = len(self.emitter_ids)
-            rows = np.empty((len(times), n_e, 4))
-            rows[:, :, 0] = times[:, None]
-            rows[:, :, 1] = self.emitter_ids
+            truth = np.empty((len(times), n_e, 4))
+            truth[:, :, 0] = times[:, None]
+            truth[:, :, 1] = self.emitter_ids
             if len(times) and n_e:
-                rows[:, :, 2:4] = self.emitter_truth(times)
-            e = rows.reshape(-1, 4)
+                truth[:, :, 2:4] = self.emitter_truth(times)
+            e = truth.reshape(-1, 4)
         else:
             e = np.concatenate(self._emi) if self._emi else np.zeros((0, 4))
         k = np.array(self._trk, dtype=float).reshape(-1, 10)

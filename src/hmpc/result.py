@@ -7,7 +7,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
+
+from hmpc.arraytypes import FloatArray
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -21,7 +22,6 @@ if TYPE_CHECKING:
     from hmpc.scenario import Scenario
 
 TABLES = ("uavs", "emitters", "tracks", "detections")
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -21,8 +21,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.control.fixed_wing import LookaheadParams, admissible_options
 from hmpc.control.lookahead import ARC_SUBSTEPS
 from hmpc.control.terminal import LoiterSet, loiter_accelerations
@@ -32,7 +32,6 @@ from hmpc.geometry import Zones, contains, distance_to_zones, segments_intersect
 if TYPE_CHECKING:
     from hmpc.scenario import Controller, Dynamics, Scenario
 
-FloatArray = NDArray[np.float64]
 
 
 def build_lookahead(c: Controller, dm: Dynamics, force_terminal: bool = False) -> LookaheadParams:

@@ -56,9 +56,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
+from hmpc.arraytypes import FloatArray
 from hmpc.bound import (
     TrackQuality,
     predict_augmented,
@@ -71,7 +71,6 @@ from hmpc.sensing import BearingOnlySensor, Measurement, require_positive
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-FloatArray = NDArray[np.float64]
 
 
 def measurement_jacobian(x: FloatArray, sensor_pos: FloatArray, dt_rep: float = 0.0,

@@ -40,8 +40,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.scan import measurement_jacobian
 from hmpc.sensing import require_positive
 from hmpc.tracking import KalmanTracker, cv_transition
@@ -50,7 +50,6 @@ if TYPE_CHECKING:
     from hmpc.components import MeasurementModel
     from hmpc.sensing import Measurement
 
-FloatArray = NDArray[np.float64]
 
 
 def scan_update(x: FloatArray, P: FloatArray, sensor_pos: FloatArray, bearing: float,

@@ -22,14 +22,13 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
+from hmpc.arraytypes import FloatArray
 
 if TYPE_CHECKING:
     from hmpc.components import MeasurementModel
 
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -29,9 +29,9 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from hmpc import online
+from hmpc.arraytypes import FloatArray
 from hmpc.assembly import Components, assemble
 from hmpc.components import Command
 from hmpc.delays import predicted_state
@@ -51,7 +51,6 @@ from hmpc.world import (
     stream,
 )
 
-FloatArray = NDArray[np.float64]
 ProgressFn = Callable[[float], None]
 
 __all__ = [

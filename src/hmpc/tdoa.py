@@ -57,13 +57,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
+from hmpc.arraytypes import FloatArray
 from hmpc.bound import TrackQuality, pcrlb, track_quality_with
 from hmpc.sensing import BearingOnlySensor, Measurement, require_positive
 
 if TYPE_CHECKING:
     from collections.abc import Callable
 
-FloatArray = NDArray[np.float64]
 
 #: Speed of light in vacuum, m/s (the air's refractive index, 1.0003, is left out).
 C = 299_792_458.0

@@ -44,6 +44,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.sensing import require_positive
 from hmpc.tdoa import C, range_differences
 from hmpc.tracking import KalmanTracker
@@ -52,7 +53,6 @@ if TYPE_CHECKING:
     from hmpc.components import MeasurementModel
     from hmpc.sensing import Measurement
 
-FloatArray = NDArray[np.float64]
 _POS = [0, 2]
 
 

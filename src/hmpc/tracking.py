@@ -20,13 +20,14 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+
+from hmpc.arraytypes import FloatArray
 
 if TYPE_CHECKING:
     from hmpc.components import MeasurementModel
     from hmpc.sensing import Measurement
 
-FloatArray = NDArray[np.float64]
 
 H: FloatArray = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
 """Measurement matrix (2, 4): the filter observes position ``[x, y]`` (section 4.3)."""

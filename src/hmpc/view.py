@@ -30,10 +30,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.outputs import OutputDirError
 from hmpc.scenario import ScenarioError
-
-FloatArray = NDArray[np.float64]
 
 __all__ = ["MAX_STEPS", "MAX_UAV_SAMPLES", "MIN_STEPS", "RunDirError", "default_steps",
            "replay_data", "replay_html", "sample_grid", "write_replay"]

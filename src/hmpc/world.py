@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.bursts import (
     BurstSchedule,
     detection_instants,
@@ -30,8 +31,6 @@ from hmpc.dynamics import MotionFn
 from hmpc.emitters import EmitterTrajectories, next_crossings, simulate_trajectories
 from hmpc.scenario import Scenario
 from hmpc.sensing import Measurement
-
-FloatArray = NDArray[np.float64]
 
 #: Subsystem keys of the random streams (part of the reproducibility contract).
 STREAM_EMITTER_MOTION = 0

@@ -23,7 +23,6 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from hmpc.analysis.stability import (
     OneStepController,
@@ -33,10 +32,8 @@ from hmpc.analysis.stability import (
     cost_p,
 )
 from hmpc.angles import wrap_angle
+from hmpc.arraytypes import FloatArray
 from hmpc.dynamics import coordinated_turn, velocity
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 def arc(theta: FloatArray, y: FloatArray, accel: FloatArray, tau: float,

@@ -24,12 +24,10 @@ from typing import Any
 
 import numpy as np
 import shapely
-from numpy.typing import NDArray
 from shapely.geometry import Point, Polygon
 
+from hmpc.arraytypes import FloatArray
 from hmpc.scenario import ScenarioError, parse_scenario
-
-FloatArray = NDArray[np.float64]
 
 #: An intrusion deeper than this (m) counts; shallower is a graze (boundaries are outside).
 DEPTH_TOL_M = 1e-6

@@ -32,16 +32,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from hmpc.analysis.montecarlo import load_curves, load_summary
+from hmpc.arraytypes import FloatArray
 from hmpc.scenario import ScenarioError
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-FloatArray = NDArray[np.float64]
 LEVEL = 0.95
 
 #: Run-level figures: (column, label, unit, decimals).

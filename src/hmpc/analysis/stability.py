@@ -26,11 +26,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.control.costs import path_cost
 from hmpc.dynamics import coordinated_turn, velocity
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: The planner leg of chapter 6: the x axis, directed towards +x.
 X_AXIS_LEG = np.array([[0.0, 0.0], [1.0, 0.0]])

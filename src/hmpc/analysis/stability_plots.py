@@ -22,10 +22,8 @@ from matplotlib.ticker import MaxNLocator
 from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.plots import figure_of
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 _DECREASE = "#2ca02c"
 _INCREASE = "#d62728"

@@ -6,9 +6,8 @@ Pure functions over numpy arrays, vectorized over any leading shape (UAVs x opti
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
-FloatArray = NDArray[np.float64]
+from hmpc.arraytypes import FloatArray
 
 
 def leg_distance(q: FloatArray, leg: FloatArray) -> FloatArray:

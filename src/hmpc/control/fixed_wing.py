@@ -19,6 +19,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.components import Command, Context, MeasurementModel, TickSchedule
 from hmpc.control.lookahead import Variant, arc_clear, can_avoid
 from hmpc.control.one_step import (
@@ -32,9 +33,6 @@ from hmpc.control.terminal import LoiterSet, loiter_reach
 from hmpc.dynamics import FixedWingDynamics, UavState, coordinated_turn
 from hmpc.geometry import Zones, distance_to_zones
 from hmpc.sensing import SensorModel
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True)

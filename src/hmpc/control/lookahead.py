@@ -30,15 +30,12 @@ from collections.abc import Sequence
 from typing import Literal
 
 import numpy as np
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import BoolArray, FloatArray, IntArray
 from hmpc.control.terminal import LoiterSet, chord_sagitta, loiter_clear, loiter_reach
 from hmpc.dynamics import coordinated_turn
 from hmpc.geometry import Zones, distance_to_zones, segments_intersect
 
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
-IntArray = NDArray[np.intp]
 Variant = Literal["dfs", "hard-turns", "none"]
 #: Chords per update in the arc checks (1 s chords at T = 3 s).
 ARC_SUBSTEPS = 3

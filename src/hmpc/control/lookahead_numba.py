@@ -47,16 +47,12 @@ import math
 
 import numpy as np
 from numba import njit
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import BoolArray, FloatArray, IntArray
 from hmpc.control.lookahead import ARC_SUBSTEPS
 from hmpc.control.terminal import LoiterSet, chord_sagitta
 from hmpc.geometry import Zones
 from hmpc.scalar_numba import turn as _turn
-
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
-IntArray = NDArray[np.int64]
 
 #: Extra clearance (m) of every compiled test: far above the ~1e-11 m by which the compiled
 #: arcs and the reference's differ, far below any margin (as

@@ -29,14 +29,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.components import Command, Context, MeasurementModel, TickSchedule
 from hmpc.control.costs import min_eigenvalue_sym, path_cost, posterior_lambda_max
 from hmpc.dynamics import ControlOptions, IdealizedDynamics, UavState
 from hmpc.geometry import Zones, _edge_table, segments_intersect
 from hmpc.sensing import SensorModel, information_components
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 _INV_KERNEL: np.ufunc | None
 try:  # numpy.linalg.inv's kernel (the same LAPACK call), without its argument checks

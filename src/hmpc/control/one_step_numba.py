@@ -38,16 +38,12 @@ import math
 
 import numpy as np
 from numba import njit
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import BoolArray, FloatArray, IntArray
 from hmpc.control.lookahead_numba import KERNEL_TOLERANCE_M, _chord_hits, _zone_data
 from hmpc.geometry import Zones
 from hmpc.scalar_numba import information as _info
 from hmpc.scalar_numba import kernel_array
-
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
-IntArray = NDArray[np.int64]
 
 _TWO_PI = 2.0 * math.pi
 

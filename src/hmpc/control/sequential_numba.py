@@ -38,13 +38,11 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.control.one_step import ControllerParams, OptionSet, TargetPrediction
 from hmpc.scalar_numba import information as _info
 from hmpc.scalar_numba import kernel_array
 from hmpc.sensing import SensorModel
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: The reference's weight of the heading-keeping rule (one_step._KEEP_HEADING_WEIGHT).
 _KEEP_HEADING_WEIGHT = 1.0

@@ -25,12 +25,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import BoolArray, FloatArray
 from hmpc.geometry import Zones, _crossings_odd, _point_segment_distance, _polygon_table
-
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 
 @dataclass(frozen=True)

@@ -16,16 +16,14 @@ from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.geometry import Zones
 from hmpc.planning.clock import budget_clock, load_planner_kernels
 from hmpc.planning.exact import ExactField, zone_graph
 from hmpc.planning.heuristic import shortest_heuristic_path_matrix
 from hmpc.planning.params import DEFAULT_PARAMS, PathParams
 from hmpc.planning.rollout import RolloutResult, rollout_all_branches, rollout_paths
-
-FloatArray = NDArray[np.float64]
 
 
 def _deadline(budget_s: float | None, params: PathParams) -> float | None:

@@ -48,7 +48,7 @@ from itertools import combinations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-IntArray = NDArray[np.int64]
+from hmpc.arraytypes import IntArray
 
 
 @dataclass(frozen=True, eq=False)

@@ -17,11 +17,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.angles import TWO_PI
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.planning.params import PathParams
 from hmpc.planning.walk import LAST_STEP_BACKOFF_M
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True)

@@ -23,8 +23,8 @@ import math
 
 import numpy as np
 from numba import njit
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.planning.circle_walk import Leaves
 from hmpc.planning.clock import count_numba_compilation
 from hmpc.planning.params import PathParams
@@ -32,8 +32,6 @@ from hmpc.planning.walk import LAST_STEP_BACKOFF_M
 
 count_numba_compilation()  # the planner budget's clock skips compilation
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 _TWO_PI = 2.0 * math.pi
 #: A squared distance above ``(r + step)**2`` times this is surely ``>= r + step`` after

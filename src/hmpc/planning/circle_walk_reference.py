@@ -11,12 +11,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.angles import wrap_angle, wrap_positive
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.planning.circle_walk import Leaves
 from hmpc.planning.params import PathParams
 from hmpc.planning.walk import LAST_STEP_BACKOFF_M
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 def circle_walk_reference(

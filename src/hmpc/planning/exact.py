@@ -46,11 +46,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from hmpc.angles import TWO_PI, wrap_positive
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.geometry import Zones, _cross
 from hmpc.planning.obstacles import TOL, Obstacles
 from hmpc.planning.tangents import on_circle
@@ -67,8 +68,6 @@ __all__ = [
     "zone_graph",
 ]
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: Largest distance (m) between an arc and the chords that draw it in a returned polyline.
 ARC_BULGE_M = 0.25

@@ -46,8 +46,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.geometry import Zones
 from hmpc.planning.params import DEFAULT_PARAMS, PathParams, check_points
 from hmpc.planning.walk import LAST_STEP_BACKOFF_M, Tree, walk
@@ -63,8 +64,6 @@ __all__ = [
     "shortest_heuristic_path_matrix",
 ]
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 def heuristic_paths_many(

@@ -20,14 +20,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from hmpc.angles import TWO_PI, wrap_positive
+from hmpc.arraytypes import BoolArray, FloatArray, IntArray
 from hmpc.geometry import Zones, _cross, _edges, _point_in_polygon, point_segment_distance
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
 
 #: Geometric tolerance, m: a segment may touch a zone this deep and still count as grazing.
 TOL = 1e-6

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.geometry import Zones, contains
 from hmpc.planning.algorithms import (
     SHORTEST_PATHS,
@@ -72,8 +73,6 @@ __all__ = [
     "make_plan",
 ]
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: A UAV this close to its target (m) gets a zero-length first leg.
 AT_TARGET_M = 1.0

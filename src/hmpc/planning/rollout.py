@@ -74,8 +74,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from hmpc.arraytypes import FloatArray
 from hmpc.geometry import Zones
 from hmpc.planning.clock import budget_clock
 from hmpc.planning.exact import ExactField, zone_graph
@@ -94,7 +95,6 @@ from hmpc.planning.shortcut import shortcut_path
 
 __all__ = ["RolloutResult", "rollout_all_branches", "rollout_paths", "shortcut_path"]
 
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)

@@ -22,14 +22,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.geometry import Zones, contains, segments_intersect
 from hmpc.planning.circle_walk import Leaves, circle_walk
 from hmpc.planning.exact import ExactField
 from hmpc.planning.heuristic import heuristic_search
 from hmpc.planning.params import PathParams
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 Label = tuple[int, ...]
 #: The circle walk's signature (:func:`hmpc.planning.circle_walk.circle_walk`).
 CircleWalkFn = Callable[..., Leaves]

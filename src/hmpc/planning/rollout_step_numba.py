@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.planning.circle_walk_numba import _walk
 from hmpc.planning.clock import count_numba_compilation
 from hmpc.planning.params import PathParams
@@ -39,8 +39,6 @@ from hmpc.planning.walk import LAST_STEP_BACKOFF_M
 
 count_numba_compilation()  # the planner budget's clock skips compilation
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 @dataclass(frozen=True, eq=False)

@@ -36,14 +36,12 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from hmpc.arraytypes import BoolArray, FloatArray, IntArray
 from hmpc.geometry import _PARAM_EPS, _TOUCH_M, Zones, _edge_table, _kept
 from hmpc.planning.clock import count_numba_compilation
 
 count_numba_compilation()  # the planner budget's clock skips compilation
 
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
-IntArray = NDArray[np.int64]
 
 _EPS = _PARAM_EPS
 _ONE_EPS = 1 - _PARAM_EPS  # as geometry computes it

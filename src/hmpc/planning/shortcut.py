@@ -9,11 +9,10 @@ gives up the fixed steps.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from hmpc.arraytypes import FloatArray
 from hmpc.geometry import Zones, segments_intersect
-
-FloatArray = NDArray[np.float64]
 
 
 def shortcut_path(path: ArrayLike, zones: Zones, margin: float = 0.0) -> FloatArray:

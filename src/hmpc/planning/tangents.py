@@ -12,13 +12,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
 
+from hmpc.arraytypes import BoolArray, FloatArray, IntArray
 from hmpc.planning.obstacles import TOL, Obstacles
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
 
 
 def tangent_angles(p: FloatArray, c: FloatArray) -> tuple[FloatArray, BoolArray]:
@@ -94,6 +90,8 @@ def candidate_segments(
         vi, vj = vi[keep], vj[keep]
         zero = np.zeros(len(vi))
         parts.append((v[vi], v[vj], -1 - vi, -1 - vj, zero, zero))
-    a, b, ka, kb, aa, ab = (np.concatenate([p[k] for p in parts]) for k in range(6))
-    return a.reshape(-1, 2), b.reshape(-1, 2), ka.astype(np.int64), kb.astype(np.int64), aa, ab
+    a, b, aa, ab = (np.asarray(np.concatenate([p[k] for p in parts]), dtype=np.float64)
+                    for k in (0, 1, 4, 5))
+    ka, kb = (np.asarray(np.concatenate([p[k] for p in parts]), dtype=np.int64) for k in (2, 3))
+    return a.reshape(-1, 2), b.reshape(-1, 2), ka, kb, aa, ab
 

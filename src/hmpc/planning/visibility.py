@@ -14,16 +14,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from hmpc.angles import TWO_PI, wrap_positive
+from hmpc.arraytypes import BoolArray, FloatArray, IntArray
 from hmpc.geometry import Zones
 from hmpc.planning.obstacles import Obstacles
 from hmpc.planning.tangents import candidate_segments, on_circle, tangent_angles
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
 
 
 class FreeArcs:

@@ -33,16 +33,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from hmpc.arraytypes import BoolArray, FloatArray, IntArray
 from hmpc.geometry import Zones, contains, segments_intersect
 from hmpc.planning.clock import budget_clock
 from hmpc.planning.obstacles import Obstacles
 from hmpc.planning.params import PathParams, check_pairs
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
 #: The segment test's signature (:func:`hmpc.geometry.segments_intersect`).
 SegmentsFn = Callable[[Zones, FloatArray, FloatArray, float], BoolArray]
 

@@ -41,6 +41,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
+from hmpc.arraytypes import BoolArray, FloatArray, IntArray
 from hmpc.planning.clock import budget_clock, count_numba_compilation
 from hmpc.planning.walk import (
     _ANTICLOCKWISE,
@@ -55,9 +56,6 @@ from hmpc.planning.walk import (
 
 count_numba_compilation()  # the planner budget's clock skips compilation
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
 
 # Columns of the front's integer array.
 _PAIR, _NODE, _MODE, _NSTEPS, _WINDOW, _LABEL = range(6)

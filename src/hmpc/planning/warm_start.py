@@ -51,13 +51,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.arraytypes import FloatArray
 from hmpc.geometry import Zones, contains, point_segment_distance, segments_intersect
 from hmpc.planning.algorithms import ShortestPathMatrix
 from hmpc.planning.heuristic import path_length
 
 __all__ = ["WarmStartPaths", "shift_path", "straight_path"]
 
-FloatArray = NDArray[np.float64]
 
 
 def straight_path(start: FloatArray, target: FloatArray, step: float) -> FloatArray:
