@@ -17,6 +17,7 @@ from hmpc.components import Command, Context
 from hmpc.control.one_step import TargetPrediction, _sum_last_axis, decide
 from hmpc.dynamics import UavState, velocity
 from hmpc.geometry import make_zones
+from hmpc.linalg import matmul, sandwich
 from hmpc.scenario import load_scenario
 from hmpc.sensing import information_matrix
 from hmpc.simulation import simulate
@@ -135,9 +136,16 @@ def test_predict_is_the_matrix_form() -> None:
         p = a @ a.T
         f = np.eye(4)
         f[0, 1] = f[2, 3] = dt
-        pp = f @ p @ f.T + process_noise(dt, 1.3)
+        # bit for bit the kernel-independent matrix form (hmpc.linalg) ...
+        pp = sandwich(f, p) + process_noise(dt, 1.3)
         xp, pq = predict(x, p, dt, 1.3)
-        assert _same(xp, f @ x) and _same(pq, 0.5 * (pp + pp.T))
+        assert _same(xp, matmul(f, x)) and _same(pq, 0.5 * (pp + pp.T))
+        # ... and numpy's BLAS product to rounding: each entry of F P F^T sums at most 4
+        # products of 4, so |error| <= 2 * 4 * eps * (|F| |P| |F|^T) plus Q's and the mean's
+        pb = f @ p @ f.T + process_noise(dt, 1.3)
+        tol = 8 * np.finfo(float).eps * (np.abs(f) @ np.abs(p) @ np.abs(f).T + np.abs(pb))
+        assert np.all(np.abs(pq - 0.5 * (pb + pb.T)) <= tol)
+        assert np.all(np.abs(xp - f @ x) <= 4 * np.finfo(float).eps * (np.abs(f) @ np.abs(x)))
 
 
 def test_remembered_prediction_is_a_fresh_one() -> None:

@@ -45,6 +45,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from hmpc.arraytypes import FloatArray, IntArray
+from hmpc.linalg import solve
 
 if TYPE_CHECKING:
     from hmpc.components import MeasurementModel, Tracker
@@ -85,7 +86,7 @@ def mahalanobis2(z: FloatArray, R: FloatArray, pos: FloatArray,
     """
     nu = np.asarray(z, float)[:, None, :] - np.asarray(pos, float)[None, :, :]
     s = np.asarray(R, float)[:, None] + np.asarray(cov, float)[None, :]
-    sol = np.linalg.solve(s, nu[..., None])[..., 0]
+    sol = solve(s, nu[..., None])[..., 0]
     return np.asarray(np.sum(nu * sol, axis=-1))
 
 

@@ -34,6 +34,7 @@ import numpy as np
 
 from hmpc.angles import wrap_angle
 from hmpc.arraytypes import FloatArray
+from hmpc.linalg import matmul, sandwich
 from hmpc.tracking import KalmanTracker
 
 if TYPE_CHECKING:
@@ -88,15 +89,15 @@ def bearing_update(x: FloatArray, P: FloatArray, bearing: float, sensor_pos: Flo
     nu0 = s0 = math.nan
     for i in range(iterations):
         h, hj = bearing_jacobian(xi, sensor_pos)
-        ph = P @ hj
-        s = float(hj @ ph) + var
+        ph = matmul(P, hj)
+        s = float(matmul(hj, ph)) + var
         gain = ph / s
         resid = float(wrap_angle(bearing - h))
         if i == 0:
             nu0, s0 = resid, s
-        xi = x + gain * (resid - float(hj @ (x - xi)))
+        xi = x + gain * (resid - float(matmul(hj, x - xi)))
     a = _I4 - np.outer(gain, hj)
-    pu = a @ P @ a.T + var * np.outer(gain, gain)
+    pu = sandwich(a, P) + var * np.outer(gain, gain)
     return xi, 0.5 * (pu + pu.T), nu0, s0
 
 

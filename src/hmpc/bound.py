@@ -45,6 +45,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.arraytypes import FloatArray
+from hmpc.linalg import matmul, sandwich, solve
+from hmpc.tracking import cv_sandwich
 
 #: Two-sided 95 % band of a chi-square with 2 degrees of freedom (CDF ``1 - exp(-x/2)``).
 NEES_BAND_95 = (-2.0 * math.log(0.975), -2.0 * math.log(0.025))
@@ -89,8 +91,7 @@ def windowed_noise(t0: FloatArray, t1: FloatArray,
         on = e > s
         if not np.any(on):
             continue
-        f = transition(t1[on] - e[on])
-        out[on] += f @ white_noise_covariance(e[on] - s[on], qm) @ np.swapaxes(f, -1, -2)
+        out[on] += cv_sandwich(white_noise_covariance(e[on] - s[on], qm), t1[on] - e[on])
     return out
 
 
@@ -153,8 +154,7 @@ def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float
     idx = np.searchsorted(det_t, sample_t, side="right") - 1
     ok = idx >= 0
     dt = sample_t[ok] - det_t[idx[ok]]
-    f = transition(dt)
-    pp = f @ post[idx[ok]] @ np.swapaxes(f, -1, -2) + white_noise_covariance(dt, q)
+    pp = cv_sandwich(post[idx[ok]], dt) + white_noise_covariance(dt, q)
     if q_windows:
         pp = pp + windowed_noise(det_t[idx[ok]], sample_t[ok], q_windows)
     out[ok] = 0.5 * (pp + np.swapaxes(pp, -1, -2))
@@ -172,19 +172,18 @@ def _posteriors(gaps: FloatArray, qs: FloatArray, det_cov: FloatArray,
     p = np.diag([0.0, velocity_sigma**2, 0.0, velocity_sigma**2])
     p[np.ix_(_POS, _POS)] = det_cov[0]
     post[0] = p
-    fs = transition(gaps)
     for j in range(1, n):
         if gaps[j - 1] > 0:
-            p = fs[j - 1] @ p @ fs[j - 1].T + qs[j - 1]
+            p = cv_sandwich(p, gaps[j - 1]) + qs[j - 1]
         ph = p[:, _POS]  # P H^T
         if det_info is None:
             s = ph[_POS] + det_cov[j]
             det = s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0]
             s_inv = np.array([[s[1, 1], -s[0, 1]], [-s[1, 0], s[0, 0]]]) / det
-            p = p - ph @ s_inv @ ph.T
+            p = p - sandwich(ph, s_inv)
         else:
             jz = det_info[j]
-            p = p - ph @ jz @ np.linalg.solve(np.eye(2) + ph[_POS] @ jz, ph.T)
+            p = p - matmul(matmul(ph, jz), solve(np.eye(2) + matmul(ph[_POS], jz), ph.T))
         p = 0.5 * (p + p.T)
         post[j] = p
     return post
@@ -280,7 +279,7 @@ def predict_augmented(p: FloatArray, dt: float, q: float,
     if f is None:
         f = np.eye(len(p))
         f[:4, :4] = transition(dt)
-    pp = f @ p @ f.T
+    pp = sandwich(f, p)
     pp[:4, :4] += white_noise_covariance(dt, q)
     return np.asarray(0.5 * (pp + pp.T))
 
@@ -289,7 +288,7 @@ def update_covariance(p: FloatArray, h: FloatArray, r: FloatArray) -> FloatArray
     """The information update ``(P^-1 + H^T R^-1 H)^-1`` in covariance form,
     ``P - P H^T (H P H^T + R)^-1 H P``, symmetric; ``h`` (m, n), ``r`` (m, m).
     """
-    ph = p @ h.T
-    s = h @ ph + r
-    pu = p - ph @ np.linalg.solve(s, ph.T)
+    ph = matmul(p, h.T)
+    s = matmul(h, ph) + r
+    pu = p - matmul(ph, solve(s, ph.T))
     return np.asarray(0.5 * (pu + pu.T))

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from hmpc.arraytypes import FloatArray
 from hmpc.geodesy import to_geodetic
+from hmpc.linalg import eigh2, eigvalsh2, matmul
 
 #: (lat_deg, lon_deg, alt_m) of the tangent point.
 Origin = tuple[float, float, float]
@@ -128,11 +129,11 @@ def ellipse_ring(cx: float, cy: float, pxx: float, pxy: float, pyy: float,
     -------
     ndarray, (n + 1, 2), m
     """
-    lam, vec = np.linalg.eigh(np.array([[pxx, pxy], [pxy, pyy]], float))
+    lam, vec = eigh2(np.array([[pxx, pxy], [pxy, pyy]], float))
     axes = np.sqrt(k2 * np.clip(lam, 0.0, None))
     a = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
-    ring = (vec @ np.vstack([axes[0] * np.cos(a), axes[1] * np.sin(a)])).T + [cx, cy]
-    return ccw_closed(ring)  # eigh's vectors may form a reflection, which turns it clockwise
+    ring = matmul(vec, np.vstack([axes[0] * np.cos(a), axes[1] * np.sin(a)])).T + [cx, cy]
+    return ccw_closed(ring)  # the eigenvectors may form a reflection, which turns it clockwise
 
 
 def ccw_closed(vertices: ArrayLike) -> FloatArray:
@@ -230,7 +231,7 @@ def to_geojson(run: RunData, origin: Origin) -> dict[str, Any]:
                 kind="emitter-estimate", emitter=e, t_s=est["t"], pxx_m2=est["pxx"],
                 pxy_m2=est["pxy"], pyy_m2=est["pyy"], final_error_m=errors.get(e))
         ring = ellipse_ring(est["x"], est["y"], est["pxx"], est["pxy"], est["pyy"])
-        lam = np.linalg.eigvalsh(np.array([[est["pxx"], est["pxy"]], [est["pxy"], est["pyy"]]]))
+        lam = eigvalsh2(np.array([[est["pxx"], est["pxy"]], [est["pxy"], est["pyy"]]]))
         feature(_polygon(ring, origin),
                 kind="error-ellipse-95", emitter=e, t_s=est["t"],
                 semi_axes_m=[float(v) for v in np.sqrt(CHI2_95_2DOF * np.clip(lam, 0, None))

@@ -65,6 +65,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hmpc.arraytypes import FloatArray
+from hmpc.linalg import matmul, sandwich, solve
 from hmpc.tracking import cv_transition, fuse_fix, initial_state, predict, process_noise, update
 
 if TYPE_CHECKING:
@@ -186,8 +187,8 @@ def mode_predict(mode: ImmMode, x: FloatArray, P: FloatArray,
     if dt < 0 or not math.isfinite(dt):
         raise ValueError(f"dt must be finite and >= 0 s, got {dt}")
     f = mode_transition(mode, dt)
-    pp = f @ P @ f.T + process_noise(dt, mode.sigma)
-    return f @ x, 0.5 * (pp + pp.T)
+    pp = sandwich(f, P) + process_noise(dt, mode.sigma)
+    return matmul(f, x), 0.5 * (pp + pp.T)
 
 
 def mode_transition_matrix(dt: float, sojourns: tuple[float, ...],
@@ -232,7 +233,7 @@ def combine(x: FloatArray, p: FloatArray, w: FloatArray) -> tuple[FloatArray, Fl
     """Moment-matched mixture of states ``x`` (M, n) and covariances ``p`` (M, n, n) with
     weights ``w`` (M,): the mean (n,) and covariance (n, n), symmetric.
     """
-    mean = w @ x
+    mean = matmul(w, x)
     d = x - mean
     cov = np.einsum("m,mij->ij", w, p) + np.einsum("m,mi,mj->ij", w, d, d)
     return mean, 0.5 * (cov + cov.T)
@@ -248,7 +249,7 @@ def _mix(tr: ImmTrack, dt: float, sojourn_s: float,
     m = len(tr.mu)
     pij = (transition_matrix(dt, m, sojourn_s) if sojourns is None
            else mode_transition_matrix(dt, sojourns, exits))
-    c = tr.mu @ pij
+    c = matmul(tr.mu, pij)
     w = pij * tr.mu[:, None] / np.maximum(c, 1e-300)[None, :]  # w[i, j] = mu_i|j
     x0 = np.empty_like(tr.x)
     p0 = np.empty_like(tr.P)
@@ -262,7 +263,7 @@ def _gauss_likelihood(nu: FloatArray, s: FloatArray) -> float:
     det = float(s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0])
     if not det > 0:
         return 0.0
-    q = float(nu @ np.linalg.solve(s, nu))
+    q = float(matmul(nu, solve(s, nu)))
     return math.exp(-0.5 * q) / (2.0 * math.pi * math.sqrt(det))
 
 

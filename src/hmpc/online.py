@@ -24,6 +24,7 @@ from hmpc.arraytypes import FloatArray
 from hmpc.assembly import Components, assemble
 from hmpc.components import Command
 from hmpc.dynamics import UavState, heading_of
+from hmpc.linalg import matmul, solve
 from hmpc.mission import Mission
 from hmpc.power import ReceivedPowerSensor
 from hmpc.scan import ScanSensor
@@ -121,7 +122,7 @@ class OnlineController:
         else:
             if range is None:
                 range = (float(np.linalg.norm(self.mission.tracker.position(emitter, t)[0]
-                                              - uav_pos))
+                                              - uav_pos, axis=-1))
                          if emitter in self.mission.tracker
                          else 0.5 * sensor.detection_range)
             z, r = fix(uav_pos, bearing, range, sensor)
@@ -181,10 +182,10 @@ class OnlineController:
         best, best_d2 = None, GATE_CHI2
         for k in self.mission.tracker.active(t):
             p, c = self.mission.tracker.position(k, t)
-            rng = float(np.linalg.norm(p - uav_pos)) if range is None else range
+            rng = float(np.linalg.norm(p - uav_pos, axis=-1)) if range is None else range
             z, r = fix(uav_pos, bearing, rng, self.parts.sensor)
             nu = z - p
-            d2 = float(nu @ np.linalg.solve(c + r, nu))
+            d2 = float(matmul(nu, solve(c + r, nu)))
             if d2 <= best_d2:
                 best, best_d2 = k, d2
         if best is not None:

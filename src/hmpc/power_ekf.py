@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hmpc.arraytypes import FloatArray
+from hmpc.linalg import matmul, sandwich
 from hmpc.power import measurement_jacobian
 from hmpc.sensing import require_positive
 from hmpc.tracking import KalmanTracker, cv_transition
@@ -93,14 +94,14 @@ def power_update(x: FloatArray, P: FloatArray, z: FloatArray, sensor_pos: FloatA
         resid = zz - h
         if use[0] == 0:
             resid[0] = math.remainder(float(resid[0]), 2.0 * math.pi)  # wrapped to [-pi, pi]
-        ph = P @ hj.T
-        s = hj @ ph + r
-        gain = ph @ _inverse(s)
+        ph = matmul(P, hj.T)
+        s = matmul(hj, ph) + r
+        gain = matmul(ph, _inverse(s))
         if i == 0:
             nu0, s0 = resid, s
-        xi = x + gain @ (resid - hj @ (x - xi))
-    a = _I5 - gain @ hj
-    pu = a @ P @ a.T + gain @ r @ gain.T
+        xi = x + matmul(gain, resid - matmul(hj, x - xi))
+    a = _I5 - matmul(gain, hj)
+    pu = sandwich(a, P) + sandwich(gain, r)
     return xi, 0.5 * (pu + pu.T), nu0, s0
 
 
@@ -161,7 +162,7 @@ class PowerEkfTracker(KalmanTracker):
         x = np.append(x4, pt)
         p = np.empty((5, 5))
         p[:4, :4] = p4
-        p[:4, 4] = p[4, :4] = cv_transition(t - t0) @ c
+        p[:4, 4] = p[4, :4] = matmul(cv_transition(t - t0), c)
         p[4, 4] = v
         return x, p
 

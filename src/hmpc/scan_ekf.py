@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hmpc.arraytypes import FloatArray
+from hmpc.linalg import matmul, sandwich, solve
 from hmpc.scan import measurement_jacobian
 from hmpc.sensing import require_positive
 from hmpc.tracking import KalmanTracker, cv_transition
@@ -107,15 +108,15 @@ def scan_update(x: FloatArray, P: FloatArray, sensor_pos: FloatArray, bearing: f
         h, hj = measurement_jacobian(xi, sensor_pos, dt_rep, omega)
         h, hj = h[use], hj[use]
         resid = np.array([math.remainder(float(v), 2.0 * math.pi) for v in zz - h])
-        ph = P @ hj.T
-        s = hj @ ph + r + second_order * np.outer(sign, sign) * _curvature(xi, sensor_pos, P)
-        gain = ph @ np.linalg.inv(s)
+        ph = matmul(P, hj.T)
+        s = matmul(hj, ph) + r + second_order * np.outer(sign, sign) * _curvature(xi, sensor_pos, P)
+        gain = solve(s, ph.T).T  # P H^T S^-1 (S symmetric)
         if i == 0:
             nu0, s0 = resid, s
-        xi = x + gain @ (resid - hj @ (x - xi))
-    a = np.eye(n) - gain @ hj
+        xi = x + matmul(gain, resid - matmul(hj, x - xi))
+    a = np.eye(n) - matmul(gain, hj)
     r2 = r + second_order * np.outer(sign, sign) * _curvature(x, sensor_pos, P)
-    pu = a @ P @ a.T + gain @ r2 @ gain.T
+    pu = sandwich(a, P) + sandwich(gain, r2)
     xi = xi.copy()
     xi[4] = math.remainder(float(xi[4]), 2.0 * math.pi)
     return xi, 0.5 * (pu + pu.T), nu0, s0
@@ -129,8 +130,8 @@ def _curvature(x: FloatArray, sensor_pos: FloatArray, P: FloatArray) -> float:
     dx, dy = float(x[0] - sensor_pos[0]), float(x[2] - sensor_pos[1])
     r4 = max(dx * dx + dy * dy, 1.0) ** 2
     b = np.array([[2 * dx * dy, dy * dy - dx * dx], [dy * dy - dx * dx, -2 * dx * dy]]) / r4
-    bp = b @ P[np.ix_([0, 2], [0, 2])]
-    return 0.5 * float(np.trace(bp @ bp))
+    bp = matmul(b, P[np.ix_([0, 2], [0, 2])])
+    return 0.5 * float(np.trace(matmul(bp, bp)))
 
 
 @dataclass
@@ -206,15 +207,15 @@ class ScanEkfTracker(KalmanTracker):
         a = np.eye(k)
         if k == 2:
             a[0, 1] = dt
-            mu = a @ mu
+            mu = matmul(a, mu)
         else:
             mu = mu + self.rate_of(emitter) * dt
         x = np.concatenate([x4, mu])
         p = np.empty((4 + k, 4 + k))
         p[:4, :4] = p4
-        p[:4, 4:] = cv_transition(dt) @ c @ a.T
+        p[:4, 4:] = matmul(matmul(cv_transition(dt), c), a.T)
         p[4:, :4] = p[:4, 4:].T
-        p[4:, 4:] = a @ v @ a.T
+        p[4:, 4:] = sandwich(a, v)
         return x, p
 
     def scan_phase(self, emitter: int) -> tuple[float, float]:

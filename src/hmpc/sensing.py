@@ -25,6 +25,7 @@ import numpy as np
 
 from hmpc.angles import wrap_angle
 from hmpc.arraytypes import FloatArray
+from hmpc.linalg import cholesky, matmul
 
 if TYPE_CHECKING:
     from hmpc.components import MeasurementModel
@@ -221,7 +222,7 @@ def measure(
     """
     delta = np.asarray(emitter_pos, float) - np.asarray(uav_pos, float)
     r_true = measurement_covariance(delta, model.bearing_sigma, model.range_sigma_frac)
-    w = np.linalg.cholesky(r_true) @ rng.standard_normal(2)
+    w = matmul(cholesky(r_true), rng.standard_normal(2))
     dz = (np.asarray(emitter_pos, float) + w) - np.asarray(uav_pos, float)
     bearing = float(np.arctan2(dz[1], dz[0]))
     rng_m = float(np.hypot(dz[0], dz[1]))

@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.arraytypes import FloatArray
+from hmpc.linalg import matmul, sandwich, solve
 from hmpc.sensing import require_positive
 from hmpc.tdoa import C, range_differences
 from hmpc.tracking import KalmanTracker
@@ -90,7 +91,7 @@ def curvature(p: FloatArray, sensors: FloatArray, pos_cov: FloatArray) -> FloatA
     e = d / r[:, None]
     hess = (np.eye(2)[None] - e[:, :, None] * e[:, None, :]) / r[:, None, None]
     b = hess[1:] - hess[0]
-    bp = b @ pos_cov  # (n - 1, 2, 2)
+    bp = matmul(b, pos_cov)  # (n - 1, 2, 2)
     return np.asarray(0.5 * np.einsum("iab,jba->ij", bp, bp))
 
 
@@ -163,14 +164,14 @@ def emission_update(x: FloatArray, P: FloatArray, sensors: FloatArray, bearings:
         h, hj, rr = model(xi)
         resid = z - h
         resid[:nb] = np.remainder(resid[:nb] + math.pi, 2.0 * math.pi) - math.pi
-        ph = P @ hj.T
-        s = hj @ ph + rr
-        gain = ph @ np.linalg.inv(s)
+        ph = matmul(P, hj.T)
+        s = matmul(hj, ph) + rr
+        gain = solve(s, ph.T).T  # P H^T S^-1 (S symmetric)
         if i == 0:
             nu0, s0 = resid, s
-        xi = x + gain @ (resid - hj @ (x - xi))
-    a = np.eye(4) - gain @ hj
-    pu = a @ P @ a.T + gain @ rr @ gain.T
+        xi = x + matmul(gain, resid - matmul(hj, x - xi))
+    a = np.eye(4) - matmul(gain, hj)
+    pu = sandwich(a, P) + sandwich(gain, rr)
     return xi, 0.5 * (pu + pu.T), nu0, s0
 
 

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from hmpc.arraytypes import FloatArray
+from hmpc.linalg import matmul, sandwich, solve
 
 if TYPE_CHECKING:
     from hmpc.components import MeasurementModel
@@ -90,7 +91,7 @@ def process_noise(dt: float, sigma_a: float) -> FloatArray:
     if not (np.isfinite(sigma_a) and sigma_a >= 0):
         raise ValueError(f"sigma_a must be finite and >= 0 m/s^2, got {sigma_a}")
     g = noise_gain(dt)
-    return np.asarray((sigma_a * sigma_a) * (g @ g.T))
+    return np.asarray((sigma_a * sigma_a) * matmul(g, g.T))
 
 
 def predict(x: ArrayLike, P: ArrayLike, dt: float, sigma_a: float) -> tuple[FloatArray, FloatArray]:
@@ -113,11 +114,38 @@ def predict(x: ArrayLike, P: ArrayLike, dt: float, sigma_a: float) -> tuple[Floa
     P : (4, 4) float array, symmetric
     """
     dt = _check_dt(dt)
-    f = np.array([[1.0, dt, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0],
-                  [0.0, 0.0, 1.0, dt], [0.0, 0.0, 0.0, 1.0]])  # cv_transition(dt)
-    xp = f @ np.asarray(x, dtype=float)
-    pp = f @ np.asarray(P, dtype=float) @ f.T + _process_noise_entries(dt, sigma_a)
-    return xp, 0.5 * (pp + pp.T)
+    if not (math.isfinite(sigma_a) and sigma_a >= 0):
+        raise ValueError(f"sigma_a must be finite and >= 0 m/s^2, got {sigma_a}")
+    # One 4 x 4 matrix: Python floats (the same IEEE operations as cv_sandwich's numpy
+    # lines, so the same bits, in a fraction of the numpy calls' overhead).
+    x0, x1, x2, x3 = np.asarray(x, dtype=float).tolist()
+    p0, p1, p2, p3 = np.asarray(P, dtype=float).tolist()
+    r0 = [a + dt * b for a, b in zip(p0, p1, strict=True)]  # F P: rows 0, 2 += dt rows 1, 3
+    r2 = [a + dt * b for a, b in zip(p2, p3, strict=True)]
+    fpf = [[r[0] + dt * r[1], r[1], r[2] + dt * r[3], r[3]] for r in (r0, p1, r2, p3)]
+    s2 = sigma_a * sigma_a  # + Q (_process_noise_entries), then symmetrised
+    a = 0.5 * dt * dt
+    aa, ad, dd = s2 * (a * a), s2 * (a * dt), s2 * (dt * dt)
+    q = ((aa, ad, 0.0, 0.0), (ad, dd, 0.0, 0.0), (0.0, 0.0, aa, ad), (0.0, 0.0, ad, dd))
+    pp = [[fpf[i][j] + q[i][j] for j in range(4)] for i in range(4)]
+    sym = [[0.5 * (pp[i][j] + pp[j][i]) for j in range(4)] for i in range(4)]
+    return np.array([x0 + dt * x1, x1, x2 + dt * x3, x3]), np.array(sym)
+
+
+def cv_sandwich(P: FloatArray, dt: ArrayLike) -> FloatArray:
+    """``F P F^T`` of the constant-velocity transition ``F`` (:func:`cv_transition`) over
+    ``dt`` (s; scalar or one per leading index of ``P``), for (..., 4, 4) ``P``, in closed
+    form: ``F P`` adds ``dt`` times rows 1 and 3 to rows 0 and 2, ``(F P) F^T`` does the same
+    with the columns.  Element-wise products and sums only (:mod:`hmpc.linalg`), so the
+    result does not depend on the BLAS kernel; it is ``F @ P @ F.T`` to rounding.
+    """
+    t = np.asarray(dt, dtype=float)[..., None]
+    fp = np.array(P, dtype=float)
+    fp[..., 0, :] += t * fp[..., 1, :]
+    fp[..., 2, :] += t * fp[..., 3, :]
+    fp[..., :, 0] += t * fp[..., :, 1]
+    fp[..., :, 2] += t * fp[..., :, 3]
+    return fp
 
 
 def _process_noise_entries(dt: float, sigma_a: float) -> FloatArray:
@@ -174,10 +202,12 @@ def update(
     ph_t = pm[:, _POS]  # P H^T, (4, 2)
     s = ph_t[_POS] + rm
     s = 0.5 * (s + s.T)
-    gain = np.linalg.solve(s, ph_t.T).T  # W = P H^T S^-1 (S symmetric)
-    a = _I4 - gain @ H
-    pu = a @ pm @ a.T + gain @ rm @ gain.T
-    return xv + gain @ nu, 0.5 * (pu + pu.T), nu, s
+    gain = solve(s, ph_t.T).T  # W = P H^T S^-1 (S symmetric)
+    a = _I4.copy()  # I - W H: H picks x and y, so W H holds W's columns at 0 and 2
+    a[:, 0] -= gain[:, 0]
+    a[:, 2] -= gain[:, 1]
+    pu = sandwich(a, pm) + sandwich(gain, rm)
+    return xv + matmul(gain, nu), 0.5 * (pu + pu.T), nu, s
 
 
 def nees(x_true: ArrayLike, x: ArrayLike, P: ArrayLike) -> FloatArray:
@@ -198,7 +228,7 @@ def nees(x_true: ArrayLike, x: ArrayLike, P: ArrayLike) -> FloatArray:
         Chi-square with n degrees of freedom for a consistent filter.
     """
     e = np.asarray(x_true, dtype=float) - np.asarray(x, dtype=float)
-    sol = np.linalg.solve(np.asarray(P, dtype=float), e[..., None])[..., 0]
+    sol = solve(np.asarray(P, dtype=float), e[..., None])[..., 0]
     return np.asarray(np.sum(e * sol, axis=-1))
 
 

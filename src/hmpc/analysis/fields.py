@@ -27,6 +27,7 @@ import shapely
 from shapely.geometry import Point, Polygon
 
 from hmpc.arraytypes import FloatArray
+from hmpc.linalg import matmul
 from hmpc.scenario import ScenarioError, parse_scenario
 
 #: An intrusion deeper than this (m) counts; shallower is a graze (boundaries are outside).
@@ -38,7 +39,7 @@ ZONE_KINDS = ("circles", "convex", "concave", "pocket", "mixed")
 
 def _rot(p: FloatArray, angle: float) -> FloatArray:
     c, s = math.cos(angle), math.sin(angle)
-    return np.asarray(p @ np.array([[c, s], [-s, c]]))
+    return np.asarray(matmul(p, np.array([[c, s], [-s, c]])))
 
 
 def _circles(

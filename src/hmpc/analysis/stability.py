@@ -29,6 +29,7 @@ from hmpc.angles import wrap_angle
 from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.control.costs import path_cost
 from hmpc.dynamics import coordinated_turn, velocity
+from hmpc.linalg import matmul
 
 #: The planner leg of chapter 6: the x axis, directed towards +x.
 X_AXIS_LEG = np.array([[0.0, 0.0], [1.0, 0.0]])
@@ -389,7 +390,7 @@ def _separable_scores(
     """
     s, c = np.sin(theta), np.cos(theta)
     f = np.stack([y * s, y * c, s * s, s * c, c * c, c, s], axis=1)
-    return np.asarray(np.matmul(f, g, out=out))
+    return matmul(f, g, out=out)
 
 
 class OneStepController:

@@ -34,14 +34,8 @@ from hmpc.components import Command, Context, MeasurementModel, TickSchedule
 from hmpc.control.costs import min_eigenvalue_sym, path_cost, posterior_lambda_max
 from hmpc.dynamics import ControlOptions, IdealizedDynamics, UavState
 from hmpc.geometry import Zones, _edge_table, segments_intersect
+from hmpc.linalg import inv
 from hmpc.sensing import SensorModel, information_components
-
-_INV_KERNEL: np.ufunc | None
-try:  # numpy.linalg.inv's kernel (the same LAPACK call), without its argument checks
-    from numpy.linalg import _umath_linalg
-    _INV_KERNEL = _umath_linalg.inv
-except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
-    _INV_KERNEL = None
 
 #: Cost added per radian of heading change by the "keep your current path" rule.
 _KEEP_HEADING_WEIGHT = 1.0
@@ -267,7 +261,7 @@ def evaluate_sequential(
             base += range_cost(rng_opt.min(axis=-1), params.min_range, params.range_cost_k)
         else:
             admissible &= np.all(rng_opt >= params.min_range, axis=-1)
-        prior_info = np.linalg.inv(targets.pos_cov)
+        prior_info = inv(targets.pos_cov)
         in_all = in_range_now.copy()
         info_all = sensor.information(m[None, :, :] - ref[:, None, :])
         info_all = np.where(in_all[..., None, None], info_all, 0.0)
@@ -410,7 +404,7 @@ def _estimation_cost(
 ) -> FloatArray:
     """sum_{j in S} k_lambda lambda_max(P_pij(k+1|k+1)), (N, P)."""
     m = targets.pos
-    prior_info = np.linalg.inv(targets.pos_cov)  # (J, 2, 2)
+    prior_info = inv(targets.pos_cov)  # (J, 2, 2)
     # Information from every UAV at its fixed position, if in range.
     in_all = _in_range(sensor_pos, m, sensor.detection_range)  # (U, J)
     info_all = sensor.information(m[None, :, :] - sensor_pos[:, None, :])  # (U,J,2,2)
@@ -640,7 +634,7 @@ def _fused_costs(
                                out=(info[0], info[1], info[2]))
         if not in_range.all():
             info = np.where(in_range, info, 0.0)
-        prior = _inv(targets.pos_cov).reshape(n_j, 4).T[[0, 3, 1]]  # (3, J)
+        prior = inv(targets.pos_cov).reshape(n_j, 4).T[[0, 3, 1]]  # (3, J)
         info_all = info[:, :, n_p]  # (3, U, J): every UAV at its current position
         # The reference's sum over UAVs (axis 0 of (U, J, 2, 2)) adds in order: accumulate.
         total = np.add.accumulate(info_all, axis=1)[:, -1]
@@ -676,19 +670,6 @@ def _fused_costs(
     return np.where(admissible, cost, np.inf), zone_ok, nearest
 
 
-def _raise_singular(err: str, flag: int) -> None:
-    raise np.linalg.LinAlgError("Singular matrix")
-
-
-def _inv(a: FloatArray) -> FloatArray:
-    """``np.linalg.inv`` of a float (..., 2, 2) array, bit for bit: its kernel and error
-    state, without the wrapper's checks (which cost more than the inversion here).
-    """
-    if _INV_KERNEL is None or a.dtype != np.float64 or a.ndim < 2:
-        return np.asarray(np.linalg.inv(a))
-    with np.errstate(call=_raise_singular, invalid="call", over="ignore", divide="ignore",
-                     under="ignore"):
-        return np.asarray(_INV_KERNEL(a, signature="d->d"))
 
 
 def _last_axis(op: np.ufunc, x: NDArray[Any]) -> NDArray[Any]:

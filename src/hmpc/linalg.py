@@ -1,0 +1,262 @@
+"""Small dense linear algebra whose results do not depend on the BLAS or LAPACK kernel.
+
+numpy's ``@``, ``dot`` and ``linalg`` hand even a 2 x 2 product to OpenBLAS (or whatever
+BLAS numpy was built with).  OpenBLAS picks its kernels for the CPU at start-up (or as
+``OPENBLAS_CORETYPE`` says): Haswell's kernels fuse multiply and add and sum in another
+order than Sandybridge's or Nehalem's, so the same product differs in its last bits from one
+machine to the next, and a simulation that feeds such products back into decisions differs
+from then on (issue 27: 3 of 30 regression digests matched under another kernel).
+
+Every function here uses only numpy's element-wise multiply, add, subtract, divide and
+square root, which IEEE 754 rounds exactly on any CPU, in a fixed order:
+
+- a product sums its terms in increasing order of the shared index,
+  ``c_ij = ((a_i0 b_0j + a_i1 b_1j) + a_i2 b_2j) + ...``, with no fused multiply-add;
+- systems of two equations are solved in closed form (Cramer's rule), larger ones by
+  Gaussian elimination with partial pivoting (the first largest pivot in magnitude);
+- Cholesky factors and the 2 x 2 symmetric eigen-decomposition are the textbook closed forms.
+
+All functions broadcast over leading (batch) axes like their numpy namesakes, and take and
+return float64.  They are meant for the tiny matrices of filters, bounds and controllers
+(n <= ~8); they cost a few numpy calls per row of the shared index.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from hmpc.arraytypes import FloatArray
+
+__all__ = ["cholesky", "dot", "eigh2", "eigvalsh2", "inv", "matmul", "sandwich", "solve",
+           "transpose"]
+
+
+def transpose(a: FloatArray) -> FloatArray:
+    """Swap the last two axes (``a.T`` of a stack of matrices)."""
+    return np.swapaxes(a, -1, -2)
+
+
+def matmul(a: ArrayLike, b: ArrayLike, out: FloatArray | None = None) -> FloatArray:
+    """``a @ b`` with numpy's shape rules (1-D operands as row or column vectors, leading
+    axes broadcast), the sum over the shared index taken in increasing order; ``out``
+    (2-D operands only): the array to write the product into (no temporary of its size
+    but one).
+    """
+    x = np.asarray(a, dtype=np.float64)
+    y = np.asarray(b, dtype=np.float64)
+    if x.ndim == 0 or y.ndim == 0:
+        raise ValueError("matmul: scalar operands are not allowed, use *")
+    k = x.shape[-1]
+    if y.shape[-2 if y.ndim > 1 else 0] != k:
+        raise ValueError(f"matmul: shapes {x.shape} and {y.shape} do not align")
+    if out is not None:
+        if x.ndim != 2 or y.ndim != 2 or k == 0:
+            raise ValueError("matmul: out= needs two 2-D operands")
+        np.multiply(x[:, 0, None], y[None, 0, :], out=out)
+        term = np.empty_like(out)
+        for i in range(1, k):
+            np.multiply(x[:, i, None], y[None, i, :], out=term)
+            np.add(out, term, out=out)
+        return out
+    if k == 0:
+        if x.ndim > 1 and y.ndim > 1:
+            return np.zeros(np.broadcast_shapes(x.shape[:-2], y.shape[:-2])
+                            + (x.shape[-2], y.shape[-1]))
+        return np.zeros(x.shape[:-1] if y.ndim == 1 else y.shape[:-2] + y.shape[-1:])
+    # every product at once, then the sum over k term by term, in increasing k
+    if y.ndim == 1:  # (..., n, k) @ (k,)
+        terms = x * y
+        res = terms[..., 0]
+        for i in range(1, k):
+            res = res + terms[..., i]
+    elif x.ndim == 1:  # (k,) @ (..., k, m)
+        terms = x[:, None] * y
+        res = terms[..., 0, :]
+        for i in range(1, k):
+            res = res + terms[..., i, :]
+    else:  # (..., n, k) @ (..., k, m)
+        terms = x[..., :, :, None] * y[..., None, :, :]
+        res = terms[..., 0, :]
+        for i in range(1, k):
+            res = res + terms[..., i, :]
+    return np.asarray(res)
+
+
+def dot(a: ArrayLike, b: ArrayLike) -> float:
+    """Inner product of two vectors (n,), summed in increasing index order."""
+    x = np.asarray(a, dtype=np.float64)
+    y = np.asarray(b, dtype=np.float64)
+    if x.ndim != 1 or x.shape != y.shape:
+        raise ValueError(f"dot: needs two vectors of one length, got {x.shape} and {y.shape}")
+    return float(matmul(x, y))
+
+
+def sandwich(a: ArrayLike, p: ArrayLike) -> FloatArray:
+    """``a @ p @ a^T`` (``F P F^T``, ``W R W^T``): :func:`matmul` twice, left to right."""
+    x = np.asarray(a, dtype=np.float64)
+    return matmul(matmul(x, p), transpose(x))
+
+
+def _solve2(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cramer's rule for (..., 2, 2) ``a`` and (..., 2, m) ``b``."""
+    a00, a01 = a[..., 0, 0, None], a[..., 0, 1, None]
+    a10, a11 = a[..., 1, 0, None], a[..., 1, 1, None]
+    det = a00 * a11 - a01 * a10
+    if np.any(det == 0.0):
+        raise np.linalg.LinAlgError("Singular matrix")
+    b0, b1 = b[..., 0, :], b[..., 1, :]
+    return np.stack([(a11 * b0 - a01 * b1) / det, (a00 * b1 - a10 * b0) / det], axis=-2)
+
+
+def _solve_gauss(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Gaussian elimination with partial pivoting for (..., n, n) ``a``, (..., n, m) ``b``.
+
+    Step ``k`` swaps the first largest pivot of column ``k`` into row ``k`` and updates the
+    rows below, ``m_ij <- m_ij - (m_ik / m_kk) m_kj``; back substitution takes
+    ``x_i = (((b_i - m_i,i+1 x_i+1) - m_i,i+2 x_i+2) - ...) / m_ii``.  A batch runs in numpy
+    (vectorized over the batch and the rows), a single system in Python floats, which is
+    cheaper for one small system: the same operations in the same order, so the same bits.
+    """
+    n = a.shape[-1]
+    shape = np.broadcast_shapes(a.shape[:-2], b.shape[:-2])
+    m = np.concatenate([np.broadcast_to(a, shape + a.shape[-2:]),
+                        np.broadcast_to(b, shape + b.shape[-2:])], axis=-1)
+    m = m.reshape((-1,) + m.shape[-2:])
+    if len(m) == 1:
+        x1 = np.array(_gauss_rows(m[0].tolist(), n))
+        return x1.reshape(shape + (n, m.shape[-1] - n))
+    m = m.copy()
+    rows = np.arange(len(m))
+    for k in range(n):
+        piv = k + np.argmax(np.abs(m[:, k:, k]), axis=1)
+        if np.any(m[rows, piv, k] == 0.0):
+            raise np.linalg.LinAlgError("Singular matrix")
+        top = m[rows, piv].copy()
+        m[rows, piv] = m[:, k]
+        m[:, k] = top
+        if k + 1 < n:
+            f = m[:, k + 1:, k, None] / m[:, k, None, k, None]
+            m[:, k + 1:, k:] = m[:, k + 1:, k:] - f * m[:, k, None, k:]
+    x = np.empty((len(m), n, m.shape[-1] - n))
+    for i in range(n - 1, -1, -1):
+        r = m[:, i, n:]
+        for j in range(i + 1, n):
+            r = r - m[:, i, j, None] * x[:, j]
+        x[:, i] = r / m[:, i, i, None]
+    return x.reshape(shape + x.shape[-2:])
+
+
+def _gauss_rows(m: list[list[float]], n: int) -> list[list[float]]:
+    """:func:`_solve_gauss` of one augmented system ``[a | b]`` (n rows) in Python floats."""
+    for k in range(n):
+        col = [abs(m[i][k]) for i in range(k, n)]
+        piv = k + col.index(max(col))  # the first largest, as argmax
+        if m[piv][k] == 0.0:
+            raise np.linalg.LinAlgError("Singular matrix")
+        m[k], m[piv] = m[piv], m[k]
+        pk = m[k]
+        tail = pk[k:]
+        for i in range(k + 1, n):
+            row = m[i]
+            f = row[k] / pk[k]
+            row[k:] = [rj - f * pj for rj, pj in zip(row[k:], tail, strict=True)]
+    x: list[list[float]] = [[] for _ in range(n)]
+    for i in range(n - 1, -1, -1):
+        r = m[i][n:]
+        for j in range(i + 1, n):
+            mij = m[i][j]
+            r = [rc - mij * xc for rc, xc in zip(r, x[j], strict=True)]
+        d = m[i][i]
+        x[i] = [rc / d for rc in r]
+    return x
+
+
+def solve(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """``a^-1 b`` for (..., n, n) ``a``; ``b`` (..., n, m), or (n,) as a vector (numpy 2's
+    rule).  n = 1, 2 in closed form, larger n by Gaussian elimination with partial pivoting.
+    Raises :class:`numpy.linalg.LinAlgError` on an exactly singular pivot.
+    """
+    x = np.asarray(a, dtype=np.float64)
+    y = np.asarray(b, dtype=np.float64)
+    n = x.shape[-1]
+    if x.ndim < 2 or x.shape[-2] != n:
+        raise ValueError(f"solve: a must be (..., n, n), got {x.shape}")
+    vec = y.ndim == 1
+    if vec:
+        y = y[:, None]
+    if y.shape[-2] != n:
+        raise ValueError(f"solve: shapes {x.shape} and {np.shape(b)} do not align")
+    if n == 1:
+        if np.any(x == 0.0):
+            raise np.linalg.LinAlgError("Singular matrix")
+        out = y / x
+    elif n == 2:
+        out = _solve2(x, y)
+    else:
+        out = _solve_gauss(x, y)
+    return np.asarray(out[..., 0] if vec else out, dtype=np.float64)
+
+
+def inv(a: ArrayLike) -> FloatArray:
+    """Inverse of (..., n, n) ``a``: :func:`solve` with the identity (n = 2: the adjugate
+    over the determinant).
+    """
+    x = np.asarray(a, dtype=np.float64)
+    n = x.shape[-1]
+    if n == 2:
+        det = x[..., 0, 0] * x[..., 1, 1] - x[..., 0, 1] * x[..., 1, 0]
+        if np.any(det == 0.0):
+            raise np.linalg.LinAlgError("Singular matrix")
+        adj = np.stack([np.stack([x[..., 1, 1], -x[..., 0, 1]], -1),
+                        np.stack([-x[..., 1, 0], x[..., 0, 0]], -1)], -2)
+        return np.asarray(adj / det[..., None, None], dtype=np.float64)
+    return solve(x, np.broadcast_to(np.eye(n), x.shape))
+
+
+def cholesky(a: ArrayLike) -> FloatArray:
+    """Lower Cholesky factor ``L`` (``L L^T = a``) of symmetric positive definite
+    (..., n, n) ``a``, column by column (the Cholesky-Banachiewicz order); raises
+    :class:`numpy.linalg.LinAlgError` where ``a`` is not positive definite.
+    """
+    x = np.asarray(a, dtype=np.float64)
+    n = x.shape[-1]
+    low = np.zeros(x.shape)
+    for j in range(n):
+        d = x[..., j, j]
+        for k in range(j):
+            d = d - low[..., j, k] * low[..., j, k]
+        if not np.all(d > 0.0):
+            raise np.linalg.LinAlgError("Matrix is not positive definite")
+        low[..., j, j] = np.sqrt(d)
+        for i in range(j + 1, n):
+            s = x[..., i, j]
+            for k in range(j):
+                s = s - low[..., i, k] * low[..., j, k]
+            low[..., i, j] = s / low[..., j, j]
+    return low
+
+
+def eigvalsh2(a: ArrayLike) -> FloatArray:
+    """Eigenvalues (..., 2), ascending, of symmetric (..., 2, 2) ``a`` (lower triangle
+    used): ``m -+ sqrt(h^2 + b^2)`` with ``m`` the mean and ``h`` the half difference of the
+    diagonal, ``b`` the off-diagonal entry.
+    """
+    x = np.asarray(a, dtype=np.float64)
+    p, b, q = x[..., 0, 0], x[..., 1, 0], x[..., 1, 1]
+    m, h = 0.5 * (p + q), 0.5 * (p - q)
+    r = np.sqrt(h * h + b * b)
+    return np.stack([m - r, m + r], axis=-1)
+
+
+def eigh2(a: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Eigenvalues (..., 2), ascending, and unit eigenvectors (..., 2, 2) as columns, of
+    symmetric (..., 2, 2) ``a``: the larger eigenvalue's direction at angle
+    ``phi = atan2(2 b, p - q) / 2`` from +x, the smaller's at ``phi + pi/2``.
+    """
+    x = np.asarray(a, dtype=np.float64)
+    lam = eigvalsh2(x)
+    phi = 0.5 * np.arctan2(2.0 * x[..., 1, 0], x[..., 0, 0] - x[..., 1, 1])
+    c, s = np.cos(phi), np.sin(phi)
+    vec = np.stack([np.stack([-s, c], -1), np.stack([c, s], -1)], -1)
+    return lam, vec
