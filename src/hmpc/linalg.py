@@ -193,6 +193,9 @@ def solve(a: ArrayLike, b: ArrayLike) -> FloatArray:
         out = y / x
     elif n == 2:
         out = _solve2(x, y)
+    elif x.ndim == 2 and y.ndim == 2:  # one system: no stacking, straight to Python floats
+        out = np.array(_gauss_rows([ra + rb for ra, rb in zip(x.tolist(), y.tolist(),
+                                                               strict=True)], n))
     else:
         out = _solve_gauss(x, y)
     return np.asarray(out[..., 0] if vec else out, dtype=np.float64)
