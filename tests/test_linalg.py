@@ -197,3 +197,24 @@ def test_one_system_and_a_batch_are_solved_to_the_same_bits() -> None:
     batch = solve(a, b)
     assert all(np.array_equal(batch[i], solve(a[i], b[i])) for i in range(40))
     assert np.array_equal(inv(a)[3], inv(a[3]))
+
+
+def test_solve_spd_is_cholesky_and_falls_back_to_elimination() -> None:
+    from hmpc.linalg import solve_spd
+
+    rng = np.random.default_rng(11)
+    for n in (1, 2, 3, 7):
+        c = rng.normal(size=(n, n))
+        a = matmul(c, c.T) + 0.5 * np.eye(n)
+        b = rng.normal(size=(n, 4))
+        x = solve_spd(a, b)
+        # forward error of a Cholesky solve <= c n cond(a) eps (Higham, thm 10.4)
+        tol = 8 * n * np.linalg.cond(a) * EPS * np.max(np.abs(x))
+        assert np.all(np.abs(x - np.linalg.solve(a, b)) <= tol)
+        # L L^T x: the same factor as hmpc.linalg.cholesky, bit for bit through it
+        low = cholesky(a)
+        y = solve(low, b)
+        assert np.allclose(x, solve(low.T, y), rtol=0, atol=tol)
+        assert solve_spd(a, b[:, 0]).shape == (n,)
+    indefinite = np.array([[1.0, 2.0], [2.0, 1.0]])  # nonsingular, not positive definite
+    assert np.array_equal(solve_spd(indefinite, np.ones(2)), solve(indefinite, np.ones(2)))

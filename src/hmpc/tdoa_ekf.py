@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.arraytypes import FloatArray
-from hmpc.linalg import matmul, sandwich, solve
+from hmpc.linalg import matmul, sandwich, solve_spd
 from hmpc.sensing import require_positive
 from hmpc.tdoa import C, range_differences
 from hmpc.tracking import KalmanTracker
@@ -166,7 +166,7 @@ def emission_update(x: FloatArray, P: FloatArray, sensors: FloatArray, bearings:
         resid[:nb] = np.remainder(resid[:nb] + math.pi, 2.0 * math.pi) - math.pi
         ph = matmul(P, hj.T)
         s = matmul(hj, ph) + rr
-        gain = solve(s, ph.T).T  # P H^T S^-1 (S symmetric)
+        gain = solve_spd(s, ph.T).T  # P H^T S^-1 (S symmetric positive definite)
         if i == 0:
             nu0, s0 = resid, s
         xi = x + matmul(gain, resid - matmul(hj, x - xi))
