@@ -145,48 +145,96 @@ def test_eigh2_decomposes_symmetric_2x2() -> None:
     assert np.array_equal(eigvalsh2(a), lam)
 
 
+#: numpy functions that call BLAS (or LAPACK) for float64 arrays, whatever their size;
+#: np.convolve, np.correlate, np.cov and np.vecdot give other bits under other OpenBLAS
+#: kernels too (seen under Haswell, Sandybridge and Prescott).
+_BLAS_FUNCTIONS = {"dot", "matmul", "inner", "vdot", "tensordot", "cov", "corrcoef", "polyfit",
+                   "convolve", "correlate", "vecdot", "matvec", "vecmat", "lstsq"}
+_LINALG_MODULES = ("numpy.linalg", "scipy.linalg", "scipy")
+
+
 def _blas_calls(path: Path) -> list[str]:
-    """`@`, numpy's dot/matmul/inner/vdot/tensordot, ``.dot``, ``np.linalg.*`` (but
-    LinAlgError and a norm along an axis, which numpy sums element-wise), ``scipy.linalg``
-    and an optimized ``einsum`` (which calls tensordot) in one module.
+    """`@` and `@=`, ``operator.matmul`` and ``__matmul__``, ``.dot``, numpy's BLAS
+    functions (:data:`_BLAS_FUNCTIONS`) however imported, ``np.linalg.*`` and
+    ``scipy.linalg`` (but LinAlgError, and a norm along an explicit axis, which numpy sums
+    element-wise) and an ``einsum`` that may optimize (which calls tensordot) in one module.
     """
+    tree = ast.parse(path.read_text())
     found = []
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.BinOp) and isinstance(node.op, ast.MatMult):
+    by_name = set()  # names bound to a numpy BLAS function by an import
+    modules = set()  # names bound to numpy.linalg or scipy.linalg by an import
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            mod = node.module
+            for alias in node.names:
+                if mod in ("numpy", "numpy.core", "numpy._core") and (
+                        alias.name in _BLAS_FUNCTIONS or alias.name == "einsum"):
+                    by_name.add(alias.asname or alias.name)
+                elif (mod.endswith("linalg") and mod != "hmpc.linalg"
+                      and alias.name != "LinAlgError") or (mod == "operator"
+                                                           and alias.name == "matmul"):
+                    found.append(f"{node.lineno}: from {mod} import {alias.name}")
+                elif mod in ("numpy", "scipy") and alias.name == "linalg":
+                    found.append(f"{node.lineno}: from {mod} import linalg")
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.endswith(".linalg"):
+                    found.append(f"{node.lineno}: import {a.name}")
+                    modules.add(a.asname or a.name)
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.BinOp, ast.AugAssign)) and isinstance(node.op, ast.MatMult):
             found.append(f"{node.lineno}: @")
-        elif isinstance(node, ast.ImportFrom) and (node.module or "").endswith("linalg") \
-                and node.module != "hmpc.linalg":
-            found.append(f"{node.lineno}: from {node.module} import")
-        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
-            base, attr = ast.unparse(node.func.value), node.func.attr
-            kw = {k.arg for k in node.keywords}
-            if attr == "dot" or (base in ("np", "numpy") and attr in (
-                    "matmul", "inner", "vdot", "tensordot")):
+        elif isinstance(node, ast.Attribute) and node.attr == "__matmul__":
+            found.append(f"{node.lineno}: __matmul__")
+        elif isinstance(node, ast.Attribute) and node.attr == "matmul" and \
+                ast.unparse(node.value) == "operator":
+            found.append(f"{node.lineno}: operator.matmul")
+        elif isinstance(node, ast.Call):
+            kw = {k.arg: k.value for k in node.keywords}
+            f = node.func
+            if isinstance(f, ast.Name) and f.id in by_name:
+                if f.id != "einsum" or "optimize" in kw or None in kw:
+                    found.append(f"{node.lineno}: {f.id}")
+                continue
+            if not isinstance(f, ast.Attribute):
+                continue
+            base, attr = ast.unparse(f.value), f.attr
+            if attr == "dot" or (base in ("np", "numpy") and attr in _BLAS_FUNCTIONS):
                 found.append(f"{node.lineno}: {base}.{attr}")
-            elif base.endswith("linalg") and attr != "LinAlgError" and not (
-                    attr == "norm" and "axis" in kw):
+            elif (base.endswith("linalg") or base in modules) and attr != "LinAlgError":
+                axis = kw.get("axis")
+                if attr == "norm" and axis is not None and not (
+                        isinstance(axis, ast.Constant) and axis.value is None):
+                    continue
                 found.append(f"{node.lineno}: {base}.{attr}")
-            elif attr == "einsum" and "optimize" in kw:
+            elif attr == "einsum" and ("optimize" in kw or None in kw):
                 found.append(f"{node.lineno}: einsum(optimize=...)")
-    return found
+    return sorted(found, key=lambda c: int(c.split(":")[0]))
 
 
 def test_no_blas_or_lapack_call_outside_hmpc_linalg() -> None:
     offenders = {p.relative_to(SRC).as_posix(): calls
-                 for p in sorted(SRC.rglob("*.py")) if p.name != "linalg.py"
+                 for p in sorted(SRC.rglob("*.py")) if p != SRC / "linalg.py"
                  for calls in [_blas_calls(p)] if calls}
     assert offenders == {}
 
 
 def test_the_scan_finds_what_it_bans(tmp_path: Path) -> None:
     bad = tmp_path / "bad.py"
-    bad.write_text("import numpy as np\nfrom numpy.linalg import inv\n"
-                   "a = b @ c\nd = np.dot(a, a)\ne = a.dot(a)\nf = np.linalg.solve(a, b)\n"
-                   "g = np.linalg.norm(a)\nh = np.einsum('ij,jk', a, a, optimize=True)\n"
-                   "ok = np.linalg.norm(a, axis=-1)\nraise np.linalg.LinAlgError('x')\n")
+    bad.write_text(
+        "import numpy as np\nimport numpy.linalg as la\nfrom numpy.linalg import inv\n"
+        "from numpy import dot as d2, einsum\nimport operator\n"
+        "a = b @ c\na @= b\nd = np.dot(a, a)\ne = a.dot(a)\nf = np.linalg.solve(a, b)\n"
+        "g = np.linalg.norm(a)\nh = np.einsum('ij,jk', a, a, optimize=True)\n"
+        "i = la.solve(a, b)\nj = d2(a, a)\nk = einsum('ij,jk', a, a, optimize='greedy')\n"
+        "m = operator.matmul(a, b)\nn = a.__matmul__(b)\no = np.convolve(a, b)\n"
+        "q = np.linalg.norm(a, axis=None)\n"
+        "ok = np.linalg.norm(a, axis=-1)\nok2 = einsum('ij,jk', a, a)\n"
+        "raise np.linalg.LinAlgError('x')\n")
     assert [c.split(": ")[1] for c in _blas_calls(bad)] == [
-        "from numpy.linalg import", "@", "np.dot", "a.dot", "np.linalg.solve",
-        "np.linalg.norm", "einsum(optimize=...)"]
+        "import numpy.linalg", "from numpy.linalg import inv", "@", "@", "np.dot", "a.dot",
+        "np.linalg.solve", "np.linalg.norm", "einsum(optimize=...)", "la.solve", "d2",
+        "einsum", "operator.matmul", "__matmul__", "np.convolve", "np.linalg.norm"]
 
 
 def test_one_system_and_a_batch_are_solved_to_the_same_bits() -> None:
@@ -218,3 +266,19 @@ def test_solve_spd_is_cholesky_and_falls_back_to_elimination() -> None:
         assert solve_spd(a, b[:, 0]).shape == (n,)
     indefinite = np.array([[1.0, 2.0], [2.0, 1.0]])  # nonsingular, not positive definite
     assert np.array_equal(solve_spd(indefinite, np.ones(2)), solve(indefinite, np.ones(2)))
+
+
+def test_edge_cases_follow_numpy() -> None:
+    # no equations: the prior passes through a zero-measurement update
+    assert solve(np.zeros((0, 0)), np.zeros(0)).shape == (0,)
+    assert solve(np.zeros((3, 0, 0)), np.zeros((3, 0, 2))).shape == (3, 0, 2)
+    assert inv(np.zeros((0, 0))).shape == (0, 0)
+    with pytest.raises(ValueError, match="out of their product's shape"):
+        matmul(np.ones((1, 3)), np.ones((3, 4)), out=np.empty((5, 4)))
+    # a NaN covariance gives a NaN factor, as numpy's, not an exception
+    assert np.isnan(cholesky(np.array([[np.nan, 0.0], [0.0, 1.0]]))).any()
+    # the small eigenvalue of an ill-conditioned covariance is not lost to cancellation
+    assert eigvalsh2(np.diag([1e8, 1e-8])) == pytest.approx([1e-8, 1e8], rel=4 * EPS)
+    assert eigvalsh2(np.diag([1.0, 1e-17]))[0] == pytest.approx(1e-17, rel=4 * EPS)
+    assert np.array_equal(eigvalsh2(-np.eye(2)), [-1.0, -1.0])
+    assert np.array_equal(eigvalsh2(np.zeros((2, 2))), [0.0, 0.0])

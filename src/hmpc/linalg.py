@@ -7,14 +7,20 @@ order than Sandybridge's or Nehalem's, so the same product differs in its last b
 machine to the next, and a simulation that feeds such products back into decisions differs
 from then on (issue 27: 3 of 30 regression digests matched under another kernel).
 
-Every function here uses only numpy's element-wise multiply, add, subtract, divide and
-square root, which IEEE 754 rounds exactly on any CPU, in a fixed order:
+Every function here but :func:`eigh2` uses only numpy's element-wise multiply, add,
+subtract, divide and square root, which IEEE 754 rounds exactly on any CPU, in a fixed order
+(:func:`eigh2`'s eigenvectors need ``arctan2``, ``cos`` and ``sin``, which come from the C
+library; only the exported error ellipses use them):
 
 - a product sums its terms in increasing order of the shared index,
   ``c_ij = ((a_i0 b_0j + a_i1 b_1j) + a_i2 b_2j) + ...``, with no fused multiply-add;
 - systems of two equations are solved in closed form (Cramer's rule), larger ones by
   Gaussian elimination with partial pivoting (the first largest pivot in magnitude);
 - Cholesky factors and the 2 x 2 symmetric eigen-decomposition are the textbook closed forms.
+
+Cramer's rule needs the 2 x 2 determinant inside the floating-point range (|det| between
+about 1e-308 and 1e308, so entries between about 1e-154 and 1e154): every covariance in m^2,
+(m/s)^2 or rad^2 that hmpc meets is.
 
 All functions broadcast over leading (batch) axes like their numpy namesakes, and take and
 return float64.  They are meant for the tiny matrices of filters, bounds and controllers
@@ -53,8 +59,9 @@ def matmul(a: ArrayLike, b: ArrayLike, out: FloatArray | None = None) -> FloatAr
     if y.shape[-2 if y.ndim > 1 else 0] != k:
         raise ValueError(f"matmul: shapes {x.shape} and {y.shape} do not align")
     if out is not None:
-        if x.ndim != 2 or y.ndim != 2 or k == 0:
-            raise ValueError("matmul: out= needs two 2-D operands")
+        if x.ndim != 2 or y.ndim != 2 or k == 0 or out.shape != (x.shape[0], y.shape[1]):
+            raise ValueError("matmul: out= needs two 2-D operands and out of their product's "
+                             "shape")
         np.multiply(x[:, 0, None], y[None, 0, :], out=out)
         term = np.empty_like(out)
         for i in range(1, k):
@@ -189,7 +196,9 @@ def solve(a: ArrayLike, b: ArrayLike) -> FloatArray:
         y = y[:, None]
     if y.shape[-2] != n:
         raise ValueError(f"solve: shapes {x.shape} and {np.shape(b)} do not align")
-    if n == 1:
+    if n == 0:
+        out = np.zeros(np.broadcast_shapes(x.shape[:-2], y.shape[:-2]) + y.shape[-2:])
+    elif n == 1:
         if np.any(x == 0.0):
             raise np.linalg.LinAlgError("Singular matrix")
         out = y / x
@@ -270,6 +279,10 @@ def inv(a: ArrayLike) -> FloatArray:
     """
     x = np.asarray(a, dtype=np.float64)
     n = x.shape[-1]
+    if x.ndim < 2 or x.shape[-2] != n:
+        raise ValueError(f"inv: a must be (..., n, n), got {x.shape}")
+    if n == 0:
+        return np.zeros(x.shape)
     if n == 2:
         det = x[..., 0, 0] * x[..., 1, 1] - x[..., 0, 1] * x[..., 1, 0]
         if np.any(det == 0.0):
@@ -292,7 +305,7 @@ def cholesky(a: ArrayLike) -> FloatArray:
         d = x[..., j, j]
         for k in range(j):
             d = d - low[..., j, k] * low[..., j, k]
-        if not np.all(d > 0.0):
+        if np.any(d <= 0.0):  # NaN passes on, as numpy's does
             raise np.linalg.LinAlgError("Matrix is not positive definite")
         low[..., j, j] = np.sqrt(d)
         for i in range(j + 1, n):
@@ -305,14 +318,18 @@ def cholesky(a: ArrayLike) -> FloatArray:
 
 def eigvalsh2(a: ArrayLike) -> FloatArray:
     """Eigenvalues (..., 2), ascending, of symmetric (..., 2, 2) ``a`` (lower triangle
-    used): ``m -+ sqrt(h^2 + b^2)`` with ``m`` the mean and ``h`` the half difference of the
-    diagonal, ``b`` the off-diagonal entry.
+    used).  The one of larger magnitude is ``m + sign(m) sqrt(h^2 + b^2)`` (``m`` the mean
+    and ``h`` the half difference of the diagonal, ``b`` the off-diagonal entry), the other
+    ``det / that`` (no cancellation: ``diag(1e8, 1e-8)`` gives ``1e-8``, not rounding noise).
     """
     x = np.asarray(a, dtype=np.float64)
     p, b, q = x[..., 0, 0], x[..., 1, 0], x[..., 1, 1]
     m, h = 0.5 * (p + q), 0.5 * (p - q)
     r = np.sqrt(h * h + b * b)
-    return np.stack([m - r, m + r], axis=-1)
+    big = np.where(m >= 0.0, m + r, m - r)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        small = np.where(big != 0.0, (p * q - b * b) / big, 0.0)
+    return np.stack([np.minimum(big, small), np.maximum(big, small)], axis=-1)
 
 
 def eigh2(a: ArrayLike) -> tuple[FloatArray, FloatArray]:
