@@ -123,19 +123,15 @@ def _solve_gauss(a: FloatArray, b: FloatArray) -> FloatArray:
 
     Step ``k`` swaps the first largest pivot of column ``k`` into row ``k`` and updates the
     rows below, ``m_ij <- m_ij - (m_ik / m_kk) m_kj``; back substitution takes
-    ``x_i = (((b_i - m_i,i+1 x_i+1) - m_i,i+2 x_i+2) - ...) / m_ii``.  A batch runs in numpy
-    (vectorized over the batch and the rows), a single system in Python floats, which is
-    cheaper for one small system: the same operations in the same order, so the same bits.
+    ``x_i = (((b_i - m_i,i+1 x_i+1) - m_i,i+2 x_i+2) - ...) / m_ii``, vectorized over the
+    batch and the rows.  :func:`_gauss_rows` does the same operations in the same order for
+    one system in Python floats (the same bits, cheaper for one small system).
     """
     n = a.shape[-1]
     shape = np.broadcast_shapes(a.shape[:-2], b.shape[:-2])
     m = np.concatenate([np.broadcast_to(a, shape + a.shape[-2:]),
                         np.broadcast_to(b, shape + b.shape[-2:])], axis=-1)
-    m = m.reshape((-1,) + m.shape[-2:])
-    if len(m) == 1:
-        x1 = np.array(_gauss_rows(m[0].tolist(), n))
-        return x1.reshape(shape + (n, m.shape[-1] - n))
-    m = m.copy()
+    m = m.reshape((-1,) + m.shape[-2:]).copy()
     rows = np.arange(len(m))
     for k in range(n):
         piv = k + np.argmax(np.abs(m[:, k:, k]), axis=1)
@@ -170,13 +166,23 @@ def _gauss_rows(m: list[list[float]], n: int) -> list[list[float]]:
             row = m[i]
             f = row[k] / pk[k]
             row[k:] = [rj - f * pj for rj, pj in zip(row[k:], tail, strict=True)]
+    return _back_substitute(m, [row[n:] for row in m])
+
+
+def _back_substitute(upper: list[list[float]], rhs: list[list[float]]) -> list[list[float]]:
+    """``x`` of ``U x = rhs`` for upper triangular ``U`` (entries below the diagonal and
+    beyond column n ignored), rows of Python floats, from the last row up:
+    ``x_i = (((rhs_i - u_i,i+1 x_i+1) - u_i,i+2 x_i+2) - ...) / u_ii``.
+    """
+    n = len(rhs)
     x: list[list[float]] = [[] for _ in range(n)]
     for i in range(n - 1, -1, -1):
-        r = m[i][n:]
+        r = rhs[i]
+        ui = upper[i]
         for j in range(i + 1, n):
-            mij = m[i][j]
-            r = [rc - mij * xc for rc, xc in zip(r, x[j], strict=True)]
-        d = m[i][i]
+            uij = ui[j]
+            r = [rc - uij * xc for rc, xc in zip(r, x[j], strict=True)]
+        d = ui[i]
         x[i] = [rc / d for rc in r]
     return x
 
@@ -262,15 +268,7 @@ def _cholesky_solve_rows(a: list[list[float]],
             r = [rc - lk * yc for rc, yc in zip(r, fwd[k], strict=True)]
         d = li[i]
         fwd.append([rc / d for rc in r])
-    x: list[list[float]] = [[] for _ in range(n)]
-    for i in range(n - 1, -1, -1):
-        r = fwd[i]
-        for k in range(i + 1, n):
-            lk = low[k][i]
-            r = [rc - lk * xc for rc, xc in zip(r, x[k], strict=True)]
-        d = low[i][i]
-        x[i] = [rc / d for rc in r]
-    return x
+    return _back_substitute([list(col) for col in zip(*low, strict=True)], fwd)  # L^T x = y
 
 
 def inv(a: ArrayLike) -> FloatArray:

@@ -114,8 +114,7 @@ def predict(x: ArrayLike, P: ArrayLike, dt: float, sigma_a: float) -> tuple[Floa
     P : (4, 4) float array, symmetric
     """
     dt = _check_dt(dt)
-    if not (math.isfinite(sigma_a) and sigma_a >= 0):
-        raise ValueError(f"sigma_a must be finite and >= 0 m/s^2, got {sigma_a}")
+    aa, ad, dd = _process_noise_terms(dt, sigma_a)
     # One 4 x 4 matrix: Python floats (the same IEEE operations as cv_sandwich's numpy
     # lines, so the same bits, in a fraction of the numpy calls' overhead).
     x0, x1, x2, x3 = np.asarray(x, dtype=float).tolist()
@@ -123,9 +122,6 @@ def predict(x: ArrayLike, P: ArrayLike, dt: float, sigma_a: float) -> tuple[Floa
     r0 = [a + dt * b for a, b in zip(p0, p1, strict=True)]  # F P: rows 0, 2 += dt rows 1, 3
     r2 = [a + dt * b for a, b in zip(p2, p3, strict=True)]
     fpf = [[r[0] + dt * r[1], r[1], r[2] + dt * r[3], r[3]] for r in (r0, p1, r2, p3)]
-    s2 = sigma_a * sigma_a  # + Q (_process_noise_entries), then symmetrised
-    a = 0.5 * dt * dt
-    aa, ad, dd = s2 * (a * a), s2 * (a * dt), s2 * (dt * dt)
     q = ((aa, ad, 0.0, 0.0), (ad, dd, 0.0, 0.0), (0.0, 0.0, aa, ad), (0.0, 0.0, ad, dd))
     pp = [[fpf[i][j] + q[i][j] for j in range(4)] for i in range(4)]
     sym = [[0.5 * (pp[i][j] + pp[j][i]) for j in range(4)] for i in range(4)]
@@ -148,17 +144,16 @@ def cv_sandwich(P: FloatArray, dt: ArrayLike) -> FloatArray:
     return fp
 
 
-def _process_noise_entries(dt: float, sigma_a: float) -> FloatArray:
-    """:func:`process_noise` from its entries, bit for bit: every entry of ``Gamma Gamma^T``
-    is one product ``Gamma_ik Gamma_jk`` (the other term is an exact zero).
+def _process_noise_terms(dt: float, sigma_a: float) -> tuple[float, float, float]:
+    """The three distinct entries ``(aa, ad, dd)`` of :func:`process_noise` per axis, bit for
+    bit: every entry of ``Gamma Gamma^T`` is one product ``Gamma_ik Gamma_jk`` (the other
+    term is an exact zero), times ``sigma_a^2``.
     """
     if not (math.isfinite(sigma_a) and sigma_a >= 0):
         raise ValueError(f"sigma_a must be finite and >= 0 m/s^2, got {sigma_a}")
     s2 = sigma_a * sigma_a
     a = 0.5 * dt * dt
-    aa, ad, dd = s2 * (a * a), s2 * (a * dt), s2 * (dt * dt)
-    return np.array([[aa, ad, 0.0, 0.0], [ad, dd, 0.0, 0.0],
-                     [0.0, 0.0, aa, ad], [0.0, 0.0, ad, dd]])
+    return s2 * (a * a), s2 * (a * dt), s2 * (dt * dt)
 
 
 def update(
