@@ -27,18 +27,21 @@ CHECK_TARGETS := src tests benchmarks examples requirements docs_hooks.py
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-# The lock's pip and setuptools are installed first; hmpc itself is then built with that
-# setuptools (no build isolation: nothing unpinned is downloaded) and without dependencies.
-$(STAMP): $(LOCK_RUN) pyproject.toml | $(BIN)/python
-	$(BIN)/python $(PIP) install -q --require-hashes -r $(LOCK_RUN)
+# Install the lock file $(1): its pip and setuptools first, then hmpc itself built with
+# that setuptools (no build isolation: nothing unpinned is downloaded) and without
+# dependencies, then check every locked version.
+define install_locked
+	$(BIN)/python $(PIP) install -q --require-hashes -r $(1)
 	$(BIN)/python $(PIP) install -q --no-deps --no-build-isolation -e .
-	$(BIN)/python requirements/check_lock.py $(LOCK_RUN)
+	$(BIN)/python requirements/check_lock.py $(1)
+endef
+
+$(STAMP): $(LOCK_RUN) pyproject.toml | $(BIN)/python
+	$(call install_locked,$(LOCK_RUN))
 	touch $@
 
 $(TSTAMP): $(LOCK_DEV) pyproject.toml | $(BIN)/python
-	$(BIN)/python $(PIP) install -q --require-hashes -r $(LOCK_DEV)
-	$(BIN)/python $(PIP) install -q --no-deps --no-build-isolation -e .
-	$(BIN)/python requirements/check_lock.py $(LOCK_DEV)
+	$(call install_locked,$(LOCK_DEV))
 	touch $@ $(STAMP)
 
 run: $(STAMP)

@@ -22,16 +22,31 @@ from packaging.markers import Marker
 from packaging.utils import canonicalize_name
 
 _ENTRY = re.compile(r"^([A-Za-z0-9][A-Za-z0-9._-]*)==([^\s;\\]+)\s*(?:;\s*([^\\]+?))?\s*\\?$")
+_HASH = re.compile(r"--hash=sha256:([0-9a-f]{64})")
+
+
+def entries(path: Path) -> list[tuple[str, str, str | None, list[str]]]:
+    """Every entry of the lock file ``path``: (canonical name, version, marker or None,
+    sha256 hashes).  An entry is a ``name==version [; marker]`` line, continued, and the
+    ``--hash`` lines under it; a first line of any other form is a ``ValueError``.
+    """
+    out: list[tuple[str, str, str | None, list[str]]] = []
+    for block in re.split(r"\n(?=\S)", path.read_text()):
+        head = block.splitlines()[0] if block.strip() else ""
+        if not head.strip() or head.startswith("#"):
+            continue
+        m = _ENTRY.match(head)
+        if m is None:
+            raise ValueError(f"{path}: not an exact pin: {head!r}")
+        out.append((canonicalize_name(m.group(1)), m.group(2), m.group(3),
+                    _HASH.findall(block)))
+    return out
 
 
 def locked(path: Path) -> dict[str, str]:
     """Canonical name -> version of the entries of ``path`` whose marker holds here."""
-    out: dict[str, str] = {}
-    for line in path.read_text().splitlines():
-        m = _ENTRY.match(line)
-        if m and (m.group(3) is None or Marker(m.group(3)).evaluate()):
-            out[canonicalize_name(m.group(1))] = m.group(2)
-    return out
+    return {name: version for name, version, marker, _ in entries(path)
+            if marker is None or Marker(marker).evaluate()}
 
 
 def installed() -> dict[str, str]:
@@ -45,7 +60,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("lock", type=Path)
     p.add_argument("--report", action="store_true", help="print the differences, exit 0")
     a = p.parse_args(argv)
-    want, have = locked(a.lock), installed()
+    try:
+        want, have = locked(a.lock), installed()
+    except (OSError, ValueError) as err:
+        print(f"check_lock: {err}", file=sys.stderr)
+        return 2
     diff = [f"{name}: locked {v}, installed {have.get(name, 'nothing')}"
             for name, v in sorted(want.items()) if have.get(name) != v]
     extra = sorted(set(have) - set(want) - {"hmpc"})

@@ -5,7 +5,6 @@ and the two files agree; requirements/check_lock.py reads it as pip would.
 from __future__ import annotations
 
 import importlib.util
-import re
 import tomllib
 from pathlib import Path
 
@@ -23,23 +22,9 @@ check_lock = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(check_lock)
 
 
-def _entries(path: Path) -> list[tuple[str, str, str | None, list[str]]]:
-    """(name, version, marker, hashes) of every entry of a lock file."""
-    out = []
-    for block in re.split(r"\n(?=\S)", path.read_text()):
-        head = block.splitlines()[0]
-        if head.startswith("#") or not head.strip():
-            continue
-        m = re.match(r"^([A-Za-z0-9._-]+)==(\S+?)(?: ; (.+?))? \\$", head)
-        assert m, f"{path.name}: not an exact pin: {head!r}"
-        out.append((canonicalize_name(m.group(1)), m.group(2), m.group(3),
-                    re.findall(r"--hash=sha256:([0-9a-f]{64})", block)))
-    return out
-
-
 @pytest.mark.parametrize("path", [RUN, DEV], ids=["run", "dev"])
 def test_every_entry_is_an_exact_pin_with_hashes(path: Path) -> None:
-    entries = _entries(path)
+    entries = check_lock.entries(path)
     assert len(entries) > 20
     assert all(hashes for *_, hashes in entries)
     # one version per package wherever its markers hold together (a universal lock forks
@@ -49,8 +34,8 @@ def test_every_entry_is_an_exact_pin_with_hashes(path: Path) -> None:
 
 
 def test_run_lock_is_the_dev_lock_restricted() -> None:
-    dev = {(n, mk): v for n, v, mk, _ in _entries(DEV)}
-    run = {(n, mk): v for n, v, mk, _ in _entries(RUN)}
+    dev = {(n, mk): v for n, v, mk, _ in check_lock.entries(DEV)}
+    run = {(n, mk): v for n, v, mk, _ in check_lock.entries(RUN)}
     assert {k: dev.get(k) for k in run} == run
 
 
