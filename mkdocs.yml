@@ -73,14 +73,14 @@ nav:
           - manoeuvring: campaigns/manoeuvring/report.md
   - API reference:
       - hmpc: api/hmpc.md
-      - hmpc.scenario: api/scenario.md
-      - hmpc.components: api/components.md
-      - hmpc.plots: api/plots.md
-      - hmpc.geometry: api/geometry.md
-      - hmpc.tracking: api/tracking.md
-      - hmpc.imm: api/imm.md
-      - hmpc.bearing_ekf: api/bearing_ekf.md
-      - hmpc.bound: api/bound.md
+      - hmpc.config.scenario: api/scenario.md
+      - hmpc.core.components: api/components.md
+      - hmpc.plots.run: api/plots.md
+      - hmpc.core.geometry: api/geometry.md
+      - hmpc.tracking.kalman: api/tracking.md
+      - hmpc.tracking.imm: api/imm.md
+      - hmpc.sensors.bearing.filter: api/bearing_ekf.md
+      - hmpc.bounds.pcrlb: api/bound.md
       - hmpc.planning: api/planning.md
       - hmpc.control: api/control.md
       - hmpc.analysis: api/analysis.md

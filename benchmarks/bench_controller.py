@@ -21,11 +21,11 @@ from typing import Any
 
 import hmpc
 from hmpc.analysis.fields import apply_overrides, valid_field
-from hmpc.assembly import assemble
-from hmpc.components import Command, Context, TickSchedule
-from hmpc.dynamics import UavState
-from hmpc.scenario import parse_scenario
-from hmpc.simulation import simulate
+from hmpc.config.scenario import parse_scenario
+from hmpc.core.components import Command, Context, TickSchedule
+from hmpc.sim.assembly import assemble
+from hmpc.sim.simulation import simulate
+from hmpc.world.dynamics import UavState
 
 
 @dataclass

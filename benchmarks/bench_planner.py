@@ -34,9 +34,9 @@ from typing import Any
 
 import numpy as np
 
+from hmpc.config.scenario import load_scenario
 from hmpc.planning.assignment import assign_teams, assign_teams_milp
 from hmpc.planning.planner import build_planner
-from hmpc.scenario import load_scenario
 
 #: ``assignment_gap`` of the rounded-LP rows (planner.assignment_gap).
 ASSIGNMENT_GAP = 0.02
@@ -143,7 +143,7 @@ def large_instance(n_u: int, n_t: int, seed: int = 13
     """UAVs (n_u, 2) south of thesis-5.5's zones and emitters (n_t, 2) north of them (m,
     uniform, outside every zone), and the zones: a scenario for N_U x N_T planner steps.
     """
-    from hmpc.geometry import contains
+    from hmpc.core.geometry import contains
 
     zones = load_scenario("thesis-5.5").zones()
     rng = np.random.default_rng(seed)
@@ -193,7 +193,7 @@ def bench_large(sizes: list[tuple[int, int]], planners: tuple[str, ...]) -> dict
 
 
 def bench_closed_loop() -> dict[str, Any]:
-    from hmpc.simulation import simulate
+    from hmpc.sim.simulation import simulate
 
     out: dict[str, Any] = {}
     for planner in ("heuristic", "rollout", "exact"):

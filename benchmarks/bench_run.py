@@ -18,10 +18,10 @@ import platform
 import time
 from pathlib import Path
 
+from hmpc.config.scenario import load_scenario
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import get_shortest_path, make_plan
-from hmpc.scenario import load_scenario
-from hmpc.simulation import simulate
+from hmpc.sim.simulation import simulate
 
 THESIS = {
     "4.6.1 hierarchical": 313.0,

@@ -3,7 +3,7 @@
     python benchmarks/bench_serve.py [--duration 120] [--out benchmarks/results-serve.json]
 
 A simulation's message log (``simulate(..., messages=True)``) is replayed through the
-service's own line handler (:func:`hmpc.commands.serve.handle`: JSON parsing, validation,
+service's own line handler (:func:`hmpc.app.commands.serve.handle`: JSON parsing, validation,
 tracker, planner, controller), timing every line; ticks (which answer with a command) and
 the other lines (UAV states, detections) are reported apart.  Then the same lines go
 through a ``hmpc serve`` subprocess, end to end, for the throughput including start-up and
@@ -28,8 +28,8 @@ import numpy as np
 
 import hmpc
 from hmpc.analysis.fields import apply_overrides, valid_field
-from hmpc.commands.serve import handle
-from hmpc.scenario import parse_scenario
+from hmpc.app.commands.serve import handle
+from hmpc.config.scenario import parse_scenario
 
 
 def scenarios(duration: float, duration_64: list[float]) -> dict[str, Any]:

@@ -13,7 +13,7 @@ Stone Soup is an optional benchmark extra (``pip install -e .[bench]``, i.e.
 Both libraries make the SAME one-step decision, measured side by side in this process, on
 states taken from real hmpc runs: :func:`hmpc.simulate` of thesis-5.5 (fixed-wing) and
 thesis-4.6.1 (idealized) records, at every controller tick, the UAV states, the controller's
-:class:`~hmpc.components.Context` and the tracker's latest posterior of every active
+:class:`~hmpc.core.components.Context` and the tracker's latest posterior of every active
 track.  ``--ticks`` of the ticks with 4 UAVs and 2 active tracks are picked, evenly spaced,
 and each decision is timed ``--repeats`` times in hmpc and ``--ss-repeats`` times in Stone
 Soup (a Stone Soup decision takes 0.1-2 s, so fewer calls give as steady a median),
@@ -23,7 +23,7 @@ What is equal between the two problems
 --------------------------------------
 * **Options.**  The same candidate positions per UAV: fixed-wing, the 11 transverse
   accelerations of ``dynamics.accelerations`` flown for T = 3 s (coordinated turn,
-  :meth:`~hmpc.dynamics.FixedWingDynamics.option_states`); idealized, the 72 heading
+  :meth:`~hmpc.world.dynamics.FixedWingDynamics.option_states`); idealized, the 72 heading
   changes of 5 deg plus the stop option (73), flown straight for H = 2.5 s
   (:func:`~hmpc.control.one_step.idealized_options`).  hmpc computes them once per tick
   (outside Stone Soup's timing) and each UAV becomes a Stone Soup ``FixedPlatform``
@@ -34,7 +34,7 @@ What is equal between the two problems
   ``GaussianState`` (4-state constant velocity ``[x, x', y, y']``): hmpc's latest
   posterior mean and covariance at its own time.  Stone Soup's ``KalmanPredictor`` predicts
   it with hmpc's transition model (piecewise-constant white acceleration, sigma_a of the
-  scenario: :func:`hmpc.tracking.cv_transition`, :func:`hmpc.tracking.process_noise`,
+  scenario: :func:`hmpc.tracking.kalman.cv_transition`, :func:`hmpc.tracking.kalman.process_noise`,
   wrapped as a Stone Soup ``LinearGaussianTransitionModel``), so the predicted position
   covariance equals ``context.targets.pos_cov`` (checked below; Stone Soup's datetime
   timestamps round hmpc's times to 1 us, hence differences of order 1e-8).
@@ -97,7 +97,7 @@ import numpy as np
 import hmpc
 from hmpc.control.costs import posterior_lambda_max
 from hmpc.control.one_step import idealized_options
-from hmpc.tracking import cv_transition, process_noise
+from hmpc.tracking.kalman import cv_transition, process_noise
 
 try:
     import stonesoup

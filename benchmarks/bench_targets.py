@@ -52,9 +52,9 @@ import numpy as np
 
 import hmpc
 from hmpc.analysis.fields import apply_overrides, valid_field
+from hmpc.config.scenario import Scenario, load_scenario, parse_scenario
 from hmpc.planning.assignment import assign_teams_milp
 from hmpc.planning.planner import build_planner
-from hmpc.scenario import Scenario, load_scenario, parse_scenario
 
 #: Issue 13's "now" column (CPU s on one core, before the work) and its targets.
 TABLE: dict[str, tuple[str, float, float]] = {

@@ -6,7 +6,7 @@ association, seeds 1-12, one process.
 Variants (same geometry, thesis-4.6.1's): ``clutter`` as built in (P_d 0.8, 0.05 false
 alarms/s/UAV, GNN); ``pd0.8-perfect`` (P_d 0.8, no false alarm, true labels); ``es``
 (P_d 1, no false alarm, true labels: thesis-4.6.1 itself).  OSPA of the labelled variants
-is computed the same way (:func:`hmpc.ospa.clutter_summary`, every track counted).
+is computed the same way (:func:`hmpc.metrics.ospa.clutter_summary`, every track counted).
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ import time
 
 import numpy as np
 
-from hmpc.ospa import clutter_summary
-from hmpc.scenario import load_scenario
-from hmpc.simulation import simulate
+from hmpc.config.scenario import load_scenario
+from hmpc.metrics.ospa import clutter_summary
+from hmpc.sim.simulation import simulate
 
 VARIANTS = {
     "clutter": {},

@@ -24,7 +24,7 @@ import numpy as np
 
 def variants() -> dict[str, Any]:
     """Variant name -> scenario of seed 1."""
-    from hmpc.scenario import load_scenario, parse_scenario
+    from hmpc.config.scenario import load_scenario, parse_scenario
 
     base = load_scenario("comms-emitters")
     data = base.model_dump(mode="json")
@@ -37,7 +37,7 @@ def variants() -> dict[str, Any]:
 
 def run_one(scn: Any, seed: int) -> dict[str, Any]:
     """Summary numbers of one run."""
-    from hmpc.simulation import simulate
+    from hmpc.sim.simulation import simulate
 
     res = simulate(scn.with_overrides(seed=seed))
     s = res.summary()

@@ -26,13 +26,13 @@ from hmpc.analysis.stability import (  # noqa: E402
     brute_force_accelerations,
     turn_table,
 )
-from hmpc.assembly import assemble  # noqa: E402
-from hmpc.dynamics import FIXED_WING_ACCELERATIONS  # noqa: E402
-from hmpc.metrics import error_curves  # noqa: E402
-from hmpc.result import RunResult  # noqa: E402
-from hmpc.scenario import load_scenario  # noqa: E402
-from hmpc.simulation import _Run  # noqa: E402
-from hmpc.world import build_truth  # noqa: E402
+from hmpc.config.scenario import load_scenario  # noqa: E402
+from hmpc.io.result import RunResult  # noqa: E402
+from hmpc.metrics.metrics import error_curves  # noqa: E402
+from hmpc.sim.assembly import assemble  # noqa: E402
+from hmpc.sim.simulation import _Run  # noqa: E402
+from hmpc.sim.truth import build_truth  # noqa: E402
+from hmpc.world.dynamics import FIXED_WING_ACCELERATIONS  # noqa: E402
 
 DELAYS_S = [0.0, 0.25, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.5, 2.0, 3.0, 6.0, 9.0]
 

@@ -8,8 +8,8 @@ Usage::
 
 Re-filters the cached closed-loop runs of :mod:`refilter` (``refilter.simulate_runs``; the
 same detections for every variant) and samples the track every 5 s over the *whole* run.
-The truth comes from the scenario's seed (:func:`hmpc.world.build_truth`), the bound from
-:func:`hmpc.bound.pcrlb` on the detections of the run.  For each emitter and each phase of
+The truth comes from the scenario's seed (:func:`hmpc.sim.truth.build_truth`), the bound from
+:func:`hmpc.bounds.pcrlb.pcrlb` on the detections of the run.  For each emitter and each phase of
 its manoeuvre plan (:data:`PHASES`) it prints, pooled over seeds, the RMS error over the RMS
 bound, the same over the manoeuvre-aware bound (``q_windows``) and the mean NEES.
 """
@@ -26,10 +26,10 @@ from typing import Any
 import numpy as np
 
 import hmpc
-from hmpc.assembly import build_sensor, build_tracker
-from hmpc.bound import pcrlb, position_nees
-from hmpc.manoeuvres import white_noise_equivalents
-from hmpc.world import build_truth
+from hmpc.bounds.pcrlb import pcrlb, position_nees
+from hmpc.sim.assembly import build_sensor, build_tracker
+from hmpc.sim.truth import build_truth
+from hmpc.world.manoeuvres import white_noise_equivalents
 
 sys.path.insert(0, str(Path(__file__).parent))
 import refilter  # noqa: E402
@@ -57,7 +57,7 @@ def run_series(run: dict, overrides: dict[str, Any],
                ) -> dict[int, dict[str, np.ndarray]]:
     """Per emitter id: sample times, squared error, bound trace, manoeuvre-aware bound
     trace and NEES over the whole run (samples every :data:`STEP_S` s).  ``make_tracker``:
-    scenario -> tracker (default :func:`hmpc.assembly.build_tracker`)."""
+    scenario -> tracker (default :func:`hmpc.sim.assembly.build_tracker`)."""
     scn = hmpc.parse_scenario(run["scenario"]).with_overrides(**overrides)
     sensor = build_sensor(scn)
     tracker = (make_tracker or build_tracker)(scn)

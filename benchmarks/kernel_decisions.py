@@ -8,7 +8,7 @@ Each case is simulated once with the numpy controller, recording every tick's in
 ``decide_fixed_wing`` asks) and the whole decision are computed with
 ``numerics.kernels = "numpy"`` and ``"numba"``, and the differences are counted; "cost
 choices" compares the compiled decision with the compiled look-ahead and numpy costs
-(:mod:`hmpc.control.sequential_numba` off), with the largest relative difference of the
+(:mod:`hmpc.kernels.numba.sequential` off), with the largest relative difference of the
 finite costs ("cost rel").  Cases:
 thesis-5.5 and ``--fields`` random fixed-wing fields of
 :func:`hmpc.analysis.fields.valid_field` (seeds 1..N: circles, notches, convex and concave
@@ -28,8 +28,8 @@ import numpy as np
 import hmpc
 import hmpc.control.fixed_wing as fw
 from hmpc.analysis.fields import apply_overrides, valid_field
+from hmpc.config.scenario import parse_scenario
 from hmpc.control.fixed_wing import FixedWingController, admissible_options
-from hmpc.scenario import parse_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_controller import record  # noqa: E402

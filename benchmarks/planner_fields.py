@@ -45,7 +45,7 @@ import shapely
 from shapely.geometry import MultiPoint, Polygon
 from shapely.ops import unary_union
 
-from hmpc.geometry import Zones, contains, make_zones
+from hmpc.core.geometry import Zones, contains, make_zones
 from hmpc.planning.heuristic import path_length
 from hmpc.planning.planner import (
     TIME_BUDGET_S,

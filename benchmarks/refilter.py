@@ -11,7 +11,7 @@ detections to each tracker variant in :data:`VARIANTS` (open loop: the UAV paths
 change with the tracker) and reports, pooled over emitter-runs, the RMS position error
 over the last 300 s against the PCRLB on the same samples, the mean NEES and the share of
 samples inside its 95 % band.  For emitters with manoeuvres it also gives the ratio to the
-manoeuvre-aware bound (``pcrlb(q_windows=...)``, :mod:`hmpc.bound`; equal to the PCRLB
+manoeuvre-aware bound (``pcrlb(q_windows=...)``, :mod:`hmpc.bounds.pcrlb`; equal to the PCRLB
 without manoeuvres).  Open-loop re-filtering isolates the tracker; the closed
 loop (a campaign) confirms a choice.  The pooled ratio's sampling error is printed too (a
 bootstrap over emitter-runs).
@@ -30,10 +30,10 @@ from typing import Any
 import numpy as np
 
 import hmpc
-from hmpc.assembly import build_sensor, build_tracker
-from hmpc.bound import NEES_BAND_95, pcrlb, position_nees
-from hmpc.manoeuvres import white_noise_equivalents
-from hmpc.sensing import Measurement, fix
+from hmpc.bounds.pcrlb import NEES_BAND_95, pcrlb, position_nees
+from hmpc.sensors.es.model import Measurement, fix
+from hmpc.sim.assembly import build_sensor, build_tracker
+from hmpc.world.manoeuvres import white_noise_equivalents
 
 VARIANTS: dict[str, dict[str, Any]] = {
     "kalman-1.0 (thesis)": {"tracker.model": "kalman", "tracker.accel_sigma": 1.0},

@@ -59,8 +59,8 @@ from hmpc.analysis.campaign import (
 )
 from hmpc.analysis.fields import apply_overrides, oracle_row, valid_field
 from hmpc.analysis.montecarlo import SchedulerLost, SweepResult, load_summary, run_sweep
-from hmpc.cli import _key_value, set_overrides
-from hmpc.scenario import ScenarioError, load_scenario, parse_scenario
+from hmpc.app.cli import _key_value, set_overrides
+from hmpc.config.scenario import ScenarioError, load_scenario, parse_scenario
 
 DYNAMICS = ("idealized", "fixed-wing")
 PLANNERS = ("heuristic", "rollout", "exact")

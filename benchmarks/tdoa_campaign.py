@@ -25,7 +25,7 @@ from scipy import stats
 
 def variants(duration: float) -> dict[str, Any]:
     """Variant name -> scenario of seed 1, ``duration`` s long."""
-    from hmpc.scenario import load_scenario
+    from hmpc.config.scenario import load_scenario
 
     return {name: load_scenario(b).with_overrides(duration_s=duration)
             for name, b in (("tdoa", "tdoa"), ("es", "comms-emitters"))}
@@ -33,7 +33,7 @@ def variants(duration: float) -> dict[str, Any]:
 
 def run_one(scn: Any, seed: int) -> dict[str, Any]:
     """Summary numbers of one run."""
-    from hmpc.simulation import simulate
+    from hmpc.sim.simulation import simulate
 
     s = simulate(scn.with_overrides(seed=seed)).summary()
     em = s["emitters"]

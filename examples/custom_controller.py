@@ -16,7 +16,7 @@ import dataclasses
 import numpy as np
 
 import hmpc
-from hmpc.geometry import segments_intersect
+from hmpc.core.geometry import segments_intersect
 
 
 @dataclasses.dataclass(frozen=True)

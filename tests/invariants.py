@@ -10,12 +10,12 @@ from typing import Any
 
 import numpy as np
 
-from hmpc.geometry import Zones, contains, segments_intersect
+from hmpc.core.geometry import Zones, contains, segments_intersect
 
 
 def assert_no_zone_entry(zones: Zones, uavs: Mapping[str, Any]) -> None:
     """No recorded UAV sample inside a zone (the recorder's ``in_zone`` flag and an
-    independent :func:`hmpc.geometry.contains`), and no straight flight between two
+    independent :func:`hmpc.core.geometry.contains`), and no straight flight between two
     consecutive samples of one UAV crossing a zone.
 
     ``uavs`` is ``uavs.parquet``'s columns (``uav``, ``x``, ``y``, ``in_zone``), as arrays

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from hmpc.analysis.fields import random_field
-from hmpc.scenario import Scenario, parse_scenario
+from hmpc.config.scenario import Scenario, parse_scenario
 
 
 def polygon_field(seed: int) -> tuple[Scenario, np.ndarray, np.ndarray]:

@@ -1,4 +1,4 @@
-"""hmpc.angles: the one wrap_angle (and wrap_positive), seeded round trips and ranges."""
+"""hmpc.core.angles: the one wrap_angle (and wrap_positive), seeded round trips and ranges."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from hmpc.angles import TWO_PI, wrap_angle, wrap_positive
+from hmpc.core.angles import TWO_PI, wrap_angle, wrap_positive
 
 RNG_SEED = 20240611
 

@@ -387,8 +387,8 @@ def test_exhaustive_passes_gap_to_the_integer_program():
 
 
 def test_planner_assignment_gap_wiring():
+    from hmpc.config.scenario import load_scenario
     from hmpc.planning.planner import build_planner
-    from hmpc.scenario import load_scenario
 
     scn = load_scenario("thesis-4.4.4")
     uavs = np.array([[u.x, u.y] for u in scn.uavs])

@@ -1,4 +1,5 @@
-"""The bearing-only sensor and EKF (hmpc.sensing.BearingOnlySensor, hmpc.bearing_ekf)."""
+"""The bearing-only sensor and EKF (hmpc.sensors.es.model.BearingOnlySensor,
+hmpc.sensors.bearing.filter)."""
 
 from __future__ import annotations
 
@@ -12,11 +13,11 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.bearing_ekf import BearingEkfTracker, bearing_jacobian, bearing_update
-from hmpc.bound import NEES_BAND_95, pcrlb
-from hmpc.scenario import ScenarioError
-from hmpc.sensing import BearingOnlySensor, SensorModel
-from hmpc.tracking import initial_state
+from hmpc.bounds.pcrlb import NEES_BAND_95, pcrlb
+from hmpc.config.scenario import ScenarioError
+from hmpc.sensors.bearing.filter import BearingEkfTracker, bearing_jacobian, bearing_update
+from hmpc.sensors.es.model import BearingOnlySensor, SensorModel
+from hmpc.tracking.kalman import initial_state
 
 SIGMA = math.radians(2.0)
 

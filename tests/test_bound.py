@@ -1,4 +1,4 @@
-"""The PCRLB and NEES of every run (hmpc.bound, issue 12)."""
+"""The PCRLB and NEES of every run (hmpc.bounds.pcrlb, issue 12)."""
 
 from __future__ import annotations
 
@@ -7,15 +7,15 @@ import pyarrow.parquet as pq
 import pytest
 
 import hmpc
-from hmpc.bound import (
+from hmpc.bounds.pcrlb import (
     NEES_BAND_95,
     pcrlb,
     position_nees,
     transition,
     white_noise_covariance,
 )
-from hmpc.sensing import SensorModel
-from hmpc.tracking import nees, process_noise
+from hmpc.sensors.es.model import SensorModel
+from hmpc.tracking.kalman import nees, process_noise
 
 
 def _info(sensor: SensorModel, emitter: np.ndarray, uavs: np.ndarray) -> np.ndarray:
@@ -188,8 +188,8 @@ def test_track_start_at_the_upper_range_is_not_overconfident() -> None:
     (NEES mean ~3 instead of 2, a heavy tail); tracker.init_range_sigmas = 2 (R at the
     two-sigma upper range) makes the first fix's NEES at most chi2_2's in the mean and at
     its 95th percentile.  Monte Carlo over 20,000 fixes from 30 km, 5 deg, 20 % range,
-    drawn as hmpc.sensing.measure draws them (noise from R at the true geometry)."""
-    from hmpc.assembly import build_tracker
+    drawn as hmpc.sensors.es.model.measure draws them (noise from R at the true geometry)."""
+    from hmpc.sim.assembly import build_tracker
 
     sensor = SensorModel(40e3, np.deg2rad(5.0), 0.2)
     rng = np.random.default_rng(11)

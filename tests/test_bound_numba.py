@@ -1,5 +1,5 @@
-"""The PCRLB's recursion compiled (hmpc.bound_numba, ``numerics.kernels = "numba"``)
-against the numpy reference (hmpc.bound.pcrlb).
+"""The PCRLB's recursion compiled (hmpc.kernels.numba.bound, ``numerics.kernels = "numba"``)
+against the numpy reference (hmpc.bounds.pcrlb.pcrlb).
 
 The compiled recursion sums the same products in a fixed order without FMA, skips F's exact
 zeros and ones, and inverts the Woodbury form's 2 x 2 by its adjugate: a few ulp per step.
@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.bound import pcrlb
-from hmpc.sensing import BearingOnlySensor, SensorModel
+from hmpc.bounds.pcrlb import pcrlb
+from hmpc.sensors.es.model import BearingOnlySensor, SensorModel
 
 pytest.importorskip("numba")
 

@@ -10,10 +10,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from hmpc.config.scenario import load_scenario
 from hmpc.planning import clock
 from hmpc.planning.algorithms import HeuristicShortestPath
 from hmpc.planning.params import PathParams
-from hmpc.scenario import load_scenario
 
 numba = pytest.importorskip("numba")
 
@@ -59,7 +59,7 @@ def _matrix_with_a_slow_first_walk(monkeypatch: pytest.MonkeyPatch, hold_lock: b
     is) or outside it (as planning work is)."""
     from numba.core.compiler_lock import global_compiler_lock
 
-    import hmpc.planning.walk_numba as wn
+    import hmpc.kernels.numba.walk as wn
 
     original = wn.walk_numba
     paused = []

@@ -9,7 +9,7 @@ from typing import Any
 import pyarrow.parquet as pq
 import pytest
 
-from hmpc.cli import main
+from hmpc.app.cli import main
 
 COLUMNS = {
     "uavs": {"t", "uav", "x", "y", "vx", "vy", "heading", "assigned_emitter"},
@@ -96,7 +96,7 @@ def test_another_process_gives_identical_tables(
     assert _run([str(src), "--out", str(here), "--duration", "60", "--no-plots"]) == 0
     env = {**os.environ, "PYTHONHASHSEED": "12345"}
     subprocess.run(
-        [sys.executable, "-m", "hmpc.cli", "run", str(src), "--out", str(there), "--duration",
+        [sys.executable, "-m", "hmpc.app.cli", "run", str(src), "--out", str(there), "--duration",
          "60", "--no-plots", "--quiet"], check=True, env=env,
     )
     for name in COLUMNS:
@@ -162,13 +162,13 @@ def test_failure_while_writing_leaves_no_directory(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
     """An error after scenario.json was written: no DIR and no temporary folder remain."""
-    import hmpc.outputs
+    import hmpc.io.outputs
 
     def broken(out: Path, tables: Any) -> None:
         (out / "uavs.parquet").write_bytes(b"half")
         raise OSError("disk full")
 
-    monkeypatch.setattr(hmpc.outputs, "write_tables", broken)
+    monkeypatch.setattr(hmpc.io.outputs, "write_tables", broken)
     out = tmp_path / "o"
     assert _run([str(write_json(minimal)), "--out", str(out), "--duration", "10"]) == 1
     err = capsys.readouterr().err
@@ -189,12 +189,12 @@ def test_failure_while_writing_leaves_no_directory(
 
 def test_unexpected_error_is_one_line_exit_1(monkeypatch: pytest.MonkeyPatch,
                                             capsys: pytest.CaptureFixture[str]) -> None:
-    import hmpc.cli
+    import hmpc.app.cli
 
     def boom() -> int:
         raise RuntimeError("boom\nsecond line")
 
-    monkeypatch.setattr(hmpc.cli, "_cmd_scenarios", boom)
+    monkeypatch.setattr(hmpc.app.cli, "_cmd_scenarios", boom)
     assert main(["scenarios"]) == 1
     err = capsys.readouterr().err
     assert err == "hmpc: error: unexpected RuntimeError: boom (--debug shows the traceback)\n"
@@ -205,12 +205,12 @@ def test_unexpected_error_is_one_line_exit_1(monkeypatch: pytest.MonkeyPatch,
 
 def test_unexpected_error_in_a_subcommand_module(monkeypatch: pytest.MonkeyPatch,
                                                  capsys: pytest.CaptureFixture[str]) -> None:
-    import hmpc.commands.plan
+    import hmpc.app.commands.plan
 
     def boom(args: Any) -> int:
         raise IndexError("index 0 is out of bounds")
 
-    monkeypatch.setattr(hmpc.commands.plan, "run", boom)
+    monkeypatch.setattr(hmpc.app.commands.plan, "run", boom)
     assert main(["plan", "thesis-4.4.4"]) == 1
     err = capsys.readouterr().err
     assert "unexpected IndexError: index 0 is out of bounds" in err and "Traceback" not in err
@@ -330,7 +330,7 @@ def test_set_overrides_the_resolved_scenario(
 
 
 def test_set_values_are_toml() -> None:
-    from hmpc.cli import parse_set_value
+    from hmpc.app.cli import parse_set_value
 
     assert parse_set_value("600") == 600 and parse_set_value("1e-3") == 1e-3
     assert parse_set_value("false") is False and parse_set_value("rollout") == "rollout"

@@ -12,14 +12,14 @@ import math
 import numpy as np
 import pytest
 
-from hmpc.association import GnnTracker, chi2_gate, gnn_assign, m_of_n, mahalanobis2
-from hmpc.clutter import detected, draw_false_alarms, merge
-from hmpc.ospa import ospa, ospa_assignment
-from hmpc.scenario import ScenarioError, load_scenario
-from hmpc.sensing import SensorModel
-from hmpc.simulation import simulate
-from hmpc.tracking import KalmanTracker
-from hmpc.world import build_truth, stream
+from hmpc.config.scenario import ScenarioError, load_scenario
+from hmpc.metrics.ospa import ospa, ospa_assignment
+from hmpc.sensors.es.model import SensorModel
+from hmpc.sim.simulation import simulate
+from hmpc.sim.truth import build_truth, stream
+from hmpc.tracking.association import GnnTracker, chi2_gate, gnn_assign, m_of_n, mahalanobis2
+from hmpc.tracking.kalman import KalmanTracker
+from hmpc.world.clutter import detected, draw_false_alarms, merge
 from invariants import assert_no_zone_entry
 
 
@@ -131,7 +131,7 @@ def test_gate_and_mahalanobis() -> None:
 
 
 def _fix(t: float, z: tuple[float, float], emitter: int = -1):  # type: ignore[no-untyped-def]
-    from hmpc.sensing import Measurement
+    from hmpc.sensors.es.model import Measurement
 
     return Measurement(t=t, uav=1, emitter=emitter, z=np.array(z, float),
                        R=np.eye(2) * 100.0**2, bearing=0.0, range=1e4)

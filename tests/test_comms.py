@@ -1,4 +1,4 @@
-"""Bursty comms emitters (hmpc.bursts): schedules, detection times, the built-in scenario."""
+"""Bursty comms emitters (hmpc.world.bursts): schedules, detection times, the built-in scenario."""
 
 from __future__ import annotations
 
@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.bursts import detection_instants, draw_bursts, in_burst, next_detections
-from hmpc.emitters import in_windows
-from hmpc.scenario import ScenarioError, parse_scenario
-from hmpc.world import STREAM_COMMS_BURSTS, build_truth, stream
+from hmpc.config.scenario import ScenarioError, parse_scenario
+from hmpc.sim.truth import STREAM_COMMS_BURSTS, build_truth, stream
+from hmpc.world.bursts import detection_instants, draw_bursts, in_burst, next_detections
+from hmpc.world.emitters import in_windows
 from invariants import assert_no_zone_entry
 
 RANGE = 10000.0

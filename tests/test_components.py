@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.components import Controller, MeasurementModel, Tracker
+from hmpc.core.components import Controller, MeasurementModel, Tracker
 
 SRC = Path(hmpc.__file__).resolve().parent
 
@@ -32,8 +32,8 @@ def test_assembled_parts_satisfy_the_protocols(name: str) -> None:
 
 
 def test_the_loop_builds_no_part_and_asks_no_part_its_kind() -> None:
-    loop = (SRC / "simulation.py").read_text()
-    mission = (SRC / "mission.py").read_text()
+    loop = (SRC / "sim" / "simulation.py").read_text()
+    mission = (SRC / "sim" / "mission.py").read_text()
     for text in (loop, mission):
         assert "isinstance" not in text
         assert not re.search(r"\b(SensorModel|KalmanTracker|TrackTable|FixedWingDynamics|"

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from hmpc.control.one_step import ControllerParams, TargetPrediction, decide, option_costs
-from hmpc.dynamics import IdealizedDynamics, UavState
-from hmpc.geometry import Zones, make_zones, segments_intersect
-from hmpc.sensing import SensorModel, measurement_covariance
+from hmpc.core.geometry import Zones, make_zones, segments_intersect
+from hmpc.sensors.es.model import SensorModel, measurement_covariance
+from hmpc.world.dynamics import IdealizedDynamics, UavState
 
 SENSOR = SensorModel(40000.0, np.deg2rad(5.0), 0.35)
 PARAMS = ControllerParams(horizon=2.5, k_lambda=2e-4, k_d=0.001, k_v=3.6, min_range=2000.0,

@@ -11,12 +11,12 @@ from dataclasses import replace
 
 import numpy as np
 
-from hmpc.assembly import assemble
+from hmpc.config.scenario import load_scenario
 from hmpc.control.fixed_wing import admissible_options, decide_fixed_wing
 from hmpc.control.one_step import TargetPrediction
-from hmpc.dynamics import UavState, _sinc
-from hmpc.geometry import distance_to_zones
-from hmpc.scenario import load_scenario
+from hmpc.core.geometry import distance_to_zones
+from hmpc.sim.assembly import assemble
+from hmpc.world.dynamics import UavState, _sinc
 
 
 def _near_zone_states(n: int, seed: int) -> tuple[object, UavState]:

@@ -8,12 +8,12 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from hmpc.angles import TWO_PI, wrap_angle
-from hmpc.assembly import assemble
-from hmpc.emitters import EmitterTrajectories, _geometry, _march, next_crossings
-from hmpc.scenario import ScenarioError, load_scenario
-from hmpc.simulation import simulate
-from hmpc.world import build_truth
+from hmpc.config.scenario import ScenarioError, load_scenario
+from hmpc.core.angles import TWO_PI, wrap_angle
+from hmpc.sim.assembly import assemble
+from hmpc.sim.simulation import simulate
+from hmpc.sim.truth import build_truth
+from hmpc.world.emitters import EmitterTrajectories, _geometry, _march, next_crossings
 
 StateFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 

@@ -1,5 +1,5 @@
 """``numerics.kernels = "numba"``: the compiled beam-crossing solver
-(:mod:`hmpc.crossings_numba`) against :func:`hmpc.emitters.next_crossings`.
+(:mod:`hmpc.kernels.numba.crossings`) against :func:`hmpc.world.emitters.next_crossings`.
 
 Tolerance.  Both solvers find the same root of ``g(t) = 2 pi n``.  A Newton root is
 accepted when the last step is below ``tol`` = 1e-9 s; Newton converges quadratically, so
@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.dynamics import UavMotion
-from hmpc.emitters import next_crossings, simulate_trajectories
-from hmpc.scenario import load_scenario
-from hmpc.world import build_truth
+from hmpc.config.scenario import load_scenario
+from hmpc.sim.truth import build_truth
+from hmpc.world.dynamics import UavMotion
+from hmpc.world.emitters import next_crossings, simulate_trajectories
 
 pytest.importorskip("numba")
-from hmpc.crossings_numba import crossing_solver, next_crossings_numba  # noqa: E402
+from hmpc.kernels.numba.crossings import crossing_solver, next_crossings_numba  # noqa: E402
 
 TOL_S = 1e-9
 
@@ -132,7 +132,7 @@ def test_closed_loop_same_detections(name: str) -> None:
 
 
 def _truth(traj, ph, w, n_u, solver, rng):  # type: ignore[no-untyped-def]
-    from hmpc.world import Truth
+    from hmpc.sim.truth import Truth
 
     n_e = len(ph)
     # two on windows per emitter, random; the last emitter's second is padding

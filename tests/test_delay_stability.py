@@ -13,7 +13,7 @@ from hmpc.analysis.delay_stability import (
     start_grid,
 )
 from hmpc.analysis.stability import StabilityParams, follow, turn_table
-from hmpc.dynamics import FIXED_WING_ACCELERATIONS
+from hmpc.world.dynamics import FIXED_WING_ACCELERATIONS
 
 P = StabilityParams()
 TABLE = turn_table(np.asarray(FIXED_WING_ACCELERATIONS), P)

@@ -1,4 +1,5 @@
-"""Delays (hmpc.delays, hmpc.oosm): late detections fused exactly, late commands applied at
+"""Delays (hmpc.world.delays, hmpc.tracking.oosm): late detections fused exactly, late commands
+applied at
 the right time to the state they were decided for, and the invariants with delays.
 """
 
@@ -15,16 +16,16 @@ import pyarrow.parquet as pq
 import pytest
 
 import hmpc
-from hmpc.bearing_ekf import BearingEkfTracker
-from hmpc.delays import draw_latency
-from hmpc.geometry import segments_intersect
-from hmpc.imm import ImmTracker
-from hmpc.oosm import RefilterTracker
-from hmpc.scenario import ScenarioError, load_scenario, parse_scenario
-from hmpc.sensing import Measurement, SensorModel
-from hmpc.simulation import _Run
-from hmpc.tracking import KalmanTracker
-from hmpc.world import build_truth, stream
+from hmpc.config.scenario import ScenarioError, load_scenario, parse_scenario
+from hmpc.core.geometry import segments_intersect
+from hmpc.sensors.bearing.filter import BearingEkfTracker
+from hmpc.sensors.es.model import Measurement, SensorModel
+from hmpc.sim.simulation import _Run
+from hmpc.sim.truth import build_truth, stream
+from hmpc.tracking.imm import ImmTracker
+from hmpc.tracking.kalman import KalmanTracker
+from hmpc.tracking.oosm import RefilterTracker
+from hmpc.world.delays import draw_latency
 from invariants import assert_no_zone_entry
 
 SENSOR = SensorModel(40000.0, np.deg2rad(5.0), 0.2)
@@ -195,7 +196,7 @@ def test_commands_take_effect_late_on_the_state_they_were_decided_for(
     decided: list[tuple[float, np.ndarray]] = []
     applied: list[tuple[float, np.ndarray]] = []
     tick, apply_due = _Run.tick, _Run.apply_due
-    from hmpc.mission import Mission
+    from hmpc.sim.mission import Mission
 
     mtick = Mission.tick
 
@@ -274,7 +275,7 @@ def test_refilter_in_a_run_fuses_every_detection(minimal: dict[str, Any]) -> Non
     some out of sequence."""
     scn = _with(parse_scenario(minimal, "m").with_overrides(duration_s=120.0),
                 measurement_s=1.0, measurement_jitter_s=8.0)
-    from hmpc.assembly import assemble
+    from hmpc.sim.assembly import assemble
 
     parts = assemble(scn)
     assert isinstance(parts.tracker, RefilterTracker)

@@ -1,6 +1,6 @@
 """``numerics.kernels = "numba"``: the compiled per-detection path
-(:mod:`hmpc.detection_numba`) against the numpy reference (:mod:`hmpc.sensing`,
-:mod:`hmpc.tracking`, :class:`hmpc.dynamics.UavMotion`), the option's wiring, and short
+(:mod:`hmpc.kernels.numba.detection`) against the numpy reference (:mod:`hmpc.sensors.es.model`,
+:mod:`hmpc.tracking.kalman`, :class:`hmpc.world.dynamics.UavMotion`), the option's wiring, and short
 closed loops.
 
 Tolerances.  Every compiled entry is a short chain of correctly rounded operations
@@ -33,14 +33,14 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.assembly import assemble
-from hmpc.dynamics import UavMotion
-from hmpc.scenario import load_scenario
-from hmpc.sensing import SensorModel, measure
-from hmpc.tracking import H, KalmanTracker, predict, update
+from hmpc.config.scenario import load_scenario
+from hmpc.sensors.es.model import SensorModel, measure
+from hmpc.sim.assembly import assemble
+from hmpc.tracking.kalman import H, KalmanTracker, predict, update
+from hmpc.world.dynamics import UavMotion
 
 pytest.importorskip("numba")
-from hmpc.detection_numba import (  # noqa: E402
+from hmpc.kernels.numba.detection import (  # noqa: E402
     CompiledKalmanTracker,
     CompiledSensorModel,
     fuse_nb,
@@ -119,7 +119,7 @@ def test_update_matches_numpy_and_the_information_form() -> None:
 
 
 def test_fuse_is_predict_then_update_at_the_predicted_geometry() -> None:
-    """:func:`fuse_nb` against :func:`hmpc.tracking.fuse_fix`'s steps in numpy."""
+    """:func:`fuse_nb` against :func:`hmpc.tracking.kalman.fuse_fix`'s steps in numpy."""
     rng = np.random.default_rng(3)
     for _ in range(200):
         x, p = rng.normal(0, 1e4, 4), _spd(rng)
@@ -265,7 +265,7 @@ def test_closed_loop_same_detections(name: str) -> None:
 def test_closed_loop_64_uav_field() -> None:
     """The 64-UAV, 32-emitter field of issue 13, 5 s simulated (about 1,300 detections)."""
     from hmpc.analysis.fields import apply_overrides, valid_field
-    from hmpc.scenario import parse_scenario
+    from hmpc.config.scenario import parse_scenario
 
     ov = {"dynamics.model": "fixed-wing", "controller.name": "myopic"}
     field, _ = valid_field(64, [ov], n_uavs=64, n_emitters=32, n_zones=3, notch=False,
@@ -279,8 +279,8 @@ def test_closed_loop_64_uav_field() -> None:
 def test_coincident_points_as_the_reference() -> None:
     """UAV exactly over the emitter: the compiled R is the reference's diag(var_r, var_t)
     at the 1 m floor (bearing 0), not the zero matrix."""
-    from hmpc.detection_numba import covariance_nb
-    from hmpc.sensing import measurement_covariance
+    from hmpc.kernels.numba.detection import covariance_nb
+    from hmpc.sensors.es.model import measurement_covariance
 
     assert np.array_equal(covariance_nb(0.0, 0.0, 0.087, 0.35),
                           measurement_covariance(np.zeros(2), 0.087, 0.35))
@@ -310,7 +310,7 @@ def test_track_samples_left_to_the_end_are_the_per_sample_predictions() -> None:
     bit, as with the predictions made at each sample (tracker.predicted)."""
     import dataclasses
 
-    from hmpc.recorder import Recorder
+    from hmpc.io.recorder import Recorder
 
     @dataclasses.dataclass
     class AtEachSample(CompiledKalmanTracker):

@@ -27,7 +27,7 @@ FAST = {"thesis-fig4.1/seed1/300s"}
 
 
 def test_reference_covers_every_builtin_twice_at_full_length() -> None:
-    from hmpc.scenario import builtin_names
+    from hmpc.config.scenario import builtin_names
 
     full = [k for k in REF if k.endswith("/full")]
     assert sorted({REF[k]["scenario"] for k in full}) == sorted(builtin_names())
@@ -47,7 +47,7 @@ def test_outputs_match_stored_digests(key: str) -> None:
 def test_digest_sees_one_bit() -> None:
     import numpy as np
 
-    from hmpc.analysis.digests import columns_digest, summary_digest
+    from hmpc.metrics.digests import columns_digest, summary_digest
 
     a = {"t": np.array([0.0, 1.0]), "x": np.array([1.0, 2.0])}
     b = {"t": np.array([0.0, 1.0]), "x": np.array([1.0, np.nextafter(2.0, 3.0)])}

@@ -37,10 +37,10 @@ def test_docs_build_strict(tmp_path: Path) -> None:
     # hmpc.simulate's signature and its numpy Parameters section, rendered as a table.
     assert re.search(r"simulate\(\s*scn: Scenario", api)
     assert "Run one scenario to its end." in api
-    assert "hmpc.result.RunResult" in api and "to_pandas" in api
-    assert 'id="hmpc.simulation.simulate"' in (site / "api/hmpc/index.html").read_text()
-    for page, name in [("geometry", "hmpc.geometry"), ("planning", "hmpc.planning.rollout"),
-                       ("control", "hmpc.control.one_step"), ("imm", "hmpc.imm")]:
+    assert "hmpc.io.result.RunResult" in api and "to_pandas" in api
+    assert 'id="hmpc.sim.simulation.simulate"' in (site / "api/hmpc/index.html").read_text()
+    for page, name in [("geometry", "hmpc.core.geometry"), ("planning", "hmpc.planning.rollout"),
+                       ("control", "hmpc.control.one_step"), ("imm", "hmpc.tracking.imm")]:
         assert name in _text(site / "api" / page / "index.html"), page
     # Sphinx roles are dropped, their code kept.
     assert ":func:" not in api and ":class:" not in api

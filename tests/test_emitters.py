@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from hmpc.emitters import (
+from hmpc.world.emitters import (
     EmitterTrajectories,
     next_crossings,
     simulate_trajectories,

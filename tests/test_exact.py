@@ -15,7 +15,7 @@ from scipy.sparse.csgraph import dijkstra
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
-from hmpc.geometry import make_zones
+from hmpc.core.geometry import make_zones
 from hmpc.planning.exact import (
     ExactField,
     Obstacles,

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from hmpc.geometry import make_zones
+from hmpc.config.scenario import load_scenario
+from hmpc.core.geometry import make_zones
 from hmpc.planning.exact import ExactField
 from hmpc.planning.visibility import zone_graph
-from hmpc.scenario import load_scenario
 
 
 def _check(zones, starts, targets, margin=0.0):

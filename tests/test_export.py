@@ -13,9 +13,9 @@ import pymap3d
 import pytest
 
 import hmpc
-from hmpc.cli import main
-from hmpc.export import CHI2_95_2DOF, RING_VERTICES, circle_ring, ellipse_ring
-from hmpc.scenario import load_scenario
+from hmpc.app.cli import main
+from hmpc.config.scenario import load_scenario
+from hmpc.io.export import CHI2_95_2DOF, RING_VERTICES, circle_ring, ellipse_ring
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "geodetic" / "scenario.toml"
 ORIGIN = (51.2, -1.9, 0.0)

@@ -10,6 +10,7 @@ from hypothesis import HealthCheck, assume, find, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
+from hmpc.config.scenario import load_scenario
 from hmpc.control.fixed_wing import LookaheadParams, admissible_options, decide_fixed_wing
 from hmpc.control.lookahead import can_avoid
 from hmpc.control.one_step import (
@@ -18,7 +19,11 @@ from hmpc.control.one_step import (
     TargetPrediction,
     evaluate_options,
 )
-from hmpc.dynamics import (
+from hmpc.core.geometry import Zones, contains, distance_to_zones, make_zones
+from hmpc.metrics.metrics import pair_geometry
+from hmpc.sensors.es.model import SensorModel
+from hmpc.sim.simulation import RunResult, simulate
+from hmpc.world.dynamics import (
     FIXED_WING_ACCELERATIONS,
     LOOKAHEAD_ACCELERATIONS,
     FixedWingDynamics,
@@ -26,11 +31,6 @@ from hmpc.dynamics import (
     coordinated_turn,
     heading_of,
 )
-from hmpc.geometry import Zones, contains, distance_to_zones, make_zones
-from hmpc.metrics import pair_geometry
-from hmpc.scenario import load_scenario
-from hmpc.sensing import SensorModel
-from hmpc.simulation import RunResult, simulate
 from invariants import assert_no_zone_entry
 
 V, T, A_MAX = 30.0, 3.0, 5.0
@@ -97,7 +97,7 @@ def _literal_dfs(zones: Zones, pos, vel, depth: int, margin: float) -> bool:
         p_prev = pos
         for k in (1, 2, 3):
             p_k, _ = coordinated_turn(pos, vel, a, T * k / 3)
-            from hmpc.geometry import segments_intersect
+            from hmpc.core.geometry import segments_intersect
 
             if segments_intersect(zones, p_prev, p_k, margin):
                 ok = False

@@ -11,8 +11,8 @@ import numpy as np
 import pymap3d
 import pytest
 
-from hmpc.geodesy import to_geodetic, to_local
-from hmpc.scenario import ScenarioError, builtin_names, load_scenario, parse_scenario
+from hmpc.config.scenario import ScenarioError, builtin_names, load_scenario, parse_scenario
+from hmpc.core.geodesy import to_geodetic, to_local
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "geodetic"
 ORIGIN = {"lat_deg": 51.2, "lon_deg": -1.9}
@@ -211,7 +211,7 @@ def test_resolved_zones_do_not_read_the_file_again(tmp_path: Path,
 def test_example_runs_and_its_scenario_json_reproduces_it_elsewhere(tmp_path: Path) -> None:
     import pyarrow.parquet as pq
 
-    from hmpc.cli import main
+    from hmpc.app.cli import main
 
     copy = tmp_path / "geo"
     shutil.copytree(EXAMPLE, copy)

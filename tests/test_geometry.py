@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, MultiPoint, Point, Polygon
 from shapely.ops import unary_union
 
-from hmpc.geometry import contains, distance_to_zones, make_zones, segments_intersect
+from hmpc.core.geometry import contains, distance_to_zones, make_zones, segments_intersect
 
 POLY = [[0.0, 0.0], [4000.0, 0.0], [4000.0, 3000.0], [2000.0, 1000.0], [0.0, 3000.0]]  # concave
 

@@ -1,10 +1,10 @@
 """The component-form and box-skipping geometry kernels against the vector form they replaced.
 
-The references below are the former code of :mod:`hmpc.geometry` verbatim (``np.roll`` per
+The references below are the former code of :mod:`hmpc.core.geometry` verbatim (``np.roll`` per
 call, sums and norms over the last axis, every polygon tested for every point).  The new
 kernels must agree with them bit for bit, sign of zero included, on random fields whose
 coordinates sit on a grid so that points land exactly on vertices and edges, and on points
-just outside the polygons' boxes (where :func:`hmpc.geometry._far_from_polygons` starts to
+just outside the polygons' boxes (where :func:`hmpc.core.geometry._far_from_polygons` starts to
 skip a polygon).
 """
 
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from hmpc.control.terminal import circle_curve_clear
-from hmpc.geometry import (
+from hmpc.core.geometry import (
     Zones,
     _point_in_polygon,
     contains,
@@ -179,7 +179,7 @@ def test_margin_segments_and_circle_curves_match_vector_form() -> None:
 def test_circles_at_once_matches_one_at_a_time(monkeypatch: pytest.MonkeyPatch) -> None:
     """:func:`_segments_hit_circles`'s all-circles-at-once branch against its loop over
     circles, on segments through, tangent to, ending on and degenerate near circles."""
-    from hmpc import geometry
+    from hmpc.core import geometry
 
     rng = np.random.default_rng(3)
     for _ in range(30):

@@ -17,7 +17,7 @@ from scipy.sparse.csgraph import dijkstra
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
-from hmpc.geometry import Zones, make_zones, segments_intersect
+from hmpc.core.geometry import Zones, make_zones, segments_intersect
 from hmpc.planning.heuristic import (
     heuristic_paths,
     heuristic_paths_many,

@@ -12,16 +12,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hmpc.assembly import assemble
-from hmpc.components import Command, Context
+from hmpc.config.scenario import load_scenario
 from hmpc.control.one_step import TargetPrediction, _sum_last_axis, decide
-from hmpc.dynamics import UavState, velocity
-from hmpc.geometry import make_zones
-from hmpc.linalg import matmul, sandwich
-from hmpc.scenario import load_scenario
-from hmpc.sensing import information_matrix
-from hmpc.simulation import simulate
-from hmpc.tracking import TrackTable, predict, process_noise
+from hmpc.core.components import Command, Context
+from hmpc.core.geometry import make_zones
+from hmpc.core.linalg import matmul, sandwich
+from hmpc.sensors.es.model import information_matrix
+from hmpc.sim.assembly import assemble
+from hmpc.sim.simulation import simulate
+from hmpc.tracking.kalman import TrackTable, predict, process_noise
+from hmpc.world.dynamics import UavState, velocity
 
 
 def _same(a: object, b: object) -> bool:
@@ -136,7 +136,7 @@ def test_predict_is_the_matrix_form() -> None:
         p = a @ a.T
         f = np.eye(4)
         f[0, 1] = f[2, 3] = dt
-        # bit for bit the kernel-independent matrix form (hmpc.linalg) ...
+        # bit for bit the kernel-independent matrix form (hmpc.core.linalg) ...
         pp = sandwich(f, p) + process_noise(dt, 1.3)
         xp, pq = predict(x, p, dt, 1.3)
         assert _same(xp, matmul(f, x)) and _same(pq, 0.5 * (pp + pp.T))

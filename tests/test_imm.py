@@ -1,4 +1,4 @@
-"""The IMM tracker (hmpc.imm, tracker.model = "imm")."""
+"""The IMM tracker (hmpc.tracking.imm, tracker.model = "imm")."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.imm import ImmTracker, combine, transition_matrix
-from hmpc.tracking import KalmanTracker
+from hmpc.tracking.imm import ImmTracker, combine, transition_matrix
+from hmpc.tracking.kalman import KalmanTracker
 
 
 def _fixes(n: int, seed: int, turn_at: float | None = None) -> list[tuple[float, np.ndarray,

@@ -1,4 +1,5 @@
-"""Where an IMM mode goes when it leaves (hmpc.imm.ImmMode.exits, tracker.imm_models[].exit_to)."""
+"""Where an IMM mode goes when it leaves (hmpc.tracking.imm.ImmMode.exits,
+tracker.imm_models[].exit_to)."""
 
 from __future__ import annotations
 
@@ -6,9 +7,9 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.assembly import build_tracker
-from hmpc.imm import ImmMode, ImmTracker, exit_shares, mode_transition_matrix
-from hmpc.scenario import ScenarioError
+from hmpc.config.scenario import ScenarioError
+from hmpc.sim.assembly import build_tracker
+from hmpc.tracking.imm import ImmMode, ImmTracker, exit_shares, mode_transition_matrix
 from test_imm_modes import _fixes, drive_checking_mixing
 
 SOJ = (3000.0, 100.0, 30.0, 3000.0)

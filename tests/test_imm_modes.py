@@ -1,4 +1,5 @@
-"""The IMM's mode kinds (hmpc.imm.ImmMode, tracker.imm_models): cv, stop and known-rate turn."""
+"""The IMM's mode kinds (hmpc.tracking.imm.ImmMode, tracker.imm_models): cv, stop and known-rate
+turn."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.imm import (
+from hmpc.config.scenario import ScenarioError
+from hmpc.tracking.imm import (
     ImmMode,
     ImmTracker,
     _mix,
@@ -17,8 +19,7 @@ from hmpc.imm import (
     mode_transition_matrix,
     transition_matrix,
 )
-from hmpc.scenario import ScenarioError
-from hmpc.tracking import KalmanTracker, predict, process_noise
+from hmpc.tracking.kalman import KalmanTracker, predict, process_noise
 
 
 def _rk4_turn(state: np.ndarray, w: float, t: float, n: int = 2000) -> np.ndarray:
@@ -66,7 +67,7 @@ def test_stop_and_cv_transitions() -> None:
     np.testing.assert_allclose(ps, f @ p0 @ f.T + process_noise(12.0, 0.05), rtol=1e-14)
     # After a stop prediction the velocity's variance is the interval's noise alone.
     assert ps[1, 1] == pytest.approx((0.05 * 12.0) ** 2)
-    # A cv mode is hmpc.tracking.predict, bit for bit.
+    # A cv mode is hmpc.tracking.kalman.predict, bit for bit.
     xc, pc = mode_predict(ImmMode("cv", 0.3), x0, p0, 12.0)
     xr, pr = predict(x0, p0, 12.0, 0.3)
     np.testing.assert_array_equal(xc, xr)

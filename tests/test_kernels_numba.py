@@ -1,5 +1,5 @@
 """``numerics.kernels = "numba"``: the compiled circle walk
-(:mod:`hmpc.planning.circle_walk_numba`) against the numpy kernel, the option's wiring, and
+(:mod:`hmpc.kernels.numba.circle_walk`) against the numpy kernel, the option's wiring, and
 its absence at the default.
 
 Tolerance.  Both kernels make the same operations in the same order; only the C library's
@@ -25,14 +25,14 @@ import pytest
 
 import hmpc
 import hmpc.planning.rollout_step as rollout_step
-from hmpc.assembly import assemble
+from hmpc.config.scenario import ScenarioError, load_scenario
 from hmpc.planning.circle_walk import Leaves, circle_walk
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
-from hmpc.scenario import ScenarioError, load_scenario
+from hmpc.sim.assembly import assemble
 
 pytest.importorskip("numba")
-from hmpc.planning.circle_walk_numba import circle_walk_numba  # noqa: E402
+from hmpc.kernels.numba.circle_walk import circle_walk_numba  # noqa: E402
 
 REL_TOL = 1e-12
 SRC = str(Path(__file__).resolve().parents[1] / "src")
@@ -111,7 +111,7 @@ def test_surrounded_start_gets_no_leaf() -> None:
 
 def test_remainder_shortcut_is_numpys_bit_for_bit() -> None:
     # circle_walk_numba._rem skips fmod within one turn of 0: the same bits as np.remainder
-    from hmpc.planning.circle_walk_numba import _rem
+    from hmpc.kernels.numba.circle_walk import _rem
 
     two_pi = 2 * np.pi
     rng = np.random.default_rng(3)
@@ -127,11 +127,11 @@ def test_remainder_shortcut_is_numpys_bit_for_bit() -> None:
 
 
 def test_segment_kernel_matches_geometry_bit_for_bit() -> None:
-    # hmpc.planning.segments_numba against geometry.segments_intersect (both of its paths:
+    # hmpc.kernels.numba.segments against geometry.segments_intersect (both of its paths:
     # all circles at once below 4096 segment-circle pairs, one circle at a time above),
     # with segments grazing a circle at r + margin, zero-length ones and ones ending inside
-    from hmpc.geometry import Zones, segments_intersect
-    from hmpc.planning.segments_numba import segments_hit_circles_numba
+    from hmpc.core.geometry import Zones, segments_intersect
+    from hmpc.kernels.numba.segments import segments_hit_circles_numba
 
     rng = np.random.default_rng(17)
     for n_seg, n_c in ((40, 3), (300, 7), (2000, 5)):

@@ -1,4 +1,4 @@
-"""hmpc.linalg: kernel-independent small linear algebra, and no BLAS call outside it.
+"""hmpc.core.linalg: kernel-independent small linear algebra, and no BLAS call outside it.
 
 The functions must give (a) the fixed-order element-wise result bit for bit, whatever BLAS
 numpy has, and (b) numpy's result to the rounding that the algorithm's error bound allows.
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hmpc.linalg import cholesky, dot, eigh2, eigvalsh2, inv, matmul, sandwich, solve
+from hmpc.core.linalg import cholesky, dot, eigh2, eigvalsh2, inv, matmul, sandwich, solve
 
 EPS = np.finfo(float).eps
 SRC = Path(__file__).resolve().parents[1] / "src" / "hmpc"
@@ -170,7 +170,7 @@ def _blas_calls(path: Path) -> list[str]:
                 if mod in ("numpy", "numpy.core", "numpy._core") and (
                         alias.name in _BLAS_FUNCTIONS or alias.name == "einsum"):
                     by_name.add(alias.asname or alias.name)
-                elif (mod.endswith("linalg") and mod != "hmpc.linalg"
+                elif (mod.endswith("linalg") and mod != "hmpc.core.linalg"
                       and alias.name != "LinAlgError") or (mod == "operator"
                                                            and alias.name == "matmul"):
                     found.append(f"{node.lineno}: from {mod} import {alias.name}")
@@ -248,7 +248,7 @@ def test_one_system_and_a_batch_are_solved_to_the_same_bits() -> None:
 
 
 def test_solve_spd_is_cholesky_and_falls_back_to_elimination() -> None:
-    from hmpc.linalg import solve_spd
+    from hmpc.core.linalg import solve_spd
 
     rng = np.random.default_rng(11)
     for n in (1, 2, 3, 7):
@@ -259,7 +259,7 @@ def test_solve_spd_is_cholesky_and_falls_back_to_elimination() -> None:
         # forward error of a Cholesky solve <= c n cond(a) eps (Higham, thm 10.4)
         tol = 8 * n * np.linalg.cond(a) * EPS * np.max(np.abs(x))
         assert np.all(np.abs(x - np.linalg.solve(a, b)) <= tol)
-        # L L^T x: the same factor as hmpc.linalg.cholesky, bit for bit through it
+        # L L^T x: the same factor as hmpc.core.linalg.cholesky, bit for bit through it
         low = cholesky(a)
         y = solve(low, b)
         assert np.allclose(x, solve(low.T, y), rtol=0, atol=tol)

@@ -1,5 +1,5 @@
 """``numerics.kernels = "numba"`` for the fixed-wing look-ahead
-(:mod:`hmpc.control.lookahead_numba`) against the numpy reference.
+(:mod:`hmpc.kernels.numba.lookahead`) against the numpy reference.
 
 Tolerance.  The compiled arcs are eq. (5.1) with the reference's arithmetic, except that
 the C library's ``sin``, ``cos`` and ``hypot`` may differ from numpy's in the last bit: a
@@ -14,7 +14,7 @@ kernel takes the largest, so it may reject a few more: at most 2 % asserted); (i
 arc placed 0.5e-6 m outside the inflated zone is admitted by the reference and rejected
 by the kernel (the direction of the tolerance).
 The compiled geometry (chords against circles and polygons, signed distances, loiter
-circles) is compared with :mod:`hmpc.geometry` and :mod:`hmpc.control.terminal` on random
+circles) is compared with :mod:`hmpc.core.geometry` and :mod:`hmpc.control.terminal` on random
 inputs away from their thresholds by more than 1e-9 m (distances: within 1e-9 m).
 """
 
@@ -29,15 +29,15 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.assembly import assemble
 from hmpc.control.fixed_wing import FixedWingController, LookaheadParams, admissible_options
 from hmpc.control.lookahead import arc_margin
 from hmpc.control.terminal import LoiterSet, loiter_clear
-from hmpc.dynamics import FIXED_WING_ACCELERATIONS, FixedWingDynamics, UavState
-from hmpc.geometry import Zones, distance_to_zones, make_zones, segments_intersect
+from hmpc.core.geometry import Zones, distance_to_zones, make_zones, segments_intersect
+from hmpc.sim.assembly import assemble
+from hmpc.world.dynamics import FIXED_WING_ACCELERATIONS, FixedWingDynamics, UavState
 
 pytest.importorskip("numba")
-from hmpc.control import lookahead_numba as kn  # noqa: E402
+from hmpc.kernels.numba import lookahead as kn  # noqa: E402
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 TOL = kn.KERNEL_TOLERANCE_M

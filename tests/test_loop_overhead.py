@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hmpc import emitters
-from hmpc.dynamics import IdealizedDynamics, UavState, velocity
-from hmpc.emitters import in_windows, simulate_trajectories
-from hmpc.geometry import Zones, contains
-from hmpc.world import Truth
+from hmpc.core.geometry import Zones, contains
+from hmpc.sim.truth import Truth
+from hmpc.world import emitters
+from hmpc.world.dynamics import IdealizedDynamics, UavState, velocity
+from hmpc.world.emitters import in_windows, simulate_trajectories
 
 
 def _traj(n_e: int, seed: int = 3) -> emitters.EmitterTrajectories:
@@ -74,7 +74,7 @@ def test_window_columns_match_in_windows() -> None:
 def test_recorder_columns_left_to_finish_are_the_per_sample_values(n_e: int) -> None:
     """The recorder's in-zone and emitter-truth columns, evaluated once at finish(), hold the
     per-sample values bit for bit (circle and polygon zones, a replaced sample included)."""
-    from hmpc.recorder import Recorder
+    from hmpc.io.recorder import Recorder
 
     traj = _traj(max(n_e, 1))
     truth_ids = np.arange(n_e) + 10
@@ -107,7 +107,7 @@ def test_recorder_uav_rows_are_the_arrays_given() -> None:
     """The recorder keeps each sample's arrays and stacks them at finish(): the columns are
     the values given, sample by sample (a replaced sample dropped, a scalar heading and
     in-zone flag broadcast as the per-sample rows did)."""
-    from hmpc.recorder import Recorder
+    from hmpc.io.recorder import Recorder
 
     rng = np.random.default_rng(6)
     uav_ids = np.array([4, 7, 9])
@@ -136,8 +136,8 @@ def test_recorder_uav_rows_are_the_arrays_given() -> None:
 
 
 def test_truth_positions_over_is_positions_at_bit_for_bit() -> None:
-    from hmpc.scenario import load_scenario
-    from hmpc.world import build_truth
+    from hmpc.config.scenario import load_scenario
+    from hmpc.sim.truth import build_truth
 
     truth = build_truth(load_scenario("manoeuvring-emitters").with_overrides(duration_s=120))
     ts = np.array([0.0, 0.5, 33.3, 119.9])
@@ -149,7 +149,7 @@ def test_truth_positions_over_is_positions_at_bit_for_bit() -> None:
 def test_coordinated_turn_on_floats_is_the_array_path_bit_for_bit() -> None:
     """Eq. (5.1) for one state of up to 16 UAVs runs on Python floats (dynamics._turn_floats):
     the same bits as the array arithmetic, straight legs, tiny and hard turns included."""
-    from hmpc import dynamics
+    from hmpc.world import dynamics
 
     rng = np.random.default_rng(11)
     for trial in range(3000):

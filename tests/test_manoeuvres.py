@@ -1,4 +1,4 @@
-"""Emitters that manoeuvre (hmpc.manoeuvres) and the manoeuvring-emitters scenario."""
+"""Emitters that manoeuvre (hmpc.world.manoeuvres) and the manoeuvring-emitters scenario."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.emitters import simulate_trajectories
-from hmpc.manoeuvres import nominal_accelerations, nominal_velocity, white_noise_equivalents
-from hmpc.scenario import Manoeuvre, ScenarioError, parse_scenario
+from hmpc.config.scenario import Manoeuvre, ScenarioError, parse_scenario
+from hmpc.world.emitters import simulate_trajectories
+from hmpc.world.manoeuvres import nominal_accelerations, nominal_velocity, white_noise_equivalents
 
 
 def test_turn_and_ramp_velocity() -> None:

@@ -8,11 +8,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hmpc.geometry import Zones, distance_to_zones, make_zones, segments_intersect
-from hmpc.metrics import trapped_uavs
-from hmpc.recorder import Recording
-from hmpc.scenario import load_scenario, parse_scenario
-from hmpc.simulation import simulate
+from hmpc.config.scenario import load_scenario, parse_scenario
+from hmpc.core.geometry import Zones, distance_to_zones, make_zones, segments_intersect
+from hmpc.io.recorder import Recording
+from hmpc.metrics.metrics import trapped_uavs
+from hmpc.sim.simulation import simulate
 
 #: The zone of thesis-4.6.1: two circles overlapping at x = 20 km, notches at y = 15 +- 0.995 km.
 NOTCH = make_zones([("NFZ1", [(15100.0, 15000.0, 5000.0), (24900.0, 15000.0, 5000.0)], [])])
@@ -180,7 +180,7 @@ def test_simulated_pair_at_the_edge_of_the_zone_around_its_emitter(
 def test_final_ellipse_major_axis_is_the_p_e_ellipse_of_the_last_estimate() -> None:
     from scipy.stats import chi2
 
-    from hmpc.metrics import final_ellipse_major_axis
+    from hmpc.metrics.metrics import final_ellipse_major_axis
 
     rot = np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]])
     cov = rot @ np.diag([400.0**2, 100.0**2]) @ rot.T  # sigma_major = 400 m

@@ -26,8 +26,8 @@ from hmpc.analysis.montecarlo import (
     run_one,
     run_sweep,
 )
-from hmpc.cli import main
-from hmpc.scenario import ScenarioError
+from hmpc.app.cli import main
+from hmpc.config.scenario import ScenarioError
 
 SPEC = """
 [campaign]
@@ -240,7 +240,7 @@ def test_sigkill_then_resume(spec_file: Path, reference: Path, client: Any,
     """Kill a sweep (driver and its workers) after its first finished run; the rerun skips
     what was written, and every (variant, seed) appears once with the reference's numbers."""
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "hmpc.cli", "sweep", str(spec_file), "--workers", "1",
+    cmd = [sys.executable, "-m", "hmpc.app.cli", "sweep", str(spec_file), "--workers", "1",
            "--out", str(out), "--quiet"]
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)

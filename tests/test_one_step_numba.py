@@ -1,5 +1,5 @@
 """``numerics.kernels = "numba"`` for the idealized one-step decision
-(:mod:`hmpc.control.one_step_numba`) against the numpy reference (:func:`decide`, fused).
+(:mod:`hmpc.kernels.numba.one_step`) against the numpy reference (:func:`decide`, fused).
 
 Tolerance.  The kernel evaluates the reference's formulas in its order; its inputs differ
 from the reference's only by the C library's ``sin``, ``cos`` and ``hypot`` (the last bit)
@@ -26,14 +26,14 @@ import numpy as np
 import pytest
 
 import hmpc
+from hmpc.config.scenario import load_scenario
 from hmpc.control.one_step import ControllerParams, TargetPrediction, _fused_costs, decide
-from hmpc.dynamics import IdealizedDynamics, UavState
-from hmpc.geometry import make_zones, segments_intersect
-from hmpc.scenario import load_scenario
-from hmpc.sensing import SensorModel
+from hmpc.core.geometry import make_zones, segments_intersect
+from hmpc.sensors.es.model import SensorModel
+from hmpc.world.dynamics import IdealizedDynamics, UavState
 
 pytest.importorskip("numba")
-from hmpc.control import one_step_numba as kn  # noqa: E402
+from hmpc.kernels.numba import one_step as kn  # noqa: E402
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 REL = 1e-10
@@ -211,7 +211,7 @@ def test_reach_prefilter_keeps_the_segment_tests_booleans() -> None:
     """UAVs placed around the prefilter's threshold (reach + margin + 1 m from a circle or
     a polygon's box, +- 20 m): the kernel's admissibility equals the segment test
     (``_chord_hits``) of every option, run without the prefilter."""
-    from hmpc.control.lookahead_numba import _chord_hits, _zone_data
+    from hmpc.kernels.numba.lookahead import _chord_hits, _zone_data
 
     rng = np.random.default_rng(17)
     zones = _zones()
@@ -256,8 +256,8 @@ def test_controller_options_built_in_the_kernel_are_decide_bit_for_bit(
     """OneStepController with kernels = "numba" builds the idealized options inside the
     compiled decision (decide_idealized_numba): the same commands, bit for bit, as decide()
     on IdealizedDynamics.options with the compiled kernel."""
-    from hmpc.components import Context
     from hmpc.control.one_step import OneStepController
+    from hmpc.core.components import Context
 
     rng = np.random.default_rng(17)
     for _ in range(15):

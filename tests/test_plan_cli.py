@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from hmpc.cli import main
+from hmpc.app.cli import main
 
 
 def _plan(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:

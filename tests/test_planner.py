@@ -10,7 +10,8 @@ import pytest
 from shapely.geometry import LineString, Point
 from shapely.ops import unary_union
 
-from hmpc.geometry import Zones, make_zones
+from hmpc.config.scenario import Planner as PlannerConfig
+from hmpc.core.geometry import Zones, make_zones
 from hmpc.planning.assignment import assign_teams_milp
 from hmpc.planning.heuristic import path_length, shortest_heuristic_path
 from hmpc.planning.params import PathParams
@@ -25,7 +26,6 @@ from hmpc.planning.planner import (
     get_shortest_path,
     make_plan,
 )
-from hmpc.scenario import Planner as PlannerConfig
 
 CIRCLES = [(13000.0, 17000.0, 5000.0), (20000.0, 17000.0, 5000.0), (8500.0, 28000.0, 4000.0)]
 UAVS = np.array([(16000, 5000), (17000, 5000), (18000, 5000), (19000, 5000)], dtype=float)

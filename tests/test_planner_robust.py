@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
-from hmpc.geometry import Zones, make_zones
+from hmpc.config.scenario import Planner as PlannerConfig
+from hmpc.core.geometry import Zones, make_zones
 from hmpc.planning.clock import budget_clock
 from hmpc.planning.heuristic import path_length, shortest_heuristic_path
 from hmpc.planning.params import PathParams
@@ -26,7 +27,6 @@ from hmpc.planning.planner import (
     make_plan,
 )
 from hmpc.planning.rollout import rollout_all_branches, rollout_paths
-from hmpc.scenario import Planner as PlannerConfig
 
 # A U open toward -x around (4000, 0): from inside, Algorithm 4.1 toward +x finds no way out.
 U_POLY = [[0, -6000], [10000, -6000], [10000, 6000], [0, 6000], [0, 4000], [8000, 4000],

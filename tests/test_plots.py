@@ -12,12 +12,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hmpc.metrics import error_curves, pair_geometry
-from hmpc.scenario import parse_scenario
+from hmpc.config.scenario import parse_scenario
+from hmpc.metrics.metrics import error_curves, pair_geometry
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 
-# hmpc.plots and matplotlib are imported by this module's first test (_plot_modules below),
+# hmpc.plots.run and matplotlib are imported by this module's first test (_plot_modules below),
 # not when pytest collects it: matplotlib is slow to import, and most workers of the fast
 # suite need it for no other test.
 hp: Any = None
@@ -29,13 +29,13 @@ def _plot_modules() -> None:
     global hp, Figure
     from matplotlib.figure import Figure
 
-    import hmpc.plots as hp
+    import hmpc.plots.run as hp
 
 
 @pytest.fixture(scope="module")
 def result() -> Any:
     from conftest import MINIMAL
-    from hmpc.simulation import simulate
+    from hmpc.sim.simulation import simulate
 
     return simulate(parse_scenario({**MINIMAL, "duration_s": 120.0}))
 
@@ -46,19 +46,20 @@ def test_importing_and_plotting_leave_the_backend_alone(tmp_path: Path) -> None:
         import sys
         import matplotlib
         assert matplotlib.get_backend() == "template", matplotlib.get_backend()
-        import hmpc, hmpc.plots, hmpc.planning.plots, hmpc.analysis.stability_plots
-        import hmpc.analysis.report, hmpc.cli, hmpc.commands.stability, hmpc.commands.plan
+        import hmpc, hmpc.plots.run, hmpc.plots.planning, hmpc.plots.stability
+        import hmpc.analysis.report, hmpc.app.cli
+        import hmpc.app.commands.stability, hmpc.app.commands.plan
         assert matplotlib.get_backend() == "template", matplotlib.get_backend()
         import numpy as np
-        from hmpc.recorder import Recording
+        from hmpc.io.recorder import Recording
         t = np.arange(3.0)
         rec = Recording(
             uavs={{"t": t, "uav": np.ones(3, int), "x": t, "y": t,
                    "assigned_emitter": np.ones(3, int)}},
             emitters={{"t": t, "emitter": np.ones(3, int), "x": t, "y": 5 + t}},
             tracks={{}}, detections={{}})
-        for fig in (hmpc.plots.trajectories(rec), hmpc.plots.terminal(rec),
-                    hmpc.analysis.stability_plots.surface(t, t, np.outer(t, t), "s", "z")):
+        for fig in (hmpc.plots.run.trajectories(rec), hmpc.plots.run.terminal(rec),
+                    hmpc.plots.stability.surface(t, t, np.outer(t, t), "s", "z")):
             fig.savefig({str(tmp_path)!r} + "/f.png")
         assert matplotlib.get_backend() == "template", matplotlib.get_backend()
         assert "matplotlib.pyplot" not in sys.modules
@@ -149,8 +150,8 @@ def test_write_run_plots(tmp_path: Path, result: Any) -> None:
 
 @pytest.mark.slow
 def test_plan_and_stability_figures() -> None:
-    from hmpc.analysis import stability_plots as sp
-    from hmpc.planning.plots import plan_paths
+    from hmpc.plots import stability as sp
+    from hmpc.plots.planning import plan_paths
 
     path = np.array([[0.0, 0.0], [1000.0, 2000.0]])
     fig = plan_paths([path, None], np.zeros((2, 2)), np.array([[1000.0, 2000.0]]))
@@ -187,7 +188,7 @@ def test_plan_and_stability_figures() -> None:
 def _recording(emitters: dict[int, tuple[float, float, float, float]]) -> Any:
     """A Recording of two UAVs and emitters moving at constant velocity from (x, y) (m) with
     (vx, vy) (m/s), sampled every 10 s for 100 s."""
-    from hmpc.recorder import Recording
+    from hmpc.io.recorder import Recording
 
     t = np.arange(0.0, 101.0, 10.0)
     n = len(t)
@@ -236,7 +237,7 @@ def test_emitter_end_marker_points_along_its_final_velocity() -> None:
 
 
 def test_zone_names_are_written_inside_their_zones() -> None:
-    from hmpc.geometry import contains, make_zones
+    from hmpc.core.geometry import contains, make_zones
 
     ell = np.array([[0, 0], [6000, 0], [6000, 2000], [2000, 2000], [2000, 8000], [0, 8000]],
                    float)
@@ -260,7 +261,7 @@ def test_zone_names_are_written_inside_their_zones() -> None:
 
 
 def test_errors_mark_the_time_to_localize() -> None:
-    from hmpc.metrics import ErrorCurve, time_to_localize
+    from hmpc.metrics.metrics import ErrorCurve, time_to_localize
 
     t = np.arange(0.0, 80.0, 10.0)
     curves = {1: ErrorCurve(t, np.array([900, 800, 600, 400, 300, 550, 450, 200.0])),
@@ -279,7 +280,7 @@ def test_errors_mark_the_time_to_localize() -> None:
 
 
 def test_errors_without_detections_say_so() -> None:
-    from hmpc.metrics import ErrorCurve
+    from hmpc.metrics.metrics import ErrorCurve
 
     empty = {1: ErrorCurve(np.zeros(0), np.zeros(0))}
     ax = hp.errors(empty, 500.0, end=600.0).axes[0]
@@ -291,7 +292,7 @@ def test_errors_without_detections_say_so() -> None:
 
 
 def test_figure_6_6_has_a_legend() -> None:
-    from hmpc.analysis import stability_plots as sp
+    from hmpc.plots import stability as sp
 
     t0, y0 = np.linspace(-1, 1, 6), np.linspace(-50, 50, 6)
     ax = sp.transitions(t0, y0, t0 / 2, y0 / 2, np.arange(6) % 2 == 0).axes[0]
@@ -327,7 +328,7 @@ def _crowded_tick_labels(fig: Figure, space: float = 0.3) -> list[tuple[str, str
 
 @pytest.mark.slow
 def test_idealized_check_tick_labels_do_not_touch() -> None:
-    from hmpc.analysis import stability_plots as sp
+    from hmpc.plots import stability as sp
 
     # the ranges of hmpc stability: headings over [-pi, pi], distances over +-3600 m
     th, y = np.linspace(-np.pi, np.pi, 61), np.linspace(-3600.0, 3600.0, 61)

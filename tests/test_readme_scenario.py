@@ -6,7 +6,7 @@ import re
 import tomllib
 from pathlib import Path
 
-from hmpc.scenario import parse_scenario
+from hmpc.config.scenario import parse_scenario
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 

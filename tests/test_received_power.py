@@ -1,4 +1,5 @@
-"""The received-power sensor and its augmented-state EKF (hmpc.power, hmpc.power_ekf)."""
+"""The received-power sensor and its augmented-state EKF (hmpc.sensors.power.model,
+hmpc.sensors.power.filter)."""
 
 from __future__ import annotations
 
@@ -12,18 +13,18 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.bound import NEES_BAND_95, pcrlb
-from hmpc.power import (
+from hmpc.bounds.pcrlb import NEES_BAND_95, pcrlb
+from hmpc.config.scenario import ScenarioError
+from hmpc.sensors.es.model import Measurement, SensorModel
+from hmpc.sensors.power.filter import PowerEkfTracker, power_update
+from hmpc.sensors.power.model import (
     ReceivedPowerSensor,
     mean_power,
     measurement_jacobian,
     power_pcrlb,
     power_slope,
 )
-from hmpc.power_ekf import PowerEkfTracker, power_update
-from hmpc.scenario import ScenarioError
-from hmpc.sensing import Measurement, SensorModel
-from hmpc.tracking import initial_state
+from hmpc.tracking.kalman import initial_state
 from invariants import assert_no_zone_entry
 
 SIGMA = math.radians(2.0)

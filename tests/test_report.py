@@ -12,7 +12,7 @@ import pytest
 from hmpc.analysis.campaign import load_campaign
 from hmpc.analysis.montecarlo import ResultStore, RunOutcome, flatten_summary
 from hmpc.analysis.report import bootstrap, compute_stats, load_campaign_data, quantile_bands
-from hmpc.cli import main
+from hmpc.app.cli import main
 
 
 def test_bootstrap_mean_matches_the_normal_interval() -> None:

@@ -9,7 +9,7 @@ import pytest
 from shapely.geometry import LineString, Point
 from shapely.ops import unary_union
 
-from hmpc.geometry import make_zones
+from hmpc.core.geometry import make_zones
 from hmpc.planning.circle_walk import circle_walk
 from hmpc.planning.exact import exact_shortest_path
 from hmpc.planning.heuristic import (

@@ -1,4 +1,4 @@
-"""The compiled rollout step (:mod:`hmpc.planning.rollout_step_numba`) against the numpy
+"""The compiled rollout step (:mod:`hmpc.kernels.numba.rollout_step`) against the numpy
 step it replaces (:func:`hmpc.planning.rollout_step._q_factors`), both with the compiled
 circle walk (``numerics.kernels = "numba"``).
 
@@ -21,14 +21,14 @@ import numpy as np
 import pytest
 
 import hmpc.planning.rollout_step as rollout_step
-from hmpc.geometry import Zones
+from hmpc.config.scenario import load_scenario
+from hmpc.core.geometry import Zones
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
 from hmpc.planning.rollout import RolloutResult, rollout_all_branches, rollout_paths
-from hmpc.scenario import load_scenario
 
 pytest.importorskip("numba")
-from hmpc.planning.rollout_step_numba import CompiledQ  # noqa: E402
+from hmpc.kernels.numba.rollout_step import CompiledQ  # noqa: E402
 
 REL_TOL = 1e-12
 

@@ -13,8 +13,10 @@ from hypothesis import strategies as st
 from shapely.geometry import Point
 from shapely.ops import unary_union
 
+from hmpc.config.scenario import ScenarioError, parse_scenario
 from hmpc.control.fixed_wing import LookaheadParams, admissible_options
 from hmpc.control.one_step import ControllerParams, TargetPrediction, decide
+from hmpc.control.safety import narrow_passages
 from hmpc.control.terminal import (
     LoiterSet,
     chord_sagitta,
@@ -22,7 +24,10 @@ from hmpc.control.terminal import (
     loiter_accelerations,
     loiter_centres,
 )
-from hmpc.dynamics import (
+from hmpc.core.geometry import contains, distance_to_zones, make_zones
+from hmpc.sensors.es.model import SensorModel
+from hmpc.sim.simulation import RunResult, simulate
+from hmpc.world.dynamics import (
     FIXED_WING_ACCELERATIONS,
     LOOKAHEAD_ACCELERATIONS,
     FixedWingDynamics,
@@ -30,11 +35,6 @@ from hmpc.dynamics import (
     UavState,
     coordinated_turn,
 )
-from hmpc.geometry import contains, distance_to_zones, make_zones
-from hmpc.safety import narrow_passages
-from hmpc.scenario import ScenarioError, parse_scenario
-from hmpc.sensing import SensorModel
-from hmpc.simulation import RunResult, simulate
 
 V, T, A_MAX, MARGIN = 30.0, 3.0, 5.0, 10.0
 R_TURN = V**2 / A_MAX  # 180 m

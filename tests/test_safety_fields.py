@@ -22,8 +22,8 @@ from hmpc.analysis.fields import (
     segment_intrusions,
     valid_field,
 )
-from hmpc.scenario import parse_scenario
-from hmpc.simulation import simulate
+from hmpc.config.scenario import parse_scenario
+from hmpc.sim.simulation import simulate
 
 SMALL = {"n_uavs": 2, "n_emitters": 1, "n_zones": 1, "duration_s": 200.0}
 

@@ -1,5 +1,5 @@
 """Scan-based localization: the beam-crossing sensor and its augmented-state EKF
-(hmpc.scan, hmpc.scan_ekf)."""
+(hmpc.sensors.scan.model, hmpc.sensors.scan.filter)."""
 
 from __future__ import annotations
 
@@ -9,12 +9,18 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.bound import NEES_BAND_95
-from hmpc.scan import ScanPrior, ScanSensor, augmented_transition, measurement_jacobian, scan_pcrlb
-from hmpc.scan_ekf import ScanEkfTracker
-from hmpc.scenario import ScenarioError
-from hmpc.sensing import BearingOnlySensor, Measurement
-from hmpc.world import build_truth
+from hmpc.bounds.pcrlb import NEES_BAND_95
+from hmpc.config.scenario import ScenarioError
+from hmpc.sensors.es.model import BearingOnlySensor, Measurement
+from hmpc.sensors.scan.filter import ScanEkfTracker
+from hmpc.sensors.scan.model import (
+    ScanPrior,
+    ScanSensor,
+    augmented_transition,
+    measurement_jacobian,
+    scan_pcrlb,
+)
+from hmpc.sim.truth import build_truth
 from invariants import assert_no_zone_entry
 
 SIGMA = math.radians(5.0)
@@ -252,7 +258,7 @@ def test_scan_based_run_localizes_every_emitter_near_the_bound(known: bool) -> N
 def test_online_controller_takes_the_detection_time_as_the_crossing_time() -> None:
     """``hmpc serve``'s path: a scan-based detection's ``t`` is its crossing time, and the
     track's beam phase follows the truth's beam once two UAVs have seen it."""
-    from hmpc.online import OnlineController
+    from hmpc.sim.online import OnlineController
 
     scn = hmpc.load_scenario("scan-based").with_overrides(duration_s=40.0)
     res = hmpc.simulate(scn, messages=True)

@@ -10,8 +10,8 @@ from typing import Any
 
 import pytest
 
-from hmpc.cli import main
-from hmpc.scenario import ScenarioError, builtin_names, load_scenario, parse_scenario, schema
+from hmpc.app.cli import main
+from hmpc.config.scenario import ScenarioError, builtin_names, load_scenario, parse_scenario, schema
 
 
 def _err(data: dict[str, Any]) -> str:
@@ -163,7 +163,7 @@ def test_cli_bad_scenario_exit_2(
 @pytest.mark.slow
 def test_cli_missing_file_exit_2_in_subprocess(tmp_path: Path) -> None:
     proc = subprocess.run(
-        [sys.executable, "-m", "hmpc.cli", "run", str(tmp_path / "missing.toml")],
+        [sys.executable, "-m", "hmpc.app.cli", "run", str(tmp_path / "missing.toml")],
         capture_output=True, text=True, check=False,
     )
     assert proc.returncode == 2
@@ -278,7 +278,7 @@ def test_sizes_that_exhaust_memory_rejected(minimal: dict[str, Any], changes: di
 
 
 def test_memory_estimate_accepts_long_realistic_runs(minimal: dict[str, Any]) -> None:
-    from hmpc.limits import MAX_RUN_BYTES, memory_estimate
+    from hmpc.config.limits import MAX_RUN_BYTES, memory_estimate
 
     for n in builtin_names():
         assert sum(b for b, *_ in memory_estimate(load_scenario(n))) < 50e6

@@ -1,6 +1,6 @@
 """``numerics.kernels = "numba"`` on fields with polygons: the compiled segment test
-(:func:`hmpc.planning.segments_numba.segments_intersect_numba`) against the numpy reference
-:func:`hmpc.geometry.segments_intersect`, and Algorithm 4.1's lock-step walk
+(:func:`hmpc.kernels.numba.segments.segments_intersect_numba`) against the numpy reference
+:func:`hmpc.core.geometry.segments_intersect`, and Algorithm 4.1's lock-step walk
 (:mod:`hmpc.planning.walk`) with it against the numpy walk.
 
 Oracle.  The kernel makes the reference's arithmetic operation for operation (no rounding
@@ -18,15 +18,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hmpc.geometry import Zones, make_zones, segments_intersect
+from hmpc.config.scenario import Scenario
+from hmpc.core.geometry import Zones, make_zones, segments_intersect
 from hmpc.planning.heuristic import heuristic_search
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
-from hmpc.scenario import Scenario
 from polygon_fields import polygon_field
 
 pytest.importorskip("numba")
-from hmpc.planning.segments_numba import segments_intersect_numba  # noqa: E402
+from hmpc.kernels.numba.segments import segments_intersect_numba  # noqa: E402
 
 
 def _random_zones(rng: np.random.Generator) -> Zones:

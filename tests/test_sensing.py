@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hmpc.sensing import SensorModel, information_matrix, measure, measurement_covariance
+from hmpc.sensors.es.model import SensorModel, information_matrix, measure, measurement_covariance
 
 
 def test_covariance_is_polar_jacobian_form() -> None:

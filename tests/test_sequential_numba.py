@@ -1,5 +1,5 @@
 """``numerics.kernels = "numba"`` for Algorithm 5.2's cost evaluation
-(:mod:`hmpc.control.sequential_numba`) against the numpy reference
+(:mod:`hmpc.kernels.numba.sequential`) against the numpy reference
 (:func:`hmpc.control.one_step.evaluate_sequential` with :func:`hmpc.control.fixed_wing._pick`).
 
 Tolerance.  The kernel makes the reference's operations in the same order, except the prior
@@ -28,7 +28,6 @@ import pytest
 
 import hmpc
 import hmpc.control.fixed_wing as fw
-from hmpc.assembly import assemble
 from hmpc.control.fixed_wing import FixedWingController, _pick, decide_fixed_wing
 from hmpc.control.one_step import (
     ControllerParams,
@@ -36,12 +35,13 @@ from hmpc.control.one_step import (
     TargetPrediction,
     evaluate_sequential,
 )
-from hmpc.dynamics import UavState
-from hmpc.geometry import Zones, distance_to_zones, make_zones
-from hmpc.sensing import BearingOnlySensor, SensorModel
+from hmpc.core.geometry import Zones, distance_to_zones, make_zones
+from hmpc.sensors.es.model import BearingOnlySensor, SensorModel
+from hmpc.sim.assembly import assemble
+from hmpc.world.dynamics import UavState
 
 pytest.importorskip("numba")
-from hmpc.control.sequential_numba import evaluate_sequential_numba  # noqa: E402
+from hmpc.kernels.numba.sequential import evaluate_sequential_numba  # noqa: E402
 
 REL_TOL = 1e-10
 SRC = str(Path(__file__).resolve().parents[1] / "src")
@@ -193,7 +193,7 @@ def test_default_fixed_wing_decision_never_imports_numba() -> None:
     code = ("import sys, hmpc\n"
             "scn = hmpc.load_scenario('thesis-5.5').with_overrides(duration_s=7.0)\n"
             "hmpc.simulate(scn)\n"
-            "print('numba' in sys.modules, 'hmpc.control.sequential_numba' in sys.modules)\n")
+            "print('numba' in sys.modules, 'hmpc.kernels.numba.sequential' in sys.modules)\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           check=True, env={"PYTHONPATH": SRC, "PATH": "/usr/bin:/bin"})
     assert done.stdout.strip() == "False False"

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.online import OnlineController
+from hmpc.sim.online import OnlineController
 
 
 def _messages(name: str, duration: float) -> list[dict[str, Any]]:
@@ -62,7 +62,7 @@ def test_bad_lines_get_errors_and_change_nothing() -> None:
             mixed.extend(bad)
     ctrl_clean = OnlineController(hmpc.load_scenario("thesis-fig4.1"))
     ctrl_mixed = OnlineController(hmpc.load_scenario("thesis-fig4.1"))
-    from hmpc.commands.serve import serve
+    from hmpc.app.commands.serve import serve
 
     class Out:
         def __init__(self) -> None:

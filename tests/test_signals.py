@@ -32,7 +32,7 @@ def _start(tmp_path: Path, minimal: dict[str, Any], extra: list[str],
     src.write_text(json.dumps({**minimal, "duration_s": 100_000.0}))
     out = tmp_path / "o"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "hmpc.cli", "run", str(src), "--out", str(out), *extra],
+        [sys.executable, "-m", "hmpc.app.cli", "run", str(src), "--out", str(out), *extra],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, preexec_fn=preexec,
     )
     err: list[bytes] = []

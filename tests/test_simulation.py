@@ -9,10 +9,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hmpc.geometry import segments_intersect
-from hmpc.metrics import error_curves, trapped_uavs
-from hmpc.scenario import Scenario, builtin_names, load_scenario, parse_scenario
-from hmpc.simulation import RunResult, simulate
+from hmpc.config.scenario import Scenario, builtin_names, load_scenario, parse_scenario
+from hmpc.core.geometry import segments_intersect
+from hmpc.metrics.metrics import error_curves, trapped_uavs
+from hmpc.sim.simulation import RunResult, simulate
 from invariants import assert_no_zone_entry
 
 
@@ -74,7 +74,7 @@ def test_builtins_checked_elsewhere_exist() -> None:
 def test_zone_entry_check_sees_a_sample_and_a_crossing_segment() -> None:
     """The shared check fails on a sample inside a zone and on two samples either side of
     one (a straight flight through it), and passes a track that goes round."""
-    from hmpc.geometry import make_zones
+    from hmpc.core.geometry import make_zones
 
     zones = make_zones([("Z", [(0.0, 0.0, 1000.0)], [])])
     through = {"uav": [1, 1], "x": [-2000.0, 2000.0], "y": [0.0, 0.0], "in_zone": [0, 0]}
@@ -110,7 +110,7 @@ def test_detections_are_beam_crossings_within_range(minimal: dict[str, Any]) -> 
     res = simulate(scn)
     d, u = res.recording.detections, res.recording.uavs
     traj = res.trajectories
-    from hmpc.simulation import STREAM_BEAM_PHASE, stream
+    from hmpc.sim.simulation import STREAM_BEAM_PHASE, stream
 
     phase0 = stream(scn.seed, STREAM_BEAM_PHASE, 0).uniform(0, 2 * np.pi)
     omega = np.deg2rad(72.0)

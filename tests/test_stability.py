@@ -13,10 +13,15 @@ import numpy as np
 import pytest
 
 from hmpc.analysis import stability as st
-from hmpc.angles import wrap_angle
-from hmpc.cli import main
-from hmpc.commands import stability as cmd
-from hmpc.dynamics import FIXED_WING_ACCELERATIONS, IdealizedDynamics, UavState, coordinated_turn
+from hmpc.app.cli import main
+from hmpc.app.commands import stability as cmd
+from hmpc.core.angles import wrap_angle
+from hmpc.world.dynamics import (
+    FIXED_WING_ACCELERATIONS,
+    IdealizedDynamics,
+    UavState,
+    coordinated_turn,
+)
 
 P = st.StabilityParams()
 KD, KV, VM = P.k_d, P.k_v, P.v_m

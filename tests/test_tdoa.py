@@ -1,4 +1,5 @@
-"""The TDOA sensor (hmpc.tdoa), its filter (hmpc.tdoa_ekf), its bound and its C_E term,
+"""The TDOA sensor (hmpc.sensors.tdoa.model), its filter (hmpc.sensors.tdoa.filter), its bound and
+its C_E term,
 each against an oracle; the built-in ``tdoa`` end to end (slow)."""
 
 from __future__ import annotations
@@ -9,12 +10,18 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.bound import transition
+from hmpc.bounds.pcrlb import transition
+from hmpc.config.scenario import ScenarioError
 from hmpc.control.costs import posterior_lambda_max
 from hmpc.control.one_step import _emission_term
-from hmpc.scenario import ScenarioError
-from hmpc.tdoa import C, TdoaSensor, emission_information, range_differences, tdoa_pcrlb
-from hmpc.tdoa_ekf import TdoaEkfTracker, emission_update
+from hmpc.sensors.tdoa.filter import TdoaEkfTracker, emission_update
+from hmpc.sensors.tdoa.model import (
+    C,
+    TdoaSensor,
+    emission_information,
+    range_differences,
+    tdoa_pcrlb,
+)
 
 SIGMA_T = 3e-8
 BEARING = math.radians(5.0)

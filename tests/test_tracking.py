@@ -5,7 +5,7 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 
-from hmpc.tracking import (
+from hmpc.tracking.kalman import (
     Associator,
     H,
     PerfectAssociator,

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hmpc.assembly import assemble
-from hmpc.dynamics import FixedWingDynamics, IdealizedDynamics, UavState
-from hmpc.scenario import ScenarioError, load_scenario
-from hmpc.simulation import simulate
-from hmpc.world import build_truth
+from hmpc.config.scenario import ScenarioError, load_scenario
+from hmpc.sim.assembly import assemble
+from hmpc.sim.simulation import simulate
+from hmpc.sim.truth import build_truth
+from hmpc.world.dynamics import FixedWingDynamics, IdealizedDynamics, UavState
 
 CLOSED = {"numerics.uav_positions": "closed-form"}
 EPS = float(np.finfo(float).eps)
@@ -144,7 +144,7 @@ def _covariance_as_before(d: np.ndarray, sig_b: float, sig_r: float) -> np.ndarr
 def test_one_geometry_covariance_is_as_before() -> None:
     """measurement_covariance's scalar path (one (2,) geometry) gives the bits the numpy
     scalar arithmetic gave, over ranges from inside the 1 m floor to 200 km, every bearing."""
-    from hmpc.sensing import measurement_covariance
+    from hmpc.sensors.es.model import measurement_covariance
 
     rng = np.random.default_rng(7)
     r = np.concatenate([rng.uniform(0.0, 2.0, 200), 10 ** rng.uniform(0, 5.3, 20000)])

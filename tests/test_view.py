@@ -14,9 +14,8 @@ import pyarrow.parquet as pq
 import pytest
 
 import hmpc
-from hmpc import metrics
-from hmpc.cli import main
-from hmpc.view import (
+from hmpc.app.cli import main
+from hmpc.io.view import (
     MAX_STEPS,
     RunDirError,
     default_steps,
@@ -25,6 +24,7 @@ from hmpc.view import (
     sample_grid,
     write_replay,
 )
+from hmpc.metrics import metrics
 
 DATA_RE = re.compile(r'<script type="application/json" id="hmpc-data">(.*?)</script>', re.S)
 

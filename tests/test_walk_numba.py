@@ -1,5 +1,5 @@
 """``numerics.kernels = "numba"``: the compiled lock-step walk of Algorithm 4.1
-(:mod:`hmpc.planning.walk_numba`) against the numpy walk (:mod:`hmpc.planning.walk`).
+(:mod:`hmpc.kernels.numba.walk`) against the numpy walk (:mod:`hmpc.planning.walk`).
 
 Oracle.  The compiled rounds make the numpy rounds' arithmetic operation for operation, test
 the same batches of steps with the same step test and add the path lengths with a
@@ -20,18 +20,18 @@ import numpy as np
 import pytest
 
 from hmpc.analysis.fields import apply_overrides, valid_field
-from hmpc.geometry import Zones, contains
+from hmpc.config.scenario import load_scenario, parse_scenario
+from hmpc.core.geometry import Zones, contains
 from hmpc.planning import clock as budget
 from hmpc.planning.clock import budget_clock
 from hmpc.planning.heuristic import heuristic_search
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
 from hmpc.planning.walk import Tree, walk
-from hmpc.scenario import load_scenario, parse_scenario
 from polygon_fields import polygon_field
 
 pytest.importorskip("numba")
-from hmpc.planning.walk_numba import _py_hypot  # noqa: E402
+from hmpc.kernels.numba.walk import _py_hypot  # noqa: E402
 
 
 def _field(seed: int) -> tuple[Zones, np.ndarray, np.ndarray]:

@@ -9,13 +9,13 @@ import pytest
 
 import hmpc
 from hmpc.analysis.fields import random_field
-from hmpc.assembly import assemble
-from hmpc.geometry import contains, segments_intersect
+from hmpc.config.scenario import parse_scenario
+from hmpc.core.geometry import contains, segments_intersect
 from hmpc.planning.algorithms import HeuristicShortestPath, RolloutShortestPath
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
 from hmpc.planning.warm_start import WarmStartPaths, shift_path, straight_path
-from hmpc.scenario import parse_scenario
+from hmpc.sim.assembly import assemble
 
 
 def _clear(zones, path, margin=0.0):

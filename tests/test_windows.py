@@ -10,10 +10,10 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from hmpc.cli import main
-from hmpc.emitters import in_windows
-from hmpc.scenario import ScenarioError, load_scenario, parse_scenario
-from hmpc.simulation import simulate
+from hmpc.app.cli import main
+from hmpc.config.scenario import ScenarioError, load_scenario, parse_scenario
+from hmpc.sim.simulation import simulate
+from hmpc.world.emitters import in_windows
 
 
 def _emitter(minimal: dict[str, Any], **fields: Any) -> dict[str, Any]:

@@ -49,7 +49,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from hmpc.scenario import (
+from hmpc.config.scenario import (
     KEEP_ALL,
     Scenario,
     ScenarioError,

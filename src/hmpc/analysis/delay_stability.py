@@ -6,7 +6,7 @@ T = 3 s.  With a command latency ``d`` the choice made at kT is flown from kT + 
 then the UAV flies the choice before it.  Two controllers:
 
 - **naive**: it chooses from the state at kT, as if there were no delay;
-- **predictive** (what :mod:`hmpc.simulation` does, :func:`hmpc.delays.predicted_state`):
+- **predictive** (what :mod:`hmpc.sim.simulation` does, :func:`hmpc.world.delays.predicted_state`):
   it chooses from the state predicted to kT + d under the pending choices.  That is the
   state the choice is applied to, so the closed loop sampled at kT + d is the undelayed
   loop: every chapter-6 margin holds unchanged, for every d.
@@ -31,9 +31,9 @@ from hmpc.analysis.stability import (
     convergence_steps,
     cost_p,
 )
-from hmpc.angles import wrap_angle
-from hmpc.arraytypes import FloatArray
-from hmpc.dynamics import coordinated_turn, velocity
+from hmpc.core.angles import wrap_angle
+from hmpc.core.arrays import FloatArray
+from hmpc.world.dynamics import coordinated_turn, velocity
 
 
 def arc(theta: FloatArray, y: FloatArray, accel: FloatArray, tau: float,
@@ -91,7 +91,7 @@ def follow_delayed(theta0: FloatArray, y0: FloatArray, table: TurnTable,
     t = 0.0
     for k in range(n_steps + 1):
         tk = k * dt
-        # the choices due by tk take effect first (as hmpc.simulation's apply_due)
+        # the choices due by tk take effect first (as hmpc.sim.simulation's apply_due)
         while pending and pending[0][0] <= tk:
             te, a, kk = pending.popleft()
             th, yy = arc(th, yy, a_now, te - t, params)

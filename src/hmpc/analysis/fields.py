@@ -9,7 +9,7 @@ inside a zone.  :func:`valid_field` redraws until every configuration of a list 
 field (a start that validation rejects is counted, not an error).
 
 :func:`segment_intrusions` recomputes intrusions from a run's recorded UAV samples with
-shapely (not :mod:`hmpc.geometry`), along the straight segment between consecutive samples
+shapely (not :mod:`hmpc.core.geometry`), along the straight segment between consecutive samples
 as well as at them; :func:`oracle_row` is its Monte Carlo hook
 (:attr:`hmpc.analysis.campaign.RunTask.extra`).  Used by ``benchmarks/safety.py`` and
 ``tests/test_safety_fields.py``.
@@ -26,9 +26,9 @@ import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon
 
-from hmpc.arraytypes import FloatArray
-from hmpc.linalg import matmul
-from hmpc.scenario import ScenarioError, parse_scenario
+from hmpc.config.scenario import ScenarioError, parse_scenario
+from hmpc.core.arrays import FloatArray
+from hmpc.core.linalg import matmul
 
 #: An intrusion deeper than this (m) counts; shallower is a graze (boundaries are outside).
 DEPTH_TOL_M = 1e-6
@@ -311,7 +311,7 @@ def valid_field(
         Field seed; the generator of try ``k`` is ``default_rng([seed, k])``.
     variants : list of dict
         Dotted overrides (``{"dynamics.model": "fixed-wing"}``); each is applied to the field
-        and validated with :func:`hmpc.scenario.parse_scenario`.
+        and validated with :func:`hmpc.config.scenario.parse_scenario`.
     max_tries : int
         Tries before giving up.
     **kwargs

@@ -31,7 +31,7 @@ counts; running it again skips every run id already present.  A run that raises 
 with ``status = "error"`` and does not stop the campaign (``retry_failed`` runs it again).
 A lock file keeps two sweeps from writing one directory at once.
 
-Common random numbers: :func:`hmpc.simulation.simulate` splits each run's seed into streams
+Common random numbers: :func:`hmpc.sim.simulation.simulate` splits each run's seed into streams
 per subsystem and per emitter or UAV-emitter pair, so variants that share a seed share the
 emitters' motion, the beams' phases and the measurement-noise streams.  Each row carries
 ``emitter_truth_digest``, a hash of the emitters' truth trajectories, so this can be checked.
@@ -61,7 +61,7 @@ import pyarrow.parquet as pq
 
 import hmpc
 from hmpc.analysis.campaign import Campaign, RunTask
-from hmpc.scenario import ScenarioError
+from hmpc.config.scenario import ScenarioError
 
 #: Row columns that differ between identical runs (timings, where it ran).
 NONDETERMINISTIC_COLUMNS = ("wall_time_s", "worker", "worker_pid", "finished_utc")
@@ -183,9 +183,9 @@ def run_one(task: RunTask) -> RunOutcome:
 
     Never raises for a failing run: the exception is returned as ``status = "error"``.
     """
-    from hmpc.metrics import error_curves
-    from hmpc.scenario import parse_scenario
-    from hmpc.simulation import simulate
+    from hmpc.config.scenario import parse_scenario
+    from hmpc.metrics.metrics import error_curves
+    from hmpc.sim.simulation import simulate
 
     row = _config_row(task)
     row["worker"], row["worker_pid"] = _where()

@@ -34,8 +34,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hmpc.analysis.montecarlo import load_curves, load_summary
-from hmpc.arraytypes import FloatArray
-from hmpc.scenario import ScenarioError
+from hmpc.config.scenario import ScenarioError
+from hmpc.core.arrays import FloatArray
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -510,7 +510,7 @@ def quantile_bands(values: FloatArray, qs: Sequence[float]) -> FloatArray:
 
 def plot_all(out: Path, data: CampaignData, curves: Any) -> list[tuple[str, str]]:
     """The report's figures in ``out``; (file name, caption) of each."""
-    from hmpc.plots import save_figure
+    from hmpc.plots.run import save_figure
 
     figs = [("time_to_localize.png", "Fraction of runs with every emitter localized by time t "
              "(empirical CDF of the time to localize; the plateau is the fraction localized)")]
@@ -537,7 +537,7 @@ def _panels(ax: Sequence[Axes] | None, n: int) -> tuple[Figure, list[Axes], bool
     """``n`` side-by-side 6 x 4 in panels of a new figure, or the given ``ax``."""
     from matplotlib.figure import Figure
 
-    from hmpc.plots import figure_of
+    from hmpc.plots.run import figure_of
 
     if ax is not None:
         axes = list(ax)

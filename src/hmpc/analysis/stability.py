@@ -13,8 +13,8 @@ V_k = C_P(k) (equation 6.10) and Delta V_k = V_{k+1} - V_k (equation 6.11).
   controller), :func:`follow`, :func:`convergence_steps`, and the approximations
   :func:`equation_6_34`, :func:`equation_6_35`.
 
-The command ``hmpc stability`` (:mod:`hmpc.commands.stability`) runs them all on the
-thesis's grids; :mod:`hmpc.analysis.stability_plots` draws figures 6.1-6.7.
+The command ``hmpc stability`` (:mod:`hmpc.app.commands.stability`) runs them all on the
+thesis's grids; :mod:`hmpc.plots.stability` draws figures 6.1-6.7.
 """
 
 from __future__ import annotations
@@ -25,11 +25,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.angles import wrap_angle
-from hmpc.arraytypes import FloatArray, IntArray
 from hmpc.control.costs import path_cost
-from hmpc.dynamics import coordinated_turn, velocity
-from hmpc.linalg import matmul
+from hmpc.core.angles import wrap_angle
+from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.core.linalg import matmul
+from hmpc.world.dynamics import coordinated_turn, velocity
 
 #: The planner leg of chapter 6: the x axis, directed towards +x.
 X_AXIS_LEG = np.array([[0.0, 0.0], [1.0, 0.0]])
@@ -247,7 +247,7 @@ def idealized_option_delta_v(
     """Delta V on a (y, theta) grid when only ``theta_k + heading_changes`` (or stop) exist.
 
     This is the option set hmpc's chapter 4 controller really has
-    (:attr:`hmpc.dynamics.IdealizedDynamics.heading_changes`), not any heading.
+    (:attr:`hmpc.world.dynamics.IdealizedDynamics.heading_changes`), not any heading.
 
     Returns
     -------
@@ -397,7 +397,7 @@ class OneStepController:
     """The section 6.4 one-step-ahead controller with C_P only, over a fixed option set.
 
     :meth:`choose` is the brute force of figures 6.5-6.7 with the 1001-option table, and
-    hmpc's controller with :data:`hmpc.dynamics.FIXED_WING_ACCELERATIONS`.  Options are
+    hmpc's controller with :data:`hmpc.world.dynamics.FIXED_WING_ACCELERATIONS`.  Options are
     ranked by the separable score of :func:`_separable_scores` (one matrix product instead
     of equation 5.1 per option); rows whose two best scores lie within 1e-9 (ties, or
     rounding) are ranked again by path_cost itself (:func:`option_costs`), so the choice is

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hmpc.arraytypes import FloatArray
+from hmpc.core.arrays import FloatArray
 
 
 def leg_distance(q: FloatArray, leg: FloatArray) -> FloatArray:

@@ -19,8 +19,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.arraytypes import FloatArray, IntArray
-from hmpc.components import Command, Context, MeasurementModel, TickSchedule
 from hmpc.control.lookahead import Variant, arc_clear, can_avoid
 from hmpc.control.one_step import (
     ControllerParams,
@@ -30,9 +28,11 @@ from hmpc.control.one_step import (
     evaluate_sequential,
 )
 from hmpc.control.terminal import LoiterSet, loiter_reach
-from hmpc.dynamics import FixedWingDynamics, UavState, coordinated_turn
-from hmpc.geometry import Zones, distance_to_zones
-from hmpc.sensing import SensorModel
+from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.core.components import Command, Context, MeasurementModel, TickSchedule
+from hmpc.core.geometry import Zones, distance_to_zones
+from hmpc.sensors.es.model import SensorModel
+from hmpc.world.dynamics import FixedWingDynamics, UavState, coordinated_turn
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,7 @@ class LookaheadParams:
         manoeuvre table (:func:`hmpc.control.lookahead.can_avoid`).
     kernels : {"numpy", "numba"}
         ``numerics.kernels``: "numba" answers the depth-first search's question (variant
-        "dfs") compiled and conservatively (:mod:`hmpc.control.lookahead_numba`), in place
+        "dfs") compiled and conservatively (:mod:`hmpc.kernels.numba.lookahead`), in place
         of the numpy search and of the table proofs.
     """
 
@@ -87,7 +87,7 @@ def admissible_options(
     option of theirs is admissible.  ``shared``: :func:`can_avoid`'s prefix-tree proofs
     (the same answer, bit for bit) or its reference level-by-level loop.  With
     ``look.kernels = "numba"`` (and ``shared``, variant "dfs") the near UAVs' options are
-    decided by :func:`hmpc.control.lookahead_numba.admissible_numba`, which admits a subset
+    decided by :func:`hmpc.kernels.numba.lookahead.admissible_numba`, which admits a subset
     of what this function admits otherwise (equal but within 1e-6 m of an inflated zone).
     """
     n_u, n_p = len(state.pos), len(dyn.accelerations)
@@ -103,7 +103,7 @@ def admissible_options(
     if len(near) == 0:
         return q, v, ok
     if look.kernels == "numba" and shared and look.variant == "dfs":
-        from hmpc.control.lookahead_numba import admissible_numba
+        from hmpc.kernels.numba.lookahead import admissible_numba
 
         ok[near] = admissible_numba(zones, state.pos[near], state.vel[near],
                                     dyn.accelerations, look.subset, look.n_steps, t, margin,
@@ -189,7 +189,7 @@ def decide_fixed_wing(
     cost = np.empty(ok.shape)
     choice = np.empty(n_u, dtype=np.int64)
     if extrapolate and shared and look.kernels == "numba" and _compiled_costs(sensor):
-        from hmpc.control.sequential_numba import evaluate_sequential_numba
+        from hmpc.kernels.numba.sequential import evaluate_sequential_numba
 
         sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
         opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
@@ -228,7 +228,7 @@ def decide_fixed_wing(
 
 def _compiled_costs(sensor: MeasurementModel) -> bool:
     """True for the ES sensor of section 4.3, whose information the compiled Algorithm 5.2
-    (:mod:`hmpc.control.sequential_numba`) computes in closed form.
+    (:mod:`hmpc.kernels.numba.sequential`) computes in closed form.
     """
     return isinstance(sensor, SensorModel) and (
         type(sensor).information is SensorModel.information)

@@ -31,10 +31,10 @@ from typing import Literal
 
 import numpy as np
 
-from hmpc.arraytypes import BoolArray, FloatArray, IntArray
 from hmpc.control.terminal import LoiterSet, chord_sagitta, loiter_clear, loiter_reach
-from hmpc.dynamics import coordinated_turn
-from hmpc.geometry import Zones, distance_to_zones, segments_intersect
+from hmpc.core.arrays import BoolArray, FloatArray, IntArray
+from hmpc.core.geometry import Zones, distance_to_zones, segments_intersect
+from hmpc.world.dynamics import coordinated_turn
 
 Variant = Literal["dfs", "hard-turns", "none"]
 #: Chords per update in the arc checks (1 s chords at T = 3 s).

@@ -9,7 +9,8 @@ coordinate-wise approximation to one-step-ahead dynamic programming), and the co
     C_pi = C_d,pi + C_v,pi + sum_{j in S} C_E,pij ,   C_E = k_lambda * lambda_max .
 
 S is the assigned target (if in range) for an assigned UAV, every target in range for an
-unassigned one.  A sensor whose measurement spans UAVs (TDOA, :mod:`hmpc.tdoa`) adds the
+unassigned one.  A sensor whose measurement spans UAVs (TDOA, :mod:`hmpc.sensors.tdoa.model`) adds
+the
 information of one emission received jointly by every UAV in range, the evaluated UAV at
 its option and the others where they are (``emission_information``; idealized UAVs).
 Options whose straight segment enters a no-fly zone, or that come closer than the minimum
@@ -28,14 +29,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.angles import wrap_angle
-from hmpc.arraytypes import FloatArray, IntArray
-from hmpc.components import Command, Context, MeasurementModel, TickSchedule
 from hmpc.control.costs import min_eigenvalue_sym, path_cost, posterior_lambda_max
-from hmpc.dynamics import ControlOptions, IdealizedDynamics, UavState
-from hmpc.geometry import Zones, _edge_table, segments_intersect
-from hmpc.linalg import inv
-from hmpc.sensing import SensorModel, information_components
+from hmpc.core.angles import wrap_angle
+from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.core.components import Command, Context, MeasurementModel, TickSchedule
+from hmpc.core.geometry import Zones, _edge_table, segments_intersect
+from hmpc.core.linalg import inv
+from hmpc.sensors.es.model import SensorModel, information_components
+from hmpc.world.dynamics import ControlOptions, IdealizedDynamics, UavState
 
 #: Cost added per radian of heading change by the "keep your current path" rule.
 _KEEP_HEADING_WEIGHT = 1.0
@@ -67,7 +68,7 @@ class ControllerParams:
         (the controller's ``max_interval_s``), so a UAV never flies past what was checked.
     kernels : {"numpy", "numba"}
         ``numerics.kernels``: "numba" runs :func:`decide`'s fused ES path compiled
-        (:mod:`hmpc.control.one_step_numba`; costs within rounding, admissibility
+        (:mod:`hmpc.kernels.numba.one_step`; costs within rounding, admissibility
         conservative by 1e-6 m).
     """
 
@@ -434,7 +435,8 @@ def _emission_term(emission: Callable[[FloatArray, NDArray[np.bool_]], FloatArra
     """(N, P, J, 2, 2) 1/m^2: the information one emission of each target gives jointly to
     every UAV in range, UAV ``rows[n]`` at option ``q[n, p]`` (2,), m, the others at
     ``sensor_pos`` (U, 2), m (the coordinate-wise approximation of the module docstring):
-    a sensor whose measurement spans UAVs (:meth:`hmpc.tdoa.TdoaSensor.emission_information`,
+    a sensor whose measurement spans UAVs
+    (:meth:`hmpc.sensors.tdoa.model.TdoaSensor.emission_information`,
     the time differences of arrival) exposes ``emission(delta, receiving)``.
     """
     n, n_p = q.shape[:2]
@@ -469,7 +471,7 @@ def decide(
     ``fused`` (default) evaluates :func:`idealized_options` and :func:`evaluate_options` in
     one pass (:func:`_fused_costs`), bit for bit; False runs the two reference functions.
     With ``params.kernels = "numba"`` the fused path runs compiled
-    (:func:`hmpc.control.one_step_numba.decide_numba`).
+    (:func:`hmpc.kernels.numba.one_step.decide_numba`).
     """
     if fused and params.kernels == "numba" and isinstance(sensor, SensorModel):
         compiled = _decide_compiled(state, opts, targets, assignment, legs, cruise_speed,
@@ -515,10 +517,10 @@ def _decide_compiled(state: UavState, opts: ControlOptions, targets: TargetPredi
                      assignment: IntArray, legs: FloatArray, cruise_speed: FloatArray,
                      zones: Zones, sensor: SensorModel, params: ControllerParams
                      ) -> Decision | None:
-    """:func:`decide` by :func:`hmpc.control.one_step_numba.decide_numba` (None: a singular
+    """:func:`decide` by :func:`hmpc.kernels.numba.one_step.decide_numba` (None: a singular
     prior covariance, left to the reference to report).
     """
-    from hmpc.control.one_step_numba import decide_numba
+    from hmpc.kernels.numba.one_step import decide_numba
 
     out = decide_numba(state.pos, state.heading, opts.heading, opts.speed, targets.pos,
                        targets.pos_cov, assignment, legs, cruise_speed, zones,
@@ -537,7 +539,7 @@ def _may_reach_zones(zones: Zones, pos: FloatArray, reach: FloatArray,
                      margin: float) -> NDArray[np.bool_]:
     """(U,) False only where no point within ``reach`` (U,) m of ``pos`` (U, 2) can be in
     or on a zone inflated by ``margin`` (m): a conservative prefilter (1 m of slack, far
-    above any rounding) for the exact :func:`~hmpc.geometry.segments_intersect`.
+    above any rounding) for the exact :func:`~hmpc.core.geometry.segments_intersect`.
     """
     slack = reach + (margin + 1.0)
     near = np.zeros(len(pos), dtype=bool)
@@ -776,14 +778,14 @@ class OneStepController:
         return Command(heading=d.heading, speed=d.speed, accel=None, choice=d.choice)
 
     def _decide_idealized(self, state: UavState, context: Context) -> Command | None:
-        """:func:`hmpc.control.one_step_numba.decide_idealized_numba`: the idealized
+        """:func:`hmpc.kernels.numba.one_step.decide_idealized_numba`: the idealized
         options (:meth:`IdealizedDynamics.options`' table and sums) and the decision in one
         compiled call, the numbers of :func:`decide` with ``kernels = "numba"`` (None: a
         singular prior covariance, left to :func:`decide`).
         """
         kept = self.__dict__.get("_numba_decide")  # a cache, not a field
         if kept is None:
-            from hmpc.control.one_step_numba import decide_idealized_numba, decision_constants
+            from hmpc.kernels.numba.one_step import decide_idealized_numba, decision_constants
 
             p, sensor = self.params, self.sensor
             assert isinstance(sensor, SensorModel)

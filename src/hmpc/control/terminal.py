@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hmpc.arraytypes import BoolArray, FloatArray
-from hmpc.geometry import Zones, _crossings_odd, _point_segment_distance, _polygon_table
+from hmpc.core.arrays import BoolArray, FloatArray
+from hmpc.core.geometry import Zones, _crossings_odd, _point_segment_distance, _polygon_table
 
 
 @dataclass(frozen=True)

@@ -17,8 +17,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from hmpc.arraytypes import FloatArray
-from hmpc.geometry import Zones
+from hmpc.core.arrays import FloatArray
+from hmpc.core.geometry import Zones
 from hmpc.planning.clock import budget_clock, load_planner_kernels
 from hmpc.planning.exact import ExactField, zone_graph
 from hmpc.planning.heuristic import shortest_heuristic_path_matrix

@@ -48,7 +48,7 @@ from itertools import combinations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hmpc.arraytypes import IntArray
+from hmpc.core.arrays import IntArray
 
 
 @dataclass(frozen=True, eq=False)

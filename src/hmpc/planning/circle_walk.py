@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.angles import TWO_PI
-from hmpc.arraytypes import FloatArray, IntArray
+from hmpc.core.angles import TWO_PI
+from hmpc.core.arrays import FloatArray, IntArray
 from hmpc.planning.params import PathParams
 from hmpc.planning.walk import LAST_STEP_BACKOFF_M
 

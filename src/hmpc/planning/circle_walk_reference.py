@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.angles import wrap_angle, wrap_positive
-from hmpc.arraytypes import FloatArray, IntArray
+from hmpc.core.angles import wrap_angle, wrap_positive
+from hmpc.core.arrays import FloatArray, IntArray
 from hmpc.planning.circle_walk import Leaves
 from hmpc.planning.params import PathParams
 from hmpc.planning.walk import LAST_STEP_BACKOFF_M

@@ -69,7 +69,7 @@ def load_planner_kernels() -> None:
     :func:`count_numba_compilation` when imported), before a budget's deadline is set:
     their import is not planning work either.
     """
-    import hmpc.planning.circle_walk_numba
-    import hmpc.planning.rollout_step_numba
-    import hmpc.planning.segments_numba
-    import hmpc.planning.walk_numba  # noqa: F401
+    import hmpc.kernels.numba.circle_walk
+    import hmpc.kernels.numba.rollout_step
+    import hmpc.kernels.numba.segments
+    import hmpc.kernels.numba.walk  # noqa: F401

@@ -9,7 +9,7 @@ holds exactly those pieces:
   of every tangent segment (point-to-circle tangents, the up to four bitangents of every pair
   of circles, circle-to-vertex tangents);
 - edges: every tangent segment and vertex-to-vertex segment that enters no zone (grazing a
-  boundary is admissible, as in :mod:`hmpc.geometry`), and, on each circle, the arc between
+  boundary is admissible, as in :mod:`hmpc.core.geometry`), and, on each circle, the arc between
   angularly consecutive nodes when the arc lies on the *free* boundary: an arc part inside
   another circle or polygon of the union is not usable.  Segments at a polygon vertex are
   kept only when they are tangent there (both polygon edges on one side), the usual
@@ -50,9 +50,9 @@ from numpy.typing import ArrayLike
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from hmpc.angles import TWO_PI, wrap_positive
-from hmpc.arraytypes import FloatArray, IntArray
-from hmpc.geometry import Zones, _cross
+from hmpc.core.angles import TWO_PI, wrap_positive
+from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.core.geometry import Zones, _cross
 from hmpc.planning.obstacles import TOL, Obstacles
 from hmpc.planning.tangents import on_circle
 from hmpc.planning.visibility import ZoneGraph, zone_graph

@@ -10,7 +10,7 @@ takes it and goes straight again, and may branch again at the next obstacle.  Ev
 that reaches the target gives a candidate path; the shortest is the heuristic shortest path.
 
 "A step is in obstacle" means that the straight segment of the step enters a zone (inflated
-by ``margin``), as tested by :func:`hmpc.geometry.segments_intersect`, so no returned path
+by ``margin``), as tested by :func:`hmpc.core.geometry.segments_intersect`, so no returned path
 crosses a zone.  ``step_test="endpoint"`` tests only the step's end point instead, which
 reproduces the thesis's published section 4.4.4 lengths to the metre (46288, 47772, 44115,
 43445 m): the thesis's implementation evidently tested end points, so its paths cut across
@@ -48,8 +48,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from hmpc.arraytypes import FloatArray, IntArray
-from hmpc.geometry import Zones
+from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.core.geometry import Zones
 from hmpc.planning.params import DEFAULT_PARAMS, PathParams, check_points
 from hmpc.planning.walk import LAST_STEP_BACKOFF_M, Tree, walk
 

@@ -9,7 +9,7 @@ with the point, segment and boundary tests the graph needs.
 
 Tolerance.  The tests here allow :data:`TOL` (1e-6 m) of contact: a segment may touch a zone
 this deep and still count as grazing, so that the graph's tangent segments, computed in
-floating point, stay admissible.  :func:`hmpc.geometry.segments_intersect` answers the same
+floating point, stay admissible.  :func:`hmpc.core.geometry.segments_intersect` answers the same
 question for the heuristic and rollout planners with tighter, relative tolerances (1e-12 on
 the crossing parameters, 1e-9 m for "on a vertex"); the two disagree on segments passing
 within about 1e-6 m of a vertex, so they are kept apart (one tolerance each).
@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from hmpc.angles import TWO_PI, wrap_positive
-from hmpc.arraytypes import BoolArray, FloatArray, IntArray
-from hmpc.geometry import Zones, _cross, _edges, _point_in_polygon, point_segment_distance
+from hmpc.core.angles import TWO_PI, wrap_positive
+from hmpc.core.arrays import BoolArray, FloatArray, IntArray
+from hmpc.core.geometry import Zones, _cross, _edges, _point_in_polygon, point_segment_distance
 
 #: Geometric tolerance, m: a segment may touch a zone this deep and still count as grazing.
 TOL = 1e-6

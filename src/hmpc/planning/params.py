@@ -20,7 +20,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from hmpc.arraytypes import FloatArray
+from hmpc.core.arrays import FloatArray
 
 StepTest = Literal["segment", "endpoint"]
 #: Implementations of the hot loops (``numerics.kernels``): numpy, or compiled by numba.
@@ -73,15 +73,15 @@ class PathParams:
     kernels : {"numpy", "numba"}
         Rollout: the base policy's circle walk in numpy
         (:func:`hmpc.planning.circle_walk.circle_walk`, default) or compiled
-        (:func:`hmpc.planning.circle_walk_numba.circle_walk_numba`, the same decisions,
+        (:func:`hmpc.kernels.numba.circle_walk.circle_walk_numba`, the same decisions,
         lengths equal to within rounding; needs numba).  Algorithm 4.1's lock-step walk
         (:mod:`hmpc.planning.walk`): "numba" runs its rounds compiled
-        (:mod:`hmpc.planning.walk_numba`, the numpy walk's tree and found branches bit for
+        (:mod:`hmpc.kernels.numba.walk`, the numpy walk's tree and found branches bit for
         bit).  It and the rollout's option steps: "numba" tests the
-        steps with :func:`hmpc.planning.segments_numba.segments_intersect_numba` (the
-        same booleans as :func:`hmpc.geometry.segments_intersect`); with circle zones and
+        steps with :func:`hmpc.kernels.numba.segments.segments_intersect_numba` (the
+        same booleans as :func:`hmpc.core.geometry.segments_intersect`); with circle zones and
         the segment test the whole rollout step is compiled around them
-        (:mod:`hmpc.planning.rollout_step_numba`, the numpy step's results bit for bit).
+        (:mod:`hmpc.kernels.numba.rollout_step`, the numpy step's results bit for bit).
 
     Raises
     ------

@@ -37,8 +37,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hmpc.arraytypes import FloatArray, IntArray
-from hmpc.geometry import Zones, contains
+from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.core.geometry import Zones, contains
 from hmpc.planning.algorithms import (
     SHORTEST_PATHS,
     ExactShortestPath,
@@ -53,7 +53,7 @@ from hmpc.planning.params import Kernels, PathParams
 from hmpc.planning.warm_start import WarmStartPaths
 
 if TYPE_CHECKING:
-    from hmpc.scenario import Planner as PlannerConfig
+    from hmpc.config.scenario import Planner as PlannerConfig
 
 __all__ = [
     "ASSIGNERS",
@@ -333,11 +333,11 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
     (:class:`hmpc.planning.warm_start.WarmStartPaths`, tolerances half of ``step_m``); the
     heuristic and rollout only, the exact planner is left as is.  ``kernels`` (not a planner
     field: ``numerics.kernels``) becomes ``PathParams.kernels``: "numba" runs the rollout's
-    circle walk compiled (:mod:`hmpc.planning.circle_walk_numba`), Algorithm 4.1's
-    lock-step walk compiled (:mod:`hmpc.planning.walk_numba`), and the step tests of
+    circle walk compiled (:mod:`hmpc.kernels.numba.circle_walk`), Algorithm 4.1's
+    lock-step walk compiled (:mod:`hmpc.kernels.numba.walk`), and the step tests of
     Algorithm 4.1's walk and of the rollout with the compiled segment test
-    (:mod:`hmpc.planning.segments_numba`), and with circle zones the rollout's whole step
-    (:mod:`hmpc.planning.rollout_step_numba`).
+    (:mod:`hmpc.kernels.numba.segments`), and with circle zones the rollout's whole step
+    (:mod:`hmpc.kernels.numba.rollout_step`).
 
     Raises
     ------

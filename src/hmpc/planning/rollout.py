@@ -76,8 +76,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from hmpc.arraytypes import FloatArray
-from hmpc.geometry import Zones
+from hmpc.core.arrays import FloatArray
+from hmpc.core.geometry import Zones
 from hmpc.planning.clock import budget_clock
 from hmpc.planning.exact import ExactField, zone_graph
 from hmpc.planning.heuristic import heuristic_search, path_length

@@ -8,7 +8,7 @@ section 4.4.2, by :func:`hmpc.planning.circle_walk.circle_walk` for circles or
 :func:`hmpc.planning.heuristic.heuristic_search` otherwise), the Q-factors and the
 fortified choice.  Under ``kernels = "numba"`` with circle-only zones and the segment test,
 the Q-factors and the argmin are one compiled call per step
-(:mod:`hmpc.planning.rollout_step_numba`, the same results bit for bit); :func:`_q_factors`
+(:mod:`hmpc.kernels.numba.rollout_step`, the same results bit for bit); :func:`_q_factors`
 is the reference and the default.
 """
 
@@ -22,8 +22,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.arraytypes import FloatArray, IntArray
-from hmpc.geometry import Zones, contains, segments_intersect
+from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.core.geometry import Zones, contains, segments_intersect
 from hmpc.planning.circle_walk import Leaves, circle_walk
 from hmpc.planning.exact import ExactField
 from hmpc.planning.heuristic import heuristic_search
@@ -32,9 +32,9 @@ from hmpc.planning.params import PathParams
 Label = tuple[int, ...]
 #: The circle walk's signature (:func:`hmpc.planning.circle_walk.circle_walk`).
 CircleWalkFn = Callable[..., Leaves]
-#: The segment test's signature (:func:`hmpc.geometry.segments_intersect`).
+#: The segment test's signature (:func:`hmpc.core.geometry.segments_intersect`).
 SegmentsFn = Callable[[Zones, FloatArray, FloatArray, float], NDArray[np.bool_]]
-#: The compiled Q-factors' signature (:class:`hmpc.planning.rollout_step_numba.CompiledQ`):
+#: The compiled Q-factors' signature (:class:`hmpc.kernels.numba.rollout_step.CompiledQ`):
 #: states, targets, room, wanted labels in; Q-factors, ends, lengths, labels, evaluations
 #: and the chosen options out.
 CompiledQFn = Callable[..., tuple[FloatArray, FloatArray, FloatArray, IntArray, IntArray,
@@ -96,10 +96,10 @@ class RolloutContext:
         None: :func:`hmpc.planning.circle_walk.circle_walk`.
     segments : callable, optional
         The segment test (``params.kernels``, :func:`segment_kernel`); None:
-        :func:`hmpc.geometry.segments_intersect`.
+        :func:`hmpc.core.geometry.segments_intersect`.
     compiled : callable, optional
         The compiled Q-factors :func:`rollout_step` takes
-        (:class:`hmpc.planning.rollout_step_numba.CompiledQ`; ``kernels = "numba"`` with
+        (:class:`hmpc.kernels.numba.rollout_step.CompiledQ`; ``kernels = "numba"`` with
         circle-only zones and the segment test, :func:`q_kernel`); None: :func:`_q_factors`.
     """
 
@@ -232,7 +232,7 @@ def walk_kernel(kernels: str) -> CircleWalkFn | None:
     numba kernel, imported only here (numba's import and compilation cost nothing otherwise).
     """
     if kernels == "numba":
-        from hmpc.planning.circle_walk_numba import circle_walk_numba
+        from hmpc.kernels.numba.circle_walk import circle_walk_numba
 
         return circle_walk_numba
     return None
@@ -240,12 +240,12 @@ def walk_kernel(kernels: str) -> CircleWalkFn | None:
 
 def segment_kernel(kernels: str, polygons: bool = False) -> SegmentsFn | None:
     """The segment test of ``PathParams.kernels``: None (numpy,
-    :func:`hmpc.geometry.segments_intersect`) or a numba kernel with the same booleans,
+    :func:`hmpc.core.geometry.segments_intersect`) or a numba kernel with the same booleans,
     imported only here: the circle test for circle-only zones, the general one when the
     zones have ``polygons``.
     """
     if kernels == "numba":
-        from hmpc.planning.segments_numba import (
+        from hmpc.kernels.numba.segments import (
             segments_hit_circles_numba,
             segments_intersect_numba,
         )
@@ -256,11 +256,11 @@ def segment_kernel(kernels: str, polygons: bool = False) -> SegmentsFn | None:
 
 def q_kernel(o: RolloutContext) -> CompiledQFn | None:
     """The compiled Q-factors for ``o`` (``kernels = "numba"``, circle-only zones, segment
-    test: :class:`hmpc.planning.rollout_step_numba.CompiledQ`, imported only here), else None.
+    test: :class:`hmpc.kernels.numba.rollout_step.CompiledQ`, imported only here), else None.
     """
     if o.params.kernels != "numba" or not o.circles_only:
         return None
-    from hmpc.planning.rollout_step_numba import CompiledQ
+    from hmpc.kernels.numba.rollout_step import CompiledQ
 
     return CompiledQ.of(o.zones.circles, o.margin, o.params, o.prune, o.fortified,
                         _preference(o.n_head), BATCH, EPS)
@@ -407,7 +407,7 @@ def _q_compiled(states: list[RolloutState], targets: FloatArray, kernel: Compile
                 ) -> tuple[FloatArray, FloatArray, FloatArray,
                            Callable[[int, int], Label | None], list[int]]:
     """:func:`_q_factors` and the argmin (4.7) by the compiled kernel
-    (:class:`hmpc.planning.rollout_step_numba.CompiledQ`): Q-factors, ends and lengths
+    (:class:`hmpc.kernels.numba.rollout_step.CompiledQ`): Q-factors, ends and lengths
     (S, H), each option's label, the chosen options; the evaluations added to the states.
     """
     n_s = len(states)

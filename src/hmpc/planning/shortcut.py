@@ -11,13 +11,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from hmpc.arraytypes import FloatArray
-from hmpc.geometry import Zones, segments_intersect
+from hmpc.core.arrays import FloatArray
+from hmpc.core.geometry import Zones, segments_intersect
 
 
 def shortcut_path(path: ArrayLike, zones: Zones, margin: float = 0.0) -> FloatArray:
     """String pulling (not in the thesis): from each vertex, go straight to the farthest
-    later vertex whose segment enters no zone (:func:`hmpc.geometry.segments_intersect`).
+    later vertex whose segment enters no zone (:func:`hmpc.core.geometry.segments_intersect`).
 
     Parameters
     ----------

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from hmpc.arraytypes import BoolArray, FloatArray, IntArray
+from hmpc.core.arrays import BoolArray, FloatArray, IntArray
 from hmpc.planning.obstacles import TOL, Obstacles
 
 

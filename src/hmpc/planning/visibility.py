@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hmpc.angles import TWO_PI, wrap_positive
-from hmpc.arraytypes import BoolArray, FloatArray, IntArray
-from hmpc.geometry import Zones
+from hmpc.core.angles import TWO_PI, wrap_positive
+from hmpc.core.arrays import BoolArray, FloatArray, IntArray
+from hmpc.core.geometry import Zones
 from hmpc.planning.obstacles import Obstacles
 from hmpc.planning.tangents import candidate_segments, on_circle, tangent_angles
 

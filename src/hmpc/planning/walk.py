@@ -22,7 +22,7 @@ the first round that starts after it, and what was found by then is returned (po
 nothing for some pairs).
 
 Under ``PathParams.kernels = "numba"`` the rounds run compiled
-(:mod:`hmpc.planning.walk_numba`: the same batches of step tests, the same tree and found
+(:mod:`hmpc.kernels.numba.walk`: the same batches of step tests, the same tree and found
 branches, bit for bit).
 """
 
@@ -35,13 +35,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike
 
-from hmpc.arraytypes import BoolArray, FloatArray, IntArray
-from hmpc.geometry import Zones, contains, segments_intersect
+from hmpc.core.arrays import BoolArray, FloatArray, IntArray
+from hmpc.core.geometry import Zones, contains, segments_intersect
 from hmpc.planning.clock import budget_clock
 from hmpc.planning.obstacles import Obstacles
 from hmpc.planning.params import PathParams, check_pairs
 
-#: The segment test's signature (:func:`hmpc.geometry.segments_intersect`).
+#: The segment test's signature (:func:`hmpc.core.geometry.segments_intersect`).
 SegmentsFn = Callable[[Zones, FloatArray, FloatArray, float], BoolArray]
 
 _STRAIGHT = 0
@@ -370,12 +370,12 @@ def _round(
 
 
 def segment_test(kernels: str) -> SegmentsFn:
-    """The step test of ``PathParams.kernels``: :func:`hmpc.geometry.segments_intersect`
-    (numpy) or :func:`hmpc.planning.segments_numba.segments_intersect_numba` (the same
+    """The step test of ``PathParams.kernels``: :func:`hmpc.core.geometry.segments_intersect`
+    (numpy) or :func:`hmpc.kernels.numba.segments.segments_intersect_numba` (the same
     booleans, compiled; numba is imported only here).
     """
     if kernels == "numba":
-        from hmpc.planning.segments_numba import segments_intersect_numba
+        from hmpc.kernels.numba.segments import segments_intersect_numba
 
         return segments_intersect_numba
     return segments_intersect
@@ -398,7 +398,7 @@ def walk(
         No-fly zones.
     params : PathParams
         Step, heading increment, margin, step test, variable last step, caps and kernels
-        (``"numba"``: the rounds run compiled, :func:`hmpc.planning.walk_numba.walk_numba`,
+        (``"numba"``: the rounds run compiled, :func:`hmpc.kernels.numba.walk.walk_numba`,
         and the steps are tested by :func:`segment_test`'s compiled test).
     deadline : float, optional
         :func:`~hmpc.planning.clock.budget_clock` value (s): no round starts after it.
@@ -429,7 +429,7 @@ def walk(
 
     inside = np.asarray(contains(zones, np.stack([p0, t]), margin).any(axis=0)).tolist()
     if params.kernels == "numba":
-        from hmpc.planning.walk_numba import walk_numba
+        from hmpc.kernels.numba.walk import walk_numba
 
         return (p0, t, *walk_numba(p0, inside, s, deadline))
     tree = Tree()

@@ -19,7 +19,7 @@ a :class:`~hmpc.planning.algorithms.ShortestPathMatrix` (e.g. the rollout of sec
    leading waypoints closer to u than ``min_leg`` m, which would give a degenerate first
    leg);
 3. keeps the shifted path only if every one of its segments clears every zone inflated by
-   the planner's margin (:func:`hmpc.geometry.segments_intersect`, the strict test, whatever
+   the planner's margin (:func:`hmpc.core.geometry.segments_intersect`, the strict test, whatever
    the planner's ``step_test``) and u lies outside them.
 
 Every other pair (no previous path, target or UAV moved too far, shifted path blocked) is
@@ -51,8 +51,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.arraytypes import FloatArray
-from hmpc.geometry import Zones, contains, point_segment_distance, segments_intersect
+from hmpc.core.arrays import FloatArray
+from hmpc.core.geometry import Zones, contains, point_segment_distance, segments_intersect
 from hmpc.planning.algorithms import ShortestPathMatrix
 from hmpc.planning.heuristic import path_length
 

@@ -1,4 +1,4 @@
-// hmpc replay page: draws a run (data embedded by hmpc.view) on two canvases.
+// hmpc replay page: draws a run (data embedded by hmpc.io.view) on two canvases.
 // Units as in hmpc: metres, seconds, radians; x east, y north, heading from +x
 // counter-clockwise.  No network, no framework.
 (function () {

@@ -1,0 +1,412 @@
+"""Command-line interface: ``hmpc run``, ``hmpc scenarios``, ``hmpc schema``.
+
+Exit codes: 0 done; 1 an unexpected error (one line; ``--debug`` shows the traceback);
+2 bad input (scenario, arguments, an output directory that cannot be used), with a message
+naming the field and what is wrong; 130 stopped by SIGINT (Ctrl-C), 143 by SIGTERM.  An
+interrupted ``hmpc run`` still writes its outputs, with ``"interrupted": true``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import signal
+import sys
+import threading
+import tomllib
+import traceback
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from hmpc.config.scenario import (
+    DEFAULT_SCENARIO,
+    Scenario,
+    ScenarioError,
+    builtin_names,
+    load_scenario,
+    schema,
+)
+
+EXIT_ERROR = 1
+EXIT_USAGE = 2
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised the way Ctrl-C raises KeyboardInterrupt.
+
+    A simulation therefore stops (and writes what it has) the same way on either.
+    """
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        print(f"hmpc: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``hmpc``."""
+    from hmpc import __version__
+
+    p = _Parser(prog="hmpc", description=__doc__.splitlines()[0] if __doc__ else None)
+    p.add_argument("--version", action="version", version=f"hmpc {__version__}")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser(
+        "run", help="run one scenario and write its outputs",
+        epilog=("exit codes: 0 done; 1 unexpected error; 2 bad scenario, argument or --out; "
+                "130 stopped by SIGINT (Ctrl-C), 143 by SIGTERM: the outputs so far are "
+                "written, with \"interrupted\": true in summary.json"),
+    )
+    r.add_argument("scenario", nargs="?", default=None,
+                   help=f"a scenario file or built-in name (default: {DEFAULT_SCENARIO})")
+    r.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output directory (default: runs/<scenario>-<timestamp>); written "
+                        "in a temporary folder beside it and renamed at the end, so it is "
+                        "never half-written; an existing non-empty DIR is refused (exit 2) "
+                        "unless --force")
+    r.add_argument("--force", action="store_true",
+                   help="replace an existing --out directory whole (no older file survives)")
+    r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    r.add_argument("--planner", default=None,
+                   help="override planner.name (heuristic, rollout, exact)")
+    r.add_argument("--controller", default=None,
+                   help="override controller.name (hierarchical, myopic)")
+    r.add_argument("--duration", type=float, default=None, help="override duration_s, s")
+    r.add_argument("--set", action="append", default=[], type=_key_value, metavar="KEY=VALUE",
+                   help="set a scenario field, a dotted path as in a sweep's overrides "
+                        "(--set controller.k_d=0.002 --set dynamics.allow_stop=false); VALUE "
+                        "is a TOML value (600, 1e-3, true, \"text\", [...], {k = v}: a table "
+                        "sets those fields of the section), else taken as a string; lists "
+                        "are replaced whole.  Repeatable, later wins; --seed, --planner, "
+                        "--controller and --duration are applied after, so they win")
+    r.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    r.add_argument("--quiet", action="store_true",
+                   help="no progress bar or table: only the line saying where the outputs are")
+    sub.add_parser("scenarios", help="list the built-in scenarios")
+    sub.add_parser("schema", help="print the scenario JSON schema")
+    for module in _command_modules():
+        module.register(sub)
+    return p
+
+
+def _command_modules() -> list[Any]:
+    """Modules of ``hmpc.app.commands``; each has ``register(subparsers)``, which adds its
+    subcommand with ``set_defaults(func=...)``, ``func(args) -> exit code``.
+    """
+    import importlib
+    import pkgutil
+
+    import hmpc.app.commands as pkg
+
+    names = sorted(m.name for m in pkgutil.iter_modules(pkg.__path__))
+    return [importlib.import_module(f"hmpc.app.commands.{n}") for n in names]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the process exit code."""
+    args = build_parser().parse_args(argv)
+    from hmpc.io.outputs import OutputDirError
+
+    with _stop_signals() as received:
+        try:
+            if args.command == "scenarios":
+                return _cmd_scenarios()
+            if args.command == "schema":
+                print(json.dumps(schema(), indent=2))
+                return 0
+            if args.command == "run":
+                return _cmd_run(args, received)
+            return int(args.func(args))
+        except (ScenarioError, OutputDirError) as err:
+            if args.debug:
+                traceback.print_exc()
+            print(f"hmpc: error: {err}", file=sys.stderr)
+            return EXIT_USAGE
+        except KeyboardInterrupt:
+            print("hmpc: interrupted", file=sys.stderr)
+            return _signal_exit(received)
+        except Exception as err:  # the promise: one line, no traceback without --debug
+            if args.debug:
+                traceback.print_exc()
+            first = str(err).strip().splitlines()
+            detail = f": {first[0]}" if first else ""
+            print(f"hmpc: error: unexpected {type(err).__name__}{detail} (--debug shows the "
+                  "traceback)", file=sys.stderr)
+            return EXIT_ERROR
+
+
+@contextmanager
+def _stop_signals() -> Iterator[list[int]]:
+    """While the block runs, SIGINT raises KeyboardInterrupt and SIGTERM :class:`Terminated`.
+
+    Installed explicitly, so that a run started in the background by a shell (which starts
+    it with SIGINT ignored) still stops on SIGINT.  Yields the signals received, in order;
+    the previous handlers are restored afterwards.  Outside the main thread (where Python
+    cannot set handlers) nothing is installed.
+    """
+    received: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield received
+        return
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        received.append(signum)
+        raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield received
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _signal_exit(received: list[int]) -> int:
+    """128 + the first stopping signal: 130 for SIGINT, 143 for SIGTERM.
+
+    A KeyboardInterrupt raised without a signal counts as SIGINT.
+    """
+    return 128 + (received[0] if received else int(signal.SIGINT))
+
+
+def _cmd_scenarios() -> int:
+    for name in builtin_names():
+        scn = load_scenario(name)
+        mark = " (default)" if name == DEFAULT_SCENARIO else ""
+        print(f"{name:16s} {scn.description}{mark}")
+    return 0
+
+
+def _resolve(args: argparse.Namespace) -> Scenario:
+    """The scenario with the ``--set`` overrides, then the explicit flags, applied."""
+    return resolve_scenario(args.scenario, args.set, {
+        "seed": args.seed,
+        "planner.name": args.planner,
+        "controller.name": args.controller,
+        "duration_s": args.duration,
+    })
+
+
+def resolve_scenario(spec: str | None, items: Sequence[tuple[str, str]],
+                     flags: dict[str, Any] | None = None) -> Scenario:
+    """Scenario ``spec`` with the ``--set`` ``items`` (KEY, VALUE text), then ``flags``
+    (dotted key to value; None: not given), applied; errors name the flag.
+    """
+    scn = load_scenario(spec)
+    sets = set_overrides(scn, items)
+    flags = flags or {}
+    merged = {k: v for ov in sets.values() for k, v in ov.items()}
+    merged.update((k, v) for k, v in flags.items() if v is not None)
+    try:
+        return scn.with_overrides(**merged)
+    except ScenarioError as err:
+        if not sets:
+            raise
+        scn.with_overrides(**flags)  # an error of the flags alone: reported as without --set
+        raise ScenarioError(_name_sets(str(err), scn.name, sets)) from None
+
+
+# -- hmpc run --set --------------------------------------------------------------------------
+
+def _key_value(text: str) -> tuple[str, str]:
+    """An argparse type: ``KEY=VALUE`` -> (KEY, VALUE), split at the first ``=``."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(
+            f"expected KEY=VALUE (e.g. controller.k_d=0.002), got {text!r}")
+    return key.strip(), value
+
+
+def parse_set_value(text: str) -> Any:
+    """A ``--set`` value: a TOML value (what a sweep file's overrides hold), else a string.
+
+    ``600`` is an int, ``1e-3`` a float, ``true`` a bool, ``"x"`` a string, ``[1, 2]`` a
+    list, ``{k_d = 1.0}`` a table; a bare word (``rollout``) is the string itself.
+
+    Raises
+    ------
+    ValueError
+        A value that starts like a string, list or table but is not valid TOML.
+    """
+    v = text.strip()
+    if "\n" in v or "\r" in v:
+        return text
+    try:
+        return tomllib.loads(f"v = {v}")["v"]
+    except tomllib.TOMLDecodeError as err:
+        if v[:1] in ("[", "{", '"', "'"):
+            raise ValueError(f"not a valid TOML value ({err})") from None
+        return text
+
+
+def set_overrides(scn: Scenario, items: Sequence[tuple[str, str]]) -> dict[str, dict[str, Any]]:
+    """The ``--set`` items as dotted overrides (as in a sweep), keyed by the flag's text.
+
+    A table value is flattened into its dotted keys (it changes those fields of the
+    section, the rest stay); every path must name a field of ``scn``'s sections.
+
+    Raises
+    ------
+    ScenarioError
+        A bad value or path; the message starts with the flag (``--set KEY=VALUE: ...``).
+    """
+    from hmpc.analysis.campaign import flatten_overrides
+    from hmpc.config.scenario import KEEP_ALL
+
+    dump = scn.model_dump(mode="json", context=KEEP_ALL)
+    out: dict[str, dict[str, Any]] = {}
+    for key, raw in items:
+        flag = f"--set {key}={raw}"
+        try:
+            value = parse_set_value(raw)
+        except ValueError as err:
+            raise ScenarioError(f"{flag}: {err}") from None
+        ov = flatten_overrides({key: value}) if isinstance(value, dict) else {key: value}
+        for path in ov:
+            problem = _path_problem(dump, path)
+            if problem:
+                raise ScenarioError(f"{flag}: {path}: {problem}")
+        out.setdefault(flag, {}).update(ov)
+    return out
+
+
+def _path_problem(dump: dict[str, Any], path: str) -> str | None:
+    """Why the dotted ``path`` names no field of the scenario ``dump``, or None."""
+    import difflib
+
+    node: Any = dump
+    parts = path.split(".")
+    for k, part in enumerate(parts):
+        here = ".".join(parts[:k])
+        if isinstance(node, list):
+            return (f"{here!r} is a list, set whole (e.g. --set '{here}=[...]'); its items "
+                    "cannot be addressed")
+        if not isinstance(node, dict):
+            return f"{here!r} is not a section"
+        if part not in node:
+            what = "unknown field" if k == len(parts) - 1 else "unknown section"
+            near = difflib.get_close_matches(part, [str(n) for n in node], n=1)
+            hint = f" (did you mean {'.'.join([*parts[:k], near[0]])}?)" if near else ""
+            return f"{what}{hint}"
+        node = node[part]
+    return None
+
+
+def _name_sets(message: str, source: str, sets: dict[str, dict[str, Any]]) -> str:
+    """Prefix each line of a validation error with the ``--set`` flag(s) it concerns: the
+    flag whose path is the line's field (or contains it), else every flag.
+    """
+    lines = []
+    for line in message.splitlines():
+        rest = line.removeprefix(f"{source}: ")
+        loc = rest.split(": ", 1)[0] if ": " in rest else ""
+        mine = [flag for flag, ov in sets.items()
+                if loc and any(loc == k or loc.startswith(k + ".") for k in ov)]
+        if line.endswith("Input should be a valid string") and any(
+                not isinstance(sets[f].get(loc, ""), str) for f in mine):
+            line += " (quote it to pass a string: --set 'KEY=\"VALUE\"')"
+        lines.append(f"{' '.join(mine or sets)}: {line}")
+    return "\n".join(lines)
+
+
+def _out_dir(args: argparse.Namespace, scn: Scenario) -> Path:
+    if args.out is not None:
+        out: Path = args.out
+        return out
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = Path("runs") / f"{scn.name}-{stamp}"
+    k = 1
+    while out.exists():
+        out = Path("runs") / f"{scn.name}-{stamp}-{k}"
+        k += 1
+    return out
+
+
+def _cmd_run(args: argparse.Namespace, received: list[int]) -> int:
+    scn = _resolve(args)
+    from hmpc.io.outputs import check_out_dir, staged_dir
+
+    out = _out_dir(args, scn)
+    check_out_dir(out, args.force)
+    # Heavy imports only once the input is known good, so errors answer at once.
+    from hmpc.control.safety import narrow_passages
+    from hmpc.sim.simulation import simulate
+
+    warnings = narrow_passages(scn)
+    for warning in warnings:
+        print(f"hmpc: warning: {warning}", file=sys.stderr)
+    with staged_dir(out, args.force) as tmp:
+        summary = _run_into(tmp, scn, simulate, args, warnings)
+    if not args.quiet:
+        print(format_summary(summary))
+    print(f"outputs in {out}")  # even with --quiet: where the outputs went
+    if summary["interrupted"]:
+        print(f"hmpc: interrupted at {summary['sim_time_s']:.0f} s simulated; the outputs so "
+              f"far are in {out}", file=sys.stderr)
+        return _signal_exit(received)
+    return 0
+
+
+def _run_into(folder: Path, scn: Scenario, simulate: Any, args: argparse.Namespace,
+              warnings: list[str]) -> dict[str, Any]:
+    """Simulate and write every output into ``folder``; returns the summary."""
+    result = _simulate_with_progress(simulate, scn, quiet=args.quiet, warnings=warnings)
+    summary: dict[str, Any] = result.write_into(folder, plots=not args.no_plots)
+    return summary
+
+
+def _simulate_with_progress(simulate: Any, scn: Scenario, quiet: bool,
+                            warnings: list[str]) -> Any:
+    if quiet:
+        return simulate(scn, warnings=warnings)
+    from tqdm import tqdm
+
+    with tqdm(total=scn.duration_s, unit="sim s", desc=scn.name, file=sys.stderr,
+              bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]") as bar:
+        def progress(t: float) -> None:
+            bar.update(t - bar.n)
+
+        return simulate(scn, progress, warnings=warnings)
+
+
+def _fmt(v: Any, unit: str = "") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:,.0f}{unit}" if abs(v) >= 10 else f"{v:.2f}{unit}"
+    return f"{v}{unit}"
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    """A short human-readable table of a run's summary."""
+    lines = [
+        f"{s['scenario']}  controller={s['controller']}  planner={s['planner']}  "
+        f"seed={s['seed']}  sim {s['sim_time_s']:.0f} s in {s['wall_time_s']:.2f} s wall",
+        f"no-fly-zone intrusions: {s['nfz_intrusions']}   trapped UAVs: "
+        f"{s['trapped_uavs'] or 'none'}",
+        "",
+        f"{'emitter':>8} {'first det (s)':>14} {'localized (s)':>14} {'final err (m)':>14} "
+        f"{'rms 300s (m)':>13}",
+    ]
+    for e in s["emitters"]:
+        lines.append(
+            f"{e['id']:>8} {_fmt(e['first_detection_s']):>14} {_fmt(e['time_to_localize_s']):>14} "
+            f"{_fmt(e['final_error_m']):>14} {_fmt(e['rms_error_last_300s_m']):>13}"
+        )
+    lines += ["", f"{'uav':>8} {'path (m)':>14} {'min range (m)':>14} {'assigned':>14}"]
+    for u in s["uavs"]:
+        lines.append(
+            f"{u['id']:>8} {_fmt(u['path_length_m']):>14} {_fmt(u['min_emitter_range_m']):>14} "
+            f"{_fmt(u['final_assignment']):>14}"
+        )
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

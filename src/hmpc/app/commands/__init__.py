@@ -1,0 +1,1 @@
+"""Subcommands of ``hmpc`` beyond run/scenarios/schema, discovered by :mod:`hmpc.app.cli`."""

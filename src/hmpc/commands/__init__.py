@@ -1,1 +1,0 @@
-"""Subcommands of ``hmpc`` beyond run/scenarios/schema, discovered by :mod:`hmpc.cli`."""

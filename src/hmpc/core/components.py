@@ -1,0 +1,245 @@
+"""The parts of the hierarchical loop, each behind a small Protocol.
+
+The event loop (:mod:`hmpc.sim.simulation`) and the online controller (:mod:`hmpc.sim.online`)
+receive these parts, built by :func:`hmpc.sim.assembly.assemble` from a Scenario; neither
+constructs a part nor asks which kind it has.  A user's own controller, tracker or sensor
+plugs in by satisfying the Protocol (``dataclasses.replace(parts, controller=mine)``).
+
+Ids: outside array internals, UAVs and emitters are named by their scenario ids.  Arrays
+over UAVs are in the scenario's UAV order; arrays over targets are in the order of
+:attr:`Context.track_ids`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
+
+import numpy as np
+
+from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.tracking.kalman import Associator, PerfectAssociator
+
+if TYPE_CHECKING:
+    from hmpc.control.one_step import TargetPrediction
+    from hmpc.core.geometry import Zones
+    from hmpc.planning.planner import Plan
+    from hmpc.sensors.es.model import Measurement
+    from hmpc.world.dynamics import ControlOptions, MotionFn, UavState
+
+
+__all__ = [
+    "Associator", "Command", "Context", "Controller", "Dynamics", "MeasurementModel",
+    "PerfectAssociator", "Planner", "TickSchedule", "Tracker",
+]
+
+
+@dataclass(frozen=True)
+class Command:
+    """What a controller decides for every UAV at one tick.
+
+    Attributes
+    ----------
+    heading : (U,) float array, rad
+        Commanded heading (fixed-wing: the current heading; the turn is ``accel``).
+    speed : (U,) float array, m/s
+        Commanded speed (0: stopped).
+    accel : (U,) float array, m/s^2, or None
+        Commanded transverse acceleration (fixed-wing); None for the idealized UAV.
+    choice : (U,) int array
+        Index of the chosen control option; -1: an emergency stop (no admissible option).
+    """
+
+    heading: FloatArray
+    speed: FloatArray
+    accel: FloatArray | None
+    choice: IntArray
+
+
+@dataclass(frozen=True)
+class TickSchedule:
+    """When a controller runs.
+
+    Attributes
+    ----------
+    interval_s : float, s
+        Chapter 4: the longest time between ticks; chapter 5: the update interval T.
+    on_detection : bool
+        Also tick at every measurement (thesis section 4.5).
+    fixed_grid : bool
+        True: ticks at k * interval_s only (chapter 5); False: at most interval_s after
+        the previous tick.
+    """
+
+    interval_s: float
+    on_detection: bool
+    fixed_grid: bool
+
+
+@dataclass(frozen=True)
+class Context:
+    """What a controller knows at a tick besides the UAV states.
+
+    Attributes
+    ----------
+    t : float, s
+    track_ids : tuple of int
+        Emitter ids of the active tracks (sorted); the J rows of ``targets``.
+    targets : TargetPrediction
+        The active tracks predicted to ``t + controller.horizon_s``.
+    assignment : (U,) int array
+        Row of ``targets`` assigned to each UAV by the planner, -1 if none.
+    legs : (U, 2, 2) float array, m
+        Each UAV's current planner leg (NaN where unassigned).
+    """
+
+    t: float
+    track_ids: tuple[int, ...]
+    targets: TargetPrediction
+    assignment: IntArray
+    legs: FloatArray
+
+
+@runtime_checkable
+class MeasurementModel(Protocol):
+    """A sensor: simulated detections, their covariance R and their Fisher information."""
+
+    @property
+    def detection_range(self) -> float:
+        """Largest detection range, m."""
+        ...
+
+    def measure(self, t: float, uav: int, emitter: int, uav_pos: FloatArray,
+                emitter_pos: FloatArray, rng: np.random.Generator) -> Measurement:
+        """A simulated detection of ``emitter`` (id) at ``emitter_pos`` from ``uav`` (id)."""
+        ...
+
+    def covariance(self, delta: FloatArray) -> FloatArray:
+        """R (..., 2, 2), m^2, at the geometry emitter - sensor (..., 2), m."""
+        ...
+
+    def information(self, delta: FloatArray) -> FloatArray:
+        """R^-1 (..., 2, 2), 1/m^2 (what C_E adds per expected measurement)."""
+        ...
+
+
+@runtime_checkable
+class Tracker(Protocol):
+    """One filter per emitter, keyed by emitter id."""
+
+    def __contains__(self, emitter: object) -> bool:
+        """Whether ``emitter`` has a track."""
+        ...
+
+    def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
+        """Start the track of ``emitter`` from one position fix z (2,), m, R (2, 2), m^2."""
+        ...
+
+    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
+        """Predict the track to ``t`` (s) and update it with the fix."""
+        ...
+
+    def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
+             sensor: MeasurementModel) -> None:
+        """Start or update ``emitter``'s track with detection ``m`` made from ``uav_pos``
+        (2,), m, by ``sensor``: what the mission calls for every associated detection.
+
+        A Cartesian-fix tracker uses ``m.z`` (:func:`hmpc.tracking.kalman.fuse_fix`); a bearing
+        filter uses ``m.bearing`` (:class:`hmpc.sensors.bearing.filter.BearingEkfTracker`).
+        """
+        ...
+
+    def predicted(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
+        """State [x, x', y, y'] (4,) and covariance (4, 4) predicted to ``t``; no change."""
+        ...
+
+    def position(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
+        """Position (2,), m, and its covariance (2, 2), m^2, predicted to ``t``."""
+        ...
+
+    def estimate(self, emitter: int) -> tuple[float, FloatArray, FloatArray]:
+        """The latest posterior: its time (s), state (4,) and covariance (4, 4)."""
+        ...
+
+    def active(self, t: float) -> list[int]:
+        """Sorted ids of the tracks not stale at ``t``."""
+        ...
+
+    def ids(self) -> list[int]:
+        """Sorted ids of every track."""
+        ...
+
+
+class Planner(Protocol):
+    """The upper level (section 4.4): shortest paths and the assignment of UAV pairs."""
+
+    def __call__(self, t: float, uavs: FloatArray, targets: FloatArray, zones: Zones,
+                 /) -> Plan:
+        """A plan for UAVs at ``uavs`` (U, 2) and target estimates ``targets`` (J, 2), m."""
+        ...
+
+
+class Dynamics(Protocol):
+    """A UAV model: its control options, how it moves, and how a command is applied."""
+
+    @property
+    def name(self) -> str:
+        """Model name ("idealized", "fixed-wing", ...)."""
+        ...
+
+    @property
+    def cruise_speed(self) -> FloatArray:
+        """(U,) pre-set speed of each UAV, m/s."""
+        ...
+
+    def options(self, state: UavState) -> ControlOptions:
+        """All control options of every UAV."""
+        ...
+
+    def advance(self, state: UavState, dt: float) -> UavState:
+        """The state ``dt`` seconds later under the applied control."""
+        ...
+
+    def motion(self, state: UavState, t0: float) -> MotionFn:
+        """Position and velocity at times ``t`` (shape (..., U)) from ``t0``, until the next
+        command.
+        """
+        ...
+
+    def apply(self, state: UavState, command: Command) -> UavState:
+        """The state with ``command`` applied (it takes effect at once)."""
+        ...
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """The lower level: one command per UAV at each tick, ``decide(state, context)``.
+
+    Attributes
+    ----------
+    horizon_s : float, s
+        The tracks are predicted to ``t + horizon_s`` for :attr:`Context.targets`.
+    schedule : TickSchedule
+        When it runs.
+    guided : bool
+        Whether it follows a planner (hierarchical) or not (myopic).
+    """
+
+    @property
+    def horizon_s(self) -> float:
+        """Prediction time of the targets, s."""
+        ...
+
+    @property
+    def schedule(self) -> TickSchedule:
+        """When it runs."""
+        ...
+
+    @property
+    def guided(self) -> bool:
+        """Whether it follows a planner."""
+        ...
+
+    def decide(self, state: UavState, context: Context) -> Command:
+        """The command of every UAV."""
+        ...

@@ -1,0 +1,377 @@
+"""A run directory in other formats: GeoJSON (RFC 7946), CZML (Cesium), CSV.
+
+The geodetic formats place the run's local plane (x east, y north, m) on the WGS84 ellipsoid
+at an origin (the scenario's, or one given) with :func:`hmpc.core.geodesy.to_geodetic`; heights
+are 0 (on the ellipsoid).  Circles and 95 % error ellipses become polygons of
+:data:`RING_VERTICES` vertices; every outer ring is closed and counter-clockwise (RFC 7946's
+right-hand rule; east/north keep their orientation in lon/lat).  Zones and ellipses that
+cross the antimeridian are not split.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from hmpc.core.arrays import FloatArray
+from hmpc.core.geodesy import to_geodetic
+from hmpc.core.linalg import eigh2, eigvalsh2, matmul
+
+#: (lat_deg, lon_deg, alt_m) of the tangent point.
+Origin = tuple[float, float, float]
+
+TABLES = ("uavs", "emitters", "tracks", "detections")
+#: Vertices of a circle's or an ellipse's polygon (before the closing repeat).
+RING_VERTICES = 72
+#: Chi-square quantile of 95 % with 2 degrees of freedom, -2 ln 0.05 (about 5.991).
+CHI2_95_2DOF = -2.0 * math.log(0.05)
+#: CZML epoch (time 0 of the run) unless one is given.
+DEFAULT_EPOCH = "2026-01-01T00:00:00Z"
+
+
+class RunDirError(ValueError):
+    """A directory that is not a readable run directory; the message says why."""
+
+
+@dataclass(frozen=True)
+class RunData:
+    """A run directory's contents.
+
+    Attributes
+    ----------
+    path : Path
+    scenario : dict
+        scenario.json (local positions in m; ``origin`` when geodetic).
+    summary : dict
+        summary.json.
+    tables : dict of pyarrow.Table
+        ``uavs``, ``emitters``, ``tracks``, ``detections``.
+    """
+
+    path: Path
+    scenario: dict[str, Any]
+    summary: dict[str, Any]
+    tables: dict[str, Any]
+
+    def origin(self) -> Origin | None:
+        """The scenario's origin, or None for a run in local metres only."""
+        o = self.scenario.get("origin")
+        if not o:
+            return None
+        return float(o["lat_deg"]), float(o["lon_deg"]), float(o.get("alt_m", 0.0))
+
+    def columns(self, table: str, *names: str) -> list[FloatArray]:
+        """Columns of a table as float arrays (nulls NaN)."""
+        tab = self.tables[table]
+        return [np.asarray(tab.column(n).to_numpy(zero_copy_only=False), float) for n in names]
+
+
+def load_run(path: str | Path) -> RunData:
+    """Read a run directory written by ``hmpc run`` (or ``RunResult.write``).
+
+    Raises
+    ------
+    RunDirError
+        Missing directory, or a file of the run missing or unreadable.
+    """
+    import pyarrow.parquet as pq
+
+    d = Path(path)
+    if not d.is_dir():
+        raise RunDirError(f"{d}: no such directory")
+    missing = [n for n in ("scenario.json", "summary.json", *(f"{t}.parquet" for t in TABLES))
+               if not (d / n).is_file()]
+    if missing:
+        raise RunDirError(f"{d}: not a run directory written by hmpc run (no "
+                          f"{', '.join(missing)})")
+    try:
+        scenario = json.loads((d / "scenario.json").read_text(encoding="utf-8"))
+        summary = json.loads((d / "summary.json").read_text(encoding="utf-8"))
+        tables = {t: pq.read_table(d / f"{t}.parquet") for t in TABLES}
+    except (OSError, ValueError) as err:  # JSONDecodeError and pyarrow's errors included
+        raise RunDirError(f"{d}: cannot read the run ({err})") from None
+    if not isinstance(scenario, dict) or not isinstance(summary, dict):
+        raise RunDirError(f"{d}: scenario.json and summary.json must be objects")
+    return RunData(d, scenario, summary, tables)
+
+
+def circle_ring(cx: float, cy: float, radius: float, n: int = RING_VERTICES) -> FloatArray:
+    """A circle as a closed counter-clockwise ring, (n + 1, 2), m."""
+    a = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    ring = np.column_stack([cx + radius * np.cos(a), cy + radius * np.sin(a)])
+    return np.vstack([ring, ring[:1]])
+
+
+def ellipse_ring(cx: float, cy: float, pxx: float, pxy: float, pyy: float,
+                 k2: float = CHI2_95_2DOF, n: int = RING_VERTICES) -> FloatArray:
+    """The ellipse {p : (p - c)^T P^-1 (p - c) = k2} as a closed counter-clockwise ring.
+
+    Parameters
+    ----------
+    cx, cy : float, m
+        Centre.
+    pxx, pxy, pyy : float, m^2
+        Position covariance P.
+    k2 : float
+        Squared Mahalanobis radius (default: the 95 % quantile of 2 dof); semi-axes are
+        sqrt(k2 * eigenvalues of P).
+    n : int
+        Vertices before the closing repeat.
+
+    Returns
+    -------
+    ndarray, (n + 1, 2), m
+    """
+    lam, vec = eigh2(np.array([[pxx, pxy], [pxy, pyy]], float))
+    axes = np.sqrt(k2 * np.clip(lam, 0.0, None))
+    a = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    ring = matmul(vec, np.vstack([axes[0] * np.cos(a), axes[1] * np.sin(a)])).T + [cx, cy]
+    return ccw_closed(ring)  # the eigenvectors may form a reflection, which turns it clockwise
+
+
+def ccw_closed(vertices: ArrayLike) -> FloatArray:
+    """A polygon's vertices as a closed counter-clockwise ring, m."""
+    v = np.asarray(vertices, float)
+    if len(v) > 1 and np.array_equal(v[0], v[-1]):
+        v = v[:-1]
+    x, y = v[:, 0], v[:, 1]
+    if np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y) < 0:
+        v = v[::-1]
+    return np.vstack([v, v[:1]])
+
+
+def lon_lat(x: ArrayLike, y: ArrayLike, origin: Origin) -> FloatArray:
+    """Local points as (n, 2) [lon, lat], deg, at height 0."""
+    lat, lon = to_geodetic(np.atleast_1d(np.asarray(x, float)),
+                           np.atleast_1d(np.asarray(y, float)), *origin)
+    return np.column_stack([lon, lat])
+
+
+def _positions(a: FloatArray) -> list[list[float]]:
+    return [[float(lo), float(la)] for lo, la in a]
+
+
+def _polygon(ring: FloatArray, origin: Origin) -> dict[str, Any]:
+    """A GeoJSON Polygon of a closed local ring."""
+    return {"type": "Polygon",
+            "coordinates": [_positions(lon_lat(ring[:, 0], ring[:, 1], origin))]}
+
+
+def zone_rings(scenario: dict[str, Any]) -> list[tuple[str, str, FloatArray]]:
+    """(zone name, part, local closed CCW ring) of every circle and polygon of the zones."""
+    out = []
+    for z in scenario.get("no_fly_zones", []):
+        for k, c in enumerate(z.get("circles", [])):
+            out.append((z["name"], f"circle {k}", circle_ring(c["x"], c["y"], c["radius"])))
+        for k, p in enumerate(z.get("polygons", [])):
+            out.append((z["name"], f"polygon {k}", ccw_closed(p)))
+    return out
+
+
+def _by_id(ids: FloatArray) -> list[tuple[int, NDArray[np.intp]]]:
+    """(id, row indexes in order) for each id."""
+    return [(int(i), np.flatnonzero(ids == i)) for i in np.unique(ids)]
+
+
+def final_estimates(run: RunData) -> list[dict[str, float]]:
+    """Each emitter's last track row: ``emitter, t, x, y, pxx, pxy, pyy``."""
+    names = ("emitter", "t", "x", "y", "pxx", "pxy", "pyy")
+    cols = dict(zip(names, run.columns("tracks", *names), strict=True))
+    out = []
+    for e, rows in _by_id(cols["emitter"]):
+        k = rows[np.argmax(cols["t"][rows])]
+        out.append({n: float(cols[n][k]) for n in names} | {"emitter": e})
+    return out
+
+
+def to_geojson(run: RunData, origin: Origin) -> dict[str, Any]:
+    """A GeoJSON FeatureCollection of the run (RFC 7946: [lon, lat], WGS84).
+
+    Features, ``properties.kind``: ``uav-track`` (LineString; ``uav``, ``times_s``),
+    ``zone`` (Polygon; ``name``, ``part``), ``emitter-truth`` (Point, final true position;
+    ``emitter``, ``t_s``), ``emitter-estimate`` (Point, final estimate; ``emitter``,
+    ``t_s``, ``pxx_m2``, ``pxy_m2``, ``pyy_m2``, ``final_error_m``) and ``error-ellipse-95``
+    (Polygon, its 95 % ellipse; ``emitter``, ``t_s``, ``semi_axes_m``).  The foreign member
+    ``hmpc`` gives the scenario name and the origin.
+    """
+    feats: list[dict[str, Any]] = []
+
+    def feature(geometry: dict[str, Any], **props: Any) -> None:
+        feats.append({"type": "Feature", "properties": props, "geometry": geometry})
+
+    t, uav, x, y = run.columns("uavs", "t", "uav", "x", "y")
+    for u, rows in _by_id(uav):
+        rows = rows[np.argsort(t[rows], kind="stable")]
+        coords = _positions(lon_lat(x[rows], y[rows], origin))
+        if len(coords) == 1:
+            coords = coords * 2  # a LineString needs two positions
+        feature({"type": "LineString", "coordinates": coords}, kind="uav-track", uav=u,
+                times_s=[float(v) for v in t[rows]])
+    for name, part, ring in zone_rings(run.scenario):
+        feature(_polygon(ring, origin),
+                kind="zone", name=name, part=part)
+    te, em, ex, ey = run.columns("emitters", "t", "emitter", "x", "y")
+    for e, rows in _by_id(em):
+        k = rows[np.argmax(te[rows])]
+        feature({"type": "Point", "coordinates": _positions(lon_lat(ex[k], ey[k], origin))[0]},
+                kind="emitter-truth", emitter=e, t_s=float(te[k]))
+    errors = {int(s["id"]): s.get("final_error_m") for s in run.summary.get("emitters", [])
+              if isinstance(s, dict) and "id" in s}
+    for est in final_estimates(run):
+        e = int(est["emitter"])
+        feature({"type": "Point",
+                 "coordinates": _positions(lon_lat(est["x"], est["y"], origin))[0]},
+                kind="emitter-estimate", emitter=e, t_s=est["t"], pxx_m2=est["pxx"],
+                pxy_m2=est["pxy"], pyy_m2=est["pyy"], final_error_m=errors.get(e))
+        ring = ellipse_ring(est["x"], est["y"], est["pxx"], est["pxy"], est["pyy"])
+        lam = eigvalsh2(np.array([[est["pxx"], est["pxy"]], [est["pxy"], est["pyy"]]]))
+        feature(_polygon(ring, origin),
+                kind="error-ellipse-95", emitter=e, t_s=est["t"],
+                semi_axes_m=[float(v) for v in np.sqrt(CHI2_95_2DOF * np.clip(lam, 0, None))
+                             ][::-1])
+    return {"type": "FeatureCollection",
+            "hmpc": {"scenario": run.scenario.get("name"),
+                     "origin": {"lat_deg": origin[0], "lon_deg": origin[1],
+                                "alt_m": origin[2]}},
+            "features": feats}
+
+
+def parse_epoch(text: str) -> dt.datetime:
+    """An ISO 8601 time (``2026-01-01T00:00:00Z``) as an aware UTC datetime.
+
+    Raises
+    ------
+    ValueError
+        Not an ISO 8601 time.
+    """
+    try:
+        t = dt.datetime.fromisoformat(text)
+    except ValueError:
+        raise ValueError(f"not an ISO 8601 time (got {text!r}; e.g. {DEFAULT_EPOCH})") from None
+    if t.tzinfo is None:
+        t = t.replace(tzinfo=dt.UTC)
+    return t.astimezone(dt.UTC)
+
+
+def _iso(t: dt.datetime) -> str:
+    return t.strftime("%Y-%m-%dT%H:%M:%S") + (f".{t.microsecond:06d}" if t.microsecond
+                                               else "") + "Z"
+
+
+def _sampled(t: FloatArray, x: FloatArray, y: FloatArray, origin: Origin) -> list[float]:
+    """CZML cartographicDegrees [t, lon, lat, h, ...], one sample per time (the last)."""
+    order = np.argsort(t, kind="stable")
+    t, x, y = t[order], x[order], y[order]
+    keep = np.append(np.diff(t) > 0, True)
+    ll = lon_lat(x[keep], y[keep], origin)
+    out: list[float] = []
+    for tk, (lo, la) in zip(t[keep], ll, strict=True):
+        out += [float(tk), float(lo), float(la), 0.0]
+    return out
+
+
+def _ring_degrees(ring: FloatArray, origin: Origin) -> list[float]:
+    out: list[float] = []
+    for lo, la in lon_lat(ring[:-1, 0], ring[:-1, 1], origin):
+        out += [float(lo), float(la), 0.0]
+    return out
+
+
+_UAV_RGBA = [0, 90, 255, 255]
+_TRUTH_RGBA = [200, 0, 0, 255]
+_ESTIMATE_RGBA = [255, 140, 0, 255]
+_ZONE_RGBA = [255, 0, 0, 70]
+_ELLIPSE_RGBA = [255, 140, 0, 60]
+
+
+def to_czml(run: RunData, origin: Origin, epoch: dt.datetime) -> list[dict[str, Any]]:
+    """The run as a CZML document (a list of packets) for Cesium.
+
+    The ``document`` packet comes first (its clock spans the run from ``epoch``), then one
+    packet per UAV (``uav-ID``: time-tagged ``position.cartographicDegrees`` [t, lon, lat,
+    h] with t in s from ``epoch`` and h = 0, a point and a trailing path), per emitter its
+    truth (``emitter-ID-truth``) and its estimate (``emitter-ID-estimate``, from its first
+    track row), the zones (``zone-NAME-PART``, polygons) and each emitter's final 95 %
+    error ellipse (``emitter-ID-ellipse-95``).
+    """
+    end_s = float(run.summary.get("sim_time_s") or 0.0)
+    for tab in ("uavs", "emitters"):
+        (tt,) = run.columns(tab, "t")
+        if len(tt):
+            end_s = max(end_s, float(tt.max()))
+    start, end = _iso(epoch), _iso(epoch + dt.timedelta(seconds=end_s))
+    interval = f"{start}/{end}"
+    packets: list[dict[str, Any]] = [{
+        "id": "document", "name": str(run.scenario.get("name", "hmpc run")), "version": "1.0",
+        "clock": {"interval": interval, "currentTime": start, "multiplier": 10,
+                  "range": "LOOP_STOP", "step": "SYSTEM_CLOCK_MULTIPLIER"},
+    }]
+
+    def moving(pid: str, name: str, kind: str, t: FloatArray, x: FloatArray, y: FloatArray,
+               rgba: list[int], **props: Any) -> None:
+        first = _iso(epoch + dt.timedelta(seconds=float(t.min())))
+        packets.append({
+            "id": pid, "name": name, "availability": f"{first}/{end}",
+            "properties": {"kind": kind, **props},
+            "position": {"epoch": start, "cartographicDegrees": _sampled(t, x, y, origin)},
+            "point": {"pixelSize": 8, "color": {"rgba": rgba}},
+            "path": {"leadTime": 0, "trailTime": 300, "width": 2, "resolution": 1,
+                     "material": {"solidColor": {"color": {"rgba": rgba}}}},
+        })
+
+    t, uav, x, y = run.columns("uavs", "t", "uav", "x", "y")
+    for u, rows in _by_id(uav):
+        moving(f"uav-{u}", f"UAV {u}", "uav-track", t[rows], x[rows], y[rows], _UAV_RGBA,
+               uav=u)
+    te, em, ex, ey = run.columns("emitters", "t", "emitter", "x", "y")
+    tk, tem, tx, ty = run.columns("tracks", "t", "emitter", "x", "y")
+    for e, rows in _by_id(em):
+        moving(f"emitter-{e}-truth", f"emitter {e} (truth)", "emitter-truth", te[rows],
+               ex[rows], ey[rows], _TRUTH_RGBA, emitter=e)
+        trk = np.flatnonzero(tem == e)
+        if len(trk):
+            moving(f"emitter-{e}-estimate", f"emitter {e} (estimate)", "emitter-estimate",
+                   tk[trk], tx[trk], ty[trk], _ESTIMATE_RGBA, emitter=e)
+    for name, part, ring in zone_rings(run.scenario):
+        packets.append({
+            "id": f"zone-{name}-{part.replace(' ', '-')}", "name": f"{name} ({part})",
+            "properties": {"kind": "zone", "name": name, "part": part},
+            "polygon": {"positions": {"cartographicDegrees": _ring_degrees(ring, origin)},
+                        "height": 0, "outline": True,
+                        "material": {"solidColor": {"color": {"rgba": _ZONE_RGBA}}}},
+        })
+    for est in final_estimates(run):
+        e = int(est["emitter"])
+        ring = ellipse_ring(est["x"], est["y"], est["pxx"], est["pxy"], est["pyy"])
+        packets.append({
+            "id": f"emitter-{e}-ellipse-95", "name": f"emitter {e}: final 95 % ellipse",
+            "properties": {"kind": "error-ellipse-95", "emitter": e, "t_s": est["t"]},
+            "polygon": {"positions": {"cartographicDegrees": _ring_degrees(ring, origin)},
+                        "height": 0, "outline": True,
+                        "material": {"solidColor": {"color": {"rgba": _ELLIPSE_RGBA}}}},
+        })
+    return packets
+
+
+def write_csv(run: RunData, folder: Path) -> list[Path]:
+    """The four tables as ``folder/NAME.csv`` (header, one row per Parquet row; nulls
+    empty), each written to a temporary name and renamed; returns the paths.
+    """
+    import pyarrow.csv as pcsv
+
+    folder.mkdir(parents=True, exist_ok=True)
+    out = []
+    for name in TABLES:
+        path = folder / f"{name}.csv"
+        tmp = path.with_name(f".{path.name}.tmp")
+        pcsv.write_csv(run.tables[name], tmp)
+        tmp.replace(path)
+        out.append(path)
+    return out

@@ -1,0 +1,167 @@
+"""Writing a run's directory: scenario.json, summary.json, Parquet tables, plots.
+
+The layout is the public contract of the README's Outputs section; extra columns are
+allowed, renames are not.
+
+A command that writes a directory builds it in a temporary folder beside it
+(:func:`staged_dir`) and renames that into place at the end, so the directory is either
+the complete new one or untouched, never half-written.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import shutil
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+
+    from hmpc.io.recorder import Columns
+
+#: Columns that hold an emitter id or -1 for "none"; written as nullable integers.
+_NULLABLE = {"assigned_emitter"}
+
+
+class OutputDirError(ValueError):
+    """An output directory that cannot be used (not empty, a file, cannot be created).
+
+    The CLI answers exit code 2; the message names the option.
+    """
+
+
+def table(cols: Columns) -> pa.Table:
+    """A pyarrow Table of column arrays; id columns with -1 become nullable integers."""
+    import pyarrow as pa
+
+    arrays = {}
+    for name, values in cols.items():
+        if name in _NULLABLE:
+            arrays[name] = pa.array(values, mask=np.asarray(values) < 0, type=pa.int64())
+        else:
+            arrays[name] = pa.array(values)
+    return pa.table(arrays)
+
+
+def write_tables(out: Path, tables: dict[str, Any]) -> None:
+    """The pyarrow Tables (``uavs``, ``emitters``, ``tracks``, ``detections``) as Parquet files
+    in ``out``.
+    """
+    import pyarrow.parquet as pq
+
+    for name, tab in tables.items():
+        pq.write_table(tab, out / f"{name}.parquet")
+
+
+def write_json(path: Path, data: Any) -> None:
+    """Pretty JSON, written to a temporary name then renamed (no half-written files)."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    tmp.replace(path)
+
+
+def check_out_dir(out: Path, force: bool, option: str = "--out") -> None:
+    """Raise :class:`OutputDirError` unless ``out`` may receive a new directory.
+
+    ``out`` may be missing or an empty directory; an existing non-empty directory only with
+    ``force`` (it is then replaced whole); anything else (a file) never.
+    """
+    if not (out.exists() or out.is_symlink()):
+        return
+    if not out.is_dir():
+        raise OutputDirError(f"{option}: {out} exists and is not a directory")
+    here = Path.cwd().resolve()
+    if out.resolve() == here or out.resolve() in here.parents:
+        raise OutputDirError(
+            f"{option}: {out} is the current directory or one of its parents; it cannot be "
+            "replaced"
+        )
+    if not force and any(out.iterdir()):
+        raise OutputDirError(
+            f"{option}: {out} exists and is not empty; use --force to replace it whole, or "
+            "choose another directory"
+        )
+
+
+def _sibling(out: Path, tag: str) -> Path:
+    return out.parent / f".{out.name}.{os.getpid()}-{secrets.token_hex(4)}.{tag}"
+
+
+@contextmanager
+def staged_dir(out: Path, force: bool, option: str = "--out") -> Iterator[Path]:
+    """A temporary folder beside ``out``, renamed to ``out`` when the block ends normally.
+
+    The check of :func:`check_out_dir` comes first.  With ``force`` an existing ``out`` is
+    replaced whole (no file of an older run survives).  On any exception, KeyboardInterrupt
+    included, the temporary folder is removed and ``out`` is left as it was.
+
+    Yields
+    ------
+    Path
+        The temporary folder to write into (``.<name>.<pid>-<random>.partial``, created with
+        the process's umask).
+    """
+    check_out_dir(out, force, option)
+    out = Path(os.path.abspath(out))  # "." and "x/.." have no name to put a sibling beside
+    tmp = _sibling(out, "partial")
+    try:
+        tmp.mkdir(parents=True)
+    except OSError as err:
+        raise OutputDirError(f"{option}: cannot create a folder beside {out} ({err})") from None
+    try:
+        yield tmp
+        _move_into_place(tmp, out, force, option)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM received in the block take effect once it is done.
+
+    The previous handlers are put back and the first signal held is raised again.  Outside
+    the main thread (where handlers cannot be set) nothing is held.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+    held = (signal.SIGINT, signal.SIGTERM)
+    previous = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in held}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+        if pending:
+            signal.raise_signal(pending[0])
+
+
+def _move_into_place(tmp: Path, out: Path, force: bool, option: str) -> None:
+    # A signal between the two renames would leave no DIR at all: hold it until both are done.
+    with _signals_held():
+        if not (out.exists() or out.is_symlink()):
+            tmp.rename(out)
+            return
+        check_out_dir(out, force, option)  # it may have changed while the command ran
+        old = _sibling(out, "old")
+        out.rename(old)
+        try:
+            tmp.rename(out)
+        except OSError:
+            old.rename(out)
+            raise
+    if old.is_dir() and not old.is_symlink():
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        old.unlink()

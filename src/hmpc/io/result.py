@@ -1,0 +1,284 @@
+"""What one run produced, and its views: the summary, the tables, the run directory."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from hmpc.core.arrays import FloatArray
+
+if TYPE_CHECKING:
+    import pandas as pd
+    import pyarrow as pa
+
+    from hmpc.bounds.pcrlb import TrackQuality
+    from hmpc.config.scenario import Scenario
+    from hmpc.io.recorder import Recording
+    from hmpc.metrics.ospa import ClutterView
+    from hmpc.planning.planner import Plan
+    from hmpc.world.emitters import EmitterTrajectories
+
+TABLES = ("uavs", "emitters", "tracks", "detections")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One run: its scenario, its recording, its plans, and how long it took.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The resolved scenario it ran.
+    recording : Recording
+        Column arrays of the four tables.
+    plans : list of Plan
+        Every plan the planner made, in time order.
+    wall_time_s : float, s
+    trajectories : EmitterTrajectories
+        The emitters' true motion.
+    sim_time_s : float, s
+        Simulated time reached (the duration, unless interrupted).
+    interrupted : bool
+        Stopped early by SIGINT or SIGTERM.
+    warnings : list of str or None
+        The scenario's warnings (narrow passages, :mod:`hmpc.control.safety`); None: not yet
+        known, :meth:`summary` finds them.
+    messages : list of dict or None
+        With ``simulate(..., messages=True)``: the controller's inputs and outputs as
+        ``hmpc serve`` JSON-lines objects.
+    """
+
+    scenario: Scenario
+    recording: Recording
+    plans: list[Plan]
+    wall_time_s: float
+    trajectories: EmitterTrajectories
+    sim_time_s: float
+    interrupted: bool = False
+    warnings: list[str] | None = None
+    messages: list[dict[str, Any]] | None = None
+    _quality: dict[int, TrackQuality] | None = field(default=None, init=False, repr=False,
+                                                     compare=False)
+    _view: ClutterView | None = field(default=None, init=False, repr=False, compare=False)
+
+    def summary(self) -> dict[str, Any]:
+        """The ``summary.json`` contents (the README's Outputs contract)."""
+        from hmpc.metrics.metrics import summarize
+        from hmpc.version import version_info
+
+        scn = self.scenario
+        view = self.clutter_view()
+        out = summarize(
+            self.recording if view is None else view.recording,
+            scenario=scn.name,
+            seed=scn.seed,
+            planner=scn.planner.name if scn.controller.name == "hierarchical" else "none",
+            controller=scn.controller.name,
+            dynamics=scn.dynamics.model,
+            sim_time_s=self.sim_time_s,
+            wall_time_s=self.wall_time_s,
+            localize_threshold_m=scn.localize_threshold_m,
+            zones=scn.zones(),
+            p_e=scn.controller.p_e,
+            quality=self.track_quality(),
+        )
+        if view is not None:
+            # Unlabelled tracks: the per-emitter metrics on the OSPA mapping, where a sample
+            # no confirmed track stands for counts as not localized.
+            from hmpc.metrics.metrics import time_to_localize
+
+            for e in out["emitters"]:
+                c = view.curves[e["id"]]
+                e["time_to_localize_s"] = time_to_localize(c, scn.localize_threshold_m)
+                fin = float(c.error[-1]) if len(c.error) else np.inf
+                e["final_error_m"] = fin if np.isfinite(fin) else None
+                e["covered_frac"] = float(np.mean(np.isfinite(c.error))) if len(c.error) \
+                    else 0.0
+            out["association"] = {
+                **view.summary,
+                "false_alarms": int(np.count_nonzero(self.recording.detections["emitter"] < 0)),
+                "p_detection": scn.sensor.p_detection,
+                "false_alarm_rate_hz": scn.sensor.false_alarm_rate_hz,
+            }
+        out["interrupted"] = self.interrupted
+        if self.warnings is None:
+            from hmpc.control.safety import narrow_passages
+
+            out["warnings"] = narrow_passages(scn)
+        else:
+            out["warnings"] = list(self.warnings)
+        # Pairs whose path came from the exact planner (planner.fallback).
+        out["planner_fallbacks"] = sum(p.n_fallbacks for p in self.plans)
+        out.update(version_info())
+        return out
+
+    def clutter_view(self) -> ClutterView | None:
+        """With ``tracker.association = "gnn"``: the OSPA evaluation and the emitter view of
+        the tracks (:func:`hmpc.metrics.ospa.clutter_summary`; computed once); else None.
+        """
+        scn = self.scenario
+        if scn.tracker.association != "gnn":
+            return None
+        if self._view is None:
+            from hmpc.metrics.ospa import clutter_summary
+
+            object.__setattr__(self, "_view", clutter_summary(
+                self.recording, c=scn.ospa_cutoff_m, p=scn.ospa_order,
+                record_interval_s=scn.record_interval_s, end=self.sim_time_s))
+        return self._view
+
+    def track_quality(self) -> dict[int, TrackQuality]:
+        """Per emitter id, the PCRLB and the NEES of each row of its track
+        (:func:`hmpc.bounds.pcrlb.track_quality`; computed once).
+        """
+        if self._quality is None:
+            from hmpc.bounds.pcrlb import track_quality
+            from hmpc.sensors.power.model import ReceivedPowerSensor
+            from hmpc.sensors.power.model import track_quality as power_track_quality
+            from hmpc.sensors.scan.model import ScanPrior, ScanSensor
+            from hmpc.sensors.scan.model import track_quality as scan_track_quality
+            from hmpc.sensors.tdoa.model import TdoaSensor
+            from hmpc.sensors.tdoa.model import track_quality as tdoa_track_quality
+            from hmpc.sim.assembly import build_sensor
+
+            scn = self.scenario
+            sensor = build_sensor(scn)
+            # A bearing-only sensor's R is infinite along the line of sight: its detections
+            # enter the bound as (rank-one) information.
+            bearing_only = scn.sensor.model == "bearing-only"
+            traj = self.trajectories
+            view = self.clutter_view()
+            # Unlabelled tracks: the bound on each emitter's true detections (P_d-conditioned,
+            # without the clutter's information loss: a lower bound), at the emitter view's
+            # rows (hmpc.metrics.ospa).
+            rec = self.recording if view is None else view.recording
+            out = {}
+            for k, e in enumerate(scn.emitters):
+                def truth_at(t: FloatArray, k: int = k) -> FloatArray:
+                    tt = np.broadcast_to(np.asarray(t, float), (traj.n_emitters, len(t)))
+                    return traj.state(tt)[0][k]
+
+                q = e.accel_sigma**2 * scn.truth_accel_interval_s
+                if isinstance(sensor, ReceivedPowerSensor):
+                    # P_t is a nuisance parameter: the bound of the augmented state.
+                    out[e.id] = power_track_quality(
+                        rec.tracks, rec.detections, truth_at, sensor,
+                        e.id, q=q, velocity_sigma=scn.tracker.init_velocity_sigma,
+                        power_sigma=scn.tracker.power_prior_sigma_db)
+                    continue
+                if isinstance(sensor, TdoaSensor):
+                    # One bound step per emission: bearings plus the receivers' TDOAs.
+                    out[e.id] = tdoa_track_quality(
+                        rec.tracks, rec.detections, truth_at, sensor, e.id, q=q,
+                        velocity_sigma=scn.tracker.init_velocity_sigma)
+                    continue
+                if isinstance(sensor, ScanSensor):
+                    # The beam phase (and rate) are nuisance parameters: the augmented bound.
+                    tr = scn.tracker
+                    prior = ScanPrior(
+                        phase_sigma=float(np.deg2rad(tr.scan_phase_prior_sigma_deg)),
+                        rate_sigma=None if tr.scan_rate_known else float(
+                            np.deg2rad(tr.scan_rate_prior_sigma_deg_s)),
+                        fuse_bearings=tr.scan_fuse_bearings)
+                    out[e.id] = scan_track_quality(
+                        self.recording.tracks, self.recording.detections, truth_at, sensor,
+                        e.id, q=q, velocity_sigma=tr.init_velocity_sigma,
+                        omega=float(np.deg2rad(e.scan_rate_deg_s)), prior=prior)
+                    continue
+                out[e.id] = track_quality(
+                    rec.tracks, rec.detections, truth_at,
+                    sensor.covariance, e.id, q=q,
+                    velocity_sigma=scn.tracker.init_velocity_sigma,
+                    information=sensor.information if bearing_only else None,
+                    kernels=scn.numerics.kernels)
+            object.__setattr__(self, "_quality", out)
+            return out
+        return self._quality
+
+    def track_columns(self) -> dict[str, FloatArray]:
+        """The tracks table with the bound and consistency of every row: ``pcrlb_m``
+        (sqrt of the trace of the position PCRLB, m) and ``nees`` (2-dof position NEES).
+        """
+        trk = dict(self.recording.tracks)
+        n = len(trk["t"])
+        pcrlb, nees = np.full(n, np.nan), np.full(n, np.nan)
+        if self.scenario.tracker.association == "gnn":
+            # the bound's rows are the emitter view's (clutter_view), not these
+            trk["pcrlb_m"], trk["nees"] = pcrlb, nees
+            return trk
+        for q in self.track_quality().values():
+            pcrlb[q.rows] = q.pcrlb_m
+            nees[q.rows] = q.nees
+        trk["pcrlb_m"], trk["nees"] = pcrlb, nees
+        return trk
+
+    def tables(self) -> dict[str, pa.Table]:
+        """``{"uavs", "emitters", "tracks", "detections"}`` as pyarrow Tables (the Parquet
+        files' contents; tracks with :meth:`track_columns`' bound and NEES).
+        """
+        from hmpc.io.outputs import table
+
+        cols = {name: getattr(self.recording, name) for name in TABLES}
+        cols["tracks"] = self.track_columns()
+        return {name: table(c) for name, c in cols.items()}
+
+    def to_pandas(self) -> dict[str, pd.DataFrame]:
+        """:meth:`tables` as pandas DataFrames, one per table (same columns and units).
+
+        Needs pandas, which hmpc does not require: ``pip install 'hmpc[pandas]'``. A run
+        directory's tables read the same way: ``pandas.read_parquet("DIR/uavs.parquet")``.
+
+        Raises
+        ------
+        ImportError
+            pandas is not installed; the message names the ``pandas`` extra.
+        """
+        try:
+            import pandas  # noqa: F401
+        except ImportError as err:
+            raise ImportError(
+                "RunResult.to_pandas() needs pandas, an optional extra: "
+                "pip install 'hmpc[pandas]' (or pip install pandas)"
+            ) from err
+        return {name: tab.to_pandas() for name, tab in self.tables().items()}
+
+    def write(self, out: str | Path, plots: bool = True, force: bool = False) -> Path:
+        """Write the run directory of the README's Outputs section into ``out``; returns its path.
+
+        ``out`` must be missing or empty unless ``force`` (then it is replaced whole); it is
+        built beside and renamed into place, so it is never half-written.
+        """
+        from hmpc.io.outputs import staged_dir
+
+        path = Path(out)
+        with staged_dir(path, force, option="out") as tmp:
+            self.write_into(tmp, plots=plots)
+        return path
+
+    def write_into(self, folder: Path, plots: bool = True) -> dict[str, Any]:
+        """Write every output into an existing empty ``folder``; returns the summary."""
+        from hmpc.io.outputs import write_json, write_tables
+
+        (folder / "plots").mkdir(exist_ok=True)
+        summary = self.summary()
+        write_json(folder / "scenario.json", self.scenario.model_dump(mode="json"))
+        write_tables(folder, self.tables())
+        write_json(folder / "summary.json", summary)
+        if plots:
+            write_plots(folder / "plots", self)
+        return summary
+
+
+def write_plots(folder: Path, res: RunResult) -> None:
+    """Trajectories, errors, pair geometry and the terminal phase of emitter 1's pair."""
+    from hmpc.plots.run import run_bounds, write_run_plots
+
+    view = res.clutter_view()
+    if view is not None:  # the emitter view: each emitter's estimate by the OSPA mapping
+        write_run_plots(folder, res.scenario, view.recording)
+        return
+    write_run_plots(folder, res.scenario, res.recording,
+                    bounds=run_bounds(res.track_columns()))

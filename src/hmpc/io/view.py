@@ -1,0 +1,314 @@
+"""An interactive replay of a run directory: one self-contained HTML file.
+
+:func:`replay_data` reads a run directory (``scenario.json``, ``summary.json`` and the
+Parquet tables of the README's Outputs section) into plain JSON-able data on one common time grid;
+:func:`replay_html` puts that data, the page's script and its styles (package data in
+``hmpc/viewer/``) into one HTML document that loads nothing from the network;
+:func:`write_replay` writes it atomically (``hmpc view DIR``).
+
+The grid is the run's own sample times (those of ``uavs.parquet``), thinned to at most
+``max_steps`` of them, nearly evenly spaced in time, first and last always kept.  Every
+value on the grid is a recorded value at that very time (no resampling), so the page, which
+interpolates linearly between grid times, shows the recorded positions exactly at grid
+times; between two grid times dt apart a UAV with lateral acceleration at most a leaves the
+chord by at most a dt^2 / 8 (0.6 m for 5 m/s^2 and dt = 1 s).  Track estimates on the grid
+are the latest track row (after an update or at a sample); the error curves have their own
+times, the tracks' sample times (thinned the same way).  Positions are rounded to
+0.1 m, times to 1 ms, headings to 1 mrad, covariances to 6 significant digits.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+import os
+import secrets
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hmpc.config.scenario import ScenarioError
+from hmpc.core.arrays import FloatArray
+from hmpc.io.outputs import OutputDirError
+
+__all__ = ["MAX_STEPS", "MAX_UAV_SAMPLES", "MIN_STEPS", "RunDirError", "default_steps",
+           "replay_data", "replay_html", "sample_grid", "write_replay"]
+
+#: Default largest number of time steps embedded in a page (a 30-minute run sampled every
+#: second fits whole; with 4 UAVs a page then weighs about 0.5 MB).
+MAX_STEPS = 3000
+
+#: Default largest number of UAV samples (UAVs x time steps) embedded: a large team gets
+#: fewer time steps (never under :data:`MIN_STEPS`), so its page stays a few MB.
+MAX_UAV_SAMPLES = 48_000
+MIN_STEPS = 500
+
+_TABLES = ("uavs", "emitters", "tracks")
+_ATOL_T = 1e-9  # s: a grid time finds the row recorded at that very time
+
+
+class RunDirError(ScenarioError):
+    """A directory that is not a readable run directory; the CLI answers exit code 2."""
+
+
+def sample_grid(t: FloatArray, max_steps: int = MAX_STEPS) -> NDArray[np.intp]:
+    """Indices into the sorted unique sample times ``t`` (s) kept on the page's grid.
+
+    All of them when there are at most ``max_steps``; otherwise for each of ``max_steps``
+    evenly spaced target times the nearest sample time, duplicates dropped (the first and the
+    last sample are always kept).
+
+    Parameters
+    ----------
+    t : (N,) float array, s
+        Sorted unique sample times.
+    max_steps : int
+        Largest number of indices returned (at least 2).
+
+    Returns
+    -------
+    (M,) int array
+        Increasing indices, M <= max_steps.
+    """
+    if max_steps < 2:
+        raise ValueError(f"max_steps: must be at least 2 (got {max_steps})")
+    n = len(t)
+    if n <= max_steps:
+        return np.arange(n)
+    targets = np.linspace(t[0], t[-1], max_steps)
+    right = np.clip(np.searchsorted(t, targets), 1, n - 1)
+    left = right - 1
+    nearest = np.where(targets - t[left] <= t[right] - targets, left, right)
+    return np.unique(nearest)
+
+
+def default_steps(n_uavs: int) -> int:
+    """The default largest number of time steps of a page for a team of ``n_uavs``:
+    :data:`MAX_STEPS`, less for teams over 16 UAVs (:data:`MAX_UAV_SAMPLES`), at least
+    :data:`MIN_STEPS`.
+    """
+    return min(MAX_STEPS, max(MIN_STEPS, MAX_UAV_SAMPLES // max(n_uavs, 1)))
+
+
+def _read_tables(folder: Path) -> dict[str, dict[str, np.ndarray]]:
+    import pyarrow.parquet as pq
+
+    out = {}
+    for name in _TABLES:
+        path = folder / f"{name}.parquet"
+        if not path.is_file():
+            raise RunDirError(f"DIR: {folder} is not a run directory ({path.name} is missing)")
+        try:
+            tab = pq.read_table(path)
+        except Exception as err:  # a truncated or foreign file: say which
+            raise RunDirError(f"DIR: cannot read {path} ({err})") from None
+        out[name] = {c: tab.column(c).to_numpy(zero_copy_only=False) for c in tab.column_names}
+    return out
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    if not path.is_file():
+        raise RunDirError(f"DIR: {path.parent} is not a run directory ({path.name} is missing)")
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise RunDirError(f"DIR: cannot read {path} ({err})") from None
+    if not isinstance(data, dict):
+        raise RunDirError(f"DIR: {path} does not hold a JSON object")
+    return data
+
+
+def _on_grid(t: FloatArray, cols: dict[str, np.ndarray], grid: FloatArray,
+             names: tuple[str, ...], max_age: float = _ATOL_T) -> dict[str, FloatArray]:
+    """Columns ``names`` of one entity's rows (times ``t``, s) at the grid times (s): the
+    last row recorded at or before each grid time and at most ``max_age`` (s) older than it
+    (by default: recorded at that very time), NaN where there is none.
+    """
+    order = np.argsort(t, kind="stable")
+    ts = t[order]
+    idx = np.searchsorted(ts, grid + _ATOL_T, side="right") - 1
+    ok = idx >= 0
+    ok[ok] = grid[ok] - ts[idx[ok]] <= max_age
+    out = {}
+    for name in names:
+        col = np.full(len(grid), np.nan)
+        col[ok] = np.asarray(cols[name], dtype=float)[order][idx[ok]]
+        out[name] = col
+    return out
+
+
+def _rounded(a: FloatArray, decimals: int) -> list[float | None]:
+    r = np.round(a, decimals)
+    return [None if np.isnan(v) else v for v in r.tolist()]
+
+
+def _significant(a: FloatArray, digits: int) -> list[float | None]:
+    return [None if np.isnan(v) else float(f"{v:.{digits}g}") for v in a.tolist()]
+
+
+def _error_curve(te: FloatArray, e: dict[str, np.ndarray], sel: NDArray[np.bool_],
+                 k: dict[str, np.ndarray], ks: NDArray[np.bool_], max_steps: int
+                 ) -> dict[str, Any]:
+    """One emitter's error curve: ``error_t`` (s), ``error`` (m) and ``pcrlb`` (m, or None
+    when not recorded) at its track's sample times that have a truth row (those of
+    :func:`hmpc.metrics.metrics.error_curves`), thinned to ``max_steps``.
+    """
+    tk = np.unique(np.asarray(k["t"][ks], float))
+    if len(tk):
+        tk = tk[sample_grid(tk, max_steps)]
+    truth = _on_grid(te, {c: e[c][sel] for c in ("x", "y")}, tk, ("x", "y"))
+    names = ("x", "y") + (("pcrlb_m",) if "pcrlb_m" in k else ())
+    est = _on_grid(np.asarray(k["t"][ks], float), {c: k[c][ks] for c in names}, tk, names)
+    ok = ~np.isnan(truth["x"])
+    error = np.hypot(est["x"] - truth["x"], est["y"] - truth["y"])[ok]
+    return {"error_t": _rounded(tk[ok], 3), "error": _significant(error, 4),
+            "pcrlb": _significant(est["pcrlb_m"][ok], 4) if "pcrlb_m" in est else None}
+
+
+def _zones(scenario: dict[str, Any]) -> list[dict[str, Any]]:
+    zones = []
+    for k, z in enumerate(scenario.get("no_fly_zones") or []):
+        zones.append({
+            "name": str(z.get("name") or f"zone {k + 1}"),
+            "circles": [[float(c["x"]), float(c["y"]), float(c["radius"])]
+                        for c in z.get("circles") or []],
+            "polygons": [[[float(x), float(y)] for x, y in poly]
+                         for poly in z.get("polygons") or []],
+        })
+    return zones
+
+
+def replay_data(folder: str | Path, max_steps: int | None = None) -> dict[str, Any]:
+    """The data a replay page embeds, read from a run directory.
+
+    Parameters
+    ----------
+    folder : path
+        A run directory (``hmpc run --out``, :meth:`hmpc.io.result.RunResult.write`).
+    max_steps : int, optional
+        Largest number of time steps kept (:func:`sample_grid`); default
+        :func:`default_steps` of the team's size.
+
+    Returns
+    -------
+    dict
+        ``meta`` (scenario, seed, planner, controller, dynamics, threshold_m, ...), ``t``
+        (grid times, s), ``uavs`` (per UAV ``id``, ``x``, ``y`` (m), ``heading`` (rad, from
+        +x counter-clockwise), ``assigned`` (emitter id or None) on the grid), ``emitters``
+        (per emitter ``id``, truth ``x``, ``y`` (m) on the grid, the track estimate ``est``
+        with ``x``, ``y`` (m) and ``pxx``, ``pxy``, ``pyy`` (m^2) on the grid (the latest
+        track row, None before the first detection and once a track is dropped), the error
+        curve ``error_t`` (s), ``error`` (m) and ``pcrlb`` (m, None when not recorded) at
+        the track's own sample times, ``time_to_localize_s``) and
+        ``zones`` (``name``, ``circles`` [[x, y, r]], ``polygons`` [[[x, y], ...]], m).
+
+    Raises
+    ------
+    RunDirError
+        ``folder`` is not a run directory, or one of its files cannot be read.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise RunDirError(f"DIR: {folder} is not a directory")
+    scenario = _read_json(folder / "scenario.json")
+    summary = _read_json(folder / "summary.json")
+    tabs = _read_tables(folder)
+    u, e, k = tabs["uavs"], tabs["emitters"], tabs["tracks"]
+
+    times = np.unique(np.asarray(u["t"], dtype=float))
+    if max_steps is None:
+        max_steps = default_steps(len(np.unique(u["uav"])))
+    grid = times[sample_grid(times, max_steps)] if len(times) else times
+
+    uavs = []
+    for uid in np.unique(u["uav"]).tolist():
+        sel = u["uav"] == uid
+        cols = {c: u[c][sel] for c in ("x", "y", "heading", "assigned_emitter")}
+        g = _on_grid(np.asarray(u["t"][sel], float), cols, grid, tuple(cols))
+        uavs.append({
+            "id": int(uid), "x": _rounded(g["x"], 1), "y": _rounded(g["y"], 1),
+            "heading": _rounded(g["heading"], 3),
+            "assigned": [None if np.isnan(a) or a < 0 else int(a)
+                         for a in g["assigned_emitter"].tolist()],
+        })
+
+    per_emitter = {int(s["id"]): s for s in summary.get("emitters") or []
+                   if isinstance(s, dict) and "id" in s}
+    # Track rows come after each update and at each record sample (every record_interval_s);
+    # the map shows the latest row, the error curves the samples alone.
+    interval = float(scenario.get("record_interval_s") or 1.0)
+    sample = ~np.asarray(k["update"], bool) if "update" in k else np.ones(len(k["t"]), bool)
+    est_names = ("x", "y", "pxx", "pxy", "pyy")
+    emitters = []
+    for eid in np.unique(e["emitter"]).tolist():
+        sel = e["emitter"] == eid
+        te = np.asarray(e["t"][sel], float)
+        truth = _on_grid(te, {c: e[c][sel] for c in ("x", "y")}, grid, ("x", "y"))
+        mine = k["emitter"] == eid
+        est = _on_grid(np.asarray(k["t"][mine], float), {c: k[c][mine] for c in est_names},
+                       grid, est_names, max_age=1.5 * interval)
+        emitters.append({
+            "id": int(eid), "x": _rounded(truth["x"], 1), "y": _rounded(truth["y"], 1),
+            "est": {"x": _rounded(est["x"], 1), "y": _rounded(est["y"], 1),
+                    **{c: _significant(est[c], 6) for c in ("pxx", "pxy", "pyy")}},
+            **_error_curve(te, e, sel, k, sample & mine, max_steps),
+            "time_to_localize_s": per_emitter.get(int(eid), {}).get("time_to_localize_s"),
+        })
+
+    meta = {key: summary.get(key) for key in (
+        "scenario", "seed", "planner", "controller", "dynamics", "sim_time_s",
+        "nfz_intrusions", "interrupted", "hmpc_version")}
+    meta["scenario"] = meta["scenario"] or scenario.get("name")
+    meta["description"] = scenario.get("description")
+    meta["threshold_m"] = summary.get("localize_threshold_m",
+                                      scenario.get("localize_threshold_m"))
+    meta["steps_recorded"] = int(len(times))
+    meta["record_interval_s"] = interval
+    return {"meta": meta, "t": _rounded(grid, 3), "uavs": uavs, "emitters": emitters,
+            "zones": _zones(scenario)}
+
+
+def _asset(name: str) -> str:
+    return resources.files("hmpc").joinpath("viewer", name).read_text(encoding="utf-8")
+
+
+def replay_html(data: dict[str, Any]) -> str:
+    """The replay page of ``data`` (:func:`replay_data`): one HTML document, with its
+    script, styles and data inline; it loads nothing from the network.
+    """
+    script, style = _asset("replay.js"), _asset("replay.css")
+    if "</script" in script.lower() or "</style" in style.lower():
+        raise ValueError("hmpc/viewer assets must not close their own element")
+    # "</" never appears inside the data element, so no string in the data can end it.
+    payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    meta = data.get("meta", {})
+    title = f"hmpc replay: {meta.get('scenario') or 'run'}"
+    return (_asset("replay.html")
+            .replace("{{title}}", html.escape(title))
+            .replace("/*{{style}}*/", style)
+            .replace("/*{{data}}*/", payload)
+            .replace("/*{{script}}*/", script))
+
+
+def write_replay(folder: str | Path, out: str | Path | None = None,
+                 max_steps: int | None = None) -> Path:
+    """Write the replay page of the run directory ``folder`` to ``out`` (default
+    ``folder/replay.html``), atomically (a temporary file beside it, renamed); returns
+    ``out``.  ``max_steps`` as for :func:`replay_data`.
+    """
+    folder = Path(folder)
+    page = replay_html(replay_data(folder, max_steps))
+    path = Path(out) if out is not None else folder / "replay.html"
+    if path.is_dir():
+        raise OutputDirError(f"--out: {path} is a directory")
+    tmp = path.parent / f".{path.name}.{os.getpid()}-{secrets.token_hex(4)}.tmp"
+    try:
+        tmp.write_text(page, encoding="utf-8")
+        tmp.replace(path)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        raise OutputDirError(f"--out: cannot write {path} ({err})") from None
+    return path

@@ -1,0 +1,343 @@
+"""Build the parts of the hierarchical loop from a Scenario, resolving every "auto".
+
+:func:`assemble` is the one place where configuration becomes components: the loop
+(:mod:`hmpc.sim.simulation`) and the online controller (:mod:`hmpc.sim.online`) only receive them.
+To plug in a part of one's own, replace it in the result::
+
+    parts = dataclasses.replace(hmpc.assemble(scn), controller=MyController())
+    res = hmpc.simulate(scn, parts=parts)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hmpc.config.scenario import Scenario, ScenarioError
+from hmpc.control.fixed_wing import FixedWingController
+from hmpc.control.one_step import ControllerParams, OneStepController
+from hmpc.control.safety import build_lookahead
+from hmpc.core.arrays import FloatArray
+from hmpc.core.components import (
+    Associator,
+    Controller,
+    Dynamics,
+    MeasurementModel,
+    Planner,
+    Tracker,
+)
+from hmpc.core.geometry import Zones
+from hmpc.planning.planner import build_planner
+from hmpc.sensors.es.model import BearingOnlySensor, SensorModel
+from hmpc.tracking.kalman import KalmanTracker, PerfectAssociator
+from hmpc.world.dynamics import FixedWingDynamics, IdealizedDynamics, MotionFn, UavState
+
+
+@dataclass(frozen=True)
+class Components:
+    """Everything the loop needs besides the truth.
+
+    Attributes
+    ----------
+    uav_ids : (U,) int array
+        Scenario UAV ids, in the order of every (U, ...) array.
+    initial_state : UavState
+        UAV states at t = 0.
+    zones : Zones
+        No-fly zones.
+    sensor : MeasurementModel
+    dynamics : Dynamics
+    controller : Controller
+    planner : Planner or None
+        None: no upper level (the myopic controller).
+    replan_interval_s : float, s
+        T_P, the planner's period.
+    tracker : Tracker
+        A template: each mission starts from a copy.
+    associator : Associator
+    incremental_crossings : bool
+        ``numerics.crossings = "incremental"``: the loop solves again only the beam
+        crossings that have passed (:meth:`hmpc.sim.simulation._Run.next_detection`).
+    closed_form_positions : bool
+        ``numerics.uav_positions = "closed-form"``: the loop evaluates UAV positions from
+        the state at the last motion change instead of advancing every UAV at every event
+        (:attr:`hmpc.sim.simulation._Run.state`).
+    uav_position : callable or None
+        ``f(motion, i, t) -> (2,)``, m: UAV index ``i``'s position at ``t`` (s) under the
+        motion of the last change, for a detection with closed-form positions; None: the
+        loop evaluates every UAV's and takes row ``i`` (the reference).  With
+        ``numerics.kernels = "numba"``: :func:`hmpc.kernels.numba.detection.uav_position`.
+    """
+
+    uav_ids: NDArray[np.int64]
+    initial_state: UavState
+    zones: Zones
+    sensor: MeasurementModel
+    dynamics: Dynamics
+    controller: Controller
+    planner: Planner | None
+    replan_interval_s: float
+    tracker: Tracker
+    associator: Associator
+    incremental_crossings: bool = False
+    closed_form_positions: bool = False
+    uav_position: Callable[[MotionFn, int, float], FloatArray] | None = None
+
+
+def assemble(scn: Scenario) -> Components:
+    """The components a Scenario describes.
+
+    Resolves ``controller.min_range_mode`` and ``controller.approximation`` ("auto": the
+    thesis's choice for the dynamics model, section 4.5 or 5.4).
+
+    Raises
+    ------
+    ScenarioError
+        A combination the validated fields cannot express alone (Algorithm 5.2 without a
+        fixed-wing UAV, a planner that cannot be built).
+    """
+    zones = scn.zones()
+    kernels = scn.numerics.kernels
+    if kernels == "numba":
+        require_numba(scn.name)
+    sensor = build_sensor(scn)
+    cruise = np.array([u.speed for u in scn.uavs], dtype=float)
+    dm, c = scn.dynamics, scn.controller
+    fixed_wing = dm.model == "fixed-wing"
+    mode = c.min_range_mode if c.min_range_mode != "auto" else (
+        "cost" if fixed_wing else "exclude")
+    approx = c.approximation if c.approximation != "auto" else (
+        "extrapolate" if fixed_wing else "hold")
+    if approx == "extrapolate" and not fixed_wing:
+        raise ScenarioError(
+            f"{scn.name}: controller.approximation: 'extrapolate' (Algorithm 5.2) needs "
+            "dynamics.model = 'fixed-wing'"
+        )
+    params = ControllerParams(
+        # The fixed-wing controller evaluates options where they lead after one update.
+        horizon=dm.update_interval_s if fixed_wing else c.horizon_s,
+        k_lambda=c.k_lambda, k_d=c.k_d, k_v=c.k_v,
+        min_range=c.min_range_m, nfz_margin=c.nfz_margin_m,
+        guided=c.name == "hierarchical",
+        range_cost_k=c.k_r if mode == "cost" else 0.0,
+        terminal_range=c.terminal_range_m,
+        nfz_check_time=0.0 if fixed_wing else c.max_interval_s,
+        kernels="numba" if kernels == "numba" and not fixed_wing else "numpy",
+    )
+    dynamics: IdealizedDynamics | FixedWingDynamics
+    controller: Controller
+    if fixed_wing:
+        dynamics = FixedWingDynamics(
+            cruise_speed=cruise,
+            accelerations=np.array(dm.accelerations, dtype=float),
+            update_interval=dm.update_interval_s,
+        )
+        look = replace(build_lookahead(c, dm), table=scn.numerics.lookahead_table,
+                       kernels=scn.numerics.kernels)
+        controller = FixedWingController(params, look, dynamics, sensor, zones,
+                                         extrapolate=approx == "extrapolate")
+    else:
+        dynamics = IdealizedDynamics(
+            cruise_speed=cruise,
+            heading_increment=np.deg2rad(dm.heading_increment_deg),
+            allow_stop=dm.allow_stop,
+        )
+        controller = OneStepController(params, dynamics, sensor, zones, c.max_interval_s)
+    try:
+        planner = build_planner(scn.planner, warm_start=scn.numerics.planner_warm_start,
+                                kernels=kernels)
+    except ValueError as err:
+        raise ScenarioError(f"{scn.name}: planner: {err}") from None
+    state = UavState(
+        pos=np.array([[u.x, u.y] for u in scn.uavs], dtype=float),
+        heading=np.deg2rad([u.heading_deg for u in scn.uavs]),
+        speed=cruise.copy(),
+        accel=np.zeros(len(scn.uavs)),
+    )
+    return Components(
+        uav_ids=np.array([u.id for u in scn.uavs], dtype=np.int64),
+        initial_state=state,
+        zones=zones,
+        sensor=sensor,
+        dynamics=dynamics,
+        controller=controller,
+        planner=planner if params.guided else None,
+        replan_interval_s=scn.planner.interval_s,
+        tracker=_with_oosm(scn, build_tracker(scn)),
+        associator=PerfectAssociator(),
+        incremental_crossings=scn.numerics.crossings == "incremental",
+        closed_form_positions=scn.numerics.uav_positions == "closed-form",
+        uav_position=_uav_position(kernels),
+    )
+
+
+def _uav_position(kernels: str) -> Callable[[MotionFn, int, float], FloatArray] | None:
+    """The one-UAV position of ``numerics.kernels`` (None: the reference's every-UAV one);
+    numba is imported only for "numba".
+    """
+    if kernels != "numba":
+        return None
+    from hmpc.kernels.numba.detection import uav_position
+
+    return uav_position
+
+
+def require_numba(name: str) -> None:
+    """Raise a ScenarioError naming ``numerics.kernels`` when numba cannot be imported."""
+    import importlib.util
+
+    if importlib.util.find_spec("numba") is None:
+        raise ScenarioError(f"{name}: numerics.kernels: 'numba' needs numba, which is not "
+                            "installed (pip install hmpc[fast])")
+
+
+def build_sensor(scn: Scenario) -> MeasurementModel:
+    """The ``[sensor]`` table's sensor model, in SI units: the ES sensor of section 4.3,
+    :class:`~hmpc.sensors.es.model.BearingOnlySensor`,
+    :class:`~hmpc.sensors.power.model.ReceivedPowerSensor`
+    (which also carries the emitters' true powers, to simulate with) or
+    :class:`~hmpc.sensors.scan.model.ScanSensor` or :class:`~hmpc.sensors.tdoa.model.TdoaSensor`.
+    """
+    if scn.sensor.model == "received-power":
+        from hmpc.sensors.power.model import ReceivedPowerSensor
+
+        return ReceivedPowerSensor(
+            detection_range=scn.sensor.detection_range_m,
+            bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+            path_loss_exponent=scn.sensor.path_loss_exponent,
+            shadowing_db=scn.sensor.shadowing_db,
+            powers=tuple((e.id, e.power_dbm) for e in scn.emitters))
+    if scn.sensor.model == "scan-based":
+        from hmpc.sensors.scan.model import ScanSensor
+
+        return ScanSensor(
+            detection_range=scn.sensor.detection_range_m,
+            bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+            timing_sigma=scn.sensor.scan_timing_sigma_s,
+            scan_rate=float(np.deg2rad(nominal_scan_rate_deg_s(scn))))
+    if scn.sensor.model == "tdoa":
+        from hmpc.sensors.tdoa.model import TdoaSensor
+
+        return TdoaSensor(
+            detection_range=scn.sensor.detection_range_m,
+            bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+            tdoa_sigma=scn.sensor.tdoa_sigma)
+    if scn.sensor.model == "bearing-only":
+        return BearingOnlySensor(detection_range=scn.sensor.detection_range_m,
+                                 bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg))
+    if scn.numerics.kernels == "numba":
+        from hmpc.kernels.numba.detection import CompiledSensorModel
+
+        return CompiledSensorModel(
+            detection_range=scn.sensor.detection_range_m,
+            bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
+            range_sigma_frac=scn.sensor.range_sigma_frac,
+        )
+    return SensorModel(
+        detection_range=scn.sensor.detection_range_m,
+        bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
+        range_sigma_frac=scn.sensor.range_sigma_frac,
+    )
+
+
+def nominal_scan_rate_deg_s(scn: Scenario) -> float:
+    """The scan rate C_E assumes, deg/s: the emitters' mean rate when the tracker knows
+    them (``tracker.scan_rate_known``), else the tracker's prior mean.
+    """
+    if scn.tracker.scan_rate_known:
+        return float(np.mean([e.scan_rate_deg_s for e in scn.emitters]))
+    return scn.tracker.scan_rate_prior_deg_s
+
+
+def build_tracker(scn: Scenario) -> Tracker:
+    """The ``[tracker]`` table's tracker: ``kalman`` (section 4.3), ``imm``, ``bearing-ekf``,
+    ``power-ekf``, ``scan-ekf`` or ``tdoa-ekf``; with ``association = "gnn"`` wrapped in
+    :class:`hmpc.tracking.association.GnnTracker`.
+    """
+    t = scn.tracker
+    if t.association == "gnn":
+        from hmpc.tracking.association import GnnTracker
+
+        return GnnTracker(_build_filter(scn), gate_probability=t.gate_probability,
+                          confirm_m=t.confirm_m, confirm_n=t.confirm_n,
+                          confirm_slot_s=t.confirm_slot_s, timeout_s=t.track_timeout_s)
+    return _build_filter(scn)
+
+
+def _with_oosm(scn: Scenario, tracker: Tracker) -> Tracker:
+    """With late detections (``delays``), ``tracker`` wrapped in the exact re-filter
+    (:class:`hmpc.tracking.oosm.RefilterTracker`), keeping the history one latency can reach back
+    (bounded for uniform jitter; all of it for exponential jitter); else ``tracker``.
+    """
+    d = scn.delays
+    if d is None or not d.measurement_delayed:
+        return tracker
+    from hmpc.tracking.oosm import RefilterTracker
+
+    reach = (d.measurement_s + d.measurement_jitter_s if d.measurement_jitter == "uniform"
+             else np.inf)
+    return RefilterTracker(tracker, history_s=reach)
+
+
+def _build_filter(scn: Scenario) -> Tracker:
+    t = scn.tracker
+    if t.model == "scan-ekf":
+        from hmpc.sensors.scan.filter import ScanEkfTracker
+
+        rates = tuple((e.id, float(np.deg2rad(e.scan_rate_deg_s))) for e in scn.emitters)
+        return ScanEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                              bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+                              timing_sigma=scn.sensor.scan_timing_sigma_s,
+                              scan_rates=rates if t.scan_rate_known else (),
+                              rate_prior=float(np.deg2rad(t.scan_rate_prior_deg_s)),
+                              rate_prior_sigma=float(np.deg2rad(t.scan_rate_prior_sigma_deg_s)),
+                              phase_prior_sigma=float(np.deg2rad(t.scan_phase_prior_sigma_deg)),
+                              fuse_bearings=t.scan_fuse_bearings,
+                              iterations=t.ekf_iterations)
+    if t.model == "tdoa-ekf":
+        from hmpc.sensors.tdoa.filter import TdoaEkfTracker
+
+        return TdoaEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                              bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+                              tdoa_sigma=scn.sensor.tdoa_sigma, iterations=t.ekf_iterations)
+    if t.model == "power-ekf":
+        from hmpc.sensors.power.filter import PowerEkfTracker
+
+        return PowerEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                               bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+                               shadowing_db=scn.sensor.shadowing_db,
+                               path_loss_exponent=scn.sensor.path_loss_exponent,
+                               power_prior_dbm=t.power_prior_dbm,
+                               power_prior_sigma=t.power_prior_sigma_db,
+                               iterations=t.ekf_iterations)
+    # R of an ES fix scales with range squared (both its range and cross-range terms), so
+    # R at the upper range r / (1 - k f) is R at r times this.
+    scale = 1.0 / (1.0 - t.init_range_sigmas * scn.sensor.range_sigma_frac) ** 2
+    if t.model == "bearing-ekf":
+        from hmpc.sensors.bearing.filter import BearingEkfTracker
+
+        return BearingEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                                 init_r_scale=scale,
+                                 bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
+                                 iterations=t.ekf_iterations)
+    if t.model == "imm":
+        from hmpc.tracking.imm import ImmMode, ImmTracker
+
+        modes = None if t.imm_models is None else tuple(
+            ImmMode(md.kind, md.accel_sigma, float(np.deg2rad(md.rate_deg_s)), md.sojourn_s,
+                    None if md.exit_to is None else tuple(md.exit_to))
+            for md in t.imm_models)
+        return ImmTracker(tuple(t.imm_sigmas), t.imm_sojourn_s, t.init_velocity_sigma,
+                          t.track_timeout_s, init_r_scale=scale, modes=modes)
+    if scn.numerics.kernels == "numba":
+        from hmpc.kernels.numba.detection import CompiledKalmanTracker
+
+        es = build_sensor(scn)
+        return CompiledKalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                                     init_r_scale=scale,
+                                     sensor=es if isinstance(es, SensorModel) else None)
+    return KalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                         init_r_scale=scale)

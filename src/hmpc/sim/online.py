@@ -1,0 +1,239 @@
+"""The controller as an online component: what a real system delivers in, commands out.
+
+:class:`OnlineController` runs the same :class:`~hmpc.sim.mission.Mission` as the simulation
+(tracker, planner every T_P, controller per tick) on UAV states and ES detections that
+arrive from outside, in time order.  ``hmpc serve`` (:mod:`hmpc.app.commands.serve`) exposes
+it as JSON lines (README, "The controller online").
+
+Fed the UAV states and detections of a simulated run (``simulate(..., messages=True)``),
+it returns that run's commands bit for bit.  For that, the messages may carry angles in
+radians (``heading_rad``, ``bearing_rad``) beside or instead of the degree fields: a
+degree value does not convert back to the same radian float in every case.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from hmpc.config.scenario import Scenario
+from hmpc.core.arrays import FloatArray
+from hmpc.core.components import Command
+from hmpc.core.linalg import matmul, solve
+from hmpc.sensors.es.model import BearingOnlySensor, Measurement, fix
+from hmpc.sensors.power.model import ReceivedPowerSensor
+from hmpc.sensors.scan.model import ScanSensor
+from hmpc.sim.assembly import Components, assemble
+from hmpc.sim.mission import Mission
+from hmpc.world.dynamics import UavState, heading_of
+
+#: Chi-square gate (2 degrees of freedom, 99 %) of the nearest-track association used for
+#: detections that arrive without an emitter label.
+GATE_CHI2 = 9.21
+
+
+class OnlineController:
+    """Commands for a scenario's UAVs from observed states and detections.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        UAVs (ids, speeds, start states), zones, sensor, planner and controller settings.
+    parts : Components, optional
+        Default :func:`hmpc.sim.assembly.assemble` of ``scenario``.
+
+    Notes
+    -----
+    Every method takes ``t`` in seconds from mission start, never decreasing; a call that
+    cannot be used raises ValueError and changes nothing.
+    """
+
+    def __init__(self, scenario: Scenario, parts: Components | None = None) -> None:
+        self.scenario = scenario
+        self.parts = assemble(scenario) if parts is None else parts
+        self.mission = Mission(self.parts)
+        self.state = self.parts.initial_state
+        self.index = {int(u): i for i, u in enumerate(self.parts.uav_ids)}
+        self.observed_t = np.zeros(len(self.index))
+        self.t = 0.0
+        self._next_track_id = 1 + max([e.id for e in scenario.emitters], default=0)
+
+    # -- inputs ---------------------------------------------------------------------------
+    def observe_uav(self, t: float, id: int, x: float, y: float, heading: float,
+                    speed: float) -> None:
+        """The state of UAV ``id`` at ``t``: position (m), heading (rad), speed (m/s)."""
+        i = self._uav(id)
+        self._time(t)
+        _finite(x=x, y=y, heading=heading, speed=speed)
+        if speed < 0:
+            raise ValueError(f"speed must be >= 0 m/s, got {speed}")
+        pos = self.state.pos.copy()
+        head, spd = self.state.heading.copy(), self.state.speed.copy()
+        pos[i], head[i], spd[i] = (x, y), heading, speed
+        self.state = replace(self.state, pos=pos, heading=head, speed=spd)
+        self.observed_t[i] = t
+        self.t = t
+
+    def observe_detection(self, t: float, uav: int, bearing: float,
+                          range: float | None = None, emitter: int | None = None,
+                          power_dbm: float | None = None) -> int:
+        """An ES detection by UAV ``uav`` at ``t``: bearing (rad, from +x anticlockwise) and,
+        when the sensor gives one, range (m).
+
+        Without ``emitter`` the detection goes to the nearest track inside a 99 % gate,
+        else it starts a new track.  Without ``range`` the range of that track's predicted
+        position is used (a new track: half the detection range), with the sensor's range
+        error.  A bearing-only sensor (``sensor.model = "bearing-only"``) ignores ``range``:
+        the bearing is fused as the simulation fuses it.  A received-power sensor
+        (``sensor.model = "received-power"``) needs ``power_dbm`` (dBm) and ignores
+        ``range``.  A scan-based sensor (``sensor.model = "scan-based"``) ignores ``range``
+        and takes ``t`` as the reported beam-crossing time.  Returns the id of the track it
+        updated or started.
+        """
+        i = self._uav(uav)
+        self._time(t)
+        _finite(bearing=bearing)
+        if range is not None:
+            _finite(range=range)
+            if range <= 0:
+                raise ValueError(f"range must be > 0 m, got {range}")
+        power = math.nan
+        if isinstance(self.parts.sensor, ReceivedPowerSensor):
+            if power_dbm is None:
+                raise ValueError("power_dbm is required with sensor.model = 'received-power'")
+            _finite(power_dbm=power_dbm)
+            power = float(power_dbm)
+        if emitter is not None and not isinstance(emitter, int | np.integer):
+            raise ValueError(f"emitter must be an integer id, got {emitter!r}")
+        uav_pos = self._positions(t)[i]
+        if emitter is None:
+            emitter = self._gate(t, uav_pos, bearing, range)
+        sensor = self.parts.sensor
+        if isinstance(sensor, BearingOnlySensor | ReceivedPowerSensor | ScanSensor):
+            # What the simulated sensor reports: the bearing, its range-prior fix, no range
+            # (a range given is ignored: this sensor model has none).
+            bo = sensor if isinstance(sensor, BearingOnlySensor) else sensor.bearings
+            z, r = bo.fix(uav_pos, bearing)
+            range = math.nan
+        else:
+            if range is None:
+                range = (float(np.linalg.norm(self.mission.tracker.position(emitter, t)[0]
+                                              - uav_pos, axis=-1))
+                         if emitter in self.mission.tracker
+                         else 0.5 * sensor.detection_range)
+            z, r = fix(uav_pos, bearing, range, sensor)
+        # A scan-based sensor's detection time is its reported beam-crossing time.
+        crossing = t if isinstance(sensor, ScanSensor) else math.nan
+        m = Measurement(t=t, uav=int(uav), emitter=int(emitter), z=z, R=r,
+                        bearing=bearing, range=range, power_dbm=power, crossing_time=crossing)
+        key = self.mission.detection(m, uav_pos)
+        self.t = t
+        if key is not None and key >= self._next_track_id:
+            self._next_track_id = key + 1
+        return int(emitter if key is None else key)
+
+    def command(self, t: float) -> list[dict[str, Any]]:
+        """Planner (when due) and controller at ``t``: one command per UAV (see
+        :func:`command_message`).
+        """
+        self._time(t)
+        state = self._state_at(t)
+        cmd, _ = self.mission.tick(t, state)
+        self.state = self.parts.dynamics.apply(state, cmd)
+        self.observed_t[:] = t
+        self.t = t
+        return command_message(t, self.parts.uav_ids, cmd, self.mission.assigned_ids())["uavs"]
+
+    # -- internals ------------------------------------------------------------------------
+    def _uav(self, id: Any) -> int:
+        if not isinstance(id, int | np.integer) or int(id) not in self.index:
+            raise ValueError(f"unknown UAV id {id!r}; the scenario's are {sorted(self.index)}")
+        return self.index[int(id)]
+
+    def _time(self, t: float) -> None:
+        _finite(t=t)
+        if t < self.t:
+            raise ValueError(f"time goes backwards: t = {t} s after t = {self.t} s")
+
+    def _positions(self, t: float) -> FloatArray:
+        return self._state_at(t).pos
+
+    def _state_at(self, t: float) -> UavState:
+        """Every UAV's state at ``t``: observed ones as they are, older ones flown on."""
+        old = self.observed_t < t
+        if not np.any(old):
+            return self.state
+        pos, vel = self.parts.dynamics.motion(self.state, 0.0)(
+            np.where(old, t - self.observed_t, 0.0))
+        keep = ~old
+        return replace(
+            self.state,
+            pos=np.where(old[:, None], pos, self.state.pos),
+            heading=np.where(keep, self.state.heading, heading_of(vel)),
+        )
+
+    def _gate(self, t: float, uav_pos: FloatArray, bearing: float,
+              range: float | None) -> int:
+        """Nearest track (Mahalanobis) inside :data:`GATE_CHI2`, else a new id."""
+        best, best_d2 = None, GATE_CHI2
+        for k in self.mission.tracker.active(t):
+            p, c = self.mission.tracker.position(k, t)
+            rng = float(np.linalg.norm(p - uav_pos, axis=-1)) if range is None else range
+            z, r = fix(uav_pos, bearing, rng, self.parts.sensor)
+            nu = z - p
+            d2 = float(matmul(nu, solve(c + r, nu)))
+            if d2 <= best_d2:
+                best, best_d2 = k, d2
+        if best is not None:
+            return best
+        new = self._next_track_id
+        self._next_track_id += 1
+        return new
+
+
+def _finite(**values: Any) -> None:
+    for name, v in values.items():
+        if isinstance(v, bool) or not isinstance(v, int | float | np.floating | np.integer):
+            raise ValueError(f"{name} must be a number, got {v!r}")
+        if not math.isfinite(v):
+            raise ValueError(f"{name} must be finite, got {v}")
+
+
+# -- the JSON-lines messages (README) ----------------------------------------------------
+
+def uav_messages(t: float, uav_ids: NDArray[np.int64], state: UavState) -> list[dict[str, Any]]:
+    """``{"type": "uav", ...}`` of every UAV at ``t``."""
+    return [
+        {"type": "uav", "t": t, "id": int(u), "x": float(state.pos[i, 0]),
+         "y": float(state.pos[i, 1]), "heading_deg": math.degrees(state.heading[i]),
+         "heading_rad": float(state.heading[i]), "speed": float(state.speed[i])}
+        for i, u in enumerate(uav_ids)
+    ]
+
+
+def detection_message(m: Measurement) -> dict[str, Any]:
+    """``{"type": "detection", ...}`` of one detection."""
+    return {"type": "detection", "t": m.t, "uav": int(m.uav),
+            "bearing_deg": math.degrees(m.bearing), "bearing_rad": float(m.bearing),
+            **({"range_m": float(m.range)} if math.isfinite(m.range) else {}),
+            **({"power_dbm": float(m.power_dbm)} if math.isfinite(m.power_dbm) else {}),
+            "emitter": int(m.emitter)}
+
+
+def command_message(t: float, uav_ids: NDArray[np.int64], cmd: Command,
+                    assigned: NDArray[np.int64]) -> dict[str, Any]:
+    """``{"type": "command", "t": t, "uavs": [...]}``: per UAV its id, heading (deg and rad),
+    speed (m/s), transverse acceleration (m/s^2; null for the idealized UAV) and the emitter
+    its plan assigns (null: none).
+    """
+    return {"type": "command", "t": t, "uavs": [
+        {"id": int(u), "heading_deg": math.degrees(cmd.heading[i]),
+         "heading_rad": float(cmd.heading[i]), "speed": float(cmd.speed[i]),
+         "accel": None if cmd.accel is None else float(cmd.accel[i]),
+         "assigned_emitter": None if assigned[i] < 0 else int(assigned[i])}
+        for i, u in enumerate(uav_ids)
+    ]}
