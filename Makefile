@@ -57,6 +57,7 @@ test: $(TSTAMP)
 check:
 	$(BIN)/ruff check $(CHECK_TARGETS)
 	$(BIN)/mypy
+	$(BIN)/lint-imports --no-cache
 	PYTHONDONTWRITEBYTECODE= $(BIN)/pytest -n auto --dist loadfile
 
 test-fast: $(TSTAMP)

@@ -27,9 +27,9 @@ from hmpc.analysis.stability import (  # noqa: E402
     turn_table,
 )
 from hmpc.config.scenario import load_scenario  # noqa: E402
-from hmpc.io.result import RunResult  # noqa: E402
 from hmpc.metrics.metrics import error_curves  # noqa: E402
 from hmpc.sim.assembly import assemble  # noqa: E402
+from hmpc.sim.result import RunResult  # noqa: E402
 from hmpc.sim.simulation import _Run  # noqa: E402
 from hmpc.sim.truth import build_truth  # noqa: E402
 from hmpc.world.dynamics import FIXED_WING_ACCELERATIONS  # noqa: E402

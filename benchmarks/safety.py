@@ -59,7 +59,7 @@ from hmpc.analysis.campaign import (
 )
 from hmpc.analysis.fields import apply_overrides, oracle_row, valid_field
 from hmpc.analysis.montecarlo import SchedulerLost, SweepResult, load_summary, run_sweep
-from hmpc.app.cli import _key_value, set_overrides
+from hmpc.app.overrides import key_value, set_overrides
 from hmpc.config.scenario import ScenarioError, load_scenario, parse_scenario
 
 DYNAMICS = ("idealized", "fixed-wing")
@@ -211,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=600.0, help="simulated time per run, s")
     ap.add_argument("--first-seed", type=int, default=1, help="seed of the first field")
     ap.add_argument("--json", type=Path, default=ROOT / "benchmarks" / "results-safety.json")
-    ap.add_argument("--set", action="append", default=[], type=_key_value,
+    ap.add_argument("--set", action="append", default=[], type=key_value,
                     metavar="KEY=VALUE", dest="set_",
                     help="dotted override added to every configuration (repeatable), e.g. "
                          "--set numerics.kernels=numba; VALUE as in hmpc run --set")

@@ -30,6 +30,6 @@ print("detections:", tables["detections"].num_rows)
 
 out = args.out or Path(tempfile.mkdtemp()) / "run"
 res.write(out, plots=False)
-fig = hmpc.plots.run.trajectories(res)
+fig = hmpc.plots.trajectories(res)
 fig.savefig(out / "trajectories.png", dpi=80)
 print(f"outputs in {out}")

@@ -18,7 +18,7 @@ res = hmpc.simulate(scn)                                 # a RunResult; importin
 res.summary()                                            # dict, the same content as summary.json
 res.tables()                                             # {"uavs", "emitters", "tracks", "detections"}: pyarrow Tables
 res.write("DIR")                                         # the run directory above (plots too unless plots=False)
-fig = hmpc.plots.run.trajectories(res)                       # plot functions return a matplotlib Figure (ax= optional)
+fig = hmpc.plots.trajectories(res)                       # plot functions return a matplotlib Figure (ax= optional)
 '''
 
 
@@ -50,7 +50,7 @@ assert pq.read_table("DIR/uavs.parquet").equals(t["uavs"])
 def test_import_is_light_and_names_resolve() -> None:
     code = ("import sys, hmpc; heavy = [m for m in ('matplotlib', 'pydantic', 'shapely', "
             "'scipy', 'pyarrow', 'dask') if m in sys.modules]; print(heavy); "
-            "assert hmpc.simulate and hmpc.OnlineController and hmpc.plots.run.trajectories; "
+            "assert hmpc.simulate and hmpc.OnlineController and hmpc.plots.trajectories; "
             "print(sorted(set(hmpc.__all__) - set(dir(hmpc))))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           timeout=120, check=True)

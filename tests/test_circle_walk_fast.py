@@ -1,5 +1,5 @@
 """The fast closed-form base policy (:func:`hmpc.planning.circle_walk.circle_walk`) gives
-the reference's leaves bit for bit (:mod:`hmpc.planning.circle_walk_reference`): on the
+the reference's leaves bit for bit (``tests/reference/circle_walk.py``): on the
 calls a thesis planner step makes and on random circle fields, with and without branch
 labels and the variable last step.
 """
@@ -14,9 +14,9 @@ import pytest
 import hmpc.planning.rollout_step as rollout_step
 from hmpc.config.scenario import load_scenario
 from hmpc.planning.circle_walk import Leaves, circle_walk
-from hmpc.planning.circle_walk_reference import circle_walk_reference
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
+from reference.circle_walk import circle_walk_reference
 
 
 def _same(a: Leaves, b: Leaves) -> None:

@@ -330,7 +330,7 @@ def test_set_overrides_the_resolved_scenario(
 
 
 def test_set_values_are_toml() -> None:
-    from hmpc.app.cli import parse_set_value
+    from hmpc.app.overrides import parse_set_value
 
     assert parse_set_value("600") == 600 and parse_set_value("1e-3") == 1e-3
     assert parse_set_value("false") is False and parse_set_value("rollout") == "rollout"

@@ -37,7 +37,7 @@ def test_docs_build_strict(tmp_path: Path) -> None:
     # hmpc.simulate's signature and its numpy Parameters section, rendered as a table.
     assert re.search(r"simulate\(\s*scn: Scenario", api)
     assert "Run one scenario to its end." in api
-    assert "hmpc.io.result.RunResult" in api and "to_pandas" in api
+    assert "hmpc.sim.result.RunResult" in api and "to_pandas" in api
     assert 'id="hmpc.sim.simulation.simulate"' in (site / "api/hmpc/index.html").read_text()
     for page, name in [("geometry", "hmpc.core.geometry"), ("planning", "hmpc.planning.rollout"),
                        ("control", "hmpc.control.one_step"), ("imm", "hmpc.tracking.imm")]:

@@ -5,10 +5,9 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 
+from hmpc.core.components import Associator, PerfectAssociator
 from hmpc.tracking.kalman import (
-    Associator,
     H,
-    PerfectAssociator,
     TrackTable,
     cv_transition,
     nees,

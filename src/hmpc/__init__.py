@@ -7,7 +7,7 @@ The public API (README, "Python API")::
     scn = scn.with_overrides(**{"controller.name": "myopic", "duration_s": 600})
     res = hmpc.simulate(scn)                         # a RunResult
     res.summary(); res.tables(); res.write("DIR")
-    fig = hmpc.plots.run.trajectories(res)               # a matplotlib Figure
+    fig = hmpc.plots.trajectories(res)               # a matplotlib Figure
 
 Parts of one's own: ``hmpc.assemble(scn)`` gives the :class:`Components`; replace one
 (``dataclasses.replace(parts, controller=...)``) and pass ``parts=`` to :func:`simulate`.
@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 __version__ = "0.1.0"
 
 if TYPE_CHECKING:
+    from hmpc import plots
     from hmpc.config.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
     from hmpc.core.components import (
         Command,
@@ -36,10 +37,9 @@ if TYPE_CHECKING:
         TickSchedule,
         Tracker,
     )
-    from hmpc.io.result import RunResult
-    from hmpc.plots import run as plots
     from hmpc.sim.assembly import Components, assemble
     from hmpc.sim.online import OnlineController
+    from hmpc.sim.result import RunResult
     from hmpc.sim.simulation import simulate
     from hmpc.version import version_info
 
@@ -49,7 +49,7 @@ _WHERE = {
     "MeasurementModel": "hmpc.core.components", "Planner": "hmpc.core.components",
     "TickSchedule": "hmpc.core.components", "Tracker": "hmpc.core.components",
     "Components": "hmpc.sim.assembly", "assemble": "hmpc.sim.assembly",
-    "OnlineController": "hmpc.sim.online", "RunResult": "hmpc.io.result",
+    "OnlineController": "hmpc.sim.online", "RunResult": "hmpc.sim.result",
     "Scenario": "hmpc.config.scenario", "ScenarioError": "hmpc.config.scenario",
     "load_scenario": "hmpc.config.scenario", "parse_scenario": "hmpc.config.scenario",
     "simulate": "hmpc.sim.simulation", "version_info": "hmpc.version",
@@ -65,7 +65,7 @@ __all__ = [
 
 def __getattr__(name: str) -> Any:
     if name == "plots":
-        return importlib.import_module("hmpc.plots.run")
+        return importlib.import_module("hmpc.plots")
     if name in _WHERE:
         value = getattr(importlib.import_module(_WHERE[name]), name)
         globals()[name] = value

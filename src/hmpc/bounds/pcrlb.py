@@ -46,6 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.core.arrays import FloatArray
+from hmpc.core.backend import compiled
 from hmpc.core.linalg import matmul, sandwich, solve
 from hmpc.tracking.kalman import cv_sandwich
 
@@ -148,9 +149,7 @@ def pcrlb(det_t: FloatArray, det_cov: FloatArray, sample_t: FloatArray, q: float
     if q_windows:
         qs = qs + windowed_noise(det_t[:-1], det_t[1:], q_windows)
     if kernels == "numba":
-        from hmpc.kernels.numba.bound import posteriors_numba
-
-        post = posteriors_numba(gaps, qs, det_cov, det_info, velocity_sigma**2)
+        post = compiled("posteriors_numba")(gaps, qs, det_cov, det_info, velocity_sigma**2)
     else:
         post = _posteriors(gaps, qs, det_cov, det_info, velocity_sigma)
     idx = np.searchsorted(det_t, sample_t, side="right") - 1

@@ -29,6 +29,7 @@ from hmpc.control.one_step import (
 )
 from hmpc.control.terminal import LoiterSet, loiter_reach
 from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.core.backend import compiled
 from hmpc.core.components import Command, Context, MeasurementModel, TickSchedule
 from hmpc.core.geometry import Zones, distance_to_zones
 from hmpc.sensors.es.model import SensorModel
@@ -103,9 +104,7 @@ def admissible_options(
     if len(near) == 0:
         return q, v, ok
     if look.kernels == "numba" and shared and look.variant == "dfs":
-        from hmpc.kernels.numba.lookahead import admissible_numba
-
-        ok[near] = admissible_numba(zones, state.pos[near], state.vel[near],
+        ok[near] = compiled("admissible_numba")(zones, state.pos[near], state.vel[near],
                                     dyn.accelerations, look.subset, look.n_steps, t, margin,
                                     look.terminal)
         return q, v, ok
@@ -189,8 +188,7 @@ def decide_fixed_wing(
     cost = np.empty(ok.shape)
     choice = np.empty(n_u, dtype=np.int64)
     if extrapolate and shared and look.kernels == "numba" and _compiled_costs(sensor):
-        from hmpc.kernels.numba.sequential import evaluate_sequential_numba
-
+        evaluate_sequential_numba = compiled("evaluate_sequential_numba")
         sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
         opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
         fallback = np.zeros(n_u, dtype=np.int64)

@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from hmpc.control.costs import min_eigenvalue_sym, path_cost, posterior_lambda_max
 from hmpc.core.angles import wrap_angle
 from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.core.backend import compiled
 from hmpc.core.components import Command, Context, MeasurementModel, TickSchedule
 from hmpc.core.geometry import Zones, _edge_table, segments_intersect
 from hmpc.core.linalg import inv
@@ -520,9 +521,7 @@ def _decide_compiled(state: UavState, opts: ControlOptions, targets: TargetPredi
     """:func:`decide` by :func:`hmpc.kernels.numba.one_step.decide_numba` (None: a singular
     prior covariance, left to the reference to report).
     """
-    from hmpc.kernels.numba.one_step import decide_numba
-
-    out = decide_numba(state.pos, state.heading, opts.heading, opts.speed, targets.pos,
+    out = compiled("decide_numba")(state.pos, state.heading, opts.heading, opts.speed, targets.pos,
                        targets.pos_cov, assignment, legs, cruise_speed, zones,
                        sensor.detection_range, sensor.bearing_sigma, sensor.range_sigma_frac,
                        params.horizon, max(params.horizon, params.nfz_check_time),
@@ -785,8 +784,8 @@ class OneStepController:
         """
         kept = self.__dict__.get("_numba_decide")  # a cache, not a field
         if kept is None:
-            from hmpc.kernels.numba.one_step import decide_idealized_numba, decision_constants
-
+            decide_idealized_numba = compiled("decide_idealized_numba")
+            decision_constants = compiled("decision_constants")
             p, sensor = self.params, self.sensor
             assert isinstance(sensor, SensorModel)
             kept = self.__dict__["_numba_decide"] = (decide_idealized_numba, decision_constants(

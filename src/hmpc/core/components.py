@@ -18,7 +18,6 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 import numpy as np
 
 from hmpc.core.arrays import FloatArray, IntArray
-from hmpc.tracking.kalman import Associator, PerfectAssociator
 
 if TYPE_CHECKING:
     from hmpc.control.one_step import TargetPrediction
@@ -243,3 +242,29 @@ class Controller(Protocol):
     def decide(self, state: UavState, context: Context) -> Command:
         """The command of every UAV."""
         ...
+
+
+class Detection(Protocol):
+    """What an associator needs from a detection: at least its (true) emitter label."""
+
+    @property
+    def emitter(self) -> int:
+        """Id of the emitter that caused the detection (truth, known in simulation)."""
+        ...
+
+
+class Associator(Protocol):
+    """Data association: which emitter's track a detection belongs to (None: no track)."""
+
+    def associate(self, detection: Detection) -> int | None:
+        """Emitter id of the track that ``detection`` updates, or None to discard it."""
+        ...
+
+
+@dataclass(frozen=True)
+class PerfectAssociator:
+    """Perfect data association, as assumed in thesis section 4.3: the true emitter label."""
+
+    def associate(self, detection: Detection) -> int | None:
+        """Return ``detection.emitter``."""
+        return int(detection.emitter)

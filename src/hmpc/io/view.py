@@ -187,7 +187,7 @@ def replay_data(folder: str | Path, max_steps: int | None = None) -> dict[str, A
     Parameters
     ----------
     folder : path
-        A run directory (``hmpc run --out``, :meth:`hmpc.io.result.RunResult.write`).
+        A run directory (``hmpc run --out``, :meth:`hmpc.sim.result.RunResult.write`).
     max_steps : int, optional
         Largest number of time steps kept (:func:`sample_grid`); default
         :func:`default_steps` of the team's size.

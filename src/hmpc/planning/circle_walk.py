@@ -115,7 +115,7 @@ def circle_walk(
     created = [1] * len(starts)
     best = np.full(len(starts), np.inf)
     leaves: list[tuple[IntArray, FloatArray, IntArray, IntArray]] = []
-    # The operations of circle_walk_reference (hmpc.planning.circle_walk_reference), in
+    # The operations of circle_walk_reference (tests/reference/circle_walk.py), in
     # the same order on the same values (bit for bit), with fewer numpy calls: values
     # gathered once per round, the k iteration only on the branches still moving.
     while len(pair):
@@ -291,7 +291,7 @@ def circle_walk(
 
 def _half_width_sq(dd: FloatArray, dd2: FloatArray, r: FloatArray, r2: FloatArray,
                    s: FloatArray, s2: FloatArray, r_plus_s: FloatArray) -> FloatArray:
-    """The reference kernel's ``_half_width`` (:mod:`hmpc.planning.circle_walk_reference`) on
+    """The reference kernel's ``_half_width`` (``tests/reference/circle_walk.py``) on
     (C, B) arrays with ``dd**2``, ``r**2``, ``s**2`` and ``r + s`` given (the same operations
     on the same values, bit for bit; ``r``, ``r2``: (C, 1); ``s``: 0-d or (B,)).
     """

@@ -21,6 +21,8 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from hmpc.core.backend import load
+
 _compiling_s = 0.0
 _registered = False
 
@@ -69,7 +71,4 @@ def load_planner_kernels() -> None:
     :func:`count_numba_compilation` when imported), before a budget's deadline is set:
     their import is not planning work either.
     """
-    import hmpc.kernels.numba.circle_walk
-    import hmpc.kernels.numba.rollout_step
-    import hmpc.kernels.numba.segments
-    import hmpc.kernels.numba.walk  # noqa: F401
+    load("circle_walk_numba", "CompiledQ", "segments_intersect_numba", "walk_numba")

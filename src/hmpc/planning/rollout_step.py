@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.core.backend import compiled
 from hmpc.core.geometry import Zones, contains, segments_intersect
 from hmpc.planning.circle_walk import Leaves, circle_walk
 from hmpc.planning.exact import ExactField
@@ -232,9 +233,8 @@ def walk_kernel(kernels: str) -> CircleWalkFn | None:
     numba kernel, imported only here (numba's import and compilation cost nothing otherwise).
     """
     if kernels == "numba":
-        from hmpc.kernels.numba.circle_walk import circle_walk_numba
-
-        return circle_walk_numba
+        fn: CircleWalkFn = compiled("circle_walk_numba")
+        return fn
     return None
 
 
@@ -245,12 +245,9 @@ def segment_kernel(kernels: str, polygons: bool = False) -> SegmentsFn | None:
     zones have ``polygons``.
     """
     if kernels == "numba":
-        from hmpc.kernels.numba.segments import (
-            segments_hit_circles_numba,
-            segments_intersect_numba,
-        )
-
-        return segments_intersect_numba if polygons else segments_hit_circles_numba
+        seg: SegmentsFn = compiled("segments_intersect_numba" if polygons
+                                   else "segments_hit_circles_numba")
+        return seg
     return None
 
 
@@ -260,10 +257,9 @@ def q_kernel(o: RolloutContext) -> CompiledQFn | None:
     """
     if o.params.kernels != "numba" or not o.circles_only:
         return None
-    from hmpc.kernels.numba.rollout_step import CompiledQ
-
-    return CompiledQ.of(o.zones.circles, o.margin, o.params, o.prune, o.fortified,
-                        _preference(o.n_head), BATCH, EPS)
+    q: CompiledQFn = compiled("CompiledQ").of(o.zones.circles, o.margin, o.params, o.prune,
+                                              o.fortified, _preference(o.n_head), BATCH, EPS)
+    return q
 
 
 def _bits(label: Label | None) -> int:

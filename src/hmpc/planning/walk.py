@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from hmpc.core.arrays import BoolArray, FloatArray, IntArray
+from hmpc.core.backend import compiled
 from hmpc.core.geometry import Zones, contains, segments_intersect
 from hmpc.planning.clock import budget_clock
 from hmpc.planning.obstacles import Obstacles
@@ -375,9 +376,8 @@ def segment_test(kernels: str) -> SegmentsFn:
     booleans, compiled; numba is imported only here).
     """
     if kernels == "numba":
-        from hmpc.kernels.numba.segments import segments_intersect_numba
-
-        return segments_intersect_numba
+        fn: SegmentsFn = compiled("segments_intersect_numba")
+        return fn
     return segments_intersect
 
 
@@ -429,9 +429,10 @@ def walk(
 
     inside = np.asarray(contains(zones, np.stack([p0, t]), margin).any(axis=0)).tolist()
     if params.kernels == "numba":
-        from hmpc.kernels.numba.walk import walk_numba
-
-        return (p0, t, *walk_numba(p0, inside, s, deadline))
+        compiled_tree: Tree
+        compiled_found: list[Found]
+        compiled_tree, compiled_found = compiled("walk_numba")(p0, inside, s, deadline)
+        return p0, t, compiled_tree, compiled_found
     tree = Tree()
     front = [
         _Branch(i, x, y, tree.add(x, y, -1), _STRAIGHT, 0, 1)

@@ -487,7 +487,7 @@ def pair_geometry(data: Any, min_range: float | None = None, title: str | None =
 
 def run_bounds(tracks: Mapping[str, Any]) -> dict[int, tuple[FloatArray, FloatArray]]:
     """Per emitter id, the sample times (s) and PCRLB (m) of a tracks table that carries
-    ``pcrlb_m`` (:meth:`hmpc.io.result.RunResult.track_columns`).
+    ``pcrlb_m`` (:meth:`hmpc.sim.result.RunResult.track_columns`).
     """
     sample = ~np.asarray(tracks["update"], bool)
     out = {}

@@ -26,13 +26,14 @@ from hmpc.core.components import (
     Controller,
     Dynamics,
     MeasurementModel,
+    PerfectAssociator,
     Planner,
     Tracker,
 )
 from hmpc.core.geometry import Zones
 from hmpc.planning.planner import build_planner
 from hmpc.sensors.es.model import BearingOnlySensor, SensorModel
-from hmpc.tracking.kalman import KalmanTracker, PerfectAssociator
+from hmpc.tracking.kalman import KalmanTracker
 from hmpc.world.dynamics import FixedWingDynamics, IdealizedDynamics, MotionFn, UavState
 
 

@@ -35,11 +35,11 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.components import Command
 from hmpc.core.geometry import contains
 from hmpc.io.recorder import Recorder
-from hmpc.io.result import RunResult
 from hmpc.sensors.es.model import Measurement
 from hmpc.sim import online
 from hmpc.sim.assembly import Components, assemble
 from hmpc.sim.mission import Mission
+from hmpc.sim.result import RunResult
 from hmpc.sim.truth import (
     STREAM_BEAM_PHASE,
     STREAM_EMITTER_MOTION,

@@ -551,29 +551,3 @@ def fuse_fix(tracker: _FixTracker, emitter: int, m: Measurement, uav_pos: FloatA
         tracker.update(emitter, m.t, m.z, sensor.covariance(pos_pred - uav_pos))
     else:
         tracker.initiate(emitter, m.t, m.z, m.R)
-
-
-class Detection(Protocol):
-    """What an associator needs from a detection: at least its (true) emitter label."""
-
-    @property
-    def emitter(self) -> int:
-        """Id of the emitter that caused the detection (truth, known in simulation)."""
-        ...
-
-
-class Associator(Protocol):
-    """Data association: which emitter's track a detection belongs to (None: no track)."""
-
-    def associate(self, detection: Detection) -> int | None:
-        """Emitter id of the track that ``detection`` updates, or None to discard it."""
-        ...
-
-
-@dataclass(frozen=True)
-class PerfectAssociator:
-    """Perfect data association, as assumed in thesis section 4.3: the true emitter label."""
-
-    def associate(self, detection: Detection) -> int | None:
-        """Return ``detection.emitter``."""
-        return int(detection.emitter)

@@ -35,16 +35,16 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("scenario", nargs="?", default=None,
                    help=f"a scenario file or built-in name (default: {DEFAULT_SCENARIO})")
-    from hmpc.app.cli import _key_value
+    from hmpc.app.overrides import key_value
 
-    p.add_argument("--set", action="append", default=[], type=_key_value, metavar="KEY=VALUE",
+    p.add_argument("--set", action="append", default=[], type=key_value, metavar="KEY=VALUE",
                    help="set a scenario field, as hmpc run --set")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Serve until the end of stdin; returns the exit code."""
-    from hmpc.app.cli import resolve_scenario
+    from hmpc.app.overrides import resolve_scenario
     from hmpc.sim.online import OnlineController
 
     scn = resolve_scenario(args.scenario, args.set)

@@ -2,7 +2,8 @@
 
 Kept unchanged from before issue 13's speed-ups (fewer numpy calls per round in
 :mod:`hmpc.planning.circle_walk`): the fast kernel is tested against it for bit
-identity (``tests/test_rollout.py``).  Not used by the planner.
+identity (``tests/test_circle_walk_fast.py``).  A test oracle only: the planner never uses
+it, so it lives under ``tests/``.
 """
 
 from __future__ import annotations

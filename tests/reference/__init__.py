@@ -1,0 +1,2 @@
+"""Reference implementations used only as test oracles (issue 28: code only tests use lives
+under tests/)."""
