@@ -33,7 +33,13 @@ from hmpc.control.costs import min_eigenvalue_sym, path_cost, posterior_lambda_m
 from hmpc.core.angles import wrap_angle
 from hmpc.core.arrays import FloatArray, IntArray
 from hmpc.core.backend import compiled
-from hmpc.core.components import Command, Context, MeasurementModel, TickSchedule
+from hmpc.core.components import (
+    Command,
+    Context,
+    JointEmission,
+    MeasurementModel,
+    TickSchedule,
+)
 from hmpc.core.geometry import Zones, _edge_table, segments_intersect
 from hmpc.core.linalg import inv
 from hmpc.sensors.es.model import SensorModel, information_components
@@ -414,7 +420,7 @@ def _estimation_cost(
     others = prior_info[None] + info_all.sum(axis=0)[None] - info_all[rows]  # (N, J, 2, 2)
     info_opt = sensor.information(m[None, None, :, :] - q[:, :, None, :])  # (N,P,J,2,2)
     info_opt = np.where((rng_opt <= sensor.detection_range)[..., None, None], info_opt, 0.0)
-    emission = getattr(sensor, "emission_information", None)
+    emission = sensor.emission_information if isinstance(sensor, JointEmission) else None
     if emission is not None:
         info_opt = info_opt + _emission_term(emission, rows, q, sensor_pos, m,
                                              sensor.detection_range)

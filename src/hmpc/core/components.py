@@ -12,10 +12,12 @@ over UAVs are in the scenario's UAV order; arrays over targets are in the order 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import NDArray
 
 from hmpc.core.arrays import FloatArray, IntArray
 
@@ -28,8 +30,10 @@ if TYPE_CHECKING:
 
 
 __all__ = [
-    "Associator", "Command", "Context", "Controller", "Dynamics", "MeasurementModel",
-    "PerfectAssociator", "Planner", "TickSchedule", "Tracker",
+    "Associator", "BatchFusion", "BatchPositions", "Command", "Confirmation", "Context",
+    "Controller", "DeferredSamples", "Detection", "Dynamics", "JointEmission",
+    "MeasurementModel", "PerfectAssociator", "Planner", "TickSchedule", "Tracker",
+    "TrackerCapabilities",
 ]
 
 
@@ -268,3 +272,88 @@ class PerfectAssociator:
     def associate(self, detection: Detection) -> int | None:
         """Return ``detection.emitter``."""
         return int(detection.emitter)
+
+
+# -- optional capabilities ---------------------------------------------------------------
+# A part may offer more than its Protocol.  Each extra is a small Protocol of its own,
+# resolved once where the part is put to use (:class:`TrackerCapabilities`, the
+# controller's sensor), never probed in the loop.
+
+@runtime_checkable
+class BatchFusion(Protocol):
+    """A tracker that associates unlabelled detections itself: one UAV's detections at one
+    time are assigned jointly (:class:`hmpc.tracking.association.GnnTracker`).
+    """
+
+    def fuse_batch(self, batch: Sequence[Measurement], uav_pos: FloatArray,
+                   sensor: MeasurementModel) -> list[int | None]:
+        """Each detection's track id (None: discarded)."""
+        ...
+
+
+@runtime_checkable
+class Confirmation(Protocol):
+    """A tracker whose tracks are tentative until confirmed (M-of-N)."""
+
+    def is_confirmed(self, k: int) -> bool:
+        """Whether track ``k`` is confirmed."""
+        ...
+
+
+@runtime_checkable
+class BatchPositions(Protocol):
+    """A tracker that predicts several tracks' positions in one call (compiled)."""
+
+    def positions(self, ids: Sequence[int], t: float) -> tuple[FloatArray, FloatArray]:
+        """Positions (J, 2), m, and covariances (J, 2, 2), m^2, of ``ids`` at ``t``."""
+        ...
+
+
+@runtime_checkable
+class DeferredSamples(Protocol):
+    """A tracker whose recorded track samples can be predicted in one pass at the end."""
+
+    def posteriors(self) -> list[tuple[int, float, FloatArray, FloatArray]]:
+        """Every posterior so far: (track id, time s, state (4,), covariance (4, 4))."""
+        ...
+
+    def predict_many(self, dt: FloatArray, x: FloatArray, P: FloatArray
+                     ) -> tuple[FloatArray, FloatArray]:
+        """States x (N, 4) and covariances P (N, 4, 4) predicted over ``dt`` (N,), s."""
+        ...
+
+
+@runtime_checkable
+class JointEmission(Protocol):
+    """A sensor whose measurement spans UAVs: one emission received by several at once
+    (:class:`hmpc.sensors.tdoa.model.TdoaSensor`, the time differences of arrival).
+    """
+
+    def emission_information(self, delta: FloatArray, receiving: NDArray[np.bool_]
+                             ) -> FloatArray:
+        """Fisher information (..., 2, 2), 1/m^2, of one emission at offsets ``delta``
+        (..., U, 2), m, received by the UAVs where ``receiving`` (..., U).
+        """
+        ...
+
+
+@dataclass(frozen=True)
+class TrackerCapabilities:
+    """What a tracker offers beyond :class:`Tracker`, resolved once (:meth:`of`); each
+    field is the tracker itself, typed as that capability, or None.
+    """
+
+    batch_fusion: BatchFusion | None
+    confirmation: Confirmation | None
+    batch_positions: BatchPositions | None
+    deferred_samples: DeferredSamples | None
+
+    @classmethod
+    def of(cls, tracker: Tracker) -> TrackerCapabilities:
+        """The capabilities ``tracker`` declares by its methods."""
+        return cls(
+            batch_fusion=tracker if isinstance(tracker, BatchFusion) else None,
+            confirmation=tracker if isinstance(tracker, Confirmation) else None,
+            batch_positions=tracker if isinstance(tracker, BatchPositions) else None,
+            deferred_samples=tracker if isinstance(tracker, DeferredSamples) else None,
+        )

@@ -32,7 +32,9 @@ from hmpc.core.components import (
 )
 from hmpc.core.geometry import Zones
 from hmpc.planning.planner import build_planner
-from hmpc.sensors.es.model import BearingOnlySensor, SensorModel
+from hmpc.sensors.es.kind import init_r_scale
+from hmpc.sensors.es.model import SensorModel
+from hmpc.sensors.registry import filter_kind, kind
 from hmpc.tracking.kalman import KalmanTracker
 from hmpc.world.dynamics import FixedWingDynamics, IdealizedDynamics, MotionFn, UavState
 
@@ -196,40 +198,11 @@ def require_numba(name: str) -> None:
 
 
 def build_sensor(scn: Scenario) -> MeasurementModel:
-    """The ``[sensor]`` table's sensor model, in SI units: the ES sensor of section 4.3,
-    :class:`~hmpc.sensors.es.model.BearingOnlySensor`,
-    :class:`~hmpc.sensors.power.model.ReceivedPowerSensor`
-    (which also carries the emitters' true powers, to simulate with) or
-    :class:`~hmpc.sensors.scan.model.ScanSensor` or :class:`~hmpc.sensors.tdoa.model.TdoaSensor`.
+    """The ``[sensor]`` table's sensor model, in SI units: its kind's
+    (:func:`hmpc.sensors.registry.kind`), with the compiled ES sensor for
+    ``numerics.kernels = "numba"`` (the backend's choice).
     """
-    if scn.sensor.model == "received-power":
-        from hmpc.sensors.power.model import ReceivedPowerSensor
-
-        return ReceivedPowerSensor(
-            detection_range=scn.sensor.detection_range_m,
-            bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
-            path_loss_exponent=scn.sensor.path_loss_exponent,
-            shadowing_db=scn.sensor.shadowing_db,
-            powers=tuple((e.id, e.power_dbm) for e in scn.emitters))
-    if scn.sensor.model == "scan-based":
-        from hmpc.sensors.scan.model import ScanSensor
-
-        return ScanSensor(
-            detection_range=scn.sensor.detection_range_m,
-            bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
-            timing_sigma=scn.sensor.scan_timing_sigma_s,
-            scan_rate=float(np.deg2rad(nominal_scan_rate_deg_s(scn))))
-    if scn.sensor.model == "tdoa":
-        from hmpc.sensors.tdoa.model import TdoaSensor
-
-        return TdoaSensor(
-            detection_range=scn.sensor.detection_range_m,
-            bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
-            tdoa_sigma=scn.sensor.tdoa_sigma)
-    if scn.sensor.model == "bearing-only":
-        return BearingOnlySensor(detection_range=scn.sensor.detection_range_m,
-                                 bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg))
-    if scn.numerics.kernels == "numba":
+    if scn.sensor.model == "es" and scn.numerics.kernels == "numba":
         from hmpc.kernels.numba.detection import CompiledSensorModel
 
         return CompiledSensorModel(
@@ -237,20 +210,7 @@ def build_sensor(scn: Scenario) -> MeasurementModel:
             bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
             range_sigma_frac=scn.sensor.range_sigma_frac,
         )
-    return SensorModel(
-        detection_range=scn.sensor.detection_range_m,
-        bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
-        range_sigma_frac=scn.sensor.range_sigma_frac,
-    )
-
-
-def nominal_scan_rate_deg_s(scn: Scenario) -> float:
-    """The scan rate C_E assumes, deg/s: the emitters' mean rate when the tracker knows
-    them (``tracker.scan_rate_known``), else the tracker's prior mean.
-    """
-    if scn.tracker.scan_rate_known:
-        return float(np.mean([e.scan_rate_deg_s for e in scn.emitters]))
-    return scn.tracker.scan_rate_prior_deg_s
+    return kind(scn.sensor.model).build(scn)
 
 
 def build_tracker(scn: Scenario) -> Tracker:
@@ -284,46 +244,15 @@ def _with_oosm(scn: Scenario, tracker: Tracker) -> Tracker:
 
 
 def _build_filter(scn: Scenario) -> Tracker:
+    """The filter of ``tracker.model``: a sensor kind's own (:func:`filter_kind`), else
+    the section 4.3 Kalman filter (compiled with ``numerics.kernels = "numba"``) or the IMM,
+    which fuse any Cartesian fix.
+    """
     t = scn.tracker
-    if t.model == "scan-ekf":
-        from hmpc.sensors.scan.filter import ScanEkfTracker
-
-        rates = tuple((e.id, float(np.deg2rad(e.scan_rate_deg_s))) for e in scn.emitters)
-        return ScanEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
-                              bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
-                              timing_sigma=scn.sensor.scan_timing_sigma_s,
-                              scan_rates=rates if t.scan_rate_known else (),
-                              rate_prior=float(np.deg2rad(t.scan_rate_prior_deg_s)),
-                              rate_prior_sigma=float(np.deg2rad(t.scan_rate_prior_sigma_deg_s)),
-                              phase_prior_sigma=float(np.deg2rad(t.scan_phase_prior_sigma_deg)),
-                              fuse_bearings=t.scan_fuse_bearings,
-                              iterations=t.ekf_iterations)
-    if t.model == "tdoa-ekf":
-        from hmpc.sensors.tdoa.filter import TdoaEkfTracker
-
-        return TdoaEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
-                              bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
-                              tdoa_sigma=scn.sensor.tdoa_sigma, iterations=t.ekf_iterations)
-    if t.model == "power-ekf":
-        from hmpc.sensors.power.filter import PowerEkfTracker
-
-        return PowerEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
-                               bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
-                               shadowing_db=scn.sensor.shadowing_db,
-                               path_loss_exponent=scn.sensor.path_loss_exponent,
-                               power_prior_dbm=t.power_prior_dbm,
-                               power_prior_sigma=t.power_prior_sigma_db,
-                               iterations=t.ekf_iterations)
-    # R of an ES fix scales with range squared (both its range and cross-range terms), so
-    # R at the upper range r / (1 - k f) is R at r times this.
-    scale = 1.0 / (1.0 - t.init_range_sigmas * scn.sensor.range_sigma_frac) ** 2
-    if t.model == "bearing-ekf":
-        from hmpc.sensors.bearing.filter import BearingEkfTracker
-
-        return BearingEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
-                                 init_r_scale=scale,
-                                 bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
-                                 iterations=t.ekf_iterations)
+    owner = filter_kind(t.model)
+    if owner is not None:
+        return owner.filters[t.model](scn)
+    scale = init_r_scale(scn)
     if t.model == "imm":
         from hmpc.tracking.imm import ImmMode, ImmTracker
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from hmpc.control.one_step import TargetPrediction
 from hmpc.core.arrays import FloatArray, IntArray
-from hmpc.core.components import Command, Context
+from hmpc.core.components import Command, Context, TrackerCapabilities
 from hmpc.planning.planner import Plan
 from hmpc.sensors.es.model import Measurement
 from hmpc.sim.assembly import Components
@@ -50,8 +50,8 @@ class Mission:
         self._assignment_memo: tuple[tuple[Plan | None, tuple[int, ...]], IntArray,
                                      FloatArray] | None = None
         self._assigned_memo: tuple[Plan | None, list[int], IntArray] | None = None
-        # a tracker that predicts several tracks' positions in one call (numerics.kernels)
-        self._positions = getattr(self.tracker, "positions", None)
+        # what this mission's tracker offers beyond the Protocol, resolved once
+        self.capabilities = TrackerCapabilities.of(self.tracker)
 
     def detection(self, m: Measurement, uav_pos: FloatArray) -> int | None:
         """Associate and fuse one detection made from ``uav_pos`` (2,), m.
@@ -69,7 +69,7 @@ class Mission:
         """Whether the tracker associates unlabelled detections itself
         (:class:`hmpc.tracking.association.GnnTracker`): then :meth:`detections` is the entry point.
         """
-        return callable(getattr(self.tracker, "fuse_batch", None))
+        return self.capabilities.batch_fusion is not None
 
     def detections(self, batch: list[Measurement], uav_pos: FloatArray) -> list[int | None]:
         """Associate and fuse one UAV's detections made at one time from ``uav_pos`` (2,), m.
@@ -78,9 +78,9 @@ class Mission:
         goes through :meth:`detection` in turn.  Returns each one's track id (None:
         discarded).
         """
-        fuse_batch = getattr(self.tracker, "fuse_batch", None)
-        if callable(fuse_batch):
-            return list(fuse_batch(batch, uav_pos, self.parts.sensor))
+        batch_fusion = self.capabilities.batch_fusion
+        if batch_fusion is not None:
+            return list(batch_fusion.fuse_batch(batch, uav_pos, self.parts.sensor))
         return [self.detection(m, uav_pos) for m in batch]
 
     def tick(self, t: float, state: UavState) -> tuple[Command, Context]:
@@ -96,8 +96,9 @@ class Mission:
     def context(self, t: float, active: tuple[int, ...]) -> Context:
         """The active tracks predicted to the controller's horizon, the assignment, legs."""
         tau = t + self.controller.horizon_s
-        if self._positions is not None:  # the same predictions, stacked by the tracker
-            pos, cov = self._positions(active, tau)
+        stacked = self.capabilities.batch_positions
+        if stacked is not None:  # the same predictions, stacked by the tracker
+            pos, cov = stacked.positions(active, tau)
             targets = TargetPrediction(pos=pos, pos_cov=cov)
         else:
             preds = [self.tracker.position(k, tau) for k in active]

@@ -22,11 +22,12 @@ from numpy.typing import NDArray
 
 from hmpc.config.scenario import Scenario
 from hmpc.core.arrays import FloatArray
+from hmpc.core.checks import require_finite
 from hmpc.core.components import Command
 from hmpc.core.linalg import matmul, solve
-from hmpc.sensors.es.model import BearingOnlySensor, Measurement, fix
-from hmpc.sensors.power.model import ReceivedPowerSensor
-from hmpc.sensors.scan.model import ScanSensor
+from hmpc.sensors.es.kind import range_fix
+from hmpc.sensors.es.model import Measurement, fix
+from hmpc.sensors.registry import kind
 from hmpc.sim.assembly import Components, assemble
 from hmpc.sim.mission import Mission
 from hmpc.world.dynamics import UavState, heading_of
@@ -56,6 +57,7 @@ class OnlineController:
         self.scenario = scenario
         self.parts = assemble(scenario) if parts is None else parts
         self.mission = Mission(self.parts)
+        self._kind = kind(scenario.sensor.model)
         self.state = self.parts.initial_state
         self.index = {int(u): i for i, u in enumerate(self.parts.uav_ids)}
         self.observed_t = np.zeros(len(self.index))
@@ -101,35 +103,28 @@ class OnlineController:
             _finite(range=range)
             if range <= 0:
                 raise ValueError(f"range must be > 0 m, got {range}")
-        power = math.nan
-        if isinstance(self.parts.sensor, ReceivedPowerSensor):
-            if power_dbm is None:
-                raise ValueError("power_dbm is required with sensor.model = 'received-power'")
-            _finite(power_dbm=power_dbm)
-            power = float(power_dbm)
+        fields = {"power_dbm": power_dbm}
+        for name in self._kind.fields:  # the kind's own report fields: required numbers
+            if fields.get(name) is None:
+                raise ValueError(f"{name} is required with sensor.model = {self._kind.name!r}")
+            _finite(**{name: fields[name]})
         if emitter is not None and not isinstance(emitter, int | np.integer):
             raise ValueError(f"emitter must be an integer id, got {emitter!r}")
         uav_pos = self._positions(t)[i]
         if emitter is None:
             emitter = self._gate(t, uav_pos, bearing, range)
-        sensor = self.parts.sensor
-        if isinstance(sensor, BearingOnlySensor | ReceivedPowerSensor | ScanSensor):
-            # What the simulated sensor reports: the bearing, its range-prior fix, no range
-            # (a range given is ignored: this sensor model has none).
-            bo = sensor if isinstance(sensor, BearingOnlySensor) else sensor.bearings
-            z, r = bo.fix(uav_pos, bearing)
-            range = math.nan
-        else:
-            if range is None:
-                range = (float(np.linalg.norm(self.mission.tracker.position(emitter, t)[0]
-                                              - uav_pos, axis=-1))
-                         if emitter in self.mission.tracker
-                         else 0.5 * sensor.detection_range)
-            z, r = fix(uav_pos, bearing, range, sensor)
-        # A scan-based sensor's detection time is its reported beam-crossing time.
-        crossing = t if isinstance(sensor, ScanSensor) else math.nan
-        m = Measurement(t=t, uav=int(uav), emitter=int(emitter), z=z, R=r,
-                        bearing=bearing, range=range, power_dbm=power, crossing_time=crossing)
+        track = int(emitter)
+
+        def track_range() -> float | None:
+            if track not in self.mission.tracker:
+                return None
+            return float(np.linalg.norm(self.mission.tracker.position(track, t)[0] - uav_pos,
+                                        axis=-1))
+
+        online = self._kind.online or range_fix
+        got = online(self.parts.sensor, t, uav_pos, bearing, range, fields, track_range)
+        m = Measurement(t=t, uav=int(uav), emitter=track, z=got.z, R=got.R,
+                        bearing=bearing, range=got.range, **got.payload)
         key = self.mission.detection(m, uav_pos)
         self.t = t
         if key is not None and key >= self._next_track_id:
@@ -195,12 +190,7 @@ class OnlineController:
         return new
 
 
-def _finite(**values: Any) -> None:
-    for name, v in values.items():
-        if isinstance(v, bool) or not isinstance(v, int | float | np.floating | np.integer):
-            raise ValueError(f"{name} must be a number, got {v!r}")
-        if not math.isfinite(v):
-            raise ValueError(f"{name} must be finite, got {v}")
+_finite = require_finite
 
 
 # -- the JSON-lines messages (README) ----------------------------------------------------

@@ -136,19 +136,12 @@ class RunResult:
         """
         if self._quality is None:
             from hmpc.bounds.pcrlb import track_quality
-            from hmpc.sensors.power.model import ReceivedPowerSensor
-            from hmpc.sensors.power.model import track_quality as power_track_quality
-            from hmpc.sensors.scan.model import ScanPrior, ScanSensor
-            from hmpc.sensors.scan.model import track_quality as scan_track_quality
-            from hmpc.sensors.tdoa.model import TdoaSensor
-            from hmpc.sensors.tdoa.model import track_quality as tdoa_track_quality
+            from hmpc.sensors.registry import QualityInputs, kind
             from hmpc.sim.assembly import build_sensor
 
             scn = self.scenario
             sensor = build_sensor(scn)
-            # A bearing-only sensor's R is infinite along the line of sight: its detections
-            # enter the bound as (rank-one) information.
-            bearing_only = scn.sensor.model == "bearing-only"
+            bound = kind(scn.sensor.model).quality
             traj = self.trajectories
             view = self.clutter_view()
             # Unlabelled tracks: the bound on each emitter's true detections (P_d-conditioned,
@@ -162,37 +155,17 @@ class RunResult:
                     return traj.state(tt)[0][k]
 
                 q = e.accel_sigma**2 * scn.truth_accel_interval_s
-                if isinstance(sensor, ReceivedPowerSensor):
-                    # P_t is a nuisance parameter: the bound of the augmented state.
-                    out[e.id] = power_track_quality(
-                        rec.tracks, rec.detections, truth_at, sensor,
-                        e.id, q=q, velocity_sigma=scn.tracker.init_velocity_sigma,
-                        power_sigma=scn.tracker.power_prior_sigma_db)
-                    continue
-                if isinstance(sensor, TdoaSensor):
-                    # One bound step per emission: bearings plus the receivers' TDOAs.
-                    out[e.id] = tdoa_track_quality(
-                        rec.tracks, rec.detections, truth_at, sensor, e.id, q=q,
-                        velocity_sigma=scn.tracker.init_velocity_sigma)
-                    continue
-                if isinstance(sensor, ScanSensor):
-                    # The beam phase (and rate) are nuisance parameters: the augmented bound.
-                    tr = scn.tracker
-                    prior = ScanPrior(
-                        phase_sigma=float(np.deg2rad(tr.scan_phase_prior_sigma_deg)),
-                        rate_sigma=None if tr.scan_rate_known else float(
-                            np.deg2rad(tr.scan_rate_prior_sigma_deg_s)),
-                        fuse_bearings=tr.scan_fuse_bearings)
-                    out[e.id] = scan_track_quality(
-                        self.recording.tracks, self.recording.detections, truth_at, sensor,
-                        e.id, q=q, velocity_sigma=tr.init_velocity_sigma,
-                        omega=float(np.deg2rad(e.scan_rate_deg_s)), prior=prior)
+                if bound is not None:
+                    out[e.id] = bound(QualityInputs(
+                        scenario=scn, sensor=sensor, tracks=rec.tracks,
+                        detections=rec.detections, all_tracks=self.recording.tracks,
+                        all_detections=self.recording.detections, truth_at=truth_at,
+                        emitter=k, q=q))
                     continue
                 out[e.id] = track_quality(
                     rec.tracks, rec.detections, truth_at,
                     sensor.covariance, e.id, q=q,
                     velocity_sigma=scn.tracker.init_velocity_sigma,
-                    information=sensor.information if bearing_only else None,
                     kernels=scn.numerics.kernels)
             object.__setattr__(self, "_quality", out)
             return out

@@ -82,13 +82,12 @@ class _Run:
         zones = parts.zones
         # a tracker whose predictions can wait for the end (numerics.kernels): the
         # recorder's track samples are then predicted in one pass (Recorder.finish)
-        tracker = self.mission.tracker
-        batch = getattr(tracker, "predict_many", None)
-        self._posteriors = getattr(tracker, "posteriors", None) if batch is not None else None
+        deferred = self.mission.capabilities.deferred_samples
+        self._posteriors = None if deferred is None else deferred.posteriors
         self.rec = Recorder(parts.uav_ids, truth.emitter_ids,
                             zone_test=lambda p: contains(zones, p),
                             emitter_truth=truth.positions_over,
-                            track_predict=batch if self._posteriors is not None else None)
+                            track_predict=None if deferred is None else deferred.predict_many)
         self.log = log
         self._logged_t = -np.inf
         self._crossings: tuple[FloatArray, FloatArray] | None = None
@@ -277,7 +276,8 @@ class _Run:
                 self.log.append(online.detection_message(m))
         keys = self.mission.detections(batch, pos)
         tracker = self.mission.tracker
-        confirmed = getattr(tracker, "is_confirmed", None)
+        confirmation = self.mission.capabilities.confirmation
+        confirmed = None if confirmation is None else confirmation.is_confirmed
         for key in dict.fromkeys(k for k in keys if k is not None):
             _, x, p = tracker.estimate(key)
             self.rec.track(t, key, x, p, update=True,
@@ -303,7 +303,8 @@ class _Run:
             self.rec.track_samples(t, self._posteriors())
             return
         tracker = self.mission.tracker
-        confirmed = getattr(tracker, "is_confirmed", None)
+        confirmation = self.mission.capabilities.confirmation
+        confirmed = None if confirmation is None else confirmation.is_confirmed
         for k in tracker.ids():
             x, p = tracker.predicted(k, t)
             self.rec.track(t, k, x, p, update=False,

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +45,19 @@ STREAM_DELAY = 6
 def stream(seed: int, *key: int) -> np.random.Generator:
     """The independent random stream ``key`` of the master ``seed``."""
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key))
+
+
+@runtime_checkable
+class ValidCrossings(Protocol):
+    """A crossing solver that also says which crossings are detections, in one call (the
+    compiled one, :func:`hmpc.kernels.numba.crossings.crossing_solver`).
+    """
+
+    def with_valid(self, t_now: float | FloatArray, phase0: FloatArray, omega: FloatArray,
+                   motion: object, n_uavs: int, win_start: FloatArray, win_end: FloatArray,
+                   detection_range: float) -> tuple[FloatArray, FloatArray] | None:
+        """The crossings and the detections among them (None: solve by the reference)."""
+        ...
 
 
 @dataclass
@@ -119,6 +132,11 @@ class Truth:
         default=None, init=False, repr=False, compare=False)
     _window_columns: list[tuple[FloatArray, FloatArray]] | None = field(
         default=None, init=False, repr=False, compare=False)
+    _valid: ValidCrossings | None = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # the solver's optional capability, resolved once
+        self._valid = self.solver if isinstance(self.solver, ValidCrossings) else None
 
     @property
     def max_step_s(self) -> float:
@@ -170,8 +188,7 @@ class Truth:
         """
         if self.comms is not None and self.comms.all():
             return self._comms_crossings(t, motion, detection_range)
-        with_valid = getattr(self.solver, "with_valid", None)
-        both = None if with_valid is None else with_valid(
+        both = None if self._valid is None else self._valid.with_valid(
             t, self.phase0, self.omega, motion, len(self.uav_ids), self.win_start,
             self.win_end, detection_range)
         if both is not None:  # compiled: the same crossings and booleans

@@ -1,0 +1,20 @@
+"""Checks of input values shared by every layer (their messages name the field)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+
+def require_finite(**values: Any) -> None:
+    """Raise ValueError unless every value is a finite real number (not a bool).
+
+    The message names the field: ``"range must be finite, got inf"``.
+    """
+    for name, v in values.items():
+        if isinstance(v, bool) or not isinstance(v, int | float | np.floating | np.integer):
+            raise ValueError(f"{name} must be a number, got {v!r}")
+        if not math.isfinite(v):
+            raise ValueError(f"{name} must be finite, got {v}")
