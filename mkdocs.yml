@@ -73,7 +73,7 @@ nav:
           - manoeuvring: campaigns/manoeuvring/report.md
   - API reference:
       - hmpc: api/hmpc.md
-      - hmpc.config.scenario: api/scenario.md
+      - hmpc.config: api/scenario.md
       - hmpc.core.components: api/components.md
       - hmpc.plots.run: api/plots.md
       - hmpc.core.geometry: api/geometry.md

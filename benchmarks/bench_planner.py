@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.planning.assignment import assign_teams, assign_teams_milp
 from hmpc.planning.planner import build_planner
 

@@ -18,7 +18,7 @@ import platform
 import time
 from pathlib import Path
 
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import get_shortest_path, make_plan
 from hmpc.sim.simulation import simulate

@@ -52,7 +52,8 @@ import numpy as np
 
 import hmpc
 from hmpc.analysis.fields import apply_overrides, valid_field
-from hmpc.config.scenario import Scenario, load_scenario, parse_scenario
+from hmpc.config.load import load_scenario
+from hmpc.config.scenario import Scenario, parse_scenario
 from hmpc.planning.assignment import assign_teams_milp
 from hmpc.planning.planner import build_planner
 

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.metrics.ospa import clutter_summary
 from hmpc.sim.simulation import simulate
 

@@ -24,7 +24,8 @@ import numpy as np
 
 def variants() -> dict[str, Any]:
     """Variant name -> scenario of seed 1."""
-    from hmpc.config.scenario import load_scenario, parse_scenario
+    from hmpc.config.load import load_scenario
+    from hmpc.config.scenario import parse_scenario
 
     base = load_scenario("comms-emitters")
     data = base.model_dump(mode="json")

@@ -26,7 +26,7 @@ from hmpc.analysis.stability import (  # noqa: E402
     brute_force_accelerations,
     turn_table,
 )
-from hmpc.config.scenario import load_scenario  # noqa: E402
+from hmpc.config.load import load_scenario  # noqa: E402
 from hmpc.io.result import RunResult  # noqa: E402
 from hmpc.metrics.metrics import error_curves  # noqa: E402
 from hmpc.sim.assembly import assemble  # noqa: E402

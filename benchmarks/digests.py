@@ -26,7 +26,7 @@ SHORT_S = 300.0
 
 def cases(full: bool) -> dict[str, tuple[str, dict[str, Any]]]:
     """Case name -> (built-in scenario, overrides); the seed offset is in the name."""
-    from hmpc.config.scenario import load_scenario
+    from hmpc.config.load import load_scenario
 
     out: dict[str, tuple[str, dict[str, Any]]] = {}
     for name in BUILTINS:
@@ -55,7 +55,7 @@ def summary_of(scn: Any, result: Any) -> dict[str, Any]:
 def digest_case(case: tuple[str, dict[str, Any]],
                 keys: list[str] | None = None) -> tuple[dict[str, str], list[str]]:
     """Run one case; its digests and the summary keys they cover."""
-    from hmpc.config.scenario import load_scenario
+    from hmpc.config.load import load_scenario
     from hmpc.metrics.digests import run_digests
     from hmpc.sim.simulation import simulate
 

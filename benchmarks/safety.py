@@ -60,7 +60,9 @@ from hmpc.analysis.campaign import (
 from hmpc.analysis.fields import apply_overrides, oracle_row, valid_field
 from hmpc.analysis.montecarlo import SchedulerLost, SweepResult, load_summary, run_sweep
 from hmpc.app.cli import _key_value, set_overrides
-from hmpc.config.scenario import ScenarioError, load_scenario, parse_scenario
+from hmpc.config.base import ScenarioError
+from hmpc.config.load import load_scenario
+from hmpc.config.scenario import parse_scenario
 
 DYNAMICS = ("idealized", "fixed-wing")
 PLANNERS = ("heuristic", "rollout", "exact")

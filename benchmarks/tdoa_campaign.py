@@ -25,7 +25,7 @@ from scipy import stats
 
 def variants(duration: float) -> dict[str, Any]:
     """Variant name -> scenario of seed 1, ``duration`` s long."""
-    from hmpc.config.scenario import load_scenario
+    from hmpc.config.load import load_scenario
 
     return {name: load_scenario(b).with_overrides(duration_s=duration)
             for name, b in (("tdoa", "tdoa"), ("es", "comms-emitters"))}

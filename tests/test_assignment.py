@@ -387,7 +387,7 @@ def test_exhaustive_passes_gap_to_the_integer_program():
 
 
 def test_planner_assignment_gap_wiring():
-    from hmpc.config.scenario import load_scenario
+    from hmpc.config.load import load_scenario
     from hmpc.planning.planner import build_planner
 
     scn = load_scenario("thesis-4.4.4")

@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.planning import clock
 from hmpc.planning.algorithms import HeuristicShortestPath
 from hmpc.planning.params import PathParams

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import hmpc.planning.rollout_step as rollout_step
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.planning.circle_walk import Leaves, circle_walk
 from hmpc.planning.circle_walk_reference import circle_walk_reference
 from hmpc.planning.params import PathParams

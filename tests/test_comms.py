@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.scenario import ScenarioError, parse_scenario
+from hmpc.config.base import ScenarioError
+from hmpc.config.scenario import parse_scenario
 from hmpc.sim.truth import STREAM_COMMS_BURSTS, build_truth, stream
 from hmpc.world.bursts import detection_instants, draw_bursts, in_burst, next_detections
 from hmpc.world.emitters import in_windows

@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.control.fixed_wing import admissible_options, decide_fixed_wing
 from hmpc.control.one_step import TargetPrediction
 from hmpc.core.geometry import distance_to_zones

@@ -8,7 +8,8 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from hmpc.config.scenario import ScenarioError, load_scenario
+from hmpc.config.base import ScenarioError
+from hmpc.config.load import load_scenario
 from hmpc.core.angles import TWO_PI, wrap_angle
 from hmpc.sim.assembly import assemble
 from hmpc.sim.simulation import simulate

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.sim.truth import build_truth
 from hmpc.world.dynamics import UavMotion
 from hmpc.world.emitters import next_crossings, simulate_trajectories

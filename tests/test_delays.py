@@ -16,7 +16,9 @@ import pyarrow.parquet as pq
 import pytest
 
 import hmpc
-from hmpc.config.scenario import ScenarioError, load_scenario, parse_scenario
+from hmpc.config.base import ScenarioError
+from hmpc.config.load import load_scenario
+from hmpc.config.scenario import parse_scenario
 from hmpc.core.geometry import segments_intersect
 from hmpc.sensors.bearing.filter import BearingEkfTracker
 from hmpc.sensors.es.model import Measurement, SensorModel

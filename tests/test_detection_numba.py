@@ -33,7 +33,7 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.sensors.es.model import SensorModel, measure
 from hmpc.sim.assembly import assemble
 from hmpc.tracking.kalman import H, KalmanTracker, predict, update

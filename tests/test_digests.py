@@ -27,7 +27,7 @@ FAST = {"thesis-fig4.1/seed1/300s"}
 
 
 def test_reference_covers_every_builtin_twice_at_full_length() -> None:
-    from hmpc.config.scenario import builtin_names
+    from hmpc.config.load import builtin_names
 
     full = [k for k in REF if k.endswith("/full")]
     assert sorted({REF[k]["scenario"] for k in full}) == sorted(builtin_names())

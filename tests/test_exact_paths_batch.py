@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.core.geometry import make_zones
 from hmpc.planning.exact import ExactField
 from hmpc.planning.visibility import zone_graph

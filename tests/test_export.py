@@ -14,7 +14,7 @@ import pytest
 
 import hmpc
 from hmpc.app.cli import main
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.io.export import CHI2_95_2DOF, RING_VERTICES, circle_ring, ellipse_ring
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "geodetic" / "scenario.toml"

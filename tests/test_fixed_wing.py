@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, assume, find, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.control.fixed_wing import LookaheadParams, admissible_options, decide_fixed_wing
 from hmpc.control.lookahead import can_avoid
 from hmpc.control.one_step import (

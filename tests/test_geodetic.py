@@ -11,7 +11,9 @@ import numpy as np
 import pymap3d
 import pytest
 
-from hmpc.config.scenario import ScenarioError, builtin_names, load_scenario, parse_scenario
+from hmpc.config.base import ScenarioError
+from hmpc.config.load import builtin_names, load_scenario
+from hmpc.config.scenario import parse_scenario
 from hmpc.core.geodesy import to_geodetic, to_local
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "geodetic"

@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.control.one_step import TargetPrediction, _sum_last_axis, decide
 from hmpc.core.components import Command, Context
 from hmpc.core.geometry import make_zones

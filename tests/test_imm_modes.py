@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.scenario import ScenarioError
+from hmpc.config.base import ScenarioError
 from hmpc.tracking.imm import (
     ImmMode,
     ImmTracker,

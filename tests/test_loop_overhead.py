@@ -136,7 +136,7 @@ def test_recorder_uav_rows_are_the_arrays_given() -> None:
 
 
 def test_truth_positions_over_is_positions_at_bit_for_bit() -> None:
-    from hmpc.config.scenario import load_scenario
+    from hmpc.config.load import load_scenario
     from hmpc.sim.truth import build_truth
 
     truth = build_truth(load_scenario("manoeuvring-emitters").with_overrides(duration_s=120))

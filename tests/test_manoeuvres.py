@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.scenario import Manoeuvre, ScenarioError, parse_scenario
+from hmpc.config.base import ScenarioError
+from hmpc.config.scenario import parse_scenario
+from hmpc.config.world import Manoeuvre
 from hmpc.world.emitters import simulate_trajectories
 from hmpc.world.manoeuvres import nominal_accelerations, nominal_velocity, white_noise_equivalents
 

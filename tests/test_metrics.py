@@ -8,7 +8,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hmpc.config.scenario import load_scenario, parse_scenario
+from hmpc.config.load import load_scenario
+from hmpc.config.scenario import parse_scenario
 from hmpc.core.geometry import Zones, distance_to_zones, make_zones, segments_intersect
 from hmpc.io.recorder import Recording
 from hmpc.metrics.metrics import trapped_uavs

@@ -27,7 +27,7 @@ from hmpc.analysis.montecarlo import (
     run_sweep,
 )
 from hmpc.app.cli import main
-from hmpc.config.scenario import ScenarioError
+from hmpc.config.base import ScenarioError
 
 SPEC = """
 [campaign]

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.control.one_step import ControllerParams, TargetPrediction, _fused_costs, decide
 from hmpc.core.geometry import make_zones, segments_intersect
 from hmpc.sensors.es.model import SensorModel

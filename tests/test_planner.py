@@ -10,7 +10,7 @@ import pytest
 from shapely.geometry import LineString, Point
 from shapely.ops import unary_union
 
-from hmpc.config.scenario import Planner as PlannerConfig
+from hmpc.config.planner import Planner as PlannerConfig
 from hmpc.core.geometry import Zones, make_zones
 from hmpc.planning.assignment import assign_teams_milp
 from hmpc.planning.heuristic import path_length, shortest_heuristic_path

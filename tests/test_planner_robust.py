@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import unary_union
 
-from hmpc.config.scenario import Planner as PlannerConfig
+from hmpc.config.planner import Planner as PlannerConfig
 from hmpc.core.geometry import Zones, make_zones
 from hmpc.planning.clock import budget_clock
 from hmpc.planning.heuristic import path_length, shortest_heuristic_path

@@ -14,7 +14,7 @@ import pytest
 
 import hmpc
 from hmpc.bounds.pcrlb import NEES_BAND_95, pcrlb
-from hmpc.config.scenario import ScenarioError
+from hmpc.config.base import ScenarioError
 from hmpc.sensors.es.model import Measurement, SensorModel
 from hmpc.sensors.power.filter import PowerEkfTracker, power_update
 from hmpc.sensors.power.model import (

@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 import hmpc.planning.rollout_step as rollout_step
-from hmpc.config.scenario import load_scenario
+from hmpc.config.load import load_scenario
 from hmpc.core.geometry import Zones
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner

@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from shapely.geometry import Point
 from shapely.ops import unary_union
 
-from hmpc.config.scenario import ScenarioError, parse_scenario
+from hmpc.config.base import ScenarioError
+from hmpc.config.scenario import parse_scenario
 from hmpc.control.fixed_wing import LookaheadParams, admissible_options
 from hmpc.control.one_step import ControllerParams, TargetPrediction, decide
 from hmpc.control.safety import narrow_passages

@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from hmpc.config.scenario import Scenario, builtin_names, load_scenario, parse_scenario
+from hmpc.config.load import builtin_names, load_scenario
+from hmpc.config.scenario import Scenario, parse_scenario
 from hmpc.core.geometry import segments_intersect
 from hmpc.metrics.metrics import error_curves, trapped_uavs
 from hmpc.sim.simulation import RunResult, simulate

@@ -11,7 +11,7 @@ import pytest
 
 import hmpc
 from hmpc.bounds.pcrlb import transition
-from hmpc.config.scenario import ScenarioError
+from hmpc.config.base import ScenarioError
 from hmpc.control.costs import posterior_lambda_max
 from hmpc.control.one_step import _emission_term
 from hmpc.sensors.tdoa.filter import TdoaEkfTracker, emission_update

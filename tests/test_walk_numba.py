@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 from hmpc.analysis.fields import apply_overrides, valid_field
-from hmpc.config.scenario import load_scenario, parse_scenario
+from hmpc.config.load import load_scenario
+from hmpc.config.scenario import parse_scenario
 from hmpc.core.geometry import Zones, contains
 from hmpc.planning import clock as budget
 from hmpc.planning.clock import budget_clock

@@ -11,7 +11,9 @@ import pyarrow.parquet as pq
 import pytest
 
 from hmpc.app.cli import main
-from hmpc.config.scenario import ScenarioError, load_scenario, parse_scenario
+from hmpc.config.base import ScenarioError
+from hmpc.config.load import load_scenario
+from hmpc.config.scenario import parse_scenario
 from hmpc.sim.simulation import simulate
 from hmpc.world.emitters import in_windows
 

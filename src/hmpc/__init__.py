@@ -25,7 +25,9 @@ from typing import TYPE_CHECKING, Any
 __version__ = "0.1.0"
 
 if TYPE_CHECKING:
-    from hmpc.config.scenario import Scenario, ScenarioError, load_scenario, parse_scenario
+    from hmpc.config.base import ScenarioError
+    from hmpc.config.load import load_scenario
+    from hmpc.config.scenario import Scenario, parse_scenario
     from hmpc.core.components import (
         Command,
         Context,
@@ -50,8 +52,8 @@ _WHERE = {
     "TickSchedule": "hmpc.core.components", "Tracker": "hmpc.core.components",
     "Components": "hmpc.sim.assembly", "assemble": "hmpc.sim.assembly",
     "OnlineController": "hmpc.sim.online", "RunResult": "hmpc.io.result",
-    "Scenario": "hmpc.config.scenario", "ScenarioError": "hmpc.config.scenario",
-    "load_scenario": "hmpc.config.scenario", "parse_scenario": "hmpc.config.scenario",
+    "Scenario": "hmpc.config.scenario", "ScenarioError": "hmpc.config.base",
+    "load_scenario": "hmpc.config.load", "parse_scenario": "hmpc.config.scenario",
     "simulate": "hmpc.sim.simulation", "version_info": "hmpc.version",
 }
 

@@ -26,7 +26,8 @@ import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon
 
-from hmpc.config.scenario import ScenarioError, parse_scenario
+from hmpc.config.base import ScenarioError
+from hmpc.config.scenario import parse_scenario
 from hmpc.core.arrays import FloatArray
 from hmpc.core.linalg import matmul
 

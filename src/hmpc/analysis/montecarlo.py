@@ -61,7 +61,7 @@ import pyarrow.parquet as pq
 
 import hmpc
 from hmpc.analysis.campaign import Campaign, RunTask
-from hmpc.config.scenario import ScenarioError
+from hmpc.config.base import ScenarioError
 
 #: Row columns that differ between identical runs (timings, where it ran).
 NONDETERMINISTIC_COLUMNS = ("wall_time_s", "worker", "worker_pid", "finished_utc")

@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hmpc.analysis.montecarlo import load_curves, load_summary
-from hmpc.config.scenario import ScenarioError
+from hmpc.config.base import ScenarioError
 from hmpc.core.arrays import FloatArray
 
 if TYPE_CHECKING:

@@ -22,14 +22,9 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from hmpc.config.scenario import (
-    DEFAULT_SCENARIO,
-    Scenario,
-    ScenarioError,
-    builtin_names,
-    load_scenario,
-    schema,
-)
+from hmpc.config.base import ScenarioError
+from hmpc.config.load import DEFAULT_SCENARIO, builtin_names, load_scenario, schema
+from hmpc.config.scenario import Scenario
 
 EXIT_ERROR = 1
 EXIT_USAGE = 2
@@ -257,7 +252,7 @@ def set_overrides(scn: Scenario, items: Sequence[tuple[str, str]]) -> dict[str, 
         A bad value or path; the message starts with the flag (``--set KEY=VALUE: ...``).
     """
     from hmpc.analysis.campaign import flatten_overrides
-    from hmpc.config.scenario import KEEP_ALL
+    from hmpc.config.base import KEEP_ALL
 
     dump = scn.model_dump(mode="json", context=KEEP_ALL)
     out: dict[str, dict[str, Any]] = {}

@@ -30,7 +30,8 @@ from hmpc.core.geometry import Zones, contains, distance_to_zones, segments_inte
 from hmpc.world.dynamics import FixedWingDynamics, UavState
 
 if TYPE_CHECKING:
-    from hmpc.config.scenario import Controller, Dynamics, Scenario
+    from hmpc.config.control import Controller, Dynamics
+    from hmpc.config.scenario import Scenario
 
 
 

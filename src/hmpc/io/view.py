@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.config.scenario import ScenarioError
+from hmpc.config.base import ScenarioError
 from hmpc.core.arrays import FloatArray
 from hmpc.io.outputs import OutputDirError
 

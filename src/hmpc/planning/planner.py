@@ -53,7 +53,7 @@ from hmpc.planning.params import Kernels, PathParams
 from hmpc.planning.warm_start import WarmStartPaths
 
 if TYPE_CHECKING:
-    from hmpc.config.scenario import Planner as PlannerConfig
+    from hmpc.config.planner import Planner as PlannerConfig
 
 __all__ = [
     "ASSIGNERS",

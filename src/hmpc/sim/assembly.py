@@ -16,7 +16,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.config.scenario import Scenario, ScenarioError
+from hmpc.config.base import ScenarioError
+from hmpc.config.scenario import Scenario
 from hmpc.control.fixed_wing import FixedWingController
 from hmpc.control.one_step import ControllerParams, OneStepController
 from hmpc.control.safety import build_lookahead

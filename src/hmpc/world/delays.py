@@ -1,6 +1,6 @@
 """Time delays in the loop (thesis section 7.2 future work; not in the thesis).
 
-Two latencies, both scenario fields (``[delays]``, :class:`hmpc.config.scenario.Delays`):
+Two latencies, both scenario fields (``[delays]``, :class:`hmpc.config.delays.Delays`):
 
 - **Measurement latency.** A detection made at t reaches the fusion centre at
   ``t + d_m + J``: a fixed part ``d_m`` plus a jitter J >= 0 drawn per detection from its

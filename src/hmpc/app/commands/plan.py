@@ -17,7 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from hmpc.config.scenario import Scenario, ScenarioError, load_scenario
+from hmpc.config.base import ScenarioError
+from hmpc.config.load import load_scenario
+from hmpc.config.scenario import Scenario
 
 
 def register(subparsers: Any) -> None:

@@ -11,7 +11,7 @@ import shlex
 from pathlib import Path
 from typing import Any
 
-from hmpc.config.scenario import ScenarioError
+from hmpc.config.base import ScenarioError
 
 
 def register(subparsers: Any) -> None:

@@ -22,7 +22,7 @@ import math
 import sys
 from typing import IO, Any
 
-from hmpc.config.scenario import DEFAULT_SCENARIO
+from hmpc.config.load import DEFAULT_SCENARIO
 
 
 def register(subparsers: Any) -> None:

@@ -10,7 +10,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from hmpc.config.scenario import ScenarioError
+from hmpc.config.base import ScenarioError
 
 
 def register(subparsers: Any) -> None:

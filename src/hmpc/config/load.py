@@ -1,0 +1,71 @@
+"""Loading a scenario: from a TOML/JSON file or a built-in name, and its JSON Schema."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from hmpc.config.base import ScenarioError
+from hmpc.config.scenario import Scenario, parse_scenario
+
+
+def builtin_names() -> list[str]:
+    """Names of the built-in scenarios."""
+    root = resources.files("hmpc") / "scenarios"
+    return sorted(p.name.removesuffix(".toml") for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def builtin_text(name: str) -> str:
+    """The TOML text of a built-in scenario."""
+    return (resources.files("hmpc") / "scenarios" / f"{name}.toml").read_text(encoding="utf-8")
+
+
+DEFAULT_SCENARIO = "thesis-5.5"
+
+
+def load_scenario(spec: str | Path | None = None) -> Scenario:
+    """Load a scenario from a file path, a built-in name, or (None) the default built-in.
+
+    Raises
+    ------
+    ScenarioError
+        Missing or unreadable file, invalid TOML/JSON, or a field that fails validation.
+    """
+    if spec is None:
+        spec = DEFAULT_SCENARIO
+    spec_s = str(spec)
+    if spec_s in builtin_names():
+        return _parse_text(builtin_text(spec_s), "toml", spec_s)
+    path = Path(spec_s)
+    if not path.exists():
+        raise ScenarioError(
+            f"{spec_s}: no such file, and not a built-in scenario "
+            f"(built-ins: {', '.join(builtin_names())})"
+        )
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        raise ScenarioError(f"{spec_s}: cannot read file ({err})") from None
+    kind = "json" if path.suffix.lower() == ".json" else "toml"
+    return _parse_text(text, kind, spec_s, base_dir=path.parent)
+
+
+def _parse_text(text: str, kind: str, source: str,
+                base_dir: Path | str | None = None) -> Scenario:
+    try:
+        data = json.loads(text) if kind == "json" else tomllib.loads(text)
+    except json.JSONDecodeError as err:
+        raise ScenarioError(f"{source}: invalid JSON: {err}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"{source}: invalid TOML: {err}") from None
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: the top level must be a table/object")
+    return parse_scenario(data, source, base_dir=base_dir)
+
+
+def schema() -> dict[str, Any]:
+    """The JSON schema of a scenario file."""
+    return Scenario.model_json_schema()
