@@ -100,19 +100,7 @@ class Scenario(_DropNone):
         if not isinstance(data, dict):
             return data
         data = dict(data)
-        dyn = data.get("dynamics")
-        if isinstance(dyn, dict) and any(k in dyn for k in LOOKAHEAD_FIELDS):
-            dyn = dict(dyn)
-            ctl = dict(data.get("controller") or {})
-            for k in LOOKAHEAD_FIELDS:
-                if k in dyn:
-                    v = dyn.pop(k)
-                    if k in ctl and ctl[k] != v:
-                        raise ValueError(
-                            f"dynamics.{k}: the look-ahead settings are controller.{k} now; "
-                            "given in both places with different values")
-                    ctl[k] = v
-            data["dynamics"], data["controller"] = dyn, ctl
+        _lookahead_to_controller(data)
         ems = data.get("emitters")
         if isinstance(ems, list):
             data["emitters"] = [{k: v for k, v in e.items() if k != "beamwidth_deg"}
@@ -227,26 +215,8 @@ class Scenario(_DropNone):
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
-        if not self.uavs:
-            raise ValueError("uavs: at least one UAV is needed")
-        if not self.emitters:
-            raise ValueError("emitters: at least one emitter is needed")
-        for label, items in (("uavs", self.uavs), ("emitters", self.emitters)):
-            ids = [it.id for it in items]
-            dup = sorted({i for i in ids if ids.count(i) > 1})
-            if dup:
-                raise ValueError(f"{label}: duplicate id {dup[0]}")
-        names = [z.name for z in self.no_fly_zones]
-        dupz = sorted({n for n in names if names.count(n) > 1})
-        if dupz:
-            raise ValueError(f"no_fly_zones: duplicate name {dupz[0]!r}")
-        for k, u in enumerate(self.uavs):
-            for z in self.no_fly_zones:
-                if _zone_contains(z, u.x, u.y):
-                    raise ValueError(
-                        f"uavs[{k}] (id {u.id}) starts inside no-fly zone {z.name!r} at "
-                        f"({u.x}, {u.y})"
-                    )
+        _check_unique(self)
+        _check_starts_outside_zones(self)
         from hmpc.control.safety import start_problems  # the controllers' own admissibility test
 
         problems = start_problems(self)
@@ -297,6 +267,51 @@ class Scenario(_DropNone):
                 target = target[p]
             target[leaf] = value
         return parse_scenario(data, source=self.name)
+
+
+def _lookahead_to_controller(data: dict[str, Any]) -> None:
+    """Move the look-ahead settings an older file gives under ``dynamics`` to ``controller``."""
+    dyn = data.get("dynamics")
+    if isinstance(dyn, dict) and any(k in dyn for k in LOOKAHEAD_FIELDS):
+        dyn = dict(dyn)
+        ctl = dict(data.get("controller") or {})
+        for k in LOOKAHEAD_FIELDS:
+            if k in dyn:
+                v = dyn.pop(k)
+                if k in ctl and ctl[k] != v:
+                    raise ValueError(
+                        f"dynamics.{k}: the look-ahead settings are controller.{k} now; "
+                        "given in both places with different values")
+                ctl[k] = v
+        data["dynamics"], data["controller"] = dyn, ctl
+
+
+def _check_unique(scn: Scenario) -> None:
+    """At least one UAV and one emitter; ids and zone names unique."""
+    if not scn.uavs:
+        raise ValueError("uavs: at least one UAV is needed")
+    if not scn.emitters:
+        raise ValueError("emitters: at least one emitter is needed")
+    for label, items in (("uavs", scn.uavs), ("emitters", scn.emitters)):
+        ids = [it.id for it in items]
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        if dup:
+            raise ValueError(f"{label}: duplicate id {dup[0]}")
+    names = [z.name for z in scn.no_fly_zones]
+    dupz = sorted({n for n in names if names.count(n) > 1})
+    if dupz:
+        raise ValueError(f"no_fly_zones: duplicate name {dupz[0]!r}")
+
+
+def _check_starts_outside_zones(scn: Scenario) -> None:
+    """Every UAV starts outside every no-fly zone."""
+    for k, u in enumerate(scn.uavs):
+        for z in scn.no_fly_zones:
+            if _zone_contains(z, u.x, u.y):
+                raise ValueError(
+                    f"uavs[{k}] (id {u.id}) starts inside no-fly zone {z.name!r} at "
+                    f"({u.x}, {u.y})"
+                )
 
 
 def _zone_contains(z: NoFlyZone, x: float, y: float) -> bool:
