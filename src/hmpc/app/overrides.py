@@ -11,7 +11,9 @@ import tomllib
 from collections.abc import Sequence
 from typing import Any
 
-from hmpc.config.scenario import Scenario, ScenarioError, load_scenario
+from hmpc.config.base import ScenarioError
+from hmpc.config.load import load_scenario
+from hmpc.config.scenario import Scenario
 
 
 def resolve_scenario(spec: str | None, items: Sequence[tuple[str, str]],
@@ -78,7 +80,7 @@ def set_overrides(scn: Scenario, items: Sequence[tuple[str, str]]) -> dict[str, 
         A bad value or path; the message starts with the flag (``--set KEY=VALUE: ...``).
     """
     from hmpc.analysis.campaign import flatten_overrides
-    from hmpc.config.scenario import KEEP_ALL
+    from hmpc.config.base import KEEP_ALL
 
     dump = scn.model_dump(mode="json", context=KEEP_ALL)
     out: dict[str, dict[str, Any]] = {}
