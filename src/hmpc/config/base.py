@@ -18,6 +18,7 @@ from pydantic import (
     ValidationError,
     model_serializer,
 )
+from pydantic_core import PydanticCustomError
 
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
@@ -76,3 +77,15 @@ def format_validation_error(err: ValidationError, source: str) -> str:
         lines.append(f"{source}: {loc}: {msg}" if loc else f"{source}: {msg}")
     return "\n".join(lines)
 
+
+def one_of(value: str, allowed: tuple[str, ...]) -> str:
+    """``value`` if it is one of ``allowed``, else pydantic's own literal error ("Input
+    should be 'a', 'b' or 'c'"), for choices that plug-ins extend at run time (the sensor
+    kinds of :mod:`hmpc.sensors.registry`).
+    """
+    if value in allowed:
+        return value
+    quoted = [repr(a) for a in allowed]
+    expected = quoted[0] if len(quoted) == 1 else f"{', '.join(quoted[:-1])} or {quoted[-1]}"
+    raise PydanticCustomError("literal_error", "Input should be {expected}",
+                              {"expected": expected})

@@ -29,6 +29,7 @@ from hmpc.config.sensor import Sensor
 from hmpc.config.tracker import Tracker
 from hmpc.config.world import Emitter, NoFlyZone, Origin, Uav
 from hmpc.core.geometry import Zones, make_zones
+from hmpc.sensors.registry import kinds
 
 
 class Scenario(_DropNone):
@@ -121,35 +122,10 @@ class Scenario(_DropNone):
 
     @model_validator(mode="after")
     def _sensor_tracker(self) -> Scenario:
-        if self.sensor.model == "bearing-only" and self.tracker.model != "bearing-ekf":
-            raise ValueError(
-                f"tracker.model: {self.tracker.model!r} needs a position fix with range; with "
-                "sensor.model = 'bearing-only' use tracker.model = 'bearing-ekf'")
-        if (self.sensor.model == "received-power") != (self.tracker.model == "power-ekf"):
-            raise ValueError(
-                f"tracker.model: {self.tracker.model!r} with sensor.model = "
-                f"{self.sensor.model!r}: sensor.model = 'received-power' and tracker.model = "
-                "'power-ekf' go together (the filter estimates the unknown power)")
-        if (self.sensor.model == "scan-based") != (self.tracker.model == "scan-ekf"):
-            raise ValueError(
-                f"tracker.model: {self.tracker.model!r} with sensor.model = "
-                f"{self.sensor.model!r}: sensor.model = 'scan-based' and tracker.model = "
-                "'scan-ekf' go together (the filter estimates the unknown beam phase)")
-        if self.sensor.model == "scan-based":
-            for k, e in enumerate(self.emitters):
-                if e.kind != "radar":
-                    raise ValueError(
-                        f"emitters[{k}].kind: {e.kind!r} has no scanning beam; "
-                        "sensor.model = 'scan-based' needs radar emitters")
-        if (self.sensor.model == "tdoa") != (self.tracker.model == "tdoa-ekf"):
-            raise ValueError(
-                f"tracker.model: {self.tracker.model!r} with sensor.model = "
-                f"{self.sensor.model!r}: sensor.model = 'tdoa' and tracker.model = "
-                "'tdoa-ekf' go together (the filter fuses the time differences of arrival)")
-        if self.sensor.model == "tdoa" and not any(e.kind == "comms" for e in self.emitters):
-            raise ValueError(
-                "emitters: sensor.model = 'tdoa' needs a comms emitter (kind = 'comms'): only "
-                "an omnidirectional emission reaches two UAVs at once")
+        # every sensor kind checks its pairing (hmpc.sensors.registry), in kind order
+        for k in kinds():
+            if k.check is not None:
+                k.check(self)
         return self
 
     @model_validator(mode="after")

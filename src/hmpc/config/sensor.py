@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
-from hmpc.config.base import NonNegative, Positive, _DropNone
+from hmpc.config.base import NonNegative, Positive, _DropNone, one_of
+from hmpc.sensors.registry import BUILTIN, sensor_models
 
 #: Default ``sensor.tdoa_sigma_s``, s: 30 ns (hmpc.sensors.tdoa.model).
 TDOA_SIGMA_DEFAULT_S = 3e-8
+
+
+def _sensor_models_enum(schema: dict[str, Any]) -> None:
+    """The JSON Schema's choices: every registered kind's (built-ins and plug-ins)."""
+    schema["enum"] = list(sensor_models())
 
 
 class Sensor(_DropNone):
@@ -17,8 +23,10 @@ class Sensor(_DropNone):
 
     _drop_none = ("tdoa_sigma_s",)
 
-    model: Literal["es", "bearing-only", "received-power", "scan-based", "tdoa"] = Field(
+    model: str = Field(
         "es",
+        # the built-in kinds; a registered plug-in kind (hmpc.sensors.registry) adds its own
+        json_schema_extra=_sensor_models_enum,
         description=(
             "es: bearing and a coarse range from received power (thesis 4.3); bearing-only: "
             "no range (hmpc.sensors.es.model.BearingOnlySensor, not in the thesis; needs "
@@ -99,3 +107,9 @@ class Sensor(_DropNone):
     def tdoa_sigma(self) -> float:
         """``tdoa_sigma_s`` with its default resolved, s."""
         return TDOA_SIGMA_DEFAULT_S if self.tdoa_sigma_s is None else self.tdoa_sigma_s
+
+    @field_validator("model")
+    @classmethod
+    def _registered(cls, v: str) -> str:
+        # the built-ins without importing them; a plug-in kind through the registry
+        return v if v in BUILTIN else one_of(v, sensor_models())

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
-from hmpc.config.base import NonNegative, Positive, _DropNone
+from hmpc.config.base import NonNegative, Positive, _DropNone, one_of
+from hmpc.sensors.registry import BUILTIN_TRACKERS, tracker_models
 
 
 class ImmModel(_DropNone):
@@ -42,13 +43,20 @@ class ImmModel(_DropNone):
         return self
 
 
+def _tracker_models_enum(schema: dict[str, Any]) -> None:
+    """The JSON Schema's choices: every registered kind's (built-ins and plug-ins)."""
+    schema["enum"] = list(tracker_models())
+
+
 class Tracker(_DropNone):
     """The centralized tracker: one Kalman filter per emitter (thesis 4.3), or an IMM."""
 
     _drop_none = ("imm_models",)
 
-    model: Literal["kalman", "imm", "bearing-ekf", "power-ekf", "scan-ekf", "tdoa-ekf"] = Field(
+    model: str = Field(
         "kalman",
+        # the built-in kinds; a registered plug-in kind (hmpc.sensors.registry) adds its own
+        json_schema_extra=_tracker_models_enum,
         description=(
             "kalman: one constant-velocity Kalman filter per emitter with accel_sigma (thesis "
             "4.3); imm: interacting multiple model of constant-velocity filters with "
@@ -200,3 +208,9 @@ class Tracker(_DropNone):
                     f"imm_models[{i}].exit_to must list distinct other modes among 0.."
                     f"{len(models) - 1}, got {md.exit_to}")
         return self
+
+    @field_validator("model")
+    @classmethod
+    def _registered(cls, v: str) -> str:
+        # the built-ins without importing them; a plug-in kind through the registry
+        return v if v in BUILTIN_TRACKERS else one_of(v, tracker_models())

@@ -26,8 +26,8 @@ if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel, Tracker
 
 __all__ = [
-    "BUILTIN", "OnlineFix", "QualityInputs", "SensorKind", "filter_kind", "kind", "kinds",
-    "register",
+    "BUILTIN", "BUILTIN_TRACKERS", "OnlineFix", "QualityInputs", "SensorKind", "filter_kind",
+    "kind", "kinds", "register", "sensor_models", "tracker_models",
 ]
 
 #: The built-in kinds, ``sensor.model`` -> the module whose import registers it.
@@ -38,6 +38,11 @@ BUILTIN: dict[str, str] = {
     "scan-based": "hmpc.sensors.scan.kind",
     "tdoa": "hmpc.sensors.tdoa.kind",
 }
+
+
+#: The built-in ``tracker.model`` values: the filters of any fix, then the kinds' own.
+BUILTIN_TRACKERS: tuple[str, ...] = (
+    "kalman", "imm", "bearing-ekf", "power-ekf", "scan-ekf", "tdoa-ekf")
 
 
 @dataclass(frozen=True)
@@ -193,6 +198,18 @@ def kinds() -> tuple[SensorKind, ...]:
     _load_builtins()
     first = [_KINDS[n] for n in BUILTIN if n in _KINDS]
     return (*first, *(k for n, k in _KINDS.items() if n not in BUILTIN))
+
+
+def sensor_models() -> tuple[str, ...]:
+    """Every ``sensor.model`` value: the registered kinds' names."""
+    return tuple(k.name for k in kinds())
+
+
+def tracker_models() -> tuple[str, ...]:
+    """Every ``tracker.model`` value: the filters of any Cartesian fix (``kalman``,
+    ``imm``), then each kind's own filters in kind order.
+    """
+    return ("kalman", "imm", *(f for k in kinds() for f in k.filters))
 
 
 def filter_kind(tracker_model: str) -> SensorKind | None:
