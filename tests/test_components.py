@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import re
 from pathlib import Path
 from typing import Any
 
@@ -31,15 +30,129 @@ def test_assembled_parts_satisfy_the_protocols(name: str) -> None:
     assert (opts.accel is not None) == fixed
 
 
-def test_the_loop_builds_no_part_and_asks_no_part_its_kind() -> None:
-    loop = (SRC / "sim" / "simulation.py").read_text()
-    mission = (SRC / "sim" / "mission.py").read_text()
-    for text in (loop, mission):
-        assert "isinstance" not in text
-        assert not re.search(r"\b(SensorModel|KalmanTracker|TrackTable|FixedWingDynamics|"
-                             r"IdealizedDynamics|OneStepController|FixedWingController|"
-                             r"PerfectAssociator)\(", text)
-        assert "build_planner" not in text and "fixed_wing" not in text
+class _Strict:
+    """A part seen only through its Protocol: a delegate that offers the Protocol's members
+    and nothing else (no concrete class to test, no extra attribute to probe).
+    """
+
+    def __init__(self, inner: Any) -> None:
+        self._inner = inner
+
+
+class StrictSensor(_Strict):
+    @property
+    def detection_range(self) -> float:
+        return float(self._inner.detection_range)
+
+    def measure(self, *args: Any) -> Any:
+        return self._inner.measure(*args)
+
+    def covariance(self, delta: Any) -> Any:
+        return self._inner.covariance(delta)
+
+    def information(self, delta: Any) -> Any:
+        return self._inner.information(delta)
+
+
+class StrictTracker(_Strict):
+    def __contains__(self, emitter: object) -> bool:
+        return emitter in self._inner
+
+    def initiate(self, *args: Any) -> None:
+        self._inner.initiate(*args)
+
+    def update(self, *args: Any) -> None:
+        self._inner.update(*args)
+
+    def fuse(self, emitter: int, m: Any, uav_pos: Any, sensor: Any) -> None:
+        self._inner.fuse(emitter, m, uav_pos, sensor)
+
+    def predicted(self, emitter: int, t: float) -> Any:
+        return self._inner.predicted(emitter, t)
+
+    def position(self, emitter: int, t: float) -> Any:
+        return self._inner.position(emitter, t)
+
+    def estimate(self, emitter: int) -> Any:
+        return self._inner.estimate(emitter)
+
+    def active(self, t: float) -> list[int]:
+        return list(self._inner.active(t))
+
+    def ids(self) -> list[int]:
+        return list(self._inner.ids())
+
+
+class StrictDynamics(_Strict):
+    @property
+    def name(self) -> str:
+        return str(self._inner.name)
+
+    @property
+    def cruise_speed(self) -> Any:
+        return self._inner.cruise_speed
+
+    def options(self, state: Any) -> Any:
+        return self._inner.options(state)
+
+    def advance(self, state: Any, dt: float) -> Any:
+        return self._inner.advance(state, dt)
+
+    def motion(self, state: Any, t0: float) -> Any:
+        return self._inner.motion(state, t0)
+
+    def apply(self, state: Any, command: Any) -> Any:
+        return self._inner.apply(state, command)
+
+
+class StrictController(_Strict):
+    @property
+    def horizon_s(self) -> float:
+        return float(self._inner.horizon_s)
+
+    @property
+    def schedule(self) -> hmpc.TickSchedule:
+        return self._inner.schedule
+
+    @property
+    def guided(self) -> bool:
+        return bool(self._inner.guided)
+
+    def decide(self, state: Any, context: Any) -> hmpc.Command:
+        return self._inner.decide(state, context)
+
+
+class StrictPlanner(_Strict):
+    def __call__(self, *args: Any) -> Any:
+        return self._inner(*args)
+
+
+class StrictAssociator(_Strict):
+    def associate(self, detection: Any) -> int | None:
+        return self._inner.associate(detection)
+
+
+@pytest.mark.parametrize(("name", "duration"), [("thesis-4.6.1", 150.0), ("thesis-5.5", 90.0)])
+def test_the_loop_treats_every_part_through_its_protocol_only(name: str,
+                                                               duration: float) -> None:
+    """Each part replaced by a delegate that offers only its Protocol: the loop can neither
+    ask a part its class nor reach past the Protocol, so the run is the same bit for bit.
+    """
+    scn = hmpc.load_scenario(name).with_overrides(duration_s=duration)
+    parts = hmpc.assemble(scn)
+    strict = dataclasses.replace(
+        parts, sensor=StrictSensor(parts.sensor), tracker=StrictTracker(parts.tracker),
+        dynamics=StrictDynamics(parts.dynamics), controller=StrictController(parts.controller),
+        planner=None if parts.planner is None else StrictPlanner(parts.planner),
+        associator=StrictAssociator(parts.associator))
+    assert isinstance(strict.sensor, MeasurementModel) and isinstance(strict.tracker, Tracker)
+    assert isinstance(strict.controller, Controller)
+    base, res = hmpc.simulate(scn), hmpc.simulate(scn, parts=strict)
+    for table in ("uavs", "tracks", "detections"):
+        a, b = getattr(base.recording, table), getattr(res.recording, table)
+        assert a.keys() == b.keys()
+        assert all(np.array_equal(a[k], b[k], equal_nan=True) for k in a), table
+    assert len(res.recording.detections["t"]) > 20
 
 
 class CountingTracker:

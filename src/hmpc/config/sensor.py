@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from hmpc.config.base import NonNegative, Positive, _DropNone, one_of
 from hmpc.sensors.registry import BUILTIN, sensor_models
@@ -21,7 +21,7 @@ def _sensor_models_enum(schema: dict[str, Any]) -> None:
 class Sensor(_DropNone):
     """The ES sensor carried by every UAV (thesis 4.6.1)."""
 
-    _drop_none = ("tdoa_sigma_s",)
+    _drop_none = ("tdoa_sigma_s", "options")
 
     model: str = Field(
         "es",
@@ -103,6 +103,15 @@ class Sensor(_DropNone):
         ),
     )
 
+    options: dict[str, float | int | bool | str] | None = Field(
+        None,
+        description=(
+            "parameters of a plug-in sensor kind (one registered with "
+            "hmpc.sensors.registry.register; its check validates them); the built-in kinds "
+            "take none"
+        ),
+    )
+
     @property
     def tdoa_sigma(self) -> float:
         """``tdoa_sigma_s`` with its default resolved, s."""
@@ -113,3 +122,10 @@ class Sensor(_DropNone):
     def _registered(cls, v: str) -> str:
         # the built-ins without importing them; a plug-in kind through the registry
         return v if v in BUILTIN else one_of(v, sensor_models())
+
+    @model_validator(mode="after")
+    def _options_of_plugins(self) -> Sensor:
+        if self.options is not None and self.model in BUILTIN:
+            raise ValueError(f"options: the built-in sensor.model {self.model!r} takes no "
+                             "options (they are for a plug-in kind's own parameters)")
+        return self
