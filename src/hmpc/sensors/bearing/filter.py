@@ -34,15 +34,12 @@ import numpy as np
 
 from hmpc.core.angles import wrap_angle
 from hmpc.core.arrays import FloatArray
-from hmpc.core.linalg import matmul, sandwich
+from hmpc.tracking.iekf import iekf_update, joint_model
 from hmpc.tracking.kalman import KalmanTracker
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
     from hmpc.sensors.es.model import Measurement
-
-
-_I4 = np.eye(4)
 
 
 def bearing_jacobian(x: FloatArray, sensor_pos: FloatArray) -> tuple[float, FloatArray]:
@@ -82,23 +79,22 @@ def bearing_update(x: FloatArray, P: FloatArray, bearing: float, sensor_pos: Flo
     S : float, rad^2
         Its variance ``H P H^T + sigma_theta^2`` at the predicted state.
     """
-    if iterations < 1:
-        raise ValueError(f"iterations must be >= 1, got {iterations}")
     var = bearing_sigma * bearing_sigma
-    xi = x
-    nu0 = s0 = math.nan
-    for i in range(iterations):
-        h, hj = bearing_jacobian(xi, sensor_pos)
-        ph = matmul(P, hj)
-        s = float(matmul(hj, ph)) + var
-        gain = ph / s
-        resid = float(wrap_angle(bearing - h))
-        if i == 0:
-            nu0, s0 = resid, s
-        xi = x + gain * (resid - float(matmul(hj, x - xi)))
-    a = _I4 - np.outer(gain, hj)
-    pu = sandwich(a, P) + var * np.outer(gain, gain)
-    return xi, 0.5 * (pu + pu.T), nu0, s0
+    pos = np.asarray(sensor_pos, dtype=float)
+
+    def model(xi: FloatArray) -> tuple[FloatArray, FloatArray]:
+        h, hj = bearing_jacobian(xi, pos)
+        return np.array([h]), hj[None, :]
+
+    hx, h_jacobian = joint_model(model)
+    xu, pu, nu, s = iekf_update(x, P, bearing, h_jacobian, hx, var, _bearing_residual,
+                                iterations)
+    return xu, pu, float(nu[0]), float(s[0, 0])
+
+
+def _bearing_residual(z: FloatArray, h: FloatArray) -> FloatArray:
+    """``wrap(z - h)`` (rad), to [-pi, pi)."""
+    return wrap_angle(z - h)
 
 
 @dataclass

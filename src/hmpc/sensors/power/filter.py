@@ -34,17 +34,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hmpc.core.arrays import FloatArray
-from hmpc.core.linalg import matmul, sandwich
+from hmpc.core.linalg import matmul
 from hmpc.sensors.es.model import require_positive
 from hmpc.sensors.power.model import measurement_jacobian
+from hmpc.tracking.iekf import iekf_update, joint_model
 from hmpc.tracking.kalman import KalmanTracker, cv_transition
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
     from hmpc.sensors.es.model import Measurement
 
-
-_I5 = np.eye(5)
 
 
 def power_update(x: FloatArray, P: FloatArray, z: FloatArray, sensor_pos: FloatArray,
@@ -82,36 +81,24 @@ def power_update(x: FloatArray, P: FloatArray, z: FloatArray, sensor_pos: FloatA
     S : (k, k) float array
         Its covariance ``H P H^T + R``.
     """
-    if iterations < 1:
-        raise ValueError(f"iterations must be >= 1, got {iterations}")
     use = list(components)
     r = np.diag(np.array([bearing_sigma**2, shadowing_db**2])[use])
     zz = np.asarray(z, dtype=float)[use]
-    xi = x
-    nu0 = s0 = np.empty(0)
-    for i in range(iterations):
+
+    def model(xi: FloatArray) -> tuple[FloatArray, FloatArray]:
         h, hj = measurement_jacobian(xi, sensor_pos, path_loss_exponent)
-        h, hj = h[use], hj[use]
-        resid = zz - h
+        return h[use], hj[use]
+
+    def residual(zu: FloatArray, h: FloatArray) -> FloatArray:
+        resid = zu - h
         if use[0] == 0:
             resid[0] = math.remainder(float(resid[0]), 2.0 * math.pi)  # wrapped to [-pi, pi]
-        ph = matmul(P, hj.T)
-        s = matmul(hj, ph) + r
-        gain = matmul(ph, _inverse(s))
-        if i == 0:
-            nu0, s0 = resid, s
-        xi = x + matmul(gain, resid - matmul(hj, x - xi))
-    a = _I5 - matmul(gain, hj)
-    pu = sandwich(a, P) + sandwich(gain, r)
-    return xi, 0.5 * (pu + pu.T), nu0, s0
+        return resid
 
-
-def _inverse(s: FloatArray) -> FloatArray:
-    """Inverse of a 1 x 1 or 2 x 2 (innovation) covariance, in closed form."""
-    if s.shape == (1, 1):
-        return 1.0 / s
-    det = s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0]
-    return np.array([[s[1, 1], -s[0, 1]], [-s[1, 0], s[0, 0]]]) / det
+    hx, h_jacobian = joint_model(model)
+    xu, pu, nu, s = iekf_update(x, P, zz, h_jacobian, hx, r, residual, iterations,
+                                gain="inverse")  # (P H^T) S^-1, S^-1 in closed form
+    return xu, pu, nu, s
 
 
 @dataclass

@@ -43,15 +43,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hmpc.core.arrays import FloatArray
-from hmpc.core.linalg import matmul, sandwich, solve
+from hmpc.core.linalg import matmul, sandwich
 from hmpc.sensors.es.model import require_positive
 from hmpc.sensors.scan.model import measurement_jacobian
+from hmpc.tracking.iekf import iekf_update, joint_model
 from hmpc.tracking.kalman import KalmanTracker, cv_transition
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
     from hmpc.sensors.es.model import Measurement
-
 
 
 def scan_update(x: FloatArray, P: FloatArray, sensor_pos: FloatArray, bearing: float,
@@ -95,32 +95,30 @@ def scan_update(x: FloatArray, P: FloatArray, sensor_pos: FloatArray, bearing: f
     S : (k, k) float array
         Its covariance ``H P H^T + R``.
     """
-    if iterations < 1:
-        raise ValueError(f"iterations must be >= 1, got {iterations}")
-    n = len(x)
     use = list(components)
-    rate = float(x[5]) if n == 6 else omega
+    rate = float(x[5]) if len(x) == 6 else omega
     r = np.diag(np.array([bearing_sigma**2, (abs(rate) * timing_sigma) ** 2])[use])
     zz = np.array([bearing, 0.0])[use]
-    xi = x
-    nu0 = s0 = np.empty(0)
     sign = np.array([1.0, -1.0])[use]
-    for i in range(iterations):
+
+    def model(xi: FloatArray) -> tuple[FloatArray, FloatArray]:
         h, hj = measurement_jacobian(xi, sensor_pos, dt_rep, omega)
-        h, hj = h[use], hj[use]
-        resid = np.array([math.remainder(float(v), 2.0 * math.pi) for v in zz - h])
-        ph = matmul(P, hj.T)
-        s = matmul(hj, ph) + r + second_order * np.outer(sign, sign) * _curvature(xi, sensor_pos, P)
-        gain = solve(s, ph.T).T  # P H^T S^-1 (S symmetric)
-        if i == 0:
-            nu0, s0 = resid, s
-        xi = x + matmul(gain, resid - matmul(hj, x - xi))
-    a = np.eye(n) - matmul(gain, hj)
-    r2 = r + second_order * np.outer(sign, sign) * _curvature(x, sensor_pos, P)
-    pu = sandwich(a, P) + sandwich(gain, r2)
+        return h[use], hj[use]
+
+    def curvature(xi: FloatArray) -> FloatArray:  # R_2 at xi, with the prior's P
+        return np.asarray(second_order * np.outer(sign, sign) * _curvature(xi, sensor_pos, P))
+
+    hx, h_jacobian = joint_model(model)
+    xi, pu, nu, s = iekf_update(x, P, zz, h_jacobian, hx, r, _wrapped_residual, iterations,
+                                second_order=curvature)
     xi = xi.copy()
     xi[4] = math.remainder(float(xi[4]), 2.0 * math.pi)
-    return xi, 0.5 * (pu + pu.T), nu0, s0
+    return xi, pu, nu, s
+
+
+def _wrapped_residual(z: FloatArray, h: FloatArray) -> FloatArray:
+    """``z - h`` with every component wrapped to [-pi, pi] (both are angles, rad)."""
+    return np.array([math.remainder(float(v), 2.0 * math.pi) for v in z - h])
 
 
 def _curvature(x: FloatArray, sensor_pos: FloatArray, P: FloatArray) -> float:

@@ -46,9 +46,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.core.arrays import FloatArray
-from hmpc.core.linalg import matmul, sandwich, solve_spd
+from hmpc.core.linalg import matmul
 from hmpc.sensors.es.model import require_positive
 from hmpc.sensors.tdoa.model import C, range_differences
+from hmpc.tracking.iekf import iekf_update, joint_model
 from hmpc.tracking.kalman import KalmanTracker
 
 if TYPE_CHECKING:
@@ -131,8 +132,6 @@ def emission_update(x: FloatArray, P: FloatArray, sensors: FloatArray, bearings:
     x, P : the posterior (P symmetric)
     nu : (k,) innovation at the prior (bearings wrapped), S : (k, k) its covariance
     """
-    if iterations < 1:
-        raise ValueError(f"iterations must be >= 1, got {iterations}")
     sensors = np.asarray(sensors, float)
     toa = np.asarray(toa, float)
     timed = np.flatnonzero(np.isfinite(toa))
@@ -148,32 +147,22 @@ def emission_update(x: FloatArray, P: FloatArray, sensors: FloatArray, bearings:
     r[nb:, nb:] = 0.5 * (C * tdoa_sigma) ** 2 * (np.eye(nd) + 1.0)
     pos_cov = P[np.ix_(_POS, _POS)]
 
-    def model(xi: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        h, hj = emission_model(xi, bs, ts)
+    def noise(xi: FloatArray) -> FloatArray:  # R, with R_2 at xi when asked for
         if nd and second_order:
             rr = r.copy()
             rr[nb:, nb:] += second_order * curvature(np.array([xi[0], xi[2]]), ts, pos_cov)
-            return h, hj, rr
-        return h, hj, r
+            return rr
+        return r
 
-    xi = x
-    nu0 = s0 = np.empty(0)
-    gain = np.zeros((4, len(z)))
-    hj = np.zeros((len(z), 4))
-    rr = r
-    for i in range(iterations):
-        h, hj, rr = model(xi)
-        resid = z - h
+    def residual(zz: FloatArray, h: FloatArray) -> FloatArray:  # bearings wrapped
+        resid = zz - h
         resid[:nb] = np.remainder(resid[:nb] + math.pi, 2.0 * math.pi) - math.pi
-        ph = matmul(P, hj.T)
-        s = matmul(hj, ph) + rr
-        gain = solve_spd(s, ph.T).T  # P H^T S^-1 (S symmetric positive definite)
-        if i == 0:
-            nu0, s0 = resid, s
-        xi = x + matmul(gain, resid - matmul(hj, x - xi))
-    a = np.eye(4) - matmul(gain, hj)
-    pu = sandwich(a, P) + sandwich(gain, rr)
-    return xi, 0.5 * (pu + pu.T), nu0, s0
+        return resid
+
+    hx, h_jacobian = joint_model(lambda xi: emission_model(xi, bs, ts))
+    xu, pu, nu, s = iekf_update(x, P, z, h_jacobian, hx, noise, residual, iterations,
+                                gain="cholesky")  # S symmetric positive definite
+    return xu, pu, nu, s
 
 
 @dataclass
