@@ -29,8 +29,8 @@ if TYPE_CHECKING:
 
 
 __all__ = [
-    "Associator", "Command", "Context", "Controller", "Dynamics", "MeasurementModel",
-    "PerfectAssociator", "Planner", "TickSchedule", "Tracker",
+    "Associator", "Command", "Context", "Controller", "Dynamics", "FixTracker",
+    "MeasurementModel", "PerfectAssociator", "Planner", "TickSchedule", "Tracker",
 ]
 
 
@@ -125,18 +125,12 @@ class MeasurementModel(Protocol):
 
 @runtime_checkable
 class Tracker(Protocol):
-    """One filter per emitter, keyed by emitter id."""
+    """One filter per emitter, keyed by emitter id: what the mission asks of a tracker
+    (every detection through :meth:`fuse`, then the queries).
+    """
 
     def __contains__(self, emitter: object) -> bool:
         """Whether ``emitter`` has a track."""
-        ...
-
-    def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Start the track of ``emitter`` from one position fix z (2,), m, R (2, 2), m^2."""
-        ...
-
-    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Predict the track to ``t`` (s) and update it with the fix."""
         ...
 
     def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
@@ -167,6 +161,22 @@ class Tracker(Protocol):
 
     def ids(self) -> list[int]:
         """Sorted ids of every track."""
+        ...
+
+
+@runtime_checkable
+class FixTracker(Tracker, Protocol):
+    """A :class:`Tracker` that also takes Cartesian position fixes directly (the section 4.3
+    Kalman filter, the IMM): :func:`hmpc.tracking.kalman.fuse_fix` and
+    :class:`hmpc.tracking.association.GnnTracker`'s ``initiate``/``update`` need one.
+    """
+
+    def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
+        """Start the track of ``emitter`` from one position fix z (2,), m, R (2, 2), m^2."""
+        ...
+
+    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
+        """Predict the track to ``t`` (s) and update it with the fix."""
         ...
 
 

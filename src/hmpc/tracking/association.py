@@ -48,7 +48,7 @@ from hmpc.core.arrays import FloatArray, IntArray
 from hmpc.core.linalg import solve
 
 if TYPE_CHECKING:
-    from hmpc.core.components import MeasurementModel, Tracker
+    from hmpc.core.components import FixTracker, MeasurementModel, Tracker
     from hmpc.sensors.es.model import Measurement
 
 
@@ -321,15 +321,30 @@ class GnnTracker:
         return st is not None and st.status != "deleted"
 
     def initiate(self, k: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Start track ``k`` (tentative) from one fix."""
+        """Start track ``k`` (tentative) from one fix (``inner`` must be a
+        :class:`~hmpc.core.components.FixTracker`).
+        """
+        inner = self._fix_inner()
         self.status[k] = TrackStatus(t_first=t, t_last=t, hits={0})
         self.next_id = max(self.next_id, k + 1)
-        self.inner.initiate(k, t, z, R)
+        inner.initiate(k, t, z, R)
 
     def update(self, k: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Update track ``k`` with one fix (counts as a hit)."""
-        self.inner.update(k, t, z, R)
+        """Update track ``k`` with one fix (counts as a hit; ``inner`` must be a
+        :class:`~hmpc.core.components.FixTracker`).
+        """
+        self._fix_inner().update(k, t, z, R)
         self._hit(k, t)
+
+    def _fix_inner(self) -> FixTracker:
+        """``inner`` as a :class:`~hmpc.core.components.FixTracker`, else TypeError: fixes
+        pass through only to a tracker that takes them.
+        """
+        from hmpc.core.components import FixTracker
+
+        if not isinstance(self.inner, FixTracker):
+            raise TypeError(f"{type(self.inner).__name__} takes no Cartesian fixes: use fuse()")
+        return self.inner
 
     def fuse(self, k: int, m: Measurement, uav_pos: FloatArray,
              sensor: MeasurementModel) -> None:

@@ -16,6 +16,7 @@ it perfect (:class:`PerfectAssociator`).
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
@@ -26,7 +27,7 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.linalg import matmul, sandwich, solve
 
 if TYPE_CHECKING:
-    from hmpc.core.components import MeasurementModel
+    from hmpc.core.components import FixTracker, MeasurementModel
     from hmpc.sensors.es.model import Measurement
 
 
@@ -460,11 +461,13 @@ class TrackTable:
 
 
 @dataclass
-class KalmanTracker:
-    """The centralized tracker of section 4.3 behind :class:`hmpc.core.components.Tracker`.
-
-    A :class:`TrackTable` plus the settings the protocol leaves out: the prior velocity of
-    a new track and when a track goes stale.
+class TrackerBase(ABC):
+    """What every one-filter-per-emitter tracker of hmpc shares, behind
+    :class:`hmpc.core.components.Tracker`: a :class:`TrackTable` of the kinematic 4-state
+    (its prediction, initiation and staleness) and the protocol's queries.  A subclass says
+    how a detection is fused (:meth:`fuse`): :class:`KalmanTracker` as a Cartesian fix (and
+    it alone has the fix update of :class:`hmpc.core.components.FixTracker`),
+    :class:`hmpc.tracking.ekf.EkfTracker`'s subclasses with their sensors' raw measurements.
 
     Attributes
     ----------
@@ -492,21 +495,20 @@ class KalmanTracker:
         return emitter in self.table
 
     def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Single-point initiation (:meth:`TrackTable.initiate`)."""
+        """Start ``emitter``'s track at ``t`` (s) from one position fix ``z`` (2,), m, with
+        ``R`` (2, 2), m^2, times ``init_r_scale`` (single-point initiation,
+        :meth:`TrackTable.initiate`): how every tracker here starts a track.
+        """
         if self.init_r_scale != 1.0:
             R = R * self.init_r_scale
         self.table.initiate(emitter, t, z, R, self.init_velocity_sigma)
 
-    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Kalman update at ``t`` (:meth:`TrackTable.update`)."""
-        self.table.update(emitter, t, z, R)
-
+    @abstractmethod
     def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
              sensor: MeasurementModel) -> None:
-        """Start or update ``emitter``'s track with the Cartesian fix of ``m``
-        (:func:`fuse_fix`).
+        """Start or update ``emitter``'s track with detection ``m`` made from ``uav_pos``
+        (2,), m, by ``sensor``.
         """
-        fuse_fix(self, emitter, m, uav_pos, sensor)
 
     def predicted(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
         """State (4,) and covariance (4, 4) predicted to ``t`` (s)."""
@@ -530,14 +532,28 @@ class KalmanTracker:
         return sorted(self.table.tracks)
 
 
-class _FixTracker(Protocol):
-    def __contains__(self, emitter: object) -> bool: ...
-    def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None: ...
-    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None: ...
-    def position(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]: ...
+@dataclass
+class KalmanTracker(TrackerBase):
+    """The centralized tracker of section 4.3 behind
+    :class:`hmpc.core.components.FixTracker`: a :class:`TrackerBase` fed Cartesian fixes,
+    updated with the linear Kalman filter (:meth:`TrackTable.update`).
+
+    The attributes are :class:`TrackerBase`'s.
+    """
+
+    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
+        """Kalman update at ``t`` (:meth:`TrackTable.update`)."""
+        self.table.update(emitter, t, z, R)
+
+    def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
+             sensor: MeasurementModel) -> None:
+        """Start or update ``emitter``'s track with the Cartesian fix of ``m``
+        (:func:`fuse_fix`).
+        """
+        fuse_fix(self, emitter, m, uav_pos, sensor)
 
 
-def fuse_fix(tracker: _FixTracker, emitter: int, m: Measurement, uav_pos: FloatArray,
+def fuse_fix(tracker: FixTracker, emitter: int, m: Measurement, uav_pos: FloatArray,
              sensor: MeasurementModel) -> None:
     """Section 4.3's fusion of one detection as a Cartesian fix ``m.z`` (m).
 

@@ -175,14 +175,6 @@ class RefilterTracker:
         lane = self._lanes.get(emitter)  # type: ignore[call-overload]
         return lane is not None and emitter in lane.tracker
 
-    def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Not for a re-filter: detections come in through :meth:`fuse` (its log)."""
-        raise NotImplementedError("RefilterTracker fuses detections: use fuse")
-
-    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Not for a re-filter: detections come in through :meth:`fuse` (its log)."""
-        raise NotImplementedError("RefilterTracker fuses detections: use fuse")
-
     def predicted(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
         """State (4,) and covariance (4, 4) predicted to ``t`` (s)."""
         return self._tracker(emitter).predicted(emitter, t)

@@ -28,14 +28,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from hmpc.core.angles import wrap_angle
 from hmpc.core.arrays import FloatArray
+from hmpc.tracking.ekf import EkfTracker
 from hmpc.tracking.iekf import iekf_update, joint_model
-from hmpc.tracking.kalman import KalmanTracker
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
@@ -98,9 +98,9 @@ def _bearing_residual(z: FloatArray, h: FloatArray) -> FloatArray:
 
 
 @dataclass
-class BearingEkfTracker(KalmanTracker):
+class BearingEkfTracker(EkfTracker):
     """One bearing-only EKF per emitter, behind :class:`hmpc.core.components.Tracker`
-    (``tracker.model = "bearing-ekf"``): the :class:`~hmpc.tracking.kalman.KalmanTracker`'s
+    (``tracker.model = "bearing-ekf"``): the :class:`~hmpc.tracking.kalman.TrackerBase`'s
     track table, prediction and initiation, with bearing updates.
 
     Attributes
@@ -110,9 +110,11 @@ class BearingEkfTracker(KalmanTracker):
     iterations : int
         1: EKF; more: iterated EKF (``tracker.ekf_iterations``).
 
-    The other attributes are :class:`~hmpc.tracking.kalman.KalmanTracker`'s.
+    The other attributes are :class:`~hmpc.tracking.kalman.TrackerBase`'s.
     """
 
+    fix_update_hint: ClassVar[str] = ("it updates with bearings: "
+                                       "use fuse() or update_bearing()")
     bearing_sigma: float = math.nan
     iterations: int = 1
 
@@ -123,10 +125,6 @@ class BearingEkfTracker(KalmanTracker):
             raise ValueError(f"iterations must be >= 1, got {self.iterations}")
         super().__post_init__()
 
-    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Not available: this filter takes bearings (:meth:`update_bearing`, :meth:`fuse`)."""
-        raise TypeError("BearingEkfTracker updates with bearings: use fuse() or "
-                        "update_bearing(), not a Cartesian fix")
 
     def update_bearing(self, emitter: int, t: float, bearing: float,
                        sensor_pos: FloatArray) -> tuple[float, float]:

@@ -19,7 +19,7 @@ A track starts from its first detection: the bearing with the area-uniform range
 ``P_t`` at its prior, uncorrelated, and then that detection's power alone (the bearing is
 already in the fix), which correlates ``P_t`` with the range.
 
-The kinematic 4-state lives in the :class:`~hmpc.tracking.kalman.KalmanTracker`'s table (its
+The kinematic 4-state lives in the :class:`~hmpc.tracking.kalman.TrackerBase`'s table (its
 prediction, staleness and protocol methods return the kinematic marginal unchanged); the
 ``P_t`` mean, its variance and its cross-covariance with the 4-state are kept beside it.
 As ``P_t`` has no process noise, the prediction of the cross-covariance is ``F c``.
@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -37,8 +37,9 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.linalg import matmul
 from hmpc.sensors.es.model import require_positive
 from hmpc.sensors.power.model import measurement_jacobian
+from hmpc.tracking.ekf import EkfTracker
 from hmpc.tracking.iekf import iekf_update, joint_model
-from hmpc.tracking.kalman import KalmanTracker, cv_transition
+from hmpc.tracking.kalman import cv_transition
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
@@ -102,7 +103,7 @@ def power_update(x: FloatArray, P: FloatArray, z: FloatArray, sensor_pos: FloatA
 
 
 @dataclass
-class PowerEkfTracker(KalmanTracker):
+class PowerEkfTracker(EkfTracker):
     """One augmented-state EKF per emitter (module docstring), behind
     :class:`hmpc.core.components.Tracker`.
 
@@ -118,9 +119,11 @@ class PowerEkfTracker(KalmanTracker):
     iterations : int
         1: EKF; more: iterated EKF (``tracker.ekf_iterations``).
 
-    The other attributes are :class:`~hmpc.tracking.kalman.KalmanTracker`'s.
+    The other attributes are :class:`~hmpc.tracking.kalman.TrackerBase`'s.
     """
 
+    fix_update_hint: ClassVar[str] = ("it updates with bearing and power: "
+                                       "use fuse() or update_power()")
     bearing_sigma: float = math.nan
     shadowing_db: float = math.nan
     path_loss_exponent: float = 2.0
@@ -137,10 +140,6 @@ class PowerEkfTracker(KalmanTracker):
             raise ValueError(f"iterations must be >= 1, got {self.iterations}")
         super().__post_init__()
 
-    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Not available: this filter takes bearing and power (:meth:`fuse`)."""
-        raise TypeError("PowerEkfTracker updates with bearing and power: use fuse() or "
-                        "update_power(), not a Cartesian fix")
 
     def augmented(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
         """The augmented state (5,) and covariance (5, 5) predicted to ``t`` (s)."""

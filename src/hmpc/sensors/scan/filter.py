@@ -28,7 +28,7 @@ A track starts from its first detection: the bearing with the area-uniform range
 ``tracker.scan_phase_prior_sigma_deg``, uncorrelated, and then that detection's crossing
 time alone (the bearing is already in the fix), which ties ``phi`` to the position.
 
-The kinematic 4-state lives in the :class:`~hmpc.tracking.kalman.KalmanTracker`'s table (its
+The kinematic 4-state lives in the :class:`~hmpc.tracking.kalman.TrackerBase`'s table (its
 prediction, staleness and protocol methods return the kinematic marginal unchanged); the
 nuisance states' mean, covariance and cross-covariance with the 4-state are kept beside it
 at the table's time.
@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -46,8 +46,9 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.linalg import matmul, sandwich
 from hmpc.sensors.es.model import require_positive
 from hmpc.sensors.scan.model import measurement_jacobian
+from hmpc.tracking.ekf import EkfTracker
 from hmpc.tracking.iekf import iekf_update, joint_model
-from hmpc.tracking.kalman import KalmanTracker, cv_transition
+from hmpc.tracking.kalman import cv_transition
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
@@ -134,7 +135,7 @@ def _curvature(x: FloatArray, sensor_pos: FloatArray, P: FloatArray) -> float:
 
 
 @dataclass
-class ScanEkfTracker(KalmanTracker):
+class ScanEkfTracker(EkfTracker):
     """One augmented-state EKF per emitter (module docstring), behind
     :class:`hmpc.core.components.Tracker`.
 
@@ -155,9 +156,11 @@ class ScanEkfTracker(KalmanTracker):
     iterations : int
         1: EKF; more: iterated EKF (``tracker.ekf_iterations``).
 
-    The other attributes are :class:`~hmpc.tracking.kalman.KalmanTracker`'s.
+    The other attributes are :class:`~hmpc.tracking.kalman.TrackerBase`'s.
     """
 
+    fix_update_hint: ClassVar[str] = ("it updates with bearing and crossing time: "
+                                       "use fuse() or update_scan()")
     bearing_sigma: float = math.nan
     timing_sigma: float = math.nan
     scan_rates: tuple[tuple[int, float], ...] = ()
@@ -192,10 +195,6 @@ class ScanEkfTracker(KalmanTracker):
                 return w
         raise KeyError(f"no scan rate for emitter {emitter}")
 
-    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Not available: this filter takes bearings and crossing times (:meth:`fuse`)."""
-        raise TypeError("ScanEkfTracker updates with bearing and crossing time: use fuse() "
-                        "or update_scan(), not a Cartesian fix")
 
     def augmented(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
         """The augmented state (5,) or (6,) and its covariance predicted to ``t`` (s)."""

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -49,8 +49,8 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.linalg import matmul
 from hmpc.sensors.es.model import require_positive
 from hmpc.sensors.tdoa.model import C, range_differences
+from hmpc.tracking.ekf import EkfTracker
 from hmpc.tracking.iekf import iekf_update, joint_model
-from hmpc.tracking.kalman import KalmanTracker
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
@@ -179,7 +179,7 @@ class _Emission:
 
 
 @dataclass
-class TdoaEkfTracker(KalmanTracker):
+class TdoaEkfTracker(EkfTracker):
     """One iterated EKF per emitter on bearings and TDOAs (module docstring), behind
     :class:`hmpc.core.components.Tracker`.
 
@@ -193,9 +193,11 @@ class TdoaEkfTracker(KalmanTracker):
     second_order : float
         Weight of the second-order term (0: the plain EKF).
 
-    The other attributes are :class:`~hmpc.tracking.kalman.KalmanTracker`'s.
+    The other attributes are :class:`~hmpc.tracking.kalman.TrackerBase`'s.
     """
 
+    fix_update_hint: ClassVar[str] = ("it updates with bearings and arrival times: "
+                                       "use fuse()")
     bearing_sigma: float = math.nan
     tdoa_sigma: float = math.nan
     iterations: int = 1
@@ -208,10 +210,6 @@ class TdoaEkfTracker(KalmanTracker):
             raise ValueError(f"iterations must be >= 1, got {self.iterations}")
         super().__post_init__()
 
-    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Not available: this filter takes bearings and arrival times (:meth:`fuse`)."""
-        raise TypeError("TdoaEkfTracker updates with bearings and arrival times: use fuse(), "
-                        "not a Cartesian fix")
 
     def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
              sensor: MeasurementModel) -> None:
