@@ -231,3 +231,26 @@ def test_every_ekf_updates_through_the_shared_function(index: int,
     fresh = _ekf_trackers()[index][0]
     with pytest.raises(RuntimeError, match="shared update"):
         _use(fresh)
+
+
+def test_augmented_states_live_in_the_track_table() -> None:
+    trackers = _ekf_trackers()
+    for tracker, _ in trackers:
+        _use(tracker)
+        track = tracker.table[1]
+        n = len(track.x)
+        assert n == {"PowerEkfTracker": 5, "ScanEkfTracker": 5}.get(type(tracker).__name__, 4)
+        assert track.P.shape == (n, n) and not hasattr(tracker, "power")
+        assert not hasattr(tracker, "nuisance")
+        t, x, p = tracker.estimate(1)
+        assert x.shape == (4,) and p.shape == (4, 4)
+        xa, pa = tracker.augmented(1, t)
+        assert np.array_equal(xa, track.x) and np.array_equal(pa, track.P)
+    power = trackers[1][0]
+    assert power.transmit_power(1) == (float(power.table[1].x[4]), float(power.table[1].P[4, 4]))
+    table = KalmanTracker(0.01, 10.0, 60.0).table
+    table.initiate(1, 0.0, EMITTER, np.eye(2), 10.0)
+    table.augment(1, np.array([7.0]), np.array([[2.0]]))
+    assert table[1].x.tolist()[4:] == [7.0] and table[1].P[4].tolist() == [0.0] * 4 + [2.0]
+    with pytest.raises(ValueError, match="augmented"):
+        table.update(1, 1.0, EMITTER, np.eye(2))

@@ -17,6 +17,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
+import numpy as np
+
+from hmpc.core.arrays import FloatArray
 from hmpc.tracking.kalman import TrackerBase
 
 __all__ = ["EkfTracker", "NoFixUpdateError"]
@@ -39,6 +42,34 @@ class EkfTracker(TrackerBase):
     """
 
     fix_update_hint: ClassVar[str] = "use fuse(), not a Cartesian fix"
+
+    def augmented(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
+        """The track's whole state (n,) and covariance (n, n) predicted to ``t`` (s): the
+        kinematic block by the table's prediction, the augmented states ``m`` (k,) (n = 4
+        + k) and their blocks by :meth:`predict_augmented`.
+        """
+        track = self.table[emitter]
+        x4, p4 = self.table.predicted(emitter, t)
+        n = len(track.x)
+        if n == 4:
+            return x4, p4
+        mu, cross, v = self.predict_augmented(emitter, t - track.t, track.x[4:],
+                                              track.P[:4, 4:], track.P[4:, 4:])
+        x = np.concatenate([x4, mu])
+        p = np.empty((n, n))
+        p[:4, :4] = p4
+        p[:4, 4:] = cross
+        p[4:, :4] = cross.T
+        p[4:, 4:] = v
+        return x, p
+
+    def predict_augmented(self, emitter: int, dt: float, mu: FloatArray, c: FloatArray,
+                          v: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The augmented states' mean (k,), cross-covariance with the kinematic state (4, k)
+        and covariance (k, k) predicted over ``dt`` (s) from ``mu``, ``c``, ``v``; a
+        subclass with augmented states says how (no default).
+        """
+        raise NotImplementedError(f"{type(self).__name__} has no augmented states")
 
     if not TYPE_CHECKING:  # for mypy the attribute is simply absent
         def __getattr__(self, name: str) -> object:

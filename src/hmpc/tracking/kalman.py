@@ -256,10 +256,12 @@ class Track:
         The emitter this track follows.
     t : float, s
         Time of ``x`` and ``P``.
-    x : (4,) float array
-        State ``[x, x', y, y']``, m and m/s.
-    P : (4, 4) float array
-        Covariance, (m, m/s)^2.
+    x : (n,) float array
+        State: ``[x, x', y, y']``, m and m/s, then (n > 4) the constant or tracker-predicted
+        states an EKF augments it with (:meth:`TrackTable.augment`: a transmitted power,
+        a scan phase and rate).
+    P : (n, n) float array
+        Covariance, (m, m/s)^2 in its kinematic block.
     n_updates : int
         Measurements incorporated, the initiating one included.
     t_first : float, s
@@ -319,7 +321,7 @@ class TrackTable:
         hit = self._memo.get(track.emitter_id)
         if hit is not None and hit[0] == t and hit[1] is track.x and hit[2] is track.P:
             return hit[3], hit[4]
-        x, p = predict(track.x, track.P, t - track.t, self.sigma_a)
+        x, p = predict(track.x[:4], track.P[:4, :4], t - track.t, self.sigma_a)
         self._memo[track.emitter_id] = (t, track.x, track.P, x, p)
         return x, p
 
@@ -398,6 +400,9 @@ class TrackTable:
                 f"measurement at t = {t} s is before emitter {emitter_id}'s track time "
                 f"{track.t} s; measurements must come in time order per track"
             )
+        if len(track.x) != 4:
+            raise ValueError(f"emitter {emitter_id}'s track is augmented ({len(track.x)} "
+                             "states): its filter updates it (set_posterior)")
         x, p = self._predict(track, t)
         x, p, nu, s = update(x, p, z, R)
         track.t = track.t_last_update = float(t)
@@ -408,7 +413,8 @@ class TrackTable:
     def set_posterior(self, emitter_id: int, t: float, x: FloatArray, P: FloatArray) -> None:
         """Replace a track's state by a posterior at ``t`` (s) that a filter outside this
         table computed (e.g. :class:`hmpc.sensors.bearing.filter.BearingEkfTracker`'s update): one
-        more measurement incorporated at ``t``, not before the track's time.
+        more measurement incorporated at ``t``, not before the track's time.  ``x`` (n,) and
+        ``P`` (n, n) may carry augmented states (:meth:`augment`).
         """
         track = self._get(emitter_id)
         if t < track.t:
@@ -420,8 +426,20 @@ class TrackTable:
         track.x, track.P = np.asarray(x, dtype=float), np.asarray(P, dtype=float)
         track.n_updates += 1
 
+    def augment(self, emitter_id: int, mean: FloatArray, cov: FloatArray) -> None:
+        """Append states ``mean`` (k,), covariance ``cov`` (k, k), uncorrelated with the rest,
+        to a track at its time (no measurement; its filter predicts and updates them).
+        """
+        track = self._get(emitter_id)
+        n, k = len(track.x), len(mean)
+        p = np.zeros((n + k, n + k))
+        p[:n, :n] = track.P
+        p[n:, n:] = cov
+        track.x, track.P = np.concatenate([track.x, np.asarray(mean, dtype=float)]), p
+
     def predicted(self, emitter_id: int, t: float) -> tuple[FloatArray, FloatArray]:
-        """State and covariance of a track predicted to ``t`` (>= the track's time); no change.
+        """Kinematic state and covariance of a track predicted to ``t`` (>= the track's time);
+        no change.
 
         Parameters
         ----------
@@ -519,9 +537,13 @@ class TrackerBase(ABC):
         return self.table.predicted_position(emitter, t)
 
     def estimate(self, emitter: int) -> tuple[float, FloatArray, FloatArray]:
-        """Time (s), state (4,) and covariance (4, 4) of the latest posterior."""
+        """Time (s), state (4,) and covariance (4, 4) of the latest posterior (the kinematic
+        marginal of an augmented track).
+        """
         tr = self.table[emitter]
-        return tr.t, tr.x, tr.P
+        if len(tr.x) == 4:
+            return tr.t, tr.x, tr.P
+        return tr.t, tr.x[:4], tr.P[:4, :4]
 
     def active(self, t: float) -> list[int]:
         """Sorted ids of the tracks updated within ``timeout_s`` before ``t``."""

@@ -21,14 +21,14 @@ already in the fix), which correlates ``P_t`` with the range.
 
 The kinematic 4-state lives in the :class:`~hmpc.tracking.kalman.TrackerBase`'s table (its
 prediction, staleness and protocol methods return the kinematic marginal unchanged); the
-``P_t`` mean, its variance and its cross-covariance with the 4-state are kept beside it.
-As ``P_t`` has no process noise, the prediction of the cross-covariance is ``F c``.
+track is augmented with ``P_t`` (:meth:`hmpc.tracking.kalman.TrackTable.augment`).  As
+``P_t`` has no process noise, the prediction of its cross-covariance is ``F c``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
@@ -130,8 +130,6 @@ class PowerEkfTracker(EkfTracker):
     power_prior_dbm: float = 80.0
     power_prior_sigma: float = 12.0
     iterations: int = 1
-    # Per track: P_t mean (dBm), cross-covariance with the 4-state (4,), P_t variance.
-    power: dict[int, tuple[float, FloatArray, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         require_positive(self, "bearing_sigma", "shadowing_db", "path_loss_exponent",
@@ -141,29 +139,25 @@ class PowerEkfTracker(EkfTracker):
         super().__post_init__()
 
 
-    def augmented(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
-        """The augmented state (5,) and covariance (5, 5) predicted to ``t`` (s)."""
-        t0 = self.table[emitter].t
-        x4, p4 = self.table.predicted(emitter, t)
-        pt, c, v = self.power[emitter]
-        x = np.append(x4, pt)
-        p = np.empty((5, 5))
-        p[:4, :4] = p4
-        p[:4, 4] = p[4, :4] = matmul(cv_transition(t - t0), c)
-        p[4, 4] = v
-        return x, p
+    def predict_augmented(self, emitter: int, dt: float, mu: FloatArray, c: FloatArray,
+                          v: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``P_t`` is constant: its mean and variance stay, the cross-covariance (4, 1)
+        becomes ``F c`` over ``dt`` (s).
+        """
+        return mu, matmul(cv_transition(dt), c), v
 
     def transmit_power(self, emitter: int) -> tuple[float, float]:
         """The latest ``P_t`` estimate of ``emitter``'s track, dBm, and its variance, dB^2."""
-        pt, _, v = self.power[emitter]
-        return pt, v
+        tr = self.table[emitter]
+        return float(tr.x[4]), float(tr.P[4, 4])
 
     def initiate_power(self, emitter: int, m: Measurement, uav_pos: FloatArray) -> None:
         """Start a track from detection ``m``: the bearing's range-prior fix ``m.z``,
         ``m.R``, the ``P_t`` prior, then ``m.power_dbm`` alone.
         """
         self.initiate(emitter, m.t, m.z, m.R)
-        self.power[emitter] = (self.power_prior_dbm, np.zeros(4), self.power_prior_sigma**2)
+        self.table.augment(emitter, np.array([self.power_prior_dbm]),
+                           np.array([[self.power_prior_sigma**2]]))
         self._update(emitter, m.t, np.array([m.bearing, m.power_dbm]), uav_pos, (1,))
 
     def update_power(self, emitter: int, t: float, bearing: float, power_dbm: float,
@@ -180,8 +174,7 @@ class PowerEkfTracker(EkfTracker):
         x, p, nu, s = power_update(x, p, z, np.asarray(sensor_pos, float), self.bearing_sigma,
                                    self.shadowing_db, self.path_loss_exponent,
                                    self.iterations, use)
-        self.table.set_posterior(emitter, t, x[:4], p[:4, :4])
-        self.power[emitter] = (float(x[4]), p[:4, 4].copy(), float(p[4, 4]))
+        self.table.set_posterior(emitter, t, x, p)
         return nu, s
 
     def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,

@@ -30,14 +30,14 @@ time alone (the bearing is already in the fix), which ties ``phi`` to the positi
 
 The kinematic 4-state lives in the :class:`~hmpc.tracking.kalman.TrackerBase`'s table (its
 prediction, staleness and protocol methods return the kinematic marginal unchanged); the
-nuisance states' mean, covariance and cross-covariance with the 4-state are kept beside it
-at the table's time.
+track is augmented with the nuisance states (:meth:`hmpc.tracking.kalman.TrackTable.augment`),
+predicted by :meth:`ScanEkfTracker.predict_augmented`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
@@ -169,10 +169,6 @@ class ScanEkfTracker(EkfTracker):
     phase_prior_sigma: float = math.pi
     fuse_bearings: bool = True
     iterations: int = 1
-    # Per track, at the table's time: nuisance mean (k,), cross-covariance with the
-    # 4-state (4, k), covariance (k, k).
-    nuisance: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = field(
-        default_factory=dict)
 
     def __post_init__(self) -> None:
         require_positive(self, "bearing_sigma", "timing_sigma", "rate_prior", "rate_prior_sigma",
@@ -196,11 +192,11 @@ class ScanEkfTracker(EkfTracker):
         raise KeyError(f"no scan rate for emitter {emitter}")
 
 
-    def augmented(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
-        """The augmented state (5,) or (6,) and its covariance predicted to ``t`` (s)."""
-        dt = t - self.table[emitter].t
-        x4, p4 = self.table.predicted(emitter, t)
-        mu, c, v = self.nuisance[emitter]
+    def predict_augmented(self, emitter: int, dt: float, mu: FloatArray, c: FloatArray,
+                          v: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``phi <- phi + omega dt`` without process noise over ``dt`` (s): the nuisance
+        mean (k,), its cross-covariance with the 4-state (4, k) and covariance (k, k).
+        """
         k = len(mu)
         a = np.eye(k)
         if k == 2:
@@ -208,27 +204,21 @@ class ScanEkfTracker(EkfTracker):
             mu = matmul(a, mu)
         else:
             mu = mu + self.rate_of(emitter) * dt
-        x = np.concatenate([x4, mu])
-        p = np.empty((4 + k, 4 + k))
-        p[:4, :4] = p4
-        p[:4, 4:] = matmul(matmul(cv_transition(dt), c), a.T)
-        p[4:, :4] = p[:4, 4:].T
-        p[4:, 4:] = sandwich(a, v)
-        return x, p
+        return mu, matmul(matmul(cv_transition(dt), c), a.T), sandwich(a, v)
 
     def scan_phase(self, emitter: int) -> tuple[float, float]:
         """The latest beam-angle estimate of ``emitter``'s track at its time, rad, and its
         variance, rad^2.
         """
-        mu, _, v = self.nuisance[emitter]
-        return float(mu[0]), float(v[0, 0])
+        tr = self.table[emitter]
+        return float(tr.x[4]), float(tr.P[4, 4])
 
     def scan_rate(self, emitter: int) -> tuple[float, float]:
         """The scan rate of ``emitter``'s track, rad/s, and its variance (0 when known)."""
-        mu, _, v = self.nuisance[emitter]
-        if len(mu) == 1:
+        tr = self.table[emitter]
+        if len(tr.x) == 5:
             return self.rate_of(emitter), 0.0
-        return float(mu[1]), float(v[1, 1])
+        return float(tr.x[5]), float(tr.P[5, 5])
 
     def initiate_scan(self, emitter: int, m: Measurement, uav_pos: FloatArray) -> None:
         """Start a track from detection ``m``: the bearing's range-prior fix ``m.z``,
@@ -242,7 +232,7 @@ class ScanEkfTracker(EkfTracker):
         else:
             mu = np.array([phase, self.rate_prior])
             v = np.diag([self.phase_prior_sigma**2, self.rate_prior_sigma**2])
-        self.nuisance[emitter] = (mu, np.zeros((4, len(mu))), v)
+        self.table.augment(emitter, mu, v)
         self._update(emitter, m, uav_pos, (1,))
 
     def update_scan(self, emitter: int, m: Measurement,
@@ -260,8 +250,7 @@ class ScanEkfTracker(EkfTracker):
                                   m.crossing_time - m.t, self.bearing_sigma,
                                   self.timing_sigma, self.rate_of(emitter), self.iterations,
                                   use)
-        self.table.set_posterior(emitter, m.t, x[:4], p[:4, :4])
-        self.nuisance[emitter] = (x[4:].copy(), p[:4, 4:].copy(), p[4:, 4:].copy())
+        self.table.set_posterior(emitter, m.t, x, p)
         return nu, s
 
     def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
