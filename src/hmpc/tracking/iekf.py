@@ -114,17 +114,14 @@ def iekf_update(x: ArrayLike, P: ArrayLike, z: ArrayLike, h_jacobian: Model, hx:
     scalar = not callable(R) and np.ndim(R) == 0
     if scalar:
         zv = zv.reshape(1)
-    r_of = R if callable(R) else None
-    rr = np.asarray(R, dtype=float).reshape(1, 1) if scalar else (
-        None if callable(R) else np.asarray(R, dtype=float))
+    r_at = R if callable(R) else _constant(np.asarray(R, dtype=float).reshape(1, 1) if scalar
+                                           else np.asarray(R, dtype=float))
     xi = xv
-    w = hj = y0 = s0 = np.empty(0)
+    w = hj = rr = y0 = s0 = np.empty(0)
     for i in range(iterations):
         hj = np.asarray(h_jacobian(xi), dtype=float)
         y = residual(zv, np.asarray(hx(xi), dtype=float))
-        if r_of is not None:
-            rr = np.asarray(r_of(xi), dtype=float)
-        assert rr is not None
+        rr = np.asarray(r_at(xi), dtype=float)
         ph = matmul(pm, hj.T)
         s = matmul(hj, ph) + rr
         if second_order is not None:
@@ -133,7 +130,6 @@ def iekf_update(x: ArrayLike, P: ArrayLike, z: ArrayLike, h_jacobian: Model, hx:
         if i == 0:
             y0, s0 = y, s
         xi = xv + matmul(w, y - matmul(hj, xv - xi))
-    assert rr is not None
     a = np.eye(n) - matmul(w, hj)
     if scalar:
         noise = float(rr[0, 0]) * np.outer(w[:, 0], w[:, 0])
@@ -141,6 +137,11 @@ def iekf_update(x: ArrayLike, P: ArrayLike, z: ArrayLike, h_jacobian: Model, hx:
         noise = sandwich(w, rr if second_order is None else rr + second_order(xv))
     pu = sandwich(a, pm) + noise
     return IekfResult(xi, 0.5 * (pu + pu.T), y0, s0)
+
+
+def _constant(r: FloatArray) -> Model:
+    """``R`` that does not depend on the iterate."""
+    return lambda xi: r
 
 
 def _gain(s: FloatArray, ph: FloatArray, how: Gain) -> FloatArray:
