@@ -31,7 +31,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "Associator", "BatchFusion", "BatchPositions", "Command", "Confirmation", "Context",
-    "Controller", "DeferredSamples", "Detection", "Dynamics", "JointEmission",
+    "Controller", "DeferredSamples", "Detection", "Dynamics", "FixTracker", "JointEmission",
     "MeasurementModel", "PerfectAssociator", "Planner", "TickSchedule", "Tracker",
     "TrackerCapabilities",
 ]
@@ -128,18 +128,12 @@ class MeasurementModel(Protocol):
 
 @runtime_checkable
 class Tracker(Protocol):
-    """One filter per emitter, keyed by emitter id."""
+    """One filter per emitter, keyed by emitter id: what the mission asks of a tracker
+    (every detection through :meth:`fuse`, then the queries).
+    """
 
     def __contains__(self, emitter: object) -> bool:
         """Whether ``emitter`` has a track."""
-        ...
-
-    def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Start the track of ``emitter`` from one position fix z (2,), m, R (2, 2), m^2."""
-        ...
-
-    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Predict the track to ``t`` (s) and update it with the fix."""
         ...
 
     def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
@@ -170,6 +164,22 @@ class Tracker(Protocol):
 
     def ids(self) -> list[int]:
         """Sorted ids of every track."""
+        ...
+
+
+@runtime_checkable
+class FixTracker(Tracker, Protocol):
+    """A :class:`Tracker` that also takes Cartesian position fixes directly (the section 4.3
+    Kalman filter, the IMM): :func:`hmpc.tracking.kalman.fuse_fix` and
+    :class:`hmpc.tracking.association.GnnTracker`'s ``initiate``/``update`` need one.
+    """
+
+    def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
+        """Start the track of ``emitter`` from one position fix z (2,), m, R (2, 2), m^2."""
+        ...
+
+    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
+        """Predict the track to ``t`` (s) and update it with the fix."""
         ...
 
 

@@ -16,8 +16,9 @@ it perfect (:class:`PerfectAssociator`).
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -26,7 +27,7 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.linalg import matmul, sandwich, solve
 
 if TYPE_CHECKING:
-    from hmpc.core.components import MeasurementModel
+    from hmpc.core.components import FixTracker, MeasurementModel
     from hmpc.sensors.es.model import Measurement
 
 
@@ -255,10 +256,12 @@ class Track:
         The emitter this track follows.
     t : float, s
         Time of ``x`` and ``P``.
-    x : (4,) float array
-        State ``[x, x', y, y']``, m and m/s.
-    P : (4, 4) float array
-        Covariance, (m, m/s)^2.
+    x : (n,) float array
+        State: ``[x, x', y, y']``, m and m/s, then (n > 4) the constant or tracker-predicted
+        states an EKF augments it with (:meth:`TrackTable.augment`: a transmitted power,
+        a scan phase and rate).
+    P : (n, n) float array
+        Covariance, (m, m/s)^2 in its kinematic block.
     n_updates : int
         Measurements incorporated, the initiating one included.
     t_first : float, s
@@ -318,7 +321,7 @@ class TrackTable:
         hit = self._memo.get(track.emitter_id)
         if hit is not None and hit[0] == t and hit[1] is track.x and hit[2] is track.P:
             return hit[3], hit[4]
-        x, p = predict(track.x, track.P, t - track.t, self.sigma_a)
+        x, p = predict(track.x[:4], track.P[:4, :4], t - track.t, self.sigma_a)
         self._memo[track.emitter_id] = (t, track.x, track.P, x, p)
         return x, p
 
@@ -397,6 +400,9 @@ class TrackTable:
                 f"measurement at t = {t} s is before emitter {emitter_id}'s track time "
                 f"{track.t} s; measurements must come in time order per track"
             )
+        if len(track.x) != 4:
+            raise ValueError(f"emitter {emitter_id}'s track is augmented ({len(track.x)} "
+                             "states): its filter updates it (set_posterior)")
         x, p = self._predict(track, t)
         x, p, nu, s = update(x, p, z, R)
         track.t = track.t_last_update = float(t)
@@ -407,7 +413,8 @@ class TrackTable:
     def set_posterior(self, emitter_id: int, t: float, x: FloatArray, P: FloatArray) -> None:
         """Replace a track's state by a posterior at ``t`` (s) that a filter outside this
         table computed (e.g. :class:`hmpc.sensors.bearing.filter.BearingEkfTracker`'s update): one
-        more measurement incorporated at ``t``, not before the track's time.
+        more measurement incorporated at ``t``, not before the track's time.  ``x`` (n,) and
+        ``P`` (n, n) may carry augmented states (:meth:`augment`).
         """
         track = self._get(emitter_id)
         if t < track.t:
@@ -419,8 +426,20 @@ class TrackTable:
         track.x, track.P = np.asarray(x, dtype=float), np.asarray(P, dtype=float)
         track.n_updates += 1
 
+    def augment(self, emitter_id: int, mean: FloatArray, cov: FloatArray) -> None:
+        """Append states ``mean`` (k,), covariance ``cov`` (k, k), uncorrelated with the rest,
+        to a track at its time (no measurement; its filter predicts and updates them).
+        """
+        track = self._get(emitter_id)
+        n, k = len(track.x), len(mean)
+        p = np.zeros((n + k, n + k))
+        p[:n, :n] = track.P
+        p[n:, n:] = cov
+        track.x, track.P = np.concatenate([track.x, np.asarray(mean, dtype=float)]), p
+
     def predicted(self, emitter_id: int, t: float) -> tuple[FloatArray, FloatArray]:
-        """State and covariance of a track predicted to ``t`` (>= the track's time); no change.
+        """Kinematic state and covariance of a track predicted to ``t`` (>= the track's time);
+        no change.
 
         Parameters
         ----------
@@ -460,11 +479,13 @@ class TrackTable:
 
 
 @dataclass
-class KalmanTracker:
-    """The centralized tracker of section 4.3 behind :class:`hmpc.core.components.Tracker`.
-
-    A :class:`TrackTable` plus the settings the protocol leaves out: the prior velocity of
-    a new track and when a track goes stale.
+class TrackerBase(ABC):
+    """What every one-filter-per-emitter tracker of hmpc shares, behind
+    :class:`hmpc.core.components.Tracker`: a :class:`TrackTable` of the kinematic 4-state
+    (its prediction, initiation and staleness) and the protocol's queries.  A subclass says
+    how a detection is fused (:meth:`fuse`): :class:`KalmanTracker` as a Cartesian fix (and
+    it alone has the fix update of :class:`hmpc.core.components.FixTracker`),
+    :class:`hmpc.tracking.ekf.EkfTracker`'s subclasses with their sensors' raw measurements.
 
     Attributes
     ----------
@@ -492,10 +513,55 @@ class KalmanTracker:
         return emitter in self.table
 
     def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Single-point initiation (:meth:`TrackTable.initiate`)."""
+        """Start ``emitter``'s track at ``t`` (s) from one position fix ``z`` (2,), m, with
+        ``R`` (2, 2), m^2, times ``init_r_scale`` (single-point initiation,
+        :meth:`TrackTable.initiate`): how every tracker here starts a track.
+        """
         if self.init_r_scale != 1.0:
             R = R * self.init_r_scale
         self.table.initiate(emitter, t, z, R, self.init_velocity_sigma)
+
+    @abstractmethod
+    def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
+             sensor: MeasurementModel) -> None:
+        """Start or update ``emitter``'s track with detection ``m`` made from ``uav_pos``
+        (2,), m, by ``sensor``.
+        """
+
+    def predicted(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
+        """State (4,) and covariance (4, 4) predicted to ``t`` (s)."""
+        return self.table.predicted(emitter, t)
+
+    def position(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
+        """Position (2,), m, and its covariance (2, 2), m^2, predicted to ``t`` (s)."""
+        return self.table.predicted_position(emitter, t)
+
+    def estimate(self, emitter: int) -> tuple[float, FloatArray, FloatArray]:
+        """Time (s), state (4,) and covariance (4, 4) of the latest posterior (the kinematic
+        marginal of an augmented track).
+        """
+        tr = self.table[emitter]
+        if len(tr.x) == 4:
+            return tr.t, tr.x, tr.P
+        return tr.t, tr.x[:4], tr.P[:4, :4]
+
+    def active(self, t: float) -> list[int]:
+        """Sorted ids of the tracks updated within ``timeout_s`` before ``t``."""
+        return self.table.active(t, self.timeout_s)
+
+    def ids(self) -> list[int]:
+        """Sorted ids of every track."""
+        return sorted(self.table.tracks)
+
+
+@dataclass
+class KalmanTracker(TrackerBase):
+    """The centralized tracker of section 4.3 behind
+    :class:`hmpc.core.components.FixTracker`: a :class:`TrackerBase` fed Cartesian fixes,
+    updated with the linear Kalman filter (:meth:`TrackTable.update`).
+
+    The attributes are :class:`TrackerBase`'s.
+    """
 
     def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
         """Kalman update at ``t`` (:meth:`TrackTable.update`)."""
@@ -508,36 +574,8 @@ class KalmanTracker:
         """
         fuse_fix(self, emitter, m, uav_pos, sensor)
 
-    def predicted(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
-        """State (4,) and covariance (4, 4) predicted to ``t`` (s)."""
-        return self.table.predicted(emitter, t)
 
-    def position(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
-        """Position (2,), m, and its covariance (2, 2), m^2, predicted to ``t`` (s)."""
-        return self.table.predicted_position(emitter, t)
-
-    def estimate(self, emitter: int) -> tuple[float, FloatArray, FloatArray]:
-        """Time (s), state (4,) and covariance (4, 4) of the latest posterior."""
-        tr = self.table[emitter]
-        return tr.t, tr.x, tr.P
-
-    def active(self, t: float) -> list[int]:
-        """Sorted ids of the tracks updated within ``timeout_s`` before ``t``."""
-        return self.table.active(t, self.timeout_s)
-
-    def ids(self) -> list[int]:
-        """Sorted ids of every track."""
-        return sorted(self.table.tracks)
-
-
-class _FixTracker(Protocol):
-    def __contains__(self, emitter: object) -> bool: ...
-    def initiate(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None: ...
-    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None: ...
-    def position(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]: ...
-
-
-def fuse_fix(tracker: _FixTracker, emitter: int, m: Measurement, uav_pos: FloatArray,
+def fuse_fix(tracker: FixTracker, emitter: int, m: Measurement, uav_pos: FloatArray,
              sensor: MeasurementModel) -> None:
     """Section 4.3's fusion of one detection as a Cartesian fix ``m.z`` (m).
 

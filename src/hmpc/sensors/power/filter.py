@@ -19,32 +19,32 @@ A track starts from its first detection: the bearing with the area-uniform range
 ``P_t`` at its prior, uncorrelated, and then that detection's power alone (the bearing is
 already in the fix), which correlates ``P_t`` with the range.
 
-The kinematic 4-state lives in the :class:`~hmpc.tracking.kalman.KalmanTracker`'s table (its
+The kinematic 4-state lives in the :class:`~hmpc.tracking.kalman.TrackerBase`'s table (its
 prediction, staleness and protocol methods return the kinematic marginal unchanged); the
-``P_t`` mean, its variance and its cross-covariance with the 4-state are kept beside it.
-As ``P_t`` has no process noise, the prediction of the cross-covariance is ``F c``.
+track is augmented with ``P_t`` (:meth:`hmpc.tracking.kalman.TrackTable.augment`).  As
+``P_t`` has no process noise, the prediction of its cross-covariance is ``F c``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from hmpc.core.arrays import FloatArray
-from hmpc.core.linalg import matmul, sandwich
+from hmpc.core.linalg import matmul
 from hmpc.sensors.es.model import require_positive
 from hmpc.sensors.power.model import measurement_jacobian
-from hmpc.tracking.kalman import KalmanTracker, cv_transition
+from hmpc.tracking.ekf import EkfTracker
+from hmpc.tracking.iekf import iekf_update, joint_model
+from hmpc.tracking.kalman import cv_transition
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
     from hmpc.sensors.es.model import Measurement
 
-
-_I5 = np.eye(5)
 
 
 def power_update(x: FloatArray, P: FloatArray, z: FloatArray, sensor_pos: FloatArray,
@@ -82,40 +82,28 @@ def power_update(x: FloatArray, P: FloatArray, z: FloatArray, sensor_pos: FloatA
     S : (k, k) float array
         Its covariance ``H P H^T + R``.
     """
-    if iterations < 1:
-        raise ValueError(f"iterations must be >= 1, got {iterations}")
     use = list(components)
     r = np.diag(np.array([bearing_sigma**2, shadowing_db**2])[use])
     zz = np.asarray(z, dtype=float)[use]
-    xi = x
-    nu0 = s0 = np.empty(0)
-    for i in range(iterations):
+
+    def model(xi: FloatArray) -> tuple[FloatArray, FloatArray]:
         h, hj = measurement_jacobian(xi, sensor_pos, path_loss_exponent)
-        h, hj = h[use], hj[use]
-        resid = zz - h
+        return h[use], hj[use]
+
+    def residual(zu: FloatArray, h: FloatArray) -> FloatArray:
+        resid = zu - h
         if use[0] == 0:
             resid[0] = math.remainder(float(resid[0]), 2.0 * math.pi)  # wrapped to [-pi, pi]
-        ph = matmul(P, hj.T)
-        s = matmul(hj, ph) + r
-        gain = matmul(ph, _inverse(s))
-        if i == 0:
-            nu0, s0 = resid, s
-        xi = x + matmul(gain, resid - matmul(hj, x - xi))
-    a = _I5 - matmul(gain, hj)
-    pu = sandwich(a, P) + sandwich(gain, r)
-    return xi, 0.5 * (pu + pu.T), nu0, s0
+        return resid
 
-
-def _inverse(s: FloatArray) -> FloatArray:
-    """Inverse of a 1 x 1 or 2 x 2 (innovation) covariance, in closed form."""
-    if s.shape == (1, 1):
-        return 1.0 / s
-    det = s[0, 0] * s[1, 1] - s[0, 1] * s[1, 0]
-    return np.array([[s[1, 1], -s[0, 1]], [-s[1, 0], s[0, 0]]]) / det
+    hx, h_jacobian = joint_model(model)
+    xu, pu, nu, s = iekf_update(x, P, zz, h_jacobian, hx, r, residual, iterations,
+                                gain="inverse")  # (P H^T) S^-1, S^-1 in closed form
+    return xu, pu, nu, s
 
 
 @dataclass
-class PowerEkfTracker(KalmanTracker):
+class PowerEkfTracker(EkfTracker):
     """One augmented-state EKF per emitter (module docstring), behind
     :class:`hmpc.core.components.Tracker`.
 
@@ -131,17 +119,17 @@ class PowerEkfTracker(KalmanTracker):
     iterations : int
         1: EKF; more: iterated EKF (``tracker.ekf_iterations``).
 
-    The other attributes are :class:`~hmpc.tracking.kalman.KalmanTracker`'s.
+    The other attributes are :class:`~hmpc.tracking.kalman.TrackerBase`'s.
     """
 
+    fix_update_hint: ClassVar[str] = ("it updates with bearing and power: "
+                                       "use fuse() or update_power()")
     bearing_sigma: float = math.nan
     shadowing_db: float = math.nan
     path_loss_exponent: float = 2.0
     power_prior_dbm: float = 80.0
     power_prior_sigma: float = 12.0
     iterations: int = 1
-    # Per track: P_t mean (dBm), cross-covariance with the 4-state (4,), P_t variance.
-    power: dict[int, tuple[float, FloatArray, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         require_positive(self, "bearing_sigma", "shadowing_db", "path_loss_exponent",
@@ -150,34 +138,26 @@ class PowerEkfTracker(KalmanTracker):
             raise ValueError(f"iterations must be >= 1, got {self.iterations}")
         super().__post_init__()
 
-    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Not available: this filter takes bearing and power (:meth:`fuse`)."""
-        raise TypeError("PowerEkfTracker updates with bearing and power: use fuse() or "
-                        "update_power(), not a Cartesian fix")
 
-    def augmented(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
-        """The augmented state (5,) and covariance (5, 5) predicted to ``t`` (s)."""
-        t0 = self.table[emitter].t
-        x4, p4 = self.table.predicted(emitter, t)
-        pt, c, v = self.power[emitter]
-        x = np.append(x4, pt)
-        p = np.empty((5, 5))
-        p[:4, :4] = p4
-        p[:4, 4] = p[4, :4] = matmul(cv_transition(t - t0), c)
-        p[4, 4] = v
-        return x, p
+    def predict_augmented(self, emitter: int, dt: float, mu: FloatArray, c: FloatArray,
+                          v: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``P_t`` is constant: its mean and variance stay, the cross-covariance (4, 1)
+        becomes ``F c`` over ``dt`` (s).
+        """
+        return mu, matmul(cv_transition(dt), c), v
 
     def transmit_power(self, emitter: int) -> tuple[float, float]:
         """The latest ``P_t`` estimate of ``emitter``'s track, dBm, and its variance, dB^2."""
-        pt, _, v = self.power[emitter]
-        return pt, v
+        tr = self.table[emitter]
+        return float(tr.x[4]), float(tr.P[4, 4])
 
     def initiate_power(self, emitter: int, m: Measurement, uav_pos: FloatArray) -> None:
         """Start a track from detection ``m``: the bearing's range-prior fix ``m.z``,
         ``m.R``, the ``P_t`` prior, then ``m.power_dbm`` alone.
         """
         self.initiate(emitter, m.t, m.z, m.R)
-        self.power[emitter] = (self.power_prior_dbm, np.zeros(4), self.power_prior_sigma**2)
+        self.table.augment(emitter, np.array([self.power_prior_dbm]),
+                           np.array([[self.power_prior_sigma**2]]))
         self._update(emitter, m.t, np.array([m.bearing, m.power_dbm]), uav_pos, (1,))
 
     def update_power(self, emitter: int, t: float, bearing: float, power_dbm: float,
@@ -194,8 +174,7 @@ class PowerEkfTracker(KalmanTracker):
         x, p, nu, s = power_update(x, p, z, np.asarray(sensor_pos, float), self.bearing_sigma,
                                    self.shadowing_db, self.path_loss_exponent,
                                    self.iterations, use)
-        self.table.set_posterior(emitter, t, x[:4], p[:4, :4])
-        self.power[emitter] = (float(x[4]), p[:4, 4].copy(), float(p[4, 4]))
+        self.table.set_posterior(emitter, t, x, p)
         return nu, s
 
     def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,

@@ -28,30 +28,31 @@ A track starts from its first detection: the bearing with the area-uniform range
 ``tracker.scan_phase_prior_sigma_deg``, uncorrelated, and then that detection's crossing
 time alone (the bearing is already in the fix), which ties ``phi`` to the position.
 
-The kinematic 4-state lives in the :class:`~hmpc.tracking.kalman.KalmanTracker`'s table (its
+The kinematic 4-state lives in the :class:`~hmpc.tracking.kalman.TrackerBase`'s table (its
 prediction, staleness and protocol methods return the kinematic marginal unchanged); the
-nuisance states' mean, covariance and cross-covariance with the 4-state are kept beside it
-at the table's time.
+track is augmented with the nuisance states (:meth:`hmpc.tracking.kalman.TrackTable.augment`),
+predicted by :meth:`ScanEkfTracker.predict_augmented`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from hmpc.core.arrays import FloatArray
-from hmpc.core.linalg import matmul, sandwich, solve
+from hmpc.core.linalg import matmul, sandwich
 from hmpc.sensors.es.model import require_positive
 from hmpc.sensors.scan.model import measurement_jacobian
-from hmpc.tracking.kalman import KalmanTracker, cv_transition
+from hmpc.tracking.ekf import EkfTracker
+from hmpc.tracking.iekf import iekf_update, joint_model
+from hmpc.tracking.kalman import cv_transition
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
     from hmpc.sensors.es.model import Measurement
-
 
 
 def scan_update(x: FloatArray, P: FloatArray, sensor_pos: FloatArray, bearing: float,
@@ -95,32 +96,30 @@ def scan_update(x: FloatArray, P: FloatArray, sensor_pos: FloatArray, bearing: f
     S : (k, k) float array
         Its covariance ``H P H^T + R``.
     """
-    if iterations < 1:
-        raise ValueError(f"iterations must be >= 1, got {iterations}")
-    n = len(x)
     use = list(components)
-    rate = float(x[5]) if n == 6 else omega
+    rate = float(x[5]) if len(x) == 6 else omega
     r = np.diag(np.array([bearing_sigma**2, (abs(rate) * timing_sigma) ** 2])[use])
     zz = np.array([bearing, 0.0])[use]
-    xi = x
-    nu0 = s0 = np.empty(0)
     sign = np.array([1.0, -1.0])[use]
-    for i in range(iterations):
+
+    def model(xi: FloatArray) -> tuple[FloatArray, FloatArray]:
         h, hj = measurement_jacobian(xi, sensor_pos, dt_rep, omega)
-        h, hj = h[use], hj[use]
-        resid = np.array([math.remainder(float(v), 2.0 * math.pi) for v in zz - h])
-        ph = matmul(P, hj.T)
-        s = matmul(hj, ph) + r + second_order * np.outer(sign, sign) * _curvature(xi, sensor_pos, P)
-        gain = solve(s, ph.T).T  # P H^T S^-1 (S symmetric)
-        if i == 0:
-            nu0, s0 = resid, s
-        xi = x + matmul(gain, resid - matmul(hj, x - xi))
-    a = np.eye(n) - matmul(gain, hj)
-    r2 = r + second_order * np.outer(sign, sign) * _curvature(x, sensor_pos, P)
-    pu = sandwich(a, P) + sandwich(gain, r2)
+        return h[use], hj[use]
+
+    def curvature(xi: FloatArray) -> FloatArray:  # R_2 at xi, with the prior's P
+        return np.asarray(second_order * np.outer(sign, sign) * _curvature(xi, sensor_pos, P))
+
+    hx, h_jacobian = joint_model(model)
+    xi, pu, nu, s = iekf_update(x, P, zz, h_jacobian, hx, r, _wrapped_residual, iterations,
+                                second_order=curvature)
     xi = xi.copy()
     xi[4] = math.remainder(float(xi[4]), 2.0 * math.pi)
-    return xi, 0.5 * (pu + pu.T), nu0, s0
+    return xi, pu, nu, s
+
+
+def _wrapped_residual(z: FloatArray, h: FloatArray) -> FloatArray:
+    """``z - h`` with every component wrapped to [-pi, pi] (both are angles, rad)."""
+    return np.array([math.remainder(float(v), 2.0 * math.pi) for v in z - h])
 
 
 def _curvature(x: FloatArray, sensor_pos: FloatArray, P: FloatArray) -> float:
@@ -136,7 +135,7 @@ def _curvature(x: FloatArray, sensor_pos: FloatArray, P: FloatArray) -> float:
 
 
 @dataclass
-class ScanEkfTracker(KalmanTracker):
+class ScanEkfTracker(EkfTracker):
     """One augmented-state EKF per emitter (module docstring), behind
     :class:`hmpc.core.components.Tracker`.
 
@@ -157,9 +156,11 @@ class ScanEkfTracker(KalmanTracker):
     iterations : int
         1: EKF; more: iterated EKF (``tracker.ekf_iterations``).
 
-    The other attributes are :class:`~hmpc.tracking.kalman.KalmanTracker`'s.
+    The other attributes are :class:`~hmpc.tracking.kalman.TrackerBase`'s.
     """
 
+    fix_update_hint: ClassVar[str] = ("it updates with bearing and crossing time: "
+                                       "use fuse() or update_scan()")
     bearing_sigma: float = math.nan
     timing_sigma: float = math.nan
     scan_rates: tuple[tuple[int, float], ...] = ()
@@ -168,10 +169,6 @@ class ScanEkfTracker(KalmanTracker):
     phase_prior_sigma: float = math.pi
     fuse_bearings: bool = True
     iterations: int = 1
-    # Per track, at the table's time: nuisance mean (k,), cross-covariance with the
-    # 4-state (4, k), covariance (k, k).
-    nuisance: dict[int, tuple[FloatArray, FloatArray, FloatArray]] = field(
-        default_factory=dict)
 
     def __post_init__(self) -> None:
         require_positive(self, "bearing_sigma", "timing_sigma", "rate_prior", "rate_prior_sigma",
@@ -194,16 +191,12 @@ class ScanEkfTracker(KalmanTracker):
                 return w
         raise KeyError(f"no scan rate for emitter {emitter}")
 
-    def update(self, emitter: int, t: float, z: FloatArray, R: FloatArray) -> None:
-        """Not available: this filter takes bearings and crossing times (:meth:`fuse`)."""
-        raise TypeError("ScanEkfTracker updates with bearing and crossing time: use fuse() "
-                        "or update_scan(), not a Cartesian fix")
 
-    def augmented(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
-        """The augmented state (5,) or (6,) and its covariance predicted to ``t`` (s)."""
-        dt = t - self.table[emitter].t
-        x4, p4 = self.table.predicted(emitter, t)
-        mu, c, v = self.nuisance[emitter]
+    def predict_augmented(self, emitter: int, dt: float, mu: FloatArray, c: FloatArray,
+                          v: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``phi <- phi + omega dt`` without process noise over ``dt`` (s): the nuisance
+        mean (k,), its cross-covariance with the 4-state (4, k) and covariance (k, k).
+        """
         k = len(mu)
         a = np.eye(k)
         if k == 2:
@@ -211,27 +204,21 @@ class ScanEkfTracker(KalmanTracker):
             mu = matmul(a, mu)
         else:
             mu = mu + self.rate_of(emitter) * dt
-        x = np.concatenate([x4, mu])
-        p = np.empty((4 + k, 4 + k))
-        p[:4, :4] = p4
-        p[:4, 4:] = matmul(matmul(cv_transition(dt), c), a.T)
-        p[4:, :4] = p[:4, 4:].T
-        p[4:, 4:] = sandwich(a, v)
-        return x, p
+        return mu, matmul(matmul(cv_transition(dt), c), a.T), sandwich(a, v)
 
     def scan_phase(self, emitter: int) -> tuple[float, float]:
         """The latest beam-angle estimate of ``emitter``'s track at its time, rad, and its
         variance, rad^2.
         """
-        mu, _, v = self.nuisance[emitter]
-        return float(mu[0]), float(v[0, 0])
+        tr = self.table[emitter]
+        return float(tr.x[4]), float(tr.P[4, 4])
 
     def scan_rate(self, emitter: int) -> tuple[float, float]:
         """The scan rate of ``emitter``'s track, rad/s, and its variance (0 when known)."""
-        mu, _, v = self.nuisance[emitter]
-        if len(mu) == 1:
+        tr = self.table[emitter]
+        if len(tr.x) == 5:
             return self.rate_of(emitter), 0.0
-        return float(mu[1]), float(v[1, 1])
+        return float(tr.x[5]), float(tr.P[5, 5])
 
     def initiate_scan(self, emitter: int, m: Measurement, uav_pos: FloatArray) -> None:
         """Start a track from detection ``m``: the bearing's range-prior fix ``m.z``,
@@ -245,7 +232,7 @@ class ScanEkfTracker(KalmanTracker):
         else:
             mu = np.array([phase, self.rate_prior])
             v = np.diag([self.phase_prior_sigma**2, self.rate_prior_sigma**2])
-        self.nuisance[emitter] = (mu, np.zeros((4, len(mu))), v)
+        self.table.augment(emitter, mu, v)
         self._update(emitter, m, uav_pos, (1,))
 
     def update_scan(self, emitter: int, m: Measurement,
@@ -263,8 +250,7 @@ class ScanEkfTracker(KalmanTracker):
                                   m.crossing_time - m.t, self.bearing_sigma,
                                   self.timing_sigma, self.rate_of(emitter), self.iterations,
                                   use)
-        self.table.set_posterior(emitter, m.t, x[:4], p[:4, :4])
-        self.nuisance[emitter] = (x[4:].copy(), p[:4, 4:].copy(), p[4:, 4:].copy())
+        self.table.set_posterior(emitter, m.t, x, p)
         return nu, s
 
     def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
