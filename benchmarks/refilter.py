@@ -31,7 +31,8 @@ import numpy as np
 
 import hmpc
 from hmpc.bounds.pcrlb import NEES_BAND_95, pcrlb, position_nees
-from hmpc.sensors.es.model import Measurement, fix
+from hmpc.core.measurement import Measurement
+from hmpc.sensors.es.model import fix
 from hmpc.sim.assembly import build_sensor, build_tracker
 from hmpc.world.manoeuvres import white_noise_equivalents
 

@@ -132,7 +132,7 @@ def test_gate_and_mahalanobis() -> None:
 
 
 def _fix(t: float, z: tuple[float, float], emitter: int = -1):  # type: ignore[no-untyped-def]
-    from hmpc.sensors.es.model import Measurement
+    from hmpc.core.measurement import Measurement
 
     return Measurement(t=t, uav=1, emitter=emitter, z=np.array(z, float),
                        R=np.eye(2) * 100.0**2, bearing=0.0, range=1e4)

@@ -20,8 +20,9 @@ from hmpc.config.base import ScenarioError
 from hmpc.config.load import load_scenario
 from hmpc.config.scenario import parse_scenario
 from hmpc.core.geometry import segments_intersect
+from hmpc.core.measurement import Measurement
 from hmpc.sensors.bearing.filter import BearingEkfTracker
-from hmpc.sensors.es.model import Measurement, SensorModel
+from hmpc.sensors.es.model import SensorModel
 from hmpc.sim.simulation import _Run
 from hmpc.sim.truth import build_truth, stream
 from hmpc.tracking.imm import ImmTracker

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from hmpc.core.components import FixTracker, Tracker
+from hmpc.core.measurement import Measurement
 from hmpc.sensors.bearing import filter as bearing_filter
-from hmpc.sensors.es.model import Measurement
 from hmpc.sensors.power import filter as power_filter
 from hmpc.sensors.scan import filter as scan_filter
 from hmpc.sensors.tdoa import filter as tdoa_filter
@@ -146,8 +146,9 @@ def _detection(t: float, uav_pos: np.ndarray, uav: int = 1) -> Measurement:
     rng_m = float(np.hypot(*d))
     b = math.atan2(d[1], d[0])
     return Measurement(t=t, uav=uav, emitter=1, z=EMITTER.copy(), R=np.diag([4e6, 4e6]),
-                       bearing=b, range=rng_m, power_dbm=-10.0, crossing_time=t + 0.01,
-                       arrival_time=t + rng_m / C)
+                       bearing=b, range=rng_m,
+                       payload={"power_dbm": -10.0, "crossing_time": t + 0.01,
+                                "arrival_time": t + rng_m / C})
 
 
 class _FixSensor:

@@ -15,7 +15,8 @@ import pytest
 import hmpc
 from hmpc.bounds.pcrlb import NEES_BAND_95, pcrlb
 from hmpc.config.base import ScenarioError
-from hmpc.sensors.es.model import Measurement, SensorModel
+from hmpc.core.measurement import Measurement
+from hmpc.sensors.es.model import SensorModel
 from hmpc.sensors.power.filter import PowerEkfTracker, power_update
 from hmpc.sensors.power.model import (
     ReceivedPowerSensor,
@@ -62,7 +63,7 @@ def test_simulated_power_follows_the_path_loss_and_the_shadowing() -> None:
             uav = np.array([100.0, -200.0])
             emitter = uav + r * np.array([0.6, 0.8])
             draws = [sensor.measure(0.0, 7, 1, uav, emitter, rng) for _ in range(2500)]
-            p = np.array([m.power_dbm for m in draws])
+            p = np.array([m.payload["power_dbm"] for m in draws])
             b = np.array([m.bearing for m in draws]) - math.atan2(0.8, 0.6)
             want = 85.0 - 10 * n * math.log10(r)  # r_ref = 1 m
             resid = p - want
@@ -161,12 +162,12 @@ def _static_trials(n_trials: int, iterations: int) -> tuple[np.ndarray, ...]:
         x = np.append(x4, PRIOR_DBM)
         p = np.zeros((5, 5))
         p[:4, :4], p[4, 4] = p4, PRIOR_SD**2
-        z = np.array([m.bearing, m.power_dbm])
+        z = np.array([m.bearing, m.payload["power_dbm"]])
         x, p, _, _ = power_update(x, p, z, sensors[0], SIGMA, 4.0, 2.0, iterations, (1,))
         for j in range(1, n_det):
             s = sensors[j % 4]
             m = model.measure(0.0, 1, 1, s, truth, rng)
-            z = np.array([m.bearing, m.power_dbm])
+            z = np.array([m.bearing, m.payload["power_dbm"]])
             x, p, _, _ = power_update(x, p, z, s, SIGMA, 4.0, 2.0, iterations)
         e = x[[0, 2, 4]] - np.append(truth, p_true)
         pp = p[np.ix_([0, 2, 4], [0, 2, 4])]

@@ -89,7 +89,7 @@ def test_crossing_times_put_the_beam_on_the_uav() -> None:
     # The sensor's reported time: t + N(0, sigma_t^2).
     rng = np.random.default_rng(3)
     dt = np.array([_sensor().measure(5.0, 1, 1, np.zeros(2), np.array([0.0, 2e4]),
-                                     rng).crossing_time - 5.0 for _ in range(2000)])
+                                     rng).payload["crossing_time"] - 5.0 for _ in range(2000)])
     assert abs(dt.mean()) < 4 * TIMING / math.sqrt(2000)
     assert dt.std() == pytest.approx(TIMING, rel=0.08)
 

@@ -44,7 +44,7 @@ def test_range_difference_statistics_match_the_model() -> None:
     for k in range(n):
         ma = s.measure(100.0, 1, 1, UAVS[0], EMITTER, rng)
         mb = s.measure(100.0, 2, 1, UAVS[1], EMITTER, rng)
-        err[k] = C * (ma.arrival_time - mb.arrival_time) - (ra - rb)
+        err[k] = C * (ma.payload["arrival_time"] - mb.payload["arrival_time"]) - (ra - rb)
     sd = C * SIGMA_T
     assert abs(err.mean()) < 4 * sd / math.sqrt(n)
     assert abs(err.var(ddof=1) / sd**2 - 1) < 4 * math.sqrt(2 / (n - 1))
@@ -113,7 +113,7 @@ def test_iterated_ekf_matches_a_grid_posterior() -> None:
     prior_mean = EMITTER + np.array([300.0, -250.0])
     prior_cov = np.diag([400.0**2, 400.0**2])
     ms = [s.measure(10.0, i, 1, u, EMITTER, rng) for i, u in enumerate(UAVS)]
-    toa = np.array([m.arrival_time for m in ms])
+    toa = np.array([m.payload["arrival_time"] for m in ms])
     bearings = np.array([m.bearing for m in ms])
     x0 = np.array([prior_mean[0], 0.0, prior_mean[1], 0.0])
     p0 = np.diag([prior_cov[0, 0], 1.0, prior_cov[1, 1], 1.0])
@@ -146,7 +146,8 @@ def test_tracker_fuses_receivers_one_by_one_as_one_batch() -> None:
     ref.initiate(7, 3.0, ms[0].z, ms[0].R)
     x0, p0 = ref.predicted(7, 3.0)
     xb, pb, _, _ = emission_update(x0, p0, UAVS, np.array([m.bearing for m in ms]),
-                                   np.arange(1, 3), np.array([m.arrival_time for m in ms]),
+                                   np.arange(1, 3),
+                                   np.array([m.payload["arrival_time"] for m in ms]),
                                    BEARING, SIGMA_T, iterations=4)
     _, x, p = tr.estimate(7)
     assert np.allclose(x, xb) and np.allclose(p, pb)

@@ -24,8 +24,8 @@ from hmpc.core.arrays import FloatArray, IntArray
 if TYPE_CHECKING:
     from hmpc.control.one_step import TargetPrediction
     from hmpc.core.geometry import Zones
+    from hmpc.core.measurement import Measurement
     from hmpc.planning.planner import Plan
-    from hmpc.sensors.es.model import Measurement
     from hmpc.world.dynamics import ControlOptions, MotionFn, UavState
 
 

@@ -8,13 +8,14 @@ reduces to the summary.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.core.arrays import FloatArray
+from hmpc.core.measurement import NO_PAYLOAD
 
 Columns = dict[str, np.ndarray]
 
@@ -31,8 +32,9 @@ class Recording:
     ``detections``: t, uav, emitter (the true source, -1 for a false alarm), bearing, range,
     zx, zy, uav_x, uav_y (the detecting UAV's true position, m, which the PCRLB of
     :mod:`hmpc.bounds.pcrlb` is evaluated at),
-    and, only when the sensor reports it (``sensor.model = "received-power"``), power_dbm
-    (received power, dBm).
+    and, where a detection reports it, each payload column of the sensor kind
+    (:attr:`hmpc.sensors.registry.SensorKind.fields`; ``sensor.model = "received-power"``:
+    power_dbm, the received power, dBm).
     Ids are the scenario's UAV and emitter ids.
     """
 
@@ -64,6 +66,9 @@ class Recorder:
     emitter_truth: Callable[[FloatArray], FloatArray] | None = None
     track_predict: Callable[[FloatArray, FloatArray, FloatArray],
                             tuple[FloatArray, FloatArray]] | None = None
+    #: payload entries of the detections recorded as columns of their own (NaN: not
+    #: reported; a column no detection reports is left out)
+    payload_columns: tuple[str, ...] = ()
     # per sample: the arrays given (pos, vel, heading, assigned, in_zone), stacked at finish
     _uav: list[tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64],
                      NDArray[np.bool_] | None]] = field(default_factory=list)
@@ -139,14 +144,15 @@ class Recorder:
 
     def detection(
         self, t: float, uav: int, emitter: int, bearing: float, rng: float, z: FloatArray,
-        uav_pos: FloatArray, power_dbm: float = np.nan
+        uav_pos: FloatArray, payload: Mapping[str, float] = NO_PAYLOAD
     ) -> None:
-        """Record one ES detection by UAV id ``uav`` (true position ``uav_pos``, m) of emitter
-        id ``emitter``; ``power_dbm``: its received power, dBm, if the sensor reports one.
+        """Record one detection by UAV id ``uav`` (true position ``uav_pos``, m) of emitter
+        id ``emitter``; of its ``payload`` the entries of :attr:`payload_columns`.
         """
         self._det.append(
             (t, int(uav), int(emitter), bearing, rng,
-             float(z[0]), float(z[1]), float(uav_pos[0]), float(uav_pos[1]), power_dbm)
+             float(z[0]), float(z[1]), float(uav_pos[0]), float(uav_pos[1]),
+             *(payload.get(c, np.nan) for c in self.payload_columns))
         )
 
     def _uav_rows(self) -> FloatArray:
@@ -193,14 +199,15 @@ class Recorder:
                                       np.array([r[3] for r in self._pending], dtype=float))
             k[rows, 2], k[rows, 3], k[rows, 4], k[rows, 5] = x[:, 0], x[:, 2], x[:, 1], x[:, 3]
             k[rows, 6], k[rows, 7], k[rows, 8] = p[:, 0, 0], p[:, 0, 2], p[:, 2, 2]
-        d = np.array(self._det, dtype=float).reshape(-1, 10)
+        d = np.array(self._det, dtype=float).reshape(-1, 9 + len(self.payload_columns))
         detections = {
             "t": d[:, 0], "uav": d[:, 1].astype(np.int64), "emitter": d[:, 2].astype(np.int64),
             "bearing": d[:, 3], "range": d[:, 4], "zx": d[:, 5], "zy": d[:, 6],
             "uav_x": d[:, 7], "uav_y": d[:, 8],
         }
-        if np.isfinite(d[:, 9]).any():
-            detections["power_dbm"] = d[:, 9]
+        for j, name in enumerate(self.payload_columns):
+            if np.isfinite(d[:, 9 + j]).any():
+                detections[name] = d[:, 9 + j]
         tracks = {
             "t": k[:, 0], "emitter": k[:, 1].astype(np.int64), "x": k[:, 2], "y": k[:, 3],
             "vx": k[:, 4], "vy": k[:, 5], "pxx": k[:, 6], "pxy": k[:, 7], "pyy": k[:, 8],

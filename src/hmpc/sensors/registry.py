@@ -94,7 +94,7 @@ class OnlineFix:
     range : float, m
         The range the detection carries (NaN: the sensor has none).
     payload : dict of str to float
-        The kind's own fields of :class:`hmpc.sensors.es.model.Measurement`.
+        The kind's own fields of :class:`hmpc.core.measurement.Measurement`.
     """
 
     z: FloatArray

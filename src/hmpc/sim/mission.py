@@ -18,8 +18,8 @@ import numpy as np
 from hmpc.control.one_step import TargetPrediction
 from hmpc.core.arrays import FloatArray, IntArray
 from hmpc.core.components import Command, Context, TrackerCapabilities
+from hmpc.core.measurement import Measurement
 from hmpc.planning.planner import Plan
-from hmpc.sensors.es.model import Measurement
 from hmpc.sim.assembly import Components
 from hmpc.world.dynamics import UavState
 

@@ -14,6 +14,7 @@ degree value does not convert back to the same radian float in every case.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -25,8 +26,9 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.checks import require_finite
 from hmpc.core.components import Command
 from hmpc.core.linalg import matmul, solve
+from hmpc.core.measurement import Measurement
 from hmpc.sensors.es.kind import range_fix
-from hmpc.sensors.es.model import Measurement, fix
+from hmpc.sensors.es.model import fix
 from hmpc.sensors.registry import kind
 from hmpc.sim.assembly import Components, assemble
 from hmpc.sim.mission import Mission
@@ -124,7 +126,7 @@ class OnlineController:
         online = self._kind.online or range_fix
         got = online(self.parts.sensor, t, uav_pos, bearing, range, fields, track_range)
         m = Measurement(t=t, uav=int(uav), emitter=track, z=got.z, R=got.R,
-                        bearing=bearing, range=got.range, **got.payload)
+                        bearing=bearing, range=got.range, payload=got.payload)
         key = self.mission.detection(m, uav_pos)
         self.t = t
         if key is not None and key >= self._next_track_id:
@@ -205,12 +207,15 @@ def uav_messages(t: float, uav_ids: NDArray[np.int64], state: UavState) -> list[
     ]
 
 
-def detection_message(m: Measurement) -> dict[str, Any]:
-    """``{"type": "detection", ...}`` of one detection."""
+def detection_message(m: Measurement, fields: Sequence[str] = ()) -> dict[str, Any]:
+    """``{"type": "detection", ...}`` of one detection; ``fields``: the payload entries its
+    sensor kind reports (:attr:`hmpc.sensors.registry.SensorKind.fields`), where finite.
+    """
     return {"type": "detection", "t": m.t, "uav": int(m.uav),
             "bearing_deg": math.degrees(m.bearing), "bearing_rad": float(m.bearing),
             **({"range_m": float(m.range)} if math.isfinite(m.range) else {}),
-            **({"power_dbm": float(m.power_dbm)} if math.isfinite(m.power_dbm) else {}),
+            **{f: float(m.payload[f]) for f in fields
+               if math.isfinite(m.payload.get(f, math.nan))},
             "emitter": int(m.emitter)}
 
 

@@ -34,8 +34,9 @@ from hmpc.config.scenario import Scenario
 from hmpc.core.arrays import FloatArray
 from hmpc.core.components import Command
 from hmpc.core.geometry import contains
+from hmpc.core.measurement import Measurement
 from hmpc.io.recorder import Recorder
-from hmpc.sensors.es.model import Measurement
+from hmpc.sensors.registry import kind
 from hmpc.sim import online
 from hmpc.sim.assembly import Components, assemble
 from hmpc.sim.mission import Mission
@@ -84,10 +85,13 @@ class _Run:
         # recorder's track samples are then predicted in one pass (Recorder.finish)
         deferred = self.mission.capabilities.deferred_samples
         self._posteriors = None if deferred is None else deferred.posteriors
+        # the payload entries the sensor kind reports: recorded and logged
+        self.fields = kind(scn.sensor.model).fields
         self.rec = Recorder(parts.uav_ids, truth.emitter_ids,
                             zone_test=lambda p: contains(zones, p),
                             emitter_truth=truth.positions_over,
-                            track_predict=None if deferred is None else deferred.predict_many)
+                            track_predict=None if deferred is None else deferred.predict_many,
+                            payload_columns=self.fields)
         self.log = log
         self._logged_t = -np.inf
         self._crossings: tuple[FloatArray, FloatArray] | None = None
@@ -220,14 +224,14 @@ class _Run:
             if not self.truth.detected(int(i), int(k)):
                 continue
             pos = self.uav_pos(int(i))
-            self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z, pos, m.power_dbm)
+            self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z, pos, m.payload)
             if self.truth.delay_rng is not None:
                 self.send(m, int(i), int(k))
                 continue
             n += 1
             if self.log is not None:
                 self._log_uavs(t)
-                self.log.append(online.detection_message(m))
+                self.log.append(online.detection_message(m, self.fields))
             key = self.mission.detection(m, pos)
             if key is not None:
                 _, x, p = self.mission.tracker.estimate(key)
@@ -252,7 +256,7 @@ class _Run:
             n += 1
             if self.log is not None:
                 self._log_uavs(t)
-                self.log.append(online.detection_message(m))
+                self.log.append(online.detection_message(m, self.fields))
             key = self.mission.detection(m, pos)
             if key is not None:
                 t_post, x, p = self.mission.tracker.estimate(key)
@@ -270,10 +274,10 @@ class _Run:
         """Record, log and fuse UAV index ``i``'s detections at ``t`` as one batch."""
         pos = self.uav_pos(i)
         for m in batch:
-            self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z, pos, m.power_dbm)
+            self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z, pos, m.payload)
             if self.log is not None:
                 self._log_uavs(t)
-                self.log.append(online.detection_message(m))
+                self.log.append(online.detection_message(m, self.fields))
         keys = self.mission.detections(batch, pos)
         tracker = self.mission.tracker
         confirmation = self.mission.capabilities.confirmation

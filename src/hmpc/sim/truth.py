@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from hmpc.config.scenario import Scenario
 from hmpc.core.arrays import FloatArray
 from hmpc.core.components import MeasurementModel
-from hmpc.sensors.es.model import Measurement
+from hmpc.core.measurement import Measurement
 from hmpc.world.bursts import (
     BurstSchedule,
     detection_instants,

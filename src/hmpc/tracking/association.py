@@ -49,7 +49,7 @@ from hmpc.core.linalg import solve
 
 if TYPE_CHECKING:
     from hmpc.core.components import FixTracker, MeasurementModel, Tracker
-    from hmpc.sensors.es.model import Measurement
+    from hmpc.core.measurement import Measurement
 
 
 _BIG = 1e12  # cost of a forbidden pair in the augmented assignment matrix

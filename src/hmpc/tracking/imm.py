@@ -77,7 +77,7 @@ from hmpc.tracking.kalman import (
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
-    from hmpc.sensors.es.model import Measurement
+    from hmpc.core.measurement import Measurement
 
 
 _POS = [0, 2]

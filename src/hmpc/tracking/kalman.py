@@ -28,7 +28,7 @@ from hmpc.core.linalg import matmul, sandwich, solve
 
 if TYPE_CHECKING:
     from hmpc.core.components import FixTracker, MeasurementModel
-    from hmpc.sensors.es.model import Measurement
+    from hmpc.core.measurement import Measurement
 
 
 H: FloatArray = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])

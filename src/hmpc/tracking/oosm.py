@@ -35,7 +35,7 @@ from hmpc.core.arrays import FloatArray
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel, Tracker
-    from hmpc.sensors.es.model import Measurement
+    from hmpc.core.measurement import Measurement
 
 
 

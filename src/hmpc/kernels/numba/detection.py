@@ -44,9 +44,10 @@ from numba import njit
 
 from hmpc.core.arrays import FloatArray
 from hmpc.core.components import MeasurementModel
+from hmpc.core.measurement import Measurement
 from hmpc.kernels.numba.scalar import kernel_array
 from hmpc.kernels.numba.scalar import turn as _turn
-from hmpc.sensors.es.model import Measurement, SensorModel
+from hmpc.sensors.es.model import SensorModel
 from hmpc.tracking.kalman import KalmanTracker, Track, TrackTable, fuse_fix
 from hmpc.world.dynamics import MotionFn, UavMotion
 

@@ -39,7 +39,7 @@ from hmpc.tracking.iekf import iekf_update, joint_model
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
-    from hmpc.sensors.es.model import Measurement
+    from hmpc.core.measurement import Measurement
 
 
 def bearing_jacobian(x: FloatArray, sensor_pos: FloatArray) -> tuple[float, FloatArray]:

@@ -26,6 +26,7 @@ import numpy as np
 from hmpc.core.angles import wrap_angle
 from hmpc.core.arrays import FloatArray
 from hmpc.core.linalg import cholesky, matmul
+from hmpc.core.measurement import Measurement
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
@@ -165,47 +166,6 @@ def information_components(
     np.add(inv_r * s * s, inv_t * c * c, out=yy)
     np.multiply((inv_r - inv_t) * c, s, out=xy)
     return xx, yy, xy
-
-
-@dataclass(frozen=True)
-class Measurement:
-    """One ES detection.
-
-    Attributes
-    ----------
-    t : float, s
-    uav, emitter : int
-        Ids of the detecting UAV and of the true emitter (perfect association).
-    z : (2,) float array, m
-        Cartesian position measurement.
-    R : (2, 2) float array, m^2
-        Its covariance, evaluated at the measured range and bearing (what a tracker knows).
-    bearing : float, rad
-        Bearing of z from the UAV, from +x counter-clockwise.
-    range : float, m
-        Range of z from the UAV (NaN: the sensor reports none).
-    power_dbm : float, dBm
-        Received power (:class:`hmpc.sensors.power.model.ReceivedPowerSensor`); NaN: not reported.
-    crossing_time : float, s
-        Reported time the emitter's beam crossed the UAV
-        (:class:`hmpc.sensors.scan.model.ScanSensor`:
-        ``t`` plus the timing error); NaN: not reported.
-    arrival_time : float, s
-        Reported time of arrival of the emission at the UAV
-        (:class:`hmpc.sensors.tdoa.model.TdoaSensor`:
-        ``t`` plus the propagation delay plus the timing error); NaN: not reported.
-    """
-
-    t: float
-    uav: int
-    emitter: int
-    z: FloatArray
-    R: FloatArray
-    bearing: float
-    range: float
-    power_dbm: float = math.nan
-    crossing_time: float = math.nan
-    arrival_time: float = math.nan
 
 
 def measure(

@@ -43,7 +43,7 @@ from hmpc.tracking.kalman import cv_transition
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
-    from hmpc.sensors.es.model import Measurement
+    from hmpc.core.measurement import Measurement
 
 
 
@@ -153,12 +153,13 @@ class PowerEkfTracker(EkfTracker):
 
     def initiate_power(self, emitter: int, m: Measurement, uav_pos: FloatArray) -> None:
         """Start a track from detection ``m``: the bearing's range-prior fix ``m.z``,
-        ``m.R``, the ``P_t`` prior, then ``m.power_dbm`` alone.
+        ``m.R``, the ``P_t`` prior, then ``m.payload["power_dbm"]`` (dBm) alone.
         """
         self.initiate(emitter, m.t, m.z, m.R)
         self.table.augment(emitter, np.array([self.power_prior_dbm]),
                            np.array([[self.power_prior_sigma**2]]))
-        self._update(emitter, m.t, np.array([m.bearing, m.power_dbm]), uav_pos, (1,))
+        self._update(emitter, m.t, np.array([m.bearing, m.payload["power_dbm"]]), uav_pos,
+                     (1,))
 
     def update_power(self, emitter: int, t: float, bearing: float, power_dbm: float,
                      sensor_pos: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -182,10 +183,11 @@ class PowerEkfTracker(EkfTracker):
         """Start (:meth:`initiate_power`) or update (:meth:`update_power`) ``emitter``'s
         track with detection ``m`` made from ``uav_pos`` (2,), m.
         """
-        if not math.isfinite(m.power_dbm):
+        power = m.payload.get("power_dbm", math.nan)
+        if not math.isfinite(power):
             raise ValueError("power-ekf needs the received power of every detection "
-                             f"(Measurement.power_dbm), got {m.power_dbm}")
+                             f"(Measurement.payload['power_dbm']), got {power}")
         if emitter in self.table:
-            self.update_power(emitter, m.t, m.bearing, m.power_dbm, uav_pos)
+            self.update_power(emitter, m.t, m.bearing, power, uav_pos)
         else:
             self.initiate_power(emitter, m, uav_pos)

@@ -47,9 +47,9 @@ import numpy as np
 from hmpc.bounds.pcrlb import TrackQuality, predict_augmented, track_quality_with, update_covariance
 from hmpc.core.angles import wrap_angle
 from hmpc.core.arrays import FloatArray
+from hmpc.core.measurement import Measurement
 from hmpc.sensors.es.model import (
     BearingOnlySensor,
-    Measurement,
     information_matrix,
     require_positive,
 )
@@ -171,7 +171,7 @@ class ReceivedPowerSensor:
                       + self.shadowing_db * rng.standard_normal())
         z, r_fix = self.bearings.fix(uav_pos, bearing)
         return Measurement(t=t, uav=uav, emitter=emitter, z=z, R=r_fix, bearing=bearing,
-                           range=math.nan, power_dbm=power)
+                           range=math.nan, payload={"power_dbm": power})
 
 
 def power_pcrlb(det_t: FloatArray, delta: FloatArray, sample_t: FloatArray, q: float,

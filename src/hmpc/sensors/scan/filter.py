@@ -52,7 +52,7 @@ from hmpc.tracking.kalman import cv_transition
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
-    from hmpc.sensors.es.model import Measurement
+    from hmpc.core.measurement import Measurement
 
 
 def scan_update(x: FloatArray, P: FloatArray, sensor_pos: FloatArray, bearing: float,
@@ -238,7 +238,7 @@ class ScanEkfTracker(EkfTracker):
     def update_scan(self, emitter: int, m: Measurement,
                     sensor_pos: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Predict the track to ``m.t`` (s) and update it with ``m.bearing`` (unless not
-        ``fuse_bearings``) and ``m.crossing_time`` seen from ``sensor_pos`` (2,), m.
+        ``fuse_bearings``) and ``m.payload["crossing_time"]`` seen from ``sensor_pos`` (2,), m.
         Returns the innovation and its covariance.
         """
         return self._update(emitter, m, sensor_pos, (0, 1) if self.fuse_bearings else (1,))
@@ -247,7 +247,7 @@ class ScanEkfTracker(EkfTracker):
                 use: tuple[int, ...]) -> tuple[FloatArray, FloatArray]:
         x, p = self.augmented(emitter, m.t)
         x, p, nu, s = scan_update(x, p, np.asarray(sensor_pos, float), m.bearing,
-                                  m.crossing_time - m.t, self.bearing_sigma,
+                                  m.payload["crossing_time"] - m.t, self.bearing_sigma,
                                   self.timing_sigma, self.rate_of(emitter), self.iterations,
                                   use)
         self.table.set_posterior(emitter, m.t, x, p)
@@ -258,9 +258,10 @@ class ScanEkfTracker(EkfTracker):
         """Start (:meth:`initiate_scan`) or update (:meth:`update_scan`) ``emitter``'s
         track with detection ``m`` made from ``uav_pos`` (2,), m.
         """
-        if not math.isfinite(m.crossing_time):
+        crossing = m.payload.get("crossing_time", math.nan)
+        if not math.isfinite(crossing):
             raise ValueError("scan-ekf needs the beam crossing time of every detection "
-                             f"(Measurement.crossing_time), got {m.crossing_time}")
+                             f"(Measurement.payload['crossing_time']), got {crossing}")
         if emitter in self.table:
             self.update_scan(emitter, m, uav_pos)
         else:

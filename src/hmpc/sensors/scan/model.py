@@ -67,7 +67,8 @@ from hmpc.bounds.pcrlb import (
 )
 from hmpc.core.angles import wrap_angle
 from hmpc.core.arrays import FloatArray
-from hmpc.sensors.es.model import BearingOnlySensor, Measurement, require_positive
+from hmpc.core.measurement import Measurement
+from hmpc.sensors.es.model import BearingOnlySensor, require_positive
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -174,7 +175,7 @@ class ScanSensor:
         t_rep = t + self.timing_sigma * float(rng.standard_normal())
         z, r_fix = self.bearings.fix(uav_pos, bearing)
         return Measurement(t=t, uav=uav, emitter=emitter, z=z, R=r_fix, bearing=bearing,
-                           range=math.nan, crossing_time=t_rep)
+                           range=math.nan, payload={"crossing_time": t_rep})
 
 
 @dataclass(frozen=True)

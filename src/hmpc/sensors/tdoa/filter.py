@@ -54,7 +54,7 @@ from hmpc.tracking.iekf import iekf_update, joint_model
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
-    from hmpc.sensors.es.model import Measurement
+    from hmpc.core.measurement import Measurement
 
 _POS = [0, 2]
 
@@ -228,7 +228,7 @@ class TdoaEkfTracker(EkfTracker):
             em = _Emission(m.t, x, p, first_in_prior=False)
         em.sensors.append(pos)
         em.bearings.append(m.bearing)
-        em.toa.append(m.arrival_time)
+        em.toa.append(m.payload["arrival_time"])
         self.emissions[emitter] = em
         n = len(em.sensors)
         rows = np.arange(1 if em.first_in_prior else 0, n)

@@ -59,7 +59,8 @@ from numpy.typing import NDArray
 from hmpc.bounds.pcrlb import TrackQuality, pcrlb, track_quality_with
 from hmpc.core.angles import wrap_angle
 from hmpc.core.arrays import FloatArray
-from hmpc.sensors.es.model import BearingOnlySensor, Measurement, require_positive
+from hmpc.core.measurement import Measurement
+from hmpc.sensors.es.model import BearingOnlySensor, require_positive
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -168,7 +169,7 @@ class TdoaSensor:
             rng.standard_normal())
         z, r_fix = self.bearings.fix(uav_pos, bearing)
         return Measurement(t=t, uav=uav, emitter=emitter, z=z, R=r_fix, bearing=bearing,
-                           range=math.nan, arrival_time=toa)
+                           range=math.nan, payload={"arrival_time": toa})
 
 
 def emission_groups(det_t: FloatArray) -> list[NDArray[np.intp]]:
