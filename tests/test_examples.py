@@ -67,3 +67,13 @@ def test_pandas_tables(tmp_path: Path) -> None:
     assert all(abs(int(f[1]) - 30 * 120) <= 30 for f in flown)
     assert all(int(f[2]) > 0 for f in flown)
     assert "same uavs table in memory: True" in out
+
+
+@pytest.mark.slow
+def test_custom_sensor(tmp_path: Path) -> None:
+    """A sensor kind registered from user code flies thesis-4.6.1 (hmpc unedited)."""
+    out = _run("custom_sensor.py", "--duration", "300", cwd=tmp_path)
+    assert "sensor.model = ranging-bearing, tracker.model = ranging-bearing-ekf" in out
+    assert "no-fly-zone intrusions: 0" in out
+    assert int(re.search(r"detections: (\d+)", out).group(1)) > 200  # type: ignore[union-attr]
+    assert len(re.findall(r"emitter \d+: final error \d+ m", out)) == 2

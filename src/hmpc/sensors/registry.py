@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BUILTIN", "BUILTIN_TRACKERS", "OnlineFix", "QualityInputs", "SensorKind", "filter_kind",
-    "kind", "kinds", "register", "sensor_models", "tracker_models",
+    "kind", "kinds", "register", "sensor_models", "tracker_models", "unregister",
 ]
 
 #: The built-in kinds, ``sensor.model`` -> the module whose import registers it.
@@ -173,6 +173,20 @@ def register(k: SensorKind, *, replace: bool = False) -> SensorKind:
         raise ValueError(f"sensor kind {k.name!r}: tracker.model {clash[0]!r} is taken")
     _KINDS[k.name] = k
     return k
+
+
+def unregister(name: str) -> None:
+    """Remove the plug-in kind ``name`` (a test's clean-up).
+
+    Raises
+    ------
+    KeyError
+        No plug-in kind of that name (the built-ins cannot be removed).
+    """
+    _load_builtins()
+    if name in BUILTIN or name not in _KINDS:
+        raise KeyError(f"no plug-in sensor kind {name!r}")
+    del _KINDS[name]
 
 
 def kind(name: str) -> SensorKind:
