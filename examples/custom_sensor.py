@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
 
 import hmpc
 from hmpc.bounds.pcrlb import TrackQuality, track_quality
@@ -127,12 +128,20 @@ class RangingBearingEkf(EkfTracker):
         self.table.set_posterior(emitter, m.t, post.x, post.P)
 
 
+class RangingOptions(BaseModel):
+    """``sensor.options`` of this kind (validated with the scenario)."""
+
+    model_config = ConfigDict(extra="forbid")
+    growth_m: float = Field(gt=0.0, description="range at which the bearing error doubles, m")
+
+
 def build_sensor(scn: hmpc.Scenario) -> RangingBearingSensor:
     """The sensor of a scenario's ``[sensor]`` table (``options.growth_m``, m)."""
-    assert scn.sensor.options is not None
+    opts = RANGING_BEARING.parameters(scn)
+    assert isinstance(opts, RangingOptions)
     return RangingBearingSensor(detection_range=scn.sensor.detection_range_m,
                                 bearing_sigma=math.radians(scn.sensor.bearing_sigma_deg),
-                                growth_m=float(scn.sensor.options["growth_m"]))
+                                growth_m=opts.growth_m)
 
 
 def build_filter(scn: hmpc.Scenario) -> RangingBearingEkf:
@@ -143,19 +152,11 @@ def build_filter(scn: hmpc.Scenario) -> RangingBearingEkf:
 
 
 def check(scn: hmpc.Scenario) -> None:
-    """The sensor and its filter go together, and ``growth_m`` is a positive length."""
-    mine = scn.sensor.model == "ranging-bearing"
-    if mine != (scn.tracker.model == "ranging-bearing-ekf"):
+    """The sensor and its filter go together (its options are :class:`RangingOptions`)."""
+    if (scn.sensor.model == "ranging-bearing") != (scn.tracker.model == "ranging-bearing-ekf"):
         raise ValueError(f"tracker.model: {scn.tracker.model!r} with sensor.model = "
                          f"{scn.sensor.model!r}: 'ranging-bearing' and "
                          "'ranging-bearing-ekf' go together")
-    if mine:
-        opts = scn.sensor.options or {}
-        growth = opts.get("growth_m")
-        if set(opts) != {"growth_m"} or isinstance(growth, bool | str) or not (
-                isinstance(growth, int | float) and growth > 0):
-            raise ValueError("sensor.options: 'ranging-bearing' takes exactly growth_m, a "
-                             f"range in m > 0, got {opts}")
 
 
 def quality(q: QualityInputs) -> TrackQuality:
@@ -168,7 +169,7 @@ def quality(q: QualityInputs) -> TrackQuality:
 
 RANGING_BEARING = SensorKind(name="ranging-bearing", build=build_sensor,
                              filters={"ranging-bearing-ekf": build_filter}, check=check,
-                             quality=quality)
+                             quality=quality, options=RangingOptions)
 
 
 def main() -> None:

@@ -96,10 +96,16 @@ def test_a_plugin_kind_is_validated_by_its_own_check(example: ModuleType) -> Non
                        "together"):
         scn.with_overrides(**{"sensor.model": "ranging-bearing",
                               "sensor.options": {"growth_m": 2e4}})
-    with pytest.raises(ScenarioError, match="takes exactly growth_m"):
+    with pytest.raises(ScenarioError, match="sensor: options: growth_m: Input should be "
+                       "greater than 0"):
         scn.with_overrides(**{"sensor.model": "ranging-bearing",
                               "tracker.model": "ranging-bearing-ekf",
                               "sensor.options": {"growth_m": -1.0}})
+    with pytest.raises(ScenarioError, match="options: growth: unknown field"):
+        scn.with_overrides(**{"sensor.model": "ranging-bearing",
+                              "tracker.model": "ranging-bearing-ekf",
+                              "sensor.options": {"growth": 1.0}})
+    assert example.RANGING_BEARING.parameters(ok).growth_m == 2e4
     # the JSON Schema lists the plug-in beside the built-ins while it is registered
     from hmpc.config.load import schema
 

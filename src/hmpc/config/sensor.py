@@ -4,10 +4,16 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
-from hmpc.config.base import NonNegative, Positive, _DropNone, one_of
-from hmpc.sensors.registry import BUILTIN, sensor_models
+from hmpc.config.base import (
+    NonNegative,
+    Positive,
+    _DropNone,
+    format_validation_error,
+    one_of,
+)
+from hmpc.sensors.registry import BUILTIN, kind, sensor_models
 
 #: Default ``sensor.tdoa_sigma_s``, s: 30 ns (hmpc.sensors.tdoa.model).
 TDOA_SIGMA_DEFAULT_S = 3e-8
@@ -128,4 +134,14 @@ class Sensor(_DropNone):
         if self.options is not None and self.model in BUILTIN:
             raise ValueError(f"options: the built-in sensor.model {self.model!r} takes no "
                              "options (they are for a plug-in kind's own parameters)")
+        if self.model not in BUILTIN:
+            model = kind(self.model).options
+            if model is None and self.options is not None:
+                raise ValueError(f"options: sensor.model {self.model!r} takes no options")
+            if model is not None:
+                try:
+                    model.model_validate(self.options or {})
+                except ValidationError as err:
+                    raise ValueError("; ".join(format_validation_error(err, "options")
+                                               .splitlines())) from None
         return self

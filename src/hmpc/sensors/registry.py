@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from pydantic import BaseModel
+
     from hmpc.bounds.pcrlb import TrackQuality
     from hmpc.config.scenario import Scenario
     from hmpc.core.arrays import FloatArray
@@ -139,8 +141,13 @@ class SensorKind:
         ``online(...) -> OnlineFix`` (:data:`OnlineFn`): an online report as a detection;
         None: a bearing and range made Cartesian (:func:`hmpc.sensors.es.model.fix`).
     fields : tuple of str
-        Extra report fields the online report takes (``hmpc serve``'s detection message),
-        beyond ``bearing`` and ``range``.
+        The payload entries this kind reports (:attr:`hmpc.core.measurement.Measurement.payload`):
+        required numbers of an online report (``hmpc serve``'s detection message, beside
+        ``bearing`` and ``range``), columns of the detections table and fields of the run
+        log's detection messages.
+    options : pydantic model class or None
+        The model of ``sensor.options``, this kind's own parameters (validated with the
+        scenario; errors name ``sensor.options.<field>``); None: the kind takes none.
     """
 
     name: str
@@ -150,6 +157,13 @@ class SensorKind:
     quality: Callable[[QualityInputs], TrackQuality] | None = None
     online: OnlineFn | None = None
     fields: tuple[str, ...] = ()
+    options: type[BaseModel] | None = None
+
+    def parameters(self, scn: Scenario) -> BaseModel:
+        """``scn.sensor.options`` as this kind's :attr:`options` model (validated)."""
+        if self.options is None:
+            raise TypeError(f"sensor kind {self.name!r} takes no options")
+        return self.options.model_validate(scn.sensor.options or {})
 
 
 _KINDS: dict[str, SensorKind] = {}
