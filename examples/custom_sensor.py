@@ -35,7 +35,7 @@ from hmpc.bounds.pcrlb import TrackQuality, track_quality
 from hmpc.core.angles import wrap_angle
 from hmpc.core.arrays import FloatArray
 from hmpc.core.measurement import Measurement
-from hmpc.sensors.registry import QualityInputs, SensorKind, register
+from hmpc.sensors.registry import QualityInputs, SensorKind, register, require_together
 from hmpc.tracking.ekf import EkfTracker
 from hmpc.tracking.iekf import iekf_update
 
@@ -153,10 +153,8 @@ def build_filter(scn: hmpc.Scenario) -> RangingBearingEkf:
 
 def check(scn: hmpc.Scenario) -> None:
     """The sensor and its filter go together (its options are :class:`RangingOptions`)."""
-    if (scn.sensor.model == "ranging-bearing") != (scn.tracker.model == "ranging-bearing-ekf"):
-        raise ValueError(f"tracker.model: {scn.tracker.model!r} with sensor.model = "
-                         f"{scn.sensor.model!r}: 'ranging-bearing' and "
-                         "'ranging-bearing-ekf' go together")
+    require_together(scn, "ranging-bearing", "ranging-bearing-ekf",
+                     "the filter knows the range-dependent error")
 
 
 def quality(q: QualityInputs) -> TrackQuality:

@@ -92,8 +92,8 @@ def test_a_plugin_kind_is_validated_by_its_own_check(example: ModuleType) -> Non
                                "tracker.model": "ranging-bearing-ekf",
                                "sensor.options": {"growth_m": 2e4}})
     assert ok.sensor.model == "ranging-bearing"
-    with pytest.raises(ScenarioError, match="'ranging-bearing' and 'ranging-bearing-ekf' go "
-                       "together"):
+    with pytest.raises(ScenarioError, match="sensor.model = 'ranging-bearing' and "
+                       "tracker.model = 'ranging-bearing-ekf' go together"):
         scn.with_overrides(**{"sensor.model": "ranging-bearing",
                               "sensor.options": {"growth_m": 2e4}})
     with pytest.raises(ScenarioError, match="sensor: options: growth_m: Input should be "

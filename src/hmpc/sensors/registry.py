@@ -29,7 +29,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BUILTIN", "BUILTIN_TRACKERS", "OnlineFix", "QualityInputs", "SensorKind", "filter_kind",
-    "kind", "kinds", "register", "sensor_models", "tracker_models", "unregister",
+    "kind", "kinds", "register", "require_together", "sensor_models", "tracker_models",
+    "unregister",
 ]
 
 #: The built-in kinds, ``sensor.model`` -> the module whose import registers it.
@@ -166,6 +167,18 @@ class SensorKind:
         return self.options.model_validate(scn.sensor.options or {})
 
 
+def require_together(scn: Scenario, sensor_model: str, tracker_model: str, why: str) -> None:
+    """The pairing check of a kind whose filter fuses only its detections: raise ValueError
+    unless ``sensor.model == sensor_model`` exactly when ``tracker.model ==
+    tracker_model``; ``why`` ends the message ("the filter estimates ...").
+    """
+    if (scn.sensor.model == sensor_model) != (scn.tracker.model == tracker_model):
+        raise ValueError(
+            f"tracker.model: {scn.tracker.model!r} with sensor.model = "
+            f"{scn.sensor.model!r}: sensor.model = {sensor_model!r} and tracker.model = "
+            f"{tracker_model!r} go together ({why})")
+
+
 _KINDS: dict[str, SensorKind] = {}
 
 
@@ -216,7 +229,7 @@ def kind(name: str) -> SensorKind:
         return _KINDS[name]
     except KeyError:
         raise KeyError(f"unknown sensor.model {name!r}; registered: "
-                       f"{', '.join(map(repr, _KINDS))}") from None
+                       f"{', '.join(repr(k.name) for k in kinds())}") from None
 
 
 def kinds() -> tuple[SensorKind, ...]:

@@ -14,7 +14,7 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.checks import require_finite
 from hmpc.sensors.power.filter import PowerEkfTracker
 from hmpc.sensors.power.model import ReceivedPowerSensor, track_quality
-from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register
+from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register, require_together
 
 if TYPE_CHECKING:
     from hmpc.config.scenario import Scenario
@@ -47,11 +47,7 @@ def build_filter(scn: Scenario) -> PowerEkfTracker:
 
 def check(scn: Scenario) -> None:
     """The sensor and its filter go together: the filter estimates the unknown power."""
-    if (scn.sensor.model == "received-power") != (scn.tracker.model == "power-ekf"):
-        raise ValueError(
-            f"tracker.model: {scn.tracker.model!r} with sensor.model = "
-            f"{scn.sensor.model!r}: sensor.model = 'received-power' and tracker.model = "
-            "'power-ekf' go together (the filter estimates the unknown power)")
+    require_together(scn, "received-power", "power-ekf", "the filter estimates the unknown power")
 
 
 def quality(q: QualityInputs) -> TrackQuality:

@@ -11,7 +11,7 @@ import numpy as np
 
 from hmpc.bounds.pcrlb import TrackQuality
 from hmpc.core.arrays import FloatArray
-from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register
+from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register, require_together
 from hmpc.sensors.scan.filter import ScanEkfTracker
 from hmpc.sensors.scan.model import ScanPrior, ScanSensor, track_quality
 
@@ -55,11 +55,7 @@ def build_filter(scn: Scenario) -> ScanEkfTracker:
 
 def check(scn: Scenario) -> None:
     """The sensor and its filter go together, and every emitter must scan."""
-    if (scn.sensor.model == "scan-based") != (scn.tracker.model == "scan-ekf"):
-        raise ValueError(
-            f"tracker.model: {scn.tracker.model!r} with sensor.model = "
-            f"{scn.sensor.model!r}: sensor.model = 'scan-based' and tracker.model = "
-            "'scan-ekf' go together (the filter estimates the unknown beam phase)")
+    require_together(scn, "scan-based", "scan-ekf", "the filter estimates the unknown beam phase")
     if scn.sensor.model == "scan-based":
         for k, e in enumerate(scn.emitters):
             if e.kind != "radar":

@@ -10,7 +10,7 @@ import numpy as np
 
 from hmpc.bounds.pcrlb import TrackQuality
 from hmpc.sensors.es.kind import range_fix
-from hmpc.sensors.registry import QualityInputs, SensorKind, register
+from hmpc.sensors.registry import QualityInputs, SensorKind, register, require_together
 from hmpc.sensors.tdoa.filter import TdoaEkfTracker
 from hmpc.sensors.tdoa.model import TdoaSensor, track_quality
 
@@ -38,11 +38,7 @@ def build_filter(scn: Scenario) -> TdoaEkfTracker:
 
 def check(scn: Scenario) -> None:
     """The sensor and its filter go together, and some emitter must be omnidirectional."""
-    if (scn.sensor.model == "tdoa") != (scn.tracker.model == "tdoa-ekf"):
-        raise ValueError(
-            f"tracker.model: {scn.tracker.model!r} with sensor.model = "
-            f"{scn.sensor.model!r}: sensor.model = 'tdoa' and tracker.model = "
-            "'tdoa-ekf' go together (the filter fuses the time differences of arrival)")
+    require_together(scn, "tdoa", "tdoa-ekf", "the filter fuses the time differences of arrival")
     if scn.sensor.model == "tdoa" and not any(e.kind == "comms" for e in scn.emitters):
         raise ValueError(
             "emitters: sensor.model = 'tdoa' needs a comms emitter (kind = 'comms'): only "
