@@ -11,14 +11,10 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from hmpc.config.load import load_scenario
+from hmpc.control.evaluation import OptionSet, evaluate_options
 from hmpc.control.fixed_wing import LookaheadParams, admissible_options, decide_fixed_wing
 from hmpc.control.lookahead import can_avoid
-from hmpc.control.one_step import (
-    ControllerParams,
-    OptionSet,
-    TargetPrediction,
-    evaluate_options,
-)
+from hmpc.control.one_step import ControllerParams, TargetPrediction
 from hmpc.core.geometry import Zones, contains, distance_to_zones, make_zones
 from hmpc.metrics.metrics import pair_geometry
 from hmpc.sensors.es.model import SensorModel

@@ -1,6 +1,6 @@
 """The idealized controller's and tracker's fast paths against their references (issue 13).
 
-Bit identity throughout: the fused decision (:func:`hmpc.control.one_step._fused_costs`)
+Bit identity throughout: the fused decision (:func:`hmpc.control.fused._fused_costs`)
 against ``idealized_options`` + ``evaluate_options``, the short-axis sums, the closed-form
 process noise, the tracker's remembered predictions, the option table and velocities.
 """
@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from hmpc.config.load import load_scenario
-from hmpc.control.one_step import TargetPrediction, _sum_last_axis, decide
+from hmpc.control.fused import _sum_last_axis
+from hmpc.control.one_step import TargetPrediction, decide
 from hmpc.core.components import Command, Context
 from hmpc.core.geometry import make_zones
 from hmpc.core.linalg import matmul, sandwich

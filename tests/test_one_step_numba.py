@@ -27,7 +27,8 @@ import pytest
 
 import hmpc
 from hmpc.config.load import load_scenario
-from hmpc.control.one_step import ControllerParams, TargetPrediction, _fused_costs, decide
+from hmpc.control.fused import _fused_costs
+from hmpc.control.one_step import ControllerParams, TargetPrediction, decide
 from hmpc.core.geometry import make_zones, segments_intersect
 from hmpc.sensors.es.model import SensorModel
 from hmpc.world.dynamics import IdealizedDynamics, UavState

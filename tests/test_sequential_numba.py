@@ -1,6 +1,6 @@
 """``numerics.kernels = "numba"`` for Algorithm 5.2's cost evaluation
 (:mod:`hmpc.kernels.numba.sequential`) against the numpy reference
-(:func:`hmpc.control.one_step.evaluate_sequential` with :func:`hmpc.control.fixed_wing._pick`).
+(:func:`hmpc.control.evaluation.evaluate_sequential` with :func:`hmpc.control.fixed_wing._pick`).
 
 Tolerance.  The kernel makes the reference's operations in the same order, except the prior
 information ``P_j^-1`` (closed-form 2x2 inverse; numpy calls LAPACK's LU) and the C
@@ -28,13 +28,9 @@ import pytest
 
 import hmpc
 import hmpc.control.fixed_wing as fw
+from hmpc.control.evaluation import OptionSet, evaluate_sequential
 from hmpc.control.fixed_wing import FixedWingController, _pick, decide_fixed_wing
-from hmpc.control.one_step import (
-    ControllerParams,
-    OptionSet,
-    TargetPrediction,
-    evaluate_sequential,
-)
+from hmpc.control.one_step import ControllerParams, TargetPrediction
 from hmpc.core.geometry import Zones, distance_to_zones, make_zones
 from hmpc.sensors.es.model import BearingOnlySensor, SensorModel
 from hmpc.sim.assembly import assemble

@@ -13,7 +13,7 @@ import hmpc
 from hmpc.bounds.pcrlb import transition
 from hmpc.config.base import ScenarioError
 from hmpc.control.costs import posterior_lambda_max
-from hmpc.control.one_step import _emission_term
+from hmpc.control.evaluation import _emission_term
 from hmpc.sensors.tdoa.filter import TdoaEkfTracker, emission_update
 from hmpc.sensors.tdoa.model import (
     C,

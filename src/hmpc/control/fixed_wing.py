@@ -19,14 +19,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.control.evaluation import OptionSet, evaluate_options, evaluate_sequential
 from hmpc.control.lookahead import Variant, arc_clear, can_avoid
-from hmpc.control.one_step import (
-    ControllerParams,
-    OptionSet,
-    TargetPrediction,
-    evaluate_options,
-    evaluate_sequential,
-)
+from hmpc.control.one_step import ControllerParams, TargetPrediction
 from hmpc.control.terminal import LoiterSet, loiter_reach
 from hmpc.core.arrays import FloatArray, IntArray
 from hmpc.core.backend import compiled

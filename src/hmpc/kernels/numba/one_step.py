@@ -3,7 +3,7 @@
 :func:`hmpc.control.one_step.decide` with the ES sensor
 (:class:`~hmpc.sensors.es.model.SensorModel`)
 as one pass of scalar loops compiled by numba (``@njit(cache=True)``), UAV by UAV and
-option by option, instead of :func:`~hmpc.control.one_step._fused_costs`' (U, P + 1, J)
+option by option, instead of :func:`~hmpc.control.fused._fused_costs`' (U, P + 1, J)
 arrays: for each option p of UAV i the straight segment flown until the next tick at the
 latest is tested against the zones; the measurement it buys at ``x_i + v_p H`` gives
 ``Y = P^-1(k+1|k) + sum_{others} R^-1 + R_p^-1`` for each target j in range (section 4.3's
@@ -58,7 +58,7 @@ def _may_reach(px: float, py: float, reach: float, circles: FloatArray, box: Flo
     ``reach``'s slack of a circle or a polygon's bounding box: the caller adds the margin
     and 1 m (far above any rounding) to ``reach``, so every segment from ``(px, py)`` no
     longer than the speed times the check time then misses every inflated zone
-    (:func:`hmpc.control.one_step._may_reach_zones`' rule; NaN counts as near).
+    (:func:`hmpc.control.fused._may_reach_zones`' rule; NaN counts as near).
     """
     for j in range(circles.shape[0]):
         dx, dy = px - circles[j, 0], py - circles[j, 1]

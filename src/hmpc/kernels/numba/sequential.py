@@ -1,6 +1,6 @@
 """Algorithm 5.2's cost evaluation compiled: ``numerics.kernels = "numba"`` (issue 13).
 
-The loop of :func:`hmpc.control.one_step.evaluate_sequential` for the fixed-wing decision
+The loop of :func:`hmpc.control.evaluation.evaluate_sequential` for the fixed-wing decision
 (:func:`hmpc.control.fixed_wing.decide_fixed_wing`), as scalar loops compiled by numba
 (``@njit(cache=True)``).  The UAVs decide one after another (Algorithm 5.2); UAV i's cost
 of option p is that of section 4.5 and 5.4,
@@ -13,7 +13,7 @@ with ``P_j`` the predicted position covariance of target j, ``R_kj^-1`` the ES i
 zero-turn extrapolation, or its chosen option once it has decided) if target j is in
 detection range, ``R_ipj^-1`` that of the option's end state q_ip, C_P = k_d d^2 +
 k_v v_diff^2 (eq. 6.5, :func:`hmpc.control.costs.path_cost`), C_R the range cost of
-section 5.4 (:func:`hmpc.control.one_step.range_cost`) or, with K_R = 0, the minimum-range
+section 5.4 (:func:`hmpc.control.evaluation.range_cost`) or, with K_R = 0, the minimum-range
 exclusion, and the idle rule (nothing assigned, nothing in range: the heading-keeping
 deviation).  Each UAV picks as :func:`hmpc.control.fixed_wing._pick`: its lowest finite
 cost, else the admissible option farthest from the nearest target, else the caller's
@@ -38,13 +38,14 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from hmpc.control.one_step import ControllerParams, OptionSet, TargetPrediction
+from hmpc.control.evaluation import OptionSet
+from hmpc.control.one_step import ControllerParams, TargetPrediction
 from hmpc.core.arrays import FloatArray, IntArray
 from hmpc.kernels.numba.scalar import information as _info
 from hmpc.kernels.numba.scalar import kernel_array
 from hmpc.sensors.es.model import SensorModel
 
-#: The reference's weight of the heading-keeping rule (one_step._KEEP_HEADING_WEIGHT).
+#: The reference's weight of the heading-keeping rule (evaluation._KEEP_HEADING_WEIGHT).
 _KEEP_HEADING_WEIGHT = 1.0
 
 
@@ -207,7 +208,7 @@ def evaluate_sequential_numba(
     params: ControllerParams,
     fallback: IntArray,
 ) -> tuple[FloatArray, IntArray]:
-    """:func:`hmpc.control.one_step.evaluate_sequential` with the fixed-wing pick, compiled.
+    """:func:`hmpc.control.evaluation.evaluate_sequential` with the fixed-wing pick, compiled.
 
     Parameters as there, except ``fallback`` (U,) int: the option a UAV with no admissible
     option takes (the pick's last rule; read only for such a UAV).  Returns the (U, P) cost
