@@ -35,7 +35,8 @@ from typing import Any
 import numpy as np
 
 from hmpc.config.load import load_scenario
-from hmpc.planning.assignment import assign_teams, assign_teams_milp
+from hmpc.planning.assignment import assign_teams
+from hmpc.planning.assignment_milp import assign_teams_milp
 from hmpc.planning.planner import build_planner
 
 #: ``assignment_gap`` of the rounded-LP rows (planner.assignment_gap).
@@ -162,7 +163,7 @@ def bench_large(sizes: list[tuple[int, int]], planners: tuple[str, ...]) -> dict
     """CPU seconds (``time.process_time``) of one planner step per planner and of the
     integer-program assignment (of the exact planner's lengths), per size.
     """
-    from hmpc.planning.assignment import assign_teams_milp
+    from hmpc.planning.assignment_milp import assign_teams_milp
 
     out: dict[str, Any] = {}
     base = load_scenario("thesis-5.5")

@@ -54,7 +54,7 @@ import hmpc
 from hmpc.analysis.fields import apply_overrides, valid_field
 from hmpc.config.load import load_scenario
 from hmpc.config.scenario import Scenario, parse_scenario
-from hmpc.planning.assignment import assign_teams_milp
+from hmpc.planning.assignment_milp import assign_teams_milp
 from hmpc.planning.planner import build_planner
 
 #: Issue 13's "now" column (CPU s on one core, before the work) and its targets.

@@ -11,7 +11,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hmpc.planning.assignment import assign_teams, assign_teams_milp, n_assignments
+from hmpc.planning.assignment import assign_teams, n_assignments
+from hmpc.planning.assignment_milp import assign_teams_milp
 
 
 def brute_force(d: np.ndarray, team_size: int) -> tuple[tuple[int, ...], float, int]:
@@ -307,7 +308,7 @@ def test_gap_certificate_on_random_instances(gap):
 
 def test_gap_rounding_is_used_and_certified_at_scale():
     # 24 UAVs, 12 targets: the rounding is certified (no fallback) with a generous gap.
-    from hmpc.planning import assignment as mod
+    from hmpc.planning import assignment_milp as mod
 
     rng = np.random.default_rng(5)
     d = _finite_random(rng, 24, 12, 0.0)
@@ -333,7 +334,7 @@ def test_failed_certificate_skips_the_cover_solve_with_the_same_result():
     fewer) and returns what the exact solver returns (unreachable pairs present)."""
     import scipy.optimize
 
-    from hmpc.planning import assignment as mod
+    from hmpc.planning import assignment_milp as mod
 
     cases = []
     for seed in (1, 3):

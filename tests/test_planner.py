@@ -12,7 +12,7 @@ from shapely.ops import unary_union
 
 from hmpc.config.planner import Planner as PlannerConfig
 from hmpc.core.geometry import Zones, make_zones
-from hmpc.planning.assignment import assign_teams_milp
+from hmpc.planning.assignment_milp import assign_teams_milp
 from hmpc.planning.heuristic import path_length, shortest_heuristic_path
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import (

@@ -48,8 +48,10 @@ from hmpc.planning.algorithms import (
     ShortestPathMatrix,
     get_shortest_path,
 )
-from hmpc.planning.assignment import Assignment, assign_teams, assign_teams_milp
+from hmpc.planning.assignment import assign_teams
+from hmpc.planning.assignment_milp import assign_teams_milp
 from hmpc.planning.params import Kernels, PathParams
+from hmpc.planning.teams import Assignment
 from hmpc.planning.warm_start import WarmStartPaths
 
 if TYPE_CHECKING:
@@ -320,7 +322,7 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
     heuristic and to the rollout's base policy (the exact planner has no steps).
     ``assignment``: exhaustive (section 4.4.1) or milp; ``assignment_gap`` > 0 lets the
     integer program take a rounded LP solution certified within (1 + gap) of the optimum
-    (:func:`hmpc.planning.assignment.assign_teams_milp`).  ``shortcut`` (not a scenario
+    (:func:`hmpc.planning.assignment_milp.assign_teams_milp`).  ``shortcut`` (not a scenario
     field) shortens the rollout's paths by string pulling
     (:func:`hmpc.planning.shortcut.shortcut_path`).  The path parameters become one
     :class:`hmpc.planning.params.PathParams`, validated here.  ``fallback``: "exact"
