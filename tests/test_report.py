@@ -11,7 +11,12 @@ import pytest
 
 from hmpc.analysis.campaign import load_campaign
 from hmpc.analysis.montecarlo import ResultStore, RunOutcome, flatten_summary
-from hmpc.analysis.report import bootstrap, compute_stats, load_campaign_data, quantile_bands
+from hmpc.analysis.report_stats import (
+    bootstrap,
+    compute_stats,
+    load_campaign_data,
+    quantile_bands,
+)
 from hmpc.app.cli import main
 
 
