@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from hmpc.analysis import stability as st
+from hmpc.analysis import stability_idealized as sti
 from hmpc.app.cli import main
 from hmpc.app.commands import stability as cmd
 from hmpc.core.angles import wrap_angle
@@ -67,7 +68,7 @@ def test_equation_6_8_is_the_idealized_dynamics_model() -> None:
     model = IdealizedDynamics(cruise_speed=np.full(50, VM), heading_increment=np.deg2rad(5))
     state = UavState(pos=np.stack([np.zeros(50), y], -1), heading=heading,
                      speed=np.full(50, VM))
-    y1, vel = st.idealized_transition(y, heading, VM, P.dt_idealized)
+    y1, vel = sti.idealized_transition(y, heading, VM, P.dt_idealized)
     after = model.advance(state, P.dt_idealized)
     np.testing.assert_allclose(y1, after.pos[:, 1], atol=1e-9)
     np.testing.assert_allclose(vel, state.vel, atol=1e-12)
@@ -79,7 +80,7 @@ def test_idealized_choice_decreases_cp_everywhere_off_equilibrium() -> None:
     tiny = [1e-3, 1e-2, 0.1]
     theta = np.unique(np.r_[np.linspace(-np.pi, np.pi, 181), tiny, np.negative(tiny)])
     y = np.unique(np.r_[np.linspace(-3600, 3600, 181), tiny, np.negative(tiny)])
-    dv, dv_stop = st.idealized_delta_v(theta, y, P)
+    dv, dv_stop = sti.idealized_delta_v(theta, y, P)
     th, yy = np.meshgrid(theta, y)
     eq = (th == 0) & (yy == 0)
     assert dv[eq].item() == 0.0
@@ -93,23 +94,23 @@ def test_idealized_choice_decreases_cp_everywhere_off_equilibrium() -> None:
 
 def test_idealized_delta_v_is_equations_6_13_and_6_16() -> None:
     y = np.linspace(-3600, 3600, 97)
-    choice = st.idealized_best_control(y, P)
+    choice = sti.idealized_best_control(y, P)
     assert not choice.stop.any()
     theta_k = np.linspace(-3, 3, 97)
     dv = choice.cost_next - st.cost_p(theta_k, y, P)
-    np.testing.assert_allclose(dv, st.equation_6_13(theta_k, choice.heading, y, P),
+    np.testing.assert_allclose(dv, sti.equation_6_13(theta_k, choice.heading, y, P),
                                rtol=1e-9, atol=1e-9)
     dv_stop = choice.cost_next - st.cost_p(0.0, y, P, speed=0.0)
-    np.testing.assert_allclose(dv_stop, st.equation_6_16(choice.heading, y, P), rtol=1e-9)
+    np.testing.assert_allclose(dv_stop, sti.equation_6_16(choice.heading, y, P), rtol=1e-9)
 
 
 def test_idealized_refinement_finds_the_minimum() -> None:
     """The chosen heading is a stationary point of equation 6.13 (equation 6.14 = 0)."""
     y = np.array([-3000.0, -50.0, -0.5, 0.5, 50.0, 3000.0])
-    h = st.idealized_best_control(y, P).heading
+    h = sti.idealized_best_control(y, P).heading
     for step in (-1e-4, 1e-4):
-        assert np.all(st.equation_6_13(0.0, h + step, y, P)
-                      > st.equation_6_13(0.0, h, y, P))
+        assert np.all(sti.equation_6_13(0.0, h + step, y, P)
+                      > sti.equation_6_13(0.0, h, y, P))
 
 
 def test_five_degree_options_stall_near_the_path() -> None:
@@ -119,12 +120,12 @@ def test_five_degree_options_stall_near_the_path() -> None:
     model = IdealizedDynamics(cruise_speed=np.array([VM]), heading_increment=np.deg2rad(5))
     s, c, vt = np.sin(np.deg2rad(5)), np.cos(np.deg2rad(5)), VM * P.dt_idealized
     y_star = (KD * (vt * s) ** 2 + KV * VM**2 * (1 - c) ** 2) / (2 * KD * vt * s)
-    assert st.idealized_stall_band(np.deg2rad(5), P) == pytest.approx(y_star, rel=1e-12)
+    assert sti.idealized_stall_band(np.deg2rad(5), P) == pytest.approx(y_star, rel=1e-12)
     assert 6.8 < y_star < 6.9
     y = np.array([0.99 * y_star, 1.01 * y_star])
-    dv = st.idealized_option_delta_v(np.array([0.0]), y, model.heading_changes, True, P)
+    dv = sti.idealized_option_delta_v(np.array([0.0]), y, model.heading_changes, True, P)
     assert dv[0, 0] == 0.0 and dv[1, 0] < 0
-    far = st.idealized_option_delta_v(np.linspace(-np.pi, np.pi, 73),
+    far = sti.idealized_option_delta_v(np.linspace(-np.pi, np.pi, 73),
                                       np.linspace(-3600, 3600, 73), model.heading_changes,
                                       True, P)
     assert np.mean(far < 0) > 0.999

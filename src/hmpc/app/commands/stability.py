@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from hmpc.analysis import stability as st
+from hmpc.analysis import stability_idealized as sti
 
 Progress = Callable[[str], None]
 
@@ -105,7 +106,7 @@ def _idealized(cfg: StabilityConfig) -> tuple[dict[str, Any], dict[str, Any]]:
 
     p = cfg.params
     theta, y = _grid(*cfg.idealized, np.pi, Y_RANGE)
-    dv, dv_stat = st.idealized_delta_v(theta, y, p,
+    dv, dv_stat = sti.idealized_delta_v(theta, y, p,
                                        resolution=np.deg2rad(cfg.idealized_resolution_deg))
     th, yy = np.meshgrid(theta, y)
     eq = (th == 0) & (yy == 0)
@@ -113,9 +114,9 @@ def _idealized(cfg: StabilityConfig) -> tuple[dict[str, Any], dict[str, Any]]:
                               heading_increment=np.deg2rad(cfg.idealized_increment_deg))
     changes = model.heading_changes
     ft, fy = _grid(*cfg.options_full, np.pi, Y_RANGE)
-    full = st.idealized_option_delta_v(ft, fy, changes, model.allow_stop, p)
+    full = sti.idealized_option_delta_v(ft, fy, changes, model.allow_stop, p)
     lt, ly = _grid(*cfg.options_local, np.deg2rad(cfg.options_box[0]), cfg.options_box[1])
-    local = st.idealized_option_delta_v(lt, ly, changes, model.allow_stop, p)
+    local = sti.idealized_option_delta_v(lt, ly, changes, model.allow_stop, p)
     ltt, lyy = np.meshgrid(lt, ly)
     lfail = (local >= 0) & ((ltt != 0) | (lyy != 0))
     summary = {
@@ -138,7 +139,7 @@ def _idealized(cfg: StabilityConfig) -> tuple[dict[str, Any], dict[str, Any]]:
             "no_decrease_max_abs_theta_deg":
                 float(np.rad2deg(np.abs(ltt[lfail]).max())) if lfail.any() else 0.0,
             "no_decrease_max_abs_y_m": float(np.abs(lyy[lfail]).max()) if lfail.any() else 0.0,
-            "stall_band_y_m": st.idealized_stall_band(np.deg2rad(cfg.idealized_increment_deg), p),
+            "stall_band_y_m": sti.idealized_stall_band(np.deg2rad(cfg.idealized_increment_deg), p),
         },
     }
     data = {"theta": theta, "y": y, "dv": dv, "dv_stationary": dv_stat,
