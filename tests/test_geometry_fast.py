@@ -14,16 +14,9 @@ import numpy as np
 import pytest
 
 from hmpc.control.terminal import circle_curve_clear
-from hmpc.core.geometry import (
-    Zones,
-    _point_in_polygon,
-    contains,
-    distance_to_zones,
-    make_zones,
-    point_segment_distance,
-    segment_segment_distance,
-    segments_intersect,
-)
+from hmpc.core.geometry import Zones, contains, distance_to_zones, make_zones, segments_intersect
+from hmpc.core.polygons import _point_in_polygon
+from hmpc.core.segments import point_segment_distance, segment_segment_distance
 
 
 def _pip_ref(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
@@ -179,7 +172,7 @@ def test_margin_segments_and_circle_curves_match_vector_form() -> None:
 def test_circles_at_once_matches_one_at_a_time(monkeypatch: pytest.MonkeyPatch) -> None:
     """:func:`_segments_hit_circles`'s all-circles-at-once branch against its loop over
     circles, on segments through, tangent to, ending on and degenerate near circles."""
-    from hmpc.core import geometry
+    from hmpc.core import segments
 
     rng = np.random.default_rng(3)
     for _ in range(30):
@@ -189,9 +182,9 @@ def test_circles_at_once_matches_one_at_a_time(monkeypatch: pytest.MonkeyPatch) 
         b = np.round(rng.uniform(-8, 8, (50, 3, 2)))
         b[::7] = a[::7]
         for margin in (0.0, 0.5, -0.25):
-            fast = geometry._segments_hit_circles(c, a, b, margin)
-            monkeypatch.setattr(geometry, "_CIRCLES_AT_ONCE", 0)
-            slow = geometry._segments_hit_circles(c, a, b, margin)
+            fast = segments._segments_hit_circles(c, a, b, margin)
+            monkeypatch.setattr(segments, "_CIRCLES_AT_ONCE", 0)
+            slow = segments._segments_hit_circles(c, a, b, margin)
             monkeypatch.undo()
             assert fast.shape == slow.shape == (50, 3)
             assert np.array_equal(fast, slow)

@@ -27,7 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from hmpc.core.arrays import BoolArray, FloatArray
-from hmpc.core.geometry import Zones, _crossings_odd, _point_segment_distance, _polygon_table
+from hmpc.core.geometry import Zones, _polygon_table
+from hmpc.core.polygons import _crossings_odd
+from hmpc.core.segments import _point_segment_distance
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.core.arrays import BoolArray, FloatArray
+from hmpc.core.polygons import _crossings_odd, _edges, _Polygon, signed_area
+from hmpc.core.segments import (
+    _point_segment_distance,
+    _segment_segment_distance,
+    _segments_hit_circles,
+)
 
 
 @dataclass(frozen=True)
@@ -109,49 +115,6 @@ def make_zones(
     )
 
 
-def signed_area(vertices: ArrayLike) -> float:
-    """Shoelace signed area of a polygon, m^2 (positive when counter-clockwise)."""
-    v = np.asarray(vertices, dtype=float)
-    x, y = v[:, 0], v[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-
-
-def _next(v: FloatArray) -> FloatArray:
-    """``numpy.roll(v, -1, axis=0)`` (each vertex's successor) without its overhead."""
-    return np.concatenate((v[1:], v[:1]))
-
-
-def _edges(polygons: tuple[FloatArray, ...]) -> tuple[FloatArray, FloatArray]:
-    if not polygons:
-        return np.zeros((0, 2)), np.zeros((0, 2))
-    a = np.concatenate(polygons)
-    b = np.concatenate([_next(p) for p in polygons])
-    return a, b
-
-
-@dataclass(frozen=True, eq=False)
-class _Polygon:
-    """One polygon's edges as arrays, m: vertex ``k`` to vertex ``k + 1`` (cyclic).
-
-    ``a``, ``b`` (V, 2) are the edges' end points, ``xa``, ``ya`` (V,) the components of
-    ``a`` and ``dx``, ``dy`` (V,) those of ``b - a``.
-    """
-
-    a: FloatArray
-    b: FloatArray
-    xa: FloatArray
-    ya: FloatArray
-    dx: FloatArray
-    dy: FloatArray
-
-    @classmethod
-    def of(cls, poly: FloatArray) -> _Polygon:
-        """The edge arrays of vertices ``poly`` (V, 2)."""
-        b = _next(poly)
-        xa, ya = poly[:, 0], poly[:, 1]
-        return cls(poly, b, xa, ya, b[:, 0] - xa, b[:, 1] - ya)
-
-
 @dataclass(frozen=True, eq=False)
 class _PolygonTable:
     """The polygons of a :class:`Zones` as :class:`_Polygon` edge arrays, with their
@@ -200,7 +163,8 @@ def _far_from_polygons(table: _PolygonTable, p: FloatArray, margin: float) -> Bo
     """(..., P): whether point ``p`` (..., 2) lies outside polygon ``k``'s box grown by
     ``max(margin, 0)`` plus the padding.
 
-    Such a point is outside the polygon for :func:`_point_in_polygon` exactly, not just
+    Such a point is outside the polygon for
+    :func:`~hmpc.core.polygons._point_in_polygon` exactly, not just
     mathematically: above or below the box no edge straddles its ray, right of it every
     edge crossing lies left of the point, left of it every one of the (even number of)
     straddling edges is crossed.  And its distance from every edge exceeds ``margin``.
@@ -212,112 +176,6 @@ def _far_from_polygons(table: _PolygonTable, p: FloatArray, margin: float) -> Bo
     far |= (y < box[:, 1] - g) | (y > box[:, 3] + g)
     return np.asarray(far)
 
-
-def _point_in_polygon(points: FloatArray, poly: FloatArray) -> BoolArray:
-    """Even-odd ray casting; points (..., 2) -> bool (...). Boundary points may go either way."""
-    return _crossings_odd(points, _Polygon.of(poly))
-
-
-def _crossings_odd(points: FloatArray, e: _Polygon) -> BoolArray:
-    """:func:`_point_in_polygon` on a polygon's precomputed edge arrays."""
-    x = points[..., 0, None]
-    y = points[..., 1, None]
-    ya = e.ya
-    straddle = (ya > y) != (e.b[:, 1] > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xcross = e.xa + (y - ya) * e.dx / e.dy
-    crossings = straddle & (x < xcross)
-    return np.asarray(np.count_nonzero(crossings, axis=-1) % 2 == 1)
-
-
-def point_segment_distance(p: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
-    """Distance (m) from points ``p`` to segments ``a``-``b``; all (..., 2), broadcast."""
-    return _point_segment_distance(p[..., 0], p[..., 1], a[..., 0], a[..., 1],
-                                   b[..., 0] - a[..., 0], b[..., 1] - a[..., 1])
-
-
-def _point_segment_distance(px: FloatArray, py: FloatArray, ax: FloatArray, ay: FloatArray,
-                            abx: FloatArray, aby: FloatArray) -> FloatArray:
-    """:func:`point_segment_distance` on components: point ``(px, py)``, segment start
-    ``(ax, ay)`` and direction ``(abx, aby)`` (end minus start), all broadcast, m.
-
-    The arithmetic of the vector form term for term (a sum over a last axis of length 2
-    is its two terms added in order, a norm the square root of that sum).
-    """
-    apx, apy = px - ax, py - ay
-    denom = abx * abx + aby * aby
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(denom > 0, (apx * abx + apy * aby) / denom, 0.0)
-    s = np.clip(s, 0.0, 1.0)
-    ox = px - (ax + s * abx)
-    oy = py - (ay + s * aby)
-    return np.asarray(np.sqrt(ox * ox + oy * oy))
-
-
-def _cross(u: FloatArray, v: FloatArray) -> FloatArray:
-    return np.asarray(u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0])
-
-
-def segment_segment_distance(
-    a: FloatArray, b: FloatArray, c: FloatArray, d: FloatArray
-) -> FloatArray:
-    """Distance (m) between segments ``a-b`` and ``c-d`` (all (..., 2)); 0 if they cross."""
-    return _segment_segment_distance(a[..., 0], a[..., 1], b[..., 0], b[..., 1],
-                                     c[..., 0], c[..., 1], d[..., 0], d[..., 1])
-
-
-def _segment_segment_distance(ax: FloatArray, ay: FloatArray, bx: FloatArray, by: FloatArray,
-                              cx: FloatArray, cy: FloatArray, dx: FloatArray, dy: FloatArray
-                              ) -> FloatArray:
-    """:func:`segment_segment_distance` on the end points' components (broadcast), m."""
-    rx, ry = bx - ax, by - ay
-    sx, sy = dx - cx, dy - cy
-    denom = rx * sy - ry * sx
-    cax, cay = cx - ax, cy - ay
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (cax * sy - cay * sx) / denom
-        u = (cax * ry - cay * rx) / denom
-    crossing = (denom != 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
-    dist = np.minimum(
-        np.minimum(_point_segment_distance(ax, ay, cx, cy, sx, sy),
-                   _point_segment_distance(bx, by, cx, cy, sx, sy)),
-        np.minimum(_point_segment_distance(cx, cy, ax, ay, rx, ry),
-                   _point_segment_distance(dx, dy, ax, ay, rx, ry)),
-    )
-    return np.asarray(np.where(crossing, 0.0, dist))
-
-
-#: Largest number of segment-circle pairs that :func:`_segments_hit_circles` tests in one
-#: array operation (above it, one circle at a time).
-_CIRCLES_AT_ONCE = 4096
-
-
-def _segments_hit_circles(c: FloatArray, a: FloatArray, b: FloatArray, margin: float) -> BoolArray:
-    """Whether segments a-b (..., 2) pass within ``r + margin`` of any circle centre.
-
-    The hot path of every planner and controller: squared distances, per-component
-    arithmetic, one circle at a time (few circles, many segments); up to
-    :data:`_CIRCLES_AT_ONCE` segment-circle pairs, all circles at once with the same
-    arithmetic (fewer, larger array operations).
-    """
-    ax, ay = a[..., 0], a[..., 1]
-    dx, dy = b[..., 0] - ax, b[..., 1] - ay
-    dd = dx * dx + dy * dy
-    inv = np.divide(1.0, dd, out=np.zeros_like(dd), where=dd > 0)
-    if ax.size * len(c) <= _CIRCLES_AT_ONCE:
-        r2 = np.array([(r + margin) ** 2 for r in c[:, 2]])  # the scalar arithmetic below
-        dx, dy, inv = dx[..., None], dy[..., None], inv[..., None]
-        fx, fy = ax[..., None] - c[:, 0], ay[..., None] - c[:, 1]
-        s = np.clip(-(fx * dx + fy * dy) * inv, 0.0, 1.0)
-        px, py = fx + s * dx, fy + s * dy
-        return np.asarray((px * px + py * py < r2).any(axis=-1))
-    hit = np.zeros(ax.shape, dtype=bool)
-    for cx, cy, r in c:
-        fx, fy = ax - cx, ay - cy
-        s = np.clip(-(fx * dx + fy * dy) * inv, 0.0, 1.0)
-        px, py = fx + s * dx, fy + s * dy
-        hit |= px * px + py * py < (r + margin) ** 2
-    return hit
 
 
 def _circle_columns(zones: Zones) -> tuple[FloatArray, FloatArray, FloatArray]:

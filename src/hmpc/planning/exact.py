@@ -52,7 +52,8 @@ from scipy.sparse.csgraph import dijkstra
 
 from hmpc.core.angles import TWO_PI, wrap_positive
 from hmpc.core.arrays import FloatArray, IntArray
-from hmpc.core.geometry import Zones, _cross
+from hmpc.core.geometry import Zones
+from hmpc.core.segments import _cross
 from hmpc.planning.obstacles import TOL, Obstacles
 from hmpc.planning.tangents import on_circle
 from hmpc.planning.visibility import ZoneGraph, zone_graph

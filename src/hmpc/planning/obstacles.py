@@ -24,7 +24,9 @@ from numpy.typing import ArrayLike
 
 from hmpc.core.angles import TWO_PI, wrap_positive
 from hmpc.core.arrays import BoolArray, FloatArray, IntArray
-from hmpc.core.geometry import Zones, _cross, _edges, _point_in_polygon, point_segment_distance
+from hmpc.core.geometry import Zones
+from hmpc.core.polygons import _edges, _point_in_polygon
+from hmpc.core.segments import _cross, point_segment_distance
 
 #: Geometric tolerance, m: a segment may touch a zone this deep and still count as grazing.
 TOL = 1e-6

@@ -52,7 +52,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.core.arrays import FloatArray
-from hmpc.core.geometry import Zones, contains, point_segment_distance, segments_intersect
+from hmpc.core.geometry import Zones, contains, segments_intersect
+from hmpc.core.segments import point_segment_distance
 from hmpc.planning.algorithms import ShortestPathMatrix
 from hmpc.planning.heuristic import path_length
 

@@ -83,7 +83,7 @@ def _point_segment(px: float, py: float, ax: float, ay: float, abx: float, aby: 
 def _segment_segment(ax: float, ay: float, bx: float, by: float, cx: float, cy: float,
                      dx: float, dy: float) -> float:  # pragma: no cover - compiled
     """Distance (m) between segments a-b and c-d, 0 where they cross
-    (:func:`hmpc.core.geometry._segment_segment_distance`).
+    (:func:`hmpc.core.segments._segment_segment_distance`).
     """
     rx, ry = bx - ax, by - ay
     sx, sy = dx - cx, dy - cy

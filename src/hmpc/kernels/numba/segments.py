@@ -5,8 +5,8 @@ Two kernels beside the numpy reference :func:`hmpc.core.geometry.segments_inters
 * :func:`segments_hit_circles_numba`, for zones made of circles: the rollout step
   (:mod:`hmpc.planning.rollout_step`, thesis section 4.4.3) tests every heading option's
   step, and the line from its end to the target; geometry's circle test
-  (``geometry._segments_hit_circles``: the squared distance from each centre to the
-  segment's nearest point against ``(r + margin)**2``).
+  (``hmpc.core.segments._segments_hit_circles``: the squared distance from each centre to
+  the segment's nearest point against ``(r + margin)**2``).
 * :func:`segments_intersect_numba`, for any zones (circles and polygons): the steps of the
   lock-step walk of Algorithm 4.1 (:mod:`hmpc.planning.walk`, section 4.4.2) and of the
   rollout on fields with polygons.  It runs geometry's whole test: the circle test, the
@@ -115,7 +115,7 @@ def segments_intersect_numba(zones: Zones, a: FloatArray, b: FloatArray,
 def hit_one(ax: float, ay: float, bx: float, by: float, cx: FloatArray, cy: FloatArray,
             r2: FloatArray) -> bool:
     """Whether the segment ``(ax, ay)``-``(bx, by)`` (m) passes within ``sqrt(r2)`` (m) of a
-    centre ``(cx, cy)``: ``geometry._segments_hit_circles``' arithmetic for one segment.
+    centre ``(cx, cy)``: ``hmpc.core.segments._segments_hit_circles``' arithmetic for one segment.
     """
     dx, dy = bx - ax, by - ay
     dd = dx * dx + dy * dy
@@ -220,7 +220,7 @@ def _strictly_inside(x: float, y: float, eax: FloatArray, eay: FloatArray, edx: 
 @njit(cache=True, inline="always")
 def _point_segment_distance(px: float, py: float, ax: float, ay: float, abx: float,
                             aby: float) -> float:
-    """``geometry._point_segment_distance`` for one point and segment, m."""
+    """``hmpc.core.segments._point_segment_distance`` for one point and segment, m."""
     apx, apy = px - ax, py - ay
     denom = abx * abx + aby * aby
     s = _clip01((apx * abx + apy * aby) / denom if denom > 0 else 0.0)
@@ -232,7 +232,7 @@ def _point_segment_distance(px: float, py: float, ax: float, ay: float, abx: flo
 @njit(cache=True, error_model="numpy")
 def _segment_segment_distance(ax: float, ay: float, bx: float, by: float, cx: float,
                               cy: float, dx: float, dy: float) -> float:
-    """``geometry._segment_segment_distance`` for one pair of segments, m."""
+    """``hmpc.core.segments._segment_segment_distance`` for one pair of segments, m."""
     rx, ry = bx - ax, by - ay
     sx, sy = dx - cx, dy - cy
     denom = rx * sy - ry * sx
