@@ -58,7 +58,8 @@ from hmpc.analysis.campaign import (
     run_id,
 )
 from hmpc.analysis.fields import apply_overrides, oracle_row, valid_field
-from hmpc.analysis.montecarlo import SchedulerLost, SweepResult, load_summary, run_sweep
+from hmpc.analysis.montecarlo import SchedulerLost, SweepResult, run_sweep
+from hmpc.analysis.store import load_summary
 from hmpc.app.overrides import key_value, set_overrides
 from hmpc.config.base import ScenarioError
 from hmpc.config.load import load_scenario

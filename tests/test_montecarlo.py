@@ -20,12 +20,11 @@ from hmpc.analysis.campaign import load_campaign, run_id
 from hmpc.analysis.montecarlo import (
     NONDETERMINISTIC_COLUMNS,
     flatten_summary,
-    load_curves,
-    load_summary,
     resample_curve,
     run_one,
     run_sweep,
 )
+from hmpc.analysis.store import load_curves, load_summary
 from hmpc.app.cli import main
 from hmpc.config.base import ScenarioError
 

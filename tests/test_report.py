@@ -10,13 +10,14 @@ import numpy as np
 import pytest
 
 from hmpc.analysis.campaign import load_campaign
-from hmpc.analysis.montecarlo import ResultStore, RunOutcome, flatten_summary
+from hmpc.analysis.montecarlo import flatten_summary
 from hmpc.analysis.report_stats import (
     bootstrap,
     compute_stats,
     load_campaign_data,
     quantile_bands,
 )
+from hmpc.analysis.store import ResultStore, RunOutcome
 from hmpc.app.cli import main
 
 

@@ -32,7 +32,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hmpc.analysis.montecarlo import load_curves
 from hmpc.analysis.report_plots import plot_all
 from hmpc.analysis.report_stats import (
     METRICS,
@@ -42,6 +41,7 @@ from hmpc.analysis.report_stats import (
     compute_stats,
     load_campaign_data,
 )
+from hmpc.analysis.store import load_curves
 from hmpc.config.base import ScenarioError
 
 if TYPE_CHECKING:

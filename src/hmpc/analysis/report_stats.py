@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hmpc.analysis.montecarlo import load_summary
+from hmpc.analysis.store import load_summary
 from hmpc.config.base import ScenarioError
 from hmpc.core.arrays import FloatArray
 
