@@ -14,7 +14,8 @@ from hmpc.core.angles import TWO_PI, wrap_angle
 from hmpc.sim.assembly import assemble
 from hmpc.sim.simulation import simulate
 from hmpc.sim.truth import build_truth
-from hmpc.world.emitters import EmitterTrajectories, _geometry, _march, next_crossings
+from hmpc.world.crossings import _geometry, _march
+from hmpc.world.emitters import EmitterTrajectories, next_crossings
 
 StateFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 

@@ -39,7 +39,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.core.arrays import FloatArray
-from hmpc.world.emitters import StateFn, in_windows
+from hmpc.world.crossings import StateFn
+from hmpc.world.emitters import in_windows
 
 #: (gap, length) pairs drawn at a time: a fixed chunk keeps the schedule's prefix
 #: independent of the horizon.

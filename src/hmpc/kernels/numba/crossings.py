@@ -3,7 +3,7 @@
 The same algorithm as :func:`hmpc.world.emitters.next_crossings`: a linear first guess from
 ``g'(t_now)``, then Newton on ``g(t) = phase0 + omega t - beta(t) = 2 pi n`` for the pairs
 far from their emitter, where it is safe; near pairs, and any pair whose Newton does not
-converge, go to the same numpy marching fallback (:func:`hmpc.world.emitters._march`).  The
+converge, go to the same numpy marching fallback (:func:`hmpc.world.crossings._march`).  The
 compiled part works pair by pair on scalars: the emitters' piecewise-quadratic trajectory
 table (:meth:`hmpc.world.emitters.EmitterTrajectories.table`) and the UAVs' straight legs or arcs
 (:class:`hmpc.world.dynamics.UavMotion`) are handed over as arrays, not as Python callables.
@@ -36,8 +36,9 @@ from numpy.typing import ArrayLike, NDArray
 from hmpc.core.arrays import FloatArray
 from hmpc.kernels.numba.scalar import kernel_array
 from hmpc.kernels.numba.scalar import turn as _turn
+from hmpc.world.crossings import _march, crossing_inputs
 from hmpc.world.dynamics import UavMotion
-from hmpc.world.emitters import EmitterTrajectories, _march, crossing_inputs, next_crossings
+from hmpc.world.emitters import EmitterTrajectories, next_crossings
 
 _TWO_PI = 2.0 * math.pi
 _EPS = float(np.finfo(np.float64).eps)
@@ -159,8 +160,8 @@ def _solve(tn: FloatArray, ph: FloatArray, om: FloatArray,
            table: tuple[FloatArray, FloatArray, tuple[float, float, float]],
            trajectories: EmitterTrajectories, motion: UavMotion, tol: float,
            max_periods: float) -> tuple[FloatArray, MotionData]:
-    """The crossings (E, U), s, after checked inputs (:func:`hmpc.world.emitters.crossing_inputs`):
-    the compiled Newton solve, and :func:`hmpc.world.emitters._march` for the pairs it leaves;
+    """The crossings (E, U), s, after checked inputs (:func:`hmpc.world.crossings.crossing_inputs`):
+    the compiled Newton solve, and :func:`hmpc.world.crossings._march` for the pairs it leaves;
     with the motion's data as passed to the kernels (for :func:`_valid`).
     """
     cols, rows, (t0, inv_dt, n_k) = table
