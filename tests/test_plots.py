@@ -21,14 +21,16 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 # not when pytest collects it: matplotlib is slow to import, and most workers of the fast
 # suite need it for no other test.
 hp: Any = None
+hc: Any = None
 Figure: Any = None
 
 
 @pytest.fixture(autouse=True, scope="module")
 def _plot_modules() -> None:
-    global hp, Figure
+    global hp, hc, Figure
     from matplotlib.figure import Figure
 
+    import hmpc.plots.common as hc
     import hmpc.plots.run as hp
 
 
@@ -75,7 +77,7 @@ def test_importing_and_plotting_leave_the_backend_alone(tmp_path: Path) -> None:
 
 def test_functions_take_a_run_result(result: Any) -> None:
     scn = result.scenario
-    title = hp.run_title(scn)
+    title = hc.run_title(scn)
     fig = hp.trajectories(result)
     assert isinstance(fig, Figure)
     (ax,) = fig.axes
@@ -247,7 +249,7 @@ def test_zone_names_are_written_inside_their_zones() -> None:
         ("L", [], [ell]),
         ("disc", [(20000.0, 0.0, 1000.0)], []),
     ])
-    pts = hp.zone_label_points(zones)
+    pts = hc.zone_label_points(zones)
     for k in range(zones.n_zones):
         assert contains(zones.subset(k), pts[k:k + 1])[0], zones.names[k]
     np.testing.assert_allclose(pts[2], [20000.0, 0.0])  # a disc: its centre
@@ -306,7 +308,7 @@ def _crowded_tick_labels(fig: Figure, space: float = 0.3) -> list[tuple[str, str
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-    fig.set_dpi(hp.DPI)
+    fig.set_dpi(hc.DPI)
     canvas = FigureCanvasAgg(fig)  # this figure's canvas only; the backend is left alone
     canvas.draw()
     renderer = canvas.get_renderer()
@@ -315,7 +317,7 @@ def _crowded_tick_labels(fig: Figure, space: float = 0.3) -> list[tuple[str, str
         for axis in (ax.xaxis, ax.yaxis):
             lo, hi = sorted(axis.get_view_interval())
             labels = [(t.get_text(), t.get_window_extent(renderer).padded(
-                          space * t.get_fontsize() * hp.DPI / 72 / 2))
+                          space * t.get_fontsize() * hc.DPI / 72 / 2))
                       for tick in axis.get_major_ticks()
                       if lo <= tick.get_loc() <= hi
                       for t in (tick.label1,) if t.get_visible() and t.get_text()]

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
 def plot_all(out: Path, data: CampaignData, curves: Any) -> list[tuple[str, str]]:
     """The report's figures in ``out``; (file name, caption) of each."""
-    from hmpc.plots.run import save_figure
+    from hmpc.plots.common import save_figure
 
     figs = [("time_to_localize.png", "Fraction of runs with every emitter localized by time t "
              "(empirical CDF of the time to localize; the plateau is the fraction localized)")]
@@ -44,7 +44,7 @@ def _panels(ax: Sequence[Axes] | None, n: int) -> tuple[Figure, list[Axes], bool
     """``n`` side-by-side 6 x 4 in panels of a new figure, or the given ``ax``."""
     from matplotlib.figure import Figure
 
-    from hmpc.plots.run import figure_of
+    from hmpc.plots.common import figure_of
 
     if ax is not None:
         axes = list(ax)

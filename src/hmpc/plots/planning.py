@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from hmpc.core.geometry import Zones
-from hmpc.plots.run import draw_zones, figure_of, finish_map, save_figure
+from hmpc.plots.common import draw_zones, figure_of, finish_map, save_figure
 
 
 def plan_paths(

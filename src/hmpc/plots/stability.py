@@ -4,7 +4,7 @@ idealized-dynamics check and the dense convergence map).
 Each function returns a :class:`matplotlib.figure.Figure` built without pyplot (importing
 this module never changes the matplotlib backend; saving works headless with
 ``fig.savefig``) and takes ``ax=`` to draw into given Axes instead;
-:func:`hmpc.plots.run.save_figure` writes one as a PNG.
+:func:`hmpc.plots.common.save_figure` writes one as a PNG.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from hmpc.core.angles import wrap_angle
 from hmpc.core.arrays import FloatArray, IntArray
-from hmpc.plots.run import figure_of
+from hmpc.plots.common import figure_of
 
 _DECREASE = "#2ca02c"
 _INCREASE = "#d62728"

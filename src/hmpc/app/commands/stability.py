@@ -265,7 +265,7 @@ def write_figures(out: Path, data: dict[str, Any], dt_fixed_wing: float,
                   increment_deg: float) -> list[Path]:
     """All figures of the analysis into ``out``; returns their paths."""
     from hmpc.plots import stability as sp
-    from hmpc.plots.run import save_figure
+    from hmpc.plots.common import save_figure
 
     paths: list[Path] = []
 
