@@ -165,20 +165,44 @@ def can_avoid(
     if len(todo) == 0:
         return ok
     if variant == "hard-turns":
-        a_max = float(np.max(np.abs(subset)))
-        for a in (a_max, -a_max):
-            p, v = pos[todo], vel[todo]
-            clear = np.ones(len(todo), dtype=bool)
-            for _ in range(n_steps):
-                c, p, v = arc_clear(zones, p, v, a, dt, margin)
-                clear &= c
-            if terminal is not None:
-                # The hard turn's own circle: the whole continuation lies on it, so the
-                # shifted sequence (one more hard turn) is again a candidate next tick.
-                same = LoiterSet(np.array([a]), terminal.chord_time)
-                clear &= loiter_clear(zones, p, v, same, margin)
-            ok[todo] |= clear
+        _hard_turns(zones, pos, vel, subset, n_steps, dt, margin, terminal, ok, todo)
         return ok
+    todo = _cheap_proofs(zones, pos, vel, subset, n_steps, dt, margin, terminal, shared, table,
+                         ok, todo)
+    if len(todo) == 0:
+        return ok
+    _search(zones, pos, vel, subset, n_steps, dt, margin, terminal, ok, todo)
+    return ok
+
+
+def _hard_turns(zones: Zones, pos: FloatArray, vel: FloatArray, subset: FloatArray,
+                n_steps: int, dt: float, margin: float, terminal: LoiterSet | None,
+                ok: BoolArray, todo: IntArray) -> None:
+    """:func:`can_avoid`'s "hard-turns" variant: ``ok[todo]`` set where the hardest turn
+    either way stays clear for ``n_steps`` updates (and, with a terminal set, on its own
+    loiter circle).
+    """
+    a_max = float(np.max(np.abs(subset)))
+    for a in (a_max, -a_max):
+        p, v = pos[todo], vel[todo]
+        clear = np.ones(len(todo), dtype=bool)
+        for _ in range(n_steps):
+            c, p, v = arc_clear(zones, p, v, a, dt, margin)
+            clear &= c
+        if terminal is not None:
+            # The hard turn's own circle: the whole continuation lies on it, so the
+            # shifted sequence (one more hard turn) is again a candidate next tick.
+            same = LoiterSet(np.array([a]), terminal.chord_time)
+            clear &= loiter_clear(zones, p, v, same, margin)
+        ok[todo] |= clear
+
+
+def _cheap_proofs(zones: Zones, pos: FloatArray, vel: FloatArray, subset: FloatArray,
+                  n_steps: int, dt: float, margin: float, terminal: LoiterSet | None,
+                  shared: bool, table: bool, ok: BoolArray, todo: IntArray) -> IntArray:
+    """:func:`can_avoid`'s cheap proofs: ``ok[todo]`` set where "straight for k updates,
+    then the hardest turn" stays clear for some k; returns the states still unproved.
+    """
     # Cheap proofs first: "straight for k updates, then the hardest turn" for every k, the
     # continuations a depth-first search usually finds first.  Proving a root this way is
     # a proof of existence like any other, so the answer is unchanged.
@@ -193,16 +217,22 @@ def can_avoid(
         proved = _sequences_clear(zones, pos[todo], vel[todo], seqs, dt, margin, terminal)
     if proved is not None:
         ok[todo] = proved
-        todo = todo[~proved]
+        return todo[~proved]
+    for ks in groups:
+        ok[todo] = _straight_then_turn(zones, pos[todo], vel[todo], subset, n_steps, dt,
+                                       margin, terminal, ks)
+        todo = todo[~ok[todo]]
         if len(todo) == 0:
-            return ok
-    else:
-        for ks in groups:
-            ok[todo] = _straight_then_turn(zones, pos[todo], vel[todo], subset, n_steps, dt,
-                                           margin, terminal, ks)
-            todo = todo[~ok[todo]]
-            if len(todo) == 0:
-                return ok
+            return todo
+    return todo
+
+
+def _search(zones: Zones, pos: FloatArray, vel: FloatArray, subset: FloatArray,
+            n_steps: int, dt: float, margin: float, terminal: LoiterSet | None,
+            ok: BoolArray, todo: IntArray) -> None:
+    """:func:`can_avoid`'s search (Algorithm 5.1) from the states ``todo`` left unproved:
+    ``ok`` set at each root with a clear continuation (ending in the terminal set).
+    """
     # Algorithm 5.1: level-by-level expansion of the depth-first search tree, clear nodes only.
     # A node farther from every zone than it can fly in the remaining steps (and its loiter
     # circle) proves its root, so that root's other nodes are dropped: the vectorized
@@ -231,7 +261,6 @@ def can_avoid(
     if terminal is not None and len(root):
         root = root[loiter_clear(zones, p, v, terminal, margin)]
     ok[np.unique(root)] = True
-    return ok
 
 
 def _straight_then_turn(
