@@ -6,6 +6,7 @@ All functions take the column arrays of a :class:`hmpc.io.recorder.Recording`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -18,6 +19,7 @@ from hmpc.io.recorder import Columns, Recording
 
 if TYPE_CHECKING:
     from hmpc.bounds.pcrlb import TrackQuality
+    from hmpc.planning.exact import ExactField
 
 
 
@@ -174,11 +176,25 @@ def trapped_uavs(
     """
     if zones.empty or len(rec.uavs["t"]) == 0:
         return []
-    from hmpc.planning.exact import ExactField, zone_graph
-
     emitter_ids = [int(e) for e in np.unique(rec.emitters["emitter"])]
     in_window = rec.uavs["t"] >= end - window - 1e-9
     planned = bool(np.any(rec.uavs["assigned_emitter"][in_window] >= 0))
+    goal_field = _goal_fields(rec, zones)
+    trapped = []
+    for uid in np.unique(rec.uavs["uav"]):
+        if _is_trapped(rec, zones, int(uid), end, window, near, planned, emitter_ids,
+                       goal_field, min_progress, useful_range):
+            trapped.append(int(uid))
+    return trapped
+
+
+def _goal_fields(rec: Recording, zones: Zones
+                 ) -> Callable[[int, float], tuple[ExactField, FloatArray, float]]:
+    """:func:`trapped_uavs`' goal fields, each built once: ``(eid, t)`` -> the exact
+    distance field to emitter ``eid``'s truth at ``t``, that truth, the least range.
+    """
+    from hmpc.planning.exact import ExactField, zone_graph
+
     fields: dict[tuple[int, float], tuple[ExactField, FloatArray, float]] = {}
 
     def goal_field(eid: int, t: float) -> tuple[ExactField, FloatArray, float]:
@@ -190,36 +206,40 @@ def trapped_uavs(
             fields[(eid, t)] = (f, target, least)
         return fields[(eid, t)]
 
-    trapped = []
-    for uid in np.unique(rec.uavs["uav"]):
-        t, p = _per_uav(rec.uavs, int(uid))
-        if len(t) < 2 or t[0] > end - window + 1e-9:
-            continue  # the run does not cover the window: no verdict
-        sel = t >= end - window - 1e-9
-        t, p = t[sel], p[sel]
-        if not np.all(distance_to_zones(zones, p) <= near):
-            continue
-        assigned = rec.uavs["assigned_emitter"][rec.uavs["uav"] == uid][sel]
-        goals = sorted({int(a) for a in assigned if a >= 0})
-        if not goals and planned:
-            continue  # idle: the planner assigned others, not this one; it seeks nothing
-        goals = goals or emitter_ids
-        stuck = True
-        for eid in goals:
-            # errstate: the planner's polygon test divides 0/0 for a zero-length segment
-            # (harmlessly: the comparisons with NaN come out False).
-            with np.errstate(invalid="ignore", divide="ignore"):
-                f, target, least = goal_field(eid, float(t[-1]))
-                d_first, d_last = f.path(p[0])[1], f.path(p[-1])[1]
-            progress = d_first - d_last
-            far = float(np.hypot(*(p[-1] - target))) > least + useful_range
-            behind = bool(segments_intersect(zones, p[-1], target))
-            if not (np.isfinite(d_last) and progress < min_progress and far and behind):
-                stuck = False
-                break
-        if stuck:
-            trapped.append(int(uid))
-    return trapped
+    return goal_field
+
+
+def _is_trapped(rec: Recording, zones: Zones, uid: int, end: float, window: float,
+                near: float, planned: bool, emitter_ids: list[int],
+                goal_field: Callable[[int, float], tuple[ExactField, FloatArray, float]],
+                min_progress: float, useful_range: float) -> bool:
+    """:func:`trapped_uavs`' verdict on UAV ``uid`` (``goal_field(eid, t)``: the exact
+    distance field to emitter ``eid``'s truth at ``t``, that truth, the least range).
+    """
+    t, p = _per_uav(rec.uavs, uid)
+    if len(t) < 2 or t[0] > end - window + 1e-9:
+        return False  # the run does not cover the window: no verdict
+    sel = t >= end - window - 1e-9
+    t, p = t[sel], p[sel]
+    if not np.all(distance_to_zones(zones, p) <= near):
+        return False
+    assigned = rec.uavs["assigned_emitter"][rec.uavs["uav"] == uid][sel]
+    goals = sorted({int(a) for a in assigned if a >= 0})
+    if not goals and planned:
+        return False  # idle: the planner assigned others, not this one; it seeks nothing
+    goals = goals or emitter_ids
+    for eid in goals:
+        # errstate: the planner's polygon test divides 0/0 for a zero-length segment
+        # (harmlessly: the comparisons with NaN come out False).
+        with np.errstate(invalid="ignore", divide="ignore"):
+            f, target, least = goal_field(eid, float(t[-1]))
+            d_first, d_last = f.path(p[0])[1], f.path(p[-1])[1]
+        progress = d_first - d_last
+        far = float(np.hypot(*(p[-1] - target))) > least + useful_range
+        behind = bool(segments_intersect(zones, p[-1], target))
+        if not (np.isfinite(d_last) and progress < min_progress and far and behind):
+            return False
+    return True
 
 
 def summarize(
