@@ -193,61 +193,78 @@ def random_field(
     notches: list[tuple[FloatArray, FloatArray]] = []
     pockets: list[tuple[FloatArray, float]] = []
     for k in range(n_zones):
-        centre = rng.uniform(lo, hi, 2)
-        kind = "circles" if (notch and k == 0) else ZONE_KINDS[int(rng.integers(len(ZONE_KINDS)))]
-        circles: list[list[float]] = []
-        polys: list[FloatArray] = []
-        if kind == "circles" and notch and k == 0:
-            circles = _circles(rng, centre, 2, sharp=True)
-        elif kind == "circles":
-            circles = _circles(rng, centre, int(rng.integers(1, 4)))
-        elif kind == "convex":
-            polys = [_convex(rng, centre)]
-        elif kind == "concave":
-            polys = [_concave(rng, centre)]
-        elif kind == "pocket":
-            poly, mouth, into = _pocket(rng, centre)
-            polys = [poly]
-            pockets.append((mouth, into))
-        else:
-            circles = _circles(rng, centre, int(rng.integers(1, 3)))
-            polys = [(_convex if rng.random() < 0.5 else _concave)(rng, centre + rng.uniform(
-                -3000.0, 3000.0, 2))]
-        notches += _notches(circles)
-        zones.append({
-            "name": f"Z{k + 1}",
-            "circles": [{"x": c[0], "y": c[1], "radius": c[2]} for c in circles],
-            "polygons": [[[float(x), float(y)] for x, y in p] for p in polys],
-        })
+        zones.append(_random_zone(rng, k, notch, lo, hi, notches, pockets))
     uavs = []
     for i in range(n_uavs):
         p, heading = _uav_start(rng, zones, notches, pockets, i, notch, size_m,
                                 start_clearance_m)
         uavs.append({"id": i + 1, "x": float(p[0]), "y": float(p[1]),
                      "heading_deg": float(np.rad2deg(heading) % 360.0)})
-    emitters = []
-    for j in range(n_emitters):
-        if notch and j == 0:
-            # Beyond the zone, behind the notch UAV 1 starts in (the lure of thesis 4.6.1).
-            (pt, out), (other, _) = notches[0], notches[1]
-            q = pt - out * (float(np.hypot(*(pt - other))) + rng.uniform(300.0, 3000.0))
-        elif rng.random() < 0.2:
-            z = zones[int(rng.integers(len(zones)))]
-            if z["circles"]:
-                c = z["circles"][0]
-                q = np.array([c["x"], c["y"]]) + rng.uniform(-0.5, 0.5, 2) * c["radius"]
-            else:
-                rp = Polygon(z["polygons"][0]).representative_point()
-                q = np.array([rp.x, rp.y])
-        else:
-            q = rng.uniform(0.0, size_m, 2)
-        course = rng.uniform(0, 2 * math.pi)
-        speed = 5.0 if rng.random() < 0.5 else 0.0  # stationary or the thesis's 5 m/s
-        v = speed * np.array([math.cos(course), math.sin(course)])
-        emitters.append({"id": j + 1, "x": float(q[0]), "y": float(q[1]),
-                         "vx": float(v[0]), "vy": float(v[1])})
+    emitters = [_random_emitter(rng, j, notch, notches, zones, size_m)
+                for j in range(n_emitters)]
     return {"name": name, "duration_s": float(duration_s), "uavs": uavs,
             "emitters": emitters, "no_fly_zones": zones}
+
+
+def _random_zone(rng: np.random.Generator, k: int, notch: bool, lo: float, hi: float,
+                 notches: list[tuple[FloatArray, FloatArray]],
+                 pockets: list[tuple[FloatArray, float]]) -> dict[str, Any]:
+    """:func:`random_field`'s zone ``k`` (its scenario dict), grown from a point in
+    ``[lo, hi]^2``, m; its notches and pocket mouths appended to ``notches``, ``pockets``.
+    """
+    centre = rng.uniform(lo, hi, 2)
+    kind = "circles" if (notch and k == 0) else ZONE_KINDS[int(rng.integers(len(ZONE_KINDS)))]
+    circles: list[list[float]] = []
+    polys: list[FloatArray] = []
+    if kind == "circles" and notch and k == 0:
+        circles = _circles(rng, centre, 2, sharp=True)
+    elif kind == "circles":
+        circles = _circles(rng, centre, int(rng.integers(1, 4)))
+    elif kind == "convex":
+        polys = [_convex(rng, centre)]
+    elif kind == "concave":
+        polys = [_concave(rng, centre)]
+    elif kind == "pocket":
+        poly, mouth, into = _pocket(rng, centre)
+        polys = [poly]
+        pockets.append((mouth, into))
+    else:
+        circles = _circles(rng, centre, int(rng.integers(1, 3)))
+        polys = [(_convex if rng.random() < 0.5 else _concave)(rng, centre + rng.uniform(
+            -3000.0, 3000.0, 2))]
+    notches += _notches(circles)
+    return {
+        "name": f"Z{k + 1}",
+        "circles": [{"x": c[0], "y": c[1], "radius": c[2]} for c in circles],
+        "polygons": [[[float(x), float(y)] for x, y in p] for p in polys],
+    }
+
+
+def _random_emitter(rng: np.random.Generator, j: int, notch: bool,
+                    notches: list[tuple[FloatArray, FloatArray]], zones: list[dict[str, Any]],
+                    size_m: float) -> dict[str, Any]:
+    """:func:`random_field`'s emitter ``j`` (its scenario dict): behind the notch for the
+    lure, inside a zone (probability 0.2) or anywhere; stationary or at 5 m/s.
+    """
+    if notch and j == 0:
+        # Beyond the zone, behind the notch UAV 1 starts in (the lure of thesis 4.6.1).
+        (pt, out), (other, _) = notches[0], notches[1]
+        q = pt - out * (float(np.hypot(*(pt - other))) + rng.uniform(300.0, 3000.0))
+    elif rng.random() < 0.2:
+        z = zones[int(rng.integers(len(zones)))]
+        if z["circles"]:
+            c = z["circles"][0]
+            q = np.array([c["x"], c["y"]]) + rng.uniform(-0.5, 0.5, 2) * c["radius"]
+        else:
+            rp = Polygon(z["polygons"][0]).representative_point()
+            q = np.array([rp.x, rp.y])
+    else:
+        q = rng.uniform(0.0, size_m, 2)
+    course = rng.uniform(0, 2 * math.pi)
+    speed = 5.0 if rng.random() < 0.5 else 0.0  # stationary or the thesis's 5 m/s
+    v = speed * np.array([math.cos(course), math.sin(course)])
+    return {"id": j + 1, "x": float(q[0]), "y": float(q[1]),
+            "vx": float(v[0]), "vy": float(v[1])}
 
 
 def _uav_start(
