@@ -167,32 +167,16 @@ def decide_fixed_wing(
         per decision; the same bits) and the look-ahead's prefix-tree proofs, or the
         reference loop of one :func:`evaluate_options` per UAV and the reference look-ahead.
     """
-    q, v, ok = admissible_options(state, dyn, zones, params.nfz_margin, look, shared)
-    none = np.flatnonzero(~ok.any(axis=1))
-    if len(none) and look.terminal is not None and params.nfz_margin > 0:
-        # Numerical slack: the shifted plan of the last tick was admitted with the full
-        # margin from a state that rounding has moved by ~1e-12 m; half the margin admits it.
-        sub = UavState(pos=state.pos[none], heading=state.heading[none],
-                       speed=state.speed[none], accel=state.turn_accel[none])
-        sub_dyn = replace(dyn, cruise_speed=dyn.cruise_speed[none])
-        ok = ok.copy()
-        ok[none] = admissible_options(sub, sub_dyn, zones, 0.5 * params.nfz_margin, look,
-                                      shared)[2]
+    q, v, ok, none = _admissible_with_slack(state, dyn, zones, params.nfz_margin, look, shared)
     deviation = np.broadcast_to(np.abs(dyn.accelerations)[None, :], ok.shape)
     n_u = len(state.pos)
     cost = np.empty(ok.shape)
     choice = np.empty(n_u, dtype=np.int64)
     if extrapolate and shared and look.kernels == "numba" and _compiled_costs(sensor):
-        evaluate_sequential_numba = compiled("evaluate_sequential_numba")
-        sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
-        opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
-        fallback = np.zeros(n_u, dtype=np.int64)
-        if len(none) and not zones.empty:  # _pick's last rule, for UAVs it can reach
-            for k in np.flatnonzero(~ok.any(axis=1)):
-                fallback[k] = int(np.argmax(distance_to_zones(zones, q[k])))
         assert isinstance(sensor, SensorModel)
-        cost, choice = evaluate_sequential_numba(opts, sensor_pos, targets, assignment, legs,
-                                                 dyn.cruise_speed, sensor, params, fallback)
+        opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
+        cost, choice = _sequential_compiled(state, dyn, opts, none, targets, assignment, legs,
+                                            zones, sensor, params)
     elif extrapolate and shared:
         sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
         opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
@@ -200,14 +184,8 @@ def decide_fixed_wing(
             opts, sensor_pos, targets, assignment, legs, dyn.cruise_speed, sensor, params,
             lambda i, c: _pick(c, ok[i], q[i], zones, targets))
     elif extrapolate:
-        sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
-        for i in range(n_u):
-            rows = np.array([i])
-            opts = OptionSet(q=q[rows], v=v[rows], deviation=deviation[rows], admissible=ok[rows])
-            cost[i] = evaluate_options(rows, opts, sensor_pos, targets, assignment, legs,
-                                       dyn.cruise_speed, sensor, params)[0]
-            choice[i] = _pick(cost[i], ok[i], q[i], zones, targets)
-            sensor_pos[i] = q[i, choice[i]]
+        _sequential_reference(state, dyn, OptionSet(q=q, v=v, deviation=deviation, admissible=ok),
+                              targets, assignment, legs, zones, sensor, params, cost, choice)
     else:
         rows = np.arange(n_u)
         opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
@@ -217,6 +195,62 @@ def decide_fixed_wing(
     return FixedWingDecision(
         accel=dyn.accelerations[choice], choice=choice, cost=cost, admissible=ok
     )
+
+
+def _admissible_with_slack(state: UavState, dyn: FixedWingDynamics, zones: Zones,
+                           margin: float, look: LookaheadParams, shared: bool
+                           ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], IntArray]:
+    """:func:`admissible_options` with the margin halved for the UAVs none of whose options
+    passes at the full margin (with a terminal set); also returns those UAVs' indices.
+    """
+    q, v, ok = admissible_options(state, dyn, zones, margin, look, shared)
+    none = np.flatnonzero(~ok.any(axis=1))
+    if len(none) and look.terminal is not None and margin > 0:
+        # Numerical slack: the shifted plan of the last tick was admitted with the full
+        # margin from a state that rounding has moved by ~1e-12 m; half the margin admits it.
+        sub = UavState(pos=state.pos[none], heading=state.heading[none],
+                       speed=state.speed[none], accel=state.turn_accel[none])
+        sub_dyn = replace(dyn, cruise_speed=dyn.cruise_speed[none])
+        ok = ok.copy()
+        ok[none] = admissible_options(sub, sub_dyn, zones, 0.5 * margin, look, shared)[2]
+    return q, v, ok, none
+
+
+def _sequential_compiled(state: UavState, dyn: FixedWingDynamics, opts: OptionSet,
+                         none: IntArray, targets: TargetPrediction, assignment: IntArray,
+                         legs: FloatArray, zones: Zones, sensor: SensorModel,
+                         params: ControllerParams) -> tuple[FloatArray, IntArray]:
+    """:func:`decide_fixed_wing`'s Algorithm 5.2 by
+    :func:`hmpc.kernels.numba.sequential.evaluate_sequential_numba`: (U, P) costs, choices.
+    """
+    evaluate_sequential_numba = compiled("evaluate_sequential_numba")
+    sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
+    q, ok = opts.q, opts.admissible
+    fallback = np.zeros(len(state.pos), dtype=np.int64)
+    if len(none) and not zones.empty:  # _pick's last rule, for UAVs it can reach
+        for k in np.flatnonzero(~ok.any(axis=1)):
+            fallback[k] = int(np.argmax(distance_to_zones(zones, q[k])))
+    cost, choice = evaluate_sequential_numba(opts, sensor_pos, targets, assignment, legs,
+                                             dyn.cruise_speed, sensor, params, fallback)
+    return cost, choice
+
+
+def _sequential_reference(state: UavState, dyn: FixedWingDynamics, opts: OptionSet,
+                          targets: TargetPrediction, assignment: IntArray, legs: FloatArray,
+                          zones: Zones, sensor: MeasurementModel, params: ControllerParams,
+                          cost: FloatArray, choice: IntArray) -> None:
+    """:func:`decide_fixed_wing`'s reference Algorithm 5.2: one :func:`evaluate_options`
+    per UAV, each UAV's reference state then its chosen option; fills ``cost``, ``choice``.
+    """
+    q, v, deviation, ok = opts.q, opts.v, opts.deviation, opts.admissible
+    sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
+    for i in range(len(state.pos)):
+        rows = np.array([i])
+        row = OptionSet(q=q[rows], v=v[rows], deviation=deviation[rows], admissible=ok[rows])
+        cost[i] = evaluate_options(rows, row, sensor_pos, targets, assignment, legs,
+                                   dyn.cruise_speed, sensor, params)[0]
+        choice[i] = _pick(cost[i], ok[i], q[i], zones, targets)
+        sensor_pos[i] = q[i, choice[i]]
 
 
 def _compiled_costs(sensor: MeasurementModel) -> bool:
