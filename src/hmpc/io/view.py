@@ -223,6 +223,29 @@ def replay_data(folder: str | Path, max_steps: int | None = None) -> dict[str, A
         max_steps = default_steps(len(np.unique(u["uav"])))
     grid = times[sample_grid(times, max_steps)] if len(times) else times
 
+    uavs = _uavs_on_grid(u, grid)
+    # Track rows come after each update and at each record sample (every record_interval_s);
+    # the map shows the latest row, the error curves the samples alone.
+    interval = float(scenario.get("record_interval_s") or 1.0)
+    emitters = _emitters_on_grid(e, k, summary, grid, interval, max_steps)
+
+    meta = {key: summary.get(key) for key in (
+        "scenario", "seed", "planner", "controller", "dynamics", "sim_time_s",
+        "nfz_intrusions", "interrupted", "hmpc_version")}
+    meta["scenario"] = meta["scenario"] or scenario.get("name")
+    meta["description"] = scenario.get("description")
+    meta["threshold_m"] = summary.get("localize_threshold_m",
+                                      scenario.get("localize_threshold_m"))
+    meta["steps_recorded"] = int(len(times))
+    meta["record_interval_s"] = interval
+    return {"meta": meta, "t": _rounded(grid, 3), "uavs": uavs, "emitters": emitters,
+            "zones": _zones(scenario)}
+
+
+def _uavs_on_grid(u: dict[str, np.ndarray], grid: FloatArray) -> list[dict[str, Any]]:
+    """:func:`replay_data`'s ``uavs``: each UAV's position, heading and assignment on the
+    grid, from the ``uavs`` table ``u``.
+    """
     uavs = []
     for uid in np.unique(u["uav"]).tolist():
         sel = u["uav"] == uid
@@ -234,12 +257,17 @@ def replay_data(folder: str | Path, max_steps: int | None = None) -> dict[str, A
             "assigned": [None if np.isnan(a) or a < 0 else int(a)
                          for a in g["assigned_emitter"].tolist()],
         })
+    return uavs
 
+
+def _emitters_on_grid(e: dict[str, np.ndarray], k: dict[str, np.ndarray],
+                      summary: dict[str, Any], grid: FloatArray, interval: float,
+                      max_steps: int) -> list[dict[str, Any]]:
+    """:func:`replay_data`'s ``emitters``: each emitter's truth and track estimate on the
+    grid and its error curve, from the ``emitters`` and ``tracks`` tables ``e``, ``k``.
+    """
     per_emitter = {int(s["id"]): s for s in summary.get("emitters") or []
                    if isinstance(s, dict) and "id" in s}
-    # Track rows come after each update and at each record sample (every record_interval_s);
-    # the map shows the latest row, the error curves the samples alone.
-    interval = float(scenario.get("record_interval_s") or 1.0)
     sample = ~np.asarray(k["update"], bool) if "update" in k else np.ones(len(k["t"]), bool)
     est_names = ("x", "y", "pxx", "pxy", "pyy")
     emitters = []
@@ -257,18 +285,7 @@ def replay_data(folder: str | Path, max_steps: int | None = None) -> dict[str, A
             **_error_curve(te, e, sel, k, sample & mine, max_steps),
             "time_to_localize_s": per_emitter.get(int(eid), {}).get("time_to_localize_s"),
         })
-
-    meta = {key: summary.get(key) for key in (
-        "scenario", "seed", "planner", "controller", "dynamics", "sim_time_s",
-        "nfz_intrusions", "interrupted", "hmpc_version")}
-    meta["scenario"] = meta["scenario"] or scenario.get("name")
-    meta["description"] = scenario.get("description")
-    meta["threshold_m"] = summary.get("localize_threshold_m",
-                                      scenario.get("localize_threshold_m"))
-    meta["steps_recorded"] = int(len(times))
-    meta["record_interval_s"] = interval
-    return {"meta": meta, "t": _rounded(grid, 3), "uavs": uavs, "emitters": emitters,
-            "zones": _zones(scenario)}
+    return emitters
 
 
 def _asset(name: str) -> str:
