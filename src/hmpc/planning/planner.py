@@ -308,6 +308,43 @@ def _refine(
     )
 
 
+def _shortest_paths(cfg: PlannerConfig, params: PathParams, budget: float | None
+                    ) -> tuple[ShortestPath, ShortestPath | None]:
+    """:func:`build_planner`'s shortest-path algorithm of ``cfg.name`` and, for the
+    "assigned" rollout, the rollout that refines the assigned paths (else None).
+    """
+    refine: ShortestPath | None = None
+    if cfg.name == "heuristic":
+        sp = get_shortest_path("heuristic", params, time_budget_s=budget)
+    elif cfg.name == "rollout":
+        if cfg.rollout_variant not in ("best", "all", "assigned"):
+            raise ValueError(f"unknown rollout_variant {cfg.rollout_variant!r}")
+        if cfg.rollout_variant == "assigned":
+            sp = get_shortest_path("heuristic", params, time_budget_s=budget)
+            refine = get_shortest_path("rollout", params, variant="best", time_budget_s=budget)
+        else:
+            sp = get_shortest_path("rollout", params, variant=cfg.rollout_variant,
+                                   time_budget_s=budget)
+    else:
+        sp = get_shortest_path(cfg.name, params)
+    return sp, refine
+
+
+def _assigner(cfg: PlannerConfig) -> Callable[[ArrayLike, int], Assignment]:
+    """:func:`build_planner`'s team assignment ``cfg.assignment``, with ``assignment_gap``."""
+    try:
+        assign = ASSIGNERS[cfg.assignment]
+    except KeyError:
+        raise ValueError(
+            f"unknown assignment {cfg.assignment!r}; known: {', '.join(sorted(ASSIGNERS))}"
+        ) from None
+    gap = float(getattr(cfg, "assignment_gap", 0.0))
+    if gap > 0.0:
+        gap_aware: Callable[..., Assignment] = assign  # both ASSIGNERS take ``gap``
+        assign = functools.partial(gap_aware, gap=gap)
+    return assign
+
+
 #: The planner step as the simulation calls it: ``(time, uav_positions, targets, zones)``.
 PlannerFn = Callable[[float, ArrayLike, ArrayLike, Zones], Plan]
 
@@ -359,30 +396,8 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
         max_evaluations=getattr(cfg, "rollout_max_evaluations", ROLLOUT_MAX_EVALUATIONS),
         kernels=kernels,
     )
-    refine: ShortestPath | None = None
-    if cfg.name == "heuristic":
-        sp = get_shortest_path("heuristic", params, time_budget_s=budget)
-    elif cfg.name == "rollout":
-        if cfg.rollout_variant not in ("best", "all", "assigned"):
-            raise ValueError(f"unknown rollout_variant {cfg.rollout_variant!r}")
-        if cfg.rollout_variant == "assigned":
-            sp = get_shortest_path("heuristic", params, time_budget_s=budget)
-            refine = get_shortest_path("rollout", params, variant="best", time_budget_s=budget)
-        else:
-            sp = get_shortest_path("rollout", params, variant=cfg.rollout_variant,
-                                   time_budget_s=budget)
-    else:
-        sp = get_shortest_path(cfg.name, params)
-    try:
-        assign = ASSIGNERS[cfg.assignment]
-    except KeyError:
-        raise ValueError(
-            f"unknown assignment {cfg.assignment!r}; known: {', '.join(sorted(ASSIGNERS))}"
-        ) from None
-    gap = float(getattr(cfg, "assignment_gap", 0.0))
-    if gap > 0.0:
-        gap_aware: Callable[..., Assignment] = assign  # both ASSIGNERS take ``gap``
-        assign = functools.partial(gap_aware, gap=gap)
+    sp, refine = _shortest_paths(cfg, params, budget)
+    assign = _assigner(cfg)
     if warm_start and cfg.name != "exact" and isinstance(sp, ShortestPathMatrix):
         tol = 0.5 * params.step
         sp = WarmStartPaths(sp, step=params.step, margin=params.margin, target_tol=tol,
