@@ -271,24 +271,7 @@ def _polygons(a: FloatArray, b: FloatArray, margin: float, out: BoolArray,
         ax, ay, bx, by = a[i, 0], a[i, 1], b[i, 0], b[i, 1]
         if not _near(ax, ay, bx, by, box, 0.0):
             continue
-        rx, ry = bx - ax, by - ay
-        rr = rx * rx + ry * ry
-        tol = _TOUCH * np.sqrt(rr)
-        proper = False
-        k = 0
-        for j in range(n_edge):
-            cx, cy = eax[j] - ax, eay[j] - ay
-            denom = rx * edy[j] - ry * edx[j]
-            tn = cx * edy[j] - cy * edx[j]
-            un = cx * ry - cy * rx
-            t = tn / denom
-            u = un / denom
-            if t > _EPS and t < _ONE_EPS and u > _EPS and u < _ONE_EPS:
-                proper = True
-                break
-            tv = (cx * rx + cy * ry) / rr
-            if abs(un) <= tol and tv > _EPS and tv < _ONE_EPS:
-                k += 1
+        proper, k = _crossing_or_touches(ax, ay, bx, by, eax, eay, edx, edy)
         if proper:
             out[i] = True
         elif k:
@@ -306,29 +289,7 @@ def _polygons(a: FloatArray, b: FloatArray, margin: float, out: BoolArray,
             out[i] = _strictly_inside(0.5 * (ax + bx), 0.5 * (ay + by), eax, eay, edx, edy,
                                       start)
             continue
-        rx, ry = bx - ax, by - ay
-        rr = rx * rx + ry * ry
-        tol = _TOUCH * np.sqrt(rr)
-        k = 0
-        for j in range(n_edge):
-            cx, cy = eax[j] - ax, eay[j] - ay
-            un = cx * ry - cy * rx
-            tv = (cx * rx + cy * ry) / rr
-            if abs(un) <= tol and tv > _EPS and tv < _ONE_EPS:
-                k += 1
-                ts[k] = tv
-        ts[0] = 0.0
-        ts[1:k + 1] = np.sort(ts[1:k + 1])
-        ts[k + 1] = 1.0
-        hit = False
-        for q in range(k + 1):
-            tm = 0.5 * (ts[q] + ts[q + 1])
-            if _strictly_inside(ax + tm * rx, ay + tm * ry, eax, eay, edx, edy, start):
-                hit = True
-                break
-        if not hit and k < n_cut:  # a padding piece: t = 0.5 * (1 + 1)
-            hit = _strictly_inside(ax + 1.0 * rx, ay + 1.0 * ry, eax, eay, edx, edy, start)
-        out[i] = hit
+        out[i] = _cut_pieces_hit(ax, ay, bx, by, eax, eay, edx, edy, start, ts, n_cut)
     if margin > 0:
         for i in range(n):
             if out[i]:
@@ -341,3 +302,60 @@ def _polygons(a: FloatArray, b: FloatArray, margin: float, out: BoolArray,
                                              eby[j]) < margin:
                     out[i] = True
                     break
+
+
+@njit(cache=True, error_model="numpy")
+def _crossing_or_touches(ax: float, ay: float, bx: float, by: float, eax: FloatArray,
+                         eay: FloatArray, edx: FloatArray, edy: FloatArray
+                         ) -> tuple[bool, int]:
+    """:func:`_polygons`' pass 1 for segment a-b: whether it properly crosses an edge (the
+    scan stops there), else how many vertices lie on it.
+    """
+    rx, ry = bx - ax, by - ay
+    rr = rx * rx + ry * ry
+    tol = _TOUCH * np.sqrt(rr)
+    k = 0
+    for j in range(eax.shape[0]):
+        cx, cy = eax[j] - ax, eay[j] - ay
+        denom = rx * edy[j] - ry * edx[j]
+        tn = cx * edy[j] - cy * edx[j]
+        un = cx * ry - cy * rx
+        t = tn / denom
+        u = un / denom
+        if t > _EPS and t < _ONE_EPS and u > _EPS and u < _ONE_EPS:
+            return True, k
+        tv = (cx * rx + cy * ry) / rr
+        if abs(un) <= tol and tv > _EPS and tv < _ONE_EPS:
+            k += 1
+    return False, k
+
+
+@njit(cache=True, error_model="numpy")
+def _cut_pieces_hit(ax: float, ay: float, bx: float, by: float, eax: FloatArray,
+                    eay: FloatArray, edx: FloatArray, edy: FloatArray, start: IntArray,
+                    ts: FloatArray, n_cut: int) -> bool:
+    """:func:`_polygons`' pass 2 for a cut segment a-b: whether the midpoint of a piece
+    between the vertices on it (padded to ``n_cut`` pieces as the reference pads them) is
+    strictly inside a polygon; ``ts`` (E + 2,) is scratch.
+    """
+    rx, ry = bx - ax, by - ay
+    rr = rx * rx + ry * ry
+    tol = _TOUCH * np.sqrt(rr)
+    k = 0
+    for j in range(eax.shape[0]):
+        cx, cy = eax[j] - ax, eay[j] - ay
+        un = cx * ry - cy * rx
+        tv = (cx * rx + cy * ry) / rr
+        if abs(un) <= tol and tv > _EPS and tv < _ONE_EPS:
+            k += 1
+            ts[k] = tv
+    ts[0] = 0.0
+    ts[1:k + 1] = np.sort(ts[1:k + 1])
+    ts[k + 1] = 1.0
+    for q in range(k + 1):
+        tm = 0.5 * (ts[q] + ts[q + 1])
+        if _strictly_inside(ax + tm * rx, ay + tm * ry, eax, eay, edx, edy, start):
+            return True
+    if k < n_cut:  # a padding piece: t = 0.5 * (1 + 1)
+        return bool(_strictly_inside(ax + 1.0 * rx, ay + 1.0 * ry, eax, eay, edx, edy, start))
+    return False
