@@ -181,6 +181,22 @@ def _decide(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float, chun
         i += win
         if k_out[j] < 0 and win < n_head:
             n_rest += n_head - win
+    pa, pb, ra, rb = _second_batch(fx, fi, targets, step, cos_k, sin_k, blocked, k_out,
+                                   n_blocked, n_rest)
+    return blocked, reached, k_out, pa, pb, ra, rb, n_add
+
+
+@njit(cache=True, error_model="numpy")
+def _second_batch(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float,
+                  cos_k: FloatArray, sin_k: FloatArray, blocked: BoolArray, k_out: IntArray,
+                  n_blocked: int, n_rest: int
+                  ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`_decide`'s segments: the variable last step's ``pa``-``pb`` (one per blocked
+    run) and the second batch ``ra``-``rb`` (the remaining headings of the bypasses with
+    none clear in their window), in front order, m.
+    """
+    nf = fi.shape[0]
+    n_head = cos_k.shape[0]
     pa = np.empty((n_blocked, 2))
     pb = np.empty((n_blocked, 2))
     ra = np.empty((n_rest, 2))
@@ -209,7 +225,7 @@ def _decide(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float, chun
                 rb[r, 0], rb[r, 1] = _heading_end(px, py, ux, uy, dist, float(fi[j, _MODE]),
                                                   k, step, cos_k, sin_k)
                 r += 1
-    return blocked, reached, k_out, pa, pb, ra, rb, n_add
+    return pa, pb, ra, rb
 
 
 @njit(cache=True, error_model="numpy")
@@ -238,10 +254,34 @@ def _apply(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float, chunk
     of the tree and the label tree.
     """
     nf = fi.shape[0]
-    n_head = cos_k.shape[0]
     out_x = np.empty((2 * nf, 2))
     out_i = np.empty((2 * nf, 6), np.int64)
     found = np.empty((nf, 3), np.int64)
+    n_out, n_found, n_tree, n_lab = _apply_straight(
+        fx, fi, targets, step, cos_k, max_steps, max_branches, n_created, blocked, reached,
+        k_out, go, gx, gy, tx, ty, tpar, tlen, n_tree, lpar, lmode, n_lab, out_x, out_i, found)
+    n_out, n_found, n_tree = _apply_bypass(
+        fx, fi, targets, step, cos_k, sin_k, max_steps, k_out, hit2, tx, ty, tpar, tlen, n_tree,
+        out_x, out_i, found, n_out, n_found)
+    return out_x[:n_out].copy(), out_i[:n_out].copy(), found[:n_found].copy(), n_tree, n_lab
+
+
+@njit(cache=True, error_model="numpy")
+def _apply_straight(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float,
+                    cos_k: FloatArray, max_steps: IntArray, max_branches: int,
+                    n_created: IntArray, blocked: BoolArray, reached: BoolArray,
+                    k_out: IntArray, go: BoolArray, gx: FloatArray, gy: FloatArray,
+                    tx: FloatArray, ty: FloatArray, tpar: IntArray, tlen: FloatArray,
+                    n_tree: int, lpar: IntArray, lmode: IntArray, n_lab: int,
+                    out_x: FloatArray, out_i: IntArray, found: IntArray
+                    ) -> tuple[int, int, int, int]:
+    """:func:`_apply`'s straight runs (``walk._straight``), in front order: each moves its
+    clear steps, then arrives, runs on, or forks (its two bypasses appended to ``out_x``,
+    ``out_i``); returns the sizes of the next front, the found list, the tree and the
+    label tree.
+    """
+    nf = fi.shape[0]
+    n_head = cos_k.shape[0]
     n_out = 0
     n_found = 0
     q = 0
@@ -287,6 +327,22 @@ def _apply(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float, chunk
                 n_out += 1
         if blocked[j]:
             q += 1
+    return n_out, n_found, n_tree, n_lab
+
+
+@njit(cache=True, error_model="numpy")
+def _apply_bypass(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float,
+                  cos_k: FloatArray, sin_k: FloatArray, max_steps: IntArray, k_out: IntArray,
+                  hit2: BoolArray, tx: FloatArray, ty: FloatArray, tpar: IntArray,
+                  tlen: FloatArray, n_tree: int, out_x: FloatArray, out_i: IntArray,
+                  found: IntArray, n_out: int, n_found: int) -> tuple[int, int, int]:
+    """:func:`_apply`'s bypasses (the bypass part of ``walk._round``), in front order after
+    the straight runs: each takes its smallest clear heading (from the second batch
+    ``hit2`` when none in its window was); returns the new sizes of the next front, the
+    found list and the tree.
+    """
+    nf = fi.shape[0]
+    n_head = cos_k.shape[0]
     r = 0
     for j in range(nf):
         mode = fi[j, _MODE]
@@ -326,7 +382,7 @@ def _apply(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float, chunk
             else:
                 out_i[n_out, _WINDOW] = min(n_head, k + 1 + _WINDOW_SLACK)
             n_out += 1
-    return out_x[:n_out].copy(), out_i[:n_out].copy(), found[:n_found].copy(), n_tree, n_lab
+    return n_out, n_found, n_tree
 
 
 def _grow(arrays: list[NDArray[np.generic]], need: int) -> list[NDArray[np.generic]]:
