@@ -113,6 +113,11 @@ def _walk(starts: FloatArray, targets: FloatArray, circles: FloatArray, step: fl
           backoff: float) -> tuple[IntArray, FloatArray, IntArray, IntArray]:
     """The rounds of :func:`hmpc.planning.circle_walk.circle_walk`, one branch at a time
     (``circle_walk_numba``'s arguments unpacked; lengths in m, angles in rad).
+
+    Kept as one function (the compiler's unit, not an oversight): each round's bypass and
+    straight phases read and write a branch's ten state arrays and the scratch ``lo`` and
+    ``alpha`` in one loop over the branches, all allocated once per call; split, every
+    helper would take and hand back that whole state.
     """
     n_c = circles.shape[0]
     cx, cy, cr = circles[:, 0], circles[:, 1], circles[:, 2]

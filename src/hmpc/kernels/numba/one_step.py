@@ -86,6 +86,12 @@ def _decide(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: FloatAr
     (U, P) as 1.0 / 0.0, and the chosen heading (U,) rad, speed (U,) m/s and option (U,)
     (-1: emergency stop), in that order (:func:`decide_numba` takes it apart); the flag is
     False when a prior covariance is singular (the caller then runs the reference).
+
+    Kept as one function (the compiler's unit, not an oversight): the loop over UAVs adds
+    each option's cost terms in the reference's order into scratch tables (information
+    entries, ranges, nearest target) allocated once per call, and the argmin and fallbacks
+    read them in the same loop nest; helpers would pass those tables and some twenty
+    scalars through every call.
     """
     n_u, n_p = h.shape
     n_j = m.shape[0]

@@ -140,6 +140,11 @@ def _step(pos: FloatArray, targets: FloatArray, dist: FloatArray, cos_a: FloatAr
                      IntArray]:
     """:class:`CompiledQ`'s arrays unpacked (``max_steps`` -1: none): the numpy
     ``_q_factors`` and ``rollout_step``'s argmin, one option at a time.
+
+    Kept as one function (the compiler's unit, not an oversight): the options' ends, bounds
+    and labels, the batches of base-policy walks picked from them and the Q-factors those
+    walks return share (S, H) tables allocated once per call, updated batch after batch in
+    one loop; split, every helper would take and hand back all of them.
     """
     n_s = pos.shape[0]
     q = np.full((n_s, n_head), np.inf)

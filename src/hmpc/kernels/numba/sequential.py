@@ -66,6 +66,11 @@ def sequential_nb(q: FloatArray, v: FloatArray, deviation: FloatArray,
     m^2: predicted targets; ``assignment`` (U,); ``legs`` (U, 2, 2), m (NaN: none);
     ``cruise`` (U,) v_M, m/s; ``fallback`` (U,): the choice of a UAV with no admissible
     option.
+
+    Kept as one function (the compiler's unit, not an oversight): Algorithm 5.2's loop over
+    the UAVs carries the other UAVs' information table, replaced row by row after each
+    choice, and sums each option's terms in the reference's order into buffers allocated
+    once per call; split, every helper would take and hand back that table and buffers.
     """
     n_u, n_p = q.shape[0], q.shape[1]
     n_j = m.shape[0]
