@@ -32,7 +32,7 @@ from hmpc.planning.walk import Tree, walk
 from polygon_fields import polygon_field
 
 pytest.importorskip("numba")
-from hmpc.kernels.numba.walk_steps import _py_hypot  # noqa: E402
+from hmpc.kernels.numba.scalar import _py_hypot  # noqa: E402
 
 
 def _field(seed: int) -> tuple[Zones, np.ndarray, np.ndarray]:

@@ -23,7 +23,7 @@ and the ``deadline`` is checked before every round.
 
 Bit for bit.  Every coordinate is the numpy walk's arithmetic, operation for operation
 (``hypot`` of the unit vectors is the C library's in both), and a vertex's path length adds
-:func:`~hmpc.kernels.numba.walk_steps._py_hypot`, a transcription of CPython 3.11's
+:func:`~hmpc.kernels.numba.scalar._py_hypot`, a transcription of CPython 3.11's
 ``math.hypot`` (``vector_norm``: the scaled, compensated sum of squares with one correction
 step), which the numpy walk's ``Tree.add`` calls; the C library's ``hypot`` differs from it
 in the last bit on about 0.2 % of inputs.  So the found (pair, leaf path, label) come in
@@ -40,7 +40,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from hmpc.core.arrays import BoolArray, FloatArray, IntArray
-from hmpc.kernels.numba.walk_steps import (
+from hmpc.kernels.numba.scalar import (
     _heading_end,
     _n_straight,
     _py_hypot,
