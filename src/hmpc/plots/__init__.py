@@ -1,7 +1,7 @@
 """Figures: of a run (:mod:`hmpc.plots.run` and the shared :mod:`hmpc.plots.common`,
-re-exported here as ``hmpc.plots``), of a
-planner step (:mod:`hmpc.plots.planning`) and of the chapter 6 stability analysis
-(:mod:`hmpc.plots.stability`).  Importing this package imports matplotlib.
+re-exported here as ``hmpc.plots``), of a planner step (:mod:`hmpc.plots.planning`) and of
+the chapter 6 stability analysis (:mod:`hmpc.plots.stability`).  Importing this package
+imports matplotlib.
 """
 
 from hmpc.plots import common, run
