@@ -3,7 +3,7 @@
 :func:`hmpc.control.one_step.decide` with the ES sensor
 (:class:`~hmpc.sensors.es.model.SensorModel`)
 as one pass of scalar loops compiled by numba (``@njit(cache=True)``), UAV by UAV and
-option by option, instead of :func:`~hmpc.control.one_step._fused_costs`' (U, P + 1, J)
+option by option, instead of :func:`~hmpc.control.fused._fused_costs`' (U, P + 1, J)
 arrays: for each option p of UAV i the straight segment flown until the next tick at the
 latest is tested against the zones; the measurement it buys at ``x_i + v_p H`` gives
 ``Y = P^-1(k+1|k) + sum_{others} R^-1 + R_p^-1`` for each target j in range (section 4.3's
@@ -58,7 +58,7 @@ def _may_reach(px: float, py: float, reach: float, circles: FloatArray, box: Flo
     ``reach``'s slack of a circle or a polygon's bounding box: the caller adds the margin
     and 1 m (far above any rounding) to ``reach``, so every segment from ``(px, py)`` no
     longer than the speed times the check time then misses every inflated zone
-    (:func:`hmpc.control.one_step._may_reach_zones`' rule; NaN counts as near).
+    (:func:`hmpc.control.fused._may_reach_zones`' rule; NaN counts as near).
     """
     for j in range(circles.shape[0]):
         dx, dy = px - circles[j, 0], py - circles[j, 1]
@@ -86,6 +86,12 @@ def _decide(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: FloatAr
     (U, P) as 1.0 / 0.0, and the chosen heading (U,) rad, speed (U,) m/s and option (U,)
     (-1: emergency stop), in that order (:func:`decide_numba` takes it apart); the flag is
     False when a prior covariance is singular (the caller then runs the reference).
+
+    Kept as one function (the compiler's unit, not an oversight): the loop over UAVs adds
+    each option's cost terms in the reference's order into scratch tables (information
+    entries, ranges, nearest target) allocated once per call, and the argmin and fallbacks
+    read them in the same loop nest; helpers would pass those tables and some twenty
+    scalars through every call.
     """
     n_u, n_p = h.shape
     n_j = m.shape[0]

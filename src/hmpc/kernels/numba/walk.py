@@ -23,11 +23,11 @@ and the ``deadline`` is checked before every round.
 
 Bit for bit.  Every coordinate is the numpy walk's arithmetic, operation for operation
 (``hypot`` of the unit vectors is the C library's in both), and a vertex's path length adds
-:func:`_py_hypot`, a transcription of CPython 3.11's ``math.hypot`` (``vector_norm``: the
-scaled, compensated sum of squares with one correction step), which the numpy walk's
-``Tree.add`` calls; the C library's ``hypot`` differs from it in the last bit on about 0.2 %
-of inputs.  So the found (pair, leaf path, label) come in the same order with the same
-lengths (``tests/test_walk_numba.py``).
+:func:`~hmpc.kernels.numba.scalar._py_hypot`, a transcription of CPython 3.11's
+``math.hypot`` (``vector_norm``: the scaled, compensated sum of squares with one correction
+step), which the numpy walk's ``Tree.add`` calls; the C library's ``hypot`` differs from it
+in the last bit on about 0.2 % of inputs.  So the found (pair, leaf path, label) come in
+the same order with the same lengths (``tests/test_walk_numba.py``).
 
 This module imports numba: :func:`hmpc.planning.walk.walk` imports it only when the option
 is on.
@@ -35,13 +35,18 @@ is on.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
 from hmpc.core.arrays import BoolArray, FloatArray, IntArray
+from hmpc.kernels.numba.scalar import (
+    _heading_end,
+    _n_straight,
+    _py_hypot,
+    _straight_end,
+    _toward,
+)
 from hmpc.planning.clock import budget_clock, count_numba_compilation
 from hmpc.planning.walk import (
     _ANTICLOCKWISE,
@@ -59,107 +64,6 @@ count_numba_compilation()  # the planner budget's clock skips compilation
 
 # Columns of the front's integer array.
 _PAIR, _NODE, _MODE, _NSTEPS, _WINDOW, _LABEL = range(6)
-_T27 = 134217729.0  # 2**27 + 1, Veltkamp's splitting constant
-_DBL_MIN = 2.2250738585072014e-308
-
-
-@njit(cache=True, error_model="numpy")
-def _py_hypot(x: float, y: float) -> float:
-    """``math.hypot(x, y)`` of CPython 3.11 (``Modules/mathmodule.c``: ``math_hypot`` and
-    ``vector_norm``), operation for operation (m): the same double whenever the larger of
-    ``|x|``, ``|y|`` is a normal number, infinite or NaN (a few ulp off below 2.2e-308).
-    """
-    x, y = abs(x), abs(y)
-    if math.isinf(x) or math.isinf(y):
-        return math.inf
-    if x != x or y != y:
-        return math.nan
-    mx = x if x > y else y
-    if mx == 0.0:
-        return mx
-    _, e = math.frexp(mx)
-    if e < -1023:  # subnormal: scaled up first, as CPython does
-        return _DBL_MIN * _vector_norm(x / _DBL_MIN, y / _DBL_MIN, mx / _DBL_MIN)
-    return _vector_norm(x, y, mx)
-
-
-@njit(cache=True, error_model="numpy")
-def _vector_norm(x: float, y: float, mx: float) -> float:
-    """CPython 3.11's ``vector_norm`` for two finite, non-negative values of largest
-    ``mx`` > 0 (not subnormal).
-    """
-    _, e = math.frexp(mx)
-    scale = math.ldexp(1.0, -e)
-    csum, frac1, frac2, frac3 = 1.0, 0.0, 0.0, 0.0
-    for v in (x, y):
-        v *= scale
-        t = v * _T27
-        hi = t - (t - v)
-        lo = v - hi
-        sq = hi * hi
-        old = csum
-        csum += sq
-        frac1 += (old - csum) + sq
-        sq = 2.0 * hi * lo
-        old = csum
-        csum += sq
-        frac2 += (old - csum) + sq
-        frac3 += lo * lo
-    h = math.sqrt(csum - 1.0 + (frac1 + frac2 + frac3))
-    t = h * _T27
-    hi = t - (t - h)
-    lo = h - hi
-    sq = -hi * hi
-    old = csum
-    csum += sq
-    frac1 += (old - csum) + sq
-    sq = -2.0 * hi * lo
-    old = csum
-    csum += sq
-    frac2 += (old - csum) + sq
-    sq = -lo * lo
-    old = csum
-    csum += sq
-    frac3 += (old - csum) + sq
-    r = csum - 1.0 + (frac1 + frac2 + frac3)
-    return (h + r / (2.0 * h)) / scale
-
-
-@njit(cache=True, error_model="numpy")
-def _toward(px: float, py: float, tx: float, ty: float) -> tuple[float, float, float]:
-    """``walk._unit_toward`` for one point: unit vector toward the target and distance, m."""
-    dx, dy = tx - px, ty - py
-    dist = np.hypot(dx, dy)
-    q = dist if dist > 0 else 1.0
-    return dx / q, dy / q, dist
-
-
-@njit(cache=True, error_model="numpy")
-def _n_straight(dist: float, step: float) -> int:
-    """Number of straight steps to the target (``walk._straight_ends``' n)."""
-    return max(1, int(math.ceil(dist / step)))
-
-
-@njit(cache=True, error_model="numpy")
-def _straight_end(px: float, py: float, ux: float, uy: float, dist: float, tx: float,
-                  ty: float, k: int, n: int, step: float) -> tuple[float, float]:
-    """End of straight step ``k`` (0-based) of ``n`` (``walk._straight_ends``), m."""
-    if k == n - 1:
-        return tx, ty
-    along = min((k + 1) * step, dist)
-    return px + along * ux, py + along * uy
-
-
-@njit(cache=True, error_model="numpy")
-def _heading_end(px: float, py: float, ux: float, uy: float, dist: float, mode: float,
-                 k: int, step: float, cos_k: FloatArray, sin_k: FloatArray
-                 ) -> tuple[float, float]:
-    """End of bypass heading ``k`` (``walk._heading_ends``), m."""
-    sin = mode * sin_k[k]
-    length = min(step, dist) if k == 0 else step
-    dx = (ux * cos_k[k] - uy * sin) * length
-    dy = (ux * sin + uy * cos_k[k]) * length
-    return px + dx, py + dy
 
 
 @njit(cache=True, error_model="numpy")
@@ -277,6 +181,22 @@ def _decide(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float, chun
         i += win
         if k_out[j] < 0 and win < n_head:
             n_rest += n_head - win
+    pa, pb, ra, rb = _second_batch(fx, fi, targets, step, cos_k, sin_k, blocked, k_out,
+                                   n_blocked, n_rest)
+    return blocked, reached, k_out, pa, pb, ra, rb, n_add
+
+
+@njit(cache=True, error_model="numpy")
+def _second_batch(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float,
+                  cos_k: FloatArray, sin_k: FloatArray, blocked: BoolArray, k_out: IntArray,
+                  n_blocked: int, n_rest: int
+                  ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`_decide`'s segments: the variable last step's ``pa``-``pb`` (one per blocked
+    run) and the second batch ``ra``-``rb`` (the remaining headings of the bypasses with
+    none clear in their window), in front order, m.
+    """
+    nf = fi.shape[0]
+    n_head = cos_k.shape[0]
     pa = np.empty((n_blocked, 2))
     pb = np.empty((n_blocked, 2))
     ra = np.empty((n_rest, 2))
@@ -305,7 +225,7 @@ def _decide(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float, chun
                 rb[r, 0], rb[r, 1] = _heading_end(px, py, ux, uy, dist, float(fi[j, _MODE]),
                                                   k, step, cos_k, sin_k)
                 r += 1
-    return blocked, reached, k_out, pa, pb, ra, rb, n_add
+    return pa, pb, ra, rb
 
 
 @njit(cache=True, error_model="numpy")
@@ -334,10 +254,34 @@ def _apply(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float, chunk
     of the tree and the label tree.
     """
     nf = fi.shape[0]
-    n_head = cos_k.shape[0]
     out_x = np.empty((2 * nf, 2))
     out_i = np.empty((2 * nf, 6), np.int64)
     found = np.empty((nf, 3), np.int64)
+    n_out, n_found, n_tree, n_lab = _apply_straight(
+        fx, fi, targets, step, cos_k, max_steps, max_branches, n_created, blocked, reached,
+        k_out, go, gx, gy, tx, ty, tpar, tlen, n_tree, lpar, lmode, n_lab, out_x, out_i, found)
+    n_out, n_found, n_tree = _apply_bypass(
+        fx, fi, targets, step, cos_k, sin_k, max_steps, k_out, hit2, tx, ty, tpar, tlen, n_tree,
+        out_x, out_i, found, n_out, n_found)
+    return out_x[:n_out].copy(), out_i[:n_out].copy(), found[:n_found].copy(), n_tree, n_lab
+
+
+@njit(cache=True, error_model="numpy")
+def _apply_straight(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float,
+                    cos_k: FloatArray, max_steps: IntArray, max_branches: int,
+                    n_created: IntArray, blocked: BoolArray, reached: BoolArray,
+                    k_out: IntArray, go: BoolArray, gx: FloatArray, gy: FloatArray,
+                    tx: FloatArray, ty: FloatArray, tpar: IntArray, tlen: FloatArray,
+                    n_tree: int, lpar: IntArray, lmode: IntArray, n_lab: int,
+                    out_x: FloatArray, out_i: IntArray, found: IntArray
+                    ) -> tuple[int, int, int, int]:
+    """:func:`_apply`'s straight runs (``walk._straight``), in front order: each moves its
+    clear steps, then arrives, runs on, or forks (its two bypasses appended to ``out_x``,
+    ``out_i``); returns the sizes of the next front, the found list, the tree and the
+    label tree.
+    """
+    nf = fi.shape[0]
+    n_head = cos_k.shape[0]
     n_out = 0
     n_found = 0
     q = 0
@@ -383,6 +327,22 @@ def _apply(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float, chunk
                 n_out += 1
         if blocked[j]:
             q += 1
+    return n_out, n_found, n_tree, n_lab
+
+
+@njit(cache=True, error_model="numpy")
+def _apply_bypass(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float,
+                  cos_k: FloatArray, sin_k: FloatArray, max_steps: IntArray, k_out: IntArray,
+                  hit2: BoolArray, tx: FloatArray, ty: FloatArray, tpar: IntArray,
+                  tlen: FloatArray, n_tree: int, out_x: FloatArray, out_i: IntArray,
+                  found: IntArray, n_out: int, n_found: int) -> tuple[int, int, int]:
+    """:func:`_apply`'s bypasses (the bypass part of ``walk._round``), in front order after
+    the straight runs: each takes its smallest clear heading (from the second batch
+    ``hit2`` when none in its window was); returns the new sizes of the next front, the
+    found list and the tree.
+    """
+    nf = fi.shape[0]
+    n_head = cos_k.shape[0]
     r = 0
     for j in range(nf):
         mode = fi[j, _MODE]
@@ -422,7 +382,7 @@ def _apply(fx: FloatArray, fi: IntArray, targets: FloatArray, step: float, chunk
             else:
                 out_i[n_out, _WINDOW] = min(n_head, k + 1 + _WINDOW_SLACK)
             n_out += 1
-    return out_x[:n_out].copy(), out_i[:n_out].copy(), found[:n_found].copy(), n_tree, n_lab
+    return n_out, n_found, n_tree
 
 
 def _grow(arrays: list[NDArray[np.generic]], need: int) -> list[NDArray[np.generic]]:
