@@ -25,9 +25,15 @@ from hmpc.control.one_step import ControllerParams, TargetPrediction
 from hmpc.control.terminal import LoiterSet, loiter_reach
 from hmpc.core.arrays import FloatArray, IntArray
 from hmpc.core.backend import compiled
-from hmpc.core.components import Command, Context, MeasurementModel, TickSchedule
+from hmpc.core.components import (
+    ClosedFormInformation,
+    Command,
+    Context,
+    MeasurementModel,
+    TickSchedule,
+    closed_form,
+)
 from hmpc.core.geometry import Zones, distance_to_zones
-from hmpc.sensors.es.model import SensorModel
 from hmpc.world.dynamics import FixedWingDynamics, UavState, coordinated_turn
 
 
@@ -172,11 +178,11 @@ def decide_fixed_wing(
     n_u = len(state.pos)
     cost = np.empty(ok.shape)
     choice = np.empty(n_u, dtype=np.int64)
-    if extrapolate and shared and look.kernels == "numba" and _compiled_costs(sensor):
-        assert isinstance(sensor, SensorModel)
+    es = _compiled_costs(sensor) if extrapolate and shared and look.kernels == "numba" else None
+    if es is not None:
         opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
         cost, choice = _sequential_compiled(state, dyn, opts, none, targets, assignment, legs,
-                                            zones, sensor, params)
+                                            zones, es, params)
     elif extrapolate and shared:
         sensor_pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dyn.update_interval)
         opts = OptionSet(q=q, v=v, deviation=deviation, admissible=ok)
@@ -218,7 +224,8 @@ def _admissible_with_slack(state: UavState, dyn: FixedWingDynamics, zones: Zones
 
 def _sequential_compiled(state: UavState, dyn: FixedWingDynamics, opts: OptionSet,
                          none: IntArray, targets: TargetPrediction, assignment: IntArray,
-                         legs: FloatArray, zones: Zones, sensor: SensorModel,
+                         legs: FloatArray, zones: Zones,
+                         sensor: ClosedFormInformation,
                          params: ControllerParams) -> tuple[FloatArray, IntArray]:
     """:func:`decide_fixed_wing`'s Algorithm 5.2 by
     :func:`hmpc.kernels.numba.sequential.evaluate_sequential_numba`: (U, P) costs, choices.
@@ -253,12 +260,11 @@ def _sequential_reference(state: UavState, dyn: FixedWingDynamics, opts: OptionS
         sensor_pos[i] = q[i, choice[i]]
 
 
-def _compiled_costs(sensor: MeasurementModel) -> bool:
-    """True for the ES sensor of section 4.3, whose information the compiled Algorithm 5.2
-    (:mod:`hmpc.kernels.numba.sequential`) computes in closed form.
+def _compiled_costs(sensor: MeasurementModel) -> ClosedFormInformation | None:
+    """The sensor where its information is section 4.3's closed form, which the compiled
+    Algorithm 5.2 (:mod:`hmpc.kernels.numba.sequential`) computes (else None).
     """
-    return isinstance(sensor, SensorModel) and (
-        type(sensor).information is SensorModel.information)
+    return closed_form(sensor)
 
 
 def _pick(

@@ -16,9 +16,9 @@ from hmpc.control.costs import min_eigenvalue_sym
 from hmpc.control.evaluation import _KEEP_HEADING_WEIGHT, range_cost
 from hmpc.core.angles import wrap_angle
 from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.core.components import ClosedFormInformation
 from hmpc.core.geometry import Zones, _edge_table, segments_intersect
 from hmpc.core.linalg import inv
-from hmpc.sensors.es.model import SensorModel, information_components
 from hmpc.world.dynamics import ControlOptions, UavState
 
 if TYPE_CHECKING:
@@ -56,7 +56,7 @@ def _fused_costs(
     legs: FloatArray,
     cruise_speed: FloatArray,
     zones: Zones,
-    sensor: SensorModel,
+    sensor: ClosedFormInformation,
     params: ControllerParams,
 ) -> tuple[FloatArray, NDArray[np.bool_], FloatArray | None]:
     """:func:`idealized_options` then :func:`evaluate_options` for every UAV, in one pass.
@@ -145,7 +145,7 @@ def _zone_ok(zones: Zones, pos: FloatArray, p_t: FloatArray, v: FloatArray, sp: 
 
 def _estimation_terms(
     cost: FloatArray, g: FloatArray, zone_ok: NDArray[np.bool_], targets: TargetPrediction,
-    assignment: IntArray, sensor: SensorModel, params: ControllerParams,
+    assignment: IntArray, sensor: ClosedFormInformation, params: ControllerParams,
 ) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, NDArray[np.bool_]]:
     """:func:`_fused_costs`' terms of the J > 0 targets on the (2, U, P + 1) grid ``g``, m:
     C_R and C_E added to ``cost`` (U, P) in place.
@@ -179,8 +179,7 @@ def _estimation_terms(
         admissible = zone_ok & (nearest >= params.min_range)  # all(rng_opt >= R_min)
     # R^-1 entries (xx, yy, xy) on the grid, each (U, P + 1, J) contiguous.
     info = np.empty((3, n_u, n_p + 1, n_j))
-    information_components(ex, ey, sensor.bearing_sigma, sensor.range_sigma_frac,
-                           out=(info[0], info[1], info[2]))
+    sensor.information_entries(ex, ey, out=(info[0], info[1], info[2]))
     if not in_range.all():
         info = np.where(in_range, info, 0.0)
     prior = inv(targets.pos_cov).reshape(n_j, 4).T[[0, 3, 1]]  # (3, J)

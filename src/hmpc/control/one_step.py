@@ -35,9 +35,15 @@ from hmpc.control.fused import _fused_costs
 from hmpc.core.angles import wrap_angle
 from hmpc.core.arrays import FloatArray, IntArray
 from hmpc.core.backend import compiled
-from hmpc.core.components import Command, Context, MeasurementModel, TickSchedule
+from hmpc.core.components import (
+    ClosedFormInformation,
+    Command,
+    Context,
+    MeasurementModel,
+    TickSchedule,
+    closed_form,
+)
 from hmpc.core.geometry import Zones, segments_intersect
-from hmpc.sensors.es.model import SensorModel
 from hmpc.world.dynamics import ControlOptions, IdealizedDynamics, UavState
 
 
@@ -194,15 +200,16 @@ def decide(
     With ``params.kernels = "numba"`` the fused path runs compiled
     (:func:`hmpc.kernels.numba.one_step.decide_numba`).
     """
-    if fused and params.kernels == "numba" and isinstance(sensor, SensorModel):
+    es = closed_form(sensor) if fused else None
+    if es is not None and params.kernels == "numba":
         compiled = _decide_compiled(state, opts, targets, assignment, legs, cruise_speed,
-                                    zones, sensor, params)
+                                    zones, es, params)
         if compiled is not None:
             return compiled
     nearest: FloatArray | None = None
-    if fused and isinstance(sensor, SensorModel):
+    if es is not None:
         cost, zone_ok, nearest = _fused_costs(state, opts, targets, assignment, legs,
-                                              cruise_speed, zones, sensor, params)
+                                              cruise_speed, zones, es, params)
     else:
         option_set = idealized_options(state, opts, zones, params)
         cost = evaluate_options(
@@ -236,8 +243,8 @@ def decide(
 
 def _decide_compiled(state: UavState, opts: ControlOptions, targets: TargetPrediction,
                      assignment: IntArray, legs: FloatArray, cruise_speed: FloatArray,
-                     zones: Zones, sensor: SensorModel, params: ControllerParams
-                     ) -> Decision | None:
+                     zones: Zones, sensor: ClosedFormInformation,
+                     params: ControllerParams) -> Decision | None:
     """:func:`decide` by :func:`hmpc.kernels.numba.one_step.decide_numba` (None: a singular
     prior covariance, left to the reference to report).
     """
@@ -297,7 +304,7 @@ class OneStepController:
 
     def decide(self, state: UavState, context: Context) -> Command:
         """:func:`decide` on the context's targets, assignment and legs."""
-        if (self.params.kernels == "numba" and isinstance(self.sensor, SensorModel)
+        if (self.params.kernels == "numba" and closed_form(self.sensor) is not None
                 and type(self.dynamics).options is IdealizedDynamics.options):
             # compiled, the options built in the kernel: decide()'s compiled numbers
             command = self._decide_idealized(state, context)
@@ -318,8 +325,8 @@ class OneStepController:
         if kept is None:
             decide_idealized_numba = compiled("decide_idealized_numba")
             decision_constants = compiled("decision_constants")
-            p, sensor = self.params, self.sensor
-            assert isinstance(sensor, SensorModel)
+            p, sensor = self.params, closed_form(self.sensor)
+            assert sensor is not None
             kept = self.__dict__["_numba_decide"] = (decide_idealized_numba, decision_constants(
                 self.zones, sensor.detection_range, sensor.bearing_sigma,
                 sensor.range_sigma_frac, p.horizon, max(p.horizon, p.nfz_check_time),

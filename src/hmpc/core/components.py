@@ -30,7 +30,8 @@ if TYPE_CHECKING:
 
 
 __all__ = [
-    "Associator", "BatchFusion", "BatchPositions", "Command", "Confirmation", "Context",
+    "Associator", "BatchFusion", "BatchPositions", "ClosedFormInformation", "Command",
+    "Confirmation", "Context", "closed_form",
     "Controller", "DeferredSamples", "Detection", "Dynamics", "FixTracker", "JointEmission",
     "MeasurementModel", "PerfectAssociator", "Planner", "TickSchedule", "Tracker",
     "TrackerCapabilities",
@@ -367,3 +368,52 @@ class TrackerCapabilities:
             batch_positions=tracker if isinstance(tracker, BatchPositions) else None,
             deferred_samples=tracker if isinstance(tracker, DeferredSamples) else None,
         )
+
+
+@runtime_checkable
+class ClosedFormInformation(Protocol):
+    """A sensor whose R and Fisher information are section 4.3's closed form in
+    ``bearing_sigma`` (rad) and ``range_sigma_frac``: the controller may then evaluate C_E
+    in one fused pass (:meth:`information_entries`) or in its compiled kernels (the ES
+    sensor, :class:`hmpc.sensors.es.model.SensorModel`).  ``closed_form`` is False where a
+    subclass changed the information (the fused and compiled paths are then not its own).
+    """
+
+    @property
+    def detection_range(self) -> float:
+        """Largest detection range, m."""
+        ...
+
+    @property
+    def bearing_sigma(self) -> float:
+        """1-sigma bearing error, rad."""
+        ...
+
+    @property
+    def range_sigma_frac(self) -> float:
+        """1-sigma range error as a fraction of the range."""
+        ...
+
+    @property
+    def closed_form(self) -> bool:
+        """Whether :meth:`information` is the closed form of these parameters."""
+        ...
+
+    def information(self, delta: FloatArray) -> FloatArray:
+        """R^-1 (..., 2, 2), 1/m^2, at the geometry emitter - sensor (..., 2), m."""
+        ...
+
+    def information_entries(self, dx: FloatArray, dy: FloatArray,
+                            out: tuple[FloatArray, FloatArray, FloatArray] | None = None
+                            ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """The entries ``(xx, yy, xy)`` of :meth:`information` (1/m^2) at offsets
+        ``(dx, dy)`` (m), the same arithmetic, optionally into ``out``.
+        """
+        ...
+
+
+def closed_form(sensor: MeasurementModel) -> ClosedFormInformation | None:
+    """``sensor`` as a :class:`ClosedFormInformation` where it is one, else None."""
+    if isinstance(sensor, ClosedFormInformation) and sensor.closed_form:
+        return sensor
+    return None

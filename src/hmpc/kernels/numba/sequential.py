@@ -41,9 +41,9 @@ from numpy.typing import NDArray
 from hmpc.control.evaluation import OptionSet
 from hmpc.control.one_step import ControllerParams, TargetPrediction
 from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.core.components import ClosedFormInformation
 from hmpc.kernels.numba.scalar import information as _info
 from hmpc.kernels.numba.scalar import kernel_array
-from hmpc.sensors.es.model import SensorModel
 
 #: The reference's weight of the heading-keeping rule (evaluation._KEEP_HEADING_WEIGHT).
 _KEEP_HEADING_WEIGHT = 1.0
@@ -209,7 +209,7 @@ def evaluate_sequential_numba(
     assignment: IntArray,
     legs: FloatArray,
     cruise_speed: FloatArray,
-    sensor: SensorModel,
+    sensor: ClosedFormInformation,
     params: ControllerParams,
     fallback: IntArray,
 ) -> tuple[FloatArray, IntArray]:

@@ -61,6 +61,22 @@ class SensorModel:
         """
         return information_matrix(delta, self.bearing_sigma, self.range_sigma_frac)
 
+    @property
+    def closed_form(self) -> bool:
+        """Whether :meth:`information` is this class's closed form (not a subclass's own):
+        :class:`hmpc.core.components.ClosedFormInformation`.
+        """
+        return type(self).information is SensorModel.information
+
+    def information_entries(self, dx: FloatArray, dy: FloatArray,
+                            out: tuple[FloatArray, FloatArray, FloatArray] | None = None
+                            ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`information`'s entries ``(xx, yy, xy)``, 1/m^2, at offsets ``(dx, dy)``, m
+        (:func:`information_components`, the same arithmetic).
+        """
+        return information_components(dx, dy, self.bearing_sigma, self.range_sigma_frac,
+                                      out=out)
+
     def measure(self, t: float, uav: int, emitter: int, uav_pos: FloatArray,
                 emitter_pos: FloatArray, rng: np.random.Generator) -> Measurement:
         """One simulated detection (:func:`measure`); ``uav`` and ``emitter`` are ids."""
