@@ -202,7 +202,7 @@ def test_closed_loop_thesis_5_5_compiled_costs(monkeypatch: pytest.MonkeyPatch) 
     scn = hmpc.load_scenario("thesis-5.5").with_overrides(
         duration_s=300.0, **{"numerics.kernels": "numba"})
     new = hmpc.simulate(scn)
-    monkeypatch.setattr(fw, "_compiled_costs", lambda sensor: False)
+    monkeypatch.setattr(fw, "_compiled_costs", lambda sensor: None)
     ref = hmpc.simulate(scn)
     a, b = ref.summary(), new.summary()
     assert b["nfz_intrusions"] == 0
