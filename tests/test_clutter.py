@@ -19,7 +19,7 @@ from hmpc.sensors.es.model import SensorModel
 from hmpc.sim.simulation import simulate
 from hmpc.sim.truth import build_truth, stream
 from hmpc.tracking.association import GnnTracker, chi2_gate, gnn_assign, m_of_n, mahalanobis2
-from hmpc.tracking.kalman import KalmanTracker
+from hmpc.tracking.tracker import KalmanTracker
 from hmpc.world.clutter import detected, draw_false_alarms, merge
 from invariants import assert_no_zone_entry
 

@@ -26,8 +26,8 @@ from hmpc.sensors.es.model import SensorModel
 from hmpc.sim.simulation import _Run
 from hmpc.sim.truth import build_truth, stream
 from hmpc.tracking.imm import ImmTracker
-from hmpc.tracking.kalman import KalmanTracker
 from hmpc.tracking.oosm import RefilterTracker
+from hmpc.tracking.tracker import KalmanTracker
 from hmpc.world.delays import draw_latency
 from invariants import assert_no_zone_entry
 

@@ -36,7 +36,8 @@ import hmpc
 from hmpc.config.load import load_scenario
 from hmpc.sensors.es.model import SensorModel, measure
 from hmpc.sim.assembly import assemble
-from hmpc.tracking.kalman import H, KalmanTracker, predict, update
+from hmpc.tracking.kalman import H, predict, update
+from hmpc.tracking.tracker import KalmanTracker
 from hmpc.world.dynamics import UavMotion
 
 pytest.importorskip("numba")
@@ -119,7 +120,7 @@ def test_update_matches_numpy_and_the_information_form() -> None:
 
 
 def test_fuse_is_predict_then_update_at_the_predicted_geometry() -> None:
-    """:func:`fuse_nb` against :func:`hmpc.tracking.kalman.fuse_fix`'s steps in numpy."""
+    """:func:`fuse_nb` against :func:`hmpc.tracking.tracker.fuse_fix`'s steps in numpy."""
     rng = np.random.default_rng(3)
     for _ in range(200):
         x, p = rng.normal(0, 1e4, 4), _spd(rng)

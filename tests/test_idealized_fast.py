@@ -21,7 +21,8 @@ from hmpc.core.linalg import matmul, sandwich
 from hmpc.sensors.es.model import information_matrix
 from hmpc.sim.assembly import assemble
 from hmpc.sim.simulation import simulate
-from hmpc.tracking.kalman import TrackTable, predict, process_noise
+from hmpc.tracking.kalman import predict, process_noise
+from hmpc.tracking.store import TrackTable
 from hmpc.world.dynamics import UavState, velocity
 
 

@@ -20,7 +20,8 @@ from hmpc.tracking.association import GnnTracker
 from hmpc.tracking.ekf import EkfTracker, NoFixUpdateError
 from hmpc.tracking.iekf import iekf_update, joint_model
 from hmpc.tracking.imm import ImmTracker
-from hmpc.tracking.kalman import H, KalmanTracker, TrackerBase, update
+from hmpc.tracking.kalman import H, update
+from hmpc.tracking.tracker import KalmanTracker, TrackerBase
 
 GAINS = ("solve", "cholesky", "inverse")
 

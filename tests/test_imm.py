@@ -7,7 +7,7 @@ import pytest
 
 import hmpc
 from hmpc.tracking.imm import ImmTracker, combine, transition_matrix
-from hmpc.tracking.kalman import KalmanTracker
+from hmpc.tracking.tracker import KalmanTracker
 
 
 def _fixes(n: int, seed: int, turn_at: float | None = None) -> list[tuple[float, np.ndarray,

@@ -19,7 +19,8 @@ from hmpc.tracking.imm import (
     mode_transition_matrix,
     transition_matrix,
 )
-from hmpc.tracking.kalman import KalmanTracker, predict, process_noise
+from hmpc.tracking.kalman import predict, process_noise
+from hmpc.tracking.tracker import KalmanTracker
 
 
 def _rk4_turn(state: np.ndarray, w: float, t: float, n: int = 2000) -> np.ndarray:

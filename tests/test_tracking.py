@@ -6,15 +6,8 @@ import numpy as np
 import pytest
 
 from hmpc.core.components import Associator, PerfectAssociator
-from hmpc.tracking.kalman import (
-    H,
-    TrackTable,
-    cv_transition,
-    nees,
-    predict,
-    process_noise,
-    update,
-)
+from hmpc.tracking.kalman import H, cv_transition, nees, predict, process_noise, update
+from hmpc.tracking.store import TrackTable
 
 
 def polar_R(theta: float, r: float, sigma_r: float, sigma_theta: float) -> np.ndarray:

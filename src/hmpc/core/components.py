@@ -142,7 +142,7 @@ class Tracker(Protocol):
         """Start or update ``emitter``'s track with detection ``m`` made from ``uav_pos``
         (2,), m, by ``sensor``: what the mission calls for every associated detection.
 
-        A Cartesian-fix tracker uses ``m.z`` (:func:`hmpc.tracking.kalman.fuse_fix`); a bearing
+        A Cartesian-fix tracker uses ``m.z`` (:func:`hmpc.tracking.tracker.fuse_fix`); a bearing
         filter uses ``m.bearing`` (:class:`hmpc.sensors.bearing.filter.BearingEkfTracker`).
         """
         ...
@@ -171,7 +171,7 @@ class Tracker(Protocol):
 @runtime_checkable
 class FixTracker(Tracker, Protocol):
     """A :class:`Tracker` that also takes Cartesian position fixes directly (the section 4.3
-    Kalman filter, the IMM): :func:`hmpc.tracking.kalman.fuse_fix` and
+    Kalman filter, the IMM): :func:`hmpc.tracking.tracker.fuse_fix` and
     :class:`hmpc.tracking.association.GnnTracker`'s ``initiate``/``update`` need one.
     """
 

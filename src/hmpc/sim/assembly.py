@@ -36,7 +36,7 @@ from hmpc.planning.planner import build_planner
 from hmpc.sensors.es.kind import init_r_scale
 from hmpc.sensors.es.model import SensorModel
 from hmpc.sensors.registry import filter_kind, kind
-from hmpc.tracking.kalman import KalmanTracker
+from hmpc.tracking.tracker import KalmanTracker
 from hmpc.world.dynamics import FixedWingDynamics, IdealizedDynamics, MotionFn, UavState
 
 
@@ -108,7 +108,45 @@ def assemble(scn: Scenario) -> Components:
     if kernels == "numba":
         require_numba(scn.name)
     sensor = build_sensor(scn)
-    cruise = np.array([u.speed for u in scn.uavs], dtype=float)
+    params, extrapolate = controller_params(scn)
+    dynamics, controller = _dynamics_and_controller(scn, params, extrapolate, sensor, zones)
+    try:
+        planner = build_planner(scn.planner, warm_start=scn.numerics.planner_warm_start,
+                                kernels=kernels)
+    except ValueError as err:
+        raise ScenarioError(f"{scn.name}: planner: {err}") from None
+    state = UavState(
+        pos=np.array([[u.x, u.y] for u in scn.uavs], dtype=float),
+        heading=np.deg2rad([u.heading_deg for u in scn.uavs]),
+        speed=dynamics.cruise_speed.copy(),
+        accel=np.zeros(len(scn.uavs)),
+    )
+    return Components(
+        uav_ids=np.array([u.id for u in scn.uavs], dtype=np.int64),
+        initial_state=state,
+        zones=zones,
+        sensor=sensor,
+        dynamics=dynamics,
+        controller=controller,
+        planner=planner if params.guided else None,
+        replan_interval_s=scn.planner.interval_s,
+        tracker=_with_oosm(scn, build_tracker(scn)),
+        associator=PerfectAssociator(),
+        incremental_crossings=scn.numerics.crossings == "incremental",
+        closed_form_positions=scn.numerics.uav_positions == "closed-form",
+        uav_position=_uav_position(kernels),
+    )
+
+
+def controller_params(scn: Scenario) -> tuple[ControllerParams, bool]:
+    """The ``[controller]`` table as :class:`ControllerParams` for the scenario's dynamics,
+    with every "auto" resolved, and whether Algorithm 5.2 extrapolates the other UAVs.
+
+    Raises
+    ------
+    ScenarioError
+        ``approximation = "extrapolate"`` without a fixed-wing UAV.
+    """
     dm, c = scn.dynamics, scn.controller
     fixed_wing = dm.model == "fixed-wing"
     mode = c.min_range_mode if c.min_range_mode != "auto" else (
@@ -129,53 +167,35 @@ def assemble(scn: Scenario) -> Components:
         range_cost_k=c.k_r if mode == "cost" else 0.0,
         terminal_range=c.terminal_range_m,
         nfz_check_time=0.0 if fixed_wing else c.max_interval_s,
-        kernels="numba" if kernels == "numba" and not fixed_wing else "numpy",
+        kernels="numba" if scn.numerics.kernels == "numba" and not fixed_wing else "numpy",
     )
-    dynamics: IdealizedDynamics | FixedWingDynamics
-    controller: Controller
-    if fixed_wing:
-        dynamics = FixedWingDynamics(
+    return params, approx == "extrapolate"
+
+
+def _dynamics_and_controller(scn: Scenario, params: ControllerParams, extrapolate: bool,
+                             sensor: MeasurementModel, zones: Zones
+                             ) -> tuple[IdealizedDynamics | FixedWingDynamics, Controller]:
+    """The UAV model of ``[dynamics]`` and its controller: chapter 5's fixed-wing one with
+    the look-ahead, or section 4.5's one-step-ahead controller.
+    """
+    dm, c = scn.dynamics, scn.controller
+    cruise = np.array([u.speed for u in scn.uavs], dtype=float)
+    if dm.model == "fixed-wing":
+        fixed = FixedWingDynamics(
             cruise_speed=cruise,
             accelerations=np.array(dm.accelerations, dtype=float),
             update_interval=dm.update_interval_s,
         )
         look = replace(build_lookahead(c, dm), table=scn.numerics.lookahead_table,
                        kernels=scn.numerics.kernels)
-        controller = FixedWingController(params, look, dynamics, sensor, zones,
-                                         extrapolate=approx == "extrapolate")
-    else:
-        dynamics = IdealizedDynamics(
-            cruise_speed=cruise,
-            heading_increment=np.deg2rad(dm.heading_increment_deg),
-            allow_stop=dm.allow_stop,
-        )
-        controller = OneStepController(params, dynamics, sensor, zones, c.max_interval_s)
-    try:
-        planner = build_planner(scn.planner, warm_start=scn.numerics.planner_warm_start,
-                                kernels=kernels)
-    except ValueError as err:
-        raise ScenarioError(f"{scn.name}: planner: {err}") from None
-    state = UavState(
-        pos=np.array([[u.x, u.y] for u in scn.uavs], dtype=float),
-        heading=np.deg2rad([u.heading_deg for u in scn.uavs]),
-        speed=cruise.copy(),
-        accel=np.zeros(len(scn.uavs)),
+        return fixed, FixedWingController(params, look, fixed, sensor, zones,
+                                          extrapolate=extrapolate)
+    ideal = IdealizedDynamics(
+        cruise_speed=cruise,
+        heading_increment=np.deg2rad(dm.heading_increment_deg),
+        allow_stop=dm.allow_stop,
     )
-    return Components(
-        uav_ids=np.array([u.id for u in scn.uavs], dtype=np.int64),
-        initial_state=state,
-        zones=zones,
-        sensor=sensor,
-        dynamics=dynamics,
-        controller=controller,
-        planner=planner if params.guided else None,
-        replan_interval_s=scn.planner.interval_s,
-        tracker=_with_oosm(scn, build_tracker(scn)),
-        associator=PerfectAssociator(),
-        incremental_crossings=scn.numerics.crossings == "incremental",
-        closed_form_positions=scn.numerics.uav_positions == "closed-form",
-        uav_position=_uav_position(kernels),
-    )
+    return ideal, OneStepController(params, ideal, sensor, zones, c.max_interval_s)
 
 
 def _uav_position(kernels: str) -> Callable[[MotionFn, int, float], FloatArray] | None:

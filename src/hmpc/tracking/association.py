@@ -17,7 +17,7 @@ tracks by new integers (1, 2, ... in creation order, not emitter ids):
   then assigned among the tentative tracks the same way (a tentative track's huge initial
   covariance would otherwise let it steal an established track's detections).
 * **Initiation.**  A detection left unassigned starts a tentative track (single-point
-  initiation, :meth:`hmpc.tracking.kalman.TrackTable.initiate`).
+  initiation, :meth:`hmpc.tracking.store.TrackTable.initiate`).
 * **Confirmation (M-of-N).**  Time after a track's first detection is cut into slots of
   ``tracker.confirm_slot_s`` (one radar scan period: 5 s at 72 deg/s); a slot is a hit if
   at least one detection was assigned in it.  A tentative track is confirmed as soon as M
@@ -291,7 +291,7 @@ class GnnTracker:
             cov = np.array([c for _, c in preds])
             if self.predicted_r:
                 # R at each track's predicted geometry, as the update uses it
-                # (hmpc.tracking.kalman.fuse_fix): the same for every detection of the batch
+                # (hmpc.tracking.tracker.fuse_fix): the same for every detection of the batch
                 cov = cov + sensor.covariance(pos - np.asarray(uav_pos, float))
                 rl = np.zeros((len(left), 2, 2))
             else:

@@ -1,6 +1,6 @@
 """The base of the EKF trackers that fuse a sensor's raw measurements (issue 28).
 
-:class:`EkfTracker` is a :class:`hmpc.tracking.kalman.TrackerBase` (the track table, its
+:class:`EkfTracker` is a :class:`hmpc.tracking.tracker.TrackerBase` (the track table, its
 prediction, single-point initiation and the protocol's queries) whose :meth:`fuse` takes a
 detection's bearings, powers, crossing or arrival times, updated with
 :func:`hmpc.tracking.iekf.iekf_update`.  It has no Cartesian-fix update: it is a
@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, ClassVar
 import numpy as np
 
 from hmpc.core.arrays import FloatArray
-from hmpc.tracking.kalman import TrackerBase
+from hmpc.tracking.tracker import TrackerBase
 
 __all__ = ["EkfTracker", "NoFixUpdateError"]
 
@@ -36,7 +36,7 @@ class NoFixUpdateError(AttributeError, TypeError):
 
 @dataclass
 class EkfTracker(TrackerBase):
-    """A :class:`~hmpc.tracking.kalman.TrackerBase` fed raw measurements (module
+    """A :class:`~hmpc.tracking.tracker.TrackerBase` fed raw measurements (module
     docstring); a subclass implements :meth:`fuse` and names, in ``fix_update_hint``, what
     to call instead of a fix update.
     """

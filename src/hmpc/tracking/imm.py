@@ -1,7 +1,7 @@
 """An interacting multiple model (IMM) tracker: constant-velocity models of different
 process noise, mixed by a Markov chain (not in the thesis; issue 12).
 
-The thesis's tracker (:class:`hmpc.tracking.kalman.KalmanTracker`) is one constant-velocity Kalman
+The thesis's tracker (:class:`hmpc.tracking.tracker.KalmanTracker`) is one constant-velocity Kalman
 filter with sigma_a = 1 m/s^2, a hundred times the built-in emitters' own acceleration
 noise, so its error sits at about three times the PCRLB (:mod:`hmpc.bounds.pcrlb`).  One low-noise
 filter would reach the bound on those emitters but diverge on an emitter that turns, stops
@@ -66,14 +66,8 @@ import numpy as np
 
 from hmpc.core.arrays import FloatArray
 from hmpc.core.linalg import matmul, sandwich, solve
-from hmpc.tracking.kalman import (
-    cv_transition,
-    fuse_fix,
-    initial_state,
-    predict,
-    process_noise,
-    update,
-)
+from hmpc.tracking.kalman import cv_transition, initial_state, predict, process_noise, update
+from hmpc.tracking.tracker import fuse_fix
 
 if TYPE_CHECKING:
     from hmpc.core.components import MeasurementModel
@@ -372,7 +366,7 @@ class ImmTracker:
     def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
              sensor: MeasurementModel) -> None:
         """Start or update ``emitter``'s track with the Cartesian fix of ``m``
-        (:func:`hmpc.tracking.kalman.fuse_fix`).
+        (:func:`hmpc.tracking.tracker.fuse_fix`).
         """
         fuse_fix(self, emitter, m, uav_pos, sensor)
 

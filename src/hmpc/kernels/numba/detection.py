@@ -12,7 +12,7 @@ overhead on 2- and 4-element arrays.  This module compiles it, scalar by scalar:
   (:func:`hmpc.tracking.kalman.predict`, :func:`hmpc.tracking.kalman.update`, section 4.3's CV
   filter),
   and the fusion of a detection with R at the *predicted* geometry
-  (:func:`hmpc.tracking.kalman.fuse_fix`), in one call;
+  (:func:`hmpc.tracking.tracker.fuse_fix`), in one call;
 - the detecting UAV's position alone, from the motion of the last change
   (:class:`hmpc.world.dynamics.UavMotion`, eq. (5.1)), with closed-form positions
   (``numerics.uav_positions = "closed-form"``), instead of all UAVs'.
@@ -48,7 +48,8 @@ from hmpc.core.measurement import Measurement
 from hmpc.kernels.numba.scalar import kernel_array
 from hmpc.kernels.numba.scalar import turn as _turn
 from hmpc.sensors.es.model import SensorModel
-from hmpc.tracking.kalman import KalmanTracker, Track, TrackTable, fuse_fix
+from hmpc.tracking.store import Track, TrackTable
+from hmpc.tracking.tracker import KalmanTracker, fuse_fix
 from hmpc.world.dynamics import MotionFn, UavMotion
 
 _EPS = float(np.finfo(np.float64).eps)
@@ -267,7 +268,7 @@ def update_nb(x: FloatArray, P: FloatArray, z: FloatArray, R: FloatArray
 def fuse_nb(x: FloatArray, P: FloatArray, dt: float, sigma_a: float, zx: float, zy: float,
             ux: float, uy: float, bs: float, rsf: float
             ) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - compiled
-    """:func:`hmpc.tracking.kalman.fuse_fix` for an existing track: predict over ``dt`` s, R at the
+    """:func:`hmpc.tracking.tracker.fuse_fix` for an existing track: predict over ``dt`` s, R at the
     predicted geometry (predicted position minus the UAV's ``(ux, uy)``, m), update with the
     fix ``(zx, zy)``, m.  Returns the posterior x (4,) and P (4, 4).
     """
@@ -278,7 +279,7 @@ def fuse_nb(x: FloatArray, P: FloatArray, dt: float, sigma_a: float, zx: float, 
 
 
 class CompiledTrackTable(TrackTable):
-    """:class:`~hmpc.tracking.kalman.TrackTable` whose prediction and update are compiled
+    """:class:`~hmpc.tracking.store.TrackTable` whose prediction and update are compiled
     (:func:`predict_nb`, :func:`update_nb`); the same checks, memo and bookkeeping.
     """
 
@@ -336,14 +337,14 @@ class CompiledTrackTable(TrackTable):
 
 @dataclass
 class CompiledKalmanTracker(KalmanTracker):
-    """The tracker of section 4.3 (:class:`~hmpc.tracking.kalman.KalmanTracker`) with its
+    """The tracker of section 4.3 (:class:`~hmpc.tracking.tracker.KalmanTracker`) with its
     prediction, update and fusion compiled (:class:`CompiledTrackTable`).
 
     Attributes
     ----------
     sensor : SensorModel or None
         The ES sensor whose R :meth:`fuse` evaluates in the compiled kernel; a detection
-        from any other sensor goes through :func:`hmpc.tracking.kalman.fuse_fix`.
+        from any other sensor goes through :func:`hmpc.tracking.tracker.fuse_fix`.
     """
 
     sensor: SensorModel | None = None
@@ -387,7 +388,7 @@ class CompiledKalmanTracker(KalmanTracker):
 
     def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
              sensor: MeasurementModel) -> None:
-        """:func:`hmpc.tracking.kalman.fuse_fix`, the update of an existing track compiled."""
+        """:func:`hmpc.tracking.tracker.fuse_fix`, the update of an existing track compiled."""
         es = self.sensor
         if es is None or emitter not in self.table or not (sensor is es or sensor == es):
             fuse_fix(self, emitter, m, uav_pos, sensor)

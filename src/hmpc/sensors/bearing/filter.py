@@ -100,7 +100,7 @@ def _bearing_residual(z: FloatArray, h: FloatArray) -> FloatArray:
 @dataclass
 class BearingEkfTracker(EkfTracker):
     """One bearing-only EKF per emitter, behind :class:`hmpc.core.components.Tracker`
-    (``tracker.model = "bearing-ekf"``): the :class:`~hmpc.tracking.kalman.TrackerBase`'s
+    (``tracker.model = "bearing-ekf"``): the :class:`~hmpc.tracking.tracker.TrackerBase`'s
     track table, prediction and initiation, with bearing updates.
 
     Attributes
@@ -110,7 +110,7 @@ class BearingEkfTracker(EkfTracker):
     iterations : int
         1: EKF; more: iterated EKF (``tracker.ekf_iterations``).
 
-    The other attributes are :class:`~hmpc.tracking.kalman.TrackerBase`'s.
+    The other attributes are :class:`~hmpc.tracking.tracker.TrackerBase`'s.
     """
 
     fix_update_hint: ClassVar[str] = ("it updates with bearings: "

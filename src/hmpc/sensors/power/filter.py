@@ -19,9 +19,9 @@ A track starts from its first detection: the bearing with the area-uniform range
 ``P_t`` at its prior, uncorrelated, and then that detection's power alone (the bearing is
 already in the fix), which correlates ``P_t`` with the range.
 
-The kinematic 4-state lives in the :class:`~hmpc.tracking.kalman.TrackerBase`'s table (its
+The kinematic 4-state lives in the :class:`~hmpc.tracking.tracker.TrackerBase`'s table (its
 prediction, staleness and protocol methods return the kinematic marginal unchanged); the
-track is augmented with ``P_t`` (:meth:`hmpc.tracking.kalman.TrackTable.augment`).  As
+track is augmented with ``P_t`` (:meth:`hmpc.tracking.store.TrackTable.augment`).  As
 ``P_t`` has no process noise, the prediction of its cross-covariance is ``F c``.
 """
 
@@ -119,7 +119,7 @@ class PowerEkfTracker(EkfTracker):
     iterations : int
         1: EKF; more: iterated EKF (``tracker.ekf_iterations``).
 
-    The other attributes are :class:`~hmpc.tracking.kalman.TrackerBase`'s.
+    The other attributes are :class:`~hmpc.tracking.tracker.TrackerBase`'s.
     """
 
     fix_update_hint: ClassVar[str] = ("it updates with bearing and power: "

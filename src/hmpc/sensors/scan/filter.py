@@ -28,9 +28,9 @@ A track starts from its first detection: the bearing with the area-uniform range
 ``tracker.scan_phase_prior_sigma_deg``, uncorrelated, and then that detection's crossing
 time alone (the bearing is already in the fix), which ties ``phi`` to the position.
 
-The kinematic 4-state lives in the :class:`~hmpc.tracking.kalman.TrackerBase`'s table (its
+The kinematic 4-state lives in the :class:`~hmpc.tracking.tracker.TrackerBase`'s table (its
 prediction, staleness and protocol methods return the kinematic marginal unchanged); the
-track is augmented with the nuisance states (:meth:`hmpc.tracking.kalman.TrackTable.augment`),
+track is augmented with the nuisance states (:meth:`hmpc.tracking.store.TrackTable.augment`),
 predicted by :meth:`ScanEkfTracker.predict_augmented`.
 """
 
@@ -156,7 +156,7 @@ class ScanEkfTracker(EkfTracker):
     iterations : int
         1: EKF; more: iterated EKF (``tracker.ekf_iterations``).
 
-    The other attributes are :class:`~hmpc.tracking.kalman.TrackerBase`'s.
+    The other attributes are :class:`~hmpc.tracking.tracker.TrackerBase`'s.
     """
 
     fix_update_hint: ClassVar[str] = ("it updates with bearing and crossing time: "

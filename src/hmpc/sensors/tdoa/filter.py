@@ -193,7 +193,7 @@ class TdoaEkfTracker(EkfTracker):
     second_order : float
         Weight of the second-order term (0: the plain EKF).
 
-    The other attributes are :class:`~hmpc.tracking.kalman.TrackerBase`'s.
+    The other attributes are :class:`~hmpc.tracking.tracker.TrackerBase`'s.
     """
 
     fix_update_hint: ClassVar[str] = ("it updates with bearings and arrival times: "
