@@ -102,7 +102,7 @@ def test_scenario_exit_to() -> None:
     for bad in ([1], [2], [0, 0]):
         models[1]["exit_to"] = bad
         with pytest.raises(ScenarioError, match=r"imm_models\[1\]\.exit_to"):
-            scn.with_overrides(**{"tracker.imm_models": models})
+            scn.with_overrides(**{"tracker.model": "imm", "tracker.imm_models": models})
     models[1]["exit_to"] = []
     with pytest.raises(ScenarioError, match=r"exit_to"):
-        scn.with_overrides(**{"tracker.imm_models": models})
+        scn.with_overrides(**{"tracker.model": "imm", "tracker.imm_models": models})

@@ -81,8 +81,11 @@ def set_overrides(scn: Scenario, items: Sequence[tuple[str, str]]) -> dict[str, 
     """
     from hmpc.analysis.campaign import flatten_overrides
     from hmpc.config.base import KEEP_ALL
+    from hmpc.config.tracker import every_field
 
     dump = scn.model_dump(mode="json", context=KEEP_ALL)
+    # a field of any filter may be set (with tracker.model, or ignored by this filter)
+    dump["tracker"] = {**dict.fromkeys(every_field()), **dump["tracker"]}
     out: dict[str, dict[str, Any]] = {}
     for key, raw in items:
         flag = f"--set {key}={raw}"

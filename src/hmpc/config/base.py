@@ -64,11 +64,16 @@ class _DropNone(_Model):
         return out
 
 
+#: The tags of tagged unions (``[tracker]``'s filters), left out of an error's field path:
+#: ``tracker.power_prior_sigma_db``, not ``tracker.power-ekf.power_prior_sigma_db``.
+UNION_TAGS: set[str] = set()
+
+
 def format_validation_error(err: ValidationError, source: str) -> str:
     """One line per problem: ``source: field.path: message``."""
     lines = []
     for e in err.errors():
-        loc = ".".join(str(p) for p in e["loc"])
+        loc = ".".join(str(p) for p in e["loc"] if not (isinstance(p, str) and p in UNION_TAGS))
         msg = e["msg"]
         if e["type"] == "extra_forbidden":
             msg = "unknown field"

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import BeforeValidator, Discriminator, Field, Tag, field_validator, model_validator
 
-from hmpc.config.base import NonNegative, Positive, _DropNone, one_of
-from hmpc.sensors.registry import BUILTIN_TRACKERS, tracker_models
+from hmpc.config.base import UNION_TAGS, NonNegative, Positive, _DropNone, one_of
+from hmpc.sensors.registry import tracker_models
 
 
 class ImmModel(_DropNone):
@@ -43,21 +43,7 @@ class ImmModel(_DropNone):
         return self
 
 
-def _tracker_models_enum(schema: dict[str, Any]) -> None:
-    """The JSON Schema's choices: every registered kind's (built-ins and plug-ins)."""
-    schema["enum"] = list(tracker_models())
-
-
-class Tracker(_DropNone):
-    """The centralized tracker: one Kalman filter per emitter (thesis 4.3), or an IMM."""
-
-    _drop_none = ("imm_models",)
-
-    model: str = Field(
-        "kalman",
-        # the built-in kinds; a registered plug-in kind (hmpc.sensors.registry) adds its own
-        json_schema_extra=_tracker_models_enum,
-        description=(
+_MODEL_DOC = (
             "kalman: one constant-velocity Kalman filter per emitter with accel_sigma (thesis "
             "4.3); imm: interacting multiple model of constant-velocity filters with "
             "imm_sigmas (hmpc.tracking.imm, not in the thesis); bearing-ekf: a constant-velocity "
@@ -71,8 +57,119 @@ class Tracker(_DropNone):
             "'scan-based'); "
             "tdoa-ekf: an iterated EKF updated with each emission's bearings and time "
             "differences of arrival (hmpc.sensors.tdoa.filter; for sensor.model = 'tdoa')"
+)
+
+
+class TrackerConfig(_DropNone):
+    """What every tracker shares: the filter's motion model and track management
+    (``[tracker]``; the filter itself is chosen by ``model``, one class per filter).
+    """
+
+    model: str = Field("kalman", description=_MODEL_DOC)
+
+    accel_sigma: Positive = Field(1.0, description="filter acceleration noise, m/s^2 (thesis: 1)")
+    init_velocity_sigma: Positive = Field(
+        10.0, description="initial velocity 1-sigma of a new track, m/s (thesis: not given)"
+    )
+    track_timeout_s: Positive = Field(
+        60.0,
+        description=(
+            "a track without updates for this long (emitter switched off or out of range) is "
+            "inactive: not assigned, not in C_E; it resumes on its next detection"
         ),
     )
+    init_range_sigmas: NonNegative = Field(
+        0.0,
+        description=(
+            "a new track's fix covariance is R at the measured range divided by "
+            "(1 - k sensor.range_sigma_frac), k this value: 0 = at the measured range (thesis; "
+            "overconfident when the range came out short, mean NEES ~3-4 at the first fix), "
+            "2 = at the two-sigma upper range (conservative in ~98 % of starts)"
+        ),
+    )
+    association: Literal["perfect", "gnn"] = Field(
+        "perfect",
+        description=(
+            "perfect: each detection's true emitter labels its track (thesis 4.3); gnn: "
+            "unlabelled detections, global nearest neighbour over chi-square-gated "
+            "Mahalanobis costs, M-of-N confirmation, deletion after track_timeout_s "
+            "(hmpc.tracking.association, not in the thesis; the planner and controller see "
+            "confirmed "
+            "tracks only)"
+        ),
+    )
+    gate_probability: float = Field(
+        0.99, gt=0.0, lt=1.0,
+        description="gnn: probability P_G of the chi-square (2 dof) gate")
+    confirm_m: int = Field(3, ge=1, description="gnn: M of the M-of-N confirmation")
+    confirm_n: int = Field(5, ge=1, description="gnn: N of the M-of-N confirmation")
+    confirm_slot_s: Positive = Field(
+        5.0,
+        description=(
+            "gnn: length of an M-of-N slot, s (one radar scan period: 5 s at 72 deg/s)"),
+    )
+
+
+
+
+class KalmanConfig(TrackerConfig):
+    """``tracker.model = "kalman"``: one constant-velocity Kalman filter per emitter (thesis
+    4.3; hmpc.tracking.tracker.KalmanTracker).
+    """
+
+    model: Literal["kalman"] = Field("kalman", description=_MODEL_DOC)
+
+
+class ImmConfig(TrackerConfig):
+    """``tracker.model = "imm"``: interacting multiple models (hmpc.tracking.imm)."""
+
+    _drop_none = ("imm_models",)
+
+    model: Literal["imm"] = Field(description=_MODEL_DOC)
+
+    imm_sigmas: list[NonNegative] = Field(
+        default_factory=lambda: [0.01, 0.1, 1.0],
+        min_length=1,
+        description=(
+            "imm: acceleration noise of each constant-velocity model, m/s^2 (quiet, drifting, "
+            "manoeuvring; the built-in emitters' truth is 0.01)"
+        ),
+    )
+    imm_models: list[ImmModel] | None = Field(
+        None, min_length=1,
+        description=(
+            "imm: the modes, each a table {kind = 'cv' | 'stop' | 'turn', accel_sigma, "
+            "rate_deg_s (turn), sojourn_s (optional)}, all on the state [x, x', y, y'] "
+            "(hmpc.tracking.imm); none: one cv mode per imm_sigmas"
+        ),
+    )
+    imm_sojourn_s: Positive = Field(
+        20000.0,
+        description=(
+            "imm: mean time an emitter stays in one mode, s (not in the thesis; 20000 s: "
+            "re-filtering 40 thesis-4.6.1 runs gave RMSE/PCRLB 1.19 at 1800 s, 1.09 at "
+            "7200 s, 1.065 at 20000 s, 1.055 at 1e5 s, benchmarks/refilter.py; a scenario of "
+            "manoeuvring emitters wants it short, e.g. manoeuvring-emitters' 300 s)"
+        ),
+    )
+
+    @model_validator(mode="after")
+    def _exit_to(self) -> ImmConfig:
+        models = self.imm_models or []
+        for i, md in enumerate(models):
+            if md.exit_to is None:
+                continue
+            bad = [j for j in md.exit_to if not 0 <= j < len(models) or j == i]
+            if bad or len(set(md.exit_to)) != len(md.exit_to):
+                raise ValueError(
+                    f"imm_models[{i}].exit_to must list distinct other modes among 0.."
+                    f"{len(models) - 1}, got {md.exit_to}")
+        return self
+
+
+class EkfConfig(TrackerConfig):
+    """What the EKF trackers of the sensor kinds share (hmpc.tracking.iekf)."""
+
     ekf_iterations: int = Field(
         1, ge=1, le=50,
         description=(
@@ -81,6 +178,19 @@ class Tracker(_DropNone):
             "EKF, relinearised this many times per detection (hmpc.sensors.bearing.filter)"
         ),
     )
+
+
+class BearingEkfConfig(EkfConfig):
+    """``tracker.model = "bearing-ekf"`` (hmpc.sensors.bearing.filter)."""
+
+    model: Literal["bearing-ekf"] = Field(description=_MODEL_DOC)
+
+
+class PowerEkfConfig(EkfConfig):
+    """``tracker.model = "power-ekf"`` (hmpc.sensors.power.filter)."""
+
+    model: Literal["power-ekf"] = Field(description=_MODEL_DOC)
+
     power_prior_dbm: float = Field(
         80.0,
         description=(
@@ -96,6 +206,13 @@ class Tracker(_DropNone):
             "40 / sqrt 12 = 11.5)"
         ),
     )
+
+
+class ScanEkfConfig(EkfConfig):
+    """``tracker.model = "scan-ekf"`` (hmpc.sensors.scan.filter)."""
+
+    model: Literal["scan-ekf"] = Field(description=_MODEL_DOC)
+
     scan_rate_known: bool = Field(
         True,
         description=(
@@ -129,88 +246,73 @@ class Tracker(_DropNone):
         ),
     )
 
-    accel_sigma: Positive = Field(1.0, description="filter acceleration noise, m/s^2 (thesis: 1)")
-    init_velocity_sigma: Positive = Field(
-        10.0, description="initial velocity 1-sigma of a new track, m/s (thesis: not given)"
-    )
-    track_timeout_s: Positive = Field(
-        60.0,
-        description=(
-            "a track without updates for this long (emitter switched off or out of range) is "
-            "inactive: not assigned, not in C_E; it resumes on its next detection"
-        ),
-    )
-    imm_sigmas: list[NonNegative] = Field(
-        default_factory=lambda: [0.01, 0.1, 1.0],
-        min_length=1,
-        description=(
-            "imm: acceleration noise of each constant-velocity model, m/s^2 (quiet, drifting, "
-            "manoeuvring; the built-in emitters' truth is 0.01)"
-        ),
-    )
-    imm_models: list[ImmModel] | None = Field(
-        None, min_length=1,
-        description=(
-            "imm: the modes, each a table {kind = 'cv' | 'stop' | 'turn', accel_sigma, "
-            "rate_deg_s (turn), sojourn_s (optional)}, all on the state [x, x', y, y'] "
-            "(hmpc.tracking.imm); none: one cv mode per imm_sigmas"
-        ),
-    )
-    init_range_sigmas: NonNegative = Field(
-        0.0,
-        description=(
-            "a new track's fix covariance is R at the measured range divided by "
-            "(1 - k sensor.range_sigma_frac), k this value: 0 = at the measured range (thesis; "
-            "overconfident when the range came out short, mean NEES ~3-4 at the first fix), "
-            "2 = at the two-sigma upper range (conservative in ~98 % of starts)"
-        ),
-    )
-    imm_sojourn_s: Positive = Field(
-        20000.0,
-        description=(
-            "imm: mean time an emitter stays in one mode, s (not in the thesis; 20000 s: "
-            "re-filtering 40 thesis-4.6.1 runs gave RMSE/PCRLB 1.19 at 1800 s, 1.09 at "
-            "7200 s, 1.065 at 20000 s, 1.055 at 1e5 s, benchmarks/refilter.py; a scenario of "
-            "manoeuvring emitters wants it short, e.g. manoeuvring-emitters' 300 s)"
-        ),
-    )
-    association: Literal["perfect", "gnn"] = Field(
-        "perfect",
-        description=(
-            "perfect: each detection's true emitter labels its track (thesis 4.3); gnn: "
-            "unlabelled detections, global nearest neighbour over chi-square-gated "
-            "Mahalanobis costs, M-of-N confirmation, deletion after track_timeout_s "
-            "(hmpc.tracking.association, not in the thesis; the planner and controller see "
-            "confirmed "
-            "tracks only)"
-        ),
-    )
-    gate_probability: float = Field(
-        0.99, gt=0.0, lt=1.0,
-        description="gnn: probability P_G of the chi-square (2 dof) gate")
-    confirm_m: int = Field(3, ge=1, description="gnn: M of the M-of-N confirmation")
-    confirm_n: int = Field(5, ge=1, description="gnn: N of the M-of-N confirmation")
-    confirm_slot_s: Positive = Field(
-        5.0,
-        description=(
-            "gnn: length of an M-of-N slot, s (one radar scan period: 5 s at 72 deg/s)"),
-    )
 
-    @model_validator(mode="after")
-    def _exit_to(self) -> Tracker:
-        models = self.imm_models or []
-        for i, md in enumerate(models):
-            if md.exit_to is None:
-                continue
-            bad = [j for j in md.exit_to if not 0 <= j < len(models) or j == i]
-            if bad or len(set(md.exit_to)) != len(md.exit_to):
-                raise ValueError(
-                    f"imm_models[{i}].exit_to must list distinct other modes among 0.."
-                    f"{len(models) - 1}, got {md.exit_to}")
-        return self
+
+class TdoaEkfConfig(EkfConfig):
+    """``tracker.model = "tdoa-ekf"`` (hmpc.sensors.tdoa.filter)."""
+
+    model: Literal["tdoa-ekf"] = Field(description=_MODEL_DOC)
+
+
+class PluginTrackerConfig(EkfConfig):
+    """The filter of a plug-in sensor kind (hmpc.sensors.registry): its ``tracker.model``
+    is one the kind registered; it reads the shared fields (its own parameters belong in
+    ``sensor.options``).
+    """
+
+    model: str = Field(
+        description="a filter a plug-in sensor kind registered",
+        # not a built-in's name: the JSON Schema's oneOf then picks exactly one class
+        json_schema_extra={"not": {"enum": ["kalman", "imm", "bearing-ekf", "power-ekf",
+                                            "scan-ekf", "tdoa-ekf"]}})
 
     @field_validator("model")
     @classmethod
     def _registered(cls, v: str) -> str:
-        # the built-ins without importing them; a plug-in kind through the registry
-        return v if v in BUILTIN_TRACKERS else one_of(v, tracker_models())
+        return one_of(v, tracker_models())
+
+
+#: ``tracker.model`` -> its configuration class, for the built-in filters.
+BUILTIN_CONFIGS: dict[str, type[TrackerConfig]] = {
+    "kalman": KalmanConfig, "imm": ImmConfig, "bearing-ekf": BearingEkfConfig,
+    "power-ekf": PowerEkfConfig, "scan-ekf": ScanEkfConfig, "tdoa-ekf": TdoaEkfConfig,
+}
+
+
+UNION_TAGS.update(BUILTIN_CONFIGS, {"plugin"})
+
+
+def _tag(v: Any) -> str:
+    model = v.get("model", "kalman") if isinstance(v, dict) else getattr(v, "model", "kalman")
+    return model if model in BUILTIN_CONFIGS else "plugin"
+
+
+def every_field() -> set[str]:
+    """The field names of every built-in filter's configuration."""
+    return {f for c in BUILTIN_CONFIGS.values() for f in c.model_fields}
+
+
+def migrate(data: Any) -> Any:
+    """An old flat ``[tracker]`` table (every filter's fields in one, issue 28) in the
+    form of its ``model``'s class: the fields of the other filters, which the old form
+    accepted and ignored, are dropped; a field no filter has stays, to be reported.
+    """
+    if not isinstance(data, dict):
+        return data
+    data = dict(data)
+    data.setdefault("model", "kalman")
+    own = set((BUILTIN_CONFIGS.get(str(data["model"])) or PluginTrackerConfig).model_fields)
+    every = every_field()
+    return {k: v for k, v in data.items() if k in own or k not in every}
+
+
+#: The ``[tracker]`` table: one configuration class per filter, chosen by ``model``.
+Tracker = Annotated[
+    Annotated[KalmanConfig, Tag("kalman")] | Annotated[ImmConfig, Tag("imm")]
+    | Annotated[BearingEkfConfig, Tag("bearing-ekf")]
+    | Annotated[PowerEkfConfig, Tag("power-ekf")]
+    | Annotated[ScanEkfConfig, Tag("scan-ekf")]
+    | Annotated[TdoaEkfConfig, Tag("tdoa-ekf")]
+    | Annotated[PluginTrackerConfig, Tag("plugin")],
+    Discriminator(_tag), BeforeValidator(migrate),
+]

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from hmpc.config.base import ScenarioError
 from hmpc.config.scenario import Scenario
+from hmpc.config.tracker import ImmConfig
 from hmpc.control.fixed_wing import FixedWingController
 from hmpc.control.one_step import ControllerParams, OneStepController
 from hmpc.control.safety import build_lookahead
@@ -274,7 +275,7 @@ def _build_filter(scn: Scenario) -> Tracker:
     if owner is not None:
         return owner.filters[t.model](scn)
     scale = init_r_scale(scn)
-    if t.model == "imm":
+    if isinstance(t, ImmConfig):
         from hmpc.tracking.imm import ImmMode, ImmTracker
 
         modes = None if t.imm_models is None else tuple(

@@ -5,7 +5,7 @@ bearing EKF (``tracker.model = "bearing-ekf"``) and the rank-one-information bou
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -18,6 +18,7 @@ from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register
 
 if TYPE_CHECKING:
     from hmpc.config.scenario import Scenario
+    from hmpc.config.tracker import BearingEkfConfig
     from hmpc.core.components import MeasurementModel
 
 
@@ -29,7 +30,7 @@ def build(scn: Scenario) -> BearingOnlySensor:
 
 def build_filter(scn: Scenario) -> BearingEkfTracker:
     """``tracker.model = "bearing-ekf"``: a constant-velocity EKF updated with bearings."""
-    t = scn.tracker
+    t = cast("BearingEkfConfig", scn.tracker)  # the pairing check saw to it
     return BearingEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
                              init_r_scale=init_r_scale(scn),
                              bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),

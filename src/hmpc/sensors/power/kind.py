@@ -5,7 +5,7 @@ augmented-state EKF (``tracker.model = "power-ekf"``) and the augmented bound.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -18,6 +18,7 @@ from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register
 
 if TYPE_CHECKING:
     from hmpc.config.scenario import Scenario
+    from hmpc.config.tracker import PowerEkfConfig
     from hmpc.core.components import MeasurementModel
 
 
@@ -35,7 +36,7 @@ def build(scn: Scenario) -> ReceivedPowerSensor:
 
 def build_filter(scn: Scenario) -> PowerEkfTracker:
     """``tracker.model = "power-ekf"``: an EKF on ``[x, x', y, y', P_t]``."""
-    t = scn.tracker
+    t = cast("PowerEkfConfig", scn.tracker)  # the pairing check saw to it
     return PowerEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
                            bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
                            shadowing_db=scn.sensor.shadowing_db,
@@ -53,9 +54,10 @@ def check(scn: Scenario) -> None:
 def quality(q: QualityInputs) -> TrackQuality:
     """``P_t`` is a nuisance parameter: the position block of the augmented bound."""
     assert isinstance(q.sensor, ReceivedPowerSensor)
+    tr = cast("PowerEkfConfig", q.scenario.tracker)  # the pairing check saw to it
     return track_quality(q.tracks, q.detections, q.truth_at, q.sensor, q.emitter_id, q=q.q,
                          velocity_sigma=q.scenario.tracker.init_velocity_sigma,
-                         power_sigma=q.scenario.tracker.power_prior_sigma_db)
+                         power_sigma=tr.power_prior_sigma_db)
 
 
 def power_fix(sensor: MeasurementModel, t: float, uav_pos: FloatArray, bearing: float,

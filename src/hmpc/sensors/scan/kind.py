@@ -5,7 +5,7 @@ the beam phase (``tracker.model = "scan-ekf"``) and the augmented bound.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -17,6 +17,7 @@ from hmpc.sensors.scan.model import ScanPrior, ScanSensor, track_quality
 
 if TYPE_CHECKING:
     from hmpc.config.scenario import Scenario
+    from hmpc.config.tracker import ScanEkfConfig
     from hmpc.core.components import MeasurementModel
 
 
@@ -24,9 +25,10 @@ def nominal_scan_rate_deg_s(scn: Scenario) -> float:
     """The scan rate C_E assumes, deg/s: the emitters' mean rate when the tracker knows
     them (``tracker.scan_rate_known``), else the tracker's prior mean.
     """
-    if scn.tracker.scan_rate_known:
+    t = cast("ScanEkfConfig", scn.tracker)  # the pairing check saw to it
+    if t.scan_rate_known:
         return float(np.mean([e.scan_rate_deg_s for e in scn.emitters]))
-    return scn.tracker.scan_rate_prior_deg_s
+    return t.scan_rate_prior_deg_s
 
 
 def build(scn: Scenario) -> ScanSensor:
@@ -40,7 +42,7 @@ def build(scn: Scenario) -> ScanSensor:
 
 def build_filter(scn: Scenario) -> ScanEkfTracker:
     """``tracker.model = "scan-ekf"``: an EKF on ``[x, x', y, y', phi]`` (or with omega)."""
-    t = scn.tracker
+    t = cast("ScanEkfConfig", scn.tracker)  # the pairing check saw to it
     rates = tuple((e.id, float(np.deg2rad(e.scan_rate_deg_s))) for e in scn.emitters)
     return ScanEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
                           bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
@@ -67,7 +69,7 @@ def check(scn: Scenario) -> None:
 def quality(q: QualityInputs) -> TrackQuality:
     """The beam phase (and rate) are nuisance parameters: the augmented bound."""
     assert isinstance(q.sensor, ScanSensor)
-    tr = q.scenario.tracker
+    tr = cast("ScanEkfConfig", q.scenario.tracker)  # the pairing check saw to it
     prior = ScanPrior(
         phase_sigma=float(np.deg2rad(tr.scan_phase_prior_sigma_deg)),
         rate_sigma=None if tr.scan_rate_known else float(

@@ -4,7 +4,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -16,6 +16,7 @@ from hmpc.sensors.tdoa.model import TdoaSensor, track_quality
 
 if TYPE_CHECKING:
     from hmpc.config.scenario import Scenario
+    from hmpc.config.tracker import TdoaEkfConfig
 
 
 def build(scn: Scenario) -> TdoaSensor:
@@ -30,7 +31,7 @@ def build_filter(scn: Scenario) -> TdoaEkfTracker:
     """``tracker.model = "tdoa-ekf"``: an iterated EKF of each emission's bearings and
     time differences of arrival.
     """
-    t = scn.tracker
+    t = cast("TdoaEkfConfig", scn.tracker)  # the pairing check saw to it
     return TdoaEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
                           bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
                           tdoa_sigma=scn.sensor.tdoa_sigma, iterations=t.ekf_iterations)
