@@ -109,8 +109,11 @@ def test_a_plugin_kind_is_validated_by_its_own_check(example: ModuleType) -> Non
     # the JSON Schema lists the plug-in beside the built-ins while it is registered
     from hmpc.config.load import schema
 
-    enum = schema()["$defs"]["Sensor"]["properties"]["model"]["enum"]
-    assert enum[-1] == "ranging-bearing" and enum[0] == "es"
+    defs = schema()["$defs"]
+    assert defs["PluginSensorConfig"]["properties"]["model"]["enum"] == ["ranging-bearing"]
+    assert defs["PluginTrackerConfig"]["properties"]["model"]["enum"] == [
+        "ranging-bearing-ekf"]
+    assert defs["EsConfig"]["properties"]["model"]["const"] == "es"
 
 
 def test_the_plugin_sensor_model_by_its_maths(example: ModuleType) -> None:

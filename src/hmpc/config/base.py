@@ -7,6 +7,8 @@ keeps older ``scenario.json`` files, and the run ids hashed from them, as they w
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar
 
 from pydantic import (
@@ -94,3 +96,62 @@ def one_of(value: str, allowed: tuple[str, ...]) -> str:
     expected = quoted[0] if len(quoted) == 1 else f"{', '.join(quoted[:-1])} or {quoted[-1]}"
     raise PydanticCustomError("literal_error", "Input should be {expected}",
                               {"expected": expected})
+
+
+@dataclass(frozen=True)
+class ModelChoice:
+    """A section made of one configuration class per ``model`` (``[tracker]``,
+    ``[sensor]``): the union's tag, the migration of the old flat form, the field names.
+
+    Attributes
+    ----------
+    configs : mapping of str to model class
+        The built-in ``model`` values and their classes.
+    plugin : model class
+        The class of any other (registered plug-in) ``model``; its tag is ``"plugin"``.
+    default : str
+        The ``model`` of a table that names none.
+    """
+
+    configs: Mapping[str, type[BaseModel]]
+    plugin: type[BaseModel]
+    default: str
+
+    def __post_init__(self) -> None:
+        UNION_TAGS.update(self.configs, {"plugin"})
+
+    def tag(self, v: Any) -> str:
+        """The union member of a table or model: its ``model``, or ``"plugin"``."""
+        model = v.get("model", self.default) if isinstance(v, dict) else getattr(
+            v, "model", self.default)
+        return model if model in self.configs else "plugin"
+
+    def every_field(self) -> set[str]:
+        """The field names of every built-in class."""
+        return {f for c in self.configs.values() for f in c.model_fields}
+
+    def migrate(self, data: Any) -> Any:
+        """An old flat table (every model's fields in one, before issue 28) in the form of
+        its ``model``'s class: the other models' fields, which the old form accepted and
+        ignored, are dropped; a field no class has stays, to be reported.
+        """
+        if not isinstance(data, dict):
+            return data
+        data = {"model": self.default, **data}
+        own = set((self.configs.get(str(data["model"])) or self.plugin).model_fields)
+        every = self.every_field()
+        return {k: v for k, v in data.items() if k in own or k not in every}
+
+
+def plugin_choices(schema: dict[str, Any], builtin: Iterable[str], registered: Iterable[str]
+                   ) -> None:
+    """The JSON Schema of a plug-in class's ``model``: the registered plug-in names (at the
+    time ``hmpc schema`` runs), else anything but a built-in's, so that the section's
+    ``oneOf`` picks exactly one class.
+    """
+    own = set(builtin)
+    plugins = [m for m in registered if m not in own]
+    if plugins:
+        schema["enum"] = plugins
+    else:
+        schema["not"] = {"enum": sorted(own)}

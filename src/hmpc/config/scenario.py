@@ -25,7 +25,7 @@ from hmpc.config.delays import Delays
 from hmpc.config.geodetic import resolve_geodetic
 from hmpc.config.numerics import Numerics
 from hmpc.config.planner import Planner
-from hmpc.config.sensor import Sensor
+from hmpc.config.sensor import EsConfig, Sensor
 from hmpc.config.tracker import KalmanConfig, Tracker
 from hmpc.config.world import Emitter, NoFlyZone, Origin, Uav
 from hmpc.core.geometry import Zones, make_zones
@@ -57,7 +57,7 @@ class Scenario(_DropNone):
     ospa_order: float = Field(
         2.0, ge=1.0, le=10.0,
         description="OSPA order p (summary.json with tracker.association = 'gnn')")
-    sensor: Sensor = Field(default_factory=Sensor)
+    sensor: Sensor = Field(default_factory=EsConfig)
     tracker: Tracker = Field(default_factory=KalmanConfig)
     planner: Planner = Field(default_factory=Planner)
     dynamics: Dynamics = Field(default_factory=Dynamics)

@@ -1,17 +1,27 @@
-"""The ES sensor carried by every UAV: its measurement model and errors (thesis 4.6.1)."""
+"""The sensor every UAV carries: one configuration class per sensor kind (thesis 4.6.1: ES)."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BeforeValidator,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from hmpc.config.base import (
+    ModelChoice,
     NonNegative,
     Positive,
     _DropNone,
     format_validation_error,
     one_of,
+    plugin_choices,
 )
 from hmpc.sensors.registry import BUILTIN, kind, sensor_models
 
@@ -19,21 +29,7 @@ from hmpc.sensors.registry import BUILTIN, kind, sensor_models
 TDOA_SIGMA_DEFAULT_S = 3e-8
 
 
-def _sensor_models_enum(schema: dict[str, Any]) -> None:
-    """The JSON Schema's choices: every registered kind's (built-ins and plug-ins)."""
-    schema["enum"] = list(sensor_models())
-
-
-class Sensor(_DropNone):
-    """The ES sensor carried by every UAV (thesis 4.6.1)."""
-
-    _drop_none = ("tdoa_sigma_s", "options")
-
-    model: str = Field(
-        "es",
-        # the built-in kinds; a registered plug-in kind (hmpc.sensors.registry) adds its own
-        json_schema_extra=_sensor_models_enum,
-        description=(
+_MODEL_DOC = (
             "es: bearing and a coarse range from received power (thesis 4.3); bearing-only: "
             "no range (hmpc.sensors.es.model.BearingOnlySensor, not in the thesis; needs "
             "tracker.model = 'bearing-ekf'); received-power: bearing and the received power "
@@ -48,8 +44,24 @@ class Sensor(_DropNone):
             "burst measure its time difference of arrival (hmpc.sensors.tdoa.model, section 7.2; "
             "needs "
             "tracker.model = 'tdoa-ekf' and a comms emitter)"
-        ),
-    )
+)
+
+
+class SensorConfig(_DropNone):
+    """What every sensor kind shares (``[sensor]``; the kind is chosen by ``model``, one
+    class per kind; thesis 4.6.1's ES sensor is ``es``).
+    """
+
+    model: str = Field("es", description=_MODEL_DOC)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_options(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "options" in data and data.get("model", "es") in BUILTIN:
+            raise ValueError(f"options: the built-in sensor.model {data.get('model', 'es')!r} "
+                             "takes no options (they are for a plug-in kind's own parameters)")
+        return data
+
     detection_range_m: Positive = Field(40000.0, description="detection range, m (thesis: 40 km)")
     bearing_sigma_deg: Positive = Field(5.0, description="bearing error 1-sigma, deg (thesis: 5)")
     range_sigma_frac: Positive = Field(
@@ -58,21 +70,6 @@ class Sensor(_DropNone):
             "1-sigma range error from received power, as a fraction of range (thesis: 'coarse', "
             "'much better accuracy in angle than in range', no value; 0.2 is 2.3 times the "
             "5 deg cross-range error, about a 1.7 dB power uncertainty since range ~ power^-1/2)"
-        ),
-    )
-    path_loss_exponent: float = Field(
-        2.0, gt=0.0, le=10.0,
-        description=(
-            "received-power: path-loss exponent n of P = P_t - 10 n log10(r / 1 m) + s "
-            "(2: free space, the line-of-sight air-to-ground link; 2-4 in Rappaport's table)"
-        ),
-    )
-    shadowing_db: float = Field(
-        4.0, gt=0.0, le=30.0,
-        description=(
-            "received-power: 1-sigma log-normal shadowing s, dB, independent per detection "
-            "(4: the upper end of measured air-to-ground line-of-sight channels, 2-4 dB, and "
-            "the lower end of Rappaport's terrestrial 4-12 dB)"
         ),
     )
     p_detection: float = Field(
@@ -91,6 +88,47 @@ class Sensor(_DropNone):
             "(hmpc.world.clutter, not in the thesis); > 0 needs tracker.association = 'gnn'"
         ),
     )
+
+
+class EsConfig(SensorConfig):
+    """``sensor.model = "es"``: bearing and a coarse range (thesis 4.3; hmpc.sensors.es)."""
+
+    model: Literal["es"] = Field("es", description=_MODEL_DOC)
+
+
+class BearingOnlyConfig(SensorConfig):
+    """``sensor.model = "bearing-only"`` (hmpc.sensors.bearing)."""
+
+    model: Literal["bearing-only"] = Field(description=_MODEL_DOC)
+
+
+class ReceivedPowerConfig(SensorConfig):
+    """``sensor.model = "received-power"`` (hmpc.sensors.power)."""
+
+    model: Literal["received-power"] = Field(description=_MODEL_DOC)
+
+    path_loss_exponent: float = Field(
+        2.0, gt=0.0, le=10.0,
+        description=(
+            "received-power: path-loss exponent n of P = P_t - 10 n log10(r / 1 m) + s "
+            "(2: free space, the line-of-sight air-to-ground link; 2-4 in Rappaport's table)"
+        ),
+    )
+    shadowing_db: float = Field(
+        4.0, gt=0.0, le=30.0,
+        description=(
+            "received-power: 1-sigma log-normal shadowing s, dB, independent per detection "
+            "(4: the upper end of measured air-to-ground line-of-sight channels, 2-4 dB, and "
+            "the lower end of Rappaport's terrestrial 4-12 dB)"
+        ),
+    )
+
+
+class ScanBasedConfig(SensorConfig):
+    """``sensor.model = "scan-based"`` (hmpc.sensors.scan)."""
+
+    model: Literal["scan-based"] = Field(description=_MODEL_DOC)
+
     scan_timing_sigma_s: float = Field(
         0.01, gt=0.0, le=1.0,
         description=(
@@ -99,6 +137,15 @@ class Sensor(_DropNone):
             "deg/s; 0.72 deg of beam angle at 72 deg/s)"
         ),
     )
+
+
+class TdoaConfig(SensorConfig):
+    """``sensor.model = "tdoa"`` (hmpc.sensors.tdoa)."""
+
+    _drop_none = ("tdoa_sigma_s",)
+
+    model: Literal["tdoa"] = Field(description=_MODEL_DOC)
+
     tdoa_sigma_s: float | None = Field(
         None, gt=0.0, le=1e-3,
         description=(
@@ -109,6 +156,24 @@ class Sensor(_DropNone):
         ),
     )
 
+
+    @property
+    def tdoa_sigma(self) -> float:
+        """``tdoa_sigma_s`` with its default resolved, s."""
+        return TDOA_SIGMA_DEFAULT_S if self.tdoa_sigma_s is None else self.tdoa_sigma_s
+
+
+class PluginSensorConfig(SensorConfig):
+    """A plug-in sensor kind (hmpc.sensors.registry): its ``model`` is the name it
+    registered, ``options`` its own parameters (validated by its ``options`` model).
+    """
+
+    _drop_none = ("options",)
+
+    model: str = Field(
+        description="a sensor kind registered by a plug-in",
+        json_schema_extra=lambda s: plugin_choices(s, BUILTIN, sensor_models()))
+
     options: dict[str, float | int | bool | str] | None = Field(
         None,
         description=(
@@ -118,30 +183,38 @@ class Sensor(_DropNone):
         ),
     )
 
-    @property
-    def tdoa_sigma(self) -> float:
-        """``tdoa_sigma_s`` with its default resolved, s."""
-        return TDOA_SIGMA_DEFAULT_S if self.tdoa_sigma_s is None else self.tdoa_sigma_s
-
     @field_validator("model")
     @classmethod
     def _registered(cls, v: str) -> str:
-        # the built-ins without importing them; a plug-in kind through the registry
-        return v if v in BUILTIN else one_of(v, sensor_models())
+        return one_of(v, sensor_models())
 
     @model_validator(mode="after")
-    def _options_of_plugins(self) -> Sensor:
-        if self.options is not None and self.model in BUILTIN:
-            raise ValueError(f"options: the built-in sensor.model {self.model!r} takes no "
-                             "options (they are for a plug-in kind's own parameters)")
-        if self.model not in BUILTIN:
-            model = kind(self.model).options
-            if model is None and self.options is not None:
-                raise ValueError(f"options: sensor.model {self.model!r} takes no options")
-            if model is not None:
-                try:
-                    model.model_validate(self.options or {})
-                except ValidationError as err:
-                    raise ValueError("; ".join(format_validation_error(err, "options")
-                                               .splitlines())) from None
+    def _options(self) -> PluginSensorConfig:
+        model = kind(self.model).options
+        if model is None and self.options is not None:
+            raise ValueError(f"options: sensor.model {self.model!r} takes no options")
+        if model is not None:
+            try:
+                model.model_validate(self.options or {})
+            except ValidationError as err:
+                raise ValueError("; ".join(format_validation_error(err, "options")
+                                           .splitlines())) from None
         return self
+
+
+#: ``sensor.model`` -> its configuration class, for the built-in kinds.
+BUILTIN_CONFIGS: dict[str, type[SensorConfig]] = {
+    "es": EsConfig, "bearing-only": BearingOnlyConfig, "received-power": ReceivedPowerConfig,
+    "scan-based": ScanBasedConfig, "tdoa": TdoaConfig,
+}
+
+CHOICE = ModelChoice(BUILTIN_CONFIGS, PluginSensorConfig, default="es")
+
+#: The ``[sensor]`` table: one configuration class per sensor kind, chosen by ``model``.
+Sensor = Annotated[
+    Annotated[EsConfig, Tag("es")] | Annotated[BearingOnlyConfig, Tag("bearing-only")]
+    | Annotated[ReceivedPowerConfig, Tag("received-power")]
+    | Annotated[ScanBasedConfig, Tag("scan-based")] | Annotated[TdoaConfig, Tag("tdoa")]
+    | Annotated[PluginSensorConfig, Tag("plugin")],
+    Discriminator(CHOICE.tag), BeforeValidator(CHOICE.migrate),
+]

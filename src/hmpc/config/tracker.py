@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
 from pydantic import BeforeValidator, Discriminator, Field, Tag, field_validator, model_validator
 
-from hmpc.config.base import UNION_TAGS, NonNegative, Positive, _DropNone, one_of
-from hmpc.sensors.registry import tracker_models
+from hmpc.config.base import ModelChoice, NonNegative, Positive, _DropNone, one_of, plugin_choices
+from hmpc.sensors.registry import BUILTIN_TRACKERS, tracker_models
 
 
 class ImmModel(_DropNone):
@@ -262,9 +262,7 @@ class PluginTrackerConfig(EkfConfig):
 
     model: str = Field(
         description="a filter a plug-in sensor kind registered",
-        # not a built-in's name: the JSON Schema's oneOf then picks exactly one class
-        json_schema_extra={"not": {"enum": ["kalman", "imm", "bearing-ekf", "power-ekf",
-                                            "scan-ekf", "tdoa-ekf"]}})
+        json_schema_extra=lambda s: plugin_choices(s, BUILTIN_TRACKERS, tracker_models()))
 
     @field_validator("model")
     @classmethod
@@ -279,31 +277,12 @@ BUILTIN_CONFIGS: dict[str, type[TrackerConfig]] = {
 }
 
 
-UNION_TAGS.update(BUILTIN_CONFIGS, {"plugin"})
-
-
-def _tag(v: Any) -> str:
-    model = v.get("model", "kalman") if isinstance(v, dict) else getattr(v, "model", "kalman")
-    return model if model in BUILTIN_CONFIGS else "plugin"
+CHOICE = ModelChoice(BUILTIN_CONFIGS, PluginTrackerConfig, default="kalman")
 
 
 def every_field() -> set[str]:
     """The field names of every built-in filter's configuration."""
-    return {f for c in BUILTIN_CONFIGS.values() for f in c.model_fields}
-
-
-def migrate(data: Any) -> Any:
-    """An old flat ``[tracker]`` table (every filter's fields in one, issue 28) in the
-    form of its ``model``'s class: the fields of the other filters, which the old form
-    accepted and ignored, are dropped; a field no filter has stays, to be reported.
-    """
-    if not isinstance(data, dict):
-        return data
-    data = dict(data)
-    data.setdefault("model", "kalman")
-    own = set((BUILTIN_CONFIGS.get(str(data["model"])) or PluginTrackerConfig).model_fields)
-    every = every_field()
-    return {k: v for k, v in data.items() if k in own or k not in every}
+    return CHOICE.every_field()
 
 
 #: The ``[tracker]`` table: one configuration class per filter, chosen by ``model``.
@@ -314,5 +293,5 @@ Tracker = Annotated[
     | Annotated[ScanEkfConfig, Tag("scan-ekf")]
     | Annotated[TdoaEkfConfig, Tag("tdoa-ekf")]
     | Annotated[PluginTrackerConfig, Tag("plugin")],
-    Discriminator(_tag), BeforeValidator(migrate),
+    Discriminator(CHOICE.tag), BeforeValidator(CHOICE.migrate),
 ]

@@ -17,13 +17,14 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 if TYPE_CHECKING:
     from pydantic import BaseModel
 
     from hmpc.bounds.pcrlb import TrackQuality
     from hmpc.config.scenario import Scenario
+    from hmpc.config.sensor import PluginSensorConfig
     from hmpc.core.arrays import FloatArray
     from hmpc.core.components import MeasurementModel, Tracker
 
@@ -164,7 +165,8 @@ class SensorKind:
         """``scn.sensor.options`` as this kind's :attr:`options` model (validated)."""
         if self.options is None:
             raise TypeError(f"sensor kind {self.name!r} takes no options")
-        return self.options.model_validate(scn.sensor.options or {})
+        options = cast("PluginSensorConfig", scn.sensor).options
+        return self.options.model_validate(options or {})
 
 
 def require_together(scn: Scenario, sensor_model: str, tracker_model: str, why: str) -> None:

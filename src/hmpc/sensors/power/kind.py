@@ -18,8 +18,16 @@ from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register
 
 if TYPE_CHECKING:
     from hmpc.config.scenario import Scenario
+    from hmpc.config.sensor import ReceivedPowerConfig
     from hmpc.config.tracker import PowerEkfConfig
     from hmpc.core.components import MeasurementModel
+
+
+def _sensor(scn: Scenario) -> ReceivedPowerConfig:
+    """The scenario's ``[sensor]`` table as this kind's class (the union chose it by
+    ``sensor.model``; every use here is for this kind's scenarios).
+    """
+    return cast("ReceivedPowerConfig", scn.sensor)
 
 
 def build(scn: Scenario) -> ReceivedPowerSensor:
@@ -27,10 +35,10 @@ def build(scn: Scenario) -> ReceivedPowerSensor:
     emitters' true powers, to simulate with.
     """
     return ReceivedPowerSensor(
-        detection_range=scn.sensor.detection_range_m,
-        bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
-        path_loss_exponent=scn.sensor.path_loss_exponent,
-        shadowing_db=scn.sensor.shadowing_db,
+        detection_range=_sensor(scn).detection_range_m,
+        bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
+        path_loss_exponent=_sensor(scn).path_loss_exponent,
+        shadowing_db=_sensor(scn).shadowing_db,
         powers=tuple((e.id, e.power_dbm) for e in scn.emitters))
 
 
@@ -38,9 +46,9 @@ def build_filter(scn: Scenario) -> PowerEkfTracker:
     """``tracker.model = "power-ekf"``: an EKF on ``[x, x', y, y', P_t]``."""
     t = cast("PowerEkfConfig", scn.tracker)  # the pairing check saw to it
     return PowerEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
-                           bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
-                           shadowing_db=scn.sensor.shadowing_db,
-                           path_loss_exponent=scn.sensor.path_loss_exponent,
+                           bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
+                           shadowing_db=_sensor(scn).shadowing_db,
+                           path_loss_exponent=_sensor(scn).path_loss_exponent,
                            power_prior_dbm=t.power_prior_dbm,
                            power_prior_sigma=t.power_prior_sigma_db,
                            iterations=t.ekf_iterations)

@@ -17,8 +17,16 @@ from hmpc.sensors.scan.model import ScanPrior, ScanSensor, track_quality
 
 if TYPE_CHECKING:
     from hmpc.config.scenario import Scenario
+    from hmpc.config.sensor import ScanBasedConfig
     from hmpc.config.tracker import ScanEkfConfig
     from hmpc.core.components import MeasurementModel
+
+
+def _sensor(scn: Scenario) -> ScanBasedConfig:
+    """The scenario's ``[sensor]`` table as this kind's class (the union chose it by
+    ``sensor.model``; every use here is for this kind's scenarios).
+    """
+    return cast("ScanBasedConfig", scn.sensor)
 
 
 def nominal_scan_rate_deg_s(scn: Scenario) -> float:
@@ -34,9 +42,9 @@ def nominal_scan_rate_deg_s(scn: Scenario) -> float:
 def build(scn: Scenario) -> ScanSensor:
     """The ``[sensor]`` table's scan-based sensor, in SI units."""
     return ScanSensor(
-        detection_range=scn.sensor.detection_range_m,
-        bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
-        timing_sigma=scn.sensor.scan_timing_sigma_s,
+        detection_range=_sensor(scn).detection_range_m,
+        bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
+        timing_sigma=_sensor(scn).scan_timing_sigma_s,
         scan_rate=float(np.deg2rad(nominal_scan_rate_deg_s(scn))))
 
 
@@ -45,8 +53,8 @@ def build_filter(scn: Scenario) -> ScanEkfTracker:
     t = cast("ScanEkfConfig", scn.tracker)  # the pairing check saw to it
     rates = tuple((e.id, float(np.deg2rad(e.scan_rate_deg_s))) for e in scn.emitters)
     return ScanEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
-                          bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
-                          timing_sigma=scn.sensor.scan_timing_sigma_s,
+                          bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
+                          timing_sigma=_sensor(scn).scan_timing_sigma_s,
                           scan_rates=rates if t.scan_rate_known else (),
                           rate_prior=float(np.deg2rad(t.scan_rate_prior_deg_s)),
                           rate_prior_sigma=float(np.deg2rad(t.scan_rate_prior_sigma_deg_s)),

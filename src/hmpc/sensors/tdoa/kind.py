@@ -16,15 +16,23 @@ from hmpc.sensors.tdoa.model import TdoaSensor, track_quality
 
 if TYPE_CHECKING:
     from hmpc.config.scenario import Scenario
+    from hmpc.config.sensor import TdoaConfig
     from hmpc.config.tracker import TdoaEkfConfig
+
+
+def _sensor(scn: Scenario) -> TdoaConfig:
+    """The scenario's ``[sensor]`` table as this kind's class (the union chose it by
+    ``sensor.model``; every use here is for this kind's scenarios).
+    """
+    return cast("TdoaConfig", scn.sensor)
 
 
 def build(scn: Scenario) -> TdoaSensor:
     """The ``[sensor]`` table's TDOA sensor, in SI units."""
     return TdoaSensor(
-        detection_range=scn.sensor.detection_range_m,
-        bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
-        tdoa_sigma=scn.sensor.tdoa_sigma)
+        detection_range=_sensor(scn).detection_range_m,
+        bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
+        tdoa_sigma=_sensor(scn).tdoa_sigma)
 
 
 def build_filter(scn: Scenario) -> TdoaEkfTracker:
@@ -33,8 +41,8 @@ def build_filter(scn: Scenario) -> TdoaEkfTracker:
     """
     t = cast("TdoaEkfConfig", scn.tracker)  # the pairing check saw to it
     return TdoaEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
-                          bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
-                          tdoa_sigma=scn.sensor.tdoa_sigma, iterations=t.ekf_iterations)
+                          bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
+                          tdoa_sigma=_sensor(scn).tdoa_sigma, iterations=t.ekf_iterations)
 
 
 def check(scn: Scenario) -> None:

@@ -1,5 +1,5 @@
-"""``[tracker]`` as one configuration class per filter (issue 28): the discriminated union,
-the migration of the old flat form, and the schema."""
+"""``[tracker]`` and ``[sensor]`` as one configuration class per filter or sensor kind
+(issue 28): the discriminated unions, the migration of the old flat forms, the schema."""
 
 from __future__ import annotations
 
@@ -96,4 +96,25 @@ def test_the_schema_picks_exactly_one_class_per_model() -> None:
     builtin = [c[0] if isinstance(c, list) else c for c in consts[:6]]
     assert builtin == list(BUILTIN_CONFIGS)
     assert set(consts[6]["enum"]) == set(BUILTIN_CONFIGS)  # a plug-in's is none of them
+    # (with no plug-in registered: "not" one of the built-ins)
     assert {f for c in BUILTIN_CONFIGS.values() for f in c.model_fields} == every_field()
+
+
+def test_an_old_flat_sensor_table_loads_as_its_kinds_class() -> None:
+    from hmpc.config.sensor import EsConfig, ReceivedPowerConfig
+
+    old = {"detection_range_m": 30000.0, "path_loss_exponent": 3.0, "shadowing_db": 4.0,
+           "scan_timing_sigma_s": 0.02, "tdoa_sigma_s": 5e-8}
+    data = hmpc.load_scenario("thesis-4.6.1").model_dump(mode="json")
+    data["sensor"] = {"model": "es", **old}
+    es = hmpc.parse_scenario(data, "old")
+    assert type(es.sensor) is EsConfig and es.sensor.detection_range_m == 30000.0
+    assert set(es.model_dump(mode="json")["sensor"]) <= set(EsConfig.model_fields)
+    data = hmpc.load_scenario("received-power").model_dump(mode="json")
+    data["sensor"] = {"model": "received-power", **old}
+    rp = hmpc.parse_scenario(data, "old")
+    assert isinstance(rp.sensor, ReceivedPowerConfig)
+    assert (rp.sensor.path_loss_exponent, rp.sensor.shadowing_db) == (3.0, 4.0)
+    with pytest.raises(ScenarioError, match="sensor.detection_rang: unknown field"):
+        data["sensor"] = {"model": "es", "detection_rang": 1.0}
+        hmpc.parse_scenario(data, "old")
