@@ -61,9 +61,9 @@ from hmpc.analysis.fields import apply_overrides, oracle_row, valid_field
 from hmpc.analysis.montecarlo import SchedulerLost, SweepResult, run_sweep
 from hmpc.analysis.store import load_summary
 from hmpc.app.overrides import key_value, set_overrides
-from hmpc.config.base import ScenarioError
 from hmpc.config.load import load_scenario
 from hmpc.config.scenario import parse_scenario
+from hmpc.core.schema import ScenarioError
 
 DYNAMICS = ("idealized", "fixed-wing")
 PLANNERS = ("heuristic", "rollout", "exact")

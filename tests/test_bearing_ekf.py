@@ -14,7 +14,7 @@ import pytest
 
 import hmpc
 from hmpc.bounds.pcrlb import NEES_BAND_95, pcrlb
-from hmpc.config.base import ScenarioError
+from hmpc.core.schema import ScenarioError
 from hmpc.sensors.bearing.filter import BearingEkfTracker, bearing_jacobian, bearing_update
 from hmpc.sensors.es.model import BearingOnlySensor, SensorModel
 from hmpc.tracking.kalman import initial_state

@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from hmpc.config.base import ScenarioError
 from hmpc.config.load import load_scenario
+from hmpc.core.schema import ScenarioError
 from hmpc.metrics.ospa import ospa, ospa_assignment
 from hmpc.sensors.es.model import SensorModel
 from hmpc.sim.simulation import simulate

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.base import ScenarioError
 from hmpc.config.scenario import parse_scenario
+from hmpc.core.schema import ScenarioError
 from hmpc.sim.truth import STREAM_COMMS_BURSTS, build_truth, stream
 from hmpc.world.bursts import detection_instants, draw_bursts, in_burst, next_detections
 from hmpc.world.emitters import in_windows

@@ -8,9 +8,9 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from hmpc.config.base import ScenarioError
 from hmpc.config.load import load_scenario
 from hmpc.core.angles import TWO_PI, wrap_angle
+from hmpc.core.schema import ScenarioError
 from hmpc.sim.assembly import assemble
 from hmpc.sim.simulation import simulate
 from hmpc.sim.truth import build_truth

@@ -16,11 +16,11 @@ import pyarrow.parquet as pq
 import pytest
 
 import hmpc
-from hmpc.config.base import ScenarioError
 from hmpc.config.load import load_scenario
 from hmpc.config.scenario import parse_scenario
 from hmpc.core.geometry import segments_intersect
 from hmpc.core.measurement import Measurement
+from hmpc.core.schema import ScenarioError
 from hmpc.sensors.bearing.filter import BearingEkfTracker
 from hmpc.sensors.es.model import SensorModel
 from hmpc.sim.simulation import _Run

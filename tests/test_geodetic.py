@@ -11,10 +11,10 @@ import numpy as np
 import pymap3d
 import pytest
 
-from hmpc.config.base import ScenarioError
 from hmpc.config.load import builtin_names, load_scenario
 from hmpc.config.scenario import parse_scenario
 from hmpc.core.geodesy import to_geodetic, to_local
+from hmpc.core.schema import ScenarioError
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "geodetic"
 ORIGIN = {"lat_deg": 51.2, "lon_deg": -1.9}

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.base import ScenarioError
+from hmpc.core.schema import ScenarioError
 from hmpc.sim.assembly import build_tracker
 from hmpc.tracking.imm import ImmMode, ImmTracker, exit_shares, mode_transition_matrix
 from test_imm_modes import _fixes, drive_checking_mixing

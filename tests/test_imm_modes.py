@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.base import ScenarioError
+from hmpc.core.schema import ScenarioError
 from hmpc.tracking.imm import (
     ImmMode,
     ImmTracker,

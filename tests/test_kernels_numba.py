@@ -25,8 +25,8 @@ import pytest
 
 import hmpc
 import hmpc.planning.rollout_step as rollout_step
-from hmpc.config.base import ScenarioError
 from hmpc.config.load import load_scenario
+from hmpc.core.schema import ScenarioError
 from hmpc.planning.circle_walk import Leaves, circle_walk
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner

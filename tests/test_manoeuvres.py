@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.base import ScenarioError
 from hmpc.config.scenario import parse_scenario
 from hmpc.config.world import Manoeuvre
+from hmpc.core.schema import ScenarioError
 from hmpc.world.emitters import simulate_trajectories
 from hmpc.world.manoeuvres import nominal_accelerations, nominal_velocity, white_noise_equivalents
 

@@ -26,7 +26,7 @@ from hmpc.analysis.montecarlo import (
 )
 from hmpc.analysis.store import load_curves, load_summary
 from hmpc.app.cli import main
-from hmpc.config.base import ScenarioError
+from hmpc.core.schema import ScenarioError
 
 SPEC = """
 [campaign]

@@ -14,8 +14,8 @@ import pytest
 
 import hmpc
 from hmpc.bounds.pcrlb import NEES_BAND_95, pcrlb
-from hmpc.config.base import ScenarioError
 from hmpc.core.measurement import Measurement
+from hmpc.core.schema import ScenarioError
 from hmpc.sensors.es.model import SensorModel
 from hmpc.sensors.power.filter import PowerEkfTracker, power_update
 from hmpc.sensors.power.model import (

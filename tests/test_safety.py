@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 from shapely.geometry import Point
 from shapely.ops import unary_union
 
-from hmpc.config.base import ScenarioError
 from hmpc.config.scenario import parse_scenario
 from hmpc.control.fixed_wing import LookaheadParams, admissible_options
 from hmpc.control.one_step import ControllerParams, TargetPrediction, decide
@@ -26,6 +25,7 @@ from hmpc.control.terminal import (
     loiter_centres,
 )
 from hmpc.core.geometry import contains, distance_to_zones, make_zones
+from hmpc.core.schema import ScenarioError
 from hmpc.sensors.es.model import SensorModel
 from hmpc.sim.simulation import RunResult, simulate
 from hmpc.world.dynamics import (

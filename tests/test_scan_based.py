@@ -10,7 +10,7 @@ import pytest
 
 import hmpc
 from hmpc.bounds.pcrlb import NEES_BAND_95
-from hmpc.config.base import ScenarioError
+from hmpc.core.schema import ScenarioError
 from hmpc.sensors.es.model import BearingOnlySensor, Measurement
 from hmpc.sensors.scan.filter import ScanEkfTracker
 from hmpc.sensors.scan.model import (

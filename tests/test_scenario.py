@@ -11,9 +11,9 @@ from typing import Any
 import pytest
 
 from hmpc.app.cli import main
-from hmpc.config.base import ScenarioError
 from hmpc.config.load import builtin_names, load_scenario, schema
 from hmpc.config.scenario import parse_scenario
+from hmpc.core.schema import ScenarioError
 
 
 def _err(data: dict[str, Any]) -> str:

@@ -9,16 +9,12 @@ from typing import Any
 import pytest
 
 import hmpc
-from hmpc.config.base import ScenarioError
 from hmpc.config.load import schema
-from hmpc.config.tracker import (
-    BUILTIN_CONFIGS,
-    ImmConfig,
-    KalmanConfig,
-    PowerEkfConfig,
-    ScanEkfConfig,
-    every_field,
-)
+from hmpc.config.tracker import BUILTIN_CONFIGS, every_field
+from hmpc.core.schema import ScenarioError
+from hmpc.sensors.power.config import PowerEkfConfig
+from hmpc.sensors.scan.config import ScanEkfConfig
+from hmpc.tracking.config import ImmConfig, KalmanConfig
 
 #: The old flat form: every filter's fields in one table (before issue 28).
 OLD_FLAT = {
@@ -101,7 +97,8 @@ def test_the_schema_picks_exactly_one_class_per_model() -> None:
 
 
 def test_an_old_flat_sensor_table_loads_as_its_kinds_class() -> None:
-    from hmpc.config.sensor import EsConfig, ReceivedPowerConfig
+    from hmpc.sensors.es.config import EsConfig
+    from hmpc.sensors.power.config import ReceivedPowerConfig
 
     old = {"detection_range_m": 30000.0, "path_loss_exponent": 3.0, "shadowing_db": 4.0,
            "scan_timing_sigma_s": 0.02, "tdoa_sigma_s": 5e-8}

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.base import ScenarioError
+from hmpc.core.schema import ScenarioError
 from hmpc.sensors import registry
 from hmpc.sensors.registry import SensorKind
 

@@ -11,9 +11,9 @@ import pytest
 
 import hmpc
 from hmpc.bounds.pcrlb import transition
-from hmpc.config.base import ScenarioError
 from hmpc.control.costs import posterior_lambda_max
 from hmpc.control.evaluation import _emission_term
+from hmpc.core.schema import ScenarioError
 from hmpc.sensors.tdoa.filter import TdoaEkfTracker, emission_update
 from hmpc.sensors.tdoa.model import (
     C,

@@ -11,9 +11,9 @@ import pyarrow.parquet as pq
 import pytest
 
 from hmpc.app.cli import main
-from hmpc.config.base import ScenarioError
 from hmpc.config.load import load_scenario
 from hmpc.config.scenario import parse_scenario
+from hmpc.core.schema import ScenarioError
 from hmpc.sim.simulation import simulate
 from hmpc.world.emitters import in_windows
 

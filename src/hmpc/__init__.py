@@ -26,7 +26,6 @@ __version__ = "0.1.0"
 
 if TYPE_CHECKING:
     from hmpc import plots
-    from hmpc.config.base import ScenarioError
     from hmpc.config.load import load_scenario
     from hmpc.config.scenario import Scenario, parse_scenario
     from hmpc.core.components import (
@@ -39,6 +38,7 @@ if TYPE_CHECKING:
         TickSchedule,
         Tracker,
     )
+    from hmpc.core.schema import ScenarioError
     from hmpc.sim.assembly import Components, assemble
     from hmpc.sim.online import OnlineController
     from hmpc.sim.result import RunResult
@@ -52,7 +52,7 @@ _WHERE = {
     "TickSchedule": "hmpc.core.components", "Tracker": "hmpc.core.components",
     "Components": "hmpc.sim.assembly", "assemble": "hmpc.sim.assembly",
     "OnlineController": "hmpc.sim.online", "RunResult": "hmpc.sim.result",
-    "Scenario": "hmpc.config.scenario", "ScenarioError": "hmpc.config.base",
+    "Scenario": "hmpc.config.scenario", "ScenarioError": "hmpc.core.schema",
     "load_scenario": "hmpc.config.load", "parse_scenario": "hmpc.config.scenario",
     "simulate": "hmpc.sim.simulation", "version_info": "hmpc.version",
 }

@@ -49,9 +49,9 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from hmpc.config.base import KEEP_ALL, ScenarioError, format_validation_error
 from hmpc.config.load import load_scenario
 from hmpc.config.scenario import Scenario
+from hmpc.core.schema import KEEP_ALL, ScenarioError, format_validation_error
 
 _NAME = r"^[A-Za-z0-9][A-Za-z0-9._-]*$"
 Name = Annotated[str, Field(pattern=_NAME, max_length=100)]

@@ -26,10 +26,10 @@ import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon
 
-from hmpc.config.base import ScenarioError
 from hmpc.config.scenario import parse_scenario
 from hmpc.core.arrays import FloatArray
 from hmpc.core.linalg import matmul
+from hmpc.core.schema import ScenarioError
 
 #: An intrusion deeper than this (m) counts; shallower is a graze (boundaries are outside).
 DEPTH_TOL_M = 1e-6

@@ -59,7 +59,7 @@ import numpy as np
 import hmpc
 from hmpc.analysis.campaign import Campaign, RunTask
 from hmpc.analysis.store import ResultStore, RunOutcome
-from hmpc.config.base import ScenarioError
+from hmpc.core.schema import ScenarioError
 
 #: Row columns that differ between identical runs (timings, where it ran).
 NONDETERMINISTIC_COLUMNS = ("wall_time_s", "worker", "worker_pid", "finished_utc")

@@ -42,7 +42,7 @@ from hmpc.analysis.report_stats import (
     load_campaign_data,
 )
 from hmpc.analysis.store import load_curves
-from hmpc.config.base import ScenarioError
+from hmpc.core.schema import ScenarioError
 
 if TYPE_CHECKING:
     pass

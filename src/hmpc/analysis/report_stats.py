@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hmpc.analysis.store import load_summary
-from hmpc.config.base import ScenarioError
 from hmpc.core.arrays import FloatArray
+from hmpc.core.schema import ScenarioError
 
 if TYPE_CHECKING:
     pass

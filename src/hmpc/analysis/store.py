@@ -23,7 +23,7 @@ import pyarrow.parquet as pq
 
 import hmpc
 from hmpc.analysis.campaign import Campaign
-from hmpc.config.base import ScenarioError
+from hmpc.core.schema import ScenarioError
 
 _STRING_COLUMNS = {"error", "traceback", "planner", "controller", "dynamics", "worker"}
 SUMMARY_DIR = "summary"

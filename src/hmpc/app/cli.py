@@ -22,9 +22,9 @@ from types import FrameType
 from typing import Any
 
 from hmpc.app.overrides import key_value, resolve_scenario
-from hmpc.config.base import ScenarioError
 from hmpc.config.load import DEFAULT_SCENARIO, builtin_names, load_scenario, schema
 from hmpc.config.scenario import Scenario
+from hmpc.core.schema import ScenarioError
 
 EXIT_ERROR = 1
 EXIT_USAGE = 2

@@ -11,9 +11,9 @@ import tomllib
 from collections.abc import Sequence
 from typing import Any
 
-from hmpc.config.base import ScenarioError
 from hmpc.config.load import load_scenario
 from hmpc.config.scenario import Scenario
+from hmpc.core.schema import ScenarioError
 
 
 def resolve_scenario(spec: str | None, items: Sequence[tuple[str, str]],
@@ -80,8 +80,8 @@ def set_overrides(scn: Scenario, items: Sequence[tuple[str, str]]) -> dict[str, 
         A bad value or path; the message starts with the flag (``--set KEY=VALUE: ...``).
     """
     from hmpc.analysis.campaign import flatten_overrides
-    from hmpc.config.base import KEEP_ALL
     from hmpc.config.tracker import every_field
+    from hmpc.core.schema import KEEP_ALL
 
     dump = scn.model_dump(mode="json", context=KEEP_ALL)
     # a field of any filter may be set (with tracker.model, or ignored by this filter)

@@ -8,7 +8,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from hmpc.config.base import NonNegative, Positive, _Model
+from hmpc.core.schema import NonNegative, Positive, _Model
 
 
 class Dynamics(_Model):

@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from hmpc.config.base import _Model
+from hmpc.core.schema import _Model
 
 #: Largest measurement or command delay a scenario accepts, s (10 minutes: longer is no
 #: longer a delay but a lost message; the re-filter keeps that much history).

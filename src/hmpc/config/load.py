@@ -8,8 +8,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from hmpc.config.base import ScenarioError
 from hmpc.config.scenario import Scenario, parse_scenario
+from hmpc.core.schema import ScenarioError
 
 
 def builtin_names() -> list[str]:

@@ -6,7 +6,7 @@ from typing import Any, ClassVar, Literal
 
 from pydantic import Field, SerializationInfo, SerializerFunctionWrapHandler, model_serializer
 
-from hmpc.config.base import _keep_all, _Model
+from hmpc.core.schema import _keep_all, _Model
 
 
 class Numerics(_Model):

@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from hmpc.config.base import Positive, _Model
+from hmpc.core.schema import Positive, _Model
 
 
 class Planner(_Model):

@@ -19,17 +19,19 @@ from typing import Any
 
 from pydantic import Field, ValidationError, ValidationInfo, model_validator
 
-from hmpc.config.base import Positive, ScenarioError, _DropNone, format_validation_error
 from hmpc.config.control import LOOKAHEAD_FIELDS, Controller, Dynamics
 from hmpc.config.delays import Delays
 from hmpc.config.geodetic import resolve_geodetic
 from hmpc.config.numerics import Numerics
 from hmpc.config.planner import Planner
-from hmpc.config.sensor import EsConfig, Sensor
-from hmpc.config.tracker import KalmanConfig, Tracker
+from hmpc.config.sensor import Sensor
+from hmpc.config.tracker import Tracker
 from hmpc.config.world import Emitter, NoFlyZone, Origin, Uav
 from hmpc.core.geometry import Zones, make_zones
+from hmpc.core.schema import Positive, ScenarioError, _DropNone, format_validation_error
+from hmpc.sensors.es.config import EsConfig
 from hmpc.sensors.registry import kinds
+from hmpc.tracking.config import KalmanConfig
 
 
 class Scenario(_DropNone):

@@ -11,7 +11,7 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from hmpc.config.base import NonNegative, Positive, _DropNone, _Model
+from hmpc.core.schema import NonNegative, Positive, _DropNone, _Model
 
 
 class Origin(_Model):

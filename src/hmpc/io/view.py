@@ -30,8 +30,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.config.base import ScenarioError
 from hmpc.core.arrays import FloatArray
+from hmpc.core.schema import ScenarioError
 from hmpc.io.outputs import OutputDirError
 
 __all__ = ["MAX_STEPS", "MAX_UAV_SAMPLES", "MIN_STEPS", "RunDirError", "default_steps",

@@ -16,9 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.config.base import ScenarioError
 from hmpc.config.scenario import Scenario
-from hmpc.config.tracker import ImmConfig
 from hmpc.control.fixed_wing import FixedWingController
 from hmpc.control.one_step import ControllerParams, OneStepController
 from hmpc.control.safety import build_lookahead
@@ -33,10 +31,12 @@ from hmpc.core.components import (
     Tracker,
 )
 from hmpc.core.geometry import Zones
+from hmpc.core.schema import ScenarioError
 from hmpc.planning.planner import build_planner
 from hmpc.sensors.es.kind import init_r_scale
 from hmpc.sensors.es.model import SensorModel
 from hmpc.sensors.registry import filter_kind, kind
+from hmpc.tracking.config import ImmConfig
 from hmpc.tracking.tracker import KalmanTracker
 from hmpc.world.dynamics import FixedWingDynamics, IdealizedDynamics, MotionFn, UavState
 

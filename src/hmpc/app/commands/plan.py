@@ -17,9 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from hmpc.config.base import ScenarioError
 from hmpc.config.load import load_scenario
 from hmpc.config.scenario import Scenario
+from hmpc.core.schema import ScenarioError
 
 
 def register(subparsers: Any) -> None:

@@ -18,8 +18,8 @@ from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register
 
 if TYPE_CHECKING:
     from hmpc.config.scenario import Scenario
-    from hmpc.config.tracker import BearingEkfConfig
     from hmpc.core.components import MeasurementModel
+    from hmpc.sensors.bearing.config import BearingEkfConfig
 
 
 def build(scn: Scenario) -> BearingOnlySensor:

@@ -18,9 +18,8 @@ from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register
 
 if TYPE_CHECKING:
     from hmpc.config.scenario import Scenario
-    from hmpc.config.sensor import ReceivedPowerConfig
-    from hmpc.config.tracker import PowerEkfConfig
     from hmpc.core.components import MeasurementModel
+    from hmpc.sensors.power.config import PowerEkfConfig, ReceivedPowerConfig
 
 
 def _sensor(scn: Scenario) -> ReceivedPowerConfig:

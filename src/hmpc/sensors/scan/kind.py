@@ -17,9 +17,8 @@ from hmpc.sensors.scan.model import ScanPrior, ScanSensor, track_quality
 
 if TYPE_CHECKING:
     from hmpc.config.scenario import Scenario
-    from hmpc.config.sensor import ScanBasedConfig
-    from hmpc.config.tracker import ScanEkfConfig
     from hmpc.core.components import MeasurementModel
+    from hmpc.sensors.scan.config import ScanBasedConfig, ScanEkfConfig
 
 
 def _sensor(scn: Scenario) -> ScanBasedConfig:

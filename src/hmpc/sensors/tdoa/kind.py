@@ -16,8 +16,7 @@ from hmpc.sensors.tdoa.model import TdoaSensor, track_quality
 
 if TYPE_CHECKING:
     from hmpc.config.scenario import Scenario
-    from hmpc.config.sensor import TdoaConfig
-    from hmpc.config.tracker import TdoaEkfConfig
+    from hmpc.sensors.tdoa.config import TdoaConfig, TdoaEkfConfig
 
 
 def _sensor(scn: Scenario) -> TdoaConfig:

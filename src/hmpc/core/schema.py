@@ -1,4 +1,5 @@
-"""The base of the scenario models: the error type, the strict frozen model, dump helpers.
+"""The pydantic base of every configuration class: strict models, the scenario error, the
+unions chosen by a ``model`` field, and error messages that name the field.
 
 Every scenario model derives from :class:`_Model` (unknown fields refused, frozen, finite
 floats); :class:`_DropNone` leaves optional fields out of a dump while None, so adding one
