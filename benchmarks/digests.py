@@ -3,9 +3,12 @@
     python benchmarks/digests.py --check           # the short cases (what the tests run)
     python benchmarks/digests.py --check --full    # also every built-in, full length, 2 seeds
     python benchmarks/digests.py --write [--full]  # store the current outputs as the reference
+    python benchmarks/digests.py --check --compiled  # the short cases on the compiled path
 
-The reference lives in ``tests/data/digests.json``.  Rewriting it is a deliberate act: an
-intentional change of behaviour is a commit of its own, with its reason.
+The reference lives in ``tests/data/digests.json`` (``--compiled``: every ``[numerics]``
+option on, numba kernels included, in ``tests/data/digests-compiled.json``).  Rewriting it
+is a deliberate act: an intentional change of behaviour is a commit of its own, with its
+reason.
 """
 
 from __future__ import annotations
@@ -18,6 +21,10 @@ from pathlib import Path
 from typing import Any
 
 REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "data" / "digests.json"
+REFERENCE_COMPILED = REFERENCE.with_name("digests-compiled.json")
+#: The compiled path: every [numerics] speed option (issue 13's fast configuration).
+COMPILED = {"numerics.kernels": "numba", "numerics.crossings": "incremental",
+            "numerics.lookahead_table": True, "numerics.uav_positions": "closed-form"}
 BUILTINS = ("thesis-fig4.1", "thesis-4.4.4", "thesis-4.6.1", "thesis-4.6.2", "thesis-5.5",
             "manoeuvring-emitters", "comms-emitters", "received-power", "clutter", "scan-based",
             "tdoa", "delays")
@@ -82,12 +89,17 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--check", action="store_true")
     g.add_argument("--write", action="store_true")
     p.add_argument("--full", action="store_true", help="also the full-length runs")
+    p.add_argument("--compiled", action="store_true",
+                   help="the compiled path (every [numerics] option), its own reference")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--missing", action="store_true",
                    help="with --write: only the cases not stored yet (a new built-in scenario)")
     a = p.parse_args(argv)
-    ref = json.loads(REFERENCE.read_text()) if REFERENCE.exists() else {"cases": {}}
+    reference = REFERENCE_COMPILED if a.compiled else REFERENCE
+    ref = json.loads(reference.read_text()) if reference.exists() else {"cases": {}}
     todo = cases(a.full)
+    if a.compiled:
+        todo = {k: (name, {**ov, **COMPILED}) for k, (name, ov) in todo.items()}
     if a.write and a.missing:
         todo = {k: v for k, v in todo.items() if k not in ref["cases"]}
     jobs = [(k, c, None if a.write else ref["cases"].get(k, {}).get("summary_keys"))
@@ -106,8 +118,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{'ok     ' if not diff else 'DIFFERS'} {key}"
                   + (f"  ({', '.join(diff)})" if diff else ""))
     if a.write:
-        REFERENCE.parent.mkdir(parents=True, exist_ok=True)
-        REFERENCE.write_text(json.dumps(ref, indent=1, sort_keys=True) + "\n")
+        reference.parent.mkdir(parents=True, exist_ok=True)
+        reference.write_text(json.dumps(ref, indent=1, sort_keys=True) + "\n")
         return 0
     print(f"{len(jobs) - bad} of {len(jobs)} cases match")
     return 1 if bad else 0
