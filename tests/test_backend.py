@@ -29,9 +29,9 @@ def test_an_unknown_kernel_is_a_key_error() -> None:
 
 def test_every_kernel_module_is_in_the_table() -> None:
     modules = {f"hmpc.kernels.numba.{p.stem}" for p in (SRC / "kernels" / "numba").glob("*.py")
-               if p.stem not in {"__init__", "scalar", "detection", "crossings"}}
-    # scalar: helpers of the kernels; detection and crossings: built by the sim layer
-    # (hmpc.sim.assembly, hmpc.sim.truth), which may import them directly.
+               if p.stem not in {"__init__", "scalar", "crossings"}}
+    # scalar: helpers of the kernels; crossings: built by the sim layer (hmpc.sim.truth),
+    # which may import kernels directly.
     assert modules == set(backend.TWINS.values())
 
 

@@ -20,6 +20,7 @@ __all__ = ["TWINS", "compiled", "load"]
 #: Compiled kernel name -> the module of :mod:`hmpc.kernels.numba` that defines it.
 TWINS: dict[str, str] = {
     "posteriors_numba": "hmpc.kernels.numba.bound",
+    "CompiledSensorModel": "hmpc.kernels.numba.detection",
     "circle_walk_numba": "hmpc.kernels.numba.circle_walk",
     "walk_numba": "hmpc.kernels.numba.walk",
     "segments_intersect_numba": "hmpc.kernels.numba.segments",

@@ -29,12 +29,12 @@ from hmpc.core.components import (
     PerfectAssociator,
     Planner,
     Tracker,
+    closed_form,
 )
 from hmpc.core.geometry import Zones
 from hmpc.core.schema import ScenarioError
 from hmpc.planning.planner import build_planner
 from hmpc.sensors.es.kind import init_r_scale
-from hmpc.sensors.es.model import SensorModel
 from hmpc.sensors.registry import filter_kind, kind
 from hmpc.tracking.config import ImmConfig
 from hmpc.tracking.tracker import KalmanTracker
@@ -221,17 +221,9 @@ def require_numba(name: str) -> None:
 
 def build_sensor(scn: Scenario) -> MeasurementModel:
     """The ``[sensor]`` table's sensor model, in SI units: its kind's
-    (:func:`hmpc.sensors.registry.kind`), with the compiled ES sensor for
-    ``numerics.kernels = "numba"`` (the backend's choice).
+    (:func:`hmpc.sensors.registry.kind`; a kind may build its compiled twin for
+    ``numerics.kernels = "numba"``).
     """
-    if scn.sensor.model == "es" and scn.numerics.kernels == "numba":
-        from hmpc.kernels.numba.detection import CompiledSensorModel
-
-        return CompiledSensorModel(
-            detection_range=scn.sensor.detection_range_m,
-            bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
-            range_sigma_frac=scn.sensor.range_sigma_frac,
-        )
     return kind(scn.sensor.model).build(scn)
 
 
@@ -290,6 +282,6 @@ def _build_filter(scn: Scenario) -> Tracker:
         es = build_sensor(scn)
         return CompiledKalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
                                      init_r_scale=scale,
-                                     sensor=es if isinstance(es, SensorModel) else None)
+                                     sensor=closed_form(es))
     return KalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
                          init_r_scale=scale)

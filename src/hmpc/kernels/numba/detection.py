@@ -43,7 +43,7 @@ import numpy as np
 from numba import njit
 
 from hmpc.core.arrays import FloatArray
-from hmpc.core.components import MeasurementModel
+from hmpc.core.components import ClosedFormInformation, MeasurementModel
 from hmpc.core.measurement import Measurement
 from hmpc.kernels.numba.scalar import kernel_array
 from hmpc.kernels.numba.scalar import turn as _turn
@@ -342,12 +342,13 @@ class CompiledKalmanTracker(KalmanTracker):
 
     Attributes
     ----------
-    sensor : SensorModel or None
-        The ES sensor whose R :meth:`fuse` evaluates in the compiled kernel; a detection
-        from any other sensor goes through :func:`hmpc.tracking.tracker.fuse_fix`.
+    sensor : ClosedFormInformation or None
+        The ES sensor (section 4.3's closed form) whose R :meth:`fuse` evaluates in the
+        compiled kernel; a detection from any other sensor goes through
+        :func:`hmpc.tracking.tracker.fuse_fix`.
     """
 
-    sensor: SensorModel | None = None
+    sensor: ClosedFormInformation | None = None
 
     def __post_init__(self) -> None:
         self.table = CompiledTrackTable(self.sigma_a)

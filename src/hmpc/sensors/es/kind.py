@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hmpc.core.arrays import FloatArray
+from hmpc.core.backend import compiled
 from hmpc.sensors.es.model import SensorModel, fix
 from hmpc.sensors.registry import OnlineFix, SensorKind, register
 
@@ -22,12 +23,16 @@ if TYPE_CHECKING:
 
 
 def build(scn: Scenario) -> SensorModel:
-    """The ``[sensor]`` table's ES sensor, in SI units."""
-    return SensorModel(
+    """The ``[sensor]`` table's ES sensor, in SI units; with ``numerics.kernels = "numba"``
+    its compiled twin (the same model, the measurement compiled).
+    """
+    cls = compiled("CompiledSensorModel") if scn.numerics.kernels == "numba" else SensorModel
+    sensor: SensorModel = cls(
         detection_range=scn.sensor.detection_range_m,
         bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
         range_sigma_frac=scn.sensor.range_sigma_frac,
     )
+    return sensor
 
 
 def init_r_scale(scn: Scenario) -> float:
