@@ -36,6 +36,7 @@ This module imports numba: :func:`hmpc.control.one_step.decide` imports it only 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -49,6 +50,32 @@ from hmpc.kernels.numba.scalar import kernel_array
 _TWO_PI = 2.0 * math.pi
 
 
+
+
+class DecisionConstants(NamedTuple):
+    """The scalars of one compiled decision, one record (numba passes a named tuple as one
+    argument): the zone test on (bool), ``horizon`` and ``t_check`` (s), the zone margin
+    ``zone_m`` (m, widened by :data:`KERNEL_TOLERANCE_M`), the sensor's ``detection_range``
+    (m), ``bearing_sigma`` (rad) and ``range_sigma_frac``, the weights ``k_lambda``, ``k_d``,
+    ``k_v``, ``min_range`` and ``terminal_range`` (m), ``range_cost_k``, ``guided`` (bool)
+    and the keep-heading weight.
+    """
+
+    zone_test: bool
+    horizon: float
+    t_check: float
+    zone_m: float
+    detection_range: float
+    bearing_sigma: float
+    range_sigma_frac: float
+    k_lambda: float
+    k_d: float
+    k_v: float
+    min_range: float
+    range_cost_k: float
+    terminal_range: float
+    guided: bool
+    keep_weight: float
 
 
 @njit(cache=True)
@@ -76,11 +103,7 @@ def _may_reach(px: float, py: float, reach: float, circles: FloatArray, box: Flo
 def _decide(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: FloatArray,
             m: FloatArray, cov: FloatArray, assignment: IntArray, legs: FloatArray,
             cruise: FloatArray, circles: FloatArray, edges: FloatArray, start: IntArray,
-            box: FloatArray, zone_test: bool, horizon: float, t_check: float,
-            zone_m: float, detection_range: float, bearing_sigma: float,
-            range_sigma_frac: float, k_lambda: float, k_d: float, k_v: float,
-            min_range: float, range_cost_k: float, terminal_range: float, guided: bool,
-            keep_weight: float
+            box: FloatArray, consts: DecisionConstants
             ) -> tuple[FloatArray, bool]:  # pragma: no cover - compiled
     """One flat array (one result to hand back): the costs (U, P), zone admissibility
     (U, P) as 1.0 / 0.0, and the chosen heading (U,) rad, speed (U,) m/s and option (U,)
@@ -90,9 +113,15 @@ def _decide(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: FloatAr
     Kept as one function (the compiler's unit, not an oversight): the loop over UAVs adds
     each option's cost terms in the reference's order into scratch tables (information
     entries, ranges, nearest target) allocated once per call, and the argmin and fallbacks
-    read them in the same loop nest; helpers would pass those tables and some twenty
-    scalars through every call.
+    read them in the same loop nest; helpers would pass those tables through every call.
+    Its scalars come as one record, :class:`DecisionConstants`.
     """
+    dc = consts
+    zone_test, horizon, t_check, zone_m = dc.zone_test, dc.horizon, dc.t_check, dc.zone_m
+    detection_range, bearing_sigma = dc.detection_range, dc.bearing_sigma
+    range_sigma_frac, k_lambda, k_d, k_v = dc.range_sigma_frac, dc.k_lambda, dc.k_d, dc.k_v
+    min_range, range_cost_k = dc.min_range, dc.range_cost_k
+    terminal_range, guided, keep_weight = dc.terminal_range, dc.guided, dc.keep_weight
     n_u, n_p = h.shape
     n_j = m.shape[0]
     up = n_u * n_p
@@ -249,12 +278,10 @@ def decide_numba(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: Fl
                   f(sp, dtype=float), f(target_pos, dtype=float).reshape(-1, 2),
                   f(target_cov, dtype=float).reshape(-1, 2, 2),
                   f(assignment, dtype=np.int64), f(legs, dtype=float).reshape(-1, 4),
-                  f(cruise, dtype=float), circles, edges, start, box, not zones.empty,
-                  float(horizon), float(t_check), float(margin) + KERNEL_TOLERANCE_M,
-                  float(detection_range), float(bearing_sigma), float(range_sigma_frac),
-                  float(k_lambda), float(k_d), float(k_v), float(min_range),
-                  float(range_cost_k), float(terminal_range), bool(guided),
-                  float(keep_weight))
+                  f(cruise, dtype=float), circles, edges, start, box,
+                  decision_constants(zones, detection_range, bearing_sigma, range_sigma_frac,
+                                     horizon, t_check, margin, k_lambda, k_d, k_v, min_range,
+                                     range_cost_k, terminal_range, guided, keep_weight))
     buf, ok = out
     if not ok:
         return None
@@ -269,7 +296,8 @@ def decide_numba(pos: FloatArray, heading_now: FloatArray, h: FloatArray, sp: Fl
 def _decide_idealized(pos: FloatArray, heading_now: FloatArray, dh: FloatArray,
                       sp: FloatArray, m: FloatArray, cov: FloatArray, assignment: IntArray,
                       legs: FloatArray, cruise: FloatArray, circles: FloatArray,
-                      edges: FloatArray, start: IntArray, box: FloatArray, consts: FloatArray
+                      edges: FloatArray, start: IntArray, box: FloatArray,
+                      consts: DecisionConstants
                       ) -> tuple[FloatArray, bool]:  # pragma: no cover - compiled
     """:func:`_decide` on the idealized UAV's options built here: headings ``heading_now +
     dh`` (the same sums as :meth:`hmpc.world.dynamics.IdealizedDynamics.options`) and, when
@@ -285,30 +313,30 @@ def _decide_idealized(pos: FloatArray, heading_now: FloatArray, dh: FloatArray,
         for p in range(n_dh, n_p):
             h[i, p] = heading_now[i]
     return _decide(pos, heading_now, h, sp, m, cov, assignment, legs, cruise, circles, edges,
-                   start, box, consts[0] != 0.0, consts[1], consts[2], consts[3], consts[4],
-                   consts[5], consts[6], consts[7], consts[8], consts[9], consts[10],
-                   consts[11], consts[12], consts[13] != 0.0, consts[14])
+                   start, box, consts)
 
 
 def decision_constants(zones: Zones, detection_range: float, bearing_sigma: float,
                        range_sigma_frac: float, horizon: float, t_check: float, margin: float,
                        k_lambda: float, k_d: float, k_v: float, min_range: float,
                        range_cost_k: float, terminal_range: float, guided: bool,
-                       keep_weight: float) -> FloatArray:
-    """:func:`decide_numba`'s scalar arguments as one float array (booleans 1.0 / 0.0), the
-    same float64 values, for :func:`decide_idealized_numba`.
+                       keep_weight: float) -> DecisionConstants:
+    """:func:`decide_numba`'s scalar arguments as the one record the kernel takes (the
+    margin widened by :data:`KERNEL_TOLERANCE_M`; the same float64 values).
     """
-    return np.array([float(not zones.empty), float(horizon), float(t_check),
-                     float(margin) + KERNEL_TOLERANCE_M, float(detection_range),
-                     float(bearing_sigma), float(range_sigma_frac), float(k_lambda),
-                     float(k_d), float(k_v), float(min_range), float(range_cost_k),
-                     float(terminal_range), float(bool(guided)), float(keep_weight)])
+    return DecisionConstants(
+        zone_test=not zones.empty, horizon=float(horizon), t_check=float(t_check),
+        zone_m=float(margin) + KERNEL_TOLERANCE_M, detection_range=float(detection_range),
+        bearing_sigma=float(bearing_sigma), range_sigma_frac=float(range_sigma_frac),
+        k_lambda=float(k_lambda), k_d=float(k_d), k_v=float(k_v), min_range=float(min_range),
+        range_cost_k=float(range_cost_k), terminal_range=float(terminal_range),
+        guided=bool(guided), keep_weight=float(keep_weight))
 
 
 def decide_idealized_numba(pos: FloatArray, heading_now: FloatArray, dh: FloatArray,
                            sp: FloatArray, target_pos: FloatArray, target_cov: FloatArray,
                            assignment: IntArray, legs: FloatArray, cruise: FloatArray,
-                           zones: Zones, consts: FloatArray
+                           zones: Zones, consts: DecisionConstants
                            ) -> tuple[FloatArray, FloatArray, IntArray] | None:
     """:func:`decide_numba` on the idealized UAV's options (heading changes ``dh`` (P_h,),
     rad, and the option speeds ``sp`` (U, P), m/s, of

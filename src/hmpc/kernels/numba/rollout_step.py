@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -39,6 +40,27 @@ from hmpc.planning.walk import LAST_STEP_BACKOFF_M
 
 count_numba_compilation()  # the planner budget's clock skips compilation
 
+
+
+class StepConstants(NamedTuple):
+    """The scalars of one compiled rollout step, one record (numba passes a named tuple as
+    one argument): the ``step`` (m), ``n_head`` options ``heading_step`` (rad) apart, the
+    base policy's ``max_branches``, ``variable_last_step`` and ``max_steps`` (-1: none),
+    ``prune`` and ``fortified``, the ``batch`` size, ``eps`` (m) and the last step's
+    ``backoff`` (m).
+    """
+
+    step: float
+    n_head: int
+    heading_step: float
+    max_branches: int
+    variable_last_step: bool
+    max_steps: int
+    prune: bool
+    fortified: bool
+    batch: int
+    eps: float
+    backoff: float
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,19 +145,19 @@ class CompiledQ:
         ang = np.arctan2(delta[:, 1], delta[:, 0])[:, None] + self.offsets
         return _step(
             pos, targets, dist, np.cos(ang), np.sin(ang), room, want_n, want_bits, self.cx,
-            self.cy, self.r2, self.walk_circles, float(p.step), self.n_head,
-            float(p.heading_step_rad), int(p.max_branches), bool(p.variable_last_step),
-            -1 if p.max_steps is None else int(p.max_steps), self.prune, self.fortified,
-            self.pref, self.batch, self.eps, float(LAST_STEP_BACKOFF_M))
+            self.cy, self.r2, self.walk_circles, self.pref, StepConstants(
+                step=float(p.step), n_head=self.n_head, heading_step=float(p.heading_step_rad),
+                max_branches=int(p.max_branches), variable_last_step=bool(p.variable_last_step),
+                max_steps=-1 if p.max_steps is None else int(p.max_steps), prune=self.prune,
+                fortified=self.fortified, batch=self.batch, eps=self.eps,
+                backoff=float(LAST_STEP_BACKOFF_M)))
 
 
 @njit(cache=True, error_model="numpy")
 def _step(pos: FloatArray, targets: FloatArray, dist: FloatArray, cos_a: FloatArray,
           sin_a: FloatArray, room: FloatArray, want_n: IntArray, want_bits: IntArray,
           cx: FloatArray, cy: FloatArray, r2: FloatArray, walk_circles: FloatArray,
-          step: float, n_head: int, heading_step: float, max_branches: int,
-          variable_last_step: bool, max_steps: int, prune: bool, fortified: bool,
-          pref: IntArray, batch: int, eps: float, backoff: float
+          pref: IntArray, consts: StepConstants
           ) -> tuple[FloatArray, FloatArray, FloatArray, IntArray, IntArray, IntArray,
                      IntArray]:
     """:class:`CompiledQ`'s arrays unpacked (``max_steps`` -1: none): the numpy
@@ -144,8 +166,15 @@ def _step(pos: FloatArray, targets: FloatArray, dist: FloatArray, cos_a: FloatAr
     Kept as one function (the compiler's unit, not an oversight): the options' ends, bounds
     and labels, the batches of base-policy walks picked from them and the Q-factors those
     walks return share (S, H) tables allocated once per call, updated batch after batch in
-    one loop; split, every helper would take and hand back all of them.
+    one loop; split, every helper would take and hand back all of them.  Its scalars come
+    as one record, :class:`StepConstants`.
     """
+    sc = consts
+    step, n_head, heading_step, max_branches = (sc.step, sc.n_head, sc.heading_step,
+                                                sc.max_branches)
+    variable_last_step, max_steps, prune, fortified = (sc.variable_last_step, sc.max_steps,
+                                                       sc.prune, sc.fortified)
+    batch, eps, backoff = sc.batch, sc.eps, sc.backoff
     n_s = pos.shape[0]
     q = np.full((n_s, n_head), np.inf)
     ends = np.empty((n_s, n_head, 2))

@@ -33,6 +33,7 @@ when the option is on.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -51,14 +52,31 @@ _KEEP_HEADING_WEIGHT = 1.0
 
 
 
+class SequentialConstants(NamedTuple):
+    """The scalars of the compiled Algorithm 5.2, one record (numba passes a named tuple as
+    one argument): the sensor's ``detection_range`` (m), ``bearing_sigma`` (rad) and
+    ``range_sigma_frac``, the weights ``k_lambda``, ``k_d``, ``k_v``, ``min_range`` (m),
+    ``range_cost_k``, ``guided`` (bool) and ``terminal_range`` (m).
+    """
+
+    detection_range: float
+    bearing_sigma: float
+    range_sigma_frac: float
+    k_lambda: float
+    k_d: float
+    k_v: float
+    min_range: float
+    range_cost_k: float
+    guided: bool
+    terminal_range: float
+
+
 @njit(cache=True)
 def sequential_nb(q: FloatArray, v: FloatArray, deviation: FloatArray,
                   admissible: NDArray[np.bool_], ref0: FloatArray, m: FloatArray,
                   pos_cov: FloatArray, assignment: IntArray,
                   legs: FloatArray, cruise: FloatArray, fallback: IntArray,
-                  detection_range: float, sb: float, sr: float, k_lambda: float, k_d: float,
-                  k_v: float, min_range: float, range_cost_k: float, guided: bool,
-                  terminal_range: float) -> tuple[FloatArray, IntArray]:  # pragma: no cover
+                  consts: SequentialConstants) -> tuple[FloatArray, IntArray]:  # pragma: no cover
     """Algorithm 5.2's costs (U, P) and choices (U,) (module docstring; SI units).
 
     ``q``, ``v`` (U, P, 2): option end states, m and m/s; ``deviation``, ``admissible``
@@ -71,7 +89,12 @@ def sequential_nb(q: FloatArray, v: FloatArray, deviation: FloatArray,
     the UAVs carries the other UAVs' information table, replaced row by row after each
     choice, and sums each option's terms in the reference's order into buffers allocated
     once per call; split, every helper would take and hand back that table and buffers.
+    Its scalars come as one record, :class:`SequentialConstants`.
     """
+    sc = consts
+    detection_range, sb, sr = sc.detection_range, sc.bearing_sigma, sc.range_sigma_frac
+    k_lambda, k_d, k_v, min_range = sc.k_lambda, sc.k_d, sc.k_v, sc.min_range
+    range_cost_k, guided, terminal_range = sc.range_cost_k, sc.guided, sc.terminal_range
     n_u, n_p = q.shape[0], q.shape[1]
     n_j = m.shape[0]
     cost = np.empty((n_u, n_p))
@@ -226,8 +249,10 @@ def evaluate_sequential_numba(
         f(targets.pos, dtype=float).reshape(-1, 2),
         f(targets.pos_cov, dtype=float).reshape(-1, 2, 2),
         f(assignment, dtype=np.int64), f(legs, dtype=float), f(cruise_speed, dtype=float),
-        f(fallback, dtype=np.int64), float(sensor.detection_range),
-        float(sensor.bearing_sigma),
-        float(sensor.range_sigma_frac), float(params.k_lambda), float(params.k_d),
-        float(params.k_v), float(params.min_range), float(params.range_cost_k),
-        bool(params.guided), float(params.terminal_range))
+        f(fallback, dtype=np.int64), SequentialConstants(
+            detection_range=float(sensor.detection_range),
+            bearing_sigma=float(sensor.bearing_sigma),
+            range_sigma_frac=float(sensor.range_sigma_frac), k_lambda=float(params.k_lambda),
+            k_d=float(params.k_d), k_v=float(params.k_v), min_range=float(params.min_range),
+            range_cost_k=float(params.range_cost_k), guided=bool(params.guided),
+            terminal_range=float(params.terminal_range)))
