@@ -10,7 +10,7 @@ import pytest
 
 import hmpc
 from hmpc.config.load import schema
-from hmpc.config.tracker import BUILTIN_CONFIGS, every_field
+from hmpc.config.tracker import BUILTIN_CONFIGS, CHOICE
 from hmpc.core.schema import ScenarioError
 from hmpc.sensors.power.config import PowerEkfConfig
 from hmpc.sensors.scan.config import ScanEkfConfig
@@ -93,7 +93,7 @@ def test_the_schema_picks_exactly_one_class_per_model() -> None:
     assert builtin == list(BUILTIN_CONFIGS)
     assert set(consts[6]["enum"]) == set(BUILTIN_CONFIGS)  # a plug-in's is none of them
     # (with no plug-in registered: "not" one of the built-ins)
-    assert {f for c in BUILTIN_CONFIGS.values() for f in c.model_fields} == every_field()
+    assert {f for c in BUILTIN_CONFIGS.values() for f in c.model_fields} == CHOICE.every_field()
 
 
 def test_an_old_flat_sensor_table_loads_as_its_kinds_class() -> None:
@@ -115,3 +115,19 @@ def test_an_old_flat_sensor_table_loads_as_its_kinds_class() -> None:
     with pytest.raises(ScenarioError, match="sensor.detection_rang: unknown field"):
         data["sensor"] = {"model": "es", "detection_rang": 1.0}
         hmpc.parse_scenario(data, "old")
+
+
+def test_set_may_name_a_field_of_any_class_of_a_section() -> None:
+    """``--set`` checks paths against every class of a section chosen by ``model``."""
+    from hmpc.app.overrides import resolve_scenario
+
+    scn = resolve_scenario("thesis-4.6.1", [("sensor.model", "received-power"),
+                                            ("sensor.path_loss_exponent", "3.0"),
+                                            ("tracker.model", "power-ekf"),
+                                            ("tracker.power_prior_dbm", "70.0")])
+    assert scn.sensor.model == "received-power"
+    assert getattr(scn.sensor, "path_loss_exponent") == 3.0  # noqa: B009
+    assert getattr(scn.tracker, "power_prior_dbm") == 70.0  # noqa: B009
+    with pytest.raises(ScenarioError, match=r"sensor\.path_los: unknown field \(did you mean "
+                       r"sensor\.path_loss_exponent\?\)"):
+        resolve_scenario("thesis-4.6.1", [("sensor.path_los", "3")])

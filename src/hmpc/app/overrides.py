@@ -80,12 +80,14 @@ def set_overrides(scn: Scenario, items: Sequence[tuple[str, str]]) -> dict[str, 
         A bad value or path; the message starts with the flag (``--set KEY=VALUE: ...``).
     """
     from hmpc.analysis.campaign import flatten_overrides
-    from hmpc.config.tracker import every_field
+    from hmpc.config import sensor, tracker
     from hmpc.core.schema import KEEP_ALL
 
     dump = scn.model_dump(mode="json", context=KEEP_ALL)
-    # a field of any filter may be set (with tracker.model, or ignored by this filter)
-    dump["tracker"] = {**dict.fromkeys(every_field()), **dump["tracker"]}
+    # A section of one class per model: a field of any of its classes may be set (with its
+    # model, or ignored by this one).
+    for name, choice in (("sensor", sensor.CHOICE), ("tracker", tracker.CHOICE)):
+        dump[name] = {**dict.fromkeys(choice.any_field()), **dump[name]}
     out: dict[str, dict[str, Any]] = {}
     for key, raw in items:
         flag = f"--set {key}={raw}"

@@ -19,8 +19,7 @@ from hmpc.sensors.scan.config import ScanEkfConfig
 from hmpc.sensors.tdoa.config import TdoaEkfConfig
 from hmpc.tracking.config import EkfConfig, ImmConfig, ImmModel, KalmanConfig, TrackerConfig
 
-__all__ = ["BUILTIN_CONFIGS", "CHOICE", "ImmModel", "PluginTrackerConfig", "Tracker",
-           "every_field"]
+__all__ = ["BUILTIN_CONFIGS", "CHOICE", "ImmModel", "PluginTrackerConfig", "Tracker"]
 
 
 class PluginTrackerConfig(EkfConfig):
@@ -47,11 +46,6 @@ BUILTIN_CONFIGS: dict[str, type[TrackerConfig]] = {
 
 
 CHOICE = ModelChoice(BUILTIN_CONFIGS, PluginTrackerConfig, default="kalman")
-
-
-def every_field() -> set[str]:
-    """The field names of every built-in filter's configuration."""
-    return CHOICE.every_field()
 
 
 #: The ``[tracker]`` table: one configuration class per filter, chosen by ``model``.

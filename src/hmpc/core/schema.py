@@ -131,6 +131,12 @@ class ModelChoice:
         """The field names of every built-in class."""
         return {f for c in self.configs.values() for f in c.model_fields}
 
+    def any_field(self) -> set[str]:
+        """The field names of every class, the plug-in class's included: what a dotted
+        override of this section may name (``--set``).
+        """
+        return self.every_field() | set(self.plugin.model_fields)
+
     def migrate(self, data: Any) -> Any:
         """An old flat table (every model's fields in one, before issue 28) in the form of
         its ``model``'s class: the other models' fields, which the old form accepted and
