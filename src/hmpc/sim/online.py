@@ -72,7 +72,7 @@ class OnlineController:
         """The state of UAV ``id`` at ``t``: position (m), heading (rad), speed (m/s)."""
         i = self._uav(id)
         self._time(t)
-        _finite(x=x, y=y, heading=heading, speed=speed)
+        require_finite(x=x, y=y, heading=heading, speed=speed)
         if speed < 0:
             raise ValueError(f"speed must be >= 0 m/s, got {speed}")
         pos = self.state.pos.copy()
@@ -100,16 +100,16 @@ class OnlineController:
         """
         i = self._uav(uav)
         self._time(t)
-        _finite(bearing=bearing)
+        require_finite(bearing=bearing)
         if range is not None:
-            _finite(range=range)
+            require_finite(range=range)
             if range <= 0:
                 raise ValueError(f"range must be > 0 m, got {range}")
         fields = {"power_dbm": power_dbm}
         for name in self._kind.fields:  # the kind's own report fields: required numbers
             if fields.get(name) is None:
                 raise ValueError(f"{name} is required with sensor.model = {self._kind.name!r}")
-            _finite(**{name: fields[name]})
+            require_finite(**{name: fields[name]})
         if emitter is not None and not isinstance(emitter, int | np.integer):
             raise ValueError(f"emitter must be an integer id, got {emitter!r}")
         uav_pos = self._positions(t)[i]
@@ -152,7 +152,7 @@ class OnlineController:
         return self.index[int(id)]
 
     def _time(self, t: float) -> None:
-        _finite(t=t)
+        require_finite(t=t)
         if t < self.t:
             raise ValueError(f"time goes backwards: t = {t} s after t = {self.t} s")
 
@@ -192,7 +192,6 @@ class OnlineController:
         return new
 
 
-_finite = require_finite
 
 
 # -- the JSON-lines messages (README) ----------------------------------------------------

@@ -14,15 +14,17 @@ and stands in for its base wherever the base goes.  Its subclasses live with the
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from hmpc.core.arrays import FloatArray
+from hmpc.core.measurement import Measurement
 from hmpc.tracking.tracker import TrackerBase
 
-__all__ = ["EkfTracker", "NoFixUpdateError"]
+__all__ = ["EkfTracker", "NoFixUpdateError", "reported"]
 
 
 class NoFixUpdateError(AttributeError, TypeError):
@@ -83,3 +85,19 @@ class EkfTracker(TrackerBase):
                                        f"{self.fix_update_hint}", name=name, obj=self)
             raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}",
                                  name=name, obj=self)
+
+
+def reported(m: Measurement, name: str, tracker: str, what: str) -> float:
+    """The finite payload entry ``name`` of detection ``m`` that ``tracker`` (its
+    ``tracker.model``) fuses, ``what`` in words.
+
+    Raises
+    ------
+    ValueError
+        The entry is missing or not finite.
+    """
+    value = m.payload.get(name, math.nan)
+    if not math.isfinite(value):
+        raise ValueError(f"{tracker} needs the {what} of every detection "
+                         f"(Measurement.payload['{name}']), got {value}")
+    return value

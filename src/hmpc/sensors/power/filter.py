@@ -37,7 +37,7 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.linalg import matmul
 from hmpc.sensors.es.model import require_positive
 from hmpc.sensors.power.model import measurement_jacobian
-from hmpc.tracking.ekf import EkfTracker
+from hmpc.tracking.ekf import EkfTracker, reported
 from hmpc.tracking.iekf import iekf_update, joint_model
 from hmpc.tracking.kalman import cv_transition
 
@@ -183,10 +183,7 @@ class PowerEkfTracker(EkfTracker):
         """Start (:meth:`initiate_power`) or update (:meth:`update_power`) ``emitter``'s
         track with detection ``m`` made from ``uav_pos`` (2,), m.
         """
-        power = m.payload.get("power_dbm", math.nan)
-        if not math.isfinite(power):
-            raise ValueError("power-ekf needs the received power of every detection "
-                             f"(Measurement.payload['power_dbm']), got {power}")
+        power = reported(m, "power_dbm", "power-ekf", "received power")
         if emitter in self.table:
             self.update_power(emitter, m.t, m.bearing, power, uav_pos)
         else:

@@ -46,7 +46,7 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.linalg import matmul, sandwich
 from hmpc.sensors.es.model import require_positive
 from hmpc.sensors.scan.model import measurement_jacobian
-from hmpc.tracking.ekf import EkfTracker
+from hmpc.tracking.ekf import EkfTracker, reported
 from hmpc.tracking.iekf import iekf_update, joint_model
 from hmpc.tracking.kalman import cv_transition
 
@@ -258,10 +258,7 @@ class ScanEkfTracker(EkfTracker):
         """Start (:meth:`initiate_scan`) or update (:meth:`update_scan`) ``emitter``'s
         track with detection ``m`` made from ``uav_pos`` (2,), m.
         """
-        crossing = m.payload.get("crossing_time", math.nan)
-        if not math.isfinite(crossing):
-            raise ValueError("scan-ekf needs the beam crossing time of every detection "
-                             f"(Measurement.payload['crossing_time']), got {crossing}")
+        reported(m, "crossing_time", "scan-ekf", "beam crossing time")
         if emitter in self.table:
             self.update_scan(emitter, m, uav_pos)
         else:
