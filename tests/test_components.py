@@ -222,3 +222,25 @@ def test_a_stateful_user_controller_is_copied_per_run() -> None:
     # Straight at 30 m/s: the path length is exactly speed x time.
     assert np.isclose(np.hypot(u["x"][-1] - u["x"][0], u["y"][-1] - u["y"][0]), 30.0 * 60.0)
     assert np.unique(u["t"][np.isin(u["t"], np.arange(0, 61, 5.0))]).size == 13
+
+
+def test_a_capability_is_what_the_class_offers() -> None:
+    """``offers`` answers a Protocol check once per class, and as isinstance would."""
+    from hmpc.core.components import ClosedFormInformation, JointEmission, closed_form, offers
+    from hmpc.sensors.es.model import SensorModel
+    from hmpc.sensors.tdoa.model import TdoaSensor
+
+    es = SensorModel(detection_range=4e4, bearing_sigma=0.087, range_sigma_frac=0.2)
+    td = TdoaSensor(detection_range=4e4, bearing_sigma=0.087, tdoa_sigma=3e-8)
+    for part in (es, td):
+        for cap in (ClosedFormInformation, JointEmission):
+            assert offers(part, cap) is isinstance(part, cap)
+            assert offers(part, cap) is isinstance(part, cap)  # the remembered answer
+    assert closed_form(es) is es and closed_form(td) is None
+
+    class OwnInformation(SensorModel):  # a subclass with information of its own
+        def information(self, delta: Any) -> Any:
+            return super().information(delta)
+
+    own = OwnInformation(detection_range=4e4, bearing_sigma=0.087, range_sigma_frac=0.2)
+    assert offers(own, ClosedFormInformation) and closed_form(own) is None

@@ -11,14 +11,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.control.costs import path_cost, posterior_lambda_max
 from hmpc.core.arrays import FloatArray, IntArray
-from hmpc.core.components import JointEmission, MeasurementModel
+from hmpc.core.components import JointEmission, MeasurementModel, offers
 from hmpc.core.linalg import inv
 
 if TYPE_CHECKING:
@@ -299,7 +299,8 @@ def _estimation_cost(
     others = prior_info[None] + info_all.sum(axis=0)[None] - info_all[rows]  # (N, J, 2, 2)
     info_opt = sensor.information(m[None, None, :, :] - q[:, :, None, :])  # (N,P,J,2,2)
     info_opt = np.where((rng_opt <= sensor.detection_range)[..., None, None], info_opt, 0.0)
-    emission = sensor.emission_information if isinstance(sensor, JointEmission) else None
+    emission = (cast(JointEmission, sensor).emission_information
+                if offers(sensor, JointEmission) else None)
     if emission is not None:
         info_opt = info_opt + _emission_term(emission, rows, q, sensor_pos, m,
                                              sensor.detection_range)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, cast, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,10 +31,9 @@ if TYPE_CHECKING:
 
 __all__ = [
     "Associator", "BatchFusion", "BatchPositions", "ClosedFormInformation", "Command",
-    "Confirmation", "Context", "closed_form",
-    "Controller", "DeferredSamples", "Detection", "Dynamics", "FixTracker", "JointEmission",
-    "MeasurementModel", "PerfectAssociator", "Planner", "TickSchedule", "Tracker",
-    "TrackerCapabilities",
+    "Confirmation", "Context", "Controller", "DeferredSamples", "Detection", "Dynamics",
+    "FixTracker", "JointEmission", "MeasurementModel", "PerfectAssociator", "Planner",
+    "TickSchedule", "Tracker", "TrackerCapabilities", "closed_form", "offers",
 ]
 
 
@@ -412,8 +411,26 @@ class ClosedFormInformation(Protocol):
         ...
 
 
+_OFFERS: dict[tuple[type, type], bool] = {}
+
+
+def offers(part: object, capability: type) -> bool:
+    """Whether ``part`` offers the runtime-checkable Protocol ``capability``, checked once
+    per class of part: a Protocol check looks up every member (microseconds), and the
+    controller asks at every tick.  The members are the class's (methods, properties,
+    dataclass fields), so one instance answers for its class.
+    """
+    key = (type(part), capability)
+    known = _OFFERS.get(key)
+    if known is None:
+        known = _OFFERS[key] = isinstance(part, capability)
+    return known
+
+
 def closed_form(sensor: MeasurementModel) -> ClosedFormInformation | None:
     """``sensor`` as a :class:`ClosedFormInformation` where it is one, else None."""
-    if isinstance(sensor, ClosedFormInformation) and sensor.closed_form:
-        return sensor
+    if offers(sensor, ClosedFormInformation):
+        es = cast(ClosedFormInformation, sensor)
+        if es.closed_form:
+            return es
     return None
