@@ -69,7 +69,7 @@ test-latest:
 	rm -rf $(LATEST)
 	$(PYTHON) -m venv $(LATEST)
 	$(LATEST)/bin/python $(PIP) install -q --upgrade pip
-	$(LATEST)/bin/python $(PIP) install -q --upgrade -e '.[test,fast,docs,pandas]'
+	$(LATEST)/bin/python $(PIP) install -q --upgrade -e '.[test,docs,pandas]'
 	$(LATEST)/bin/python requirements/check_lock.py $(LOCK_DEV) --report
 	@$(MAKE) --no-print-directory check VENV=$(LATEST)
 
@@ -81,9 +81,9 @@ $(TOOLS)/bin/uv:
 # so that both give each package the same version.  Existing pins are kept where they still
 # satisfy pyproject.toml; `make upgrade` (or LOCK_ARGS="--upgrade-package numpy") moves them.
 lock: | $(TOOLS)/bin/uv
-	$(UV_COMPILE) pyproject.toml requirements/build.in --extra test --extra fast --extra docs \
+	$(UV_COMPILE) pyproject.toml requirements/build.in --extra test --extra docs \
 		--extra pandas -o $(LOCK_DEV)
-	$(UV_COMPILE) pyproject.toml requirements/build.in --extra fast -c $(LOCK_DEV) -o $(LOCK_RUN)
+	$(UV_COMPILE) pyproject.toml requirements/build.in -c $(LOCK_DEV) -o $(LOCK_RUN)
 
 upgrade:
 	@$(MAKE) --no-print-directory lock LOCK_ARGS=--upgrade

@@ -23,8 +23,7 @@ from typing import Any
 REFERENCE = Path(__file__).resolve().parents[1] / "tests" / "data" / "digests.json"
 REFERENCE_COMPILED = REFERENCE.with_name("digests-compiled.json")
 #: The compiled path: every [numerics] speed option (issue 13's fast configuration).
-COMPILED = {"numerics.kernels": "numba", "numerics.crossings": "incremental",
-            "numerics.lookahead_table": True, "numerics.uav_positions": "closed-form"}
+COMPILED = {"numerics.backend": "compiled"}
 BUILTINS = ("thesis-fig4.1", "thesis-4.4.4", "thesis-4.6.1", "thesis-4.6.2", "thesis-5.5",
             "manoeuvring-emitters", "comms-emitters", "received-power", "clutter", "scan-based",
             "tdoa", "delays")

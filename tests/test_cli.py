@@ -344,15 +344,17 @@ def test_set_values_are_toml() -> None:
 def test_set_reaches_fields_a_dump_leaves_out_at_their_default(
     tmp_path: Path, write_json: Any, minimal: dict[str, Any]
 ) -> None:
-    """``numerics.uav_positions`` and ``numerics.kernels`` are not in a default dump (run ids
-    stay as they were), but ``--set`` must still reach them."""
+    """The backend's parts (``numerics.uav_positions``, ``numerics.kernels``) are not in a
+    default dump (None: the backend's), but ``--set`` must still reach them, and a part set
+    is kept, even at its backend's value."""
     out = tmp_path / "s"
     assert _run([str(write_json(minimal)), "--out", str(out), "--no-plots",
                  "--set", "duration_s=20", "--set", "numerics.uav_positions=closed-form",
                  "--set", "numerics.kernels=numpy"]) == 0
     numerics = json.loads((out / "scenario.json").read_text())["numerics"]
     assert numerics["uav_positions"] == "closed-form"
-    assert "kernels" not in numerics  # set to its default: still left out of the dump
+    assert numerics["kernels"] == "numpy"
+    assert "crossings" not in numerics and "lookahead_table" not in numerics
 
 
 @pytest.mark.parametrize("args, message", [

@@ -148,6 +148,6 @@ def test_incremental_crossings_reproduce_the_run(name: str) -> None:
 
 def test_crossings_option_is_validated() -> None:
     scn = load_scenario("thesis-5.5")
-    assert scn.numerics.crossings == "all"
+    assert scn.numerics.parts.crossings == "all"
     with pytest.raises(ScenarioError, match="crossings"):
         scn.with_overrides(**{"numerics.crossings": "some"})

@@ -193,7 +193,7 @@ def test_planner_step_same_plan(name: str) -> None:
 
 def test_option_parsed_wired_and_left_out_of_dumps() -> None:
     scn = load_scenario("thesis-4.4.4")
-    assert scn.numerics.kernels == "numpy"
+    assert scn.numerics.parts.kernels == "numpy"
     assert "kernels" not in scn.model_dump(mode="json")["numerics"]
     on = scn.with_overrides(**{"numerics.kernels": "numba", "planner.name": "rollout"})
     assert on.model_dump(mode="json")["numerics"]["kernels"] == "numba"
@@ -214,9 +214,13 @@ def test_missing_numba_names_the_field(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: None if name == "numba" else real(name, *a))
     scn = load_scenario("thesis-4.4.4").with_overrides(**{"numerics.kernels": "numba"})
-    with pytest.raises(ScenarioError, match=r"numerics\.kernels.*pip install hmpc\[fast\]"):
+    with pytest.raises(ScenarioError,
+                       match=r"numerics\.kernels: 'numba' needs numba.*pip install numba"):
         assemble(scn)
-    assemble(load_scenario("thesis-4.4.4"))  # the default needs no numba
+    compiled = load_scenario("thesis-4.4.4").with_overrides(**{"numerics.backend": "compiled"})
+    with pytest.raises(ScenarioError, match=r"numerics\.backend: 'compiled' needs numba"):
+        assemble(compiled)
+    assemble(compiled.with_overrides(**{"numerics.backend": "reference"}))  # needs no numba
 
 
 @pytest.mark.slow

@@ -47,8 +47,8 @@ def _pyproject_requirements(extras: list[str]) -> list[Requirement]:
     return [Requirement(r) for r in reqs]
 
 
-@pytest.mark.parametrize(("path", "extras"), [(RUN, ["fast"]),
-                                              (DEV, ["test", "fast", "docs", "pandas"])],
+@pytest.mark.parametrize(("path", "extras"), [(RUN, []),
+                                              (DEV, ["test", "docs", "pandas"])],
                          ids=["run", "dev"])
 def test_lock_satisfies_pyproject(path: Path, extras: list[str]) -> None:
     # a range changed in pyproject.toml without `make lock` shows here, by name

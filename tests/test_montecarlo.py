@@ -96,8 +96,8 @@ def test_variants_reach_fields_a_dump_leaves_out(tmp_path: Path) -> None:
     text = SPEC.replace('overrides = { controller = { name = "myopic" } }',
                         'overrides = { "numerics.uav_positions" = "closed-form" }', 1)
     c = load_campaign(_spec(tmp_path, text))
-    assert c.configs[("thesis-4.6.1", "myopic")].numerics.uav_positions == "closed-form"
-    assert c.configs[("thesis-4.6.1", "hierarchical")].numerics.uav_positions == "advance"
+    assert c.configs[("thesis-4.6.1", "myopic")].numerics.parts.uav_positions == "closed-form"
+    assert c.configs[("thesis-4.6.1", "hierarchical")].numerics.parts.uav_positions == "advance"
 
 
 def test_tasks_and_run_ids(spec_file: Path) -> None:

@@ -117,7 +117,7 @@ def test_closed_form_keeps_delays_and_association_working(name: str) -> None:
 
 def test_closed_form_flag_reaches_the_loop_and_is_validated() -> None:
     scn = load_scenario("thesis-5.5")
-    assert scn.numerics.uav_positions == "advance"
+    assert scn.numerics.parts.uav_positions == "advance"
     assert "uav_positions" not in scn.model_dump(mode="json")["numerics"]
     assert assemble(scn).closed_form_positions is False
     on = scn.with_overrides(**CLOSED)

@@ -1,49 +1,118 @@
-"""Speed options of a run (``[numerics]``): what each changes, if anything, and by how much."""
+"""Speed options of a run (``[numerics]``): the backend, and what each of its parts changes.
+
+``backend`` is the one switch: ``"compiled"`` runs the hot loops compiled by numba with the
+incremental crossings, the look-ahead's manoeuvre table and closed-form UAV positions;
+``"reference"`` runs the first implementation, the oracle of the tests.  The four parts
+(``kernels``, ``crossings``, ``lookahead_table``, ``uav_positions``) were separate switches
+before (issue 13); a file may still set one to override its backend's choice, and a file
+written before ``backend`` existed means what it meant then (:meth:`Numerics._older_file`).
+"""
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, Literal
+from dataclasses import dataclass
+from typing import Any, Literal
 
-from pydantic import Field, SerializationInfo, SerializerFunctionWrapHandler, model_serializer
+from pydantic import (
+    Field,
+    SerializationInfo,
+    SerializerFunctionWrapHandler,
+    model_serializer,
+    model_validator,
+)
 
 from hmpc.core.schema import _keep_all, _Model
+
+Backend = Literal["compiled", "reference"]
+
+
+@dataclass(frozen=True)
+class BackendParts:
+    """The four parts of a backend, resolved (:attr:`Numerics.parts`)."""
+
+    kernels: Literal["numpy", "numba"]
+    crossings: Literal["all", "incremental"]
+    lookahead_table: bool
+    uav_positions: Literal["advance", "closed-form"]
+
+
+#: Each backend's parts.
+BACKENDS: dict[str, BackendParts] = {
+    "compiled": BackendParts("numba", "incremental", True, "closed-form"),
+    "reference": BackendParts("numpy", "all", False, "advance"),
+}
+#: The four parts, as fields of ``[numerics]`` (None: the backend's).
+PARTS: tuple[str, ...] = ("kernels", "crossings", "lookahead_table", "uav_positions")
 
 
 class Numerics(_Model):
     """Speed options that change results, if at all, only by floating-point rounding or by a
-    measured approximation (issue 13, docs/performance.md).
+    measured approximation (issues 13 and 29, docs/performance.md).
 
-    Every default reproduces the stored regression digests bit for bit; each option says what
-    it changes and by how much.  Options in :attr:`_drop_default` are left out of a dump
-    while at their default (so older scenario dumps, and run ids, stay as they were).
+    ``backend`` chooses all four parts at once (:data:`BACKENDS`); a part set here overrides
+    its backend's choice (None: the backend's).  The parts resolved are :attr:`parts`.  A
+    dump leaves out the parts that are None.
     """
 
-    _drop_default: ClassVar[dict[str, Any]] = {"kernels": "numpy", "uav_positions": "advance"}
+    backend: Backend = Field(
+        "reference",
+        description=(
+            "compiled: the hot loops compiled by numba (kernels = 'numba'), crossings = "
+            "'incremental', lookahead_table = true and uav_positions = 'closed-form'; "
+            "reference: the first implementation (numpy, 'all', false, 'advance'), kept for "
+            "validation and as the tests' oracle.  The two give the same decisions up to "
+            "floating-point rounding, which the closed loop may amplify "
+            "(tests/data/digests-differences.json: the largest differences measured on "
+            "every built-in).  The first compiled run of a machine compiles the kernels it "
+            "uses (cached on disk; `make run` compiles them at set-up)"
+        ),
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _older_file(cls, data: Any) -> Any:
+        """A table that sets any of the four parts and no ``backend`` was written before
+        ``backend`` existed, when every part left out was the reference's: it keeps that
+        meaning (``backend = "reference"``, its parts as given).
+        """
+        if isinstance(data, dict) and "backend" not in data and any(
+                data.get(k) is not None for k in PARTS):
+            return {"backend": "reference", **data}
+        return data
+
+    @property
+    def parts(self) -> BackendParts:
+        """The four parts: each one set here, else the backend's."""
+        base = BACKENDS[self.backend]
+        return BackendParts(*(getattr(base, k) if getattr(self, k) is None else getattr(self, k)
+                              for k in PARTS))
 
     @model_serializer(mode="wrap")
-    def _without_defaults(self, handler: SerializerFunctionWrapHandler,
-                          info: SerializationInfo) -> Any:
+    def _without_unset_parts(self, handler: SerializerFunctionWrapHandler,
+                             info: SerializationInfo) -> Any:
         out = handler(self)
         if isinstance(out, dict) and not _keep_all(info):
-            for k, default in self._drop_default.items():
-                if out.get(k) == default:
+            for k in PARTS:
+                if out.get(k, 0) is None:
                     del out[k]
         return out
 
-    lookahead_table: bool = Field(
-        False,
+    lookahead_table: bool | None = Field(
+        None,
         description=(
-            "fixed-wing look-ahead: prove 'straight, then hardest turn' continuations from a "
+            "part of backend (compiled: true; reference: false). Fixed-wing look-ahead: "
+            "prove 'straight, then hardest turn' continuations from a "
             "manoeuvre table flown once per speed and rotated/translated to each state, "
             "tested with 1e-6 m extra clearance (the exact search decides what it does not "
             "prove); admissibility differs from the reference only for an arc within 1e-6 m "
             "of an inflated zone, and never admits what the reference rejects"
         ),
     )
-    crossings: Literal["all", "incremental"] = Field(
-        "all",
+    crossings: Literal["all", "incremental"] | None = Field(
+        None,
         description=(
-            "beam crossings of the event loop. all: whenever one (emitter, UAV) pair's "
+            "part of backend (compiled: incremental; reference: all). Beam crossings of the "
+            "event loop. all: whenever one (emitter, UAV) pair's "
             "crossing has passed, every pair is solved again from the current time (the "
             "reference); incremental: only the passed pairs are solved again, and the same "
             "solver call also finds the following crossing of every other pair, used when "
@@ -52,10 +121,11 @@ class Numerics(_Model):
             "only by rounding that the closed loop may amplify; fewer solver calls"
         ),
     )
-    uav_positions: Literal["advance", "closed-form"] = Field(
-        "advance",
+    uav_positions: Literal["advance", "closed-form"] | None = Field(
+        None,
         description=(
-            "UAV positions in the event loop. advance: every UAV is advanced to every "
+            "part of backend (compiled: closed-form; reference: advance). UAV positions in "
+            "the event loop. advance: every UAV is advanced to every "
             "event's time, chaining the motion event to event (the reference); closed-form: "
             "the state at the last motion change (a controller tick or a delayed command "
             "taking effect) is kept and a position is evaluated from it and the elapsed time "
@@ -83,11 +153,11 @@ class Numerics(_Model):
             "path cutting a zone, never no path where the reference finds one"
         ),
     )
-    kernels: Literal["numpy", "numba"] = Field(
-        "numpy",
+    kernels: Literal["numpy", "numba"] | None = Field(
+        None,
         description=(
-            "hot loops in numpy (the reference) or compiled by numba (pip install "
-            "hmpc[fast]): the rollout planner's circle walk (hmpc.kernels.numba.circle_walk)"
+            "part of backend (compiled: numba; reference: numpy). Hot loops in numpy or "
+            "compiled by numba: the rollout planner's circle walk (hmpc.kernels.numba.circle_walk)"
             ", the beam crossings' Newton solve (hmpc.kernels.numba.crossings), the fixed-wing "
             "look-ahead's admissibility, Algorithm 5.1's depth-first search "
             "(hmpc.kernels.numba.lookahead; lookahead_table is then unused), Algorithm 5.2's "
@@ -111,3 +181,13 @@ class Numerics(_Model):
             "random fields); the first run compiles (cached on disk)"
         ),
     )
+
+
+def backend_label(numerics: Numerics) -> str:
+    """``numerics.backend``, followed by each part set apart from it (``summary.json``'s
+    ``backend``): ``"compiled"``, ``"reference+kernels=numba"``.
+    """
+    base = BACKENDS[numerics.backend]
+    own = [f"{k}={str(v).lower() if isinstance(v, bool) else v}" for k in PARTS
+           if (v := getattr(numerics, k)) is not None and v != getattr(base, k)]
+    return "+".join([numerics.backend, *own])

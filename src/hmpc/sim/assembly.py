@@ -105,9 +105,9 @@ def assemble(scn: Scenario) -> Components:
         fixed-wing UAV, a planner that cannot be built).
     """
     zones = scn.zones()
-    kernels = scn.numerics.kernels
+    kernels = scn.numerics.parts.kernels
     if kernels == "numba":
-        require_numba(scn.name)
+        require_numba(scn)
     sensor = build_sensor(scn)
     params, extrapolate = controller_params(scn)
     dynamics, controller = _dynamics_and_controller(scn, params, extrapolate, sensor, zones)
@@ -133,8 +133,8 @@ def assemble(scn: Scenario) -> Components:
         replan_interval_s=scn.planner.interval_s,
         tracker=_with_oosm(scn, build_tracker(scn)),
         associator=PerfectAssociator(),
-        incremental_crossings=scn.numerics.crossings == "incremental",
-        closed_form_positions=scn.numerics.uav_positions == "closed-form",
+        incremental_crossings=scn.numerics.parts.crossings == "incremental",
+        closed_form_positions=scn.numerics.parts.uav_positions == "closed-form",
         uav_position=_uav_position(kernels),
     )
 
@@ -168,7 +168,8 @@ def controller_params(scn: Scenario) -> tuple[ControllerParams, bool]:
         range_cost_k=c.k_r if mode == "cost" else 0.0,
         terminal_range=c.terminal_range_m,
         nfz_check_time=0.0 if fixed_wing else c.max_interval_s,
-        kernels="numba" if scn.numerics.kernels == "numba" and not fixed_wing else "numpy",
+        kernels="numba" if scn.numerics.parts.kernels == "numba" and not fixed_wing
+        else "numpy",
     )
     return params, approx == "extrapolate"
 
@@ -187,8 +188,8 @@ def _dynamics_and_controller(scn: Scenario, params: ControllerParams, extrapolat
             accelerations=np.array(dm.accelerations, dtype=float),
             update_interval=dm.update_interval_s,
         )
-        look = replace(build_lookahead(c, dm), table=scn.numerics.lookahead_table,
-                       kernels=scn.numerics.kernels)
+        look = replace(build_lookahead(c, dm), table=scn.numerics.parts.lookahead_table,
+                       kernels=scn.numerics.parts.kernels)
         return fixed, FixedWingController(params, look, fixed, sensor, zones,
                                           extrapolate=extrapolate)
     ideal = IdealizedDynamics(
@@ -210,13 +211,19 @@ def _uav_position(kernels: str) -> Callable[[MotionFn, int, float], FloatArray] 
     return uav_position
 
 
-def require_numba(name: str) -> None:
-    """Raise a ScenarioError naming ``numerics.kernels`` when numba cannot be imported."""
+def require_numba(scn: Scenario) -> None:
+    """Raise a ScenarioError naming the field that asks for numba (``numerics.kernels`` where
+    set, else ``numerics.backend``) when numba cannot be imported: numba is a dependency of
+    hmpc, so this is a broken or partial install.
+    """
     import importlib.util
 
     if importlib.util.find_spec("numba") is None:
-        raise ScenarioError(f"{name}: numerics.kernels: 'numba' needs numba, which is not "
-                            "installed (pip install hmpc[fast])")
+        field, value = (("kernels", "numba") if scn.numerics.kernels is not None
+                        else ("backend", "compiled"))
+        raise ScenarioError(f"{scn.name}: numerics.{field}: {value!r} needs numba, which is "
+                            "not installed (pip install numba, or set numerics.backend = "
+                            "\"reference\")")
 
 
 def build_sensor(scn: Scenario) -> MeasurementModel:
@@ -276,7 +283,7 @@ def _build_filter(scn: Scenario) -> Tracker:
             for md in t.imm_models)
         return ImmTracker(tuple(t.imm_sigmas), t.imm_sojourn_s, t.init_velocity_sigma,
                           t.track_timeout_s, init_r_scale=scale, modes=modes)
-    if scn.numerics.kernels == "numba":
+    if scn.numerics.parts.kernels == "numba":
         from hmpc.kernels.numba.detection import CompiledKalmanTracker
 
         es = build_sensor(scn)

@@ -66,6 +66,7 @@ class RunResult:
 
     def summary(self) -> dict[str, Any]:
         """The ``summary.json`` contents (the README's Outputs contract)."""
+        from hmpc.config.numerics import backend_label
         from hmpc.metrics.metrics import summarize
         from hmpc.version import version_info
 
@@ -104,6 +105,9 @@ class RunResult:
                 "false_alarm_rate_hz": scn.sensor.false_alarm_rate_hz,
             }
         out["interrupted"] = self.interrupted
+        # numerics.backend, and each part set apart from it ("compiled", "reference",
+        # or e.g. "reference+kernels=numba").
+        out["backend"] = backend_label(scn.numerics)
         if self.warnings is None:
             from hmpc.control.safety import narrow_passages
 
@@ -166,7 +170,7 @@ class RunResult:
                     rec.tracks, rec.detections, truth_at,
                     sensor.covariance, e.id, q=q,
                     velocity_sigma=scn.tracker.init_velocity_sigma,
-                    kernels=scn.numerics.kernels)
+                    kernels=scn.numerics.parts.kernels)
             object.__setattr__(self, "_quality", out)
             return out
         return self._quality

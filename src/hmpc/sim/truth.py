@@ -381,10 +381,10 @@ def build_truth(scn: Scenario) -> Truth:
 
 def _crossing_solver(scn: Scenario, traj: EmitterTrajectories) -> Callable[..., FloatArray]:
     """The crossing solver of ``numerics.kernels``; numba is imported only for "numba"."""
-    if scn.numerics.kernels == "numba":
+    if scn.numerics.parts.kernels == "numba":
         from hmpc.sim.assembly import require_numba
 
-        require_numba(scn.name)
+        require_numba(scn)
         from hmpc.kernels.numba.crossings import crossing_solver
 
         return crossing_solver(traj)

@@ -53,7 +53,7 @@ def quality(q: QualityInputs) -> TrackQuality:
     return track_quality(q.tracks, q.detections, q.truth_at, sensor.covariance, q.emitter_id,
                          q=q.q, velocity_sigma=q.scenario.tracker.init_velocity_sigma,
                          information=sensor.information,
-                         kernels=q.scenario.numerics.kernels)
+                         kernels=q.scenario.numerics.parts.kernels)
 
 
 def bearing_fix(sensor: MeasurementModel, t: float, uav_pos: FloatArray, bearing: float,

@@ -26,7 +26,7 @@ def build(scn: Scenario) -> SensorModel:
     """The ``[sensor]`` table's ES sensor, in SI units; with ``numerics.kernels = "numba"``
     its compiled twin (the same model, the measurement compiled).
     """
-    cls = compiled("CompiledSensorModel") if scn.numerics.kernels == "numba" else SensorModel
+    cls = compiled("CompiledSensorModel") if scn.numerics.parts.kernels == "numba" else SensorModel
     sensor: SensorModel = cls(
         detection_range=scn.sensor.detection_range_m,
         bearing_sigma=np.deg2rad(scn.sensor.bearing_sigma_deg),
