@@ -19,8 +19,7 @@ import pytest
 import hmpc
 from hmpc.bounds.pcrlb import pcrlb
 from hmpc.sensors.es.model import BearingOnlySensor, SensorModel
-
-pytest.importorskip("numba")
+from reference.backend import load_reference
 
 RTOL = 1e-11
 
@@ -87,7 +86,7 @@ def test_compiled_recursion_with_manoeuvre_windows_and_edge_cases() -> None:
 def test_summary_with_compiled_kernels_differs_only_by_the_bound_rounding() -> None:
     """The run summary's bound metrics from the compiled recursion against the reference's
     on the same recording (the fast options' run of thesis-4.6.1, 600 s)."""
-    fast = hmpc.load_scenario("thesis-4.6.1").with_overrides(**{
+    fast = load_reference("thesis-4.6.1").with_overrides(**{
         "duration_s": 600.0, "numerics.kernels": "numba",
         "numerics.uav_positions": "closed-form", "numerics.crossings": "incremental"})
     res = hmpc.simulate(fast)

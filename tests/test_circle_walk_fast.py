@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 import hmpc.planning.rollout_step as rollout_step
-from hmpc.config.load import load_scenario
 from hmpc.planning.circle_walk import Leaves, circle_walk
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
+from reference.backend import load_reference
 from reference.circle_walk import circle_walk_reference
 
 
@@ -40,7 +40,7 @@ def test_planner_calls_match_reference(monkeypatch, scenario, variant):
         return circle_walk(*args)
 
     monkeypatch.setattr(rollout_step, "circle_walk", record)
-    scn = load_scenario(scenario)
+    scn = load_reference(scenario)
     cfg = scn.with_overrides(**{"planner.name": "rollout",
                                 "planner.rollout_variant": variant}).planner
     uavs = np.array([[u.x, u.y] for u in scn.uavs])

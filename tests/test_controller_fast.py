@@ -11,17 +11,17 @@ from dataclasses import replace
 
 import numpy as np
 
-from hmpc.config.load import load_scenario
 from hmpc.control.fixed_wing import admissible_options, decide_fixed_wing
 from hmpc.control.one_step import TargetPrediction
 from hmpc.core.geometry import distance_to_zones
 from hmpc.sim.assembly import assemble
 from hmpc.world.dynamics import UavState, _sinc
+from reference.backend import load_reference
 
 
 def _near_zone_states(n: int, seed: int) -> tuple[object, UavState]:
     """The thesis-5.5 controller and ``n`` UAV states within ~1.5 km of its zones."""
-    scn = load_scenario("thesis-5.5").with_overrides(
+    scn = load_reference("thesis-5.5").with_overrides(
         uavs=[{"id": i + 1, "x": 0.0, "y": 0.0, "heading_deg": 0.0} for i in range(n)])
     c = assemble(scn).controller
     rng = np.random.default_rng(seed)

@@ -8,7 +8,6 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from hmpc.config.load import load_scenario
 from hmpc.core.angles import TWO_PI, wrap_angle
 from hmpc.core.schema import ScenarioError
 from hmpc.sim.assembly import assemble
@@ -16,6 +15,7 @@ from hmpc.sim.simulation import simulate
 from hmpc.sim.truth import build_truth
 from hmpc.world.crossings import _geometry, _march
 from hmpc.world.emitters import EmitterTrajectories, next_crossings
+from reference.backend import load_reference
 
 StateFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
@@ -72,7 +72,7 @@ def _reference_next_crossings(t_now, phase0, omega, em, uav, n_uavs, tol=1e-9):
 
 
 def _case(name: str, t: float):
-    scn = load_scenario(name)
+    scn = load_reference(name)
     parts = assemble(scn)
     truth = build_truth(scn)
     state = parts.initial_state
@@ -134,7 +134,7 @@ def test_follow_up_crossings_match_a_fresh_solve() -> None:
 @pytest.mark.parametrize("name", [pytest.param("thesis-5.5", marks=pytest.mark.slow),
                                   "thesis-4.6.1"])
 def test_incremental_crossings_reproduce_the_run(name: str) -> None:
-    scn = load_scenario(name).with_overrides(duration_s=40.0)
+    scn = load_reference(name).with_overrides(duration_s=40.0)
     ref = simulate(scn).recording
     inc = simulate(scn.with_overrides(**{"numerics.crossings": "incremental"})).recording
     d_ref, d_inc = ref.detections, inc.detections
@@ -147,7 +147,7 @@ def test_incremental_crossings_reproduce_the_run(name: str) -> None:
 
 
 def test_crossings_option_is_validated() -> None:
-    scn = load_scenario("thesis-5.5")
+    scn = load_reference("thesis-5.5")
     assert scn.numerics.parts.crossings == "all"
     with pytest.raises(ScenarioError, match="crossings"):
         scn.with_overrides(**{"numerics.crossings": "some"})

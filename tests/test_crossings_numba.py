@@ -16,13 +16,11 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.load import load_scenario
+from hmpc.kernels.numba.crossings import crossing_solver, next_crossings_numba  # noqa: E402
 from hmpc.sim.truth import build_truth
 from hmpc.world.dynamics import UavMotion
 from hmpc.world.emitters import next_crossings, simulate_trajectories
-
-pytest.importorskip("numba")
-from hmpc.kernels.numba.crossings import crossing_solver, next_crossings_numba  # noqa: E402
+from reference.backend import load_reference
 
 TOL_S = 1e-9
 
@@ -109,7 +107,7 @@ def test_other_motions_use_the_numpy_solver_bit_for_bit() -> None:
 
 
 def test_truth_gets_the_compiled_solver_only_when_asked() -> None:
-    scn = load_scenario("thesis-4.6.1")
+    scn = load_reference("thesis-4.6.1")
     assert build_truth(scn).solver is next_crossings
     assert build_truth(scn.with_overrides(**{"numerics.kernels": "numba"})).solver \
         is not next_crossings
@@ -120,7 +118,7 @@ def test_truth_gets_the_compiled_solver_only_when_asked() -> None:
 def test_closed_loop_same_detections(name: str) -> None:
     """Short closed-loop runs (idealized and fixed wing): the same detections to within
     rounding that the loop has not yet amplified, no intrusions."""
-    base = load_scenario(name).with_overrides(duration_s=200.0)
+    base = load_reference(name).with_overrides(duration_s=200.0)
     ref = hmpc.simulate(base).recording.detections
     res = hmpc.simulate(base.with_overrides(**{"numerics.kernels": "numba"}))
     new = res.recording.detections

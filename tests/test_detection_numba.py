@@ -33,14 +33,6 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.load import load_scenario
-from hmpc.sensors.es.model import SensorModel, measure
-from hmpc.sim.assembly import assemble
-from hmpc.tracking.kalman import H, predict, update
-from hmpc.tracking.tracker import KalmanTracker
-from hmpc.world.dynamics import UavMotion
-
-pytest.importorskip("numba")
 from hmpc.kernels.numba.detection import (  # noqa: E402
     CompiledKalmanTracker,
     CompiledSensorModel,
@@ -49,6 +41,12 @@ from hmpc.kernels.numba.detection import (  # noqa: E402
     uav_position,
     update_nb,
 )
+from hmpc.sensors.es.model import SensorModel, measure
+from hmpc.sim.assembly import assemble
+from hmpc.tracking.kalman import H, predict, update
+from hmpc.tracking.tracker import KalmanTracker
+from hmpc.world.dynamics import UavMotion
+from reference.backend import load_reference  # noqa: E402
 
 EPS = float(np.finfo(float).eps)
 ES = SensorModel(detection_range=6e4, bearing_sigma=float(np.deg2rad(5.0)),
@@ -225,7 +223,7 @@ def test_one_uav_position_matches_the_motion(turning: bool) -> None:
 
 
 def test_assembly_wires_the_kernels_only_when_asked() -> None:
-    scn = load_scenario("thesis-4.6.1")
+    scn = load_reference("thesis-4.6.1")
     parts = assemble(scn)
     assert type(parts.sensor) is SensorModel and type(parts.tracker) is KalmanTracker
     assert parts.uav_position is None
@@ -258,7 +256,7 @@ def test_closed_loop_same_detections(name: str) -> None:
     """Short closed loops (idealized, fixed wing), closed-form positions on both sides so
     that the one-UAV position is flown too: the same detections, times within 1e-6 s, final
     errors within 1e-6 m (rounding the loop has not amplified: measured ~1e-12 m)."""
-    _compare(load_scenario(name).with_overrides(
+    _compare(load_reference(name).with_overrides(
         duration_s=200.0, **{"numerics.uav_positions": "closed-form"}), 1e-6)
 
 
@@ -272,7 +270,8 @@ def test_closed_loop_64_uav_field() -> None:
     field, _ = valid_field(64, [ov], n_uavs=64, n_emitters=32, n_zones=3, notch=False,
                            size_m=80000.0, duration_s=5.0, name="field-64-fixed-wing")
     scn = parse_scenario(apply_overrides(field, ov | {
-        "seed": 64, "numerics.crossings": "incremental", "numerics.lookahead_table": True,
+        "seed": 64, "numerics.backend": "reference", "numerics.crossings": "incremental",
+        "numerics.lookahead_table": True,
         "numerics.uav_positions": "closed-form"}))
     _compare(scn, 1e-6)
 
@@ -317,7 +316,7 @@ def test_track_samples_left_to_the_end_are_the_per_sample_predictions() -> None:
     class AtEachSample(CompiledKalmanTracker):
         predict_many = None  # type: ignore[assignment]
 
-    scn = load_scenario("thesis-4.6.1").with_overrides(**{
+    scn = load_reference("thesis-4.6.1").with_overrides(**{
         "duration_s": 400.0, "numerics.kernels": "numba",
         "numerics.uav_positions": "closed-form"})
     parts = assemble(scn)

@@ -24,6 +24,7 @@ from hmpc.sim.simulation import simulate
 from hmpc.tracking.kalman import predict, process_noise
 from hmpc.tracking.store import TrackTable
 from hmpc.world.dynamics import UavState, velocity
+from reference.backend import load_reference
 
 
 def _same(a: object, b: object) -> bool:
@@ -69,7 +70,7 @@ class _Check:
                  marks=pytest.mark.slow),
 ])
 def test_fused_decision_is_the_reference_on_a_run(overrides: dict[str, object]) -> None:
-    scn = load_scenario("thesis-4.6.1").with_overrides(duration_s=120.0, **overrides)
+    scn = load_reference("thesis-4.6.1").with_overrides(duration_s=120.0, **overrides)
     parts = assemble(scn)
     chk = _Check(parts.controller)
     simulate(scn, parts=replace(parts, controller=chk))  # type: ignore[arg-type]
@@ -79,7 +80,7 @@ def test_fused_decision_is_the_reference_on_a_run(overrides: dict[str, object]) 
 def test_fused_decision_is_the_reference_near_zones_and_odd_cases() -> None:
     """UAVs on and near circles and a polygon, stopped UAVs, NaN and zero-length legs,
     1 to 9 targets (the short-sum path and numpy's own), some out of range."""
-    scn = load_scenario("thesis-4.6.1")
+    scn = load_reference("thesis-4.6.1")
     base = assemble(scn).controller
     zones = make_zones([("c", [(0.0, 0.0, 1000.0), (3000.0, 0.0, 500.0)], []),
                         ("p", [], [[(-2000.0, 2000.0), (2000.0, 2000.0), (0.0, 3000.0)]])])

@@ -94,10 +94,11 @@ def test_bad_spec_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) ->
 def test_variants_reach_fields_a_dump_leaves_out(tmp_path: Path) -> None:
     """A variant may set an option left out of a default dump (``numerics.uav_positions``)."""
     text = SPEC.replace('overrides = { controller = { name = "myopic" } }',
-                        'overrides = { "numerics.uav_positions" = "closed-form" }', 1)
+                        'overrides = { "numerics.uav_positions" = "advance" }', 1)
     c = load_campaign(_spec(tmp_path, text))
-    assert c.configs[("thesis-4.6.1", "myopic")].numerics.parts.uav_positions == "closed-form"
-    assert c.configs[("thesis-4.6.1", "hierarchical")].numerics.parts.uav_positions == "advance"
+    assert c.configs[("thesis-4.6.1", "myopic")].numerics.parts.uav_positions == "advance"
+    assert c.configs[("thesis-4.6.1", "hierarchical")].numerics.parts.uav_positions == \
+        "closed-form"
 
 
 def test_tasks_and_run_ids(spec_file: Path) -> None:

@@ -17,8 +17,6 @@ more only within 1e-6 m of an inflated zone (a constructed case; random states: 
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -26,15 +24,13 @@ import numpy as np
 import pytest
 
 import hmpc
-from hmpc.config.load import load_scenario
 from hmpc.control.fused import _fused_costs
 from hmpc.control.one_step import ControllerParams, TargetPrediction, decide
 from hmpc.core.geometry import make_zones, segments_intersect
+from hmpc.kernels.numba import one_step as kn  # noqa: E402
 from hmpc.sensors.es.model import SensorModel
 from hmpc.world.dynamics import IdealizedDynamics, UavState
-
-pytest.importorskip("numba")
-from hmpc.kernels.numba import one_step as kn  # noqa: E402
+from reference.backend import load_reference
 
 SRC = str(Path(__file__).resolve().parents[1] / "src")
 REL = 1e-10
@@ -175,19 +171,9 @@ def test_singular_prior_left_to_reference() -> None:
         decide(*args, replace(params, kernels="numba"))
 
 
-@pytest.mark.slow
-def test_default_idealized_run_never_imports_numba() -> None:
-    code = ("import sys, hmpc\n"
-            "scn = hmpc.load_scenario('thesis-4.6.1').with_overrides(duration_s=5.0)\n"
-            "hmpc.simulate(scn)\n"
-            "print('numba' in sys.modules)\n")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True, env={"PYTHONPATH": SRC, "PATH": "/usr/bin:/bin"})
-    assert done.stdout.strip() == "False"
-
 
 def test_assembly_wires_kernels() -> None:
-    scn = load_scenario("thesis-4.6.1")
+    scn = load_reference("thesis-4.6.1")
     assert hmpc.assemble(scn).controller.params.kernels == "numpy"  # type: ignore[attr-defined]
     fast = scn.with_overrides(**{"numerics.kernels": "numba"})
     assert hmpc.assemble(fast).controller.params.kernels == "numba"  # type: ignore[attr-defined]
@@ -195,7 +181,7 @@ def test_assembly_wires_kernels() -> None:
 
 @pytest.mark.slow
 def test_closed_loop_thesis_4_6_1() -> None:
-    base = load_scenario("thesis-4.6.1").with_overrides(duration_s=300.0)
+    base = load_reference("thesis-4.6.1").with_overrides(duration_s=300.0)
     a = hmpc.simulate(base).summary()
     b = hmpc.simulate(base.with_overrides(**{"numerics.kernels": "numba"})).summary()
     assert b["nfz_intrusions"] == 0

@@ -17,6 +17,7 @@ def test_readme_scenario_example_parses() -> None:
     assert match is not None
     scn = parse_scenario(tomllib.loads(match.group(1)))
     assert scn.name == "example" and scn.duration_s == 1500.0
+    assert scn.numerics.backend == "compiled" and scn.numerics.kernels is None
     parts = scn.numerics.parts
     assert parts.kernels == "numba" and parts.uav_positions == "closed-form"
     assert parts.crossings == "incremental" and parts.lookahead_table

@@ -21,14 +21,12 @@ import numpy as np
 import pytest
 
 import hmpc.planning.rollout_step as rollout_step
-from hmpc.config.load import load_scenario
 from hmpc.core.geometry import Zones
+from hmpc.kernels.numba.rollout_step import CompiledQ  # noqa: E402
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
 from hmpc.planning.rollout import RolloutResult, rollout_all_branches, rollout_paths
-
-pytest.importorskip("numba")
-from hmpc.kernels.numba.rollout_step import CompiledQ  # noqa: E402
+from reference.backend import load_reference
 
 REL_TOL = 1e-12
 
@@ -121,7 +119,7 @@ def test_mirror_field_ties_broken_alike(monkeypatch: pytest.MonkeyPatch) -> None
 
 @pytest.mark.parametrize("name", ["thesis-4.4.4", "thesis-5.5"])
 def test_planner_step_same_plan(monkeypatch: pytest.MonkeyPatch, name: str) -> None:
-    scn = load_scenario(name)
+    scn = load_reference(name)
     # no wall-clock budget: a cold kernel cache must not cut either step short
     cfg = scn.planner.model_copy(update={"name": "rollout", "time_budget_s": None})
     uavs = np.array([[u.x, u.y] for u in scn.uavs])

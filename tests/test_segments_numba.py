@@ -20,13 +20,11 @@ import pytest
 
 from hmpc.config.scenario import Scenario
 from hmpc.core.geometry import Zones, make_zones, segments_intersect
+from hmpc.kernels.numba.segments import segments_intersect_numba  # noqa: E402
 from hmpc.planning.heuristic import heuristic_search
 from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
 from polygon_fields import polygon_field
-
-pytest.importorskip("numba")
-from hmpc.kernels.numba.segments import segments_intersect_numba  # noqa: E402
 
 
 def _random_zones(rng: np.random.Generator) -> Zones:

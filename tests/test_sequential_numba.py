@@ -18,8 +18,6 @@ real inputs do not produce: they must be equal, and so must the excluded (inf) o
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -32,12 +30,11 @@ from hmpc.control.evaluation import OptionSet, evaluate_sequential
 from hmpc.control.fixed_wing import FixedWingController, _pick, decide_fixed_wing
 from hmpc.control.one_step import ControllerParams, TargetPrediction
 from hmpc.core.geometry import Zones, distance_to_zones, make_zones
+from hmpc.kernels.numba.sequential import evaluate_sequential_numba  # noqa: E402
 from hmpc.sensors.es.model import BearingOnlySensor, SensorModel
 from hmpc.sim.assembly import assemble
 from hmpc.world.dynamics import UavState
-
-pytest.importorskip("numba")
-from hmpc.kernels.numba.sequential import evaluate_sequential_numba  # noqa: E402
+from reference.backend import load_reference
 
 REL_TOL = 1e-10
 SRC = str(Path(__file__).resolve().parents[1] / "src")
@@ -155,7 +152,7 @@ def _states(rng: np.random.Generator, n: int) -> UavState:
 def test_thesis_5_5_decisions_same_choices(monkeypatch: pytest.MonkeyPatch) -> None:
     """decide_fixed_wing with the thesis-5.5 controller: numpy against compiled costs (the
     look-ahead numpy in both, so only the cost evaluation differs)."""
-    scn = hmpc.load_scenario("thesis-5.5")
+    scn = load_reference("thesis-5.5")
     ctl = assemble(scn.with_overrides(**{"numerics.kernels": "numba"})).controller
     assert isinstance(ctl, FixedWingController) and ctl.lookahead.kernels == "numba"
     look_np = replace(ctl.lookahead, kernels="numpy")
@@ -184,22 +181,12 @@ def test_other_sensors_keep_the_numpy_costs() -> None:
                                                     bearing_sigma=0.03))
 
 
-@pytest.mark.slow
-def test_default_fixed_wing_decision_never_imports_numba() -> None:
-    code = ("import sys, hmpc\n"
-            "scn = hmpc.load_scenario('thesis-5.5').with_overrides(duration_s=7.0)\n"
-            "hmpc.simulate(scn)\n"
-            "print('numba' in sys.modules, 'hmpc.kernels.numba.sequential' in sys.modules)\n")
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True, env={"PYTHONPATH": SRC, "PATH": "/usr/bin:/bin"})
-    assert done.stdout.strip() == "False False"
-
 
 @pytest.mark.slow
 def test_closed_loop_thesis_5_5_compiled_costs(monkeypatch: pytest.MonkeyPatch) -> None:
     """300 s of thesis-5.5 with every kernel compiled, with and without the compiled costs:
     the same choices to rounding, so the same flight."""
-    scn = hmpc.load_scenario("thesis-5.5").with_overrides(
+    scn = load_reference("thesis-5.5").with_overrides(
         duration_s=300.0, **{"numerics.kernels": "numba"})
     new = hmpc.simulate(scn)
     monkeypatch.setattr(fw, "_compiled_costs", lambda sensor: None)

@@ -79,7 +79,7 @@ def test_sigterm_writes_outputs_and_exits_143(tmp_path: Path, minimal: dict[str,
     proc, out, err = _start(tmp_path, minimal, ["--no-plots"])
     _wait_for_progress(proc, err, 20.0)
     proc.send_signal(signal.SIGTERM)
-    assert proc.wait(timeout=60) == 143
+    assert proc.wait(timeout=60) == 143, b"".join(err).decode(errors="replace")[-3000:]
     _check_outputs(out)
     text = b"".join(err).decode()
     assert "interrupted at" in text and "Traceback" not in text

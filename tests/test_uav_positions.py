@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hmpc.config.load import load_scenario
 from hmpc.core.schema import ScenarioError
 from hmpc.sim.assembly import assemble
 from hmpc.sim.simulation import simulate
 from hmpc.sim.truth import build_truth
 from hmpc.world.dynamics import FixedWingDynamics, IdealizedDynamics, UavState
+from reference.backend import load_reference
 
 CLOSED = {"numerics.uav_positions": "closed-form"}
 EPS = float(np.finfo(float).eps)
@@ -20,7 +20,7 @@ EPS = float(np.finfo(float).eps)
 def test_one_emitter_position_is_the_row_of_all() -> None:
     """EmitterTrajectories.position: the same bits as positions_at's row, inside the grid,
     before it and past its end (the extension segments), on manoeuvring emitters."""
-    scn = load_scenario("manoeuvring-emitters").with_overrides(duration_s=120.0)
+    scn = load_reference("manoeuvring-emitters").with_overrides(duration_s=120.0)
     traj = build_truth(scn).trajectories
     rng = np.random.default_rng(5)
     times = np.concatenate([rng.uniform(-5.0, 140.0, 300), traj.times[:5], [0.0, 130.0]])
@@ -75,7 +75,7 @@ def test_closed_form_differs_from_chained_advances_by_rounding(kind: str) -> Non
 def test_closed_form_reproduces_the_run(name: str) -> None:
     """Same detections (pairs, order) and, to rounding the closed loop carries, the same
     times, positions and estimates (measured at 40 s: ~3e-14 s and ~1e-10 m)."""
-    scn = load_scenario(name).with_overrides(duration_s=40.0)
+    scn = load_reference(name).with_overrides(duration_s=40.0)
     ref, new = simulate(scn).recording, simulate(scn.with_overrides(**CLOSED)).recording
     d_ref, d_new = ref.detections, new.detections
     assert len(d_ref["t"]) > 20
@@ -92,7 +92,7 @@ def test_closed_form_reproduces_the_run(name: str) -> None:
 
 @pytest.mark.slow
 def test_closed_form_is_deterministic() -> None:
-    scn = load_scenario("thesis-5.5").with_overrides(duration_s=30.0, **CLOSED)
+    scn = load_reference("thesis-5.5").with_overrides(duration_s=30.0, **CLOSED)
     a, b = simulate(scn).recording, simulate(scn).recording
     for table in ("uavs", "detections", "tracks"):
         for key, col in getattr(a, table).items():
@@ -103,7 +103,7 @@ def test_closed_form_is_deterministic() -> None:
 def test_closed_form_keeps_delays_and_association_working(name: str) -> None:
     """Delayed commands and detections, and GNN association with clutter: the same run to
     rounding, covariances SPD, no zone entered."""
-    scn = load_scenario(name).with_overrides(duration_s=60.0)
+    scn = load_reference(name).with_overrides(duration_s=60.0)
     ref, new = simulate(scn), simulate(scn.with_overrides(**CLOSED))
     r, n = ref.recording, new.recording
     np.testing.assert_array_equal(r.detections["uav"], n.detections["uav"])
@@ -116,7 +116,7 @@ def test_closed_form_keeps_delays_and_association_working(name: str) -> None:
 
 
 def test_closed_form_flag_reaches_the_loop_and_is_validated() -> None:
-    scn = load_scenario("thesis-5.5")
+    scn = load_reference("thesis-5.5")
     assert scn.numerics.parts.uav_positions == "advance"
     assert "uav_positions" not in scn.model_dump(mode="json")["numerics"]
     assert assemble(scn).closed_form_positions is False

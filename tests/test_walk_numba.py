@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 
 from hmpc.analysis.fields import apply_overrides, valid_field
-from hmpc.config.load import load_scenario
 from hmpc.config.scenario import parse_scenario
 from hmpc.core.geometry import Zones, contains
+from hmpc.kernels.numba.scalar import _py_hypot  # noqa: E402
 from hmpc.planning import clock as budget
 from hmpc.planning.clock import budget_clock
 from hmpc.planning.heuristic import heuristic_search
@@ -30,9 +30,7 @@ from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
 from hmpc.planning.walk import Tree, walk
 from polygon_fields import polygon_field
-
-pytest.importorskip("numba")
-from hmpc.kernels.numba.scalar import _py_hypot  # noqa: E402
+from reference.backend import load_reference
 
 
 def _field(seed: int) -> tuple[Zones, np.ndarray, np.ndarray]:
@@ -151,7 +149,7 @@ def test_deadlines(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_thesis_4_6_1_planner_step() -> None:
-    scn = load_scenario("thesis-4.6.1")
+    scn = load_reference("thesis-4.6.1")
     uavs = np.array([[u.x, u.y] for u in scn.uavs])
     ems = np.array([[e.x, e.y] for e in scn.emitters])
     ref, got = (build_planner(scn.planner, kernels=k)(0.0, uavs, ems, scn.zones())

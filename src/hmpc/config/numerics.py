@@ -55,7 +55,7 @@ class Numerics(_Model):
     """
 
     backend: Backend = Field(
-        "reference",
+        "compiled",
         description=(
             "compiled: the hot loops compiled by numba (kernels = 'numba'), crossings = "
             "'incremental', lookahead_table = true and uav_positions = 'closed-form'; "
