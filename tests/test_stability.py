@@ -14,8 +14,8 @@ import pytest
 
 from hmpc.analysis import stability as st
 from hmpc.analysis import stability_idealized as sti
+from hmpc.analysis import stability_report as cmd
 from hmpc.app.cli import main
-from hmpc.app.commands import stability as cmd
 from hmpc.core.angles import wrap_angle
 from hmpc.world.dynamics import (
     FIXED_WING_ACCELERATIONS,

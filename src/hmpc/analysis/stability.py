@@ -16,8 +16,8 @@ V_k = C_P(k) (equation 6.10) and Delta V_k = V_{k+1} - V_k (equation 6.11).
   controller), :func:`follow`, :func:`convergence_steps`, and the approximations
   :func:`equation_6_34`, :func:`equation_6_35`.
 
-The command ``hmpc stability`` (:mod:`hmpc.app.commands.stability`) runs them all on the
-thesis's grids; :mod:`hmpc.plots.stability` draws figures 6.1-6.7.
+The command ``hmpc stability`` (:mod:`hmpc.analysis.stability_report`) runs them all on
+the thesis's grids; :mod:`hmpc.plots.stability` draws figures 6.1-6.7.
 """
 
 from __future__ import annotations

@@ -19,12 +19,14 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from types import FrameType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hmpc.app.overrides import key_value, resolve_scenario
-from hmpc.config.load import DEFAULT_SCENARIO, builtin_names, load_scenario, schema
-from hmpc.config.scenario import Scenario
-from hmpc.core.schema import ScenarioError
+from hmpc.config.builtins import DEFAULT_SCENARIO, builtin_names
+from hmpc.core.errors import ScenarioError
+
+if TYPE_CHECKING:
+    from hmpc.config.scenario import Scenario
 
 EXIT_ERROR = 1
 EXIT_USAGE = 2
@@ -106,13 +108,15 @@ def _command_modules() -> list[Any]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the process exit code."""
     args = build_parser().parse_args(argv)
-    from hmpc.io.outputs import OutputDirError
+    from hmpc.io.outputs import OutputDirError  # numpy, after --help and bad arguments
 
     with _stop_signals() as received:
         try:
             if args.command == "scenarios":
                 return _cmd_scenarios()
             if args.command == "schema":
+                from hmpc.config.load import schema
+
                 print(json.dumps(schema(), indent=2))
                 return 0
             if args.command == "run":
@@ -171,6 +175,8 @@ def _signal_exit(received: list[int]) -> int:
 
 
 def _cmd_scenarios() -> int:
+    from hmpc.config.load import load_scenario
+
     for name in builtin_names():
         scn = load_scenario(name)
         mark = " (default)" if name == DEFAULT_SCENARIO else ""

@@ -9,11 +9,12 @@ from __future__ import annotations
 import argparse
 import tomllib
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from hmpc.config.load import load_scenario
-from hmpc.config.scenario import Scenario
-from hmpc.core.schema import ScenarioError
+from hmpc.core.errors import ScenarioError
+
+if TYPE_CHECKING:
+    from hmpc.config.scenario import Scenario
 
 
 def resolve_scenario(spec: str | None, items: Sequence[tuple[str, str]],
@@ -21,6 +22,8 @@ def resolve_scenario(spec: str | None, items: Sequence[tuple[str, str]],
     """Scenario ``spec`` with the ``--set`` ``items`` (KEY, VALUE text), then ``flags``
     (dotted key to value; None: not given), applied; errors name the flag.
     """
+    from hmpc.config.load import load_scenario
+
     scn = load_scenario(spec)
     sets = set_overrides(scn, items)
     flags = flags or {}

@@ -4,26 +4,12 @@ from __future__ import annotations
 
 import json
 import tomllib
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from hmpc.config.builtins import DEFAULT_SCENARIO, builtin_names, builtin_text
 from hmpc.config.scenario import Scenario, parse_scenario
 from hmpc.core.schema import ScenarioError
-
-
-def builtin_names() -> list[str]:
-    """Names of the built-in scenarios."""
-    root = resources.files("hmpc") / "scenarios"
-    return sorted(p.name.removesuffix(".toml") for p in root.iterdir() if p.name.endswith(".toml"))
-
-
-def builtin_text(name: str) -> str:
-    """The TOML text of a built-in scenario."""
-    return (resources.files("hmpc") / "scenarios" / f"{name}.toml").read_text(encoding="utf-8")
-
-
-DEFAULT_SCENARIO = "thesis-5.5"
 
 
 def load_scenario(spec: str | Path | None = None) -> Scenario:

@@ -23,12 +23,10 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from hmpc.core.errors import ScenarioError as ScenarioError  # re-exported
+
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be loaded or is invalid; the message names the field."""
 
 
 class _Model(BaseModel):

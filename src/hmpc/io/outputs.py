@@ -46,10 +46,34 @@ def table(cols: Columns) -> pa.Table:
     arrays = {}
     for name, values in cols.items():
         if name in _NULLABLE:
-            arrays[name] = pa.array(values, mask=np.asarray(values) < 0, type=pa.int64())
+            v = np.asarray(values).astype(np.int64)
+            arrays[name] = _arrow(pa, v, valid=v >= 0)
         else:
-            arrays[name] = pa.array(values)
+            arrays[name] = _arrow(pa, values)
     return pa.table(arrays)
+
+
+#: numpy dtypes written straight from their buffer (:func:`_arrow`).
+_PRIMITIVE = {"f8": "float64", "f4": "float32", "i8": "int64", "i4": "int32", "i2": "int16",
+              "i1": "int8", "u8": "uint64", "u4": "uint32", "u2": "uint16", "u1": "uint8"}
+
+
+def _arrow(pa: Any, values: Any, valid: np.ndarray | None = None) -> Any:
+    """``pa.array(values)`` (with ``mask = ~valid``) for numeric and boolean numpy columns,
+    built from their buffers: ``pa.array`` imports pandas to ask whether its input is a
+    pandas object (0.2 s of every run's start-up, issue 29).  Other columns go to
+    ``pa.array``.  The same Arrow arrays (tested against ``pa.array``).
+    """
+    a = np.asarray(values)
+    bitmap = None if valid is None else pa.py_buffer(np.packbits(valid, bitorder="little"))
+    if a.ndim == 1 and a.dtype.kind == "b":
+        data = pa.py_buffer(np.packbits(a, bitorder="little"))
+        return pa.Array.from_buffers(pa.bool_(), len(a), [bitmap, data])
+    key = a.dtype.str[1:]
+    if a.ndim == 1 and key in _PRIMITIVE and a.dtype.byteorder in "=|<":
+        typ = getattr(pa, _PRIMITIVE[key])()
+        return pa.Array.from_buffers(typ, len(a), [bitmap, pa.py_buffer(np.ascontiguousarray(a))])
+    return pa.array(values) if valid is None else pa.array(values, mask=~valid)
 
 
 def write_tables(out: Path, tables: dict[str, Any]) -> None:

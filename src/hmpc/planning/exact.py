@@ -47,8 +47,6 @@ import math
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from hmpc.core.angles import TWO_PI, wrap_positive
 from hmpc.core.arrays import FloatArray, IntArray
@@ -151,6 +149,11 @@ class ExactField:
         i, j, w = i[order], j[order], w[order]
         first = np.ones(len(i), dtype=bool)
         first[1:] = (i[1:] != i[:-1]) | (j[1:] != j[:-1])
+        # scipy on first use: a run whose planner never falls back to the exact one does not
+        # pay its 0.2 s import (issue 29).
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import dijkstra
+
         mat = coo_matrix((w[first], (i[first], j[first])), shape=(n, n)).tocsr()
         if self.goal is None:
             self.dist = np.full(n, np.inf)

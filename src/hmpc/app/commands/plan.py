@@ -13,13 +13,12 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+from hmpc.core.errors import ScenarioError
 
-from hmpc.config.load import load_scenario
-from hmpc.config.scenario import Scenario
-from hmpc.core.schema import ScenarioError
+if TYPE_CHECKING:
+    from hmpc.config.scenario import Scenario
 
 
 def register(subparsers: Any) -> None:
@@ -44,6 +43,8 @@ def register(subparsers: Any) -> None:
 
 
 def _resolve(args: argparse.Namespace) -> Scenario:
+    from hmpc.config.load import load_scenario
+
     scn = load_scenario(args.scenario)
     return scn.with_overrides(**{
         "planner.name": args.planner,
@@ -55,12 +56,14 @@ def _resolve(args: argparse.Namespace) -> Scenario:
 
 def run(args: argparse.Namespace) -> int:
     """Plan, print and draw; returns the exit code."""
-    scn = _resolve(args)
+    import numpy as np
+
     from hmpc.planning.planner import build_planner
 
+    scn = _resolve(args)
     cfg = scn.planner
     try:
-        planner = build_planner(cfg, shortcut=args.shortcut)
+        planner = build_planner(cfg, shortcut=args.shortcut, kernels=scn.numerics.parts.kernels)
     except ValueError as err:
         raise ScenarioError(f"{scn.name}: planner: {err}") from None
     zones = scn.zones()

@@ -22,7 +22,7 @@ import math
 import sys
 from typing import IO, Any
 
-from hmpc.config.load import DEFAULT_SCENARIO
+from hmpc.config.builtins import DEFAULT_SCENARIO
 
 
 def register(subparsers: Any) -> None:

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from hmpc.core.schema import ScenarioError
+from hmpc.core.errors import ScenarioError
 
 
 def register(subparsers: Any) -> None:

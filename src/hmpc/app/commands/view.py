@@ -10,7 +10,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from hmpc.core.schema import ScenarioError
+from hmpc.core.errors import ScenarioError
 
 
 def register(subparsers: Any) -> None:

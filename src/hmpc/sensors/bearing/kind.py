@@ -9,17 +9,17 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from hmpc.bounds.pcrlb import TrackQuality, track_quality
 from hmpc.core.arrays import FloatArray
-from hmpc.sensors.bearing.filter import BearingEkfTracker
 from hmpc.sensors.es.kind import init_r_scale
 from hmpc.sensors.es.model import BearingOnlySensor
 from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register
 
 if TYPE_CHECKING:
+    from hmpc.bounds.pcrlb import TrackQuality
     from hmpc.config.scenario import Scenario
     from hmpc.core.components import MeasurementModel
     from hmpc.sensors.bearing.config import BearingEkfConfig
+    from hmpc.sensors.bearing.filter import BearingEkfTracker
 
 
 def build(scn: Scenario) -> BearingOnlySensor:
@@ -30,6 +30,8 @@ def build(scn: Scenario) -> BearingOnlySensor:
 
 def build_filter(scn: Scenario) -> BearingEkfTracker:
     """``tracker.model = "bearing-ekf"``: a constant-velocity EKF updated with bearings."""
+    from hmpc.sensors.bearing.filter import BearingEkfTracker
+
     t = cast("BearingEkfConfig", scn.tracker)  # the pairing check saw to it
     return BearingEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
                              init_r_scale=init_r_scale(scn),
@@ -49,6 +51,8 @@ def quality(q: QualityInputs) -> TrackQuality:
     """The bound with the detections after the first entering as (rank-one) information:
     a bearing's R is infinite along the line of sight.
     """
+    from hmpc.bounds.pcrlb import track_quality
+
     sensor = q.sensor
     return track_quality(q.tracks, q.detections, q.truth_at, sensor.covariance, q.emitter_id,
                          q=q.q, velocity_sigma=q.scenario.tracker.init_velocity_sigma,

@@ -9,17 +9,17 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from hmpc.bounds.pcrlb import TrackQuality
 from hmpc.core.arrays import FloatArray
 from hmpc.core.checks import require_finite
-from hmpc.sensors.power.filter import PowerEkfTracker
-from hmpc.sensors.power.model import ReceivedPowerSensor, track_quality
 from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register, require_together
 
 if TYPE_CHECKING:
+    from hmpc.bounds.pcrlb import TrackQuality
     from hmpc.config.scenario import Scenario
     from hmpc.core.components import MeasurementModel
     from hmpc.sensors.power.config import PowerEkfConfig, ReceivedPowerConfig
+    from hmpc.sensors.power.filter import PowerEkfTracker
+    from hmpc.sensors.power.model import ReceivedPowerSensor
 
 
 def _sensor(scn: Scenario) -> ReceivedPowerConfig:
@@ -33,6 +33,8 @@ def build(scn: Scenario) -> ReceivedPowerSensor:
     """The ``[sensor]`` table's received-power sensor, in SI units; it also carries the
     emitters' true powers, to simulate with.
     """
+    from hmpc.sensors.power.model import ReceivedPowerSensor
+
     return ReceivedPowerSensor(
         detection_range=_sensor(scn).detection_range_m,
         bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
@@ -43,6 +45,8 @@ def build(scn: Scenario) -> ReceivedPowerSensor:
 
 def build_filter(scn: Scenario) -> PowerEkfTracker:
     """``tracker.model = "power-ekf"``: an EKF on ``[x, x', y, y', P_t]``."""
+    from hmpc.sensors.power.filter import PowerEkfTracker
+
     t = cast("PowerEkfConfig", scn.tracker)  # the pairing check saw to it
     return PowerEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
                            bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
@@ -60,6 +64,8 @@ def check(scn: Scenario) -> None:
 
 def quality(q: QualityInputs) -> TrackQuality:
     """``P_t`` is a nuisance parameter: the position block of the augmented bound."""
+    from hmpc.sensors.power.model import ReceivedPowerSensor, track_quality
+
     assert isinstance(q.sensor, ReceivedPowerSensor)
     tr = cast("PowerEkfConfig", q.scenario.tracker)  # the pairing check saw to it
     return track_quality(q.tracks, q.detections, q.truth_at, q.sensor, q.emitter_id, q=q.q,
@@ -73,6 +79,8 @@ def power_fix(sensor: MeasurementModel, t: float, uav_pos: FloatArray, bearing: 
     """An online bearing with its received power (``power_dbm``, dBm, required); a range
     given is ignored (the simulated sensor reports none).
     """
+    from hmpc.sensors.power.model import ReceivedPowerSensor
+
     assert isinstance(sensor, ReceivedPowerSensor)
     power = fields.get("power_dbm")
     if power is None:

@@ -9,16 +9,16 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from hmpc.bounds.pcrlb import TrackQuality
 from hmpc.core.arrays import FloatArray
 from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register, require_together
-from hmpc.sensors.scan.filter import ScanEkfTracker
-from hmpc.sensors.scan.model import ScanPrior, ScanSensor, track_quality
 
 if TYPE_CHECKING:
+    from hmpc.bounds.pcrlb import TrackQuality
     from hmpc.config.scenario import Scenario
     from hmpc.core.components import MeasurementModel
     from hmpc.sensors.scan.config import ScanBasedConfig, ScanEkfConfig
+    from hmpc.sensors.scan.filter import ScanEkfTracker
+    from hmpc.sensors.scan.model import ScanSensor
 
 
 def _sensor(scn: Scenario) -> ScanBasedConfig:
@@ -40,6 +40,8 @@ def nominal_scan_rate_deg_s(scn: Scenario) -> float:
 
 def build(scn: Scenario) -> ScanSensor:
     """The ``[sensor]`` table's scan-based sensor, in SI units."""
+    from hmpc.sensors.scan.model import ScanSensor
+
     return ScanSensor(
         detection_range=_sensor(scn).detection_range_m,
         bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
@@ -49,6 +51,8 @@ def build(scn: Scenario) -> ScanSensor:
 
 def build_filter(scn: Scenario) -> ScanEkfTracker:
     """``tracker.model = "scan-ekf"``: an EKF on ``[x, x', y, y', phi]`` (or with omega)."""
+    from hmpc.sensors.scan.filter import ScanEkfTracker
+
     t = cast("ScanEkfConfig", scn.tracker)  # the pairing check saw to it
     rates = tuple((e.id, float(np.deg2rad(e.scan_rate_deg_s))) for e in scn.emitters)
     return ScanEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
@@ -75,6 +79,8 @@ def check(scn: Scenario) -> None:
 
 def quality(q: QualityInputs) -> TrackQuality:
     """The beam phase (and rate) are nuisance parameters: the augmented bound."""
+    from hmpc.sensors.scan.model import ScanPrior, ScanSensor, track_quality
+
     assert isinstance(q.sensor, ScanSensor)
     tr = cast("ScanEkfConfig", q.scenario.tracker)  # the pairing check saw to it
     prior = ScanPrior(
@@ -94,6 +100,8 @@ def crossing_fix(sensor: MeasurementModel, t: float, uav_pos: FloatArray, bearin
     """An online bearing whose time ``t`` is the reported beam-crossing time; a range given
     is ignored (the simulated sensor reports none).
     """
+    from hmpc.sensors.scan.model import ScanSensor
+
     assert isinstance(sensor, ScanSensor)
     z, r = sensor.bearings.fix(uav_pos, bearing)
     return OnlineFix(z=z, R=r, range=float("nan"), payload={"crossing_time": t})

@@ -8,15 +8,15 @@ from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
-from hmpc.bounds.pcrlb import TrackQuality
 from hmpc.sensors.es.kind import range_fix
 from hmpc.sensors.registry import QualityInputs, SensorKind, register, require_together
-from hmpc.sensors.tdoa.filter import TdoaEkfTracker
-from hmpc.sensors.tdoa.model import TdoaSensor, track_quality
 
 if TYPE_CHECKING:
+    from hmpc.bounds.pcrlb import TrackQuality
     from hmpc.config.scenario import Scenario
     from hmpc.sensors.tdoa.config import TdoaConfig, TdoaEkfConfig
+    from hmpc.sensors.tdoa.filter import TdoaEkfTracker
+    from hmpc.sensors.tdoa.model import TdoaSensor
 
 
 def _sensor(scn: Scenario) -> TdoaConfig:
@@ -28,6 +28,8 @@ def _sensor(scn: Scenario) -> TdoaConfig:
 
 def build(scn: Scenario) -> TdoaSensor:
     """The ``[sensor]`` table's TDOA sensor, in SI units."""
+    from hmpc.sensors.tdoa.model import TdoaSensor
+
     return TdoaSensor(
         detection_range=_sensor(scn).detection_range_m,
         bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
@@ -38,6 +40,8 @@ def build_filter(scn: Scenario) -> TdoaEkfTracker:
     """``tracker.model = "tdoa-ekf"``: an iterated EKF of each emission's bearings and
     time differences of arrival.
     """
+    from hmpc.sensors.tdoa.filter import TdoaEkfTracker
+
     t = cast("TdoaEkfConfig", scn.tracker)  # the pairing check saw to it
     return TdoaEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
                           bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
@@ -55,6 +59,8 @@ def check(scn: Scenario) -> None:
 
 def quality(q: QualityInputs) -> TrackQuality:
     """One bound step per emission: the bearings plus the receivers' TDOAs."""
+    from hmpc.sensors.tdoa.model import TdoaSensor, track_quality
+
     assert isinstance(q.sensor, TdoaSensor)
     return track_quality(q.tracks, q.detections, q.truth_at, q.sensor, q.emitter_id, q=q.q,
                          velocity_sigma=q.scenario.tracker.init_velocity_sigma)
