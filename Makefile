@@ -36,12 +36,16 @@ define install_locked
 	$(BIN)/python requirements/check_lock.py $(1)
 endef
 
+# After the install, `hmpc warm` compiles the compiled backend's kernels into numba's cache
+# (about half a minute, once), so that the first `make run` is not the slow one.
 $(STAMP): $(LOCK_RUN) pyproject.toml | $(BIN)/python
 	$(call install_locked,$(LOCK_RUN))
+	$(BIN)/hmpc warm
 	touch $@
 
 $(TSTAMP): $(LOCK_DEV) pyproject.toml | $(BIN)/python
 	$(call install_locked,$(LOCK_DEV))
+	$(BIN)/hmpc warm
 	touch $@ $(STAMP)
 
 run: $(STAMP)

@@ -43,7 +43,7 @@ def _posteriors(gaps: FloatArray, qs: FloatArray, det_cov: FloatArray,
     p[1, 1] = p[3, 3] = vel_var
     p[0, 0], p[0, 2] = det_cov[0, 0, 0], det_cov[0, 0, 1]
     p[2, 0], p[2, 2] = det_cov[0, 1, 0], det_cov[0, 1, 1]
-    post[0] = p
+    _store(post, 0, p)
     fp = np.empty((4, 4))
     k = np.empty((4, 2))
     for d in range(1, n):
@@ -91,8 +91,18 @@ def _posteriors(gaps: FloatArray, qs: FloatArray, det_cov: FloatArray,
         for i in range(4):
             for j in range(4):
                 p[i, j] = 0.5 * (fp[i, j] + fp[j, i])
-        post[d] = p
+        _store(post, d, p)
     return post
+
+
+@njit(cache=True, inline="always")
+def _store(post: FloatArray, d: int, p: FloatArray) -> None:  # pragma: no cover - compiled
+    """``post[d] = p`` element by element (an array-to-slice assignment costs numba seconds
+    of compiling, issue 29).
+    """
+    for i in range(4):
+        for j in range(4):
+            post[d, i, j] = p[i, j]
 
 
 def posteriors_numba(gaps: FloatArray, qs: FloatArray, det_cov: FloatArray,

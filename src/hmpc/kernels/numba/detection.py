@@ -180,8 +180,11 @@ def predict_many_nb(dt: FloatArray, x: FloatArray, P: FloatArray, sigma_a: float
     po = np.empty((n, 4, 4))
     for r in range(n):
         xp, pp = _predict(x[r], P[r], dt[r], sigma_a)
-        xo[r] = xp
-        po[r] = pp
+        # element by element: an array-to-slice assignment costs numba ~4 s of compiling
+        for i in range(4):
+            xo[r, i] = xp[i]
+            for j in range(4):
+                po[r, i, j] = pp[i, j]
     return xo, po
 
 
