@@ -37,7 +37,9 @@ define install_locked
 endef
 
 # After the install, `hmpc warm` compiles the compiled backend's kernels into numba's cache
-# (about half a minute, once), so that the first `make run` is not the slow one.
+# (about half a minute, once), so that the first `make run` is not the slow one.  The test
+# venv does not: pytest's workers compile what they call into the same cache, which then
+# holds every kernel (tests/test_warm.py checks the warm-up itself, in a cache of its own).
 $(STAMP): $(LOCK_RUN) pyproject.toml | $(BIN)/python
 	$(call install_locked,$(LOCK_RUN))
 	$(BIN)/hmpc warm
@@ -45,7 +47,6 @@ $(STAMP): $(LOCK_RUN) pyproject.toml | $(BIN)/python
 
 $(TSTAMP): $(LOCK_DEV) pyproject.toml | $(BIN)/python
 	$(call install_locked,$(LOCK_DEV))
-	$(BIN)/hmpc warm
 	touch $@ $(STAMP)
 
 run: $(STAMP)
