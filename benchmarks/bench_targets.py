@@ -23,6 +23,10 @@ run-64          600 s of simulated time, 64 / 32, fixed-wing (myopic)
 mc-4.6.1        Monte Carlo runs of thesis-4.6.1 on 2 Dask workers, extrapolated to 1,000
 stonesoup       the decisions against Stone Soup's greedy sensor manager (optional extra)
 make-test       ``make test`` wall time (slow: runs the whole suite)
+startup         issue 29's rows: whole ``hmpc`` processes (thesis-5.5 rollout, thesis-4.6.1,
+                the first run after ``make run``, the cold compile, ``hmpc --help``, peak
+                memory), against ``--baseline-src`` back to back
+                (``benchmarks/bench_startup.py``, ``benchmarks/results-startup.json``)
 ==============  ==========================================================================
 
 All timings are CPU seconds of this process (``time.process_time``), best of ``--repeats``
@@ -75,7 +79,8 @@ TABLE: dict[str, tuple[str, float, float]] = {
 }
 
 ROWS = ("run-5.5", "run-4.6.1", "decide-fw", "decide-id", "plan-4.4.4", "tick-64",
-        "rollout-64", "milp-64", "exact-64", "run-64", "mc-4.6.1", "stonesoup", "make-test")
+        "rollout-64", "milp-64", "exact-64", "run-64", "mc-4.6.1", "stonesoup", "make-test",
+        "startup")
 
 
 def _cpu(fn: Callable[[], Any], repeats: int) -> float:
@@ -155,6 +160,8 @@ def main() -> None:
     ap.add_argument("--markdown", action="store_true",
                     help="print the stored results (--json, default "
                          "benchmarks/results-targets.json) as a Markdown table and exit")
+    ap.add_argument("--baseline-src", default=None,
+                    help="startup row: the src folder of the code to compare with")
     ap.add_argument("--label", default="now",
                     help="column name (e.g. 'baseline' when PYTHONPATH points at the old code)")
     args = ap.parse_args()
@@ -210,6 +217,17 @@ def main() -> None:
             notes["run-64"] = f"{dur:.0f} s simulated, scaled to 600 s"
     if "mc-4.6.1" in rows:
         res["mc-4.6.1"], notes["mc-4.6.1"] = monte_carlo(args.mc_runs, ov)
+    if "startup" in rows:
+        import importlib.util
+
+        spec = importlib.util.spec_from_file_location(
+            "bench_startup", Path(__file__).with_name("bench_startup.py"))
+        assert spec is not None and spec.loader is not None
+        startup = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(startup)
+        startup.main(["--json", str(Path(__file__).with_name("results-startup.json"))]
+                     + (["--baseline-src", args.baseline_src] if args.baseline_src else []))
+        rows = [r for r in rows if r != "startup"]
     if "make-test" in rows:
         t0 = time.perf_counter()
         subprocess.run(["make", "test"], check=True, capture_output=True)
