@@ -95,3 +95,38 @@ def test_sigint_stops_a_run_started_with_sigint_ignored(tmp_path: Path,
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=60) == 130
     _check_outputs(out)
+
+
+#: A run whose first LLVM object notification (inside a ctypes callback, while numba
+#: compiles a kernel) sends the process SIGTERM: a signal that lands exactly there.
+_SIGNAL_IN_LLVM = """
+import os, signal, sys
+from llvmlite.binding import executionengine as ee
+real = ee.ExecutionEngine._raw_object_cache_notify
+sent = []
+def notify(self, data):
+    if not sent:
+        sent.append(1)
+        os.kill(os.getpid(), signal.SIGTERM)
+    return real(self, data)
+# the C hook is made at import and read when numba creates its engine (its first compile)
+ee._notify_c_hook = ee._ObjectCacheNotifyFunc(notify)
+from hmpc.app.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.slow
+def test_sigterm_while_numba_compiles_still_stops_cleanly(tmp_path: Path) -> None:
+    """A signal inside numba's compiler is held until the run is back in hmpc's code.
+    Raised inside LLVM's callback, Python printed "Exception ignored", the run went on to
+    its end and exited 0; held, it stops the run (143) with its outputs written."""
+    out = tmp_path / "o"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}  # empty: it compiles
+    done = subprocess.run(
+        [sys.executable, "-c", _SIGNAL_IN_LLVM, "run", "thesis-fig4.1", "--no-plots",
+         "--quiet", "--out", str(out)], capture_output=True, text=True, env=env, timeout=600)
+    assert done.returncode == 143, done.stderr[-3000:]
+    assert "Exception ignored" not in done.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["interrupted"] is True

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import json
+import os
 import signal
 import sys
 import threading
@@ -148,6 +149,12 @@ def _stop_signals() -> Iterator[list[int]]:
     it with SIGINT ignored) still stops on SIGINT.  Yields the signals received, in order;
     the previous handlers are restored afterwards.  Outside the main thread (where Python
     cannot set handlers) nothing is installed.
+
+    A signal that arrives while numba compiles or loads a kernel (a frame of numba or
+    llvmlite on the stack) is held: raised there, it would leave numba half-done (an
+    exception lost in an LLVM callback, and the run going on; or a broken cache entry).
+    The handler sends the same signal again every :data:`HOLD_S` until the main thread is
+    back in hmpc's code, then raises it.
     """
     received: list[int] = []
     if threading.current_thread() is not threading.main_thread():
@@ -155,7 +162,13 @@ def _stop_signals() -> Iterator[list[int]]:
         return
 
     def handler(signum: int, frame: FrameType | None) -> None:
-        received.append(signum)
+        if not received or received[-1] != signum:
+            received.append(signum)
+        if _in_compiler(frame):
+            timer = threading.Timer(HOLD_S, os.kill, (os.getpid(), signum))
+            timer.daemon = True
+            timer.start()
+            return
         raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
     previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -164,6 +177,20 @@ def _stop_signals() -> Iterator[list[int]]:
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
+
+
+#: How often a held stop signal is sent again (s): see :func:`_stop_signals`.
+HOLD_S = 0.05
+
+
+def _in_compiler(frame: FrameType | None) -> bool:
+    """Whether ``frame`` or a caller of it runs numba's or llvmlite's code."""
+    while frame is not None:
+        name = frame.f_globals.get("__name__", "")
+        if name.startswith(("numba.", "llvmlite.")) or name in ("numba", "llvmlite"):
+            return True
+        frame = frame.f_back
+    return False
 
 
 def _signal_exit(received: list[int]) -> int:
