@@ -37,9 +37,8 @@ define install_locked
 endef
 
 # After the install, `hmpc warm` compiles the compiled backend's kernels into numba's cache
-# (about half a minute, once), so that the first `make run` is not the slow one.  The test
-# venv does not: pytest's workers compile what they call into the same cache, which then
-# holds every kernel (tests/test_warm.py checks the warm-up itself, in a cache of its own).
+# (about half a minute, once), so that the first `make run` is not the slow one.  `make test`
+# warms in `check`, beside ruff and mypy.
 $(STAMP): $(LOCK_RUN) pyproject.toml | $(BIN)/python
 	$(call install_locked,$(LOCK_RUN))
 	$(BIN)/hmpc warm
@@ -59,10 +58,13 @@ test: $(TSTAMP)
 # PYTHONDONTWRITEBYTECODE cleared for pytest: where the environment sets it, every run (and
 # every worker and subprocess) would recompile hmpc and the tests and re-rewrite the test
 # modules and pytest plugins; the caches go to __pycache__ (ignored by git).
+# `hmpc warm` compiles the kernels into numba's cache on a second core while ruff, mypy and
+# lint-imports run (they use one), so that pytest's workers load them instead of each
+# compiling them at once; a failing warm-up fails the check.
 check:
-	$(BIN)/ruff check $(CHECK_TARGETS)
-	$(BIN)/mypy
-	$(BIN)/lint-imports --no-cache
+	$(BIN)/hmpc warm --quiet & warm=$$!; \
+	$(BIN)/ruff check $(CHECK_TARGETS) && $(BIN)/mypy && $(BIN)/lint-imports --no-cache; \
+	rc=$$?; wait $$warm || exit 1; exit $$rc
 	PYTHONDONTWRITEBYTECODE= $(BIN)/pytest -n auto --dist loadfile
 
 test-fast: $(TSTAMP)
