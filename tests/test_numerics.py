@@ -69,9 +69,11 @@ def test_backend_is_validated_naming_the_field() -> None:
 
 def test_summary_names_the_backend() -> None:
     import hmpc
+    from hmpc.app.cli import format_summary
 
     res = hmpc.simulate(load_scenario("thesis-fig4.1").with_overrides(duration_s=20.0))
     assert res.summary()["backend"] == "compiled"
+    assert "backend=compiled" in format_summary(res.summary()).splitlines()[0]
     ref = hmpc.simulate(load_scenario("thesis-fig4.1").with_overrides(
         duration_s=20.0, **{"numerics.backend": "reference"}))
     assert ref.summary()["backend"] == "reference"

@@ -293,7 +293,8 @@ def format_summary(s: dict[str, Any]) -> str:
     """A short human-readable table of a run's summary."""
     lines = [
         f"{s['scenario']}  controller={s['controller']}  planner={s['planner']}  "
-        f"seed={s['seed']}  sim {s['sim_time_s']:.0f} s in {s['wall_time_s']:.2f} s wall",
+        f"seed={s['seed']}  backend={s.get('backend', '?')}  sim {s['sim_time_s']:.0f} s in "
+        f"{s['wall_time_s']:.2f} s wall",
         f"no-fly-zone intrusions: {s['nfz_intrusions']}   trapped UAVs: "
         f"{s['trapped_uavs'] or 'none'}",
         "",
