@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -49,17 +49,29 @@ class OnlineController:
     parts : Components, optional
         Default :func:`hmpc.sim.assembly.assemble` of ``scenario``.
 
+    max_time_jump_s : float, s
+        The largest step of ``t`` from one call to the next (a clock that jumps to 1e300
+        would make every later call "going backwards"); default :data:`MAX_TIME_JUMP_S`.
+
     Notes
     -----
     Every method takes ``t`` in seconds from mission start, never decreasing; a call that
-    cannot be used raises ValueError and changes nothing.
+    cannot be used raises ValueError and changes nothing.  Inputs are bounded by
+    :class:`InputLimits` (from the scenario): ids are integers (never booleans) of the
+    scenario's UAVs or, for emitters, in [0, 2^63); positions, speeds and ranges within
+    physical limits.
     """
 
-    def __init__(self, scenario: Scenario, parts: Components | None = None) -> None:
+    def __init__(self, scenario: Scenario, parts: Components | None = None,
+                 max_time_jump_s: float = 3600.0) -> None:
         self.scenario = scenario
+        self.limits = InputLimits.of(scenario, max_time_jump_s)
         self.parts = assemble(scenario) if parts is None else parts
         self.mission = Mission(self.parts)
         self._kind = kind(scenario.sensor.model)
+        #: The sensor kind's own fields of a detection report (``power_dbm``: received
+        #: power, dBm) besides bearing and range (``SensorKind.fields``).
+        self.report_fields: tuple[str, ...] = tuple(self._kind.fields)
         self.state = self.parts.initial_state
         self.index = {int(u): i for i, u in enumerate(self.parts.uav_ids)}
         self.observed_t = np.zeros(len(self.index))
@@ -73,8 +85,16 @@ class OnlineController:
         i = self._uav(id)
         self._time(t)
         require_finite(x=x, y=y, heading=heading, speed=speed)
-        if speed < 0:
-            raise ValueError(f"speed must be >= 0 m/s, got {speed}")
+        lim = self.limits
+        if abs(x) > lim.coordinate_m or abs(y) > lim.coordinate_m:
+            name, v = ("x", x) if abs(x) > lim.coordinate_m else ("y", y)
+            raise ValueError(f"{name} must be within +-{lim.coordinate_m:g} m of the origin "
+                             f"(ten times the scenario's extent), got {v}")
+        if abs(heading) > lim.angle_rad:
+            raise ValueError(f"heading must be within +-{lim.angle_rad:g} rad, got {heading}")
+        if not lim.min_speed <= speed <= lim.speed:
+            raise ValueError(f"speed must be in [{lim.min_speed:g}, {lim.speed:g}] m/s "
+                             f"({lim.speed_why}), got {speed}")
         pos = self.state.pos.copy()
         head, spd = self.state.heading.copy(), self.state.speed.copy()
         pos[i], head[i], spd[i] = (x, y), heading, speed
@@ -101,17 +121,26 @@ class OnlineController:
         i = self._uav(uav)
         self._time(t)
         require_finite(bearing=bearing)
+        lim = self.limits
+        if abs(bearing) > lim.angle_rad:
+            raise ValueError(f"bearing must be within +-{lim.angle_rad:g} rad, got {bearing}")
         if range is not None:
             require_finite(range=range)
-            if range <= 0:
-                raise ValueError(f"range must be > 0 m, got {range}")
+            if not 0 < range <= lim.range_m:
+                raise ValueError(f"range must be in (0, {lim.range_m:g}] m (ten times the "
+                                 f"detection range), got {range}")
         fields = {"power_dbm": power_dbm}
         for name in self._kind.fields:  # the kind's own report fields: required numbers
             if fields.get(name) is None:
                 raise ValueError(f"{name} is required with sensor.model = {self._kind.name!r}")
             require_finite(**{name: fields[name]})
-        if emitter is not None and not isinstance(emitter, int | np.integer):
-            raise ValueError(f"emitter must be an integer id, got {emitter!r}")
+            value = float(fields[name])  # type: ignore[arg-type]  # a number: checked
+            if abs(value) > lim.report_value:
+                raise ValueError(f"{name} must be within +-{lim.report_value:g}, got {value}")
+        if emitter is not None and (isinstance(emitter, bool | np.bool_)
+                                    or not isinstance(emitter, int | np.integer)
+                                    or not 0 <= int(emitter) < 2**63):
+            raise ValueError(f"emitter must be an integer id in [0, 2^63), got {emitter!r}")
         uav_pos = self._positions(t)[i]
         if emitter is None:
             emitter = self._gate(t, uav_pos, bearing, range)
@@ -147,7 +176,8 @@ class OnlineController:
 
     # -- internals ------------------------------------------------------------------------
     def _uav(self, id: Any) -> int:
-        if not isinstance(id, int | np.integer) or int(id) not in self.index:
+        if (isinstance(id, bool | np.bool_) or not isinstance(id, int | np.integer)
+                or int(id) not in self.index):
             raise ValueError(f"unknown UAV id {id!r}; the scenario's are {sorted(self.index)}")
         return self.index[int(id)]
 
@@ -155,6 +185,10 @@ class OnlineController:
         require_finite(t=t)
         if t < self.t:
             raise ValueError(f"time goes backwards: t = {t} s after t = {self.t} s")
+        if t - self.t > self.limits.time_jump_s:
+            raise ValueError(f"time jumps {t - self.t:g} s (t = {t} s after t = {self.t} s); "
+                             f"the largest step is {self.limits.time_jump_s:g} s "
+                             "(hmpc serve --max-time-jump)")
 
     def _positions(self, t: float) -> FloatArray:
         return self._state_at(t).pos
@@ -192,6 +226,65 @@ class OnlineController:
         return new
 
 
+
+
+@dataclass(frozen=True)
+class InputLimits:
+    """Physical bounds of an online input, from the scenario (:meth:`of`): larger values
+    are an error, not a state.  Unbounded numbers passed the finite-number check and then
+    overflowed deep in the tracker (a range of 1e300), or stored an id no array can hold.
+
+    Attributes
+    ----------
+    coordinate_m : float, m
+        |x|, |y| at most ten times the scenario's extent (every UAV, emitter and zone, plus
+        the detection range), and at least 1,000 km.
+    speed : float, m/s
+        Ten times the fastest cruise speed.
+    min_speed : float, m/s
+        0 for the idealized UAV (it may stop); a fixed-wing UAV's speed must be positive
+        (1e-3 m/s: it cannot hover).
+    range_m : float, m
+        Ten times the detection range.
+    angle_rad : float, rad
+        |heading|, |bearing| at most 1,000 turns (any angle, unwrapped).
+    report_value : float
+        A sensor kind's own report field (``power_dbm``, dBm): |value| at most 1e6.
+    time_jump_s : float, s
+        The largest step of ``t`` between calls.
+    """
+
+    coordinate_m: float
+    speed: float
+    min_speed: float
+    speed_why: str
+    range_m: float
+    angle_rad: float
+    report_value: float
+    time_jump_s: float
+
+    @classmethod
+    def of(cls, scn: Scenario, time_jump_s: float) -> InputLimits:
+        """The limits of ``scn``'s inputs."""
+        if not (math.isfinite(time_jump_s) and time_jump_s > 0):
+            raise ValueError(f"max_time_jump_s must be a positive number, got {time_jump_s}")
+        points = [abs(v) for u in scn.uavs for v in (u.x, u.y)]
+        points += [abs(v) for e in scn.emitters for v in (e.x, e.y)]
+        zones = scn.zones()
+        for c in zones.circles:
+            points += [abs(c[0]) + c[2], abs(c[1]) + c[2]]
+        for poly in zones.polygons:
+            points += [float(np.max(np.abs(poly)))]
+        reach = scn.sensor.detection_range_m
+        extent = max(points, default=0.0) + reach
+        fixed = scn.dynamics.model == "fixed-wing"
+        return cls(coordinate_m=max(10.0 * extent, 1e6),
+                   speed=10.0 * max(u.speed for u in scn.uavs),
+                   min_speed=1e-3 if fixed else 0.0,
+                   speed_why=("ten times the fastest cruise speed; a fixed-wing UAV cannot "
+                              "hover" if fixed else "ten times the fastest cruise speed"),
+                   range_m=10.0 * reach, angle_rad=2000.0 * math.pi, report_value=1e6,
+                   time_jump_s=float(time_jump_s))
 
 
 # -- the JSON-lines messages (README) ----------------------------------------------------

@@ -12,11 +12,17 @@ One JSON object per line on stdin, ``t`` in seconds from mission start, never de
 degree fields: they replay a simulation's messages exactly.  A line that cannot be used
 gets ``{"type": "error", "line": N, "message": ...}`` and changes no state; the end of
 input ends the service with exit code 0.  Every output line is flushed.
+
+No line ends the service: a field it does not know, a duplicate key, a line longer than
+:data:`MAX_LINE_CHARS`, nesting deeper than Python's recursion limit, a number beyond the
+scenario's physical limits (:class:`hmpc.sim.online.InputLimits`) or a time jump beyond
+``--max-time-jump`` is an error line, and so is any other exception a line raises.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
@@ -39,17 +45,35 @@ def register(subparsers: Any) -> None:
 
     p.add_argument("--set", action="append", default=[], type=key_value, metavar="KEY=VALUE",
                    help="set a scenario field, as hmpc run --set")
+    p.add_argument("--max-time-jump", type=float, default=3600.0, metavar="S",
+                   help="the largest step of t between two lines, s (default 3600): a later "
+                        "t is an error line, so that one wrong clock cannot stop the service")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Serve until the end of stdin; returns the exit code."""
     from hmpc.app.overrides import resolve_scenario
+    from hmpc.core.errors import ScenarioError
     from hmpc.sim.online import OnlineController
 
+    jump = args.max_time_jump
+    if not (math.isfinite(jump) and jump > 0):
+        raise ScenarioError(f"--max-time-jump: must be a positive number of seconds, got {jump}")
     scn = resolve_scenario(args.scenario, args.set)
-    serve(OnlineController(scn), sys.stdin, sys.stdout)
+    serve(OnlineController(scn, max_time_jump_s=jump), sys.stdin, sys.stdout)
     return 0
+
+
+#: The longest input line, in characters (longer: an error line, not parsed).
+MAX_LINE_CHARS = 1_000_000
+#: The fields of each message type (README); any other is an error naming it.
+FIELDS: dict[str, frozenset[str]] = {
+    "uav": frozenset({"type", "t", "id", "x", "y", "heading_deg", "heading_rad", "speed"}),
+    "detection": frozenset({"type", "t", "uav", "bearing_deg", "bearing_rad", "range_m",
+                            "emitter"}),  # and the sensor kind's own fields (power_dbm)
+    "tick": frozenset({"type", "t"}),
+}
 
 
 def serve(ctrl: Any, lines: IO[str], out: IO[str]) -> None:
@@ -61,6 +85,9 @@ def serve(ctrl: Any, lines: IO[str], out: IO[str]) -> None:
             reply = handle(ctrl, line)
         except ValueError as err:
             reply = {"type": "error", "line": n, "message": str(err)}
+        except Exception as err:  # noqa: BLE001 - no line may end the service
+            reply = {"type": "error", "line": n,
+                     "message": f"unexpected {type(err).__name__}: {err}"[:500]}
         if reply is not None:
             out.write(json.dumps(reply) + "\n")
             out.flush()
@@ -75,13 +102,27 @@ def handle(ctrl: Any, line: str) -> dict[str, Any] | None:
         The line cannot be used (bad JSON, unknown type, a missing or bad field, time going
         backwards); nothing has changed.
     """
+    if len(line) > MAX_LINE_CHARS:
+        raise ValueError(f"line too long: {len(line)} characters (at most {MAX_LINE_CHARS})")
     try:
         msg = json.loads(line)
+        if isinstance(msg, dict) and line.count('":') > len(msg):
+            # a key given twice, or only '":' inside a string: parse again to tell
+            msg = json.loads(line, object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as err:
         raise ValueError(f"bad JSON: {err}") from None
+    except RecursionError:  # json.loads recurses once a level of [ and {
+        raise ValueError("nesting too deep") from None
     if not isinstance(msg, dict):
         raise ValueError("a message must be a JSON object")
     kind = msg.get("type")
+    if isinstance(kind, str) and kind in FIELDS:
+        known = FIELDS[kind] if kind != "detection" else _known_fields(ctrl.report_fields)
+        if not msg.keys() <= known:
+            unknown = sorted(set(msg) - known)
+            raise ValueError(f"{kind} message: unknown field{'s' if len(unknown) > 1 else ''} "
+                             f"{', '.join(repr(k) for k in unknown)}; its fields are "
+                             f"{', '.join(sorted(known))}")
     if kind == "uav":
         ctrl.observe_uav(_get(msg, "t"), _get(msg, "id"), _get(msg, "x"), _get(msg, "y"),
                          _angle(msg, "heading"), _get(msg, "speed"))
@@ -97,6 +138,24 @@ def handle(ctrl: Any, line: str) -> dict[str, Any] | None:
     raise ValueError(f"unknown type {kind!r}; expected 'uav', 'detection' or 'tick'")
 
 
+@functools.cache
+def _known_fields(report_fields: tuple[str, ...]) -> frozenset[str]:
+    """The fields of a detection message: :data:`FIELDS`' and the sensor kind's own
+    (``power_dbm``).
+    """
+    return FIELDS["detection"] | frozenset(report_fields)
+
+
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object, refusing a key given twice (json.loads would keep the last)."""
+    out: dict[str, Any] = {}
+    for k, v in pairs:
+        if k in out:
+            raise ValueError(f"duplicate key {k!r}")
+        out[k] = v
+    return out
+
+
 def _get(msg: dict[str, Any], key: str) -> Any:
     if key not in msg:
         raise ValueError(f"{msg.get('type')} message: missing field {key!r}")
@@ -104,11 +163,21 @@ def _get(msg: dict[str, Any], key: str) -> Any:
 
 
 def _angle(msg: dict[str, Any], name: str) -> float:
-    """``<name>_rad`` if given, else ``<name>_deg`` converted, rad."""
-    if f"{name}_rad" in msg:
-        v = msg[f"{name}_rad"]
-        return float(v) if isinstance(v, int | float) and not isinstance(v, bool) else v
-    v = _get(msg, f"{name}_deg")
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise ValueError(f"{name}_deg must be a number, got {v!r}")
-    return math.radians(v)
+    """``<name>_rad`` if given, else ``<name>_deg`` converted, rad.  A degree field given
+    beside the radian one must still be a finite number within +-360,000 degrees.
+    """
+    deg_key, rad_key = _ANGLE_KEYS[name]
+    if deg_key in msg:
+        deg = msg[deg_key]
+        if (isinstance(deg, bool) or not isinstance(deg, int | float) or not math.isfinite(deg)
+                or abs(deg) > 360_000.0):
+            raise ValueError(f"{deg_key} must be a finite number of degrees within "
+                             f"+-360,000, got {deg!r}")
+        if rad_key not in msg:
+            return math.radians(deg)
+    v = _get(msg, rad_key) if rad_key in msg else _get(msg, deg_key)
+    return float(v) if isinstance(v, int | float) and not isinstance(v, bool) else v
+
+
+#: The degree and radian field of each angle.
+_ANGLE_KEYS = {n: (f"{n}_deg", f"{n}_rad") for n in ("heading", "bearing")}
