@@ -431,3 +431,25 @@ def test_reused_out_keeps_no_plot_of_the_older_run(
     assert sorted(p.name for p in (out / "plots").iterdir()) == ["errors.png", "trajectories.png"]
     assert json.loads((out / "summary.json").read_text())["emitters"][0]["first_detection_s"] \
         is None
+
+
+@pytest.mark.parametrize(("name", "folder"), [("../../escape", "escape"), ("/abs/x", "abs_x"),
+                                              ("..", "scenario")])
+def test_a_scenario_name_is_a_label_never_a_path(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, write_json: Any, minimal: dict[str, Any],
+    name: str, folder: str,
+) -> None:
+    """Issue 30: the default output folder came from the name unchecked, so a scenario file
+    named "../../x" or "/abs/x" wrote outside runs/."""
+    work = tmp_path / "a" / "b"
+    work.mkdir(parents=True)
+    monkeypatch.chdir(work)
+    src = write_json({**minimal, "name": name, "duration_s": 10.0})
+    assert _run([str(src), "--no-plots"]) == 0
+    made = sorted(p.name for p in (work / "runs").iterdir())
+    assert len(made) == 1 and made[0].startswith(f"{folder}-"), made
+    # every summary.json written is the one under runs/ (before: ../../escape-<stamp>
+    # landed in tmp_path/a, and /abs/x-<stamp> at the root)
+    written = [p.parent for p in tmp_path.rglob("summary.json")]
+    assert written == [work / "runs" / made[0]]
+    assert not Path("/abs").exists()

@@ -86,6 +86,21 @@ def test_sigterm_writes_outputs_and_exits_143(tmp_path: Path, minimal: dict[str,
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("gap_s", [0.0, 0.05])
+def test_a_second_sigterm_still_writes_outputs_and_exits_143(
+        tmp_path: Path, minimal: dict[str, Any], gap_s: float) -> None:
+    """Issue 30: the second signal cut the writing of the outputs short.  Once the run
+    stops, later stop signals are ignored."""
+    proc, out, err = _start(tmp_path, minimal, ["--no-plots"])
+    _wait_for_progress(proc, err, 20.0)
+    proc.send_signal(signal.SIGTERM)
+    time.sleep(gap_s)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 143, b"".join(err).decode(errors="replace")[-3000:]
+    _check_outputs(out)
+
+
+@pytest.mark.slow
 def test_sigint_stops_a_run_started_with_sigint_ignored(tmp_path: Path,
                                                         minimal: dict[str, Any]) -> None:
     """A shell starts background jobs with SIGINT ignored; the run still stops on SIGINT."""

@@ -154,14 +154,20 @@ def _stop_signals() -> Iterator[list[int]]:
     llvmlite on the stack) is held: raised there, it would leave numba half-done (an
     exception lost in an LLVM callback, and the run going on; or a broken cache entry).
     The handler sends the same signal again every :data:`HOLD_S` until the main thread is
-    back in hmpc's code, then raises it.
+    back in hmpc's code, then raises it.  Once raised, later stop signals are ignored: the
+    run is stopping and writing its outputs, which a second signal would cut short (a
+    second SIGTERM still ends with 143, the outputs written).
     """
     received: list[int] = []
     if threading.current_thread() is not threading.main_thread():
         yield received
         return
 
+    raised: list[bool] = []
+
     def handler(signum: int, frame: FrameType | None) -> None:
+        if raised:  # already stopping: the outputs are being written, let them be
+            return
         if not received or received[-1] != signum:
             received.append(signum)
         if _in_compiler(frame):
@@ -169,6 +175,7 @@ def _stop_signals() -> Iterator[list[int]]:
             timer.daemon = True
             timer.start()
             return
+        raised.append(True)
         raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
     previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -226,12 +233,24 @@ def _out_dir(args: argparse.Namespace, scn: Scenario) -> Path:
         out: Path = args.out
         return out
     stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    out = Path("runs") / f"{scn.name}-{stamp}"
+    label = run_label(scn.name)
+    out = Path("runs") / f"{label}-{stamp}"
     k = 1
     while out.exists():
-        out = Path("runs") / f"{scn.name}-{stamp}-{k}"
+        out = Path("runs") / f"{label}-{stamp}-{k}"
         k += 1
     return out
+
+
+def run_label(name: str) -> str:
+    """A scenario name as one folder name: a label, never a path.  Every character but
+    letters, digits, ``.``, ``_`` and ``-`` becomes ``_``, leading dots and dashes go, and
+    it is cut to 100 characters (``"../../x"`` -> ``"x"``, ``"/abs/x"`` -> ``"abs_x"``;
+    empty: ``"scenario"``).  A scenario file handed on cannot so write outside ``runs/``.
+    """
+    label = "".join(c if c.isascii() and (c.isalnum() or c in "._-") else "_" for c in name)
+    label = label.lstrip(".-_") if label.lstrip("._-") else ""
+    return label[:100] or "scenario"
 
 
 def _cmd_run(args: argparse.Namespace, received: list[int]) -> int:
