@@ -453,3 +453,19 @@ def test_a_scenario_name_is_a_label_never_a_path(
     written = [p.parent for p in tmp_path.rglob("summary.json")]
     assert written == [work / "runs" / made[0]]
     assert not Path("/abs").exists()
+
+
+def test_force_refuses_an_out_that_holds_the_input(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Issue 30: `--force --out DIR`, where DIR held the input scenario, deleted the input."""
+    out = tmp_path / "o"
+    out.mkdir()
+    src = out / "scenario.json"
+    src.write_text(json.dumps({**minimal, "duration_s": 10.0}))
+    assert _run([str(src), "--out", str(out), "--force", "--no-plots"]) == 2
+    assert "an input of this run" in capsys.readouterr().err
+    assert src.exists()
+    # the same file beside --out is fine
+    assert _run([str(src), "--out", str(tmp_path / "p"), "--force", "--no-plots"]) == 0

@@ -4,6 +4,7 @@ into a simulation's own inputs without changing a single command."""
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 from typing import Any
@@ -137,14 +138,21 @@ def _bad_lines(template: list[dict[str, Any]]) -> st.SearchStrategy[str]:
     return st.one_of(not_object, bad_value(), extra_field(), nested, bad_type)
 
 
-@pytest.mark.slow
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(data=st.data())
-def test_fuzz_garbage_changes_no_command(data: st.DataObject) -> None:
+@functools.cache
+def _clean_run() -> tuple[hmpc.Scenario, list[dict[str, Any]], list[dict[str, Any]]]:
+    """A short simulation's inputs and the commands serve answers them with (once)."""
     scn = hmpc.load_scenario("thesis-fig4.1").with_overrides(duration_s=60.0)
     msgs = hmpc.simulate(scn, messages=True).messages
     assert msgs is not None
     inputs = [m for m in msgs if m["type"] != "command"]
+    return scn, inputs, _replies(OnlineController(scn), [json.dumps(m) for m in inputs])
+
+
+@pytest.mark.slow
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(data=st.data())
+def test_fuzz_garbage_changes_no_command(data: st.DataObject) -> None:
+    scn, inputs, want = _clean_run()
     clean = [json.dumps(m) for m in inputs]
     garbage = data.draw(st.lists(_bad_lines(inputs), min_size=1, max_size=12))
     where = data.draw(st.lists(st.integers(0, len(clean)), min_size=len(garbage),
@@ -152,7 +160,6 @@ def test_fuzz_garbage_changes_no_command(data: st.DataObject) -> None:
     mixed = list(clean)
     for pos, line in sorted(zip(where, garbage, strict=True), key=lambda x: -x[0]):
         mixed.insert(pos, line)
-    want = _replies(OnlineController(scn), clean)
     got = _replies(OnlineController(scn), mixed)
     errors = [r for r in got if r["type"] == "error"]
     assert len(errors) == len(garbage)

@@ -258,7 +258,9 @@ def _cmd_run(args: argparse.Namespace, received: list[int]) -> int:
     from hmpc.io.outputs import check_out_dir, staged_dir
 
     out = _out_dir(args, scn)
-    check_out_dir(out, args.force)
+    source = Path(args.scenario) if args.scenario is not None else None
+    check_out_dir(out, args.force,
+                  inputs=(source,) if source is not None and source.exists() else ())
     # Heavy imports only once the input is known good, so errors answer at once.
     from hmpc.control.safety import narrow_passages
     from hmpc.sim.simulation import simulate

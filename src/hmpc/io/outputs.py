@@ -93,14 +93,22 @@ def write_json(path: Path, data: Any) -> None:
     tmp.replace(path)
 
 
-def check_out_dir(out: Path, force: bool, option: str = "--out") -> None:
+def check_out_dir(out: Path, force: bool, option: str = "--out",
+                  inputs: tuple[Path, ...] = ()) -> None:
     """Raise :class:`OutputDirError` unless ``out`` may receive a new directory.
 
     ``out`` may be missing or an empty directory; an existing non-empty directory only with
-    ``force`` (it is then replaced whole); anything else (a file) never.
+    ``force`` (it is then replaced whole), and never one that holds one of the run's
+    ``inputs`` (replacing it would delete them); anything else (a file) never.
     """
     if not (out.exists() or out.is_symlink()):
         return
+    root = out.resolve()
+    for path in inputs:
+        if root == path.resolve() or root in path.resolve().parents:
+            raise OutputDirError(
+                f"{option}: {out} holds {path}, an input of this run; --force would delete it "
+                "(choose another directory)")
     if not out.is_dir():
         raise OutputDirError(f"{option}: {out} exists and is not a directory")
     here = Path.cwd().resolve()
