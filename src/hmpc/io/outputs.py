@@ -103,12 +103,6 @@ def check_out_dir(out: Path, force: bool, option: str = "--out",
     """
     if not (out.exists() or out.is_symlink()):
         return
-    root = out.resolve()
-    for path in inputs:
-        if root == path.resolve() or root in path.resolve().parents:
-            raise OutputDirError(
-                f"{option}: {out} holds {path}, an input of this run; --force would delete it "
-                "(choose another directory)")
     if not out.is_dir():
         raise OutputDirError(f"{option}: {out} exists and is not a directory")
     here = Path.cwd().resolve()
@@ -117,6 +111,12 @@ def check_out_dir(out: Path, force: bool, option: str = "--out",
             f"{option}: {out} is the current directory or one of its parents; it cannot be "
             "replaced"
         )
+    root = out.resolve()
+    for path in inputs:
+        if root == path.resolve() or root in path.resolve().parents:
+            raise OutputDirError(
+                f"{option}: {out} holds {path}, an input of this run; --force would delete it "
+                "(choose another directory)")
     if not force and any(out.iterdir()):
         raise OutputDirError(
             f"{option}: {out} exists and is not empty; use --force to replace it whole, or "
