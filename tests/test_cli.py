@@ -469,3 +469,27 @@ def test_force_refuses_an_out_that_holds_the_input(
     assert src.exists()
     # the same file beside --out is fine
     assert _run([str(src), "--out", str(tmp_path / "p"), "--force", "--no-plots"]) == 0
+
+
+def test_a_run_removes_the_partial_folders_of_dead_processes(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any],
+) -> None:
+    """Issue 30: SIGKILL left .NAME.PID-HEX.partial folders that nothing cleaned up."""
+    import os
+    import subprocess
+    import sys
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    pid = int(dead.stdout)  # a process that has exited
+    stale = [tmp_path / f".o.{pid}-0123abcd.partial", tmp_path / f".o.{pid}-89abcdef.old"]
+    live = tmp_path / f".o.{os.getpid()}-00000000.partial"  # this process: alive
+    other = tmp_path / f".p.{pid}-0123abcd.partial"  # another output's
+    for d in (*stale, live, other):
+        d.mkdir()
+        (d / "summary.json").write_text("{}")
+    src = write_json({**minimal, "duration_s": 10.0})
+    assert _run([str(src), "--out", str(tmp_path / "o"), "--no-plots"]) == 0
+    assert not any(d.exists() for d in stale)
+    assert live.exists() and other.exists()
+    assert (tmp_path / "o" / "summary.json").exists()

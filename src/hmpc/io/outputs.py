@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import secrets
 import shutil
 import signal
@@ -128,12 +129,45 @@ def _sibling(out: Path, tag: str) -> Path:
     return out.parent / f".{out.name}.{os.getpid()}-{secrets.token_hex(4)}.{tag}"
 
 
+def clean_stale(out: Path) -> list[Path]:
+    """Remove the temporary siblings of ``out`` (``.<name>.<pid>-<hex>.partial`` or
+    ``.old``) that a process which no longer exists left behind (killed by SIGKILL, or
+    the machine went down); returns them.  A sibling whose process is alive, or whose pid
+    is now another live process, is kept (the safe side of pid reuse).
+    """
+    pattern = re.compile(rf"^\.{re.escape(out.name)}\.(\d+)-[0-9a-f]{{8}}\.(partial|old)$")
+    removed = []
+    try:
+        siblings = list(out.parent.iterdir())
+    except OSError:
+        return removed
+    for path in siblings:
+        m = pattern.match(path.name)
+        if m is None or _alive(int(m.group(1))):
+            continue
+        shutil.rmtree(path, ignore_errors=True)
+        removed.append(path)
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists (signal 0; a process of another user counts)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True
+    return True
+
+
 @contextmanager
 def staged_dir(out: Path, force: bool, option: str = "--out") -> Iterator[Path]:
     """A temporary folder beside ``out``, renamed to ``out`` when the block ends normally.
 
-    The check of :func:`check_out_dir` comes first.  With ``force`` an existing ``out`` is
-    replaced whole (no file of an older run survives).  On any exception, KeyboardInterrupt
+    The check of :func:`check_out_dir` comes first, then the temporary siblings that dead
+    processes left beside ``out`` are removed (:func:`clean_stale`).  With ``force`` an
+    existing ``out`` is replaced whole (no file of an older run survives).  On any exception, KeyboardInterrupt
     included, the temporary folder is removed and ``out`` is left as it was.
 
     Yields
@@ -144,6 +178,7 @@ def staged_dir(out: Path, force: bool, option: str = "--out") -> Iterator[Path]:
     """
     check_out_dir(out, force, option)
     out = Path(os.path.abspath(out))  # "." and "x/.." have no name to put a sibling beside
+    clean_stale(out)
     tmp = _sibling(out, "partial")
     try:
         tmp.mkdir(parents=True)
