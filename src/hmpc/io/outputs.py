@@ -167,8 +167,9 @@ def staged_dir(out: Path, force: bool, option: str = "--out") -> Iterator[Path]:
 
     The check of :func:`check_out_dir` comes first, then the temporary siblings that dead
     processes left beside ``out`` are removed (:func:`clean_stale`).  With ``force`` an
-    existing ``out`` is replaced whole (no file of an older run survives).  On any exception, KeyboardInterrupt
-    included, the temporary folder is removed and ``out`` is left as it was.
+    existing ``out`` is replaced whole (no file of an older run survives).  On any
+    exception, KeyboardInterrupt included, the temporary folder is removed and ``out`` is
+    left as it was.
 
     Yields
     ------
