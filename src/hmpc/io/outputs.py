@@ -136,7 +136,7 @@ def clean_stale(out: Path) -> list[Path]:
     is now another live process, is kept (the safe side of pid reuse).
     """
     pattern = re.compile(rf"^\.{re.escape(out.name)}\.(\d+)-[0-9a-f]{{8}}\.(partial|old)$")
-    removed = []
+    removed: list[Path] = []
     try:
         siblings = list(out.parent.iterdir())
     except OSError:
