@@ -493,3 +493,22 @@ def test_a_run_removes_the_partial_folders_of_dead_processes(
     assert not any(d.exists() for d in stale)
     assert live.exists() and other.exists()
     assert (tmp_path / "o" / "summary.json").exists()
+
+
+def test_a_second_run_into_the_same_out_is_refused_while_the_first_writes(
+    tmp_path: Path, write_json: Any, minimal: dict[str, Any],
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Issue 30: two simultaneous --force runs to one --out both exited 0, the last one
+    winning.  The first holds a lock beside DIR while it writes."""
+    from hmpc.io.outputs import out_lock
+
+    out = tmp_path / "o"
+    src = write_json({**minimal, "duration_s": 10.0})
+    with out_lock(out.resolve()):  # as a run that is writing o holds it
+        assert _run([str(src), "--out", str(out), "--force", "--no-plots"]) == 2
+        assert "being written by another hmpc run" in capsys.readouterr().err
+        assert not out.exists()
+    assert _run([str(src), "--out", str(out), "--force", "--no-plots"]) == 0
+    assert not (tmp_path / ".o.lock").exists()  # removed at the end
+    assert (out / "summary.json").exists()

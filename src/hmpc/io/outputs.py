@@ -18,7 +18,7 @@ import shutil
 import signal
 import threading
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -162,6 +162,56 @@ def _alive(pid: int) -> bool:
 
 
 @contextmanager
+def out_lock(out: Path, option: str = "--out") -> Iterator[None]:
+    """Hold ``.<name>.lock`` beside ``out`` (an exclusive ``flock``) for the block: a second
+    run into the same ``out`` is refused while the first writes it (two ``--force`` runs
+    both exited 0 before, the last one winning).  The file is removed at the end.  Where
+    ``fcntl`` does not exist (Windows) nothing is locked.
+
+    Raises
+    ------
+    OutputDirError
+        Another process holds the lock.
+    """
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    path = out.parent / f".{out.name}.lock"
+    with suppress(OSError):
+        out.parent.mkdir(parents=True, exist_ok=True)
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError:
+            yield  # a folder we cannot write into: the staging reports it
+            return
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise OutputDirError(
+                f"{option}: {out} is being written by another hmpc run (it holds {path}); "
+                "wait for it, or choose another directory") from None
+        # the holder before us may have removed the file between our open and our lock:
+        # then we hold a lock on a file nobody else will see, so start again
+        try:
+            same = os.path.samestat(os.fstat(fd), os.stat(path))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        yield
+    finally:
+        with suppress(OSError):
+            path.unlink()
+        os.close(fd)
+
+
+@contextmanager
 def staged_dir(out: Path, force: bool, option: str = "--out") -> Iterator[Path]:
     """A temporary folder beside ``out``, renamed to ``out`` when the block ends normally.
 
@@ -179,18 +229,20 @@ def staged_dir(out: Path, force: bool, option: str = "--out") -> Iterator[Path]:
     """
     check_out_dir(out, force, option)
     out = Path(os.path.abspath(out))  # "." and "x/.." have no name to put a sibling beside
-    clean_stale(out)
-    tmp = _sibling(out, "partial")
-    try:
-        tmp.mkdir(parents=True)
-    except OSError as err:
-        raise OutputDirError(f"{option}: cannot create a folder beside {out} ({err})") from None
-    try:
-        yield tmp
-        _move_into_place(tmp, out, force, option)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    with out_lock(out, option):
+        clean_stale(out)
+        tmp = _sibling(out, "partial")
+        try:
+            tmp.mkdir(parents=True)
+        except OSError as err:
+            raise OutputDirError(f"{option}: cannot create a folder beside {out} "
+                                 f"({err})") from None
+        try:
+            yield tmp
+            _move_into_place(tmp, out, force, option)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
 
 
 @contextmanager
