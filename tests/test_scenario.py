@@ -268,6 +268,9 @@ def test_toml_inf_and_nan_literals(tmp_path: Path) -> None:
         ({"controller": {"max_interval_s": 1e-6}}, ("controller.max_interval_s",)),
         ({"dynamics": {"heading_increment_deg": 1e-6}},
          ("heading options", "raise dynamics.heading_increment_deg")),
+        # issue 30: with GNN this hung at 2 GB; the estimate ignored false alarms
+        ({"sensor": {"false_alarm_rate_hz": 1e6}, "tracker": {"association": "gnn"}},
+         ("false alarms", "lower sensor.false_alarm_rate_hz")),
     ],
 )
 def test_sizes_that_exhaust_memory_rejected(minimal: dict[str, Any], changes: dict[str, Any],

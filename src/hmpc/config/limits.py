@@ -44,6 +44,9 @@ def memory_estimate(scn: Scenario) -> list[tuple[float, str, str]]:
     per_s += sum((1.0 + (0.0 if e.dwell_s is None else e.burst_length_s / e.dwell_s))
                  / e.burst_interval_s for e in scn.emitters if e.kind == "comms")
     detections = dur * n_u * per_s
+    # False alarms: a Poisson process per UAV (hmpc.world.clutter); each is a detection
+    # (and, under GNN, can start a tentative track).
+    false_alarms = dur * n_u * scn.sensor.false_alarm_rate_hz
     options = 360.0 / scn.dynamics.heading_increment_deg
     # Chapter 4: every detection is also a controller tick, recorded for all UAVs and emitters.
     det_rows = 2 + (0 if fixed_wing else n_u + n_e)
@@ -63,6 +66,10 @@ def memory_estimate(scn: Scenario) -> list[tuple[float, str, str]]:
          "burst_length_s / dwell_s) / burst_interval_s)",
          "shorten duration_s, lower emitters[].scan_rate_deg_s or raise "
          "emitters[].burst_interval_s or dwell_s"),
+        (false_alarms * det_rows * _ROW_BYTES,
+         f"{false_alarms:.3g} false alarms (duration_s x {n_u} UAVs x "
+         "sensor.false_alarm_rate_hz)", "lower sensor.false_alarm_rate_hz or shorten "
+         "duration_s"),
         # Not accumulated: the idealized controller's options of one tick, all UAVs at once.
         (0.0 if fixed_wing else n_u * options * _OPTION_BYTES,
          f"{options:.3g} heading options per UAV and tick (360 deg / "
