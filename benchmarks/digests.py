@@ -45,11 +45,9 @@ def load_seed(name: str) -> int:
 
 def cases(full: bool) -> dict[str, tuple[str, dict[str, Any]]]:
     """Case name -> (built-in scenario, overrides); the seed offset is in the name."""
-    from hmpc.config.load import load_scenario
-
     out: dict[str, tuple[str, dict[str, Any]]] = {}
     for name in BUILTINS:
-        seed = load_scenario(name).seed
+        seed = load_seed(name)
         for s in (seed, seed + 1):
             out[f"{name}/seed{s}/{SHORT_S:.0f}s"] = (name, {"seed": s, "duration_s": SHORT_S})
     for name in ("thesis-4.6.1", "thesis-5.5"):
@@ -60,7 +58,7 @@ def cases(full: bool) -> dict[str, tuple[str, dict[str, Any]]]:
                 name, {"planner.name": planner, "duration_s": SHORT_S})
     if full:
         for name in BUILTINS:
-            seed = load_scenario(name).seed
+            seed = load_seed(name)
             for s in (seed, seed + 1):
                 out[f"{name}/seed{s}/full"] = (name, {"seed": s})
     return out

@@ -18,3 +18,10 @@ def require_finite(**values: Any) -> None:
             raise ValueError(f"{name} must be a number, got {v!r}")
         if not math.isfinite(v):
             raise ValueError(f"{name} must be finite, got {v}")
+
+
+def is_integer(v: Any) -> bool:
+    """Whether ``v`` is an integer id: a Python or numpy integer, never a bool (``true`` in
+    JSON is not 1).
+    """
+    return isinstance(v, int | np.integer) and not isinstance(v, bool | np.bool_)

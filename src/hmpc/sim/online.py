@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from hmpc.config.scenario import Scenario
 from hmpc.core.arrays import FloatArray
-from hmpc.core.checks import require_finite
+from hmpc.core.checks import is_integer, require_finite
 from hmpc.core.components import Command
 from hmpc.core.linalg import matmul, solve
 from hmpc.core.measurement import Measurement
@@ -37,6 +37,10 @@ from hmpc.world.dynamics import UavState, heading_of
 #: Chi-square gate (2 degrees of freedom, 99 %) of the nearest-track association used for
 #: detections that arrive without an emitter label.
 GATE_CHI2 = 9.21
+
+
+#: The default largest step of ``t`` between two calls, s (``hmpc serve --max-time-jump``).
+MAX_TIME_JUMP_S = 3600.0
 
 
 class OnlineController:
@@ -63,7 +67,7 @@ class OnlineController:
     """
 
     def __init__(self, scenario: Scenario, parts: Components | None = None,
-                 max_time_jump_s: float = 3600.0) -> None:
+                 max_time_jump_s: float = MAX_TIME_JUMP_S) -> None:
         self.scenario = scenario
         self.limits = InputLimits.of(scenario, max_time_jump_s)
         self.parts = assemble(scenario) if parts is None else parts
@@ -130,16 +134,14 @@ class OnlineController:
                 raise ValueError(f"range must be in (0, {lim.range_m:g}] m (ten times the "
                                  f"detection range), got {range}")
         fields = {"power_dbm": power_dbm}
-        for name in self._kind.fields:  # the kind's own report fields: required numbers
+        for name in self.report_fields:  # the kind's own report fields: required numbers
             if fields.get(name) is None:
                 raise ValueError(f"{name} is required with sensor.model = {self._kind.name!r}")
             require_finite(**{name: fields[name]})
             value = float(fields[name])  # type: ignore[arg-type]  # a number: checked
             if abs(value) > lim.report_value:
                 raise ValueError(f"{name} must be within +-{lim.report_value:g}, got {value}")
-        if emitter is not None and (isinstance(emitter, bool | np.bool_)
-                                    or not isinstance(emitter, int | np.integer)
-                                    or not 0 <= int(emitter) < 2**63):
+        if emitter is not None and not (is_integer(emitter) and 0 <= int(emitter) < 2**63):
             raise ValueError(f"emitter must be an integer id in [0, 2^63), got {emitter!r}")
         uav_pos = self._positions(t)[i]
         if emitter is None:
@@ -176,8 +178,7 @@ class OnlineController:
 
     # -- internals ------------------------------------------------------------------------
     def _uav(self, id: Any) -> int:
-        if (isinstance(id, bool | np.bool_) or not isinstance(id, int | np.integer)
-                or int(id) not in self.index):
+        if not is_integer(id) or int(id) not in self.index:
             raise ValueError(f"unknown UAV id {id!r}; the scenario's are {sorted(self.index)}")
         return self.index[int(id)]
 

@@ -45,6 +45,8 @@ def register(subparsers: Any) -> None:
 
     p.add_argument("--set", action="append", default=[], type=key_value, metavar="KEY=VALUE",
                    help="set a scenario field, as hmpc run --set")
+    # hmpc.sim.online.MAX_TIME_JUMP_S, written out: importing it here would import numpy
+    # for `hmpc --help` (tests/test_serve_hardening.py checks they agree)
     p.add_argument("--max-time-jump", type=float, default=3600.0, metavar="S",
                    help="the largest step of t between two lines, s (default 3600): a later "
                         "t is an error line, so that one wrong clock cannot stop the service")
