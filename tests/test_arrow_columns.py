@@ -58,3 +58,17 @@ def test_writing_tables_imports_no_pandas(tmp_path: Path) -> None:
     back = pq.read_table(tmp_path / "uavs.parquet")
     assert back.column("assigned_emitter").to_pylist() == [1, None, 2, None]
     assert back.column("in_zone").to_pylist() == [False] * 4
+
+
+def test_a_code_column_is_the_dictionary_pyarrow_builds() -> None:
+    """The ``status`` codes become the strings they index, as ``pa.array`` would encode."""
+    import pyarrow as pa
+
+    from hmpc.control.status import STATUSES
+    from hmpc.io.outputs import _dictionary
+
+    codes = np.array([0, 4, 1, 1, 2, 3, 0], dtype=np.int8)
+    got = _dictionary(pa, codes, STATUSES)
+    assert got.to_pylist() == [STATUSES[c] for c in codes]
+    assert got.dictionary.equals(pa.array(list(STATUSES)))
+    got.validate(full=True)

@@ -93,10 +93,11 @@ def test_time_jump_limit_is_configurable() -> None:
     with pytest.raises(ValueError, match="max_time_jump_s"):
         OnlineController(scn, max_time_jump_s=float("inf"))
     from hmpc.app.cli import build_parser
-    from hmpc.sim.online import MAX_TIME_JUMP_S
+    from hmpc.sim.online import MAX_STATE_AGE_S, MAX_TIME_JUMP_S
 
     args = build_parser().parse_args(["serve"])
     assert args.max_time_jump == MAX_TIME_JUMP_S == 3600.0
+    assert args.max_state_age == MAX_STATE_AGE_S == 10.0
 
 
 def test_an_unexpected_exception_is_an_error_line_too() -> None:

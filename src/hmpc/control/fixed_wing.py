@@ -333,5 +333,6 @@ class FixedWingController:
         fw = decide_fixed_wing(state, self.dynamics, context.targets, context.assignment,
                                context.legs, self.zones, self.sensor, self.params,
                                self.lookahead, self.extrapolate)
+        safe = fw.admissible[np.arange(len(fw.choice)), fw.choice]
         return Command(heading=state.heading, speed=state.speed, accel=fw.accel,
-                       choice=fw.choice)
+                       choice=fw.choice, safe=safe)

@@ -51,12 +51,18 @@ class Command:
         Commanded transverse acceleration (fixed-wing); None for the idealized UAV.
     choice : (U,) int array
         Index of the chosen control option; -1: an emergency stop (no admissible option).
+    safe : (U,) bool array, or None
+        Whether the chosen option passed the controller's no-fly-zone check (fixed-wing:
+        Algorithm 5.1's look-ahead); False: none did and the option is a fallback
+        (:mod:`hmpc.control.status`, ``no_safe_continuation``).  None: the controller
+        does not say (the idealized controller's fallback is ``choice = -1``).
     """
 
     heading: FloatArray
     speed: FloatArray
     accel: FloatArray | None
     choice: IntArray
+    safe: NDArray[np.bool_] | None = None
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hmpc.control.status import STATUSES
+
 if TYPE_CHECKING:
     import pyarrow as pa
 
@@ -31,6 +33,8 @@ if TYPE_CHECKING:
 
 #: Columns that hold an emitter id or -1 for "none"; written as nullable integers.
 _NULLABLE = {"assigned_emitter"}
+#: Columns of integer codes written as dictionary-encoded strings: the code's name.
+_CATEGORIES = {"status": STATUSES}
 
 
 class OutputDirError(ValueError):
@@ -49,6 +53,8 @@ def table(cols: Columns) -> pa.Table:
         if name in _NULLABLE:
             v = np.asarray(values).astype(np.int64)
             arrays[name] = _arrow(pa, v, valid=v >= 0)
+        elif name in _CATEGORIES:
+            arrays[name] = _dictionary(pa, values, _CATEGORIES[name])
         else:
             arrays[name] = _arrow(pa, values)
     return pa.table(arrays)
@@ -57,6 +63,19 @@ def table(cols: Columns) -> pa.Table:
 #: numpy dtypes written straight from their buffer (:func:`_arrow`).
 _PRIMITIVE = {"f8": "float64", "f4": "float32", "i8": "int64", "i4": "int32", "i2": "int16",
               "i1": "int8", "u8": "uint64", "u4": "uint32", "u2": "uint16", "u1": "uint8"}
+
+
+def _dictionary(pa: Any, codes: Any, names: tuple[str, ...]) -> Any:
+    """A dictionary-encoded string column (int8 indices into ``names``) from integer codes,
+    built from buffers as :func:`_arrow` (``pa.array`` of a list would import pandas).
+    """
+    idx = np.ascontiguousarray(np.asarray(codes, dtype=np.int8))
+    data = "".join(names).encode()
+    offsets = np.cumsum([0] + [len(n.encode()) for n in names], dtype=np.int32)
+    dictionary = pa.Array.from_buffers(pa.string(), len(names),
+                                       [None, pa.py_buffer(offsets), pa.py_buffer(data)])
+    indices = pa.Array.from_buffers(pa.int8(), len(idx), [None, pa.py_buffer(idx)])
+    return pa.DictionaryArray.from_arrays(indices, dictionary)
 
 
 def _arrow(pa: Any, values: Any, valid: np.ndarray | None = None) -> Any:

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.control.status import combine
 from hmpc.core.arrays import FloatArray
 from hmpc.core.measurement import NO_PAYLOAD
 
@@ -24,7 +25,8 @@ Columns = dict[str, np.ndarray]
 class Recording:
     """Everything recorded in one run, as column arrays (the Parquet file contents).
 
-    ``uavs``: t, uav, x, y, vx, vy, heading, assigned_emitter (-1: none), in_zone.
+    ``uavs``: t, uav, x, y, vx, vy, heading, assigned_emitter (-1: none), in_zone, status
+    (int8 codes of :mod:`hmpc.control.status`, written as their names).
     ``emitters``: t, emitter, x, y.
     ``tracks``: t, emitter, x, y, vx, vy, pxx, pxy, pyy, update (True: right after an update,
     False: a sample, i.e. the prediction to a recorder time); with ``tracker.association =
@@ -72,6 +74,7 @@ class Recorder:
     # per sample: the arrays given (pos, vel, heading, assigned, in_zone), stacked at finish
     _uav: list[tuple[FloatArray, FloatArray, FloatArray, NDArray[np.int64],
                      NDArray[np.bool_] | None]] = field(default_factory=list)
+    _status: list[NDArray[np.int8] | None] = field(default_factory=list)
     _emi: list[FloatArray] = field(default_factory=list)
     _times: list[float] = field(default_factory=list)
     _trk: list[tuple[float, ...]] = field(default_factory=list)
@@ -90,6 +93,7 @@ class Recorder:
         assigned: NDArray[np.int64],
         in_zone: NDArray[np.bool_] | None,
         emitter_pos: FloatArray | None,
+        status: NDArray[np.int8] | None = None,
     ) -> None:
         """Record UAVs (U rows) and emitter truth (E rows) at time ``t`` (s).
 
@@ -99,13 +103,17 @@ class Recorder:
         The UAV arrays (pos (U, 2), vel (U, 2), heading (U,), assigned (U,), in_zone (U,))
         are kept as given and copied into the columns at :meth:`finish` (the same values):
         they must not be written in place meanwhile (the event loop's states never are).
+        ``status`` (U,): the codes of :mod:`hmpc.control.status` of the command in effect
+        (None: all ``ok``); :meth:`finish` sets ``inside_zone`` where ``in_zone``.
         """
         if t == self._last_sample_t:
             del self._uav[-1]
+            del self._status[-1]
             del self._times[-1]
             if self.emitter_truth is None:
                 del self._emi[-1]
         self._uav.append((pos, vel, heading, assigned, in_zone))
+        self._status.append(status)
         self._times.append(t)
         if self.emitter_truth is None:
             assert emitter_pos is not None
@@ -174,6 +182,15 @@ class Recorder:
             u[:, 8] = _rows(list(cols[4]), (n_u,))
         return u
 
+    def _status_rows(self) -> NDArray[np.int8]:
+        """The samples' status codes (T U,), ``ok`` where a sample gave none."""
+        n_u = len(self.uav_ids)
+        out = np.zeros(len(self._status) * n_u, dtype=np.int8)
+        for k, codes in enumerate(self._status):
+            if codes is not None:
+                out[k * n_u:(k + 1) * n_u] = codes
+        return out
+
     def finish(self) -> Recording:
         """Stack everything into columns."""
         u = self._uav_rows()
@@ -218,11 +235,13 @@ class Recorder:
             rows = np.array([r for r, _ in self._conf], dtype=np.int64)
             conf[rows] = [c for _, c in self._conf]
             tracks["confirmed"] = conf
+        in_zone = u[:, 8].astype(bool)
         return Recording(
             uavs={
                 "t": u[:, 0], "uav": u[:, 1].astype(np.int64), "x": u[:, 2], "y": u[:, 3],
                 "vx": u[:, 4], "vy": u[:, 5], "heading": u[:, 6],
-                "assigned_emitter": u[:, 7].astype(np.int64), "in_zone": u[:, 8].astype(bool),
+                "assigned_emitter": u[:, 7].astype(np.int64), "in_zone": in_zone,
+                "status": combine(self._status_rows(), inside=in_zone),
             },
             emitters={"t": e[:, 0], "emitter": e[:, 1].astype(np.int64), "x": e[:, 2],
                       "y": e[:, 3]},

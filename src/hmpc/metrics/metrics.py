@@ -6,13 +6,14 @@ All functions take the column arrays of a :class:`hmpc.io.recorder.Recording`.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.control.status import STATUSES
 from hmpc.core.arrays import FloatArray
 from hmpc.core.geometry import Zones, distance_to_zones, segments_intersect
 from hmpc.io.recorder import Columns, Recording
@@ -303,11 +304,22 @@ def summarize(
         "sim_time_s": sim_time_s,
         "wall_time_s": wall_time_s,
         "nfz_intrusions": int(np.count_nonzero(rec.uavs["in_zone"])),
+        "status_samples": status_counts(rec.uavs),
         "trapped_uavs": trapped_uavs(rec, zones, sim_time_s),
         "localize_threshold_m": localize_threshold_m,
         "emitters": emitters,
         "uavs": uavs,
     }
+
+
+def status_counts(uavs: Mapping[str, np.ndarray]) -> dict[str, int]:
+    """The recorded UAV samples per safety status (:mod:`hmpc.control.status`), every
+    status listed (0 where none).
+    """
+    codes = uavs.get("status")
+    counts = (np.zeros(len(STATUSES), dtype=np.int64) if codes is None
+              else np.bincount(np.asarray(codes, dtype=np.int64), minlength=len(STATUSES)))
+    return {name: int(n) for name, n in zip(STATUSES, counts, strict=True)}
 
 
 def bound_summary(rec: Recording, q: TrackQuality, end: float,

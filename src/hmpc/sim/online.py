@@ -22,9 +22,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.config.scenario import Scenario
+from hmpc.control import status
 from hmpc.core.arrays import FloatArray
 from hmpc.core.checks import is_integer, require_finite
 from hmpc.core.components import Command
+from hmpc.core.geometry import Zones, contains
 from hmpc.core.linalg import matmul, solve
 from hmpc.core.measurement import Measurement
 from hmpc.sensors.es.kind import range_fix
@@ -41,6 +43,10 @@ GATE_CHI2 = 9.21
 
 #: The default largest step of ``t`` between two calls, s (``hmpc serve --max-time-jump``).
 MAX_TIME_JUMP_S = 3600.0
+#: The default longest time without a UAV's state before its commands are ``stale``, s
+#: (``hmpc serve --max-state-age``): a few seconds of a 1-10 Hz telemetry stream lost,
+#: beyond which dead reckoning at 30 m/s is off by hundreds of metres.
+MAX_STATE_AGE_S = 10.0
 
 
 class OnlineController:
@@ -56,6 +62,9 @@ class OnlineController:
     max_time_jump_s : float, s
         The largest step of ``t`` from one call to the next (a clock that jumps to 1e300
         would make every later call "going backwards"); default :data:`MAX_TIME_JUMP_S`.
+    max_state_age_s : float, s
+        A UAV whose last state (:meth:`observe_uav`; the scenario's start at t = 0) is older
+        than this gets its commands with status ``stale``; default :data:`MAX_STATE_AGE_S`.
 
     Notes
     -----
@@ -67,9 +76,13 @@ class OnlineController:
     """
 
     def __init__(self, scenario: Scenario, parts: Components | None = None,
-                 max_time_jump_s: float = MAX_TIME_JUMP_S) -> None:
+                 max_time_jump_s: float = MAX_TIME_JUMP_S,
+                 max_state_age_s: float = MAX_STATE_AGE_S) -> None:
+        if not (math.isfinite(max_state_age_s) and max_state_age_s > 0):
+            raise ValueError(f"max_state_age_s must be a positive number, got {max_state_age_s}")
         self.scenario = scenario
         self.limits = InputLimits.of(scenario, max_time_jump_s)
+        self.max_state_age_s = float(max_state_age_s)
         self.parts = assemble(scenario) if parts is None else parts
         self.mission = Mission(self.parts)
         self._kind = kind(scenario.sensor.model)
@@ -79,6 +92,11 @@ class OnlineController:
         self.state = self.parts.initial_state
         self.index = {int(u): i for i, u in enumerate(self.parts.uav_ids)}
         self.observed_t = np.zeros(len(self.index))
+        #: when each UAV's state was last reported (s; the start state counts at t = 0):
+        #: unlike ``observed_t``, a tick does not renew it
+        self.heard_t = np.zeros(len(self.index))
+        #: the status codes of the last command (:mod:`hmpc.control.status`)
+        self.status = np.zeros(len(self.index), dtype=np.int8)
         self.t = 0.0
         self._next_track_id = 1 + max([e.id for e in scenario.emitters], default=0)
 
@@ -104,6 +122,7 @@ class OnlineController:
         pos[i], head[i], spd[i] = (x, y), heading, speed
         self.state = replace(self.state, pos=pos, heading=head, speed=spd)
         self.observed_t[i] = t
+        self.heard_t[i] = t
         self.t = t
 
     def observe_detection(self, t: float, uav: int, bearing: float,
@@ -166,15 +185,24 @@ class OnlineController:
 
     def command(self, t: float) -> list[dict[str, Any]]:
         """Planner (when due) and controller at ``t``: one command per UAV (see
-        :func:`command_message`).
+        :func:`command_message`), each with its safety ``status`` (:mod:`hmpc.control.status`)
+        and, where not ``ok``, the ``reason``.
         """
         self._time(t)
         state = self._state_at(t)
         cmd, _ = self.mission.tick(t, state)
+        age = t - self.heard_t
+        codes = status.combine(status.command_status(cmd),
+                               inside=contains(self.parts.zones, state.pos),
+                               stale=age > self.max_state_age_s)
         self.state = self.parts.dynamics.apply(state, cmd)
         self.observed_t[:] = t
         self.t = t
-        return command_message(t, self.parts.uav_ids, cmd, self.mission.assigned_ids())["uavs"]
+        self.status = codes
+        why = reasons(codes, self.parts.zones, state.pos, cmd,
+                      self.scenario.controller.nfz_margin_m, age, self.max_state_age_s)
+        return command_message(t, self.parts.uav_ids, cmd, self.mission.assigned_ids(),
+                               codes, why)["uavs"]
 
     # -- internals ------------------------------------------------------------------------
     def _uav(self, id: Any) -> int:
@@ -312,16 +340,57 @@ def detection_message(m: Measurement, fields: Sequence[str] = ()) -> dict[str, A
             "emitter": int(m.emitter)}
 
 
-def command_message(t: float, uav_ids: NDArray[np.int64], cmd: Command,
-                    assigned: NDArray[np.int64]) -> dict[str, Any]:
-    """``{"type": "command", "t": t, "uavs": [...]}``: per UAV its id, heading (deg and rad),
-    speed (m/s), transverse acceleration (m/s^2; null for the idealized UAV) and the emitter
-    its plan assigns (null: none).
+def reasons(codes: NDArray[np.int8], zones: Zones, pos: FloatArray, cmd: Command,
+            margin_m: float, age: FloatArray | None = None,
+            max_age_s: float = MAX_STATE_AGE_S) -> list[str | None]:
+    """Per UAV, why its command has status ``codes[i]`` and what it commands (None where
+    ``ok``): the ``reason`` of :func:`command_message`.
+
+    ``pos`` (U, 2), m: the positions the command was decided at; ``margin_m``: the zones'
+    inflation (``controller.nfz_margin_m``); ``age`` (U,), s: the time since each UAV's
+    last state (for ``stale``).
     """
+    out: list[str | None] = []
+    for i, c in enumerate(codes):
+        what = (f"commanding {float(cmd.accel[i]):+g} m/s^2" if cmd.accel is not None else
+                f"commanding heading {math.degrees(cmd.heading[i]):.1f} deg at "
+                f"{float(cmd.speed[i]):g} m/s")
+        if c == status.OK:
+            out.append(None)
+        elif c == status.INSIDE_ZONE:
+            name = next((zones.names[k] for k in range(zones.n_zones)
+                         if contains(zones.subset(k), pos[i])), "a zone")
+            out.append(f"the position is inside {name}: the no-fly-zone guarantee does not "
+                       f"hold; {what} (the controller's choice, not checked against the zones)")
+        elif c == status.STALE:
+            a = math.nan if age is None else float(age[i])
+            out.append(f"no state for {a:g} s (more than {max_age_s:g} s): the position is "
+                       f"dead-reckoned at the last heading and speed, unchecked; {what}")
+        elif c == status.EMERGENCY_STOP:
+            out.append("no option is zone-admissible (every segment meets a zone inflated by "
+                       f"{margin_m:g} m): stopped, heading kept")
+        else:
+            out.append("no acceleration passes the look-ahead (every continuation meets a "
+                       f"zone inflated by {margin_m:g} m); {what}, the option ending "
+                       "farthest from every zone")
+    return out
+
+
+def command_message(t: float, uav_ids: NDArray[np.int64], cmd: Command,
+                    assigned: NDArray[np.int64], codes: NDArray[np.int8] | None = None,
+                    reasons: Sequence[str | None] | None = None) -> dict[str, Any]:
+    """``{"type": "command", "t": t, "uavs": [...]}``: per UAV its id, heading (deg and rad),
+    speed (m/s), transverse acceleration (m/s^2; null for the idealized UAV), the emitter
+    its plan assigns (null: none), the safety ``status`` (:mod:`hmpc.control.status`; from
+    ``codes``, default :func:`~hmpc.control.status.command_status`) and its ``reason``
+    (null where ``ok``).
+    """
+    names = status.names(status.command_status(cmd) if codes is None else codes)
     return {"type": "command", "t": t, "uavs": [
         {"id": int(u), "heading_deg": math.degrees(cmd.heading[i]),
          "heading_rad": float(cmd.heading[i]), "speed": float(cmd.speed[i]),
          "accel": None if cmd.accel is None else float(cmd.accel[i]),
-         "assigned_emitter": None if assigned[i] < 0 else int(assigned[i])}
+         "assigned_emitter": None if assigned[i] < 0 else int(assigned[i]),
+         "status": names[i], "reason": None if reasons is None else reasons[i]}
         for i, u in enumerate(uav_ids)
     ]}

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from hmpc.config.scenario import Scenario
+from hmpc.control import status
 from hmpc.core.arrays import FloatArray
 from hmpc.core.components import Command
 from hmpc.core.geometry import contains
@@ -102,6 +103,8 @@ class _Run:
         self.command_delay = 0.0 if scn.delays is None else scn.delays.command_s
         self._transit: list[tuple[float, int, Measurement, FloatArray]] = []
         self._pending: list[tuple[float, Command]] = []
+        #: status codes of the command in effect (hmpc.control.status; None: all ok)
+        self._status: np.ndarray | None = None
         self._sent = 0
 
     # -- UAV state ------------------------------------------------------------------------
@@ -269,6 +272,7 @@ class _Run:
             _, command = self._pending.pop(0)
             self._crossings = None  # the motion changes
             self.state = self.dyn.apply(self.state, command)
+            self._status = _status_of(command)
 
     def fuse_batch(self, t: float, i: int, batch: list[Measurement]) -> None:
         """Record, log and fuse UAV index ``i``'s detections at ``t`` as one batch."""
@@ -297,7 +301,8 @@ class _Run:
     def sample(self, t: float) -> None:
         """Recorder sample of UAVs, emitter truth and track predictions at ``t``."""
         s = self.state
-        self.rec.sample(t, s.pos, s.vel, s.heading, self.mission.assigned_ids(), None, None)
+        self.rec.sample(t, s.pos, s.vel, s.heading, self.mission.assigned_ids(), None, None,
+                        self._status)
 
     def sample_tracks(self, t: float) -> None:
         """Record every track predicted to ``t`` (now, or at the end where the tracker
@@ -329,9 +334,13 @@ class _Run:
             command, _ = self.mission.tick(t, self.state)
             self._crossings = None  # the motion changes
             self.state = self.dyn.apply(self.state, command)
+            self._status = _status_of(command)
         if self.log is not None:
+            zones, pos = self.parts.zones, self.state.pos
+            codes = status.combine(status.command_status(command), inside=contains(zones, pos))
+            why = online.reasons(codes, zones, pos, command, self.scn.controller.nfz_margin_m)
             self.log.append(online.command_message(
-                t, self.parts.uav_ids, command, self.mission.assigned_ids()))
+                t, self.parts.uav_ids, command, self.mission.assigned_ids(), codes, why))
 
     def _log_uavs(self, t: float) -> None:
         if t != self._logged_t and self.log is not None:
@@ -391,6 +400,16 @@ class _Run:
                 t_tick = t
                 if t >= t_due:
                     k_tick += 1
+
+
+def _status_of(command: Command) -> np.ndarray | None:
+    """:func:`hmpc.control.status.command_status` of ``command``, None where all ``ok``
+    (most ticks: the recorder then stores nothing).
+    """
+    if command.safe is None and not np.any(command.choice < 0):
+        return None
+    codes = status.command_status(command)
+    return codes if codes.any() else None
 
 
 def simulate(

@@ -6,7 +6,9 @@ One JSON object per line on stdin, ``t`` in seconds from mission start, never de
 - ``{"type": "uav", "t", "id", "x", "y", "heading_deg", "speed"}``: a UAV's state;
 - ``{"type": "detection", "t", "uav", "bearing_deg", "range_m"?, "emitter"?,
   "power_dbm"?}`` (``power_dbm``: received power, for ``sensor.model = "received-power"``);
-- ``{"type": "tick", "t"}``: answered by ``{"type": "command", "t", "uavs": [...]}``.
+- ``{"type": "tick", "t"}``: answered by ``{"type": "command", "t", "uavs": [...]}``, each
+  UAV's command with its safety ``status`` (:mod:`hmpc.control.status`: ``ok``,
+  ``no_safe_continuation``, ``inside_zone``, ``stale``, ``emergency_stop``) and ``reason``.
 
 ``heading_rad`` and ``bearing_rad`` may replace (and, when both are given, win over) the
 degree fields: they replay a simulation's messages exactly.  A line that cannot be used
@@ -50,6 +52,10 @@ def register(subparsers: Any) -> None:
     p.add_argument("--max-time-jump", type=float, default=3600.0, metavar="S",
                    help="the largest step of t between two lines, s (default 3600): a later "
                         "t is an error line, so that one wrong clock cannot stop the service")
+    # hmpc.sim.online.MAX_STATE_AGE_S, written out for the same reason
+    p.add_argument("--max-state-age", type=float, default=10.0, metavar="S",
+                   help="a UAV whose last state is older than this, s (default 10), is "
+                        "dead-reckoned and its commands carry status 'stale'")
     p.set_defaults(func=run)
 
 
@@ -59,11 +65,13 @@ def run(args: argparse.Namespace) -> int:
     from hmpc.core.errors import ScenarioError
     from hmpc.sim.online import OnlineController
 
-    jump = args.max_time_jump
-    if not (math.isfinite(jump) and jump > 0):
-        raise ScenarioError(f"--max-time-jump: must be a positive number of seconds, got {jump}")
+    jump, age = args.max_time_jump, args.max_state_age
+    for option, v in (("--max-time-jump", jump), ("--max-state-age", age)):
+        if not (math.isfinite(v) and v > 0):
+            raise ScenarioError(f"{option}: must be a positive number of seconds, got {v}")
     scn = resolve_scenario(args.scenario, args.set)
-    serve(OnlineController(scn, max_time_jump_s=jump), sys.stdin, sys.stdout)
+    serve(OnlineController(scn, max_time_jump_s=jump, max_state_age_s=age), sys.stdin,
+          sys.stdout)
     return 0
 
 
