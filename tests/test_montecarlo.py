@@ -320,3 +320,45 @@ def test_a_cancelled_future_is_not_a_failed_run(spec_file: Path, tmp_path: Path)
     out = outcome_of(Died(), task, tmp_path)
     assert (out.run_id, out.status) == (task.run_id, "error")
     assert "KilledWorker" in out.row["error"]
+
+
+@pytest.mark.slow
+def test_a_lost_scheduler_is_one_line_and_dask_logs_go_to_a_file(tmp_path: Path) -> None:
+    """Kill the scheduler of a ``--scheduler`` sweep after its first run: stderr is hmpc's
+    one line (issue 30: 36 lines of Dask tracebacks under an "unexpected" message before),
+    exit 1, and Dask's own records are in ``OUT/dask.log``."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    addr = f"tcp://127.0.0.1:{port}"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    scheduler = subprocess.Popen(
+        [sys.executable, "-c", "import asyncio\nfrom distributed import Scheduler\n"
+         f"async def m():\n    async with Scheduler(port={port}, dashboard=False) as s:\n"
+         "        await s.finished()\nasyncio.run(m())"], **quiet)
+    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", addr,
+                               "--nthreads", "1", "--no-dashboard"], **quiet)
+    out = tmp_path / "lost"
+    # 40 runs: far more than run before the kill, which follows the first by ~20 ms
+    spec_file = _spec(tmp_path, SPEC.replace("count = 3", "count = 20"))
+    sweep = subprocess.Popen([sys.executable, "-m", "hmpc.app.cli", "sweep", str(spec_file),
+                              "--scheduler", addr, "--out", str(out), "--quiet"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 90
+        while not list((out / "summary").glob("*.parquet")):
+            assert sweep.poll() is None and time.monotonic() < deadline, "sweep did not start"
+            time.sleep(0.02)
+        scheduler.kill()
+        _, err = sweep.communicate(timeout=90)
+    finally:
+        for p in (scheduler, worker, sweep):
+            p.kill()
+            p.wait()
+    assert sweep.returncode == 1
+    assert err.splitlines() == [err.strip()], err
+    assert err.startswith("hmpc: error: the Dask scheduler was lost")
+    assert "unexpected" not in err and "same command resumes" in err
+    assert (out / "dask.log").stat().st_size > 0

@@ -94,15 +94,20 @@ def _nanmean(values: list[float | None]) -> float | None:
 def flatten_summary(summary: dict[str, Any]) -> dict[str, Any]:
     """A ``summary.json`` as one flat row, with run-level aggregates.
 
-    Per emitter ``emitter_<id>.<field>``, per UAV ``uav_<id>.<field>``; ``trapped_uavs`` as
-    a JSON list.  Aggregates: ``localized_all`` (every emitter localized),
+    Per emitter ``emitter_<id>.<field>``, per UAV ``uav_<id>.<field>``, per safety status
+    ``status_samples.<status>``; ``trapped_uavs`` (and ``warnings``, ``user_parts``) as
+    JSON.  Aggregates: ``localized_all`` (every emitter localized),
     ``time_to_localize_all_s`` (the last emitter's time to localize; None unless every
     emitter is localized), ``final_error_mean_m`` and ``rms_error_last_300s_mean_m`` (means
     over emitters), ``path_length_total_m`` (sum over UAVs), ``n_trapped_uavs``.
     """
     row: dict[str, Any] = {}
     for key, value in summary.items():
-        if key in ("emitters", "uavs", "trapped_uavs", "scenario", "seed", "warnings"):
+        if key in ("emitters", "uavs", "trapped_uavs", "scenario", "seed", "warnings",
+                   "user_parts"):
+            continue
+        if key == "status_samples":
+            row.update({f"status_samples.{k}": v for k, v in value.items()})
             continue
         row[key] = value
     for e in summary["emitters"]:
@@ -117,6 +122,8 @@ def flatten_summary(summary: dict[str, Any]) -> dict[str, Any]:
     row["trapped_uavs"] = json.dumps(summary["trapped_uavs"])
     if "warnings" in summary:
         row["warnings"] = json.dumps(summary["warnings"])
+    if "user_parts" in summary:
+        row["user_parts"] = json.dumps(summary["user_parts"], sort_keys=True)
     row["n_trapped_uavs"] = len(summary["trapped_uavs"])
     row["localized_all"] = all(t is not None for t in ttl)
     done = [t for t in ttl if t is not None]
@@ -246,6 +253,53 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
         yield client
 
 
+#: The file in a campaign directory that receives Dask's own log records during a sweep.
+DASK_LOG = "dask.log"
+
+
+@contextlib.contextmanager
+def dask_logs(path: Path) -> Iterator[None]:
+    """Dask's log records (the ``distributed`` logger: reconnection attempts, their
+    tracebacks) go to ``path`` while the block runs, not to stderr.
+
+    A lost scheduler made Dask print 36 lines of tracebacks above hmpc's one-line message;
+    they are kept in the file for whoever needs them.
+    """
+    handler, old = send_dask_logs(path)
+    try:
+        yield
+    finally:
+        for lg, (handlers, propagate) in old.items():
+            lg.handlers, lg.propagate = handlers, propagate
+        handler.close()
+
+
+def send_dask_logs(path: Path) -> tuple[logging.Handler, dict[logging.Logger, Any]]:
+    """Send Dask's log records to ``path`` from now on (``hmpc sweep`` until it exits: the
+    client's event loop logs its last reconnection failure while it shuts down, after any
+    block); returns the file handler and each logger's previous (handlers, propagate).
+    """
+    import distributed  # noqa: F401 - its import configures the loggers swapped here
+
+    handler = logging.FileHandler(path, encoding="utf-8", delay=True)
+    handler.setFormatter(logging.Formatter("%(asctime)s - %(name)s - %(levelname)s - "
+                                           "%(message)s"))
+    # Dask's logging config gives "distributed", "distributed.client", ... and tornado's
+    # loggers each a stderr handler of their own (propagate off): swap every one of them.
+    names = [n for n, lg in logging.root.manager.loggerDict.items()
+             if n.split(".")[0] in _DASK_LOGGERS and isinstance(lg, logging.Logger)
+             and lg.handlers]
+    loggers = [logging.getLogger(n) for n in dict.fromkeys(["distributed", *names])]
+    old = {lg: (lg.handlers[:], lg.propagate) for lg in loggers}
+    for lg in loggers:
+        lg.handlers, lg.propagate = [handler], False
+    return handler, old
+
+
+#: The top-level loggers whose records :func:`dask_logs` sends to the file.
+_DASK_LOGGERS = ("distributed", "tornado")
+
+
 def run_sweep(
     campaign: Campaign,
     out: Path,
@@ -295,7 +349,7 @@ def run_sweep(
         if todo:
             ctx = contextlib.nullcontext(client) if client is not None else dask_client(
                 workers, scheduler)
-            with ctx as c:
+            with dask_logs(store.root / DASK_LOG), ctx as c:
                 n_workers = len(c.nthreads())
                 _execute(c, todo, store, campaign.name, skipped, progress)
         status = store.completed()
@@ -328,7 +382,7 @@ def outcome_of(fut: Any, task: RunTask, root: Path) -> RunOutcome:
     except CancelledError as err:
         raise SchedulerLost(
             f"the Dask scheduler was lost ({type(err).__name__}); the runs done are kept "
-            f"in {root}: the same command resumes") from None
+            f"in {root}: the same command resumes (Dask's log: {root / DASK_LOG})") from None
     except Exception as err:  # noqa: BLE001 - a dead worker: record, keep going
         return failed_outcome(task, err)
 

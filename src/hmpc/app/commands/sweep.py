@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
         raise ScenarioError("--workers: not with --scheduler (the cluster has its workers)")
     campaign = load_campaign(args.spec)
     out: Path = args.out or Path("runs") / "campaigns" / campaign.name
-    from hmpc.analysis.montecarlo import run_sweep
+    from hmpc.analysis.montecarlo import DASK_LOG, SchedulerLost, run_sweep, send_dask_logs
 
     n_var, n_scn = len(campaign.variant_names), len(campaign.scenario_names)
     n_seed = len(campaign.spec.seed_list())
@@ -66,6 +66,8 @@ def run(args: argparse.Namespace) -> int:
         where = args.scheduler or f"LocalCluster, {args.workers or 'one per core'} workers"
         print(f"{campaign.name}: {len(campaign.tasks)} runs ({n_scn} scenario(s) x {n_var} "
               f"variants x {n_seed} seeds) on {where}; results in {out}", file=sys.stderr)
+    out.mkdir(parents=True, exist_ok=True)
+    send_dask_logs(out / DASK_LOG)  # kept to the end: Dask logs while its loop shuts down
     try:
         res = run_sweep(campaign, out, workers=args.workers, scheduler=args.scheduler,
                         retry_failed=args.retry_failed, progress=not args.quiet,
@@ -74,6 +76,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"hmpc: interrupted; finished runs are in {out}: run the same command again to "
               "continue", file=sys.stderr)
         return 130
+    except SchedulerLost as err:  # not a failure of hmpc or of any run: one line
+        print(f"hmpc: error: {err}", file=sys.stderr)
+        return 1
     if res.ran:
         now = (f"{res.ran} run now in {res.wall_s:.0f} s ({res.ran / res.wall_s * 60:.1f} "
                f"runs/min on {res.workers} workers)")
