@@ -49,6 +49,7 @@ nav:
   - Home: index.md
   - Topics:
       - Architecture: architecture.md
+      - "Outputs: names and units": outputs.md
       - Performance: performance.md
       - Safety: safety.md
       - Tracking: tracking.md

@@ -1,4 +1,5 @@
-"""hmpc.core.angles: the one wrap_angle (and wrap_positive), seeded round trips and ranges."""
+"""hmpc.core.angles: the one wrap_angle (and wrap_positive), seeded round trips and ranges;
+the heading (rad from east, counter-clockwise) to course (deg from north, clockwise)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from hmpc.core.angles import TWO_PI, wrap_angle, wrap_positive
+from hmpc.core.angles import (
+    TWO_PI,
+    course_to_heading,
+    heading_to_course,
+    wrap_angle,
+    wrap_positive,
+)
 
 RNG_SEED = 20240611
 
@@ -61,3 +68,28 @@ def test_exact_arithmetic_of_the_former_copies() -> None:
     np.testing.assert_array_equal(wrap_angle(a), (a + np.pi) % (2 * np.pi) - np.pi)
     np.testing.assert_array_equal(wrap_angle(a), np.remainder(a + np.pi, TWO_PI) - np.pi)
     np.testing.assert_array_equal(wrap_positive(a), np.mod(a, 2.0 * math.pi))
+
+
+@pytest.mark.parametrize(("heading", "course"), [
+    (0.0, 90.0), (math.pi / 2, 0.0), (math.pi, 270.0), (-math.pi / 2, 180.0),
+    (math.pi / 4, 45.0), (3 * math.pi / 4, 315.0), (-math.pi, 270.0), (2 * math.pi, 90.0),
+])
+def test_heading_to_course_compass_points(heading: float, course: float) -> None:
+    """East is heading 0 and course 90; north is heading pi/2 and course 0."""
+    assert float(heading_to_course(heading)) == pytest.approx(course, abs=1e-12)
+    assert float(_circular_gap(course_to_heading(course), np.asarray(heading))) < 1e-15
+
+
+def test_heading_course_round_trips_and_ranges() -> None:
+    h = _angles()
+    c = heading_to_course(h)
+    assert c.shape == h.shape and np.all((c >= 0.0) & (c < 360.0))
+    back = course_to_heading(c)
+    assert np.all((back >= -math.pi) & (back < math.pi))
+    assert np.max(_circular_gap(back, h)) < 1e-12
+    cc = np.random.default_rng(RNG_SEED + 2).uniform(-720.0, 720.0, 10000)
+    np.testing.assert_allclose(heading_to_course(course_to_heading(cc)), np.remainder(cc, 360.0),
+                               atol=1e-9, rtol=0)
+    # just below north (heading pi/2 + 1 ulp) is course 0, never 360
+    assert 0.0 <= float(heading_to_course(np.nextafter(math.pi / 2, 4.0))) < 360.0
+    assert heading_to_course(1.0).shape == ()

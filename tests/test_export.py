@@ -15,6 +15,7 @@ import pytest
 import hmpc
 from hmpc.app.cli import main
 from hmpc.config.load import load_scenario
+from hmpc.io.columns import header
 from hmpc.io.export import CHI2_95_2DOF, RING_VERTICES, circle_ring, ellipse_ring
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "geodetic" / "scenario.toml"
@@ -165,7 +166,7 @@ def test_csv_has_every_row(local_run: Path, tmp_path: Path) -> None:
         table = pq.read_table(local_run / f"{name}.parquet")
         with (tmp_path / "csv" / f"{name}.csv").open() as f:
             rows = list(csv.reader(f))
-        assert rows[0] == table.column_names
+        assert rows[0] == header(name, table.column_names)  # with units: t_s, x_m, ...
         assert len(rows) - 1 == table.num_rows > 0
     assert _export(local_run, "--format", "csv") == 0  # default: DIR/export/
     assert (local_run / "export" / "tracks.csv").stat().st_size > 1000

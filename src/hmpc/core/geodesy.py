@@ -4,7 +4,14 @@ A scenario with an ``origin`` works in the east-north-up (ENU) frame tangent to 
 ellipsoid at that origin: x east, y north, m.  Points are taken on the ellipsoid (height 0)
 and the up component is dropped, so a point's local position is its ENU east and north.
 The conversions are pymap3d's (``geodetic2enu``, ``enu2geodetic``); nothing here is
-hand-written geodesy beyond the fixed-point inversion in :func:`to_geodetic`.
+hand-written geodesy beyond the fixed-point inversion in :func:`to_geodetic` and the
+dot products of unit vectors that turn directions (:func:`course_at`, :func:`heading_at`).
+
+Directions: the plane's +y is north at the origin only.  A heading on the plane (rad from
++x, east, counter-clockwise) is a course from *true* north (deg, clockwise) at the point
+where it is flown, :func:`course_at`: the azimuth of its ground track, turned from the
+plane's mostly by the meridian convergence (about (lon - lon0) sin(lat): 0.33 deg 30 km
+east of an origin at 51 deg N).
 """
 
 from __future__ import annotations
@@ -12,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from hmpc.core.angles import heading_to_course, wrap_angle
 from hmpc.core.arrays import FloatArray
 
 
@@ -69,3 +77,86 @@ def to_geodetic(x: ArrayLike, y: ArrayLike, origin_lat_deg: float, origin_lon_de
             break
         u = u - h
     return np.asarray(lat, float), np.asarray(lon, float)
+
+
+def _ground_to_plane(x: ArrayLike, y: ArrayLike, origin_lat_deg: float,
+                     origin_lon_deg: float, origin_alt_m: float) -> tuple[FloatArray, FloatArray,
+                                                                          FloatArray, FloatArray]:
+    """The Jacobian (a00, a01, a10, a11) of the local (x, y) with respect to a ground
+    point's motion east and north: a motion (de, dn), m, in the east-north axes at the point
+    (its latitude and longitude, :func:`to_geodetic`) moves its local position by
+    (a00 de + a01 dn, a10 de + a11 dn).
+
+    :func:`to_local` is the projection of the point's ECEF position on the origin's east
+    and north axes, and the ellipsoid's east and north at the point are its tangents, so
+    the entries are the dot products of the unit vectors: a00 = e0.e, a01 = e0.n,
+    a10 = n0.e, a11 = n0.n (exact; the height does not enter).
+    """
+    lat, lon = to_geodetic(x, y, origin_lat_deg, origin_lon_deg, origin_alt_m)
+    phi, lam = np.radians(lat), np.radians(lon)
+    phi0, lam0 = np.radians(origin_lat_deg), np.radians(origin_lon_deg)
+    dlam = lam - lam0
+    # e = (-sin lon, cos lon, 0), n = (-sin lat cos lon, -sin lat sin lon, cos lat)
+    a00 = np.cos(dlam)
+    a01 = -np.sin(phi) * np.sin(dlam)
+    a10 = np.sin(phi0) * np.sin(dlam)
+    a11 = np.sin(phi0) * np.sin(phi) * np.cos(dlam) + np.cos(phi0) * np.cos(phi)
+    return a00, a01, a10, a11
+
+
+def course_at(heading: ArrayLike, x: ArrayLike, y: ArrayLike, origin_lat_deg: float,
+              origin_lon_deg: float, origin_alt_m: float = 0.0) -> FloatArray:
+    """Courses from true north, deg clockwise in [0, 360), of local headings flown at
+    local points.
+
+    The course is the azimuth, at the point, of the ground track that a motion along the
+    heading on the plane traces through :func:`to_geodetic` (so it agrees with the
+    latitudes and longitudes of the samples); at the origin it is
+    :func:`hmpc.core.angles.heading_to_course`.
+
+    Parameters
+    ----------
+    heading : array_like, rad
+        Headings from +x (east), counter-clockwise.
+    x, y : array_like, m
+        Local east and north of the points (broadcast with ``heading``).
+    origin_lat_deg, origin_lon_deg, origin_alt_m : float
+        The tangent point, deg, deg, m.
+
+    Returns
+    -------
+    float array, deg
+        Courses from true north at each point, clockwise, in [0, 360).
+    """
+    h = np.asarray(heading, float)
+    a00, a01, a10, a11 = _ground_to_plane(x, y, origin_lat_deg, origin_lon_deg, origin_alt_m)
+    dx, dy = np.cos(h), np.sin(h)
+    # the inverse Jacobian without its determinant (> 0 within 90 deg of arc of the
+    # origin): the direction only
+    de, dn = a11 * dx - a01 * dy, a00 * dy - a10 * dx
+    return heading_to_course(np.arctan2(dn, de))
+
+
+def heading_at(course: ArrayLike, x: ArrayLike, y: ArrayLike, origin_lat_deg: float,
+               origin_lon_deg: float, origin_alt_m: float = 0.0) -> FloatArray:
+    """Local headings, rad from +x (east) counter-clockwise in [-pi, pi), of courses from
+    true north flown at local points: the inverse of :func:`course_at` (to rounding).
+
+    Parameters
+    ----------
+    course : array_like, deg
+        Courses from true north at each point, clockwise.
+    x, y : array_like, m
+        Local east and north of the points (broadcast with ``course``).
+    origin_lat_deg, origin_lon_deg, origin_alt_m : float
+        The tangent point, deg, deg, m.
+
+    Returns
+    -------
+    float array, rad
+        Headings on the plane, in [-pi, pi).
+    """
+    c = np.radians(np.asarray(course, float))
+    a00, a01, a10, a11 = _ground_to_plane(x, y, origin_lat_deg, origin_lon_deg, origin_alt_m)
+    de, dn = np.sin(c), np.cos(c)  # the direction in the point's east-north axes
+    return wrap_angle(np.arctan2(a10 * de + a11 * dn, a00 * de + a01 * dn))

@@ -1,5 +1,9 @@
 """A run directory in other formats: GeoJSON (RFC 7946), CZML (Cesium), CSV.
 
+The CSV files are the Parquet tables with the unit in every header (``bearing_rad``;
+:mod:`hmpc.io.columns`) and, for a run with an origin, ``lat_deg``/``lon_deg`` beside every
+local position and ``course_deg`` (from true north, clockwise) beside the heading.
+
 The geodetic formats place the run's local plane (x east, y north, m) on the WGS84 ellipsoid
 at an origin (the scenario's, or one given) with :func:`hmpc.core.geodesy.to_geodetic`; heights
 are 0 (on the ellipsoid).  Circles and 95 % error ellipses become polygons of
@@ -23,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from hmpc.core.arrays import FloatArray
 from hmpc.core.geodesy import to_geodetic
 from hmpc.core.linalg import eigh2, eigvalsh2, matmul
+from hmpc.io.columns import annotate, header
 
 #: (lat_deg, lon_deg, alt_m) of the tangent point.
 Origin = tuple[float, float, float]
@@ -360,9 +365,25 @@ def to_czml(run: RunData, origin: Origin, epoch: dt.datetime) -> list[dict[str, 
     return packets
 
 
-def write_csv(run: RunData, folder: Path) -> list[Path]:
-    """The four tables as ``folder/NAME.csv`` (header, one row per Parquet row; nulls
-    empty), each written to a temporary name and renamed; returns the paths.
+def csv_table(run: RunData, name: str, origin: Origin | None = None) -> Any:
+    """Table ``name`` of the run as its CSV holds it (a pyarrow Table): the Parquet columns
+    and values, each header with its unit (:func:`hmpc.io.columns.header`: ``t_s``,
+    ``bearing_rad``, ``vx_m_s``; ids and flags bare) and, with an ``origin`` (by default
+    the scenario's), the latitude, longitude and course columns beside the local ones
+    (:func:`hmpc.io.columns.annotate`; those of the Parquet file where it has them).
+    """
+    tab = run.tables[name]
+    origin = origin if origin is not None else run.origin()
+    if origin is not None:
+        tab = annotate(name, tab, origin)
+    return tab.rename_columns(header(name, tab.column_names))
+
+
+def write_csv(run: RunData, folder: Path, origin: Origin | None = None) -> list[Path]:
+    """The four tables as ``folder/NAME.csv`` (:func:`csv_table`: a header with units, one
+    row per Parquet row, nulls empty; with an origin, by default the scenario's, latitude
+    and longitude beside every position and the course beside the heading), each written
+    to a temporary name and renamed; returns the paths.
     """
     import pyarrow.csv as pcsv
 
@@ -371,7 +392,7 @@ def write_csv(run: RunData, folder: Path) -> list[Path]:
     for name in TABLES:
         path = folder / f"{name}.csv"
         tmp = path.with_name(f".{path.name}.tmp")
-        pcsv.write_csv(run.tables[name], tmp)
+        pcsv.write_csv(csv_table(run, name, origin), tmp)
         tmp.replace(path)
         out.append(path)
     return out

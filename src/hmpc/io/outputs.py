@@ -25,10 +25,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hmpc.control.status import STATUSES
+from hmpc.io.columns import COLUMNS, annotate
 
 if TYPE_CHECKING:
     import pyarrow as pa
 
+    from hmpc.io.columns import AnyOrigin
     from hmpc.io.recorder import Columns
 
 #: Columns that hold an emitter id or -1 for "none"; written as nullable integers.
@@ -44,20 +46,28 @@ class OutputDirError(ValueError):
     """
 
 
-def table(cols: Columns) -> pa.Table:
-    """A pyarrow Table of column arrays; id columns with -1 become nullable integers."""
+def table(cols: Columns, name: str | None = None,
+          origin: AnyOrigin | None = None) -> pa.Table:
+    """A pyarrow Table of column arrays; id columns with -1 become nullable integers.
+
+    With the table's ``name`` (``uavs``, ``emitters``, ``tracks``, ``detections``) each
+    column carries its unit and description (:func:`hmpc.io.columns.annotate`), and with an
+    ``origin`` (a geodetic run's) the table gains its latitude, longitude and course
+    columns.
+    """
     import pyarrow as pa
 
     arrays = {}
-    for name, values in cols.items():
-        if name in _NULLABLE:
+    for col, values in cols.items():
+        if col in _NULLABLE:
             v = np.asarray(values).astype(np.int64)
-            arrays[name] = _arrow(pa, v, valid=v >= 0)
-        elif name in _CATEGORIES:
-            arrays[name] = _dictionary(pa, values, _CATEGORIES[name])
+            arrays[col] = _arrow(pa, v, valid=v >= 0)
+        elif col in _CATEGORIES:
+            arrays[col] = _dictionary(pa, values, _CATEGORIES[col])
         else:
-            arrays[name] = _arrow(pa, values)
-    return pa.table(arrays)
+            arrays[col] = _arrow(pa, values)
+    tab = pa.table(arrays)
+    return tab if name is None else annotate(name, tab, origin)
 
 
 #: numpy dtypes written straight from their buffer (:func:`_arrow`).
@@ -96,13 +106,16 @@ def _arrow(pa: Any, values: Any, valid: np.ndarray | None = None) -> Any:
     return pa.array(values) if valid is None else pa.array(values, mask=~valid)
 
 
-def write_tables(out: Path, tables: dict[str, Any]) -> None:
+def write_tables(out: Path, tables: dict[str, Any], origin: AnyOrigin | None = None) -> None:
     """The pyarrow Tables (``uavs``, ``emitters``, ``tracks``, ``detections``) as Parquet files
-    in ``out``.
+    in ``out``, each column with its unit and description (:func:`hmpc.io.columns.annotate`;
+    with an ``origin``, the geodetic columns a table lacks are added).
     """
     import pyarrow.parquet as pq
 
     for name, tab in tables.items():
+        if name in COLUMNS:
+            tab = annotate(name, tab, origin)
         pq.write_table(tab, out / f"{name}.parquet")
 
 

@@ -200,7 +200,7 @@ class RunResult:
 
         cols = {name: getattr(self.recording, name) for name in TABLES}
         cols["tracks"] = self.track_columns()
-        return {name: table(c) for name, c in cols.items()}
+        return {name: table(c, name, self.scenario.origin) for name, c in cols.items()}
 
     def to_pandas(self) -> dict[str, pd.DataFrame]:
         """:meth:`tables` as pandas DataFrames, one per table (same columns and units).

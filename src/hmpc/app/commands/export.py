@@ -25,8 +25,11 @@ def register(subparsers: Any) -> None:
             "zones, emitter truth and final estimates (Points) and their 95 % error "
             "ellipses (Polygons), each with a 'kind' property.  czml: a Cesium document, "
             "time-tagged positions from --epoch.  csv: the four tables uavs, emitters, "
-            "tracks and detections as NAME.csv.  The geodetic formats place the local plane "
-            "at the scenario's origin; a run without one needs --origin.  Heights are 0."),
+            "tracks and detections as NAME.csv, each header with its unit (t_s, x_m, "
+            "bearing_rad; ids and flags bare), and with an origin lat_deg/lon_deg beside "
+            "every position and course_deg (from north, clockwise) beside heading_rad.  The "
+            "geodetic formats place the local plane at the scenario's origin; a run without "
+            "one needs --origin.  Heights are 0."),
         epilog="exit codes: 0 written; 2 bad DIR, argument, or no origin",
     )
     p.add_argument("dir", type=Path, help="a run directory written by hmpc run")
@@ -39,8 +42,8 @@ def register(subparsers: Any) -> None:
                         "written under a temporary name and renamed")
     p.add_argument("--origin", default=None, metavar="LAT,LON",
                    help="tangent point of the run's local plane, deg (x east, y north); "
-                        "needed for geojson and czml when the scenario has no origin, and "
-                        "must agree with it when it has one")
+                        "needed for geojson and czml when the scenario has no origin (csv: "
+                        "adds the lat/lon columns), and must agree with it when it has one")
     p.add_argument("--epoch", default=None, metavar="TIME",
                    help="czml: the ISO 8601 UTC time of the run's t = 0 (default "
                         "2026-01-01T00:00:00Z)")
@@ -120,24 +123,24 @@ def run(args: argparse.Namespace) -> int:
         data = load_run(args.dir)
     except RunDirError as err:
         return _error(str(err))
+    origin = data.origin()
+    if origin is not None and given is not None and (
+            abs(origin[0] - given[0]) > 1e-9 or abs(origin[1] - given[1]) > 1e-9):
+        return _error(f"--origin: {given[0]},{given[1]} disagrees with the scenario's origin "
+                      f"{origin[0]},{origin[1]}; leave --origin out")
     if args.format == "csv":
         folder = args.out or args.dir / "export"
         if folder.exists() and not folder.is_dir():
             return _error(f"--out: {folder} is a file; csv writes a folder")
         try:
-            paths = write_csv(data, folder)
+            paths = write_csv(data, folder, origin or given)
         except OSError as err:
             return _error(f"--out: cannot write {folder} ({err})")
         print(f"export: {', '.join(p.name for p in paths)} in {folder}")
         return 0
-    origin = data.origin()
     if origin is None and given is None:
         return _error(f"{args.dir}: the scenario has no origin; --format {args.format} needs "
                       "--origin LAT,LON (the tangent point of its local plane, deg)")
-    if origin is not None and given is not None and (
-            abs(origin[0] - given[0]) > 1e-9 or abs(origin[1] - given[1]) > 1e-9):
-        return _error(f"--origin: {given[0]},{given[1]} disagrees with the scenario's origin "
-                      f"{origin[0]},{origin[1]}; leave --origin out")
     origin = origin or given
     assert origin is not None
     out: Path = args.out or args.dir / f"export{_SUFFIX[args.format]}"
