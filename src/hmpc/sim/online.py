@@ -26,6 +26,7 @@ from hmpc.control import status
 from hmpc.core.arrays import FloatArray
 from hmpc.core.checks import is_integer, require_finite
 from hmpc.core.components import Command
+from hmpc.core.geodesy import course_at, heading_at, to_local
 from hmpc.core.geometry import Zones, contains
 from hmpc.core.linalg import matmul, solve
 from hmpc.core.measurement import Measurement
@@ -97,6 +98,9 @@ class OnlineController:
         self.heard_t = np.zeros(len(self.index))
         #: the status codes of the last command (:mod:`hmpc.control.status`)
         self.status = np.zeros(len(self.index), dtype=np.int8)
+        #: whether each UAV's last state came in geodetic terms (:meth:`observe_uav_geodetic`):
+        #: its commands then answer with ``course_deg``
+        self.geodetic = np.zeros(len(self.index), dtype=bool)
         self.t = 0.0
         self._next_track_id = 1 + max([e.id for e in scenario.emitters], default=0)
 
@@ -123,7 +127,49 @@ class OnlineController:
         self.state = replace(self.state, pos=pos, heading=head, speed=spd)
         self.observed_t[i] = t
         self.heard_t[i] = t
+        self.geodetic[i] = False
         self.t = t
+
+    def observe_uav_geodetic(self, t: float, id: int, lat_deg: float, lon_deg: float,
+                             course_deg: float, speed: float) -> None:
+        """The state of UAV ``id`` at ``t`` in geodetic terms (a scenario with an
+        ``origin``): latitude and longitude (deg, WGS84), course over ground (deg from true
+        north, clockwise) and speed (m/s).  Its commands then answer with ``course_deg``.
+        """
+        x, y, heading = self._local_state(id, lat_deg, lon_deg, course_deg)
+        self.observe_uav(t, id, x, y, heading, speed)
+        self.geodetic[self._uav(id)] = True
+
+    def bearing_from_azimuth(self, t: float, uav: int, azimuth_deg: float) -> float:
+        """The local bearing (rad from +x, anticlockwise) of an azimuth measured by UAV
+        ``uav`` at ``t`` (deg from true north, clockwise), at its position then: for
+        :meth:`observe_detection` in a geodetic scenario.
+        """
+        origin = self._origin("azimuth_deg")
+        i = self._uav(uav)
+        self._time(t)
+        _degrees_within("azimuth_deg", azimuth_deg, 360_000.0)
+        x, y = self._positions(t)[i]
+        return float(heading_at(azimuth_deg, x, y, *origin))
+
+    def _origin(self, field: str) -> tuple[float, float, float]:
+        o = self.scenario.origin
+        if o is None:
+            raise ValueError(f"{field} needs a scenario with an origin (a geodetic scenario); "
+                             "this one is in local x/y metres")
+        return o.lat_deg, o.lon_deg, o.alt_m
+
+    def _local_state(self, id: int, lat_deg: float, lon_deg: float,
+                     course_deg: float) -> tuple[float, float, float]:
+        """Local x, y (m) and heading (rad) of a geodetic state, checked."""
+        origin = self._origin("lat_deg")
+        self._uav(id)
+        _degrees_within("lat_deg", lat_deg, 90.0)
+        _degrees_within("lon_deg", lon_deg, 180.0)
+        _degrees_within("course_deg", course_deg, 360_000.0)
+        x, y = to_local(lat_deg, lon_deg, *origin)
+        heading = heading_at(course_deg, x, y, *origin)
+        return float(x), float(y), float(heading)
 
     def observe_detection(self, t: float, uav: int, bearing: float,
                           range: float | None = None, emitter: int | None = None,
@@ -201,8 +247,20 @@ class OnlineController:
         self.status = codes
         why = reasons(codes, self.parts.zones, state.pos, cmd,
                       self.scenario.controller.nfz_margin_m, age, self.max_state_age_s)
-        return command_message(t, self.parts.uav_ids, cmd, self.mission.assigned_ids(),
-                               codes, why)["uavs"]
+        out = command_message(t, self.parts.uav_ids, cmd, self.mission.assigned_ids(),
+                              codes, why)["uavs"]
+        if self.geodetic.any():
+            # answer in the terms of each UAV's last state: course from true north there
+            o = self.scenario.origin
+            assert o is not None  # geodetic states need one
+            rows = np.flatnonzero(self.geodetic)
+            course = course_at(cmd.heading[rows], state.pos[rows, 0], state.pos[rows, 1],
+                               o.lat_deg, o.lon_deg, o.alt_m)
+            for k, c in zip(rows, np.atleast_1d(course), strict=True):
+                msg = out[k]
+                del msg["heading_deg"], msg["heading_rad"]
+                out[k] = {"id": msg.pop("id"), "course_deg": float(c), **msg}
+        return out
 
     # -- internals ------------------------------------------------------------------------
     def _uav(self, id: Any) -> int:
@@ -255,6 +313,12 @@ class OnlineController:
         return new
 
 
+def _degrees_within(name: str, v: Any, limit: float) -> None:
+    """Raise ValueError unless ``v`` is a finite number (not a bool) within +-``limit``."""
+    if (isinstance(v, bool) or not isinstance(v, int | float | np.floating)
+            or not math.isfinite(float(v)) or abs(float(v)) > limit):
+        raise ValueError(f"{name} must be a finite number of degrees within +-{limit:,g}, "
+                         f"got {v!r}")
 
 
 @dataclass(frozen=True)

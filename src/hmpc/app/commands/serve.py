@@ -11,7 +11,11 @@ One JSON object per line on stdin, ``t`` in seconds from mission start, never de
   ``no_safe_continuation``, ``inside_zone``, ``stale``, ``emergency_stop``) and ``reason``.
 
 ``heading_rad`` and ``bearing_rad`` may replace (and, when both are given, win over) the
-degree fields: they replay a simulation's messages exactly.  A line that cannot be used
+degree fields: they replay a simulation's messages exactly.  With a geodetic scenario (an
+``origin``) a UAV line may instead give ``lat_deg``, ``lon_deg`` and ``course_deg`` (deg
+from true north, clockwise), and a detection ``azimuth_deg`` (the same convention, at the
+UAV); that UAV's commands then answer with ``course_deg`` in place of ``heading_deg`` and
+``heading_rad``.  A line that cannot be used
 gets ``{"type": "error", "line": N, "message": ...}`` and changes no state; the end of
 input ends the service with exit code 0.  Every output line is flushed.
 
@@ -79,9 +83,10 @@ def run(args: argparse.Namespace) -> int:
 MAX_LINE_CHARS = 1_000_000
 #: The fields of each message type (README); any other is an error naming it.
 FIELDS: dict[str, frozenset[str]] = {
-    "uav": frozenset({"type", "t", "id", "x", "y", "heading_deg", "heading_rad", "speed"}),
-    "detection": frozenset({"type", "t", "uav", "bearing_deg", "bearing_rad", "range_m",
-                            "emitter"}),  # and the sensor kind's own fields (power_dbm)
+    "uav": frozenset({"type", "t", "id", "x", "y", "heading_deg", "heading_rad", "speed",
+                      "lat_deg", "lon_deg", "course_deg"}),
+    "detection": frozenset({"type", "t", "uav", "bearing_deg", "bearing_rad", "azimuth_deg",
+                            "range_m", "emitter"}),  # and the sensor kind's own (power_dbm)
     "tick": frozenset({"type", "t"}),
 }
 
@@ -134,18 +139,46 @@ def handle(ctrl: Any, line: str) -> dict[str, Any] | None:
                              f"{', '.join(repr(k) for k in unknown)}; its fields are "
                              f"{', '.join(sorted(known))}")
     if kind == "uav":
-        ctrl.observe_uav(_get(msg, "t"), _get(msg, "id"), _get(msg, "x"), _get(msg, "y"),
-                         _angle(msg, "heading"), _get(msg, "speed"))
+        if _form(msg, GEODETIC_UAV, LOCAL_UAV):
+            ctrl.observe_uav_geodetic(_get(msg, "t"), _get(msg, "id"), _get(msg, "lat_deg"),
+                                      _get(msg, "lon_deg"), _get(msg, "course_deg"),
+                                      _get(msg, "speed"))
+        else:
+            ctrl.observe_uav(_get(msg, "t"), _get(msg, "id"), _get(msg, "x"), _get(msg, "y"),
+                             _angle(msg, "heading"), _get(msg, "speed"))
         return None
     if kind == "detection":
         rng = msg.get("range_m")
-        ctrl.observe_detection(_get(msg, "t"), _get(msg, "uav"), _angle(msg, "bearing"),
+        if _form(msg, GEODETIC_DETECTION, LOCAL_DETECTION):
+            bearing = ctrl.bearing_from_azimuth(_get(msg, "t"), _get(msg, "uav"),
+                                                msg["azimuth_deg"])
+        else:
+            bearing = _angle(msg, "bearing")
+        ctrl.observe_detection(_get(msg, "t"), _get(msg, "uav"), bearing,
                                rng, msg.get("emitter"), msg.get("power_dbm"))
         return None
     if kind == "tick":
         t = _get(msg, "t")
         return {"type": "command", "t": t, "uavs": ctrl.command(t)}
     raise ValueError(f"unknown type {kind!r}; expected 'uav', 'detection' or 'tick'")
+
+
+#: The geodetic and the local form of a UAV state and of a detection's direction.
+GEODETIC_UAV = frozenset({"lat_deg", "lon_deg", "course_deg"})
+LOCAL_UAV = frozenset({"x", "y", "heading_deg", "heading_rad"})
+GEODETIC_DETECTION = frozenset({"azimuth_deg"})
+LOCAL_DETECTION = frozenset({"bearing_deg", "bearing_rad"})
+
+
+def _form(msg: dict[str, Any], geodetic: frozenset[str], local: frozenset[str]) -> bool:
+    """Whether ``msg`` is in the geodetic form (True) or the local one (False); a field of
+    each is an error.
+    """
+    g, l_ = msg.keys() & geodetic, msg.keys() & local
+    if g and l_:
+        raise ValueError(f"{msg.get('type')} message: {', '.join(sorted(g))} (geodetic) and "
+                         f"{', '.join(sorted(l_))} (local) together; give one form")
+    return bool(g)
 
 
 @functools.cache
