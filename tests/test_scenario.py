@@ -261,7 +261,8 @@ def test_toml_inf_and_nan_literals(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("changes", "needles"),
     [
-        ({"duration_s": 1e12}, ("recorder samples", "record_interval_s", "GiB")),
+        # (1e12 s is beyond the physical limit of a time now, hmpc.core.limits.TIME)
+        ({"duration_s": 1e7}, ("recorder samples", "record_interval_s", "GiB")),
         ({"truth_accel_interval_s": 1e-9}, ("emitter truth steps", "truth_accel_interval_s")),
         ({"duration_s": 1e5, "record_interval_s": 1e-4},
          ("1e+09 recorder samples", "lengthen record_interval_s")),

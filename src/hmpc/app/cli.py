@@ -262,10 +262,10 @@ def _cmd_run(args: argparse.Namespace, received: list[int]) -> int:
     check_out_dir(out, args.force,
                   inputs=(source,) if source is not None and source.exists() else ())
     # Heavy imports only once the input is known good, so errors answer at once.
-    from hmpc.control.safety import narrow_passages
+    from hmpc.config.scenario import scenario_warnings
     from hmpc.sim.simulation import simulate
 
-    warnings = narrow_passages(scn)
+    warnings = scenario_warnings(scn)
     for warning in warnings:
         print(f"hmpc: warning: {warning}", file=sys.stderr)
     with staged_dir(out, args.force) as tmp:

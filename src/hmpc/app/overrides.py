@@ -129,6 +129,12 @@ def _path_problem(dump: dict[str, Any], path: str) -> str | None:
     return None
 
 
+#: Validation messages of a field that takes no string (scenario models are strict: "600"
+#: is not a number).
+_NOT_A_STRING = ("Input should be a valid number", "Input should be a valid integer",
+                 "Input should be a valid boolean")
+
+
 def _name_sets(message: str, source: str, sets: dict[str, dict[str, Any]]) -> str:
     """Prefix each line of a validation error with the ``--set`` flag(s) it concerns: the
     flag whose path is the line's field (or contains it), else every flag.
@@ -142,5 +148,7 @@ def _name_sets(message: str, source: str, sets: dict[str, dict[str, Any]]) -> st
         if line.endswith("Input should be a valid string") and any(
                 not isinstance(sets[f].get(loc, ""), str) for f in mine):
             line += " (quote it to pass a string: --set 'KEY=\"VALUE\"')"
+        elif line.endswith(_NOT_A_STRING) and any(isinstance(sets[f].get(loc), str) for f in mine):
+            line += " (VALUE was read as a string: give a number or true/false without quotes)"
         lines.append(f"{' '.join(mine or sets)}: {line}")
     return "\n".join(lines)

@@ -8,7 +8,7 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from hmpc.core.schema import NonNegative, Positive, _Model
+from hmpc.core.schema import Acceleration, Duration, Length, LengthOrZero, Positive, _Model
 
 
 class Dynamics(_Model):
@@ -26,13 +26,13 @@ class Dynamics(_Model):
         ),
     )
     allow_stop: bool = Field(True, description="idealized UAV: zero speed is an option")
-    accelerations: list[float] = Field(
+    accelerations: list[Acceleration] = Field(
         default_factory=lambda: [-5.0, -2.5, -1.25, -0.625, -0.3125, 0.0, 0.3125, 0.625, 1.25,
                                  2.5, 5.0],
         min_length=1,
         description="fixed-wing: transverse-acceleration options, m/s^2 (section 5.1)",
     )
-    update_interval_s: Positive = Field(
+    update_interval_s: Duration = Field(
         3.0, description="fixed-wing: controller update interval T, s (section 5.2: 3)"
     )
     @model_validator(mode="after")
@@ -59,8 +59,8 @@ class Controller(_Model):
     name: Literal["hierarchical", "myopic"] = Field(
         "hierarchical", description="hierarchical (planner-guided) or myopic (H = 0, no planner)"
     )
-    horizon_s: Positive = Field(2.5, description="prediction time, s (thesis: 2.5)")
-    max_interval_s: Positive = Field(
+    horizon_s: Duration = Field(2.5, description="prediction time, s (thesis: 2.5)")
+    max_interval_s: Duration = Field(
         2.5,
         description=(
             "the controller runs at every measurement and at least this often (so UAVs avoid "
@@ -83,10 +83,10 @@ class Controller(_Model):
             "(final_ellipse_major_axis_m; section 4.5; thesis: not given)"
         ),
     )
-    min_range_m: Positive = Field(
+    min_range_m: Length = Field(
         2000.0, description="UAVs keep at least this range from estimated emitters, m"
     )
-    nfz_margin_m: NonNegative = Field(
+    nfz_margin_m: LengthOrZero = Field(
         10.0, description="safety buffer around no-fly zones for the controller, m"
     )
     min_range_mode: Literal["auto", "exclude", "cost"] = Field(
@@ -111,7 +111,7 @@ class Controller(_Model):
             "turn (Algorithm 5.2); auto: hold for idealized, Algorithm 5.2 for fixed-wing"
         ),
     )
-    terminal_range_m: NonNegative = Field(
+    terminal_range_m: LengthOrZero = Field(
         0.0,
         description=(
             "inside this range of its assigned emitter's estimate a UAV drops the path cost "
@@ -128,7 +128,7 @@ class Controller(_Model):
     lookahead_steps: int = Field(
         7, ge=1, le=12, description="N_s, updates looked ahead including the first (thesis: 7)"
     )
-    lookahead_accelerations: list[float] = Field(
+    lookahead_accelerations: list[Acceleration] = Field(
         default_factory=lambda: [0.0, 5.0, -5.0],
         min_length=1,
         description="Algorithm 5.1's subset of controls for steps 2..N_s, m/s^2",

@@ -12,6 +12,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+from hmpc.core.limits import ALTITUDE
+
 #: Largest disagreement between a position's x/y and its lat_deg/lon_deg, m.
 GEODETIC_TOLERANCE_M = 1e-3
 
@@ -57,6 +59,9 @@ def _origin_of(raw: Any) -> tuple[float, float, float] | None:
     alt = raw.get("alt_m", 0.0)
     if isinstance(alt, bool) or not isinstance(alt, int | float) or not math.isfinite(alt):
         raise ValueError(f"origin.alt_m: must be a finite number, m (got {alt!r})")
+    problem = ALTITUDE.problem(alt)
+    if problem is not None:
+        raise ValueError(f"origin.alt_m: {problem}")
     return lat, lon, float(alt)
 
 
@@ -97,4 +102,5 @@ def _resolve_position(item: dict[str, Any], origin: tuple[float, float, float] |
                 f"{where}.{key}: {given} m disagrees with lat_deg/lon_deg ({lat}, {lon}), "
                 f"which give {local:.3f} m at the origin; give one or the other")
     return out
+
 

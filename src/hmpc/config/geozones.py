@@ -12,10 +12,16 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from hmpc.core.checks import unique_keys
 from hmpc.core.geodesy import to_local
+
+if TYPE_CHECKING:
+    from hmpc.config.scenario import Scenario
 
 #: The ``source`` of a zone read from GeoJSON starts with this.
 SOURCE_PREFIX = "geojson:"
@@ -82,9 +88,11 @@ def _load(path: Path, where: str) -> Any:
     except (OSError, UnicodeDecodeError) as err:
         raise ValueError(f"{where}: cannot read file ({err})") from None
     try:
-        return json.loads(text)
-    except json.JSONDecodeError as err:
+        return json.loads(text, object_pairs_hook=unique_keys)
+    except ValueError as err:  # json.JSONDecodeError, or a key given twice
         raise ValueError(f"{where}: invalid JSON: {err}") from None
+    except RecursionError:
+        raise ValueError(f"{where}: invalid JSON: nesting too deep") from None
 
 
 def _features(doc: Any, where: str) -> list[Any]:
@@ -159,3 +167,111 @@ def _local(positions: list[Any], origin: tuple[float, float, float],
         lons.append(lon)
     x, y = to_local(lats, lons, *origin)
     return [(float(a), float(b)) for a, b in zip(x, y, strict=True)]
+
+
+#: A GeoJSON zone is far from the field when its nearest point is more than this many times
+#: the field's extent (:func:`hmpc.config.limits.field_extent`, at least the detection
+#: range) from every UAV and emitter: a zone there cannot matter to the run.
+FAR_FACTOR = 10.0
+
+
+def far_zones(scn: Scenario) -> list[str]:
+    """Warnings about GeoJSON zones far from every UAV and emitter, one per file.
+
+    The likely cause is positions given as [lat, lon] instead of RFC 7946's [lon, lat]: a
+    zone read so lands thousands of kilometres away and keeps nothing out.  "Far" is more
+    than :data:`FAR_FACTOR` times the field's extent (at least the detection range) from
+    the nearest UAV or emitter start.  Each far zone's positions are also read swapped (its
+    latitudes as longitudes and back); where that brings every far zone of the file within
+    that distance the warning says the file is in [lat, lon] order, else only that it is
+    far.  Empty without GeoJSON zones.
+    """
+    zones = [z for z in scn.no_fly_zones if (z.source or "").startswith(SOURCE_PREFIX)]
+    if not zones or scn.origin is None:
+        return []
+    from hmpc.config.limits import field_extent
+
+    points = [(u.x, u.y) for u in scn.uavs] + [(e.x, e.y) for e in scn.emitters]
+    far = FAR_FACTOR * max(field_extent(scn), scn.sensor.detection_range_m)
+    origin = (scn.origin.lat_deg, scn.origin.lon_deg, scn.origin.alt_m)
+    by_file: dict[str, list[tuple[str, float, float]]] = {}
+    for z in zones:
+        d = _zone_distance(z.circles, z.polygons, points)
+        if d <= far:
+            continue
+        swapped = _swapped(z.circles, z.polygons, origin)
+        d_swapped = math.inf if swapped is None else _zone_distance(*swapped, points)
+        for name in _source_files(z.source or ""):
+            by_file.setdefault(name, []).append((z.name, d, d_swapped))
+    out = []
+    for name, found in by_file.items():
+        names = [repr(n) for n, _, _ in found]
+        listed = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
+        nearest = min(d for _, d, _ in found)
+        what = (f"zone {listed} lies" if len(found) == 1 else f"zones {listed} lie at least")
+        head = (f"no_fly_zones_geojson: {name}: {what} {nearest / 1e3:,.0f} km from the nearest "
+                f"UAV or emitter (more than {FAR_FACTOR:g} times the field's extent, "
+                f"{far / 1e3:,.0f} km): ")
+        worst_swapped = max(ds for _, _, ds in found)
+        it = "it" if len(found) == 1 else "they"
+        if worst_swapped <= far:
+            out.append(head + f"the file's positions look like [lat, lon]; read as [lon, lat], "
+                       f"RFC 7946's order, {it} would lie within {worst_swapped / 1e3:,.0f} km. "
+                       "Swap the two numbers of every position in the file")
+        else:
+            out.append(head + f"{it} can keep nothing out; check that the file's positions "
+                       "are [lon, lat] (RFC 7946's order) and the scenario's origin")
+    return out
+
+
+def _source_files(source: str) -> list[str]:
+    """The files of a zone's ``source`` (``geojson:FILE#K,FILE#L``), each once."""
+    files = [part.rsplit("#", 1)[0] for part in source.removeprefix(SOURCE_PREFIX).split(",")]
+    return list(dict.fromkeys(files))
+
+
+def _zone_distance(circles: Sequence[Any], polygons: Sequence[Sequence[Sequence[float]]],
+                   points: list[tuple[float, float]]) -> float:
+    """The distance from a zone (circles with x, y, radius; polygons of [x, y]) to the
+    nearest of ``points``, m (0 inside).
+    """
+    from shapely.geometry import MultiPoint, Polygon
+
+    best = math.inf
+    for c in circles:
+        best = min(best, *(max(0.0, math.hypot(x - c.x, y - c.y) - c.radius)
+                           for x, y in points))
+    if polygons:
+        pts = MultiPoint(points)
+        best = min(best, *(Polygon(p).distance(pts) for p in polygons))
+    return best
+
+
+@dataclass(frozen=True)
+class _Circle:
+    x: float
+    y: float
+    radius: float
+
+
+def _swapped(circles: Sequence[Any], polygons: Sequence[Sequence[Sequence[float]]],
+             origin: tuple[float, float, float]) -> tuple[
+                 list[_Circle], list[list[tuple[float, float]]]] | None:
+    """The zone with each position's latitude and longitude swapped, local m; None where a
+    longitude is beyond +-90 deg (it cannot have been a latitude).
+    """
+    from hmpc.core.geodesy import to_geodetic
+
+    xy = [(c.x, c.y) for c in circles] + [tuple(v) for p in polygons for v in p]
+    lat, lon = to_geodetic([p[0] for p in xy], [p[1] for p in xy], *origin)
+    if not all(-90.0 <= v <= 90.0 for v in lon.tolist()):
+        return None
+    x, y = to_local(lon, lat, *origin)
+    local = list(zip(x.tolist(), y.tolist(), strict=True))
+    out_c = [_Circle(px, py, c.radius) for (px, py), c in zip(local, circles, strict=False)]
+    rest = local[len(circles):]
+    out_p = []
+    for p in polygons:
+        out_p.append(rest[: len(p)])
+        rest = rest[len(p):]
+    return out_c, out_p

@@ -1,7 +1,12 @@
-"""Resource limits of a run: the memory estimate that scenario validation checks."""
+"""Resource limits of a run: the memory estimate that scenario validation checks.
+
+The physical limits of single values (coordinates, speeds, rates) are another table,
+:mod:`hmpc.core.limits`: the sections below ``config`` (sensors, tracking) use it too.
+"""
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
@@ -9,7 +14,7 @@ if TYPE_CHECKING:
 
 #: Validation rejects a scenario whose run is estimated (:func:`memory_estimate`) to need
 #: more memory than this, bytes.  A 30-minute thesis scenario needs about 20 MB; the limit
-#: only stops sizes that would exhaust memory (``duration_s = 1e12``,
+#: only stops sizes that would exhaust memory (``duration_s = 1e7``,
 #: ``truth_accel_interval_s = 1e-9``) before they allocate.
 MAX_RUN_BYTES = 2 * 2**30
 
@@ -22,6 +27,14 @@ _ROW_BYTES = 300
 #: Bytes per heading option of one UAV in one idealized-controller tick (end points, zone
 #: tests, costs; measured about 160).
 _OPTION_BYTES = 200
+#: Bytes per path step of one UAV-emitter pair in a planner step of Algorithm 4.1 or the
+#: rollout: the straight run's end points and their temporaries, the tree vertex in Python
+#: lists, the path array (measured at most 300 B per step of the walk's cap, hmpc.planning
+#: .walk, numpy kernels).
+_PATH_STEP_BYTES = 300
+#: Bytes per heading option of one pair in a planner step (the bypass steps' end points,
+#: the rollout's options; measured about 80).
+_HEADING_BYTES = 100
 
 
 def memory_estimate(scn: Scenario) -> list[tuple[float, str, str]]:
@@ -29,7 +42,8 @@ def memory_estimate(scn: Scenario) -> list[tuple[float, str, str]]:
 
     An upper-bound estimate from counts alone: emitter truth steps, recorder samples,
     controller ticks (each recorded) and detections (every beam crossing, in range or not),
-    and the peak of one idealized-controller tick over its heading options.
+    the peak of one idealized-controller tick over its heading options, and of one planner
+    step over its path steps and heading options (:func:`_planner_terms`).
     """
     n_u, n_e = len(scn.uavs), len(scn.emitters)
     dur = scn.duration_s
@@ -74,4 +88,48 @@ def memory_estimate(scn: Scenario) -> list[tuple[float, str, str]]:
         (0.0 if fixed_wing else n_u * options * _OPTION_BYTES,
          f"{options:.3g} heading options per UAV and tick (360 deg / "
          "dynamics.heading_increment_deg)", "raise dynamics.heading_increment_deg"),
+        *_planner_terms(scn),
+    ]
+
+
+def field_extent(scn: Scenario) -> float:
+    """The largest distance the planner may plan over, m: the diagonal of the box of every
+    UAV's and emitter's start, plus how far the fastest UAV and the fastest emitter (its
+    manoeuvres' velocities included) can move apart in ``duration_s``.
+    """
+    xs = [u.x for u in scn.uavs] + [e.x for e in scn.emitters]
+    ys = [u.y for u in scn.uavs] + [e.y for e in scn.emitters]
+    diagonal = math.hypot(max(xs) - min(xs), max(ys) - min(ys)) if xs else 0.0
+    v_uav = max((u.speed for u in scn.uavs), default=0.0)
+    v_emitter = max([math.hypot(e.vx, e.vy) for e in scn.emitters]
+                    + [math.hypot(m.vx, m.vy) for e in scn.emitters for m in e.manoeuvres
+                       if m.kind == "velocity"], default=0.0)
+    return diagonal + (v_uav + v_emitter) * scn.duration_s
+
+
+def _planner_terms(scn: Scenario) -> list[tuple[float, str, str]]:
+    """The planner's part of :func:`memory_estimate`: path steps and heading options.
+
+    Algorithm 4.1 and the rollout (hmpc.planning.walk, .rollout) step ``planner.step_m`` at
+    a time and hold every step: a branch may take up to ``4 d / step_m + 50`` steps (the
+    walk's cap, d the pair's distance; the first round holds the straight runs of every
+    pair at once), with a heading option every ``planner.heading_step_deg``.  Counted for
+    every UAV-emitter pair at the :func:`field_extent`; nothing where no such planner runs
+    (the exact planner, the myopic controller).
+    """
+    p = scn.planner
+    if scn.controller.name != "hierarchical" or p.name == "exact":
+        return []
+    pairs = len(scn.uavs) * len(scn.emitters)
+    d = field_extent(scn)
+    steps = 4.0 * d / p.step_m + 50.0
+    headings = 360.0 / p.heading_step_deg  # a float: 5e-324 gives inf, not an OverflowError
+    return [
+        (pairs * steps * _PATH_STEP_BYTES,
+         f"{steps:.3g} planner path steps for each of {pairs} UAV-emitter pairs (4 x the "
+         f"field's extent, {d / 1e3:.3g} km, / planner.step_m, + 50: the steps Algorithm 4.1 "
+         "and the rollout may take and hold)", "raise planner.step_m"),
+        (pairs * headings * _HEADING_BYTES,
+         f"{headings:.3g} planner heading options for each of {pairs} UAV-emitter pairs "
+         "(360 deg / planner.heading_step_deg)", "raise planner.heading_step_deg"),
     ]

@@ -9,6 +9,7 @@ from typing import Any
 
 from hmpc.config.builtins import DEFAULT_SCENARIO, builtin_names, builtin_text
 from hmpc.config.scenario import Scenario, parse_scenario
+from hmpc.core.checks import unique_keys
 from hmpc.core.schema import ScenarioError
 
 
@@ -42,11 +43,15 @@ def load_scenario(spec: str | Path | None = None) -> Scenario:
 def _parse_text(text: str, kind: str, source: str,
                 base_dir: Path | str | None = None) -> Scenario:
     try:
-        data = json.loads(text) if kind == "json" else tomllib.loads(text)
-    except json.JSONDecodeError as err:
-        raise ScenarioError(f"{source}: invalid JSON: {err}") from None
+        # A key given twice is an error in either (TOML refuses it itself).
+        data = (json.loads(text, object_pairs_hook=unique_keys) if kind == "json"
+                else tomllib.loads(text))
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(f"{source}: invalid TOML: {err}") from None
+    except ValueError as err:  # json.JSONDecodeError, or a duplicate key
+        raise ScenarioError(f"{source}: invalid JSON: {err}") from None
+    except RecursionError:  # json.loads recurses once a level of [ and {
+        raise ScenarioError(f"{source}: invalid JSON: nesting too deep") from None
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: the top level must be a table/object")
     return parse_scenario(data, source, base_dir=base_dir)

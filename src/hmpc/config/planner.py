@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from hmpc.core.schema import Positive, _Model
+from hmpc.core.schema import Duration, Length, Positive, _Model
 
 
 class Planner(_Model):
@@ -19,9 +19,19 @@ class Planner(_Model):
             "Algorithm 4.1 as base policy), exact (tangent visibility graph, not in the thesis)"
         ),
     )
-    interval_s: Positive = Field(60.0, description="planner update interval T_P, s (thesis: 60)")
-    step_m: Positive = Field(2000.0, description="path step, m (thesis: 2000)")
-    heading_step_deg: Positive = Field(5.0, description="heading increment, deg (thesis: 5)")
+    interval_s: Duration = Field(60.0, description="planner update interval T_P, s (thesis: 60)")
+    step_m: Length = Field(
+        2000.0,
+        description=(
+            "path step, m (thesis: 2000); the planners' paths, walks and rollouts take a step "
+            "per step_m, so the memory estimate bounds it from below against the field's "
+            "extent (hmpc.config.limits)"))
+    heading_step_deg: Positive = Field(
+        5.0, le=180.0,
+        description=(
+            "heading increment, deg, at most 180 (thesis: 5); the planners hold a heading "
+            "option per heading_step_deg of the circle, so the memory estimate bounds it from "
+            "below (hmpc.config.limits)"))
     team_size: int = Field(2, ge=1, le=3, description="UAVs per emitter (thesis: 2)")
     rollout_variant: Literal["best", "all", "assigned"] = Field(
         "best",
@@ -60,7 +70,7 @@ class Planner(_Model):
             "pair without a path as the thesis does"
         ),
     )
-    time_budget_s: Positive | None = Field(
+    time_budget_s: Duration | None = Field(
         20.0,
         description=(
             "wall-clock budget of one planner step's heuristic or rollout paths, s; when spent "

@@ -28,7 +28,14 @@ from hmpc.config.sensor import Sensor
 from hmpc.config.tracker import Tracker
 from hmpc.config.world import Emitter, NoFlyZone, Origin, Uav
 from hmpc.core.geometry import Zones, make_zones
-from hmpc.core.schema import Positive, ScenarioError, _DropNone, format_validation_error
+from hmpc.core.schema import (
+    Duration,
+    Length,
+    ScenarioError,
+    Seed,
+    _DropNone,
+    format_validation_error,
+)
 from hmpc.sensors.es.config import EsConfig
 from hmpc.sensors.registry import kinds
 from hmpc.tracking.config import KalmanConfig
@@ -45,16 +52,16 @@ class Scenario(_DropNone):
         default_factory=list,
         description="fields whose values the thesis does not give and that were reconstructed",
     )
-    duration_s: Positive = Field(1500.0, description="simulated time, s")
-    seed: int = Field(1, ge=0, description="master random seed")
-    localize_threshold_m: Positive = Field(
+    duration_s: Duration = Field(1500.0, description="simulated time, s")
+    seed: Seed = Field(1, description="master random seed")
+    localize_threshold_m: Length = Field(
         500.0, description="an emitter is localized once its position error stays below this, m"
     )
-    record_interval_s: Positive = Field(1.0, description="recorder sampling interval, s")
-    truth_accel_interval_s: Positive = Field(
+    record_interval_s: Duration = Field(1.0, description="recorder sampling interval, s")
+    truth_accel_interval_s: Duration = Field(
         1.0, description="emitters' truth acceleration is constant over intervals of this, s"
     )
-    ospa_cutoff_m: Positive = Field(
+    ospa_cutoff_m: Length = Field(
         2000.0, description="OSPA cutoff c, m (summary.json with tracker.association = 'gnn')")
     ospa_order: float = Field(
         2.0, ge=1.0, le=10.0,
@@ -314,3 +321,15 @@ def parse_scenario(data: dict[str, Any], source: str = "scenario",
         return Scenario.model_validate(data, context={"base_dir": base_dir})
     except ValidationError as err:
         raise ScenarioError(format_validation_error(err, source)) from None
+
+
+def scenario_warnings(scn: Scenario) -> list[str]:
+    """Every warning about a valid scenario (stderr of ``hmpc run``, ``summary.json``'s
+    ``warnings``): GeoJSON zones far from the field, likely in [lat, lon] order
+    (:func:`hmpc.config.geozones.far_zones`), then passages narrower than a fixed-wing turn
+    (:func:`hmpc.control.safety.narrow_passages`).
+    """
+    from hmpc.config.geozones import far_zones
+    from hmpc.control.safety import narrow_passages
+
+    return [*far_zones(scn), *narrow_passages(scn)]

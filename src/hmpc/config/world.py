@@ -7,11 +7,34 @@ lat/lon inputs hmpc.config.geodetic resolves before these models validate).
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from hmpc.core.schema import NonNegative, Positive, _DropNone, _Model
+from hmpc.core.limits import TIME
+from hmpc.core.schema import (
+    AccelSigma,
+    Altitude,
+    Angle,
+    Coordinate,
+    Duration,
+    Id,
+    Length,
+    NonNegative,
+    Power,
+    ScanRate,
+    Speed,
+    Time,
+    TurnRate,
+    Velocity,
+    _DropNone,
+    _Model,
+)
+
+#: A polygon vertex [x, y], m (a list in TOML and JSON).
+Vertex = Annotated[tuple[Coordinate, Coordinate], Field(strict=False)]
+#: An emitter's on window [start, end), s; end None: on until the end of the run.
+Window = Annotated[tuple[Time, Time | None], Field(strict=False)]
 
 
 class Origin(_Model):
@@ -19,15 +42,15 @@ class Origin(_Model):
 
     lat_deg: float = Field(ge=-90, le=90, description="latitude, deg (WGS84)")
     lon_deg: float = Field(ge=-180, le=180, description="longitude, deg (WGS84)")
-    alt_m: float = Field(0.0, description="height of the tangent point above the ellipsoid, m")
+    alt_m: Altitude = Field(0.0, description="height of the tangent point above the ellipsoid, m")
 
 
 class Circle(_Model):
     """A circular part of a no-fly zone."""
 
-    x: float = Field(description="centre x, m")
-    y: float = Field(description="centre y, m")
-    radius: Positive = Field(description="radius, m")
+    x: Coordinate = Field(description="centre x, m")
+    y: Coordinate = Field(description="centre y, m")
+    radius: Length = Field(description="radius, m")
 
 
 class NoFlyZone(_DropNone):
@@ -35,9 +58,9 @@ class NoFlyZone(_DropNone):
 
     _drop_none = ("source",)
 
-    name: str
+    name: str = Field(min_length=1, description="the zone's name: unique, not blank")
     circles: list[Circle] = Field(default_factory=list)
-    polygons: list[list[tuple[float, float]]] = Field(
+    polygons: list[list[Vertex]] = Field(
         default_factory=list, description="simple polygons, each a list of [x, y] vertices, m"
     )
     source: str | None = Field(
@@ -49,6 +72,13 @@ class NoFlyZone(_DropNone):
             "them; none: given here"
         ),
     )
+
+    @field_validator("name")
+    @classmethod
+    def _named(cls, v: str) -> str:
+        if not v.strip():
+            raise ValueError("a zone needs a name (messages, tables and plots name it)")
+        return v
 
     @field_validator("polygons")
     @classmethod
@@ -78,17 +108,17 @@ class Uav(_DropNone):
 
     _drop_none = ("lat_deg", "lon_deg")
 
-    id: int = Field(ge=0)
-    x: float = Field(description="start x, m (east of origin in a geodetic scenario)")
-    y: float = Field(description="start y, m (north of origin in a geodetic scenario)")
+    id: Id
+    x: Coordinate = Field(description="start x, m (east of origin in a geodetic scenario)")
+    y: Coordinate = Field(description="start y, m (north of origin in a geodetic scenario)")
     lat_deg: float | None = Field(
         None, ge=-90, le=90,
         description="start latitude, deg (WGS84), with lon_deg instead of x/y; needs origin")
     lon_deg: float | None = Field(
         None, ge=-180, le=180,
         description="start longitude, deg (WGS84), with lat_deg instead of x/y; needs origin")
-    heading_deg: float = Field(90.0, description="start heading, deg from +x (east) CCW")
-    speed: Positive = Field(30.0, description="cruise speed v_M, m/s (thesis: 30)")
+    heading_deg: Angle = Field(90.0, description="start heading, deg from +x (east) CCW")
+    speed: Speed = Field(30.0, description="cruise speed v_M, m/s (thesis: 30)")
 
 
 class Manoeuvre(_Model):
@@ -98,12 +128,12 @@ class Manoeuvre(_Model):
 
     kind: Literal["turn", "velocity"] = Field(
         description="turn: rotate the velocity at rate_deg_s; velocity: ramp to (vx, vy)")
-    start_s: NonNegative = Field(description="start time, s")
-    duration_s: Positive = Field(description="length, s")
-    rate_deg_s: float = Field(
+    start_s: Time = Field(description="start time, s")
+    duration_s: Duration = Field(description="length, s")
+    rate_deg_s: TurnRate = Field(
         0.0, description="turn: turn rate, deg/s (positive: counter-clockwise)")
-    vx: float = Field(0.0, description="velocity: target velocity x, m/s (0 and 0: stop)")
-    vy: float = Field(0.0, description="velocity: target velocity y, m/s")
+    vx: Velocity = Field(0.0, description="velocity: target velocity x, m/s (0 and 0: stop)")
+    vy: Velocity = Field(0.0, description="velocity: target velocity y, m/s")
 
     @model_validator(mode="after")
     def _finite(self) -> Manoeuvre:
@@ -125,6 +155,9 @@ def _finite_seconds(field: str, v: Any) -> float:
         raise ValueError(f"{field}: must be a finite number of seconds (got {v!r})")
     if v < 0:
         raise ValueError(f"{field}: must be >= 0 (got {v})")
+    problem = TIME.problem(v)
+    if problem is not None:
+        raise ValueError(f"{field}: {problem}")
     return float(v)
 
 
@@ -133,7 +166,7 @@ class Emitter(_DropNone):
 
     _drop_none = ("lat_deg", "lon_deg")
 
-    id: int = Field(ge=0)
+    id: Id
     kind: Literal["radar", "comms"] = Field(
         "radar",
         description=(
@@ -143,25 +176,26 @@ class Emitter(_DropNone):
             "thesis; scan_rate_deg_s unused)"
         ),
     )
-    x: float = Field(description="start x, m (east of origin in a geodetic scenario)")
-    y: float = Field(description="start y, m (north of origin in a geodetic scenario)")
+    x: Coordinate = Field(description="start x, m (east of origin in a geodetic scenario)")
+    y: Coordinate = Field(description="start y, m (north of origin in a geodetic scenario)")
     lat_deg: float | None = Field(
         None, ge=-90, le=90,
         description="start latitude, deg (WGS84), with lon_deg instead of x/y; needs origin")
     lon_deg: float | None = Field(
         None, ge=-180, le=180,
         description="start longitude, deg (WGS84), with lat_deg instead of x/y; needs origin")
-    vx: float = Field(0.0, description="initial velocity x, m/s")
-    vy: float = Field(0.0, description="initial velocity y, m/s")
-    accel_sigma: NonNegative = Field(
+    vx: Velocity = Field(0.0, description="initial velocity x, m/s")
+    vy: Velocity = Field(0.0, description="initial velocity y, m/s")
+    accel_sigma: AccelSigma = Field(
         0.01,
         description=(
             "truth piecewise-constant white-noise acceleration, m/s^2 per axis (thesis: not "
             "given; 0.01 keeps a 5 m/s emitter 'slowly moving': ~0.4 m/s drift in 25 min)"
         ),
     )
-    scan_rate_deg_s: Positive = Field(72.0, description="mechanical scan rate, deg/s (thesis: 72)")
-    power_dbm: float = Field(
+    scan_rate_deg_s: ScanRate = Field(
+        72.0, description="mechanical scan rate, deg/s (thesis: 72)")
+    power_dbm: Power = Field(
         80.0,
         description=(
             "sensor.model = 'received-power': the emitter's power P_t, dBm, as received at the "
@@ -171,7 +205,7 @@ class Emitter(_DropNone):
             "hmpc.sensors.power.model)"
         ),
     )
-    windows: list[tuple[NonNegative, float | None]] = Field(
+    windows: list[Window] = Field(
         default_factory=lambda: _ALWAYS_ON.copy(),
         min_length=1,
         description=(
@@ -180,16 +214,16 @@ class Emitter(_DropNone):
             "the end of the run (default [[0, null]]: always on)"
         ),
     )
-    burst_interval_s: Positive = Field(
+    burst_interval_s: Duration = Field(
         30.0,
         description=(
             "comms: mean time between burst starts, s (a Poisson process: exponential gaps)"
         ),
     )
-    burst_length_s: Positive = Field(
+    burst_length_s: Duration = Field(
         3.0, description="comms: mean burst length, s (exponential, independent of the gaps)"
     )
-    dwell_s: Positive | None = Field(
+    dwell_s: Duration | None = Field(
         1.0,
         description=(
             "comms: a UAV in range gets a bearing at a burst's start and then every dwell_s "

@@ -14,6 +14,8 @@ def require_finite(**values: Any) -> None:
     The message names the field: ``"range must be finite, got inf"``.
     """
     for name, v in values.items():
+        if type(v) is float and v - v == 0.0:  # the common case, fast: inf - inf is nan
+            continue
         if isinstance(v, bool) or not isinstance(v, int | float | np.floating | np.integer):
             raise ValueError(f"{name} must be a number, got {v!r}")
         if not math.isfinite(v):
@@ -25,3 +27,20 @@ def is_integer(v: Any) -> bool:
     JSON is not 1).
     """
     return isinstance(v, int | np.integer) and not isinstance(v, bool | np.bool_)
+
+
+def unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """A JSON object from its (key, value) pairs, refusing a key given twice: the
+    ``object_pairs_hook`` of :func:`json.loads` (which would keep the last silently).
+
+    Raises
+    ------
+    ValueError
+        ``duplicate key 'seed'``.
+    """
+    out: dict[str, Any] = {}
+    for k, v in pairs:
+        if k in out:
+            raise ValueError(f"duplicate key {k!r}")
+        out[k] = v
+    return out

@@ -1,19 +1,24 @@
 """The pydantic base of every configuration class: strict models, the scenario error, the
-unions chosen by a ``model`` field, and error messages that name the field.
+unions chosen by a ``model`` field, the bounded types, and error messages that name the field.
 
-Every scenario model derives from :class:`_Model` (unknown fields refused, frozen, finite
-floats); :class:`_DropNone` leaves optional fields out of a dump while None, so adding one
-keeps older ``scenario.json`` files, and the run ids hashed from them, as they were.
+Every scenario model derives from :class:`_Model` (unknown fields refused, no type coercion,
+frozen, finite floats); :class:`_DropNone` leaves optional fields out of a dump while None, so
+adding one keeps older ``scenario.json`` files, and the run ids hashed from them, as they
+were.  The bounded types (:data:`Coordinate`, :data:`Length`, :data:`Speed`, ...) hold a
+value within its physical limit (:mod:`hmpc.core.limits`).
 """
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Annotated, Any, ClassVar
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
     SerializationInfo,
@@ -21,9 +26,12 @@ from pydantic import (
     ValidationError,
     model_serializer,
 )
+from pydantic.json_schema import JsonDict
 from pydantic_core import PydanticCustomError
 
+from hmpc.core import limits
 from hmpc.core.errors import ScenarioError as ScenarioError  # re-exported
+from hmpc.core.limits import Limit
 
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
@@ -32,7 +40,89 @@ NonNegative = Annotated[float, Field(ge=0)]
 class _Model(BaseModel):
     # allow_inf_nan=False: every float field, nested ones (lists, polygon vertices) included,
     # rejects NaN and +-inf as "Input should be a finite number", naming the field.
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    # strict=True: no type coercion, "1" is not a number nor 1.0 an int nor 1 a bool; an int
+    # is still a float (speed = 30), an enum or literal is its string.  Tuples are given as
+    # lists (TOML and JSON have no tuples): a tuple field is Field(strict=False), which
+    # takes a list for the tuple and leaves its items strict.
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
+
+
+def _within(limit: Limit) -> AfterValidator:
+    """A validator refusing a value outside ``limit``, saying why."""
+    def check(v: float) -> float:
+        problem = limit.problem(v)
+        if problem is not None:
+            raise ValueError(problem)
+        return v
+
+    return AfterValidator(check)
+
+
+def _schema(limit: Limit, lower: bool = True) -> Any:
+    """``limit`` in the JSON Schema (``hmpc schema``): maximum, and minimum if ``lower``."""
+    bounds: JsonDict = {"maximum": limit.hi}
+    if lower:
+        bounds["minimum"] = limit.lo
+    return Field(json_schema_extra=bounds)
+
+
+def _numpy_int(v: Any) -> Any:
+    """A numpy integer as the int it is (an id or seed from an array); anything else, a
+    bool or numpy bool included, as given (for the strict int to refuse).
+    """
+    if isinstance(v, numbers.Integral) and not isinstance(v, int) and (
+            type(v).__module__ == "numpy"):
+        return int(v)
+    return v
+
+
+# The bounded types: each a float (or int) within its physical limit (hmpc.core.limits).
+#: A position coordinate (x, y; circle centres, polygon vertices), m.
+Coordinate = Annotated[float, _schema(limits.DISTANCE), _within(limits.DISTANCE)]
+#: A length > 0 (radius, range, path step), m.
+Length = Annotated[float, Field(gt=0), _schema(limits.DISTANCE, False), _within(limits.DISTANCE)]
+#: A length >= 0 (margin), m.
+LengthOrZero = Annotated[float, Field(ge=0), _schema(limits.DISTANCE, False),
+                         _within(limits.DISTANCE)]
+#: A speed > 0, m/s.
+Speed = Annotated[float, Field(gt=0), _schema(limits.SPEED, False), _within(limits.SPEED)]
+#: A velocity component, m/s.
+Velocity = Annotated[float, _schema(limits.SPEED), _within(limits.SPEED)]
+#: An acceleration (a turn control), m/s^2.
+Acceleration = Annotated[float, _schema(limits.ACCELERATION), _within(limits.ACCELERATION)]
+#: An acceleration noise 1-sigma >= 0, m/s^2.
+AccelSigma = Annotated[float, Field(ge=0), _schema(limits.ACCELERATION, False),
+                       _within(limits.ACCELERATION)]
+#: An acceleration noise 1-sigma > 0, m/s^2.
+PositiveAccelSigma = Annotated[float, Field(gt=0), _schema(limits.ACCELERATION, False),
+                               _within(limits.ACCELERATION)]
+#: A turn rate, deg/s (positive: counter-clockwise).
+TurnRate = Annotated[float, _schema(limits.TURN_RATE), _within(limits.TURN_RATE)]
+#: A heading, deg.
+Angle = Annotated[float, _schema(limits.ANGLE), _within(limits.ANGLE)]
+#: A radar's mechanical scan rate > 0, deg/s.
+ScanRate = Annotated[float, Field(gt=0), _schema(limits.SCAN_RATE), _within(limits.SCAN_RATE)]
+#: A time > 0 (a duration, an interval, a time constant), s.
+Duration = Annotated[float, Field(gt=0), _schema(limits.TIME, False), _within(limits.TIME)]
+#: A time >= 0 (a start, a window's end), s.
+Time = Annotated[float, Field(ge=0), _schema(limits.TIME, False), _within(limits.TIME)]
+#: A height above the ellipsoid, m.
+Altitude = Annotated[float, _schema(limits.ALTITUDE), _within(limits.ALTITUDE)]
+#: The 1-sigma bearing error of the ES sensor, deg.
+BearingSigma = Annotated[float, _schema(limits.BEARING_SIGMA), _within(limits.BEARING_SIGMA)]
+#: The 1-sigma range error as a fraction of the range.
+RangeSigmaFrac = Annotated[float, _schema(limits.RANGE_SIGMA_FRAC),
+                           _within(limits.RANGE_SIGMA_FRAC)]
+#: The 1-sigma error of a measured time, s.
+TimingSigma = Annotated[float, _schema(limits.TIMING_SIGMA), _within(limits.TIMING_SIGMA)]
+#: A power, dBm.
+Power = Annotated[float, _schema(limits.POWER), _within(limits.POWER)]
+#: A UAV or emitter id, an integer >= 0 (a numpy integer is taken as its int).
+Id = Annotated[int, BeforeValidator(_numpy_int), Field(ge=0), _schema(limits.ID),
+               _within(limits.ID)]
+#: The master random seed, an integer >= 0.
+Seed = Annotated[int, BeforeValidator(_numpy_int), Field(ge=0), _schema(limits.SEED),
+                 _within(limits.SEED)]
 
 
 #: ``model_dump(context=KEEP_ALL)``: every field, the ones a dump leaves out at their default

@@ -8,7 +8,7 @@ from typing import Any
 
 from pydantic import Field, model_validator
 
-from hmpc.core.schema import NonNegative, Positive, _DropNone
+from hmpc.core.schema import BearingSigma, Length, NonNegative, RangeSigmaFrac, _DropNone
 from hmpc.sensors.registry import BUILTIN
 
 SENSOR_MODEL_DOC = (
@@ -44,9 +44,10 @@ class SensorConfig(_DropNone):
                              "takes no options (they are for a plug-in kind's own parameters)")
         return data
 
-    detection_range_m: Positive = Field(40000.0, description="detection range, m (thesis: 40 km)")
-    bearing_sigma_deg: Positive = Field(5.0, description="bearing error 1-sigma, deg (thesis: 5)")
-    range_sigma_frac: Positive = Field(
+    detection_range_m: Length = Field(40000.0, description="detection range, m (thesis: 40 km)")
+    bearing_sigma_deg: BearingSigma = Field(
+        5.0, description="bearing error 1-sigma, deg (thesis: 5)")
+    range_sigma_frac: RangeSigmaFrac = Field(
         0.2,
         description=(
             "1-sigma range error from received power, as a fraction of range (thesis: 'coarse', "

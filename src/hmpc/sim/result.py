@@ -109,9 +109,9 @@ class RunResult:
         # or e.g. "reference+kernels=numba").
         out["backend"] = backend_label(scn.numerics)
         if self.warnings is None:
-            from hmpc.control.safety import narrow_passages
+            from hmpc.config.scenario import scenario_warnings
 
-            out["warnings"] = narrow_passages(scn)
+            out["warnings"] = scenario_warnings(scn)
         else:
             out["warnings"] = list(self.warnings)
         # Pairs whose path came from the exact planner (planner.fallback).

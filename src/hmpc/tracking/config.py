@@ -9,7 +9,15 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from hmpc.core.schema import NonNegative, Positive, _DropNone
+from hmpc.core.schema import (
+    AccelSigma,
+    Duration,
+    NonNegative,
+    PositiveAccelSigma,
+    Speed,
+    TurnRate,
+    _DropNone,
+)
 
 TRACKER_MODEL_DOC = (
             "kalman: one constant-velocity Kalman filter per emitter with accel_sigma (thesis "
@@ -35,11 +43,12 @@ class TrackerConfig(_DropNone):
 
     model: str = Field("kalman", description=TRACKER_MODEL_DOC)
 
-    accel_sigma: Positive = Field(1.0, description="filter acceleration noise, m/s^2 (thesis: 1)")
-    init_velocity_sigma: Positive = Field(
+    accel_sigma: PositiveAccelSigma = Field(
+        1.0, description="filter acceleration noise, m/s^2 (thesis: 1)")
+    init_velocity_sigma: Speed = Field(
         10.0, description="initial velocity 1-sigma of a new track, m/s (thesis: not given)"
     )
-    track_timeout_s: Positive = Field(
+    track_timeout_s: Duration = Field(
         60.0,
         description=(
             "a track without updates for this long (emitter switched off or out of range) is "
@@ -71,7 +80,7 @@ class TrackerConfig(_DropNone):
         description="gnn: probability P_G of the chi-square (2 dof) gate")
     confirm_m: int = Field(3, ge=1, description="gnn: M of the M-of-N confirmation")
     confirm_n: int = Field(5, ge=1, description="gnn: N of the M-of-N confirmation")
-    confirm_slot_s: Positive = Field(
+    confirm_slot_s: Duration = Field(
         5.0,
         description=(
             "gnn: length of an M-of-N slot, s (one radar scan period: 5 s at 72 deg/s)"),
@@ -97,11 +106,11 @@ class ImmModel(_DropNone):
         description=(
             "cv: constant velocity; stop: position held, velocity reset to zero at each "
             "prediction; turn: constant-speed turn at the known rate_deg_s"))
-    accel_sigma: NonNegative = Field(
+    accel_sigma: AccelSigma = Field(
         description="acceleration noise of the mode's process noise, m/s^2")
-    rate_deg_s: float = Field(
+    rate_deg_s: TurnRate = Field(
         0.0, description="turn: turn rate, deg/s (positive: counter-clockwise; 0 otherwise)")
-    sojourn_s: Positive | None = Field(
+    sojourn_s: Duration | None = Field(
         None, description="mean time in this mode, s (none: tracker.imm_sojourn_s)")
     exit_to: list[int] | None = Field(
         None, min_length=1,
@@ -126,7 +135,7 @@ class ImmConfig(TrackerConfig):
 
     model: Literal["imm"] = Field(description=TRACKER_MODEL_DOC)
 
-    imm_sigmas: list[NonNegative] = Field(
+    imm_sigmas: list[AccelSigma] = Field(
         default_factory=lambda: [0.01, 0.1, 1.0],
         min_length=1,
         description=(
@@ -142,7 +151,7 @@ class ImmConfig(TrackerConfig):
             "(hmpc.tracking.imm); none: one cv mode per imm_sigmas"
         ),
     )
-    imm_sojourn_s: Positive = Field(
+    imm_sojourn_s: Duration = Field(
         20000.0,
         description=(
             "imm: mean time an emitter stays in one mode, s (not in the thesis; 20000 s: "

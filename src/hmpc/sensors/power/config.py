@@ -6,6 +6,7 @@ from typing import Literal
 
 from pydantic import Field
 
+from hmpc.core.schema import Power
 from hmpc.sensors.config import SENSOR_MODEL_DOC, SensorConfig
 from hmpc.tracking.config import TRACKER_MODEL_DOC, EkfConfig
 
@@ -37,7 +38,7 @@ class PowerEkfConfig(EkfConfig):
 
     model: Literal["power-ekf"] = Field(description=TRACKER_MODEL_DOC)
 
-    power_prior_dbm: float = Field(
+    power_prior_dbm: Power = Field(
         80.0,
         description=(
             "power-ekf: prior mean of an emitter's P_t (emitters[].power_dbm), dBm: the "

@@ -6,6 +6,7 @@ from typing import Literal
 
 from pydantic import Field
 
+from hmpc.core.schema import ScanRate, TimingSigma
 from hmpc.sensors.config import SENSOR_MODEL_DOC, SensorConfig
 from hmpc.tracking.config import TRACKER_MODEL_DOC, EkfConfig
 
@@ -15,8 +16,8 @@ class ScanBasedConfig(SensorConfig):
 
     model: Literal["scan-based"] = Field(description=SENSOR_MODEL_DOC)
 
-    scan_timing_sigma_s: float = Field(
-        0.01, gt=0.0, le=1.0,
+    scan_timing_sigma_s: TimingSigma = Field(
+        0.01,
         description=(
             "scan-based: 1-sigma error of a reported beam-crossing time, s, on a time base "
             "common to the UAVs (0.01: a tenth of the ~0.1 s dwell of a 7 deg beam at 72 "
@@ -38,8 +39,8 @@ class ScanEkfConfig(EkfConfig):
             "[.., phi, omega] with the prior scan_rate_prior_deg_s"
         ),
     )
-    scan_rate_prior_deg_s: float = Field(
-        72.0, gt=0.0,
+    scan_rate_prior_deg_s: ScanRate = Field(
+        72.0,
         description="scan-ekf with scan_rate_known = false: prior mean of the scan rate, deg/s")
     scan_rate_prior_sigma_deg_s: float = Field(
         1.0, gt=0.0, le=30.0,

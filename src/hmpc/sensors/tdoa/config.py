@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field
 
+from hmpc.core.schema import TimingSigma
 from hmpc.sensors.config import SENSOR_MODEL_DOC, SensorConfig
 from hmpc.tracking.config import TRACKER_MODEL_DOC, EkfConfig
 
@@ -20,8 +21,8 @@ class TdoaConfig(SensorConfig):
 
     model: Literal["tdoa"] = Field(description=SENSOR_MODEL_DOC)
 
-    tdoa_sigma_s: float | None = Field(
-        None, gt=0.0, le=1e-3,
+    tdoa_sigma_s: Annotated[TimingSigma, Field(le=1e-3)] | None = Field(
+        None,
         description=(
             "tdoa: 1-sigma error of one time difference of arrival between two UAVs, s "
             "(default, null: 3e-8 = 30 ns, 9 m of range difference; GPS time transfer "
