@@ -54,7 +54,30 @@ def _parse_text(text: str, kind: str, source: str,
         raise ScenarioError(f"{source}: invalid JSON: nesting too deep") from None
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: the top level must be a table/object")
+    refuse_unreproducible(data, source)
     return parse_scenario(data, source, base_dir=base_dir)
+
+
+def refuse_unreproducible(data: dict[str, Any], source: str) -> None:
+    """Refuse the ``scenario.json`` of a run with parts of the user's own (its
+    ``provenance`` table, :meth:`hmpc.sim.result.RunResult.scenario_record`): running it
+    would run hmpc's own parts under the same name and pretend to reproduce the run.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the parts, and how to run the scenario with hmpc's own parts instead.
+    """
+    prov = data.get("provenance")
+    if prov is None:
+        return
+    parts = prov.get("user_parts") if isinstance(prov, dict) else None
+    named = (", ".join(f"{k}: {v}" for k, v in parts.items()) if isinstance(parts, dict)
+             and parts else "unknown parts")
+    raise ScenarioError(
+        f"{source}: not reproducible: that run used parts of its own ({named}), which no "
+        "scenario file describes; to run this scenario with hmpc's parts, delete its "
+        "'provenance' table")
 
 
 def schema() -> dict[str, Any]:

@@ -11,7 +11,7 @@ To plug in a part of one's own, replace it in the result::
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -90,6 +90,41 @@ class Components:
     incremental_crossings: bool = False
     closed_form_positions: bool = False
     uav_position: Callable[[MotionFn, int, float], FloatArray] | None = None
+    #: what :func:`assemble` built: the scenario and each field's value identity (or, for
+    #: a number or flag, its value); :func:`user_parts` compares against it.  None: not
+    #: built by :func:`assemble`.
+    built: tuple[Scenario, dict[str, object]] | None = field(default=None, repr=False,
+                                                             compare=False)
+
+
+def _fingerprint(parts: Components) -> dict[str, object]:
+    """Each field of ``parts`` (but ``built``) by identity, numbers and flags by value."""
+    out: dict[str, object] = {}
+    for f in fields(parts):
+        if f.name == "built":
+            continue
+        v = getattr(parts, f.name)
+        out[f.name] = v if isinstance(v, bool | int | float) or v is None else id(v)
+    return out
+
+
+def user_parts(parts: Components, scn: Scenario) -> dict[str, str]:
+    """The parts of ``parts`` that :func:`assemble` of ``scn`` did not build, each by its
+    qualified class name (``"mymodule.MyController"``; ``"None"``, a part removed): empty
+    for ``assemble(scn)`` itself, every part for components built another way or for
+    another scenario.  A run with user parts cannot be reproduced from its scenario.json
+    (issue 30, item 6).
+    """
+    built = parts.built
+    same = built is not None and (built[0] is scn or built[0] == scn)
+    now = _fingerprint(parts)
+    out: dict[str, str] = {}
+    for name, key in now.items():
+        if same and built is not None and built[1].get(name) == key:
+            continue
+        v = getattr(parts, name)
+        out[name] = "None" if v is None else f"{type(v).__module__}.{type(v).__qualname__}"
+    return out
 
 
 def assemble(scn: Scenario) -> Components:
@@ -122,7 +157,7 @@ def assemble(scn: Scenario) -> Components:
         speed=dynamics.cruise_speed.copy(),
         accel=np.zeros(len(scn.uavs)),
     )
-    return Components(
+    parts = Components(
         uav_ids=np.array([u.id for u in scn.uavs], dtype=np.int64),
         initial_state=state,
         zones=zones,
@@ -137,6 +172,8 @@ def assemble(scn: Scenario) -> Components:
         closed_form_positions=scn.numerics.parts.uav_positions == "closed-form",
         uav_position=_uav_position(kernels),
     )
+    object.__setattr__(parts, "built", (scn, _fingerprint(parts)))
+    return parts
 
 
 def controller_params(scn: Scenario) -> tuple[ControllerParams, bool]:

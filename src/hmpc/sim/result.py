@@ -49,6 +49,11 @@ class RunResult:
     messages : list of dict or None
         With ``simulate(..., messages=True)``: the controller's inputs and outputs as
         ``hmpc serve`` JSON-lines objects.
+    user_parts : dict of str to str
+        The parts the run used that its scenario does not describe (``simulate(...,
+        parts=...)``; :func:`hmpc.sim.assembly.user_parts`), each by its qualified class
+        name.  Not empty: the run is not reproducible from ``scenario.json``, and its
+        ``summary.json`` and ``scenario.json`` say so.
     """
 
     scenario: Scenario
@@ -60,6 +65,7 @@ class RunResult:
     interrupted: bool = False
     warnings: list[str] | None = None
     messages: list[dict[str, Any]] | None = None
+    user_parts: dict[str, str] = field(default_factory=dict)
     _quality: dict[int, TrackQuality] | None = field(default=None, init=False, repr=False,
                                                      compare=False)
     _view: ClutterView | None = field(default=None, init=False, repr=False, compare=False)
@@ -116,8 +122,24 @@ class RunResult:
             out["warnings"] = list(self.warnings)
         # Pairs whose path came from the exact planner (planner.fallback).
         out["planner_fallbacks"] = sum(p.n_fallbacks for p in self.plans)
+        # Provenance (issue 30, item 6): the parts the scenario does not describe.
+        out["reproducible"] = not self.user_parts
+        out["user_parts"] = dict(self.user_parts)
+        for name in ("controller", "planner"):
+            if name in self.user_parts:
+                out[name] = self.user_parts[name]
         out.update(version_info())
         return out
+
+    def scenario_record(self) -> dict[str, Any]:
+        """The ``scenario.json`` contents: the resolved scenario, and, for a run with user
+        parts, a ``provenance`` table (``reproducible: false`` and the parts) that
+        ``hmpc run`` refuses (:func:`hmpc.config.load.refuse_unreproducible`).
+        """
+        data = self.scenario.model_dump(mode="json")
+        if self.user_parts:
+            data["provenance"] = {"reproducible": False, "user_parts": dict(self.user_parts)}
+        return data
 
     def clutter_view(self) -> ClutterView | None:
         """With ``tracker.association = "gnn"``: the OSPA evaluation and the emitter view of
@@ -241,7 +263,7 @@ class RunResult:
 
         (folder / "plots").mkdir(exist_ok=True)
         summary = self.summary()
-        write_json(folder / "scenario.json", self.scenario.model_dump(mode="json"))
+        write_json(folder / "scenario.json", self.scenario_record())
         write_tables(folder, self.tables())
         write_json(folder / "summary.json", summary)
         if plots:

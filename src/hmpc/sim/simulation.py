@@ -39,7 +39,7 @@ from hmpc.core.measurement import Measurement
 from hmpc.io.recorder import Recorder
 from hmpc.sensors.registry import kind
 from hmpc.sim import online
-from hmpc.sim.assembly import Components, assemble
+from hmpc.sim.assembly import Components, assemble, user_parts
 from hmpc.sim.mission import Mission
 from hmpc.sim.result import RunResult
 from hmpc.sim.truth import (
@@ -448,6 +448,7 @@ def simulate(
     truth = build_truth(scn)
     run = _Run(scn, assemble(scn) if parts is None else parts, truth,
                [] if messages else None)
+    user = {} if parts is None else user_parts(parts, scn)
     interrupted = False
     try:
         run.run(progress)
@@ -466,4 +467,5 @@ def simulate(
         interrupted=interrupted,
         warnings=None if warnings is None else list(warnings),
         messages=run.log,
+        user_parts=user,
     )
