@@ -242,3 +242,31 @@ def test_example_runs_and_its_scenario_json_reproduces_it_elsewhere(tmp_path: Pa
     for name in ("uavs", "emitters", "tracks", "detections"):
         assert pq.read_table(moved / f"{name}.parquet").equals(
             pq.read_table(again / f"{name}.parquet")), name
+
+
+def test_a_uav_start_may_be_a_course_from_true_north() -> None:
+    """``course_deg`` (deg from true north at the start, clockwise) resolves the model's
+    ``heading_deg`` (from +x, east, counter-clockwise): course 0 is heading 90 at the
+    origin, turned by the meridian convergence elsewhere; scenario.json keeps both, and a
+    local scenario or a disagreeing heading is refused, naming the field."""
+    import math
+
+    from hmpc.core.geodesy import course_at
+
+    base = {"name": "c", "duration_s": 60.0, "origin": {"lat_deg": 51.2, "lon_deg": -1.9},
+            "emitters": [{"id": 1, "x": 0.0, "y": 30000.0}]}
+    uavs = [{"id": 1, "x": 0.0, "y": 0.0, "course_deg": 0.0},
+            {"id": 2, "x": 30000.0, "y": 0.0, "course_deg": 90.0}]
+    scn = parse_scenario({**base, "uavs": uavs})
+    assert math.isclose(scn.uavs[0].heading_deg, 90.0, abs_tol=1e-9)
+    h2 = scn.uavs[1].heading_deg
+    assert 0.3 < h2 < 0.4  # east at 30 km east of the origin: the plane's +x turned
+    assert math.isclose(float(course_at(math.radians(h2), 30000.0, 0.0, 51.2, -1.9)), 90.0,
+                        abs_tol=1e-9)
+    again = parse_scenario(scn.model_dump(mode="json"))
+    assert again == scn and again.uavs[1].course_deg == 90.0
+    with pytest.raises(ScenarioError, match=r"uavs\[0\].course_deg: a course from true north "
+                                            "needs origin"):
+        parse_scenario({**{k: v for k, v in base.items() if k != "origin"}, "uavs": uavs})
+    with pytest.raises(ScenarioError, match=r"uavs\[1\].heading_deg: 45.0 deg disagrees"):
+        parse_scenario({**base, "uavs": [uavs[0], {**uavs[1], "heading_deg": 45.0}]})

@@ -28,6 +28,10 @@ def resolve_geodetic(data: dict[str, Any], base_dir: Path | str | None) -> dict[
                 isinstance(it, dict) and ("lat_deg" in it or "lon_deg" in it) for it in items):
             out[label] = [_resolve_position(it, origin, f"{label}[{k}]")
                           if isinstance(it, dict) else it for k, it in enumerate(items)]
+    uavs = out.get("uavs")
+    if isinstance(uavs, list) and any(isinstance(u, dict) and "course_deg" in u for u in uavs):
+        out["uavs"] = [_resolve_course(u, origin, f"uavs[{k}]") if isinstance(u, dict) else u
+                       for k, u in enumerate(uavs)]
     files = data.get("no_fly_zones_geojson")
     zones = data.get("no_fly_zones", [])
     resolved = isinstance(zones, list) and any(
@@ -104,3 +108,38 @@ def _resolve_position(item: dict[str, Any], origin: tuple[float, float, float] |
     return out
 
 
+
+#: Largest disagreement between a UAV's heading_deg and its course_deg, deg.
+COURSE_TOLERANCE_DEG = 1e-6
+
+
+def _resolve_course(item: dict[str, Any], origin: tuple[float, float, float] | None,
+                    where: str) -> dict[str, Any]:
+    """A UAV with ``course_deg`` (deg from true north at its start, clockwise: aviation's
+    convention) given its ``heading_deg`` (deg from the plane's +x, east, counter-clockwise:
+    the models' convention), or checked against it (:func:`hmpc.core.geodesy.heading_at`).
+    """
+    if "course_deg" not in item:
+        return item
+    if origin is None:
+        raise ValueError(f"{where}.course_deg: a course from true north needs origin = "
+                         "{lat_deg, lon_deg}; a local scenario gives heading_deg (from +x, "
+                         "east, counter-clockwise)")
+    course = _degrees(f"{where}.course_deg", item["course_deg"], 360_000)
+    x, y = item.get("x"), item.get("y")
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+               for v in (x, y)):
+        return item  # the position's own error is reported by the model
+    from hmpc.core.geodesy import heading_at
+
+    heading = math.degrees(float(heading_at(course, x, y, *origin)))
+    out = dict(item)
+    given = item.get("heading_deg")
+    if given is None:
+        out["heading_deg"] = heading
+    elif (isinstance(given, int | float) and not isinstance(given, bool)
+          and abs((given - heading + 180.0) % 360.0 - 180.0) > COURSE_TOLERANCE_DEG):
+        raise ValueError(f"{where}.heading_deg: {given} deg disagrees with course_deg "
+                         f"{course} (heading {heading:.6f} deg from east, counter-clockwise, "
+                         "at its start); give one or the other")
+    return out

@@ -106,7 +106,7 @@ class NoFlyZone(_DropNone):
 class Uav(_DropNone):
     """One UAV with its ES sensor."""
 
-    _drop_none = ("lat_deg", "lon_deg")
+    _drop_none = ("lat_deg", "lon_deg", "course_deg")
 
     id: Id
     x: Coordinate = Field(description="start x, m (east of origin in a geodetic scenario)")
@@ -118,6 +118,9 @@ class Uav(_DropNone):
         None, ge=-180, le=180,
         description="start longitude, deg (WGS84), with lat_deg instead of x/y; needs origin")
     heading_deg: Angle = Field(90.0, description="start heading, deg from +x (east) CCW")
+    course_deg: Angle | None = Field(
+        None, description="start course, deg from true north clockwise (aviation's), "
+                          "instead of heading_deg; needs origin")
     speed: Speed = Field(30.0, description="cruise speed v_M, m/s (thesis: 30)")
 
 
@@ -164,7 +167,7 @@ def _finite_seconds(field: str, v: Any) -> float:
 class Emitter(_DropNone):
     """One emitter (truth): a scanning radar, or a bursty omnidirectional comms transmitter."""
 
-    _drop_none = ("lat_deg", "lon_deg")
+    _drop_none = ("lat_deg", "lon_deg", "course_deg")
 
     id: Id
     kind: Literal["radar", "comms"] = Field(
