@@ -129,7 +129,7 @@ def test_geodetic_lines_are_checked(geo: hmpc.Scenario) -> None:
         reply = _replies(ctrl, [line])
         assert len(reply) == 1 and reply[0]["type"] == "error", name
         assert match in reply[0]["message"], (name, reply[0]["message"])
-    assert not ctrl.geodetic.any()
+    assert not any(ctrl.geodetic)
     assert _replies(ctrl, [ok]) == [] and ctrl.geodetic[0]
 
 

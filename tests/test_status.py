@@ -140,6 +140,16 @@ def test_command_status_codes_and_precedence() -> None:
     both = status.combine(codes, inside=np.array([False, True, False, True]),
                           stale=np.array([True, False, True, True]))
     assert status.names(both) == ["stale", "inside_zone", "stale", "inside_zone"]
+    # The one-UAV form (serve's ticks) agrees with the arrays' on every combination.
+    for choice in (-1, 0, 3):
+        for safe in (True, False):
+            for ins in (True, False):
+                for st in (True, False):
+                    one = Command(heading=np.zeros(1), speed=np.zeros(1), accel=None,
+                                  choice=np.array([choice]), safe=np.array([safe]))
+                    want = status.combine(status.command_status(one), inside=np.array([ins]),
+                                          stale=np.array([st]))
+                    assert status.code(choice, safe, ins, st) == int(want[0])
     plain = Command(heading=np.zeros(2), speed=np.zeros(2), accel=None,
                     choice=np.array([1, 0]))
     assert status.names(status.command_status(plain)) == ["ok", "ok"]
@@ -191,3 +201,21 @@ def test_a_thesis_run_is_ok_throughout_and_the_serve_replay_agrees() -> None:
     lines = [m for m in res.messages if m["type"] != "command"]
     got = [m for m in _replies(OnlineController(scn), lines) if m["type"] == "command"]
     assert got == sim_cmds
+
+
+def test_inside_is_contains_bit_for_bit() -> None:
+    """The scalar loop of ``status.inside`` (few positions and circles) gives
+    ``geometry.contains``'s answers, on boundary points too (the same float operations)."""
+    rng = np.random.default_rng(7)
+    scn = hmpc.load_scenario("thesis-5.5")
+    zones = scn.zones()
+    c = zones.circles
+    on_edge = c[:, :2] + c[:, 2:3] * np.array([1.0, 0.0])  # exactly on each circle
+    pts = np.concatenate([rng.uniform(0.0, 45000.0, (200, 2)), on_edge,
+                          on_edge + [1e-9, 0.0], on_edge - [1e-9, 0.0]])
+    for k in range(0, len(pts), 4):
+        chunk = pts[k:k + 4]
+        assert np.array_equal(status.inside(zones, chunk), contains(zones, chunk))
+    assert status.inside(zones, pts).tolist() == contains(zones, pts).tolist()  # numpy path
+    poly = hmpc.load_scenario("thesis-4.4.4").zones()
+    assert np.array_equal(status.inside(poly, pts[:4]), contains(poly, pts[:4]))

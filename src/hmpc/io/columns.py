@@ -149,11 +149,14 @@ COURSES: Mapping[str, tuple[tuple[str, str, str, str], ...]] = {
 
 
 class OriginLike(Protocol):
-    """A scenario's origin (:class:`hmpc.config.world.Origin`)."""
+    """A scenario's origin (:class:`hmpc.config.world.Origin`, a frozen model: read-only)."""
 
-    lat_deg: float
-    lon_deg: float
-    alt_m: float
+    @property
+    def lat_deg(self) -> float: ...  # noqa: D102
+    @property
+    def lon_deg(self) -> float: ...  # noqa: D102
+    @property
+    def alt_m(self) -> float: ...  # noqa: D102
 
 
 #: (lat_deg, lon_deg, alt_m) of the tangent point, or an origin model.

@@ -95,12 +95,13 @@ class OnlineController:
         self.observed_t = np.zeros(len(self.index))
         #: when each UAV's state was last reported (s; the start state counts at t = 0):
         #: unlike ``observed_t``, a tick does not renew it
-        self.heard_t = np.zeros(len(self.index))
+        #: (plain lists, as the next two: a few items, read and written per line and tick)
+        self.heard_t = [0.0] * len(self.index)
         #: the status codes of the last command (:mod:`hmpc.control.status`)
-        self.status = np.zeros(len(self.index), dtype=np.int8)
+        self.status = [status.OK] * len(self.index)
         #: whether each UAV's last state came in geodetic terms (:meth:`observe_uav_geodetic`):
         #: its commands then answer with ``course_deg``
-        self.geodetic = np.zeros(len(self.index), dtype=bool)
+        self.geodetic = [False] * len(self.index)
         self.t = 0.0
         self._next_track_id = 1 + max([e.id for e in scenario.emitters], default=0)
 
@@ -237,10 +238,12 @@ class OnlineController:
         self._time(t)
         state = self._state_at(t)
         cmd, _ = self.mission.tick(t, state)
-        age = t - self.heard_t
-        codes = status.combine(status.command_status(cmd),
-                               inside=contains(self.parts.zones, state.pos),
-                               stale=age > self.max_state_age_s)
+        age = [t - h for h in self.heard_t]
+        oldest = self.max_state_age_s
+        safe = [True] * len(age) if cmd.safe is None else cmd.safe.tolist()
+        codes = list(map(status.code, cmd.choice.tolist(), safe,
+                         status.inside(self.parts.zones, state.pos).tolist(),
+                         [a > oldest for a in age]))
         self.state = self.parts.dynamics.apply(state, cmd)
         self.observed_t[:] = t
         self.t = t
@@ -249,11 +252,11 @@ class OnlineController:
                       self.scenario.controller.nfz_margin_m, age, self.max_state_age_s)
         out = command_message(t, self.parts.uav_ids, cmd, self.mission.assigned_ids(),
                               codes, why)["uavs"]
-        if self.geodetic.any():
+        if any(self.geodetic):
             # answer in the terms of each UAV's last state: course from true north there
             o = self.scenario.origin
             assert o is not None  # geodetic states need one
-            rows = np.flatnonzero(self.geodetic)
+            rows = np.flatnonzero(self.geodetic)  # a list of bools: as an array
             course = course_at(cmd.heading[rows], state.pos[rows, 0], state.pos[rows, 1],
                                o.lat_deg, o.lon_deg, o.alt_m)
             for k, c in zip(rows, np.atleast_1d(course), strict=True):
@@ -404,8 +407,8 @@ def detection_message(m: Measurement, fields: Sequence[str] = ()) -> dict[str, A
             "emitter": int(m.emitter)}
 
 
-def reasons(codes: NDArray[np.int8], zones: Zones, pos: FloatArray, cmd: Command,
-            margin_m: float, age: FloatArray | None = None,
+def reasons(codes: Sequence[int], zones: Zones, pos: FloatArray, cmd: Command,
+            margin_m: float, age: Sequence[float] | None = None,
             max_age_s: float = MAX_STATE_AGE_S) -> list[str | None]:
     """Per UAV, why its command has status ``codes[i]`` and what it commands (None where
     ``ok``): the ``reason`` of :func:`command_message`.
@@ -414,34 +417,36 @@ def reasons(codes: NDArray[np.int8], zones: Zones, pos: FloatArray, cmd: Command
     inflation (``controller.nfz_margin_m``); ``age`` (U,), s: the time since each UAV's
     last state (for ``stale``).
     """
-    out: list[str | None] = []
+    out: list[str | None] = [None] * len(codes)
+    if not any(codes):
+        return out
     for i, c in enumerate(codes):
         what = (f"commanding {float(cmd.accel[i]):+g} m/s^2" if cmd.accel is not None else
                 f"commanding heading {math.degrees(cmd.heading[i]):.1f} deg at "
                 f"{float(cmd.speed[i]):g} m/s")
         if c == status.OK:
-            out.append(None)
-        elif c == status.INSIDE_ZONE:
+            continue
+        if c == status.INSIDE_ZONE:
             name = next((zones.names[k] for k in range(zones.n_zones)
                          if contains(zones.subset(k), pos[i])), "a zone")
-            out.append(f"the position is inside {name}: the no-fly-zone guarantee does not "
-                       f"hold; {what} (the controller's choice, not checked against the zones)")
+            out[i] = (f"the position is inside {name}: the no-fly-zone guarantee does not "
+                      f"hold; {what} (the controller's choice, not checked against the zones)")
         elif c == status.STALE:
             a = math.nan if age is None else float(age[i])
-            out.append(f"no state for {a:g} s (more than {max_age_s:g} s): the position is "
-                       f"dead-reckoned at the last heading and speed, unchecked; {what}")
+            out[i] = (f"no state for {a:g} s (more than {max_age_s:g} s): the position is "
+                      f"dead-reckoned at the last heading and speed, unchecked; {what}")
         elif c == status.EMERGENCY_STOP:
-            out.append("no option is zone-admissible (every segment meets a zone inflated by "
-                       f"{margin_m:g} m): stopped, heading kept")
+            out[i] = ("no option is zone-admissible (every segment meets a zone inflated by "
+                      f"{margin_m:g} m): stopped, heading kept")
         else:
-            out.append("no acceleration passes the look-ahead (every continuation meets a "
-                       f"zone inflated by {margin_m:g} m); {what}, the option ending "
-                       "farthest from every zone")
+            out[i] = ("no acceleration passes the look-ahead (every continuation meets a "
+                      f"zone inflated by {margin_m:g} m); {what}, the option ending "
+                      "farthest from every zone")
     return out
 
 
 def command_message(t: float, uav_ids: NDArray[np.int64], cmd: Command,
-                    assigned: NDArray[np.int64], codes: NDArray[np.int8] | None = None,
+                    assigned: NDArray[np.int64], codes: Sequence[int] | None = None,
                     reasons: Sequence[str | None] | None = None) -> dict[str, Any]:
     """``{"type": "command", "t": t, "uavs": [...]}``: per UAV its id, heading (deg and rad),
     speed (m/s), transverse acceleration (m/s^2; null for the idealized UAV), the emitter
@@ -450,11 +455,13 @@ def command_message(t: float, uav_ids: NDArray[np.int64], cmd: Command,
     (null where ``ok``).
     """
     names = status.names(status.command_status(cmd) if codes is None else codes)
+    heading, speed = cmd.heading.tolist(), cmd.speed.tolist()
+    accel = None if cmd.accel is None else cmd.accel.tolist()
+    target = assigned.tolist()
     return {"type": "command", "t": t, "uavs": [
-        {"id": int(u), "heading_deg": math.degrees(cmd.heading[i]),
-         "heading_rad": float(cmd.heading[i]), "speed": float(cmd.speed[i]),
-         "accel": None if cmd.accel is None else float(cmd.accel[i]),
-         "assigned_emitter": None if assigned[i] < 0 else int(assigned[i]),
+        {"id": u, "heading_deg": math.degrees(heading[i]), "heading_rad": heading[i],
+         "speed": speed[i], "accel": None if accel is None else accel[i],
+         "assigned_emitter": None if target[i] < 0 else target[i],
          "status": names[i], "reason": None if reasons is None else reasons[i]}
-        for i, u in enumerate(uav_ids)
+        for i, u in enumerate(uav_ids.tolist())
     ]}

@@ -337,7 +337,8 @@ class _Run:
             self._status = _status_of(command)
         if self.log is not None:
             zones, pos = self.parts.zones, self.state.pos
-            codes = status.combine(status.command_status(command), inside=contains(zones, pos))
+            codes = status.combine(status.command_status(command),
+                                   inside=contains(zones, pos)).tolist()
             why = online.reasons(codes, zones, pos, command, self.scn.controller.nfz_margin_m)
             self.log.append(online.command_message(
                 t, self.parts.uav_ids, command, self.mission.assigned_ids(), codes, why))

@@ -123,7 +123,9 @@ def handle(ctrl: Any, line: str) -> dict[str, Any] | None:
         msg = json.loads(line)
         if isinstance(msg, dict) and line.count('":') > len(msg):
             # a key given twice, or only '":' inside a string: parse again to tell
-            msg = json.loads(line, object_pairs_hook=_unique_keys)
+            from hmpc.core.checks import unique_keys  # numpy: not for `hmpc --help`
+
+            msg = json.loads(line, object_pairs_hook=unique_keys)
     except json.JSONDecodeError as err:
         raise ValueError(f"bad JSON: {err}") from None
     except RecursionError:  # json.loads recurses once a level of [ and {
@@ -174,8 +176,10 @@ def _form(msg: dict[str, Any], geodetic: frozenset[str], local: frozenset[str]) 
     """Whether ``msg`` is in the geodetic form (True) or the local one (False); a field of
     each is an error.
     """
+    if geodetic.isdisjoint(msg):  # the local form: the common case, fast
+        return False
     g, l_ = msg.keys() & geodetic, msg.keys() & local
-    if g and l_:
+    if l_:
         raise ValueError(f"{msg.get('type')} message: {', '.join(sorted(g))} (geodetic) and "
                          f"{', '.join(sorted(l_))} (local) together; give one form")
     return bool(g)
@@ -187,16 +191,6 @@ def _known_fields(report_fields: tuple[str, ...]) -> frozenset[str]:
     (``power_dbm``).
     """
     return FIELDS["detection"] | frozenset(report_fields)
-
-
-def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-    """A JSON object, refusing a key given twice (json.loads would keep the last)."""
-    out: dict[str, Any] = {}
-    for k, v in pairs:
-        if k in out:
-            raise ValueError(f"duplicate key {k!r}")
-        out[k] = v
-    return out
 
 
 def _get(msg: dict[str, Any], key: str) -> Any:
