@@ -142,7 +142,8 @@ def test_the_list_is_complete_and_consistent() -> None:
 
     expected = {
         "uavs": {"t": "s", "uav": "", "x": "m", "y": "m", "vx": "m/s", "vy": "m/s",
-                 "heading": "rad", "assigned_emitter": "", "in_zone": "", "status": ""},
+                 "speed": "m/s", "heading": "rad", "assigned_emitter": "", "in_zone": "",
+                 "status": ""},
         "emitters": {"t": "s", "emitter": "", "x": "m", "y": "m"},
         "tracks": {"t": "s", "emitter": "", "x": "m", "y": "m", "vx": "m/s", "vy": "m/s",
                    "pxx": "m^2", "pxy": "m^2", "pyy": "m^2", "update": "", "confirmed": "",
@@ -162,8 +163,8 @@ def test_the_list_is_complete_and_consistent() -> None:
         assert geodetic == derived, name
     status = column("uavs", "status").description
     assert all(s in status for s in STATUSES)
-    with pytest.raises(KeyError, match="uavs.speed"):
-        column("uavs", "speed")
+    with pytest.raises(KeyError, match="uavs.range"):
+        column("uavs", "range")
 
 
 def test_csv_labels() -> None:
@@ -196,8 +197,8 @@ def test_csv_headers_say_the_unit(run_dirs: dict[str, Path], tmp_path: Path) -> 
         head, _ = _csv(tmp_path / f"{name}.csv")
         assert head == header(name, pq.read_schema(run / f"{name}.parquet").names)
         heads[name] = head
-    assert heads["uavs"][:9] == ["t_s", "uav", "x_m", "y_m", "vx_m_s", "vy_m_s",
-                                 "heading_rad", "assigned_emitter", "in_zone"]
+    assert heads["uavs"][:10] == ["t_s", "uav", "x_m", "y_m", "vx_m_s", "vy_m_s",
+                                  "speed_m_s", "heading_rad", "assigned_emitter", "in_zone"]
     assert "status" in heads["uavs"] and "lat_deg" not in heads["uavs"]
     assert heads["detections"][:9] == ["t_s", "uav", "emitter", "bearing_rad", "range_m",
                                        "zx_m", "zy_m", "uav_x_m", "uav_y_m"]
@@ -325,3 +326,29 @@ def test_course_at_is_the_azimuth_of_the_ground_track() -> None:
     conv = float(course_at(np.pi / 2, 30e3, 0.0, *ORIGIN))
     dlon = float(to_geodetic(30e3, 0.0, *ORIGIN)[1]) - ORIGIN[1]
     assert conv == pytest.approx(dlon * np.sin(np.radians(51.2)), rel=0.01)
+
+
+def test_every_message_field_is_in_the_names_table() -> None:
+    """The names table of docs/outputs.md lists every field ``hmpc serve`` reads or writes,
+    and every table column it names exists."""
+    import re
+
+    import hmpc
+    from hmpc.app.commands.serve import FIELDS
+    from hmpc.sim.online import OnlineController
+
+    text = (ROOT / "docs" / "outputs.md").read_text(encoding="utf-8")
+    rows = text.split("<!-- names: begin -->\n", 1)[1].split("<!-- names: end -->", 1)[0]
+    cells = [r.split("|")[1:-1] for r in rows.strip().splitlines()[2:]]
+
+    def names(col: int) -> set[str]:
+        return {n for c in cells for n in re.findall(r"`([a-z_]+)`", c[col])}
+
+    inputs = set().union(*FIELDS.values()) | {"power_dbm"}
+    assert inputs <= names(4), sorted(inputs - names(4))
+    scn = hmpc.load_scenario("thesis-4.6.1")
+    cmd = {"type": "command", "t": 0.0, "uavs": OnlineController(scn).command(0.0)}
+    out = set(cmd) | set(cmd["uavs"][0]) | {"course_deg"}
+    assert out <= names(5), sorted(out - names(5))
+    columns = {c.name for cols in COLUMNS.values() for c in cols}
+    assert names(2) <= columns, sorted(names(2) - columns)
