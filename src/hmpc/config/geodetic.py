@@ -132,6 +132,7 @@ def _resolve_course(item: dict[str, Any], origin: tuple[float, float, float] | N
         return item  # the position's own error is reported by the model
     from hmpc.core.geodesy import heading_at
 
+    assert isinstance(x, int | float) and isinstance(y, int | float)  # checked above
     heading = math.degrees(float(heading_at(course, x, y, *origin)))
     out = dict(item)
     given = item.get("heading_deg")
