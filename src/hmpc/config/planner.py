@@ -61,6 +61,15 @@ class Planner(_Model):
             "solves exactly; changes the assignment (cost <= (1 + gap) optimum) when used"
         ),
     )
+    standoff: Literal["pair", "none"] = Field(
+        "pair",
+        description=(
+            "an emitter (estimate) inside a zone, or within a fixed-wing turn radius of one: "
+            "pair plans its pair to two observation points outside the zones, about 90 deg "
+            "apart at the emitter (hmpc.planning.standoff; not in the thesis); none plans to "
+            "the emitter itself as the thesis does (no path: the pair goes unassigned)"
+        ),
+    )
     fallback: Literal["exact", "none"] = Field(
         "exact",
         description=(

@@ -51,6 +51,7 @@ from hmpc.planning.algorithms import (
 from hmpc.planning.assignment import assign_teams
 from hmpc.planning.assignment_milp import assign_teams_milp
 from hmpc.planning.params import Kernels, PathParams
+from hmpc.planning.standoff import Standoff, blocked, observation_points, pair_points
 from hmpc.planning.teams import Assignment
 from hmpc.planning.warm_start import WarmStartPaths
 
@@ -117,6 +118,10 @@ class Plan:
     fallback : (N_U, N_T) bool array, optional
         Pairs whose path came from the exact planner because the configured algorithm
         found none (module docstring); None: no fallback was configured.
+    goals : (N_U, 2) float array, m, optional
+        Where each assigned UAV's path leads: its target, or, for a target inside a zone,
+        its observation point (:mod:`hmpc.planning.standoff`); NaN for an unassigned UAV.
+        None: no target needed one.
     """
 
     time: float
@@ -126,6 +131,7 @@ class Plan:
     legs: FloatArray
     cost: float = 0.0
     fallback: NDArray[np.bool_] | None = None
+    goals: FloatArray | None = None
 
     @property
     def n_fallbacks(self) -> int:
@@ -171,6 +177,7 @@ def make_plan(
     assign: Callable[[ArrayLike, int], Assignment] = assign_teams,
     refine: ShortestPath | None = None,
     fallback: ShortestPath | None = None,
+    standoff: Standoff | None = None,
 ) -> Plan:
     """One planner step: shortest paths, team assignment, paths and first legs.
 
@@ -198,6 +205,11 @@ def make_plan(
         Where ``shortest_path`` finds no path although the UAV and the target are outside
         every zone, take this one's (e.g. :class:`ExactShortestPath`); the pairs are
         marked in :attr:`Plan.fallback`.  None: the thesis's behaviour.
+    standoff : Standoff, optional
+        A target inside the zones inflated by its ``keep_out_m`` is planned to through
+        observation points (:mod:`hmpc.planning.standoff`): each UAV's length to it is its
+        length to the nearest point, and its team's UAVs get two points by the section
+        4.4.1 geometry (:attr:`Plan.goals`).  None: the thesis's behaviour (no path).
 
     Returns
     -------
@@ -207,18 +219,25 @@ def make_plan(
     """
     uavs = np.asarray(uav_positions, dtype=float).reshape(-1, 2)
     targets = np.asarray(target_positions, dtype=float).reshape(-1, 2)
-    n_u = len(uavs)
-    if len(targets):
-        all_paths, lengths = _all_paths(uavs, targets, zones, shortest_path)
+    n_u, n_t = len(uavs), len(targets)
+    points = _observation_points(targets, zones, standoff)
+    goals_of = targets if points is None else points.goals
+    if len(goals_of):
+        all_paths, lengths = _all_paths(uavs, goals_of, zones, shortest_path)
     else:
         all_paths, lengths = [[] for _ in range(n_u)], np.zeros((n_u, 0))
     used = None
     if fallback is not None:
-        used = _fall_back(fallback, uavs, targets, zones, all_paths, lengths)
+        used = _fall_back(fallback, uavs, goals_of, zones, all_paths, lengths)
+    if points is not None:  # each target's length: to its nearest point
+        all_paths, lengths, used = points.reduce(all_paths, lengths, used)
     result = assign(lengths, team_size)
     cost = result.cost
+    goal = targets[np.maximum(result.target, 0)] if n_t else np.zeros((n_u, 2))
+    if points is not None:
+        goal = points.choose(result.target, all_paths, lengths)
     if refine is not None:
-        cost = _refine(refine, uavs, targets, zones, result.target, all_paths, lengths)
+        cost = _refine(refine, uavs, goal, zones, result.target, all_paths, lengths)
     paths: list[FloatArray | None] = [None] * n_u
     legs = np.full((n_u, 2, 2), np.nan)
     for i in np.flatnonzero(result.target >= 0):
@@ -226,10 +245,13 @@ def make_plan(
         paths[i] = path
         if path is None:  # a finite length always comes with a path; guard odd algorithms
             continue
-        if np.hypot(*(targets[result.target[i]] - uavs[i])) <= AT_TARGET_M or len(path) < 2:
+        if np.hypot(*(goal[i] - uavs[i])) <= AT_TARGET_M or len(path) < 2:
             legs[i] = [uavs[i], uavs[i]]
         else:
             legs[i] = path[:2]
+    goals = None
+    if points is not None:
+        goals = np.where((result.target >= 0)[:, None], goal, np.nan)
     return Plan(
         time=float(time),
         assignment=result.target,
@@ -238,7 +260,91 @@ def make_plan(
         legs=legs,
         cost=cost,
         fallback=used,
+        goals=goals,
     )
+
+
+@dataclass(frozen=True)
+class _Points:
+    """The observation points of one planner step's blocked targets
+    (:mod:`hmpc.planning.standoff`), as extra columns of the path table.
+
+    ``goals`` (G, 2): the targets, a blocked target's column holding its first point, then
+    its other points; ``columns[k]``: target k's columns in ``goals``; ``angles[k]``: its
+    points' directions (rad; empty for an unblocked target).
+    """
+
+    goals: FloatArray
+    columns: list[list[int]]
+    angles: list[FloatArray]
+
+    def reduce(self, all_paths: list[list[FloatArray | None]], lengths: FloatArray,
+               used: NDArray[np.bool_] | None
+               ) -> tuple[list[list[FloatArray | None]], FloatArray, NDArray[np.bool_] | None]:
+        """The (N_U, N_T) table: each target's length and path to its nearest column,
+        and ``used`` likewise; the full table is kept for :meth:`choose`.
+        """
+        object.__setattr__(self, "_full", (all_paths, lengths))
+        n_u, n_t = len(lengths), len(self.columns)
+        out_len = np.full((n_u, n_t), np.inf)
+        out_paths: list[list[FloatArray | None]] = [[None] * n_t for _ in range(n_u)]
+        out_used = None if used is None else np.zeros((n_u, n_t), dtype=bool)
+        for k, cols in enumerate(self.columns):
+            sub = lengths[:, cols]
+            best = np.argmin(sub, axis=1)
+            for i in range(n_u):
+                c = cols[int(best[i])]
+                out_len[i, k] = lengths[i, c]
+                out_paths[i][k] = all_paths[i][c]
+                if out_used is not None and used is not None:
+                    out_used[i, k] = used[i, c]
+        return out_paths, out_len, out_used
+
+    def choose(self, target: IntArray, all_paths: list[list[FloatArray | None]],
+               lengths: FloatArray) -> FloatArray:
+        """Each assigned UAV's goal (N_U, 2), m: its target, or the observation point
+        :func:`~hmpc.planning.standoff.pair_points` gives it in its team; ``all_paths``
+        and ``lengths`` (the reduced table) get that point's path and length.
+        """
+        full_paths, full_len = self.__dict__["_full"]
+        goal = np.zeros((len(target), 2))
+        for k, cols in enumerate(self.columns):
+            team = np.flatnonzero(target == k)
+            goal[team] = self.goals[cols[0]]
+            if len(cols) == 1 or not len(team):
+                continue
+            picks = pair_points(full_len[np.ix_(team, np.array(cols))], self.angles[k])
+            for i, a in zip(team.tolist(), picks, strict=True):
+                c = cols[a]
+                if np.isfinite(full_len[i, c]):
+                    goal[i] = self.goals[c]
+                    all_paths[i][k], lengths[i, k] = full_paths[i][c], full_len[i, c]
+        return goal
+
+
+def _observation_points(targets: FloatArray, zones: Zones,
+                        standoff: Standoff | None) -> _Points | None:
+    """The observation points of the targets that need them, or None (no stand-off, or
+    no target inside the inflated zones: the thesis's table, untouched).
+    """
+    if standoff is None or not len(targets):
+        return None
+    inside = blocked(zones, targets, standoff)
+    if not inside.any():
+        return None
+    goals = [t for t in targets]
+    columns: list[list[int]] = [[k] for k in range(len(targets))]
+    angles: list[FloatArray] = [np.zeros(0) for _ in range(len(targets))]
+    for k in np.flatnonzero(inside).tolist():
+        pts, ang = observation_points(targets[k], zones, standoff)
+        if not len(pts):
+            continue  # no point within reach: the target stays as it is (no path)
+        goals[k] = pts[0]
+        columns[k] = [k, *range(len(goals), len(goals) + len(pts) - 1)]
+        goals.extend(pts[1:])
+        angles[k] = ang
+    return _Points(goals=np.array(goals, dtype=float).reshape(-1, 2), columns=columns,
+                   angles=angles)
 
 
 def _fall_back(
@@ -285,20 +391,22 @@ def _fall_back(
 def _refine(
     refine: ShortestPath,
     uavs: FloatArray,
-    targets: FloatArray,
+    goal: FloatArray,
     zones: Zones,
     target: IntArray,
     all_paths: list[list[FloatArray | None]],
     lengths: FloatArray,
 ) -> float:
-    """Replace the assigned pairs' paths and lengths (in place) by ``refine``'s; new cost."""
+    """Replace the assigned pairs' paths and lengths (in place) by ``refine``'s, each to
+    its UAV's ``goal`` (N_U, 2), m (its target or its observation point); new cost.
+    """
     idx = np.flatnonzero(target >= 0)
     if len(idx):
         if isinstance(refine, RolloutShortestPath):  # all pairs in lock step
-            res = refine.pairs(uavs[idx], targets[target[idx]], zones)
+            res = refine.pairs(uavs[idx], goal[idx], zones)
             new = [(r.path, r.length) for r in res]
         else:
-            new = [refine(uavs[i], targets[target[i]], zones) for i in idx]
+            new = [refine(uavs[i], goal[i], zones) for i in idx]
         for i, (path, length) in zip(idx, new, strict=True):
             if path is not None and length <= lengths[i, target[i]]:
                 all_paths[i][target[i]] = path
@@ -350,7 +458,7 @@ PlannerFn = Callable[[float, ArrayLike, ArrayLike, Zones], Plan]
 
 
 def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool = False,
-                  kernels: Kernels = "numpy") -> PlannerFn:
+                  kernels: Kernels = "numpy", standoff: Standoff | None = None) -> PlannerFn:
     """The planner step configured by a scenario's ``[planner]`` table.
 
     ``name``: heuristic (Algorithm 4.1), rollout (section 4.4.3; ``rollout_variant`` best,
@@ -376,7 +484,9 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
     lock-step walk compiled (:mod:`hmpc.kernels.numba.walk`), and the step tests of
     Algorithm 4.1's walk and of the rollout with the compiled segment test
     (:mod:`hmpc.kernels.numba.segments`), and with circle zones the rollout's whole step
-    (:mod:`hmpc.kernels.numba.rollout_step`).
+    (:mod:`hmpc.kernels.numba.rollout_step`).  ``standoff`` (from the scenario's
+    ``planner.standoff``, its dynamics and sensor: :func:`hmpc.sim.assembly.standoff_of`)
+    plans targets inside a zone through observation points (:func:`make_plan`).
 
     Raises
     ------
@@ -409,6 +519,6 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
 
     def step(time: float, uavs: ArrayLike, targets: ArrayLike, zones: Zones) -> Plan:
         return make_plan(time, uavs, targets, zones, sp, team_size=team_size, assign=assign,
-                         refine=refine, fallback=fb)
+                         refine=refine, fallback=fb, standoff=standoff)
 
     return step

@@ -33,7 +33,9 @@ from hmpc.core.components import (
 )
 from hmpc.core.geometry import Zones
 from hmpc.core.schema import ScenarioError
+from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
+from hmpc.planning.standoff import Standoff
 from hmpc.sensors.es.kind import init_r_scale
 from hmpc.sensors.registry import filter_kind, kind
 from hmpc.tracking.config import ImmConfig
@@ -127,6 +129,26 @@ def user_parts(parts: Components, scn: Scenario) -> dict[str, str]:
     return out
 
 
+def standoff_of(scn: Scenario) -> Standoff | None:
+    """The planner's stand-off settings (:mod:`hmpc.planning.standoff`) of ``scn``: the
+    controller's zone margin (its UAVs keep that far out), a clearance of the fixed-wing
+    turn radius v^2 / a_max at the fastest cruise speed (0 for the idealized UAV), the
+    controller's minimum range and the detection range; None with
+    ``planner.standoff = "none"``.
+    """
+    if scn.planner.standoff == "none":
+        return None
+    clearance = 0.0
+    if scn.dynamics.model == "fixed-wing":
+        a_max = max(abs(a) for a in scn.dynamics.accelerations)
+        v = max(u.speed for u in scn.uavs)
+        clearance = v * v / a_max if a_max > 0 else 0.0
+    return Standoff(margin_m=max(PathParams().margin, scn.controller.nfz_margin_m),
+                    clearance_m=clearance,
+                    min_range_m=scn.controller.min_range_m,
+                    max_range_m=scn.sensor.detection_range_m)
+
+
 def assemble(scn: Scenario) -> Components:
     """The components a Scenario describes.
 
@@ -148,6 +170,7 @@ def assemble(scn: Scenario) -> Components:
     dynamics, controller = _dynamics_and_controller(scn, params, extrapolate, sensor, zones)
     try:
         planner = build_planner(scn.planner, warm_start=scn.numerics.planner_warm_start,
+                                standoff=standoff_of(scn),
                                 kernels=kernels)
     except ValueError as err:
         raise ScenarioError(f"{scn.name}: planner: {err}") from None
