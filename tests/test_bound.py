@@ -149,16 +149,22 @@ def test_a_matched_kalman_filter_sits_on_the_bound() -> None:
     """thesis-4.6.1 with the tracker's process noise matched to the truth's (0.01 m/s^2): the
     filter's own covariance is the bound up to R at the predicted (not true) geometry and the
     held-vs-white noise model, so sqrt(trace P) / PCRLB stays within a few per cent after the
-    first minutes; the summary and tracks.parquet carry both."""
+    first minutes; the summary and tracks.parquet carry both.  That is the bound of the
+    filter's own information, R^-1 (``pcrlb = "mean"``); the exact bound (the default, issue
+    31) adds the information in R's dependence on the range, which the filter does not use,
+    so the filter sits 2-5 % above it."""
     scn = hmpc.load_scenario("thesis-4.6.1").with_overrides(
-        duration_s=400.0, **{"tracker.accel_sigma": 0.01})
+        duration_s=400.0, pcrlb="mean", **{"tracker.accel_sigma": 0.01})
     res = hmpc.simulate(scn)
     trk = res.track_columns()
+    exact = hmpc.simulate(scn.with_overrides(pcrlb="exact")).track_columns()
     for eid in (1, 2):
         sel = (trk["emitter"] == eid) & ~trk["update"] & (trk["t"] > 200.0)
         ratio = np.sqrt(trk["pxx"][sel] + trk["pyy"][sel]) / trk["pcrlb_m"][sel]
         assert np.all((ratio > 0.95) & (ratio < 1.10)), (ratio.min(), ratio.max())
         assert abs(np.median(ratio) - 1) < 0.03
+        to_exact = np.sqrt(trk["pxx"][sel] + trk["pyy"][sel]) / exact["pcrlb_m"][sel]
+        assert 1.02 < np.median(to_exact) - np.median(ratio) + 1 < 1.05
     s = res.summary()
     for e in s["emitters"]:
         assert e["pcrlb_rms_last_300s_m"] > 0

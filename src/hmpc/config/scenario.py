@@ -15,7 +15,7 @@ lat/lon inputs, hmpc.config.load reads files and built-ins.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import Field, ValidationError, ValidationInfo, model_validator
 
@@ -66,6 +66,13 @@ class Scenario(_DropNone):
     ospa_order: float = Field(
         2.0, ge=1.0, le=10.0,
         description="OSPA order p (summary.json with tracker.association = 'gnn')")
+    pcrlb: Literal["exact", "mean"] = Field(
+        "exact",
+        description=(
+            "the PCRLB of summary.json and tracks.parquet (not in the thesis): exact adds, "
+            "for a fix whose R depends on the range (the ES sensor), the Gaussian "
+            "Slepian-Bangs information of that dependence to R^-1; mean keeps R^-1 alone "
+            "(the bound before issue 31, 2-3 % higher)"))
     sensor: Sensor = Field(default_factory=EsConfig)
     tracker: Tracker = Field(default_factory=KalmanConfig)
     planner: Planner = Field(default_factory=Planner)

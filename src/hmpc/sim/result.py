@@ -188,11 +188,12 @@ class RunResult:
                         all_detections=self.recording.detections, truth_at=truth_at,
                         emitter=k, q=q))
                     continue
+                cov, info = _bound_terms(sensor, scn.pcrlb)
                 out[e.id] = track_quality(
                     rec.tracks, rec.detections, truth_at,
-                    sensor.covariance, e.id, q=q,
+                    cov, e.id, q=q,
                     velocity_sigma=scn.tracker.init_velocity_sigma,
-                    kernels=scn.numerics.parts.kernels)
+                    information=info, kernels=scn.numerics.parts.kernels)
             object.__setattr__(self, "_quality", out)
             return out
         return self._quality
@@ -269,6 +270,24 @@ class RunResult:
         if plots:
             write_plots(folder / "plots", self)
         return summary
+
+
+def _bound_terms(sensor: Any, which: str) -> tuple[Any, Any]:
+    """The (covariance, information) of :func:`hmpc.bounds.pcrlb.track_quality` for
+    ``scenario.pcrlb``: "exact" and a sensor with ``fisher_information`` (the ES fix, whose
+    R depends on the range): that information, and its inverse as the first detection's
+    covariance; else R alone (``information`` None).
+    """
+    fisher = getattr(sensor, "fisher_information", None)
+    if which != "exact" or fisher is None:
+        return sensor.covariance, None
+
+    def first(delta: FloatArray) -> FloatArray:
+        from hmpc.core.linalg import inv
+
+        return inv(fisher(delta))
+
+    return first, fisher
 
 
 def write_plots(folder: Path, res: RunResult) -> None:

@@ -61,6 +61,15 @@ class SensorModel:
         """
         return information_matrix(delta, self.bearing_sigma, self.range_sigma_frac)
 
+    def fisher_information(self, delta: FloatArray) -> FloatArray:
+        """The exact Gaussian Fisher information (..., 2, 2), 1/m^2, of one fix about the
+        emitter's position, at the geometry ``delta`` (..., 2), m
+        (:func:`fisher_information`): :meth:`information` plus the Slepian-Bangs term of
+        R's dependence on the position.  The PCRLB's (issue 31); the controller's C_E keeps
+        :meth:`information`, the thesis's R^-1.
+        """
+        return fisher_information(delta, self.bearing_sigma, self.range_sigma_frac)
+
     @property
     def closed_form(self) -> bool:
         """Whether :meth:`information` is this class's closed form (not a subclass's own):
@@ -91,6 +100,36 @@ def require_positive(params: object, *names: str) -> None:
         v = getattr(params, name)
         if not (math.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be > 0, got {v}")
+
+
+def fisher_information(delta: FloatArray, bearing_sigma: float, range_sigma_frac: float,
+                       min_range: float = 1.0) -> FloatArray:
+    """Fisher information (..., 2, 2), 1/m^2, of a fix z ~ N(x, R(x)) about the emitter
+    position x, at the geometry ``delta`` = x - sensor (..., 2), m (not in the thesis;
+    issue 31).
+
+    The Gaussian (Slepian-Bangs) information is ``J = H^T R^-1 H + 1/2 tr(R^-1 dR/dx_i
+    R^-1 dR/dx_j)``, H = I.  With ``R = r^2 Rot(theta) diag(a, b) Rot(theta)^T``, a =
+    range_sigma_frac^2 and b = bearing_sigma^2 (:func:`measurement_covariance`), moving x
+    along the line of sight scales R (R^-1 dR/dr = 2/r I) and moving it across turns R
+    (R^-1 dR/ds = (1/r) Rot [[0, (a-b)/a], [(a-b)/b, 0]] Rot^T), so the second term is
+    ``4/r^2`` along the line of sight, ``(a - b)^2 / (a b r^2)`` across it, and 0 between.
+    The mean term alone (:func:`information_matrix`) is what the thesis's filter uses; it
+    overstates the bound by 2-3 % on the built-ins (issue 31).  ``min_range`` as
+    :func:`measurement_covariance`.
+    """
+    d = np.asarray(delta, dtype=float)
+    r = np.maximum(np.hypot(d[..., 0], d[..., 1]), min_range)
+    c = np.where((d[..., 0] == 0) & (d[..., 1] == 0), 1.0, d[..., 0] / r)
+    s = d[..., 1] / r
+    a, b = range_sigma_frac**2, bearing_sigma**2
+    along = 1.0 / (a * r * r) + 4.0 / (r * r)  # R^-1's 1/(a r^2), plus 4/r^2
+    across = 1.0 / (b * r * r) + (a - b) ** 2 / (a * b * r * r)
+    out = np.empty(d.shape[:-1] + (2, 2))
+    out[..., 0, 0] = along * c * c + across * s * s
+    out[..., 1, 1] = along * s * s + across * c * c
+    out[..., 0, 1] = out[..., 1, 0] = (along - across) * c * s
+    return out
 
 
 def measurement_covariance(
