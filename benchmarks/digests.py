@@ -32,7 +32,7 @@ DIFFERENCES = REFERENCE.with_name("digests-differences.json")
 REFERENCE_OVERRIDES = {"numerics.backend": "reference"}
 BUILTINS = ("thesis-fig4.1", "thesis-4.4.4", "thesis-4.6.1", "thesis-4.6.2", "thesis-5.5",
             "manoeuvring-emitters", "comms-emitters", "received-power", "clutter", "scan-based",
-            "tdoa", "delays")
+            "tdoa", "delays", "defended-emitter")
 SHORT_S = 300.0
 
 
