@@ -197,8 +197,9 @@ def test_csv_headers_say_the_unit(run_dirs: dict[str, Path], tmp_path: Path) -> 
         head, _ = _csv(tmp_path / f"{name}.csv")
         assert head == header(name, pq.read_schema(run / f"{name}.parquet").names)
         heads[name] = head
-    assert heads["uavs"][:10] == ["t_s", "uav", "x_m", "y_m", "vx_m_s", "vy_m_s",
-                                  "speed_m_s", "heading_rad", "assigned_emitter", "in_zone"]
+    assert heads["uavs"][:9] == ["t_s", "uav", "x_m", "y_m", "vx_m_s", "vy_m_s",
+                                 "heading_rad", "assigned_emitter", "in_zone"]
+    assert heads["uavs"][-1] == "speed_m_s"  # after the README's columns
     assert "status" in heads["uavs"] and "lat_deg" not in heads["uavs"]
     assert heads["detections"][:9] == ["t_s", "uav", "emitter", "bearing_rad", "range_m",
                                        "zx_m", "zy_m", "uav_x_m", "uav_y_m"]

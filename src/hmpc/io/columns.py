@@ -86,13 +86,13 @@ COLUMNS: Mapping[str, tuple[Column, ...]] = {
         *_lat_lon("", "x, y"),
         Column("vx", "m/s", "velocity, east"),
         Column("vy", "m/s", "velocity, north"),
-        Column("speed", "m/s", "ground speed, the norm of (vx, vy) (0: stopped)"),
         Column("heading", "rad", "heading, from +x (east) counter-clockwise"),
         Column("course_deg", "deg", "course from true north, clockwise, in [0, 360)", _GEO),
         Column("assigned_emitter", "", "emitter id the UAV is assigned to (null: none)"),
         Column("in_zone", "", "the sample lies inside a no-fly zone"),
         Column("status", "", "safety status of the command in effect: ok, "
                "no_safe_continuation, inside_zone, stale or emergency_stop"),
+        Column("speed", "m/s", "ground speed, the norm of (vx, vy) (0: stopped)"),
     ),
     "emitters": (
         Column("t", "s", "sample time"),

@@ -25,7 +25,8 @@ Columns = dict[str, np.ndarray]
 class Recording:
     """Everything recorded in one run, as column arrays (the Parquet file contents).
 
-    ``uavs``: t, uav, x, y, vx, vy, speed, heading, assigned_emitter (-1: none), in_zone, status
+    ``uavs``: t, uav, x, y, vx, vy, heading, assigned_emitter (-1: none), in_zone, status,
+    speed
     (int8 codes of :mod:`hmpc.control.status`, written as their names).
     ``emitters``: t, emitter, x, y.
     ``tracks``: t, emitter, x, y, vx, vy, pxx, pxy, pyy, update (True: right after an update,
@@ -239,10 +240,11 @@ class Recorder:
         return Recording(
             uavs={
                 "t": u[:, 0], "uav": u[:, 1].astype(np.int64), "x": u[:, 2], "y": u[:, 3],
-                "vx": u[:, 4], "vy": u[:, 5], "speed": np.hypot(u[:, 4], u[:, 5]),
-                "heading": u[:, 6],
+                "vx": u[:, 4], "vy": u[:, 5], "heading": u[:, 6],
                 "assigned_emitter": u[:, 7].astype(np.int64), "in_zone": in_zone,
                 "status": combine(self._status_rows(), inside=in_zone),
+                # after the columns of the README's contract, whose order it keeps
+                "speed": np.hypot(u[:, 4], u[:, 5]),
             },
             emitters={"t": e[:, 0], "emitter": e[:, 1].astype(np.int64), "x": e[:, 2],
                       "y": e[:, 3]},
