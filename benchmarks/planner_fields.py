@@ -24,7 +24,11 @@ get the exact planner's, its time included).  Then:
   sample inside is a cut.
 
 Planners: heuristic (Algorithm 4.1), rollout (section 4.4.3, default options: variant
-best, fortified, 5 s time budget), rollout+shortcut (the same paths, string pulled), exact.
+best, fortified), rollout+shortcut (the same paths, string pulled), exact.  Budgets: the
+planner's defaults (``planner.walk_work_budget`` and ``rollout_max_evaluations``,
+deterministic, and the ``time_budget_s`` safety net, whose stops are counted as
+``clock_stops``), so the plans do not depend on the machine's load; ``--kernels`` (default
+numba, the simulation's) changes the times, not the plans.
 
 Run: ``.venv/bin/python benchmarks/planner_fields.py [--random N] [--hard N] [--seed S]
 [--json PATH]`` (default record ``benchmarks/results-planner-fields.json``).
@@ -46,9 +50,13 @@ from shapely.geometry import MultiPoint, Polygon
 from shapely.ops import unary_union
 
 from hmpc.core.geometry import Zones, contains, make_zones
+from hmpc.planning.algorithms import BudgetLog
 from hmpc.planning.heuristic import path_length
+from hmpc.planning.params import Kernels, PathParams
 from hmpc.planning.planner import (
+    ROLLOUT_MAX_EVALUATIONS,
     TIME_BUDGET_S,
+    WALK_WORK_BUDGET,
     ExactShortestPath,
     HeuristicShortestPath,
     RolloutShortestPath,
@@ -237,12 +245,16 @@ class _Checker:
 
 # -- the benchmark --------------------------------------------------------------------------
 
-def _run_field(f: dict[str, Any], spacing: float) -> dict[str, Any]:
+def _run_field(f: dict[str, Any], spacing: float, kernels: Kernels = "numba"
+               ) -> dict[str, Any]:
     z, u, t = f["zones"], f["uavs"], f["targets"]
+    params = PathParams(max_evaluations=ROLLOUT_MAX_EVALUATIONS, max_walk_work=WALK_WORK_BUDGET,
+                        kernels=kernels)
+    log = BudgetLog()
     planners: dict[str, Any] = {
         "exact": ExactShortestPath(),
-        "heuristic": HeuristicShortestPath(time_budget_s=TIME_BUDGET_S),
-        "rollout": RolloutShortestPath(time_budget_s=TIME_BUDGET_S),
+        "heuristic": HeuristicShortestPath(params, time_budget_s=TIME_BUDGET_S, log=log),
+        "rollout": RolloutShortestPath(params, time_budget_s=TIME_BUDGET_S, log=log),
     }
     rec: dict[str, Any] = {"kind": f["kind"]}
     check = _Checker(f["spec"], spacing)
@@ -281,6 +293,7 @@ def _run_field(f: dict[str, Any], spacing: float) -> dict[str, Any]:
         cuts = sum(check.cuts(p) for row in paths for p in row if p is not None)
         rec[name] = {"seconds": sec, "excess": excess, "failures": fail, "cuts": int(cuts),
                      "pairs": int(np.isfinite(exact_len).sum())}
+    rec["clock_stops"], rec["work_stops"] = log.hits.clock, log.hits.work
     return rec
 
 
@@ -311,6 +324,8 @@ def main() -> None:
     ap.add_argument("--hard", type=int, default=102)
     ap.add_argument("--seed", type=int, default=10)
     ap.add_argument("--spacing", type=float, default=5.0, help="sampling of the cut check, m")
+    ap.add_argument("--kernels", choices=("numba", "numpy"), default="numba",
+                    help="the planners' kernels (PathParams.kernels): the times, not the plans")
     ap.add_argument("--json", type=Path,
                     default=Path(__file__).with_name("results-planner-fields.json"))
     args = ap.parse_args()
@@ -319,7 +334,7 @@ def main() -> None:
     t0 = time.perf_counter()
     records = []
     for i, f in enumerate(fields):
-        records.append(_run_field(f, args.spacing))
+        records.append(_run_field(f, args.spacing, args.kernels))
         if (i + 1) % 25 == 0:
             print(f"{i + 1}/{len(fields)} fields, {time.perf_counter() - t0:.0f} s", flush=True)
     names = ("heuristic", "heuristic (fallback)", "rollout", "rollout (fallback)",
@@ -329,7 +344,10 @@ def main() -> None:
     out = {
         "machine": platform.platform(), "python": platform.python_version(),
         "fields": {"random": args.random, "hard": args.hard, "seed": args.seed},
-        "time_budget_s": TIME_BUDGET_S, "summary": summary,
+        "time_budget_s": TIME_BUDGET_S, "walk_work_budget": WALK_WORK_BUDGET,
+        "rollout_max_evaluations": ROLLOUT_MAX_EVALUATIONS, "kernels": args.kernels,
+        "clock_stops": sum(r["clock_stops"] for r in records),
+        "work_stops": sum(r["work_stops"] for r in records), "summary": summary,
     }
     args.json.write_text(json.dumps(out, indent=2) + "\n")
     hdr = (f"{'planner':28s} {'mean %':>7s} {'p95 %':>7s} {'max %':>7s} {'fail':>5s} "

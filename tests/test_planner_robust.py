@@ -145,8 +145,9 @@ def test_build_planner_fallback_setting() -> None:
             0.0, uavs, BEYOND[None], z)
         assert literal.n_fallbacks == 0 and math.isinf(literal.lengths[0, 0])
     assert PlannerConfig().fallback == "exact"
-    assert PlannerConfig().time_budget_s == 20.0
+    assert PlannerConfig().time_budget_s == 600.0  # a safety net (issue 34 item 2)
     assert PlannerConfig().rollout_max_evaluations == 60000
+    assert PlannerConfig().walk_work_budget == 100_000_000
 
 
 # -- item 5: budgets ----------------------------------------------------------------------------

@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import Field
 
-from hmpc.core.schema import Duration, Length, Positive, _Model
+from hmpc.core.schema import Duration, Length, Positive, Work, _Model
 
 
 class Planner(_Model):
@@ -80,20 +80,40 @@ class Planner(_Model):
         ),
     )
     time_budget_s: Duration | None = Field(
-        20.0,
+        600.0,
         description=(
-            "wall-clock budget of one planner step's heuristic or rollout paths, s; when spent "
-            "each pair keeps the best complete path found so far (then the fallback). Not in "
-            "the thesis; it binds only on pathological fields (results then depend on the "
-            "machine's speed); null: no budget"
+            "wall-clock safety net of one heuristic or rollout call of a planner step, s (not "
+            "in the thesis): when spent each pair keeps the best complete path found so far "
+            "(then the fallback), and summary.json counts the step in planner_budget_hits, "
+            "since its plan then depends on the machine and its load. The work budgets bind "
+            "first: 600 s is 17 times what walk_work_budget takes compiled on the 2-core "
+            "development machine at its slowest measured rate (35 s) and 2.3 times in numpy "
+            "(numerics.kernels = numpy: 260 s); null: none"
         ),
     )
-    rollout_max_evaluations: int | None = Field(
-        60000, ge=1,
+    rollout_max_evaluations: Work | None = Field(
+        60000,
         description=(
-            "deterministic budget of one rollout step, in base-policy evaluations (not in the "
-            "thesis): about 10 s on the 2-core development machine, so it binds before "
-            "time_budget_s and results stay reproducible unless a machine is twice as slow; "
-            "thesis-5.5 needs up to 3,007 (variant best) or 31,870 (all) in a step; null: none"
+            "deterministic budget of one rollout call, in base-policy evaluations (not in the "
+            "thesis; then the unfinished rollouts finish along their incumbents, counted in "
+            "planner_work_limit_hits): it bounds rollouts on circle zones, whose closed-form "
+            "evaluations cost 0.005-0.1 ms; the built-ins need up to 10,567 in a step with "
+            "variant best (defended-emitter; thesis-5.5 3,007), thesis-5.5 with variant all "
+            "up to 104,193 (so it binds there); polygon fields reach walk_work_budget first; "
+            "null: none"
+        ),
+    )
+    walk_work_budget: Work | None = Field(
+        100_000_000,
+        description=(
+            "deterministic budget of one heuristic or rollout call, in walk work units (not in "
+            "the thesis): each vertex of Algorithm 4.1's lock-step walk (one step of one "
+            "branch; the heuristic's and the rollout base policy's) counts once per zone "
+            "circle and polygon edge, which tracks the walk's time (0.07-0.35 us a unit "
+            "compiled, 0.7-2.6 us in numpy, where a rollout evaluation costs 0.005-7.5 ms). The "
+            "heuristic starts no round once it is spent, the rollout no step (then as "
+            "rollout_max_evaluations); the same stop on any machine. 1e8 is about 10-16 s "
+            "compiled on the fields that reach it; the built-ins use under 20,000 in a step, "
+            "the 64-UAV field's heuristic 1e6; null: none"
         ),
     )

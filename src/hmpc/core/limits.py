@@ -90,3 +90,6 @@ ID = Limit(0, 2**53 - 1, "", "ids pass through float64 columns while recorded, w
 #: The master random seed.
 SEED = Limit(0, 2**63 - 1, "", "a 64-bit signed integer, what the campaign tables' seed "
              "column holds")
+#: Work budgets of one planner call: base-policy evaluations, walk work units.
+WORK = Limit(1, 10**15, "", "at the fastest measured rate, 0.07 us a walk work unit, 1e15 "
+             "units take 2 years: beyond any planner step")

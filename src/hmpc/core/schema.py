@@ -123,6 +123,9 @@ Id = Annotated[int, BeforeValidator(_numpy_int), Field(ge=0), _schema(limits.ID)
 #: The master random seed, an integer >= 0.
 Seed = Annotated[int, BeforeValidator(_numpy_int), Field(ge=0), _schema(limits.SEED),
                  _within(limits.SEED)]
+#: A work budget of one planner call (evaluations, walk work units), an integer >= 1.
+Work = Annotated[int, BeforeValidator(_numpy_int), Field(ge=1), _schema(limits.WORK),
+                 _within(limits.WORK)]
 
 
 #: ``model_dump(context=KEEP_ALL)``: every field, the ones a dump leaves out at their default

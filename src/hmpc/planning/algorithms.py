@@ -7,12 +7,18 @@ registered by name in :data:`SHORTEST_PATHS`: ``heuristic`` (Algorithm 4.1, sect
 4.4.2), ``rollout`` (section 4.4.3) and ``exact`` (tangent visibility graph, not in the
 thesis); :func:`get_shortest_path` builds one from a :class:`hmpc.planning.params.
 PathParams` and its own options.  The planner step itself is :mod:`hmpc.planning.planner`.
+
+Budgets (not in the thesis).  The heuristic and the rollout stop on a deterministic work
+budget (``PathParams.max_walk_work``, and ``max_evaluations`` for the rollout), the same
+on any machine, or on the wall-clock safety net ``time_budget_s``; a :class:`BudgetLog`
+given to them counts the calls each cut short (the planner step's
+:attr:`~hmpc.planning.planner.Plan.budget_hits`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -21,7 +27,7 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.geometry import Zones
 from hmpc.planning.clock import budget_clock, load_planner_kernels
 from hmpc.planning.exact import ExactField, zone_graph
-from hmpc.planning.heuristic import shortest_heuristic_path_matrix
+from hmpc.planning.heuristic import heuristic_matrix_run
 from hmpc.planning.params import DEFAULT_PARAMS, PathParams
 from hmpc.planning.rollout import RolloutResult, rollout_all_branches, rollout_paths
 
@@ -36,6 +42,48 @@ def _deadline(budget_s: float | None, params: PathParams) -> float | None:
     if params.kernels == "numba":
         load_planner_kernels()
     return budget_clock() + budget_s
+
+
+@dataclass(frozen=True)
+class BudgetHits:
+    """Shortest-path calls a budget cut short (not in the thesis).
+
+    Attributes
+    ----------
+    clock : int
+        Calls the wall-clock safety net (``time_budget_s``) cut short: their result
+        depends on the machine and its load.
+    work : int
+        Calls the deterministic work budget (``max_walk_work``, ``max_evaluations``)
+        stopped: the same on any machine.
+    """
+
+    clock: int = 0
+    work: int = 0
+
+    def __sub__(self, other: BudgetHits) -> BudgetHits:
+        return BudgetHits(self.clock - other.clock, self.work - other.work)
+
+
+@dataclass(eq=False)
+class BudgetLog:
+    """A running count of the calls cut short (:class:`BudgetHits`), kept by the algorithms
+    that are given it (their ``log``); the planner step reads it before and after a step.
+    """
+
+    hits: BudgetHits = field(default_factory=BudgetHits)
+
+    def record(self, stopped: str | None) -> None:
+        """Count one call that ``stopped`` ("clock", "work"; None: not cut short)."""
+        if stopped == "clock":
+            self.hits = BudgetHits(self.hits.clock + 1, self.hits.work)
+        elif stopped == "work":
+            self.hits = BudgetHits(self.hits.clock, self.hits.work + 1)
+
+
+def _record(log: BudgetLog | None, stopped: str | None) -> None:
+    if log is not None:
+        log.record(stopped)
 
 
 class ShortestPath(Protocol):
@@ -74,15 +122,20 @@ class HeuristicShortestPath:
     params : PathParams
         Step (thesis section 4.4.4: 2000 m), heading increment (5 deg), margin, step test
         ("endpoint" reproduces the thesis's numbers; its paths cut zone edges), variable
-        last step (the thesis's untested remedy for kinks) and caps
-        (:mod:`hmpc.planning.heuristic`).
+        last step (the thesis's untested remedy for kinks), caps
+        (:mod:`hmpc.planning.heuristic`) and ``max_walk_work`` (a deterministic budget of
+        one call, walk work units: no round of the walk starts once it is spent).
     time_budget_s : float, s, optional
-        Wall-clock budget of one call; the walk stops when it is spent and each pair keeps
-        the shortest path found by then (None: no budget; not in the thesis).
+        Wall-clock budget of one call (the safety net behind ``max_walk_work``); the walk
+        stops when it is spent and each pair keeps the shortest path found by then (None:
+        no budget; not in the thesis).
+    log : BudgetLog, optional
+        Counts the calls a budget cut short.
     """
 
     params: PathParams = DEFAULT_PARAMS
     time_budget_s: float | None = None
+    log: BudgetLog | None = field(default=None, compare=False, repr=False)
 
     @property
     def margin(self) -> float:
@@ -101,9 +154,12 @@ class HeuristicShortestPath:
         self, starts: FloatArray, targets: FloatArray, zones: Zones
     ) -> tuple[list[list[FloatArray | None]], FloatArray]:
         """Algorithm 4.1 for every UAV-target combination in one vectorized run."""
-        return shortest_heuristic_path_matrix(
-            starts, targets, zones, self.params, deadline=_deadline(self.time_budget_s, self.params)
-        )
+        paths, lengths, stopped = heuristic_matrix_run(
+            starts, targets, zones, self.params,
+            deadline=_deadline(self.time_budget_s, self.params),
+            max_work=self.params.max_walk_work)
+        _record(self.log, stopped)
+        return paths, lengths
 
 
 @dataclass(frozen=True)
@@ -118,21 +174,25 @@ class RolloutShortestPath:
         rollout's own heading options are every ``heading_step_deg`` over the circle, its
         steps ``step`` except the last.  The rollout's own fields: ``fortified`` (never
         return a path longer than the base policy's), ``shortcut`` (string pulling; not in
-        the thesis), ``max_evaluations`` (a deterministic budget of one call, in
-        base-policy evaluations), ``prune`` and ``rollout_max_steps``
-        (:mod:`hmpc.planning.rollout`).
+        the thesis), ``max_evaluations`` and ``max_walk_work`` (deterministic budgets of
+        one call, in base-policy evaluations and walk work units), ``prune`` and
+        ``rollout_max_steps`` (:mod:`hmpc.planning.rollout`).
     variant : {"best", "all"}
         Rollout on the best heuristic path per pair (the thesis's choice) or on every
         heuristic branch (:mod:`hmpc.planning.rollout`).  The third variant, rollout on the
         assigned paths only, is a planner setting (:func:`build_planner`).
     time_budget_s : float, s, optional
-        Wall-clock budget of one call: when spent, unfinished rollouts finish along the
-        best complete path found so far (None: no budget; not in the thesis).
+        Wall-clock budget of one call (the safety net behind the work budgets): when
+        spent, unfinished rollouts finish along the best complete path found so far (None:
+        no budget; not in the thesis).
+    log : BudgetLog, optional
+        Counts the calls a budget cut short.
     """
 
     params: PathParams = DEFAULT_PARAMS
     variant: str = "best"
     time_budget_s: float | None = None
+    log: BudgetLog | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.variant not in ("best", "all"):
@@ -146,8 +206,10 @@ class RolloutShortestPath:
     def pairs(self, starts: FloatArray, targets: FloatArray, zones: Zones) -> list[RolloutResult]:
         """Rollout results for start-target pairs ``(P, 2)``, all in lock step."""
         fn = rollout_paths if self.variant == "best" else rollout_all_branches
-        return fn(starts, targets, zones, self.params,
-                  deadline=_deadline(self.time_budget_s, self.params))
+        res = fn(starts, targets, zones, self.params,
+                 deadline=_deadline(self.time_budget_s, self.params))
+        _record(self.log, res[0].stopped if res else None)
+        return res
 
     def __call__(
         self, start: FloatArray, target: FloatArray, zones: Zones

@@ -19,8 +19,9 @@ reproduce the thesis; its paths are not admissible.
 
 Termination and speed: a branch longer than ``max_steps`` steps is dropped, at most
 ``max_branches`` branches are created per pair, a pair whose start or target is inside a
-zone has no path, and with a ``deadline`` (not in the thesis) the walk stops early and
-returns what it found by then (the planner then falls back to the exact planner,
+zone has no path, and with a ``deadline`` or a ``max_work`` (walk work units,
+:func:`hmpc.planning.walk.work_per_vertex`; both not in the thesis) the walk stops early
+and returns what it found by then (the planner then falls back to the exact planner,
 :mod:`hmpc.planning.planner`).  The walk runs every branch of every pair in lock step
 (:mod:`hmpc.planning.walk`).
 
@@ -51,12 +52,13 @@ from numpy.typing import ArrayLike
 from hmpc.core.arrays import FloatArray, IntArray
 from hmpc.core.geometry import Zones
 from hmpc.planning.params import DEFAULT_PARAMS, PathParams, check_points
-from hmpc.planning.walk import LAST_STEP_BACKOFF_M, Tree, walk
+from hmpc.planning.walk import LAST_STEP_BACKOFF_M, Tree, walk, work_per_vertex
 
 __all__ = [
     "LAST_STEP_BACKOFF_M",
     "HeuristicSearch",
     "heuristic_paths",
+    "heuristic_matrix_run",
     "heuristic_paths_many",
     "heuristic_search",
     "path_length",
@@ -102,6 +104,9 @@ class HeuristicSearch:
         Path lengths.
     label : list of L tuples of int
         Bypass directions taken at the path's branchings (+1 anticlockwise, -1 clockwise).
+    work : int
+        Walk work units the search took (its vertices times
+        :func:`hmpc.planning.walk.work_per_vertex`; a deterministic count).
     """
 
     pair: IntArray
@@ -109,6 +114,12 @@ class HeuristicSearch:
     label: list[tuple[int, ...]]
     _tree: Tree
     _leaf: list[int]
+    work: int = 0
+
+    @property
+    def stopped(self) -> str | None:
+        """What stopped the walk early: "work" (``max_work``), "clock" (the deadline), None."""
+        return self._tree.stopped
 
     def path(self, i: int) -> FloatArray:
         """Path (K, 2) m of leaf ``i``."""
@@ -130,19 +141,22 @@ def heuristic_search(
     zones: Zones,
     params: PathParams = DEFAULT_PARAMS,
     deadline: float | None = None,
+    max_work: int | None = None,
 ) -> HeuristicSearch:
     """Algorithm 4.1 for many pairs at once, as leaves with lengths and branch labels.
 
     Parameters are those of :func:`heuristic_paths_many`; ``deadline`` (s, a
-    :func:`~hmpc.planning.clock.budget_clock` value) stops the walk early (module docstring).
+    :func:`~hmpc.planning.clock.budget_clock` value) and ``max_work`` (walk work units)
+    stop the walk early (module docstring).
     """
-    _, _, tree, found = walk(starts, targets, zones, params, deadline)
+    _, _, tree, found = walk(starts, targets, zones, params, deadline, max_work)
     return HeuristicSearch(
         pair=np.array([f[0] for f in found], dtype=np.int64),
         length=np.array([tree.length[f[1]] for f in found], dtype=float),
         label=[f[2] for f in found],
         _tree=tree,
         _leaf=[f[1] for f in found],
+        work=len(tree) * work_per_vertex(zones),
     )
 
 
@@ -209,9 +223,12 @@ def _shortest_many(
     zones: Zones,
     params: PathParams,
     deadline: float | None = None,
-) -> list[tuple[FloatArray | None, float]]:
-    """Shortest Algorithm 4.1 path and its length per pair; only those paths are built."""
-    p0, _, tree, found = walk(starts, targets, zones, params, deadline)
+    max_work: int | None = None,
+) -> tuple[list[tuple[FloatArray | None, float]], Tree]:
+    """Shortest Algorithm 4.1 path and its length per pair (only those paths are built),
+    and the walk's tree (``tree.stopped``: whether a budget stopped it).
+    """
+    p0, _, tree, found = walk(starts, targets, zones, params, deadline, max_work)
     best: list[int] = [-1] * len(p0)
     for pair, leaf, _ in found:
         if best[pair] < 0 or tree.length[leaf] < tree.length[best[pair]]:
@@ -220,7 +237,7 @@ def _shortest_many(
     for leaf in best:
         path = tree.path(leaf) if leaf >= 0 else None
         out.append((path, path_length(path)) if path is not None else (None, math.inf))
-    return out
+    return out, tree
 
 
 def shortest_heuristic_path(
@@ -238,7 +255,7 @@ def shortest_heuristic_path(
         Its length; ``inf`` when unreachable.
     """
     p0, t = _one_pair(start, target)
-    return _shortest_many(p0[None], t[None], zones, params)[0]
+    return _shortest_many(p0[None], t[None], zones, params)[0][0]
 
 
 def shortest_heuristic_path_matrix(
@@ -269,10 +286,30 @@ def shortest_heuristic_path_matrix(
     lengths : (N_U, N_T) float array, m
         Their lengths d_ik (``inf`` where unreachable).
     """
+    paths, lengths, _ = heuristic_matrix_run(starts, targets, zones, params, deadline)
+    return paths, lengths
+
+
+def heuristic_matrix_run(
+    starts: ArrayLike,
+    targets: ArrayLike,
+    zones: Zones,
+    params: PathParams = DEFAULT_PARAMS,
+    deadline: float | None = None,
+    max_work: int | None = None,
+) -> tuple[list[list[FloatArray | None]], FloatArray, str | None]:
+    """:func:`shortest_heuristic_path_matrix` with a work budget, and what stopped it.
+
+    ``max_work`` (walk work units, :func:`hmpc.planning.walk.work_per_vertex`; not in the
+    thesis): no round of the walk starts once it is spent, the same on any machine.
+    Returns the paths, the lengths (m) and the stop: "work", "clock" (``deadline``) or
+    None (the walk ran to the end).
+    """
     u = check_points("starts", starts)
     t = check_points("targets", targets)
     n_u, n_t = len(u), len(t)
-    best = _shortest_many(np.repeat(u, n_t, axis=0), np.tile(t, (n_u, 1)), zones, params, deadline)
+    best, tree = _shortest_many(np.repeat(u, n_t, axis=0), np.tile(t, (n_u, 1)), zones, params,
+                                deadline, max_work)
     paths = [[best[i * n_t + k][0] for k in range(n_t)] for i in range(n_u)]
     lengths = np.array([b[1] for b in best], dtype=float).reshape(n_u, n_t)
-    return paths, lengths
+    return paths, lengths, tree.stopped

@@ -70,6 +70,13 @@ class PathParams:
         Rollout: base-policy evaluations per call (>= 0, all pairs together) after which
         the unfinished rollouts finish along their incumbents (deterministic budget;
         None: none).
+    max_walk_work : int, optional
+        Walk work units per call (>= 0; a vertex of Algorithm 4.1's lock-step walk times
+        the zones' pieces, :func:`hmpc.planning.walk.work_per_vertex`; not in the thesis),
+        a deterministic budget: the heuristic's walk starts no round once it is spent
+        (:class:`hmpc.planning.algorithms.HeuristicShortestPath`), the rollout counts the
+        walks of its base policy and stops between steps as for ``max_evaluations``
+        (:mod:`hmpc.planning.rollout`, "Budgets").  None: none.
     kernels : {"numpy", "numba"}
         Rollout: the base policy's circle walk in numpy
         (:func:`hmpc.planning.circle_walk.circle_walk`, default) or compiled
@@ -101,6 +108,7 @@ class PathParams:
     shortcut: bool = False
     rollout_max_steps: int | None = None
     max_evaluations: int | None = None
+    max_walk_work: int | None = None
     kernels: Kernels = "numpy"
 
     def __post_init__(self) -> None:
@@ -116,7 +124,7 @@ class PathParams:
             raise ValueError(f"kernels must be 'numpy' or 'numba', got {self.kernels!r}")
         if self.max_branches < 1:
             raise ValueError(f"max_branches must be >= 1, got {self.max_branches}")
-        for name in ("max_steps", "rollout_max_steps", "max_evaluations"):
+        for name in ("max_steps", "rollout_max_steps", "max_evaluations", "max_walk_work"):
             value = getattr(self, name)
             if value is not None and value < 0:
                 raise ValueError(f"{name} must be >= 0 or None, got {value}")
@@ -125,7 +133,8 @@ class PathParams:
             object.__setattr__(self, name, float(getattr(self, name)))
         for name in ("variable_last_step", "fortified", "prune", "shortcut"):
             object.__setattr__(self, name, bool(getattr(self, name)))
-        for name in ("max_branches", "max_steps", "rollout_max_steps", "max_evaluations"):
+        for name in ("max_branches", "max_steps", "rollout_max_steps", "max_evaluations",
+                     "max_walk_work"):
             value = getattr(self, name)
             object.__setattr__(self, name, None if value is None else int(value))
 

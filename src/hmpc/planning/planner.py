@@ -19,19 +19,22 @@ combinations in one call, which :func:`make_plan` then uses.
 
 Never without a path where one exists (not in the thesis).  Algorithm 4.1 can find no path
 where one exists (a UAV in a pocket open away from the target, a concave zone deeper than
-its branch and step caps) and rollout inherits that; so can a planner cut short by its time
-budget (``time_budget_s``: Algorithm 4.1 and rollout return the best complete path found by
-then).  :func:`make_plan` with ``fallback`` (the default planner setting ``fallback =
+its branch and step caps) and rollout inherits that; so can a planner cut short by its
+budget (the deterministic ``walk_work_budget`` and ``rollout_max_evaluations``, or the
+wall-clock safety net ``time_budget_s``: Algorithm 4.1 and rollout return the best complete
+path found by then).  :func:`make_plan` with ``fallback`` (the default planner setting ``fallback =
 "exact"``) then computes that pair's path with the exact planner and records it in
 :attr:`Plan.fallback`; ``fallback = "none"`` keeps the thesis's behaviour (the pair cannot
-be formed).  A pair whose UAV or target lies inside a zone has no path either way.
+be formed).  A pair whose UAV lies inside a zone has no path either way; one whose target
+does is planned through observation points outside the zones (``standoff``,
+:mod:`hmpc.planning.standoff`).
 """
 
 from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -41,6 +44,8 @@ from hmpc.core.arrays import FloatArray, IntArray
 from hmpc.core.geometry import Zones, contains
 from hmpc.planning.algorithms import (
     SHORTEST_PATHS,
+    BudgetHits,
+    BudgetLog,
     ExactShortestPath,
     HeuristicShortestPath,
     RolloutShortestPath,
@@ -64,6 +69,7 @@ __all__ = [
     "ROLLOUT_MAX_EVALUATIONS",
     "SHORTEST_PATHS",
     "TIME_BUDGET_S",
+    "WALK_WORK_BUDGET",
     "ExactShortestPath",
     "HeuristicShortestPath",
     "Plan",
@@ -79,14 +85,29 @@ __all__ = [
 
 #: A UAV this close to its target (m) gets a zero-length first leg.
 AT_TARGET_M = 1.0
-#: Default time budget (s) of one planner step's shortest paths (planning period: 60 s).
-#: The deterministic rollout budget (``ROLLOUT_MAX_EVALUATIONS``) binds first: about 10 s of
-#: base-policy evaluations on the 2-core development machine, so results stay reproducible
-#: unless a machine is more than twice as slow.
-TIME_BUDGET_S = 20.0
-#: Default deterministic budget of one rollout step, base-policy evaluations (thesis-5.5
-#: with variant "all" needs up to 31,870 in a step; the thesis's other runs under 5,000).
+#: Default wall-clock safety net (s) of one heuristic or rollout call (planning period:
+#: 60 s).  The work budgets below bind first: on the 2-core development machine a call
+#: that spends ``WALK_WORK_BUDGET`` takes 10-16 s compiled (``kernels = "numba"``; 35 s at
+#: the slowest rate measured) and 70-260 s in numpy, so the net (17 and 2.3 times that)
+#: fires only on a machine many times slower or badly overloaded; each time it does, the
+#: plan depends on the machine and is counted (:attr:`Plan.budget_hits`,
+#: ``planner_budget_hits``).
+TIME_BUDGET_S = 600.0
+#: Default deterministic budget of one rollout call, base-policy evaluations: it bounds
+#: rollouts on circle zones (closed-form evaluations, 0.005-0.1 ms each).  The digest
+#: cases use up to 3,007 in a step (thesis-5.5, rollout "best"), the built-ins with
+#: rollout "best" up to 10,567 (defended-emitter) and with "all" 40,596; thesis-5.5 with
+#: "all" reaches it in 11 of its 30 steps (unbounded it takes up to 104,193).  Polygon fields
+#: reach ``WALK_WORK_BUDGET`` first (at most 7,771 evaluations over 210 generated fields).
 ROLLOUT_MAX_EVALUATIONS = 60000
+#: Default deterministic budget of one heuristic or rollout call, walk work units
+#: (:func:`hmpc.planning.walk.work_per_vertex`: a walk vertex times the zones' circles and
+#: polygon edges; 0.07-0.35 us a unit compiled, 0.7-2.6 us in numpy).  The built-ins use
+#: under 20,000 in a step (thesis-5.5's heuristic: 18,856), the 64-UAV field's heuristic
+#: 963,000; the rollouts of 5 of 150 generated hard fields reach it (crescents, 1.0-1.6e8
+#: units unbounded, 13-16 s compiled; 15 s where it stopped one), of 60 random ones none
+#: (at most 1.4e7).
+WALK_WORK_BUDGET = 100_000_000
 
 #: Team assignments by name: ``(d, team_size) -> Assignment``.
 ASSIGNERS: dict[str, Callable[[ArrayLike, int], Assignment]] = {
@@ -122,6 +143,10 @@ class Plan:
         Where each assigned UAV's path leads: its target, or, for a target inside a zone,
         its observation point (:mod:`hmpc.planning.standoff`); NaN for an unassigned UAV.
         None: no target needed one.
+    budget_hits : BudgetHits, optional
+        The step's shortest-path calls cut short by the deterministic work budget
+        (``work``) or by the wall-clock safety net (``clock``: then the plan depends on the
+        machine); set by :func:`build_planner`'s step, None from :func:`make_plan` alone.
     """
 
     time: float
@@ -132,6 +157,7 @@ class Plan:
     cost: float = 0.0
     fallback: NDArray[np.bool_] | None = None
     goals: FloatArray | None = None
+    budget_hits: BudgetHits | None = None
 
     @property
     def n_fallbacks(self) -> int:
@@ -416,23 +442,25 @@ def _refine(
     )
 
 
-def _shortest_paths(cfg: PlannerConfig, params: PathParams, budget: float | None
-                    ) -> tuple[ShortestPath, ShortestPath | None]:
+def _shortest_paths(cfg: PlannerConfig, params: PathParams, budget: float | None,
+                    log: BudgetLog | None = None) -> tuple[ShortestPath, ShortestPath | None]:
     """:func:`build_planner`'s shortest-path algorithm of ``cfg.name`` and, for the
-    "assigned" rollout, the rollout that refines the assigned paths (else None).
+    "assigned" rollout, the rollout that refines the assigned paths (else None); the
+    heuristic and rollout count their budget stops in ``log``.
     """
     refine: ShortestPath | None = None
     if cfg.name == "heuristic":
-        sp = get_shortest_path("heuristic", params, time_budget_s=budget)
+        sp = get_shortest_path("heuristic", params, time_budget_s=budget, log=log)
     elif cfg.name == "rollout":
         if cfg.rollout_variant not in ("best", "all", "assigned"):
             raise ValueError(f"unknown rollout_variant {cfg.rollout_variant!r}")
         if cfg.rollout_variant == "assigned":
-            sp = get_shortest_path("heuristic", params, time_budget_s=budget)
-            refine = get_shortest_path("rollout", params, variant="best", time_budget_s=budget)
+            sp = get_shortest_path("heuristic", params, time_budget_s=budget, log=log)
+            refine = get_shortest_path("rollout", params, variant="best", time_budget_s=budget,
+                                       log=log)
         else:
             sp = get_shortest_path("rollout", params, variant=cfg.rollout_variant,
-                                   time_budget_s=budget)
+                                   time_budget_s=budget, log=log)
     else:
         sp = get_shortest_path(cfg.name, params)
     return sp, refine
@@ -472,9 +500,13 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
     (:func:`hmpc.planning.shortcut.shortcut_path`).  The path parameters become one
     :class:`hmpc.planning.params.PathParams`, validated here.  ``fallback``: "exact"
     (default) fills in the pairs the heuristic or rollout leaves without a path with the
-    exact planner's, "none" keeps the thesis's behaviour; ``time_budget_s`` bounds each
-    step of the heuristic and rollout (module docstring), ``rollout_max_evaluations`` each
-    rollout step deterministically.  ``warm_start`` (not a planner field:
+    exact planner's, "none" keeps the thesis's behaviour.  Budgets (not in the thesis), each
+    per shortest-path call (one per step, two with the "assigned" rollout):
+    ``walk_work_budget`` (walk work units of Algorithm 4.1's lock-step walks, the heuristic's
+    and the rollout's base policy's) and ``rollout_max_evaluations`` are deterministic, the
+    same on any machine; ``time_budget_s`` is the wall-clock safety net behind them (module
+    docstring).  Each step's plan counts the calls they cut short
+    (:attr:`Plan.budget_hits`).  ``warm_start`` (not a planner field:
     ``numerics.planner_warm_start``, not in the thesis) reuses the previous step's paths
     where they still hold and goes straight where the line to the target is clear
     (:class:`hmpc.planning.warm_start.WarmStartPaths`, tolerances half of ``step_m``); the
@@ -504,9 +536,11 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
         variable_last_step=cfg.variable_last_step,
         shortcut=shortcut,
         max_evaluations=getattr(cfg, "rollout_max_evaluations", ROLLOUT_MAX_EVALUATIONS),
+        max_walk_work=getattr(cfg, "walk_work_budget", WALK_WORK_BUDGET),
         kernels=kernels,
     )
-    sp, refine = _shortest_paths(cfg, params, budget)
+    log = BudgetLog()
+    sp, refine = _shortest_paths(cfg, params, budget, log)
     assign = _assigner(cfg)
     if warm_start and cfg.name != "exact" and isinstance(sp, ShortestPathMatrix):
         tol = 0.5 * params.step
@@ -518,7 +552,9 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
         fb = get_shortest_path("exact", params)
 
     def step(time: float, uavs: ArrayLike, targets: ArrayLike, zones: Zones) -> Plan:
-        return make_plan(time, uavs, targets, zones, sp, team_size=team_size, assign=assign,
+        before = log.hits
+        plan = make_plan(time, uavs, targets, zones, sp, team_size=team_size, assign=assign,
                          refine=refine, fallback=fb, standoff=standoff)
+        return replace(plan, budget_hits=log.hits - before)
 
     return step

@@ -51,14 +51,20 @@ branch wins, and the unrestricted rollout of the best path is one of the candida
 "all" is never longer than "best"), or only on the paths of the final assignment (done by
 the planner, :func:`hmpc.planning.planner.build_planner`).
 
-Budgets (not in the thesis).  ``deadline`` (a :func:`~hmpc.planning.clock.budget_clock`
-value, s) and ``max_evaluations`` (base-policy evaluations per call) bound the work: once
-either is spent, every unfinished rollout finishes along its incumbent, the best complete
-path found so far (as the fortified rule does), and :attr:`RolloutResult.fallback` is set.  A
-deadline also cuts the Algorithm 4.1 runs short (:mod:`hmpc.planning.heuristic`), and the
-rollout stops early enough for that finish (it reserves twice the time the base policy
-took from the starts), so a call overruns its deadline by about one Algorithm 4.1 round
-at most.
+Budgets (not in the thesis).  Two deterministic ones bound the work of a call:
+``max_evaluations`` (base-policy evaluations) and ``max_walk_work`` (walk work units of
+the call's Algorithm 4.1 lock-step walks, :func:`hmpc.planning.walk.work_per_vertex`: the
+unit that tracks the cost of an evaluation on polygon zones, where one evaluation costs
+0.1-7.5 ms compiled, against 0.005-0.1 ms for the closed-form circle walk, which counts
+no walk work).  Both are checked between rollout steps, so a call stops at the same step on
+any machine and under any load.  ``deadline`` (a :func:`~hmpc.planning.clock.budget_clock`
+value, s) is the wall-clock safety net.  Once a budget is spent, every unfinished rollout
+finishes along its incumbent, the best complete path found so far (as the fortified rule
+does), :attr:`RolloutResult.fallback` is set, and :attr:`RolloutResult.stopped` says which
+budget it was ("work" is checked first).  A deadline also cuts the Algorithm 4.1 runs
+short (:mod:`hmpc.planning.heuristic`), and the rollout stops early enough for that finish
+(it reserves twice the time the base policy took from the starts), so a call overruns its
+deadline by about one Algorithm 4.1 round at most.
 
 Parameters and modules.  Every function takes its parameters as one
 :class:`hmpc.planning.params.PathParams` (the rollout's own fields: ``fortified``,
@@ -115,6 +121,10 @@ class RolloutResult:
     evaluations : int
         Number of base-policy evaluations H_{k+1} made (Algorithm 4.1 runs from an
         option's end).
+    stopped : {"work", "clock"} or None
+        The budget that cut the call short ("work": ``max_evaluations`` or
+        ``max_walk_work``; "clock": the deadline), the same for every result of a call (its
+        rollouts run in lock step); None: no budget was spent.
     """
 
     path: FloatArray | None
@@ -122,6 +132,7 @@ class RolloutResult:
     base_length: float
     fallback: bool = False
     evaluations: int = 0
+    stopped: str | None = None
 
 
 def rollout_paths(
@@ -152,7 +163,8 @@ def rollout_paths(
         giving up and returning the incumbent), ``shortcut`` (string pulling, not in the
         thesis) and ``max_evaluations`` (base-policy evaluations, all pairs together,
         after which unfinished rollouts finish along their incumbents; a step under way
-        completes, so the count can exceed it by one step's evaluations).
+        completes, so the count can exceed it by one step's evaluations), and
+        ``max_walk_work`` (walk work units, the same way; module docstring, "Budgets").
     deadline : float, optional
         :func:`~hmpc.planning.clock.budget_clock` value (s) after which unfinished rollouts
         finish along their incumbents (module docstring, "Budgets").
@@ -170,9 +182,10 @@ def rollout_paths(
     o = _reserve(o, budget_clock() - t_base)
     init = [(p, float(b), None, None) for p, b in enumerate(base.tolist()) if math.isfinite(b)]
     out = [RolloutResult(None, math.inf, math.inf)] * len(p0)
-    for pair, res in _run(p0, t, init, o, kept):
+    ran, stopped = _run(p0, t, init, o, kept)
+    for pair, res in ran:
         out[pair] = _shortened(res, zones, o.margin) if params.shortcut else res
-    return out
+    return _stamped(out, stopped)
 
 
 def rollout_all_branches(
@@ -195,6 +208,7 @@ def rollout_all_branches(
     p0, t = check_pairs(starts, targets)
     o = RolloutContext.of(zones, params, deadline)
     base = heuristic_search(p0, t, zones, params, deadline=deadline)
+    o.log.add(base)
     t_base = budget_clock()
     best, kept = _base_from_starts(p0, t, o)  # as rollout_paths starts
     o = _reserve(o, budget_clock() - t_base)
@@ -207,15 +221,21 @@ def rollout_all_branches(
     np.minimum.at(base_len, base.pair, base.length)
     np.minimum.at(base_len, np.arange(len(p0)), best)
     evals = np.zeros(len(p0), dtype=np.int64)
-    for pair, res in _run(p0, t, init, o, kept):
+    ran, stopped = _run(p0, t, init, o, kept)
+    for pair, res in ran:
         evals[pair] += res.evaluations
         res = _shortened(res, zones, o.margin) if params.shortcut else res
         if res.length < out[pair].length:
             out[pair] = res
-    return [
+    return _stamped([
         RolloutResult(r.path, r.length, float(base_len[i]), r.fallback, int(evals[i]))
         for i, r in enumerate(out)
-    ]
+    ], stopped)
+
+
+def _stamped(out: list[RolloutResult], stopped: str | None) -> list[RolloutResult]:
+    """``out`` with the call's :attr:`RolloutResult.stopped`."""
+    return out if stopped is None else [replace(r, stopped=stopped) for r in out]
 
 
 #: The base policy's path from pair ``p``'s start (None: none), kept from the first run.
@@ -237,6 +257,7 @@ def _base_from_starts(starts: FloatArray, targets: FloatArray, o: RolloutContext
     if o.circles_only:
         return evaluate(starts, targets, [None] * len(starts), o)[0], None
     search = heuristic_search(starts, targets, o.zones, o.base, deadline=o.deadline)
+    o.log.add(search)
     h = np.full(len(starts), np.inf)
     leaf = [-1] * len(starts)
     for i, (pr, length) in enumerate(zip(search.pair.tolist(), search.length.tolist(),
@@ -256,7 +277,7 @@ def _shortened(r: RolloutResult, zones: Zones, margin: float) -> RolloutResult:
     if r.path is None:
         return r
     p = shortcut_path(r.path, zones, margin)
-    return RolloutResult(p, path_length(p), r.base_length, r.fallback, r.evaluations)
+    return replace(r, path=p, length=path_length(p))
 
 
 def _finish_all(states: list[RolloutState], targets: FloatArray, o: RolloutContext,
@@ -315,9 +336,11 @@ def _run(
     init: Sequence[tuple[int, float, FloatArray | None, Label | None]],
     o: RolloutContext,
     kept: KeptPaths | None = None,
-) -> list[tuple[int, RolloutResult]]:
+) -> tuple[list[tuple[int, RolloutResult]], str | None]:
     """Run rollouts ``(pair, base length, base path or None, branch label)`` in lock step;
-    once the deadline or ``params.max_evaluations`` is spent, the unfinished ones fall back.
+    once ``params.max_evaluations``, ``params.max_walk_work`` or the deadline is spent, the
+    unfinished ones fall back.  Also returns what cut the call short: "work", "clock" (the
+    deadline, here or in one of the call's Algorithm 4.1 runs) or None.
     """
     fields: dict[int, ExactField] = {}
     if o.prune and not o.endpoint and not o.circles_only:
@@ -337,19 +360,33 @@ def _run(
                           incumbent=length)
         st.finished = bool(np.array_equal(starts[pair], targets[pair]))
         states.append(st)
+    stopped: str | None = None
     while True:
         active = [st for st in states if not st.finished]
         if not active:
             break
-        budget = o.params.max_evaluations
-        spent = budget is not None and sum(st.evaluations for st in states) >= budget
-        if spent or (o.deadline is not None and budget_clock() > o.deadline):
+        if _work_spent(states, o):  # first: deterministic
+            stopped = "work"
+        elif o.deadline is not None and budget_clock() > o.deadline:
+            stopped = "clock"
+        if stopped is not None:
             for st in active:
                 st.fallback = st.finished = True
             break
         rollout_step(active, targets, fields, o)
+    if stopped is None and o.log.clock:  # the deadline cut an Algorithm 4.1 run short
+        stopped = "clock"
     # The incumbents' base paths were all found once within the budget: no deadline here.
     untimed = replace(o, deadline=None)
     return [(st.pair, r) for st, r in zip(states, _finish_all(states, targets, untimed, kept),
-                                          strict=True)]
+                                          strict=True)], stopped
+
+
+def _work_spent(states: list[RolloutState], o: RolloutContext) -> bool:
+    """Whether ``max_evaluations`` (over ``states``) or ``max_walk_work`` (the call's
+    walks so far, ``o.log``) is spent.
+    """
+    evals, work = o.params.max_evaluations, o.params.max_walk_work
+    return ((evals is not None and sum(st.evaluations for st in states) >= evals)
+            or (work is not None and o.log.work >= work))
 

@@ -18,6 +18,7 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from dataclasses import field as dataclass_field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,7 +28,7 @@ from hmpc.core.backend import compiled
 from hmpc.core.geometry import Zones, contains, segments_intersect
 from hmpc.planning.circle_walk import Leaves, circle_walk
 from hmpc.planning.exact import ExactField
-from hmpc.planning.heuristic import heuristic_search
+from hmpc.planning.heuristic import HeuristicSearch, heuristic_search
 from hmpc.planning.params import PathParams
 
 Label = tuple[int, ...]
@@ -74,6 +75,30 @@ class RolloutState:
         return self.verts[-1]
 
 
+@dataclass(eq=False)
+class WalkLog:
+    """What one rollout call's Algorithm 4.1 runs have done so far (one per call, added to
+    as they run; not in the thesis).
+
+    Attributes
+    ----------
+    work : int
+        Walk work units of the call's lock-step walks
+        (:attr:`hmpc.planning.heuristic.HeuristicSearch.work`; the closed-form circle walk
+        builds no vertices and counts nothing: its cost is bounded by ``max_evaluations``).
+    clock : bool
+        Whether the deadline cut one of them short.
+    """
+
+    work: int = 0
+    clock: bool = False
+
+    def add(self, search: HeuristicSearch) -> None:
+        """Count one run."""
+        self.work += search.work
+        self.clock = self.clock or search.stopped == "clock"
+
+
 @dataclass(frozen=True)
 class RolloutContext:
     """What every rollout of one call shares: zones, parameters, deadline.
@@ -102,6 +127,8 @@ class RolloutContext:
         The compiled Q-factors :func:`rollout_step` takes
         (:class:`hmpc.kernels.numba.rollout_step.CompiledQ`; ``kernels = "numba"`` with
         circle-only zones and the segment test, :func:`q_kernel`); None: :func:`_q_factors`.
+    log : WalkLog
+        The call's Algorithm 4.1 runs, counted (shared by the contexts derived from it).
     """
 
     zones: Zones
@@ -111,6 +138,7 @@ class RolloutContext:
     walk: CircleWalkFn | None = None
     segments: SegmentsFn | None = None
     compiled: CompiledQFn | None = None
+    log: WalkLog = dataclass_field(default_factory=WalkLog)
 
     @classmethod
     def of(cls, zones: Zones, params: PathParams, deadline: float | None = None
@@ -221,6 +249,7 @@ def evaluate(
                     h[pr], out[pr] = length, lb
         return h, out
     search = heuristic_search(ends, targets, o.zones, o.base, deadline=o.deadline)
+    o.log.add(search)
     for i, (pr, length) in enumerate(zip(search.pair.tolist(), search.length.tolist(),
                                          strict=True)):
         if length < h[pr] and _fits(search.label[i], labels[pr]):
@@ -281,6 +310,7 @@ def base_paths(starts: FloatArray, targets: FloatArray, labels: list[Label | Non
     if not len(starts):
         return []
     search = heuristic_search(starts, targets, o.zones, o.base)
+    o.log.add(search)
     best = [-1] * len(starts)
     best_len = [math.inf] * len(starts)
     for i, (pr, length) in enumerate(zip(search.pair.tolist(), search.length.tolist(),

@@ -19,7 +19,10 @@ a branch that would branch again is dropped.  A pair whose start or target is in
 has no path and is rejected at once.  With a ``deadline`` (a
 :func:`~hmpc.planning.clock.budget_clock` value, s; not in the thesis) the walk stops at
 the first round that starts after it, and what was found by then is returned (possibly
-nothing for some pairs).
+nothing for some pairs).  With ``max_work`` (walk work units, :func:`work_per_vertex`; not
+in the thesis) no round starts once the tree's vertices times the zones' pieces reach it:
+the same stop on any machine, since the numpy and the compiled walks build the same tree.
+:attr:`Tree.stopped` says which of the two stopped a walk ("work" is checked first).
 
 Under ``PathParams.kernels = "numba"`` the rounds run compiled
 (:mod:`hmpc.kernels.numba.walk`: the same batches of step tests, the same tree and found
@@ -54,6 +57,19 @@ _STRAIGHT_CHUNK = 8
 _WINDOW_SLACK = 4
 #: Variable last step: it ends this far (m) before the zone it would otherwise enter.
 LAST_STEP_BACKOFF_M = 1e-3
+
+
+def work_per_vertex(zones: Zones) -> int:
+    """Walk work units (not in the thesis) per vertex of Algorithm 4.1's walk: the zones'
+    pieces, each circle and each polygon edge (at least 1).
+
+    A vertex is one step of one branch; each round tests its branches' candidate steps
+    against every piece, so vertices times pieces tracks the walk's time: 0.07-0.35 us a
+    unit compiled (``kernels = "numba"``) and 0.7-2.6 us in numpy (CPU time over the fields
+    of ``benchmarks/planner_fields.py`` on the 2-core development machine), where a vertex
+    alone costs 1.2-8.2 us compiled and a rollout evaluation 0.005-7.5 ms.
+    """
+    return max(1, len(zones.circles) + sum(len(p) for p in zones.polygons))
 
 
 @dataclass(frozen=True)
@@ -119,7 +135,9 @@ class Tree:
 
     ``length[v]`` is the length (m) of the path from its start to vertex ``v``.  A tree made
     by :meth:`from_arrays` (the compiled walk's) keeps its vertices as the (N, 2) array
-    ``points`` instead of the list ``xy`` and is not added to.
+    ``points`` instead of the list ``xy`` and is not added to.  ``stopped`` is what stopped
+    the walk that built it before its front was empty: "work" (``max_work``), "clock" (the
+    deadline) or None (it ran to the end).
     """
 
     def __init__(self) -> None:
@@ -127,6 +145,11 @@ class Tree:
         self.parent: list[int] = []
         self.length: list[float] = []
         self.points: FloatArray | None = None
+        self.stopped: str | None = None
+
+    def __len__(self) -> int:
+        """Number of vertices."""
+        return len(self.parent)
 
     @classmethod
     def from_arrays(cls, points: FloatArray, parent: list[int], length: list[float]) -> Tree:
@@ -387,6 +410,7 @@ def walk(
     zones: Zones,
     params: PathParams,
     deadline: float | None = None,
+    max_work: int | None = None,
 ) -> tuple[FloatArray, FloatArray, Tree, list[Found]]:
     """Run Algorithm 4.1 on all pairs in lock step.
 
@@ -402,12 +426,15 @@ def walk(
         and the steps are tested by :func:`segment_test`'s compiled test).
     deadline : float, optional
         :func:`~hmpc.planning.clock.budget_clock` value (s): no round starts after it.
+    max_work : int, optional
+        Walk work units (:func:`work_per_vertex` per vertex, the starts included): no round
+        starts once the tree's vertices times the pieces reach it (deterministic).
 
     Returns
     -------
     starts, targets : (P, 2) float arrays, m
     tree : Tree
-        Every vertex of every branch.
+        Every vertex of every branch; ``tree.stopped`` says whether a budget stopped it.
     found : list of (pair, leaf vertex, branch label)
         The branches that reached their target, in the order they arrived.
     """
@@ -428,10 +455,13 @@ def walk(
     )
 
     inside = np.asarray(contains(zones, np.stack([p0, t]), margin).any(axis=0)).tolist()
+    # no round starts with max_vertices vertices: vertices * pieces >= max_work
+    max_vertices = None if max_work is None else -(-max_work // work_per_vertex(zones))
     if params.kernels == "numba":
         compiled_tree: Tree
         compiled_found: list[Found]
-        compiled_tree, compiled_found = compiled("walk_numba")(p0, inside, s, deadline)
+        compiled_tree, compiled_found = compiled("walk_numba")(p0, inside, s, deadline,
+                                                               max_vertices)
         return p0, t, compiled_tree, compiled_found
     tree = Tree()
     front = [
@@ -442,7 +472,11 @@ def walk(
     n_created = [1] * len(p0)
     found: list[Found] = []
     while front:
+        if max_vertices is not None and len(tree) >= max_vertices:
+            tree.stopped = "work"
+            break
         if deadline is not None and budget_clock() > deadline:
+            tree.stopped = "clock"
             break
         front = _round(front, s, tree, n_created, found)
     return p0, t, tree, found

@@ -122,6 +122,11 @@ class RunResult:
             out["warnings"] = list(self.warnings)
         # Pairs whose path came from the exact planner (planner.fallback).
         out["planner_fallbacks"] = sum(p.n_fallbacks for p in self.plans)
+        # Planner steps the wall-clock safety net (planner.time_budget_s) cut short, whose
+        # plan depends on the machine, and steps the deterministic work budget stopped.
+        hits = [p.budget_hits for p in self.plans if p.budget_hits is not None]
+        out["planner_budget_hits"] = sum(h.clock > 0 for h in hits)
+        out["planner_work_limit_hits"] = sum(h.work > 0 for h in hits)
         # Provenance (issue 30, item 6): the parts the scenario does not describe.
         out["reproducible"] = not self.user_parts
         out["user_parts"] = dict(self.user_parts)

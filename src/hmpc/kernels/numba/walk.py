@@ -19,7 +19,7 @@ Between them Python calls the step test (``_Setup.hits``: the compiled segment t
 batches as the numpy walk, so its call-wide details (the vertex-cut padding) see the same
 segments; :meth:`hmpc.planning.obstacles.Obstacles.first_entry` and the backoff arithmetic
 of the variable last step run in numpy as in :func:`hmpc.planning.walk._partial_steps`;
-and the ``deadline`` is checked before every round.
+and the ``deadline`` and the vertex budget are checked before every round.
 
 Bit for bit.  Every coordinate is the numpy walk's arithmetic, operation for operation
 (``hypot`` of the unit vectors is the C library's in both), and a vertex's path length adds
@@ -410,10 +410,12 @@ def _partial(pa: FloatArray, pb: FloatArray, s: _Setup) -> tuple[BoolArray, Floa
     return go, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1])
 
 
-def walk_numba(p0: FloatArray, inside: list[bool], s: _Setup, deadline: float | None
-               ) -> tuple[Tree, list[Found]]:
+def walk_numba(p0: FloatArray, inside: list[bool], s: _Setup, deadline: float | None,
+               max_vertices: int | None = None) -> tuple[Tree, list[Found]]:
     """The rounds of :func:`hmpc.planning.walk.walk` from starts ``p0`` (P, 2), m (pairs
-    with ``inside[p]`` rejected), compiled; the same tree vertices and found branches.
+    with ``inside[p]`` rejected), compiled; the same tree vertices and found branches, and
+    the same stops: no round starts once the tree has ``max_vertices`` vertices (then
+    ``tree.stopped`` is "work") or after the ``deadline`` ("clock").
     """
     n_pairs = len(p0)
     live = [i for i in range(n_pairs) if not inside[i]]
@@ -439,8 +441,13 @@ def walk_numba(p0: FloatArray, inside: list[bool], s: _Setup, deadline: float | 
     cos_k = np.ascontiguousarray(s.cos_k)
     sin_k = np.ascontiguousarray(s.sin_k)
     found_parts: list[IntArray] = []
+    stopped = None
     while len(fi):
+        if max_vertices is not None and n_tree >= max_vertices:
+            stopped = "work"
+            break
         if deadline is not None and budget_clock() > deadline:
+            stopped = "clock"
             break
         a, b = _build(fx, fi, targets, s.step, chunk, cos_k, sin_k)
         hit = np.ascontiguousarray(s.hits(a, b), dtype=np.bool_)
@@ -459,6 +466,7 @@ def walk_numba(p0: FloatArray, inside: list[bool], s: _Setup, deadline: float | 
             found_parts.append(found)
     tree = Tree.from_arrays(np.column_stack([tx[:n_tree], ty[:n_tree]]),
                             tpar[:n_tree].tolist(), tlen[:n_tree].tolist())
+    tree.stopped = stopped
     if not found_parts:
         return tree, []
     rows = np.concatenate(found_parts)
