@@ -512,3 +512,19 @@ def test_a_second_run_into_the_same_out_is_refused_while_the_first_writes(
     assert _run([str(src), "--out", str(out), "--force", "--no-plots"]) == 0
     assert not (tmp_path / ".o.lock").exists()  # removed at the end
     assert (out / "summary.json").exists()
+
+
+def test_a_closed_pipe_is_not_an_error() -> None:
+    """``hmpc plan --json | head -1``: the reader closes the pipe; hmpc exits 141 (as a
+    shell's SIGPIPE) without a message (it said "unexpected BrokenPipeError", exit 1)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "hmpc.app.cli", "plan", "thesis-4.4.4",
+                             "--no-plot", "--json"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()  # before hmpc writes anything (it plans first, for ~1 s)
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141, err
+    assert err == ""

@@ -50,10 +50,15 @@ def test_plan_table_and_overrides(tmp_path: Path, capsys: Any) -> None:
 
 def test_plan_unreachable_emitter_is_reported(write_json: Any, minimal: dict[str, Any],
                                               capsys: Any) -> None:
+    """An emitter inside a zone is unreachable to the thesis's planner (standoff "none");
+    the default plans it through observation points (issue 34), so it is reachable."""
     minimal["emitters"].append({"id": 2, "x": 5000.0, "y": 15000.0})  # inside the zone
-    rc, out, _ = _plan(capsys, str(write_json(minimal)), "--no-plot", "--json")
+    thesis = {**minimal, "planner": {**minimal.get("planner", {}), "standoff": "none"}}
+    rc, out, _ = _plan(capsys, str(write_json(thesis)), "--no-plot", "--json")
     assert rc == 0
     assert json.loads(out)["unreachable_emitters"] == [2]
+    rc, out, _ = _plan(capsys, str(write_json(minimal)), "--no-plot", "--json")
+    assert rc == 0 and json.loads(out)["unreachable_emitters"] == []
 
 
 def test_plan_bad_input_exits_2(capsys: Any) -> None:
@@ -61,3 +66,18 @@ def test_plan_bad_input_exits_2(capsys: Any) -> None:
     assert rc == 2 and "planner.name" in err
     rc, _, err = _plan(capsys, "no-such-scenario", "--no-plot")
     assert rc == 2 and "error" in err
+
+
+def test_plan_uses_stand_off_goals(capsys: Any) -> None:
+    """``hmpc plan defended-emitter``: the radar inside its zone keeps its pair, each UAV
+    with an observation point outside the zone (issue 34); the budget stops are reported."""
+    import math
+
+    assert main(["plan", "defended-emitter", "--no-plot", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["budget_hits"] == {"work": 0, "clock": 0}
+    assert [u["assigned_emitter"] for u in out["uavs"]] == [1, 1]
+    for u in out["uavs"]:
+        x, y = u["standoff_point"]
+        assert math.hypot(x - 22000.0, y - 28000.0) > 6000.0
+        assert u["path"][-1] == pytest.approx([x, y])

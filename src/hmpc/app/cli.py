@@ -2,8 +2,10 @@
 
 Exit codes: 0 done; 1 an unexpected error (one line; ``--debug`` shows the traceback);
 2 bad input (scenario, arguments, an output directory that cannot be used), with a message
-naming the field and what is wrong; 130 stopped by SIGINT (Ctrl-C), 143 by SIGTERM.  An
-interrupted ``hmpc run`` still writes its outputs, with ``"interrupted": true``.
+naming the field and what is wrong; 130 stopped by SIGINT (Ctrl-C), 143 by SIGTERM; 141
+the reader of stdout went away (``hmpc plan --json | head``: as a shell's SIGPIPE, without
+a message).  An interrupted ``hmpc run`` still writes its outputs, with ``"interrupted":
+true``.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import sys
 import threading
 import traceback
 from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING, Any
@@ -31,6 +33,8 @@ if TYPE_CHECKING:
 
 EXIT_ERROR = 1
 EXIT_USAGE = 2
+#: The reader of stdout closed the pipe (128 + SIGPIPE, as a shell reports it).
+EXIT_PIPE = 141
 
 
 class Terminated(KeyboardInterrupt):
@@ -131,6 +135,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt:
             print("hmpc: interrupted", file=sys.stderr)
             return _signal_exit(received)
+        except BrokenPipeError:  # the pipe's reader closed it: not an error of hmpc's
+            with suppress(OSError):  # no flush of the dead pipe at exit either
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return EXIT_PIPE
         except Exception as err:  # the promise: one line, no traceback without --debug
             if args.debug:
                 traceback.print_exc()

@@ -59,11 +59,13 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from hmpc.planning.planner import build_planner
+    from hmpc.sim.assembly import standoff_of
 
     scn = _resolve(args)
     cfg = scn.planner
     try:
-        planner = build_planner(cfg, shortcut=args.shortcut, kernels=scn.numerics.parts.kernels)
+        planner = build_planner(cfg, shortcut=args.shortcut, kernels=scn.numerics.parts.kernels,
+                                standoff=standoff_of(scn))
     except ValueError as err:
         raise ScenarioError(f"{scn.name}: planner: {err}") from None
     zones = scn.zones()
@@ -84,9 +86,11 @@ def run(args: argparse.Namespace) -> int:
         k = int(plan.assignment[i])
         length = float(plan.lengths[i, k]) if k >= 0 else None
         path = plan.paths[i]
+        goal = None if plan.goals is None or k < 0 else plan.goals[i].tolist()
         rows.append({
             "id": u.id,
             "assigned_emitter": emitter_ids[k] if k >= 0 else None,
+            "standoff_point": goal,  # the observation point of an emitter inside a zone
             "path_length_m": length if length is None or math.isfinite(length) else None,
             "planning_time_s": per_uav[i],
             "path": path.tolist() if path is not None else None,
@@ -116,6 +120,8 @@ def run(args: argparse.Namespace) -> int:
         "plan_time_s": total,
         "cost_m": plan.cost,
         "unreachable_emitters": [emitter_ids[k] for k in plan.unreachable],
+        "budget_hits": None if plan.budget_hits is None else {
+            "work": plan.budget_hits.work, "clock": plan.budget_hits.clock},
         "figure": str(figure) if figure is not None else None,
         "uavs": rows,
     }
