@@ -255,13 +255,14 @@ def make_plan(
     used = None
     if fallback is not None:
         used = _fall_back(fallback, uavs, goals_of, zones, all_paths, lengths)
+    full = (all_paths, lengths)  # with observation points: one column per point
     if points is not None:  # each target's length: to its nearest point
         all_paths, lengths, used = points.reduce(all_paths, lengths, used)
     result = assign(lengths, team_size)
     cost = result.cost
     goal = targets[np.maximum(result.target, 0)] if n_t else np.zeros((n_u, 2))
     if points is not None:
-        goal = points.choose(result.target, all_paths, lengths)
+        goal = points.choose(result.target, full, all_paths, lengths)
     if refine is not None:
         cost = _refine(refine, uavs, goal, zones, result.target, all_paths, lengths)
     paths: list[FloatArray | None] = [None] * n_u
@@ -308,9 +309,8 @@ class _Points:
                used: NDArray[np.bool_] | None
                ) -> tuple[list[list[FloatArray | None]], FloatArray, NDArray[np.bool_] | None]:
         """The (N_U, N_T) table: each target's length and path to its nearest column,
-        and ``used`` likewise; the full table is kept for :meth:`choose`.
+        and ``used`` likewise.
         """
-        object.__setattr__(self, "_full", (all_paths, lengths))
         n_u, n_t = len(lengths), len(self.columns)
         out_len = np.full((n_u, n_t), np.inf)
         out_paths: list[list[FloatArray | None]] = [[None] * n_t for _ in range(n_u)]
@@ -326,13 +326,15 @@ class _Points:
                     out_used[i, k] = used[i, c]
         return out_paths, out_len, out_used
 
-    def choose(self, target: IntArray, all_paths: list[list[FloatArray | None]],
-               lengths: FloatArray) -> FloatArray:
+    def choose(self, target: IntArray,
+               full: tuple[list[list[FloatArray | None]], FloatArray],
+               all_paths: list[list[FloatArray | None]], lengths: FloatArray) -> FloatArray:
         """Each assigned UAV's goal (N_U, 2), m: its target, or the observation point
-        :func:`~hmpc.planning.standoff.pair_points` gives it in its team; ``all_paths``
-        and ``lengths`` (the reduced table) get that point's path and length.
+        :func:`~hmpc.planning.standoff.pair_points` gives it in its team, from ``full`` (the
+        paths and lengths to every column of :attr:`goals`); ``all_paths`` and ``lengths``
+        (the reduced table of :meth:`reduce`) get that point's path and length.
         """
-        full_paths, full_len = self.__dict__["_full"]
+        full_paths, full_len = full
         goal = np.zeros((len(target), 2))
         for k, cols in enumerate(self.columns):
             team = np.flatnonzero(target == k)
