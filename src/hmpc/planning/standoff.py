@@ -28,12 +28,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hmpc.core.arrays import FloatArray
 from hmpc.core.geometry import Zones, contains
+from hmpc.planning.params import PathParams
+
+if TYPE_CHECKING:
+    from hmpc.config.scenario import Scenario
 
 #: Rays per target (every 15 degrees).
 N_DIRECTIONS = 24
@@ -171,3 +176,23 @@ def pair_points(lengths: FloatArray, angles: FloatArray) -> list[int]:
             a, b = min(ties.tolist(), key=lambda ab: abs(sep[ab[0], ab[1]] - math.pi / 2))
             return [int(a), int(b)]
     return nearest
+
+
+def standoff_of(scn: Scenario) -> Standoff | None:
+    """The planner's stand-off settings (:mod:`hmpc.planning.standoff`) of ``scn``: the
+    controller's zone margin (its UAVs keep that far out), a clearance of the fixed-wing
+    turn radius v^2 / a_max at the fastest cruise speed (0 for the idealized UAV), the
+    controller's minimum range and the detection range; None with
+    ``planner.standoff = "none"``.
+    """
+    if scn.planner.standoff == "none":
+        return None
+    clearance = 0.0
+    if scn.dynamics.model == "fixed-wing":
+        a_max = max(abs(a) for a in scn.dynamics.accelerations)
+        v = max(u.speed for u in scn.uavs)
+        clearance = v * v / a_max if a_max > 0 else 0.0
+    return Standoff(margin_m=max(PathParams().margin, scn.controller.nfz_margin_m),
+                    clearance_m=clearance,
+                    min_range_m=scn.controller.min_range_m,
+                    max_range_m=scn.sensor.detection_range_m)

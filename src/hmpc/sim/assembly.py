@@ -33,9 +33,8 @@ from hmpc.core.components import (
 )
 from hmpc.core.geometry import Zones
 from hmpc.core.schema import ScenarioError
-from hmpc.planning.params import PathParams
 from hmpc.planning.planner import build_planner
-from hmpc.planning.standoff import Standoff
+from hmpc.planning.standoff import standoff_of
 from hmpc.sensors.es.kind import init_r_scale
 from hmpc.sensors.registry import filter_kind, kind
 from hmpc.tracking.config import ImmConfig
@@ -127,26 +126,6 @@ def user_parts(parts: Components, scn: Scenario) -> dict[str, str]:
         v = getattr(parts, name)
         out[name] = "None" if v is None else f"{type(v).__module__}.{type(v).__qualname__}"
     return out
-
-
-def standoff_of(scn: Scenario) -> Standoff | None:
-    """The planner's stand-off settings (:mod:`hmpc.planning.standoff`) of ``scn``: the
-    controller's zone margin (its UAVs keep that far out), a clearance of the fixed-wing
-    turn radius v^2 / a_max at the fastest cruise speed (0 for the idealized UAV), the
-    controller's minimum range and the detection range; None with
-    ``planner.standoff = "none"``.
-    """
-    if scn.planner.standoff == "none":
-        return None
-    clearance = 0.0
-    if scn.dynamics.model == "fixed-wing":
-        a_max = max(abs(a) for a in scn.dynamics.accelerations)
-        v = max(u.speed for u in scn.uavs)
-        clearance = v * v / a_max if a_max > 0 else 0.0
-    return Standoff(margin_m=max(PathParams().margin, scn.controller.nfz_margin_m),
-                    clearance_m=clearance,
-                    min_range_m=scn.controller.min_range_m,
-                    max_range_m=scn.sensor.detection_range_m)
 
 
 def assemble(scn: Scenario) -> Components:

@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from hmpc.planning.planner import build_planner
-    from hmpc.sim.assembly import standoff_of
+    from hmpc.planning.standoff import standoff_of
 
     scn = _resolve(args)
     cfg = scn.planner
