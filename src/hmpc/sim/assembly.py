@@ -320,14 +320,26 @@ def _build_filter(scn: Scenario) -> Tracker:
             ImmMode(md.kind, md.accel_sigma, float(np.deg2rad(md.rate_deg_s)), md.sojourn_s,
                     None if md.exit_to is None else tuple(md.exit_to))
             for md in t.imm_models)
-        return ImmTracker(tuple(t.imm_sigmas), t.imm_sojourn_s, t.init_velocity_sigma,
-                          t.track_timeout_s, init_r_scale=scale, modes=modes)
+        imm = ImmTracker(tuple(t.imm_sigmas), t.imm_sojourn_s, t.init_velocity_sigma,
+                         t.track_timeout_s, init_r_scale=scale, modes=modes)
+        return _expected_r(imm, t.fix_covariance)
     if scn.numerics.parts.kernels == "numba":
         from hmpc.kernels.numba.detection import CompiledKalmanTracker
 
-        es = build_sensor(scn)
-        return CompiledKalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
-                                     init_r_scale=scale,
-                                     sensor=closed_form(es))
-    return KalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
-                         init_r_scale=scale)
+        # "expected": every fix through fuse_fix (the compiled kernel evaluates R at the
+        # prediction itself), its update still compiled
+        es = build_sensor(scn) if t.fix_covariance == "predicted" else None
+        return _expected_r(CompiledKalmanTracker(
+            t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s, init_r_scale=scale,
+            sensor=None if es is None else closed_form(es)), t.fix_covariance)
+    return _expected_r(KalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                                     init_r_scale=scale), t.fix_covariance)
+
+
+def _expected_r(tracker: Tracker, fix_covariance: str) -> Tracker:
+    """``tracker`` marked to fuse a fix with R's expectation over the prediction
+    (``tracker.fix_covariance = "expected"``, :func:`hmpc.tracking.tracker.fuse_fix`).
+    """
+    if fix_covariance == "expected":
+        setattr(tracker, "expected_r", True)  # noqa: B010 - a flag fuse_fix reads
+    return tracker

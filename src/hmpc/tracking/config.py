@@ -64,6 +64,16 @@ class TrackerConfig(_DropNone):
             "2 = at the two-sigma upper range (conservative in ~98 % of starts)"
         ),
     )
+    fix_covariance: Literal["predicted", "expected"] = Field(
+        "predicted",
+        description=(
+            "R of a fix updating an existing track: predicted = at the predicted geometry "
+            "(the default); expected = its expectation over the predicted position, R x (1 + "
+            "tr P_pos / r^2) for the ES fix (R grows as r^2), so that a fix after a long coast, "
+            "when the predicted range itself is uncertain, cannot shrink the covariance by more "
+            "than it informs (issue 31; not in the thesis)"
+        ),
+    )
     association: Literal["perfect", "gnn"] = Field(
         "perfect",
         description=(

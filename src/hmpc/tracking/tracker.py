@@ -120,10 +120,18 @@ def fuse_fix(tracker: FixTracker, emitter: int, m: Measurement, uav_pos: FloatAr
     A new track starts from ``m.z`` with ``m.R`` (R at the measured geometry).  An existing
     track is updated with R at the *predicted* geometry, not the measured one: with a
     coarse range a short measured range would shrink R and pull the estimate toward the
-    UAV at ``uav_pos`` (2,), m.
+    UAV at ``uav_pos`` (2,), m.  A tracker with ``expected_r`` (``tracker.fix_covariance =
+    "expected"``) takes the sensor's ``expected_covariance(delta, P_pos)`` instead where the
+    sensor has one: R's expectation over the predicted position.
     """
     if emitter in tracker:
-        pos_pred, _ = tracker.position(emitter, m.t)
-        tracker.update(emitter, m.t, m.z, sensor.covariance(pos_pred - uav_pos))
+        pos_pred, p_pos = tracker.position(emitter, m.t)
+        delta = pos_pred - uav_pos
+        expected = getattr(sensor, "expected_covariance", None)
+        if getattr(tracker, "expected_r", False) and expected is not None:
+            r = expected(delta, p_pos)  # tracker.fix_covariance = "expected"
+        else:
+            r = sensor.covariance(delta)
+        tracker.update(emitter, m.t, m.z, r)
     else:
         tracker.initiate(emitter, m.t, m.z, m.R)

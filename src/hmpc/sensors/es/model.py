@@ -61,6 +61,16 @@ class SensorModel:
         """
         return information_matrix(delta, self.bearing_sigma, self.range_sigma_frac)
 
+    def expected_covariance(self, delta: FloatArray, p_pos: FloatArray) -> FloatArray:
+        """R's expectation (2, 2), m^2, over a position ``delta`` + e, e ~ N(0, p_pos)
+        (m, m^2): R = r^2 M(theta), and E[r^2] = |delta|^2 + tr p_pos, so R(delta) times
+        (1 + tr p_pos / |delta|^2) (the bearing's spread neglected).  The fix covariance of
+        ``tracker.fix_covariance = "expected"`` (issue 31).
+        """
+        d = np.asarray(delta, dtype=float)
+        r2 = max(float(d[0] * d[0] + d[1] * d[1]), 1.0)
+        return self.covariance(d) * (1.0 + float(p_pos[0, 0] + p_pos[1, 1]) / r2)
+
     def fisher_information(self, delta: FloatArray) -> FloatArray:
         """The exact Gaussian Fisher information (..., 2, 2), 1/m^2, of one fix about the
         emitter's position, at the geometry ``delta`` (..., 2), m
