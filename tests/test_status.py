@@ -203,19 +203,19 @@ def test_a_thesis_run_is_ok_throughout_and_the_serve_replay_agrees() -> None:
     assert got == sim_cmds
 
 
-def test_inside_is_contains_bit_for_bit() -> None:
-    """The scalar loop of ``status.inside`` (few positions and circles) gives
-    ``geometry.contains``'s answers, on boundary points too (the same float operations)."""
+def test_contains_of_a_few_points_is_the_array_answer_bit_for_bit() -> None:
+    """``geometry.contains`` loops in plain floats for a few points and circles (serve's
+    ticks); its answers are those of the array arithmetic on the same points, boundary
+    points and margins included (the same float operations)."""
     rng = np.random.default_rng(7)
-    scn = hmpc.load_scenario("thesis-5.5")
-    zones = scn.zones()
+    zones = hmpc.load_scenario("thesis-5.5").zones()
     c = zones.circles
     on_edge = c[:, :2] + c[:, 2:3] * np.array([1.0, 0.0])  # exactly on each circle
     pts = np.concatenate([rng.uniform(0.0, 45000.0, (200, 2)), on_edge,
                           on_edge + [1e-9, 0.0], on_edge - [1e-9, 0.0]])
-    for k in range(0, len(pts), 4):
-        chunk = pts[k:k + 4]
-        assert np.array_equal(status.inside(zones, chunk), contains(zones, chunk))
-    assert status.inside(zones, pts).tolist() == contains(zones, pts).tolist()  # numpy path
+    for margin in (0.0, 10.0):
+        whole = contains(zones, pts, margin)  # the array path (800 pairs)
+        for k in range(0, len(pts), 4):  # the float loop (16 pairs)
+            assert np.array_equal(contains(zones, pts[k:k + 4], margin), whole[k:k + 4])
     poly = hmpc.load_scenario("thesis-4.4.4").zones()
-    assert np.array_equal(status.inside(poly, pts[:4]), contains(poly, pts[:4]))
+    assert np.array_equal(contains(poly, pts[:4]), contains(poly, pts)[:4])

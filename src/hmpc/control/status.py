@@ -29,9 +29,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.core.arrays import FloatArray
 from hmpc.core.components import Command
-from hmpc.core.geometry import Zones, contains
 
 #: The statuses, indexed by their code.
 STATUSES = ("ok", "no_safe_continuation", "inside_zone", "stale", "emergency_stop")
@@ -77,30 +75,6 @@ def code(choice: int, safe: bool, inside: bool, stale: bool) -> int:
     if choice < 0:
         return EMERGENCY_STOP
     return OK if safe else NO_SAFE_CONTINUATION
-
-
-def inside(zones: Zones, pos: FloatArray) -> NDArray[np.bool_]:
-    """(U,) whether each position (U, 2), m, lies strictly inside a zone: the values of
-    :func:`hmpc.core.geometry.contains` (margin 0), computed in plain floats for a few
-    positions and circles only (every tick of ``hmpc serve``: numpy's per-call overhead
-    there was 10 us of a 110 us tick), the same IEEE operations in the same order.
-    """
-    n = len(pos)
-    if zones.polygons or n * len(zones.circles) > _SCALAR_PAIRS:
-        return np.asarray(contains(zones, pos))
-    out = np.zeros(n, dtype=bool)
-    circles = zones.circles.tolist()
-    for i, (x, y) in enumerate(pos.tolist()):
-        for cx, cy, r in circles:
-            dx, dy = x - cx, y - cy
-            if dx * dx + dy * dy < r * r:
-                out[i] = True
-                break
-    return out
-
-
-#: Up to this many position-circle pairs :func:`inside` loops in plain floats.
-_SCALAR_PAIRS = 64
 
 
 def names(codes: StatusCodes | Sequence[int]) -> list[str]:

@@ -22,6 +22,16 @@ def require_finite(**values: Any) -> None:
             raise ValueError(f"{name} must be finite, got {v}")
 
 
+def require_degrees(name: str, v: Any, limit: float) -> None:
+    """Raise ValueError unless ``v`` is a finite number of degrees (not a bool) within
+    +-``limit``: ``"lat_deg must be a finite number of degrees within +-90, got 91"``.
+    """
+    if (isinstance(v, bool) or not isinstance(v, int | float | np.floating)
+            or not math.isfinite(float(v)) or abs(float(v)) > limit):
+        raise ValueError(f"{name} must be a finite number of degrees within +-{limit:,g}, "
+                         f"got {v!r}")
+
+
 def is_integer(v: Any) -> bool:
     """Whether ``v`` is an integer id: a Python or numpy integer, never a bool (``true`` in
     JSON is not 1).

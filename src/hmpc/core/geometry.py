@@ -209,6 +209,8 @@ def contains(zones: Zones, points: ArrayLike, margin: float = 0.0) -> BoolArray:
     (...) bool array
     """
     p = np.asarray(points, dtype=float)
+    if not zones.polygons and p.ndim == 2 and len(p) * len(zones.circles) <= _SCALAR_PAIRS:
+        return _contains_few(zones, p, margin)
     if len(zones.circles):
         # (x - cx)^2 + (y - cy)^2 < (r + margin)^2, in place on contiguous columns (kept
         # on the zones): the same products and sums, fewer numpy calls per recorder sample
@@ -234,6 +236,26 @@ def contains(zones: Zones, points: ArrayLike, margin: float = 0.0) -> BoolArray:
                                                e.xa, e.ya, e.dx, e.dy)
                 inside = inside | (np.min(dist, axis=-1) < margin)
             out |= inside
+    return out
+
+
+#: Up to this many point-circle pairs (circles only) :func:`contains` loops in plain floats.
+_SCALAR_PAIRS = 64
+
+
+def _contains_few(zones: Zones, p: FloatArray, margin: float) -> BoolArray:
+    """:func:`contains` of a few points (N, 2) and circles in plain floats: the same IEEE
+    operations in the same order, so the same answers, without numpy's per-call overhead
+    (10 us of a 110 us ``hmpc serve`` tick, issue 30).
+    """
+    out = np.zeros(len(p), dtype=bool)
+    circles = zones.circles.tolist()
+    for i, (x, y) in enumerate(p.tolist()):
+        for cx, cy, r in circles:
+            dx, dy, rm = x - cx, y - cy, r + margin
+            if dx * dx + dy * dy < rm * rm:
+                out[i] = True
+                break
     return out
 
 

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from hmpc.config.scenario import Scenario
 from hmpc.control import status
 from hmpc.core.arrays import FloatArray
-from hmpc.core.checks import is_integer, require_finite
+from hmpc.core.checks import is_integer, require_degrees, require_finite
 from hmpc.core.components import Command
 from hmpc.core.geodesy import course_at, heading_at, to_local
 from hmpc.core.geometry import Zones, contains
@@ -149,7 +149,7 @@ class OnlineController:
         origin = self._origin("azimuth_deg")
         i = self._uav(uav)
         self._time(t)
-        _degrees_within("azimuth_deg", azimuth_deg, 360_000.0)
+        require_degrees("azimuth_deg", azimuth_deg, 360_000.0)
         x, y = self._positions(t)[i]
         return float(heading_at(azimuth_deg, x, y, *origin))
 
@@ -165,9 +165,9 @@ class OnlineController:
         """Local x, y (m) and heading (rad) of a geodetic state, checked."""
         origin = self._origin("lat_deg")
         self._uav(id)
-        _degrees_within("lat_deg", lat_deg, 90.0)
-        _degrees_within("lon_deg", lon_deg, 180.0)
-        _degrees_within("course_deg", course_deg, 360_000.0)
+        require_degrees("lat_deg", lat_deg, 90.0)
+        require_degrees("lon_deg", lon_deg, 180.0)
+        require_degrees("course_deg", course_deg, 360_000.0)
         x, y = to_local(lat_deg, lon_deg, *origin)
         heading = heading_at(course_deg, x, y, *origin)
         return float(x), float(y), float(heading)
@@ -242,7 +242,7 @@ class OnlineController:
         oldest = self.max_state_age_s
         safe = [True] * len(age) if cmd.safe is None else cmd.safe.tolist()
         codes = list(map(status.code, cmd.choice.tolist(), safe,
-                         status.inside(self.parts.zones, state.pos).tolist(),
+                         contains(self.parts.zones, state.pos).tolist(),
                          [a > oldest for a in age]))
         self.state = self.parts.dynamics.apply(state, cmd)
         self.observed_t[:] = t
@@ -314,14 +314,6 @@ class OnlineController:
         new = self._next_track_id
         self._next_track_id += 1
         return new
-
-
-def _degrees_within(name: str, v: Any, limit: float) -> None:
-    """Raise ValueError unless ``v`` is a finite number (not a bool) within +-``limit``."""
-    if (isinstance(v, bool) or not isinstance(v, int | float | np.floating)
-            or not math.isfinite(float(v)) or abs(float(v)) > limit):
-        raise ValueError(f"{name} must be a finite number of degrees within +-{limit:,g}, "
-                         f"got {v!r}")
 
 
 @dataclass(frozen=True)

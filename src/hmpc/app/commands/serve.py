@@ -205,11 +205,10 @@ def _angle(msg: dict[str, Any], name: str) -> float:
     """
     deg_key, rad_key = _ANGLE_KEYS[name]
     if deg_key in msg:
+        from hmpc.core.checks import require_degrees  # numpy: not for `hmpc --help`
+
         deg = msg[deg_key]
-        if (isinstance(deg, bool) or not isinstance(deg, int | float) or not math.isfinite(deg)
-                or abs(deg) > 360_000.0):
-            raise ValueError(f"{deg_key} must be a finite number of degrees within "
-                             f"+-360,000, got {deg!r}")
+        require_degrees(deg_key, deg, 360_000.0)
         if rad_key not in msg:
             return math.radians(deg)
     v = _get(msg, rad_key) if rad_key in msg else _get(msg, deg_key)
