@@ -47,9 +47,23 @@ class Planner(_Model):
             "just reaches it instead of changing heading"
         ),
     )
-    assignment: Literal["exhaustive", "milp"] = Field(
+    assignment: Literal["exhaustive", "milp", "lagrangian"] = Field(
         "exhaustive",
-        description="team assignment: exhaustive enumeration (section 4.4.1) or integer program",
+        description=(
+            "team assignment: exhaustive enumeration (section 4.4.1; beyond 1e6 candidate "
+            "assignments, assignment_large), the exact integer program, or the Lagrangian "
+            "relaxation with local search (fast, approximate, its certified gap reported; "
+            "not in the thesis)"
+        ),
+    )
+    assignment_large: Literal["lagrangian", "milp"] = Field(
+        "lagrangian",
+        description=(
+            "what exhaustive uses beyond its enumeration limit (1e6 candidate assignments, "
+            "e.g. 12 UAVs / 6 emitters): lagrangian (about 0.15 s CPU at 64 UAVs / 32 "
+            "emitters, within a certified 1-2 %; summary assignment_gap_max) or the exact "
+            "integer program (milp, 2-30 s there)"
+        ),
     )
     assignment_gap: float = Field(
         0.0,
@@ -58,7 +72,8 @@ class Planner(_Model):
             "integer-program assignment (milp, and exhaustive beyond its enumeration limit): 0 "
             "solves it exactly; > 0 first rounds its LP relaxation (plus a local search) and "
             "takes that assignment when its cost is within (1 + gap) of the LP bound, else "
-            "solves exactly; changes the assignment (cost <= (1 + gap) optimum) when used"
+            "solves exactly; changes the assignment (cost <= (1 + gap) optimum) when used; "
+            "lagrangian: stop once certified within (1 + gap)"
         ),
     )
     standoff: Literal["pair", "none"] = Field(

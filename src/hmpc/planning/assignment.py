@@ -27,15 +27,18 @@ and bound: a branch stops when even covering every target it still can would not
 best coverage, or when its cost plus a lower bound on the cost of the targets it still has
 to cover exceeds the best cost.
 
-Scale (issue 13): the search is exact but its work grows like N_A; beyond
+Scale (issues 13 and 34): the search is exact but its work grows like N_A; beyond
 :data:`EXHAUSTIVE_MAX_ASSIGNMENTS` candidate assignments (12 UAVs and 6 targets already
-take seconds) :func:`assign_teams` solves the same problem as an integer program
-(:func:`~hmpc.planning.assignment_milp.assign_teams_milp`: the same coverage and least
-cost; among equal-cost assignments it may pick another).  With ``gap`` > 0 (scenario field
-``planner.assignment_gap``) that program's LP relaxation is rounded and the rounding taken
-when it is certified within (1 + gap) of the LP bound (else the exact program runs): at 64
-UAVs / 32 targets on exact-planner lengths 0.7 s CPU instead of about 20 s; the LP bound
-lies 1-2 % below the optimum on such cases, so smaller gaps fall back to the exact program.
+take seconds) :func:`assign_teams` hands the same problem to ``large``: "lagrangian"
+(default, :func:`~hmpc.planning.assignment_lagrange.assign_teams_lagrange`: a fixed number
+of subgradient iterations and local searches, about 0.15 s CPU at 64 UAVs / 32 targets,
+with a certified bound on its excess over the optimum, :attr:`Assignment.gap`, 1-2 % on
+such fields, and a true excess of 0-0.9 %), or "milp" (the exact integer program,
+:func:`~hmpc.planning.assignment_milp.assign_teams_milp`: the same coverage and least cost,
+2-30 s at 64 / 32; among equal-cost assignments it may pick another).  With ``gap`` > 0
+(scenario field ``planner.assignment_gap``) the Lagrangian stops once certified within
+(1 + gap), and the integer program first rounds its LP relaxation and takes the rounding
+when certified within (1 + gap) of the LP bound (else it solves exactly).
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ from itertools import combinations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from hmpc.planning.assignment_lagrange import assign_teams_lagrange
 from hmpc.planning.assignment_milp import assign_teams_milp
 from hmpc.planning.teams import Assignment, _check, _team_structure
 
@@ -184,7 +188,8 @@ def _search_size(n_u: int, n_t: int, team_size: int) -> int:
 
 def assign_teams(d: ArrayLike, team_size: int = 2,
                  max_assignments: int | None = EXHAUSTIVE_MAX_ASSIGNMENTS,
-                 gap: float = 0.0) -> Assignment:
+                 gap: float = 0.0, large: str = "lagrangian",
+                 previous: ArrayLike | None = None) -> Assignment:
     """Optimal assignment of teams of UAVs to targets (thesis section 4.4.1).
 
     Parameters
@@ -194,12 +199,15 @@ def assign_teams(d: ArrayLike, team_size: int = 2,
     team_size : int
         UAVs per team (thesis: 2).
     max_assignments : int, optional
-        Above this many candidate assignments the problem is solved by
-        :func:`assign_teams_milp` instead (module docstring, "Scale"); None: always
-        enumerate.
+        Above this many candidate assignments the problem goes to ``large`` instead
+        (module docstring, "Scale"); None: always enumerate.
     gap : float
-        Passed to :func:`assign_teams_milp` when it is used (0: exact; > 0: an assignment
-        certified within a factor (1 + gap) of the least cost).
+        Passed to ``large`` when it is used (module docstring, "Scale").
+    large : {"lagrangian", "milp"}
+        The solver beyond ``max_assignments``: :func:`assign_teams_lagrange` (approximate,
+        its certified gap in :attr:`Assignment.gap`) or the exact :func:`assign_teams_milp`.
+    previous : (N_U,) int array, optional
+        The previous plan's assignment, a start for the Lagrangian solver (else unused).
 
     Returns
     -------
@@ -210,8 +218,12 @@ def assign_teams(d: ArrayLike, team_size: int = 2,
     """
     dist = _check(d, team_size)
     n_u, n_t = dist.shape
+    if large not in ("lagrangian", "milp"):
+        raise ValueError(f"unknown large-size assignment {large!r}; known: lagrangian, milp")
     if max_assignments is not None and _search_size(n_u, n_t, int(team_size)) > max_assignments:
-        return assign_teams_milp(dist, team_size, gap=gap)
+        if large == "milp":
+            return assign_teams_milp(dist, team_size, gap=gap)
+        return assign_teams_lagrange(dist, team_size, gap=gap, previous=previous)
     search = _Search(dist, int(team_size))
     search.run(0, (1 << search.n_u) - 1, search.partial_size > 0, 0, 0.0)
     cost = search.best[1] if search.best is not None else 0.0

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from hmpc.core.arrays import IntArray
+from hmpc.planning.team_search import local_search, lsa_teams
 from hmpc.planning.teams import Assignment, _check, _team_structure
 
 
@@ -242,17 +242,17 @@ def _round_lp(model: _LeaderModel, dist: NDArray[np.float64], team_size: int, pa
     if teams is None:
         return None, None
     best: Assignment | None = None
-    starts = [teams, _lsa_teams(dist, teams[1], [len(m) for m in teams[0]])]
+    starts = [teams, lsa_teams(dist, teams[1], [len(m) for m in teams[0]])]
     for start in starts:
         if start is None:
             continue
-        members, slot_target = _local_search(dist, *start)
+        members, slot_target = local_search(dist, *start)
         target = np.full(n_u, -1, dtype=np.int64)
         for s, mem in enumerate(members):
             target[mem] = slot_target[s]
         cost = sum(float(dist[target == k, k].max()) for k in range(n_t) if (target == k).any())
         if math.isfinite(cost) and (best is None or cost < best.cost):
-            best = Assignment(target=target, cost=cost)
+            best = Assignment(target=target, cost=cost, bound=bound)
         if best is not None and best.cost <= (1.0 + gap) * bound + 1e-9:
             return best, covered
     proved = best is not None and not model.finite.all() and _covers(best, covered, team_size,
@@ -269,26 +269,6 @@ def _covers(a: Assignment, covered: int, team_size: int, partial: int) -> bool:
     n_partial = sum(1 for n in teams if n != team_size)
     return len(teams) == covered and (n_partial == 0 or (
         n_partial == 1 and partial > 0 and teams.count(partial) >= 1))
-
-
-def _lsa_teams(dist: NDArray[np.float64], slot_target: list[int],
-               size: list[int]) -> tuple[list[list[int]], list[int]] | None:
-    """Second start: the least-sum assignment of UAVs to the teams' places (cost d_ik per
-    member instead of the team's largest), by :func:`scipy.optimize.linear_sum_assignment`.
-    """
-    from scipy.optimize import linear_sum_assignment
-
-    place = np.repeat(np.arange(len(slot_target)), size)
-    cols = dist[:, np.array(slot_target, dtype=np.int64)[place]]
-    finite = np.isfinite(cols)
-    big = (float(cols[finite].sum()) + 1.0) if finite.any() else 1.0
-    rows, cidx = linear_sum_assignment(np.where(finite, cols, big))
-    if len(rows) < len(place) or not finite[rows, cidx].all():
-        return None
-    members: list[list[int]] = [[] for _ in slot_target]
-    for i, c in zip(rows, cidx, strict=True):
-        members[int(place[c])].append(int(i))
-    return members, list(slot_target)
 
 
 def _lp_teams(dist: NDArray[np.float64], x: NDArray[np.float64], z: NDArray[np.float64],
@@ -344,88 +324,6 @@ def _lp_teams(dist: NDArray[np.float64], x: NDArray[np.float64], z: NDArray[np.f
             members[s].append(i)
             free[i] = False
     return members, slot_target
-
-
-#: Above this many UAVs the local search of :func:`_local_search` skips three-cycles
-#: (their N_U^3 table).
-_CYCLE_MAX_UAVS = 160
-
-
-def _local_search(dist: NDArray[np.float64], members: list[list[int]],
-                  slot_target: list[int]) -> tuple[list[list[int]], list[int]]:
-    """Improve teams until no move lowers the total cost by more than 1e-12 relative.
-
-    Moves, best first in this order: a swap of two UAVs of different teams (or of a team
-    member and a free UAV); a swap of two teams' targets (or a team's move to an
-    uncovered target); a cyclic exchange of one UAV among three teams (a into b's place, b
-    into c's, c into a's).  Never forms a team with an infinite distance.
-    """
-    n_u, n_t = dist.shape
-    members = [list(m) for m in members]
-    slot_target = list(slot_target)
-    n_s = len(members)
-    if n_s == 0:
-        return members, slot_target
-    tol = 1e-12 * max(1.0, float(np.max(np.where(np.isfinite(dist), dist, 0.0))))
-    for _ in range(20 * (n_u + n_t) + 20):
-        slot = np.full(n_u, -1, dtype=np.int64)
-        for s, mem in enumerate(members):
-            slot[mem] = s
-        ks = np.array(slot_target, dtype=np.int64)
-        cost = np.array([dist[mem, k].max() for mem, k in zip(members, slot_target, strict=True)])
-        other = np.zeros(n_u)  # largest distance of the other members of one's team
-        for s, mem in enumerate(members):
-            for i in mem:
-                rest = [j for j in mem if j != i]
-                other[i] = dist[rest, slot_target[s]].max() if rest else 0.0
-        assigned = slot >= 0
-        sl = np.maximum(slot, 0)
-        # x[a, b]: cost change of b's team when a takes b's place (b free: 0).
-        x = np.where(assigned[None, :],
-                     np.maximum(other[None, :], dist[:, ks[sl]]) - cost[sl][None, :], 0.0)
-        same = slot[:, None] == slot[None, :]
-        swap = x + x.T
-        swap[same] = np.inf
-        a, b = divmod(int(np.argmin(swap)), n_u)
-        if swap[a, b] < -tol:
-            _move(members, slot, [(a, b), (b, a)])
-            continue
-        tc = np.array([dist[mem].max(axis=0) for mem in members])  # (n_s, n_t)
-        owner = np.full(n_t, -1, dtype=np.int64)
-        owner[ks] = np.arange(n_s)
-        own = owner >= 0
-        ow = np.maximum(owner, 0)
-        # delta[s, k]: team s to target k, k's team (if any) to s's target.
-        delta = (tc - cost[:, None] + np.where(own, tc[ow][:, ks].T - cost[ow], 0.0))
-        delta[np.arange(n_s), ks] = np.inf
-        s, k = divmod(int(np.argmin(delta)), n_t)
-        if delta[s, k] < -tol:
-            t = int(owner[k])
-            if t >= 0:
-                slot_target[t] = slot_target[s]
-            slot_target[s] = k
-            continue
-        # Three-cycles a -> b's place -> c's place -> a's place, distinct teams.
-        if n_u > _CYCLE_MAX_UAVS:
-            break
-        x3 = np.where(same, np.inf, x)
-        cyc = x3[:, :, None] + x3[None, :, :] + x3.T[:, None, :]
-        a, b, c = np.unravel_index(int(np.argmin(cyc)), cyc.shape)
-        if cyc[a, b, c] < -tol:
-            _move(members, slot, [(int(a), int(b)), (int(b), int(c)), (int(c), int(a))])
-            continue
-        break
-    return members, slot_target
-
-
-def _move(members: list[list[int]], slot: IntArray, moves: list[tuple[int, int]]) -> None:
-    """Apply simultaneous moves (a, b): UAV a takes UAV b's place (in b's team or free)."""
-    for a, b in moves:
-        t = int(slot[b])
-        if t >= 0:
-            members[t][members[t].index(b)] = -1 - a
-    for mem in members:
-        mem[:] = [-1 - i if i < 0 else i for i in mem]
 
 
 def _ok(res: object) -> None:

@@ -54,6 +54,7 @@ from hmpc.planning.algorithms import (
     get_shortest_path,
 )
 from hmpc.planning.assignment import assign_teams
+from hmpc.planning.assignment_lagrange import assign_teams_lagrange
 from hmpc.planning.assignment_milp import assign_teams_milp
 from hmpc.planning.params import Kernels, PathParams
 from hmpc.planning.standoff import Standoff, blocked, observation_points, pair_points
@@ -113,7 +114,10 @@ WALK_WORK_BUDGET = 100_000_000
 ASSIGNERS: dict[str, Callable[[ArrayLike, int], Assignment]] = {
     "exhaustive": assign_teams,
     "milp": assign_teams_milp,
+    "lagrangian": assign_teams_lagrange,
 }
+#: The :data:`ASSIGNERS` that take the previous step's assignment as a start (``previous``).
+_WARM_ASSIGNERS = ("exhaustive", "lagrangian")
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,6 +151,10 @@ class Plan:
         The step's shortest-path calls cut short by the deterministic work budget
         (``work``) or by the wall-clock safety net (``clock``: then the plan depends on the
         machine); set by :func:`build_planner`'s step, None from :func:`make_plan` alone.
+    assignment_gap : float
+        Certified relative excess of the assignment's cost over the least cost on
+        ``lengths`` (:attr:`hmpc.planning.teams.Assignment.gap`; 0: proved optimal, as by
+        the exhaustive search and the integer program).
     """
 
     time: float
@@ -158,6 +166,7 @@ class Plan:
     fallback: NDArray[np.bool_] | None = None
     goals: FloatArray | None = None
     budget_hits: BudgetHits | None = None
+    assignment_gap: float = 0.0
 
     @property
     def n_fallbacks(self) -> int:
@@ -288,6 +297,7 @@ def make_plan(
         cost=cost,
         fallback=used,
         goals=goals,
+        assignment_gap=result.gap,
     )
 
 
@@ -477,9 +487,12 @@ def _assigner(cfg: PlannerConfig) -> Callable[[ArrayLike, int], Assignment]:
             f"unknown assignment {cfg.assignment!r}; known: {', '.join(sorted(ASSIGNERS))}"
         ) from None
     gap = float(getattr(cfg, "assignment_gap", 0.0))
-    if gap > 0.0:
-        gap_aware: Callable[..., Assignment] = assign  # both ASSIGNERS take ``gap``
-        assign = functools.partial(gap_aware, gap=gap)
+    kw: dict[str, object] = {"gap": gap} if gap > 0.0 else {}
+    if cfg.assignment == "exhaustive":
+        kw["large"] = getattr(cfg, "assignment_large", "lagrangian")
+    if kw:
+        keyed: Callable[..., Assignment] = assign  # every ASSIGNER takes ``gap``
+        assign = functools.partial(keyed, **kw)
     return assign
 
 
@@ -553,10 +566,16 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
     if fallback_name == "exact" and cfg.name != "exact":
         fb = get_shortest_path("exact", params)
 
+    warm = cfg.assignment in _WARM_ASSIGNERS
+    previous: list[IntArray] = []  # the last step's assignment: the next one's start
+
     def step(time: float, uavs: ArrayLike, targets: ArrayLike, zones: Zones) -> Plan:
         before = log.hits
-        plan = make_plan(time, uavs, targets, zones, sp, team_size=team_size, assign=assign,
+        keyed: Callable[..., Assignment] = assign
+        this = functools.partial(keyed, previous=previous[-1]) if warm and previous else assign
+        plan = make_plan(time, uavs, targets, zones, sp, team_size=team_size, assign=this,
                          refine=refine, fallback=fb, standoff=standoff)
+        previous[:] = [plan.assignment]
         return replace(plan, budget_hits=log.hits - before)
 
     return step

@@ -8,6 +8,7 @@ are in :mod:`hmpc.planning.assignment`'s docstring.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,10 +27,24 @@ class Assignment:
         Target index of each UAV, -1 for an unassigned UAV.
     cost : float, m
         Total cost C_Am: sum over the teams of the largest shortest distance of a member.
+    bound : float, m, optional
+        A proved lower bound on the least cost (among assignments covering as many
+        targets); None: the solver proved ``cost`` optimal (the exhaustive search, the
+        integer program).
     """
 
     target: IntArray
     cost: float
+    bound: float | None = None
+
+    @property
+    def gap(self) -> float:
+        """Certified relative excess over the optimum: cost / bound - 1 (0 when proved
+        optimal).
+        """
+        if self.bound is None or self.cost <= self.bound:
+            return 0.0
+        return self.cost / self.bound - 1.0 if self.bound > 0.0 else math.inf
 
     @property
     def n_covered(self) -> int:

@@ -127,6 +127,8 @@ class RunResult:
         hits = [p.budget_hits for p in self.plans if p.budget_hits is not None]
         out["planner_budget_hits"] = sum(h.clock > 0 for h in hits)
         out["planner_work_limit_hits"] = sum(h.work > 0 for h in hits)
+        # The largest certified gap of a step's team assignment (0: every one optimal).
+        out["assignment_gap_max"] = max((p.assignment_gap for p in self.plans), default=0.0)
         # Provenance (issue 30, item 6): the parts the scenario does not describe.
         out["reproducible"] = not self.user_parts
         out["user_parts"] = dict(self.user_parts)

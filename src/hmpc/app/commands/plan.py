@@ -119,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
         "shortcut": bool(args.shortcut and cfg.name == "rollout"),
         "plan_time_s": total,
         "cost_m": plan.cost,
+        "assignment_gap": plan.assignment_gap,
         "unreachable_emitters": [emitter_ids[k] for k in plan.unreachable],
         "budget_hits": None if plan.budget_hits is None else {
             "work": plan.budget_hits.work, "clock": plan.budget_hits.clock},
@@ -149,6 +150,9 @@ def format_plan(out: dict[str, Any]) -> str:
         lines.append(f"{r['id']:>6} {em:>8} {length:>10} {r['planning_time_s'] * 1e3:>10.1f}")
     if out["unreachable_emitters"]:
         lines.append(f"unreachable emitters: {out['unreachable_emitters']}")
+    if out.get("assignment_gap", 0.0) > 0.0:
+        lines.append(f"assignment within {out['assignment_gap']:.2%} of the least cost "
+                     "(certified bound)")
     if out["figure"]:
         lines.append(f"figure: {out['figure']}")
     return "\n".join(lines)
