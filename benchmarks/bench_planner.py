@@ -159,10 +159,14 @@ def large_instance(n_u: int, n_t: int, seed: int = 13
     return place(n_u, (2e3, 0.0), (48e3, 9e3)), place(n_t, (2e3, 22e3), (48e3, 38e3)), zones
 
 
-def bench_large(sizes: list[tuple[int, int]], planners: tuple[str, ...]) -> dict[str, Any]:
-    """CPU seconds (``time.process_time``) of one planner step per planner and of the
-    integer-program assignment (of the exact planner's lengths), per size.
+def bench_large(sizes: list[tuple[int, int]], planners: tuple[str, ...],
+                milp_max_uavs: int = 64) -> dict[str, Any]:
+    """CPU seconds (``time.process_time``) of one planner step per planner, with the
+    default assignment (exhaustive, beyond its limit the Lagrangian), and of the assignment
+    alone on the exact planner's lengths: the Lagrangian (its certified gap) and, up to
+    ``milp_max_uavs`` UAVs, the exact integer program (the Lagrangian's true excess).
     """
+    from hmpc.planning.assignment_lagrange import assign_teams_lagrange
     from hmpc.planning.assignment_milp import assign_teams_milp
 
     out: dict[str, Any] = {}
@@ -172,23 +176,30 @@ def bench_large(sizes: list[tuple[int, int]], planners: tuple[str, ...]) -> dict
         rec: dict[str, Any] = {}
         lengths = None
         for name in planners:
-            cfg = base.with_overrides(**{"planner.name": name,
-                                         "planner.assignment": "milp"}).planner
-            step = build_planner(cfg)
+            cfg = base.with_overrides(**{"planner.name": name}).planner
+            step = build_planner(cfg, kernels="numba")
             t0 = time.process_time()
             plan = step(0.0, uavs, targets, zones)
             rec[f"{name}_step_cpu_s"] = time.process_time() - t0
             rec[f"{name}_cost_m"] = plan.cost
+            rec[f"{name}_assignment_gap"] = plan.assignment_gap
+            rec[f"{name}_budget_hits"] = {"work": plan.budget_hits.work,
+                                          "clock": plan.budget_hits.clock}
+            print(f"{n_u}/{n_t} {name}: {rec[f'{name}_step_cpu_s']:.2f} s CPU, "
+                  f"gap {plan.assignment_gap:.2%}", flush=True)
             lengths = plan.lengths if name == "exact" or lengths is None else lengths
         if lengths is not None:
             t0 = time.process_time()
-            a = assign_teams_milp(lengths, 2, time_limit_s=300.0)
-            rec["milp_cpu_s"] = time.process_time() - t0
-            rec["milp_cost_m"] = a.cost
-            t0 = time.process_time()
-            a = assign_teams_milp(lengths, 2, time_limit_s=300.0, gap=ASSIGNMENT_GAP)
-            rec["milp_gap_cpu_s"] = time.process_time() - t0
-            rec["milp_gap_cost_m"] = a.cost
+            a = assign_teams_lagrange(lengths, 2)
+            rec["lagrangian_cpu_s"] = time.process_time() - t0
+            rec["lagrangian_cost_m"] = a.cost
+            rec["lagrangian_certified_gap"] = a.gap
+            if n_u <= milp_max_uavs:
+                t0 = time.process_time()
+                m = assign_teams_milp(lengths, 2, time_limit_s=600.0)
+                rec["milp_cpu_s"] = time.process_time() - t0
+                rec["milp_cost_m"] = m.cost
+                rec["lagrangian_true_excess"] = a.cost / m.cost - 1.0
         out[f"{n_u}/{n_t}"] = rec
     return out
 
@@ -212,7 +223,21 @@ def main() -> None:
     ap.add_argument("--large", default="", help="only the large-team steps, sizes as "
                     "NU/NT[,NU/NT...] (e.g. 64/32)")
     ap.add_argument("--planners", default="exact,rollout", help="with --large")
+    ap.add_argument("--scaling", action="store_true", help="only the scaling curve (issue 34): "
+                    "16/8 to 256/128, exact planner and assignment at every size, heuristic "
+                    "and rollout up to 64/32, the integer program up to 64/32; into "
+                    "results-planner-scaling.json")
     args = ap.parse_args()
+    if args.scaling:
+        rec_s: dict[str, Any] = {"machine": platform.platform(),
+                                 "python": platform.python_version(), "sizes": {}}
+        path = Path(__file__).with_name("results-planner-scaling.json")
+        for n_u, n_t in ((16, 8), (32, 16), (64, 32), (128, 64), (256, 128)):
+            names = ("exact", "heuristic", "rollout") if n_u <= 64 else ("exact",)
+            rec_s["sizes"].update(bench_large([(n_u, n_t)], names))
+            path.write_text(json.dumps(rec_s, indent=1) + "\n")  # kept after each size
+        print(json.dumps(rec_s, indent=1))
+        return
     if args.large:
         sizes = [tuple(int(v) for v in x.split("/")) for x in args.large.split(",")]
         large = bench_large([(a, b) for a, b in sizes], tuple(args.planners.split(",")))

@@ -85,6 +85,16 @@ class Planner(_Model):
             "the emitter itself as the thesis does (no path: the pair goes unassigned)"
         ),
     )
+    closing: Literal["turn", "none"] = Field(
+        "turn",
+        description=(
+            "fixed-wing teams: turn plans around the gaps and concavities of the zones "
+            "narrower than a turn diameter (the pockets of the narrow-passage warning, "
+            "hmpc.core.closing), where the safe look-ahead would not let the UAVs fly; none "
+            "plans through them as the thesis does (thesis-5.5 keeps none); no effect on "
+            "idealized teams (not in the thesis)"
+        ),
+    )
     fallback: Literal["exact", "none"] = Field(
         "exact",
         description=(

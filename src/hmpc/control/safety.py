@@ -26,6 +26,7 @@ from hmpc.control.fixed_wing import LookaheadParams, admissible_options
 from hmpc.control.lookahead import ARC_SUBSTEPS
 from hmpc.control.terminal import LoiterSet, loiter_accelerations
 from hmpc.core.arrays import FloatArray
+from hmpc.core.closing import turn_pockets
 from hmpc.core.geometry import Zones, contains, distance_to_zones, segments_intersect
 from hmpc.world.dynamics import FixedWingDynamics, UavState
 
@@ -124,32 +125,19 @@ def narrow_passages(scn: Scenario, min_area_m2: float = 1.0) -> list[str]:
     """Warnings about gaps and concavities narrower than a fixed-wing turn diameter.
 
     Found as the morphological closing of the inflated zones' union with the smallest turn
-    radius ``v^2 / a_max`` minus the union itself: every part of it is a pocket that a
-    circle of that radius cannot enter.  Each pocket of more than ``min_area_m2`` is named
-    by the zones it touches.  Empty for idealized UAVs, which turn in place.
+    radius ``v^2 / a_max`` minus the union itself (:func:`hmpc.core.closing.turn_pockets`):
+    every part of it is a pocket that a circle of that radius cannot enter.  Each pocket of
+    more than ``min_area_m2`` is named by the zones it touches.  Empty for idealized UAVs,
+    which turn in place.
     """
     if scn.dynamics.model != "fixed-wing" or not scn.no_fly_zones:
         return []
-    from shapely.geometry import Point, Polygon
-    from shapely.ops import unary_union
-
-    margin = scn.controller.nfz_margin_m
     a_max = float(np.max(np.abs(scn.dynamics.accelerations)))
     radius = min(u.speed for u in scn.uavs) ** 2 / a_max
-    shapes = []
-    for z in scn.no_fly_zones:
-        parts = [Point(c.x, c.y).buffer(c.radius, 64) for c in z.circles]
-        parts += [Polygon(p) for p in z.polygons]
-        shapes.append((z.name, unary_union(parts).buffer(margin, 64)))
-    union = unary_union([s for _, s in shapes])
-    closed = union.buffer(radius, 64).buffer(-radius, 64)
-    pockets = closed.difference(union)
-    geoms = getattr(pockets, "geoms", [pockets])
+    zones = scn.zones()
     found: dict[tuple[str, ...], int] = {}
-    for g in geoms:
-        if g.is_empty or g.area <= min_area_m2:
-            continue
-        touching = tuple(name for name, s in shapes if s.distance(g) < 1.0)
+    for pocket in turn_pockets(zones, radius, scn.controller.nfz_margin_m, min_area_m2):
+        touching = tuple(zones.names[k] for k in pocket.touching)
         found[touching] = found.get(touching, 0) + 1
     out = []
     for names, count in sorted(found.items()):
@@ -157,10 +145,13 @@ def narrow_passages(scn: Scenario, min_area_m2: float = 1.0) -> list[str]:
                 if len(names) == 1 else
                 f"{count} gap{'' if count == 1 else 's'} between no-fly zones "
                 + ", ".join(repr(n) for n in names))
+        plans = ("so planned paths through there may not be flown"
+                 if scn.planner.closing == "none" else
+                 "and the planner plans around there (planner.closing = 'turn')")
         out.append(
             f"no_fly_zones: {what} narrower than a turn diameter ({2 * radius:.0f} m): "
-            "fixed-wing UAVs keep out of where they could not turn back, so planned paths "
-            "through there may not be flown; Algorithm 5.1 as written "
-            "(controller.terminal = 'none') can be trapped there (thesis section 5.2)"
+            f"fixed-wing UAVs keep out of where they could not turn back, {plans}; "
+            "Algorithm 5.1 as written (controller.terminal = 'none') can be trapped there "
+            "(thesis section 5.2)"
         )
     return out

@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.core.arrays import FloatArray, IntArray
+from hmpc.core.closing import with_pockets
 from hmpc.core.geometry import Zones, contains
 from hmpc.planning.algorithms import (
     SHORTEST_PATHS,
@@ -501,7 +502,8 @@ PlannerFn = Callable[[float, ArrayLike, ArrayLike, Zones], Plan]
 
 
 def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool = False,
-                  kernels: Kernels = "numpy", standoff: Standoff | None = None) -> PlannerFn:
+                  kernels: Kernels = "numpy", standoff: Standoff | None = None,
+                  pockets: tuple[FloatArray, ...] = ()) -> PlannerFn:
     """The planner step configured by a scenario's ``[planner]`` table.
 
     ``name``: heuristic (Algorithm 4.1), rollout (section 4.4.3; ``rollout_variant`` best,
@@ -534,6 +536,9 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
     (:mod:`hmpc.kernels.numba.rollout_step`).  ``standoff`` (from the scenario's
     ``planner.standoff``, its dynamics and sensor: :func:`hmpc.sim.assembly.standoff_of`)
     plans targets inside a zone through observation points (:func:`make_plan`).
+    ``pockets`` (from ``planner.closing`` and the dynamics:
+    :func:`hmpc.planning.closing.pockets_of`) are planned around as extra zones, except one
+    that holds a UAV at that step (:func:`hmpc.core.closing.with_pockets`).
 
     Raises
     ------
@@ -573,6 +578,8 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
         before = log.hits
         keyed: Callable[..., Assignment] = assign
         this = functools.partial(keyed, previous=previous[-1]) if warm and previous else assign
+        if pockets:
+            zones = with_pockets(zones, pockets, np.asarray(uavs, dtype=float))
         plan = make_plan(time, uavs, targets, zones, sp, team_size=team_size, assign=this,
                          refine=refine, fallback=fb, standoff=standoff)
         previous[:] = [plan.assignment]

@@ -33,6 +33,7 @@ from hmpc.core.components import (
 )
 from hmpc.core.geometry import Zones
 from hmpc.core.schema import ScenarioError
+from hmpc.planning.closing import pockets_of
 from hmpc.planning.planner import build_planner
 from hmpc.planning.standoff import standoff_of
 from hmpc.sensors.es.kind import init_r_scale
@@ -149,7 +150,7 @@ def assemble(scn: Scenario) -> Components:
     dynamics, controller = _dynamics_and_controller(scn, params, extrapolate, sensor, zones)
     try:
         planner = build_planner(scn.planner, warm_start=scn.numerics.planner_warm_start,
-                                standoff=standoff_of(scn),
+                                standoff=standoff_of(scn), pockets=pockets_of(scn),
                                 kernels=kernels)
     except ValueError as err:
         raise ScenarioError(f"{scn.name}: planner: {err}") from None

@@ -58,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
     """Plan, print and draw; returns the exit code."""
     import numpy as np
 
+    from hmpc.planning.closing import pockets_of
     from hmpc.planning.planner import build_planner
     from hmpc.planning.standoff import standoff_of
 
@@ -65,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = scn.planner
     try:
         planner = build_planner(cfg, shortcut=args.shortcut, kernels=scn.numerics.parts.kernels,
-                                standoff=standoff_of(scn))
+                                standoff=standoff_of(scn), pockets=pockets_of(scn))
     except ValueError as err:
         raise ScenarioError(f"{scn.name}: planner: {err}") from None
     zones = scn.zones()
