@@ -40,6 +40,15 @@ class Planner(_Model):
             "every heuristic branch, or only on the paths of the final assignment"
         ),
     )
+    shortcut: bool = Field(
+        True,
+        description=(
+            "rollout: shorten the finished paths by string pulling (hmpc.planning.shortcut; "
+            "not in the thesis: it gives up the fixed steps, and the thesis scenarios set "
+            "false); on generated fields it brings rollout from 0.6 to 0.2 % mean excess over "
+            "the shortest path (docs/performance.md)"
+        ),
+    )
     variable_last_step: bool = Field(
         False,
         description=(

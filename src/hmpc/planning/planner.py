@@ -510,35 +510,38 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
     all, or assigned: heuristic lengths for the assignment, then rollout on the assigned
     paths), exact (tangent visibility graph).  ``variable_last_step`` applies to the
     heuristic and to the rollout's base policy (the exact planner has no steps).
-    ``assignment``: exhaustive (section 4.4.1) or milp; ``assignment_gap`` > 0 lets the
-    integer program take a rounded LP solution certified within (1 + gap) of the optimum
-    (:func:`hmpc.planning.assignment_milp.assign_teams_milp`).  ``shortcut`` (not a scenario
-    field) shortens the rollout's paths by string pulling
-    (:func:`hmpc.planning.shortcut.shortcut_path`).  The path parameters become one
-    :class:`hmpc.planning.params.PathParams`, validated here.  ``fallback``: "exact"
-    (default) fills in the pairs the heuristic or rollout leaves without a path with the
-    exact planner's, "none" keeps the thesis's behaviour.  Budgets (not in the thesis), each
-    per shortest-path call (one per step, two with the "assigned" rollout):
-    ``walk_work_budget`` (walk work units of Algorithm 4.1's lock-step walks, the heuristic's
-    and the rollout's base policy's) and ``rollout_max_evaluations`` are deterministic, the
-    same on any machine; ``time_budget_s`` is the wall-clock safety net behind them (module
-    docstring).  Each step's plan counts the calls they cut short
+    ``assignment``: exhaustive (section 4.4.1; beyond its enumeration limit
+    ``assignment_large``), milp or lagrangian; ``assignment_gap`` > 0 lets the integer
+    program take a rounded LP solution certified within (1 + gap) of the optimum
+    (:func:`hmpc.planning.assignment_milp.assign_teams_milp`) and the Lagrangian stop once
+    certified within it (:func:`hmpc.planning.assignment_lagrange.assign_teams_lagrange`,
+    which also starts from the previous step's assignment).  ``shortcut`` (or
+    ``cfg.shortcut``, default true; the thesis scenarios set false) shortens the rollout's
+    paths by string pulling (:func:`hmpc.planning.shortcut.shortcut_path`).  The path
+    parameters become one :class:`hmpc.planning.params.PathParams`, validated here.
+    ``fallback``: "exact" (default) fills in the pairs the heuristic or rollout leaves
+    without a path with the exact planner's, "none" keeps the thesis's behaviour.  Budgets
+    (not in the thesis), each per shortest-path call (one per step, two with the "assigned"
+    rollout): ``walk_work_budget`` (walk work units of Algorithm 4.1's lock-step walks, the
+    heuristic's and the rollout's base policy's) and ``rollout_max_evaluations`` are
+    deterministic, the same on any machine; ``time_budget_s`` is the wall-clock safety net
+    behind them (module docstring).  Each step's plan counts the calls they cut short
     (:attr:`Plan.budget_hits`).  ``warm_start`` (not a planner field:
     ``numerics.planner_warm_start``, not in the thesis) reuses the previous step's paths
     where they still hold and goes straight where the line to the target is clear
     (:class:`hmpc.planning.warm_start.WarmStartPaths`, tolerances half of ``step_m``); the
     heuristic and rollout only, the exact planner is left as is.  ``kernels`` (not a planner
     field: ``numerics.kernels``) becomes ``PathParams.kernels``: "numba" runs the rollout's
-    circle walk compiled (:mod:`hmpc.kernels.numba.circle_walk`), Algorithm 4.1's
-    lock-step walk compiled (:mod:`hmpc.kernels.numba.walk`), and the step tests of
-    Algorithm 4.1's walk and of the rollout with the compiled segment test
+    circle walk compiled (:mod:`hmpc.kernels.numba.circle_walk`), Algorithm 4.1's lock-step
+    walk compiled (:mod:`hmpc.kernels.numba.walk`), and the step tests of Algorithm 4.1's
+    walk and of the rollout with the compiled segment test
     (:mod:`hmpc.kernels.numba.segments`), and with circle zones the rollout's whole step
     (:mod:`hmpc.kernels.numba.rollout_step`).  ``standoff`` (from the scenario's
     ``planner.standoff``, its dynamics and sensor: :func:`hmpc.sim.assembly.standoff_of`)
-    plans targets inside a zone through observation points (:func:`make_plan`).
-    ``pockets`` (from ``planner.closing`` and the dynamics:
-    :func:`hmpc.planning.closing.pockets_of`) are planned around as extra zones, except one
-    that holds a UAV at that step (:func:`hmpc.core.closing.with_pockets`).
+    plans targets inside a zone through observation points (:func:`make_plan`). ``pockets``
+    (from ``planner.closing`` and the dynamics: :func:`hmpc.planning.closing.pockets_of`)
+    are planned around as extra zones, except one that holds a UAV at that step
+    (:func:`hmpc.core.closing.with_pockets`).
 
     Raises
     ------
@@ -554,7 +557,7 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
         step=cfg.step_m,
         heading_step_deg=cfg.heading_step_deg,
         variable_last_step=cfg.variable_last_step,
-        shortcut=shortcut,
+        shortcut=shortcut or bool(getattr(cfg, "shortcut", False)),
         max_evaluations=getattr(cfg, "rollout_max_evaluations", ROLLOUT_MAX_EVALUATIONS),
         max_walk_work=getattr(cfg, "walk_work_budget", WALK_WORK_BUDGET),
         kernels=kernels,

@@ -33,8 +33,9 @@ def register(subparsers: Any) -> None:
                    help="override planner.assignment (exhaustive, milp)")
     p.add_argument("--variable-last-step", action="store_true", default=None,
                    help="set planner.variable_last_step (the thesis's kink remedy)")
-    p.add_argument("--shortcut", action="store_true",
-                   help="rollout: shorten the paths by string pulling (not in the thesis)")
+    p.add_argument("--shortcut", action="store_true", default=None,
+                   help="rollout: set planner.shortcut (string pulling, not in the thesis; "
+                   "the default except in the thesis scenarios)")
     p.add_argument("--out", type=Path, default=Path("plans"),
                    help="directory for the figure (default: plans)")
     p.add_argument("--no-plot", action="store_true", help="skip the figure")
@@ -65,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
     scn = _resolve(args)
     cfg = scn.planner
     try:
-        planner = build_planner(cfg, shortcut=args.shortcut, kernels=scn.numerics.parts.kernels,
+        planner = build_planner(cfg, shortcut=bool(args.shortcut),
+                                kernels=scn.numerics.parts.kernels,
                                 standoff=standoff_of(scn), pockets=pockets_of(scn))
     except ValueError as err:
         raise ScenarioError(f"{scn.name}: planner: {err}") from None
@@ -98,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
         })
     label = cfg.name + (f"-{cfg.rollout_variant}" if cfg.name == "rollout" else "")
     label += "-vls" if cfg.variable_last_step and cfg.name != "exact" else ""
-    label += "-shortcut" if args.shortcut and cfg.name == "rollout" else ""
+    shortcut = bool(args.shortcut or cfg.shortcut) and cfg.name == "rollout"
+    label += "-shortcut" if shortcut else ""
     figure = None
     if not args.no_plot:
         from hmpc.plots.planning import plot_plan
@@ -117,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
         "assignment": cfg.assignment,
         "team_size": cfg.team_size,
         "variable_last_step": cfg.variable_last_step,
-        "shortcut": bool(args.shortcut and cfg.name == "rollout"),
+        "shortcut": shortcut,
         "plan_time_s": total,
         "cost_m": plan.cost,
         "assignment_gap": plan.assignment_gap,
