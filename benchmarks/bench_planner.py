@@ -177,6 +177,7 @@ def bench_large(sizes: list[tuple[int, int]], planners: tuple[str, ...],
         lengths = None
         for name in planners:
             cfg = base.with_overrides(**{"planner.name": name}).planner
+            build_planner(cfg, kernels="numba")(0.0, uavs[:4], targets[:2], zones)  # JIT
             step = build_planner(cfg, kernels="numba")
             t0 = time.process_time()
             plan = step(0.0, uavs, targets, zones)

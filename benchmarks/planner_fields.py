@@ -23,20 +23,28 @@ get the exact planner's, its time included).  Then:
   along an edge are not counted) and the exact circle equations (1 cm slack): a path with a
   sample inside is a cut.
 
-Planners: heuristic (Algorithm 4.1), rollout (section 4.4.3, default options: variant
-best, fortified), rollout+shortcut (the same paths, string pulled), exact.  Budgets: the
+Planners: heuristic (Algorithm 4.1), rollout (section 4.4.3, variant best, fortified:
+the thesis scenarios' rollout), rollout+shortcut (the same paths, string pulled: the
+default ``planner.shortcut = true`` since issue 34), exact.  Budgets: the
 planner's defaults (``planner.walk_work_budget`` and ``rollout_max_evaluations``,
 deterministic, and the ``time_budget_s`` safety net, whose stops are counted as
 ``clock_stops``), so the plans do not depend on the machine's load; ``--kernels`` (default
 numba, the simulation's) changes the times, not the plans.
 
+Each record has ``plans_sha256``, per planner, a digest of every field's paths and lengths:
+``--load N`` runs N busy processes beside the benchmark, and the digests must not change
+(issue 34: the same plan at any load).  Issue 34's record is ``--random 300 --hard 100
+--seed 2027`` (a seed no tuning used), alone and with ``--load 1``
+(``results-planner-fields-load1.json``).
+
 Run: ``.venv/bin/python benchmarks/planner_fields.py [--random N] [--hard N] [--seed S]
-[--json PATH]`` (default record ``benchmarks/results-planner-fields.json``).
+[--load N] [--json PATH]`` (default record ``benchmarks/results-planner-fields.json``).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import platform
@@ -292,9 +300,27 @@ def _run_field(f: dict[str, Any], spacing: float, kernels: Kernels = "numba"
         fail = int(np.count_nonzero(~np.isfinite(lengths) & np.isfinite(exact_len)))
         cuts = sum(check.cuts(p) for row in paths for p in row if p is not None)
         rec[name] = {"seconds": sec, "excess": excess, "failures": fail, "cuts": int(cuts),
-                     "pairs": int(np.isfinite(exact_len).sum())}
+                     "pairs": int(np.isfinite(exact_len).sum()),
+                     "plan": _plan_digest(paths, lengths)}
     rec["clock_stops"], rec["work_stops"] = log.hits.clock, log.hits.work
     return rec
+
+
+def _plan_digest(paths: list[list[Any]], lengths: np.ndarray) -> str:
+    """SHA-256 of a field's paths and lengths, bit for bit (the same plan, the same digest)."""
+    h = hashlib.sha256(np.ascontiguousarray(lengths, dtype=float).tobytes())
+    for row in paths:
+        for p in row:
+            h.update(b"-" if p is None else np.ascontiguousarray(p, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+def _busy(stop: Any) -> None:
+    """Load one CPU until ``stop`` is set (``--load``)."""
+    x = 0
+    while not stop.is_set():
+        for _ in range(100_000):
+            x += 1
 
 
 def _summary(records: list[dict[str, Any]], name: str, kinds: set[str]) -> dict[str, Any]:
@@ -328,7 +354,15 @@ def main() -> None:
                     help="the planners' kernels (PathParams.kernels): the times, not the plans")
     ap.add_argument("--json", type=Path,
                     default=Path(__file__).with_name("results-planner-fields.json"))
+    ap.add_argument("--load", type=int, default=0,
+                    help="busy processes beside the benchmark (the plans must not change)")
     args = ap.parse_args()
+    import multiprocessing as mp
+
+    stop = mp.Event()
+    busy = [mp.Process(target=_busy, args=(stop,), daemon=True) for _ in range(args.load)]
+    for b in busy:
+        b.start()
     fields = make_fields(args.random, args.hard, args.seed)
     ExactShortestPath().matrix(fields[0]["uavs"], fields[0]["targets"], fields[0]["zones"])
     t0 = time.perf_counter()
@@ -337,6 +371,9 @@ def main() -> None:
         records.append(_run_field(f, args.spacing, args.kernels))
         if (i + 1) % 25 == 0:
             print(f"{i + 1}/{len(fields)} fields, {time.perf_counter() - t0:.0f} s", flush=True)
+    stop.set()
+    for b in busy:
+        b.join()
     names = ("heuristic", "heuristic (fallback)", "rollout", "rollout (fallback)",
              "rollout+shortcut", "rollout+shortcut (fallback)", "exact")
     groups = {"all": {"random", *HARD_KINDS}, "random": {"random"}, "hard": set(HARD_KINDS)}
@@ -348,6 +385,9 @@ def main() -> None:
         "rollout_max_evaluations": ROLLOUT_MAX_EVALUATIONS, "kernels": args.kernels,
         "clock_stops": sum(r["clock_stops"] for r in records),
         "work_stops": sum(r["work_stops"] for r in records), "summary": summary,
+        "load": args.load,
+        "plans_sha256": {n: hashlib.sha256("".join(r[n]["plan"] for r in records).encode())
+                         .hexdigest() for n in names},
     }
     args.json.write_text(json.dumps(out, indent=2) + "\n")
     hdr = (f"{'planner':28s} {'mean %':>7s} {'p95 %':>7s} {'max %':>7s} {'fail':>5s} "
