@@ -113,7 +113,8 @@ def campaign_of(tasks: list[RunTask], seeds: list[int],
     spec = CampaignSpec(
         campaign=CampaignSection(
             name="safety", description="benchmarks/safety.py: random no-fly-zone fields",
-            scenarios=["hmpc.analysis.fields.valid_field(seed)"], seeds=seeds),
+            scenarios=["hmpc.analysis.fields.valid_field(seed)"], seeds=seeds,
+            tuning_seeds=[]),
         variants=[Variant(name=n, overrides=ov) for n, ov in configurations(extra)],
     )
     return Campaign(spec=spec, source="benchmarks/safety.py", text="", configs={},

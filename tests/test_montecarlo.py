@@ -33,6 +33,7 @@ SPEC = """
 name = "test"
 scenarios = ["thesis-4.6.1"]
 seeds = { start = 3, count = 3 }
+tuning_seeds = [1, 2]
 overrides = { duration_s = 100.0 }
 curve_interval_s = 10.0
 
@@ -74,6 +75,11 @@ def _spec(tmp_path: Path, text: str) -> Path:
         (("duration_s = 100.0", "seed = 4"), r"campaign.overrides: seed: the seed is set by"),
         (('name = "myopic"', 'name = "hierarchical"'), r"variants: duplicate name"),
         (('"thesis-4.6.1"', '"no-such"'), r"campaign.scenarios\[0\]: no-such: no such file"),
+        (("tuning_seeds = [1, 2]", "tuning_seeds = [1, 4]"),
+         r"campaign.tuning_seeds: 1 seed\(s\) \(4\) are also evaluation seeds"),
+        (("tuning_seeds = [1, 2]", "tuning_seeds = [{ start = 0, count = 10 }]"),
+         r"campaign.tuning_seeds: 3 seed\(s\) \(3, 4, 5\) are also evaluation seeds"),
+        (("tuning_seeds = [1, 2]\n", ""), r"campaign.tuning_seeds: Field required"),
         (('name = "test"', 'name = "a b"'), r"campaign.name: String should match pattern"),
     ],
 )
@@ -81,6 +87,22 @@ def test_bad_spec_names_the_field(tmp_path: Path, change: tuple[str, str], match
     p = _spec(tmp_path, SPEC.replace(*change, 1))
     with pytest.raises(ScenarioError, match=match):
         load_campaign(p)
+
+
+def test_builtin_campaigns_evaluate_on_seeds_tuning_never_saw() -> None:
+    """Issue 31, item 5: every built-in declares its tuning seeds, with what was tuned on
+    them, and none of them is an evaluation seed (the spec's check); each built-in
+    scenario's own seed and the next (the digests' and development's) are tuning seeds."""
+    from hmpc.analysis.campaign import builtin_campaigns
+    from hmpc.config.load import load_scenario
+
+    for name in builtin_campaigns():
+        c = load_campaign(name)
+        tuning, evaluation = set(c.spec.tuning_seed_list()), set(c.spec.seed_list())
+        assert tuning and not tuning & evaluation and c.spec.campaign.tuning_note, name
+        for scenario in c.scenario_names:
+            own = load_scenario(scenario).seed
+            assert {own, own + 1} <= tuning, (name, scenario)
 
 
 def test_bad_spec_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

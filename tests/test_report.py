@@ -71,6 +71,7 @@ SPEC = """
 name = "synthetic"
 scenarios = ["thesis-4.6.1"]
 seeds = { start = 0, count = 40 }
+tuning_seeds = []
 overrides = { duration_s = 1000.0 }
 
 [[variants]]
@@ -151,6 +152,7 @@ def test_report_command(campaign_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "rep"
     assert main(["report", str(campaign_dir), "--out", str(out), "--resamples", "500"]) == 0
     md = (out / "report.md").read_text()
+    assert "Evaluation seeds: 40 (0..39). Tuning seeds: none." in md
     assert "| all emitters localized (fraction) | 1.00 [1.00, 1.00] | 0.74 [" in md
     assert "| final error (mean over emitters) (m) | 100 [100, 100] | 0 / 39 / 0 |" in md
     assert "1 failed" in md and "RuntimeError: boom" in md
@@ -179,3 +181,12 @@ def test_report_bad_input(campaign_dir: Path, tmp_path: Path,
     assert "--baseline: 'zzz' is not a variant" in capsys.readouterr().err
     meta = json.loads((campaign_dir / "campaign.json").read_text())
     assert meta["baseline"] == "a" and len(meta["runs"]) == 80
+
+
+def test_seed_text_compresses_runs_of_seeds() -> None:
+    from hmpc.analysis.report import seed_text
+
+    assert seed_text([1, 2, 301, 302, 303, 304]) == "1, 2, 301..304"
+    assert seed_text(list(range(1001, 1101))) == "1001..1100"
+    assert seed_text([5, 7, 8, 9, 11]) == "5, 7..9, 11"
+    assert seed_text([]) == "none"

@@ -6,7 +6,10 @@ A campaign is a TOML file (or a built-in name, from ``hmpc/campaigns/*.toml``)::
     name = "thesis-4.6.1"               # required; letters, digits, '.', '_', '-'
     description = "..."                 # optional
     scenarios = ["thesis-4.6.1"]        # built-in names or files (relative to this file)
-    seeds = { start = 1, count = 100 }  # or an explicit list: seeds = [1, 2, 5]
+    seeds = { start = 1001, count = 100 }  # the evaluation seeds; or a list: [1, 2, 5]
+    tuning_seeds = [1, 2]               # required: the seeds tuning used ([] if none;
+                                        # ranges too: [1, { start = 301, count = 45 }]),
+    tuning_note = "..."                 # disjoint from seeds; what was tuned on them
     overrides = { duration_s = 1500.0 } # optional, applied to every run before a variant's
     curve_interval_s = 10.0             # error curves are stored on this time grid, s
 
@@ -29,6 +32,12 @@ range_sigma_frac"``, ``duration_s``).  A nested table (``{ controller = { k_v = 
 or TOML's unquoted ``controller.k_v = 2.0``) is the same as its dotted keys: it changes
 those fields and leaves the rest of the section alone.  Lists (``uavs``, ``no_fly_zones``)
 are replaced whole.  ``seed`` cannot be overridden: it is the campaign's third axis.
+
+Held-out by construction (issue 31, item 5): ``seeds`` are the *evaluation* seeds, the
+runs; ``tuning_seeds`` names the seeds on which the configuration (the scenarios' and the
+variants' parameters beyond the thesis's) was chosen or judged, and must not share a seed
+with them.  Nothing runs on the tuning seeds; ``hmpc report`` prints both, so a figure
+quoted from a report is one on seeds that tuning never saw.
 
 Every (scenario, variant, seed) run is resolved here, before anything runs, into a
 :class:`RunTask` holding the fully resolved scenario; its ``run_id`` is a hash of the
@@ -75,8 +84,16 @@ class CampaignSection(_Model):
     description: str = ""
     scenarios: list[str] = Field(min_length=1, description="built-in names or scenario files")
     seeds: SeedRange | list[Annotated[int, Field(ge=0)]] = Field(
-        description="{start, count} or an explicit list of seeds"
+        description="the evaluation seeds, the campaign's runs: {start, count} or a list"
     )
+    tuning_seeds: SeedRange | list[Annotated[int, Field(ge=0)] | SeedRange] = Field(
+        description=(
+            "the seeds the configuration was tuned or judged on ({start, count}, or a list "
+            "of seeds and {start, count} ranges; [] if none): declared, never run, and "
+            "disjoint from seeds"
+        )
+    )
+    tuning_note: str = Field("", description="what was tuned on tuning_seeds, and where")
     overrides: dict[str, Any] = Field(
         default_factory=dict, description="scenario fields set in every run (dotted paths)"
     )
@@ -125,19 +142,37 @@ class CampaignSpec(_Model):
         seeds = self.seed_list()
         if len(set(seeds)) != len(seeds):
             raise ValueError("campaign.seeds: duplicate seeds")
+        shared = sorted(set(seeds) & set(self.tuning_seed_list()))
+        if shared:
+            few = ", ".join(map(str, shared[:5])) + (", ..." if len(shared) > 5 else "")
+            raise ValueError(
+                f"campaign.tuning_seeds: {len(shared)} seed(s) ({few}) are also evaluation "
+                "seeds (campaign.seeds): evaluate on seeds that tuning never saw"
+            )
         return self
 
     def seed_list(self) -> list[int]:
-        """The campaign's seeds, in order."""
-        s = self.campaign.seeds
-        if isinstance(s, SeedRange):
-            return list(range(s.start, s.start + s.count))
-        return list(s)
+        """The campaign's (evaluation) seeds, in order."""
+        return _seeds(self.campaign.seeds)
+
+    def tuning_seed_list(self) -> list[int]:
+        """The declared tuning seeds, in order (never run)."""
+        return _seeds(self.campaign.tuning_seeds)
 
     @property
     def baseline(self) -> str:
         """The variant that paired differences are taken against."""
         return self.report.baseline or self.variants[0].name
+
+
+def _seeds(s: SeedRange | list[int] | list[int | SeedRange]) -> list[int]:
+    """The seeds of a range, or of a list of seeds and ranges (in order, without repeats)."""
+    items = [s] if isinstance(s, SeedRange) else list(s)
+    out: list[int] = []
+    for item in items:
+        out += (list(range(item.start, item.start + item.count))
+                if isinstance(item, SeedRange) else [int(item)])
+    return list(dict.fromkeys(out))
 
 
 @dataclass(frozen=True)

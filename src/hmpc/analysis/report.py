@@ -173,11 +173,10 @@ def _header(data: CampaignData, st: Stats, baseline: str, n_resamples: int,
     blocks: list[Block] = [("h1", f"Campaign {m['name']}")]
     if m.get("description"):
         blocks.append(("p", m["description"]))
-    seed_txt = (f"{seeds[0]}..{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1))
-                else ", ".join(map(str, seeds)))
     blocks.append(("p", (
         f"Scenarios: {', '.join(m['scenarios'])}. Variants: {', '.join(m['variants'])} "
-        f"(baseline {baseline}). Seeds: {len(seeds)} ({seed_txt}). Runs: {len(m['runs'])} "
+        f"(baseline {baseline}). Evaluation seeds: {len(seeds)} ({seed_text(seeds)}). "
+        f"{_tuning(m)} Runs: {len(m['runs'])} "
         f"in the spec, {n_ok} finished, {len(data.failed)} failed, {data.missing} not run. "
         f"Simulation time: {wall / 3600:.2f} CPU-hours. hmpc "
         f"{', '.join(sorted({str(r.get('hmpc_version')) for r in data.rows}))}.")))
@@ -193,6 +192,33 @@ def _header(data: CampaignData, st: Stats, baseline: str, n_resamples: int,
         "mean and as +inf in the median; the mean over localized runs is conditional on "
         "success.")))
     return blocks
+
+
+def seed_text(seeds: list[int]) -> str:
+    """The seeds in order, each run of three or more consecutive ones as ``a..b``."""
+    parts: list[str] = []
+    i = 0
+    while i < len(seeds):
+        j = i
+        while j + 1 < len(seeds) and seeds[j + 1] == seeds[j] + 1:
+            j += 1
+        parts += ([f"{seeds[i]}..{seeds[j]}"] if j - i >= 2
+                  else [str(x) for x in seeds[i : j + 1]])
+        i = j + 1
+    return ", ".join(parts) if parts else "none"
+
+
+def _tuning(m: dict[str, Any]) -> str:
+    """The report's sentence on the tuning seeds (issue 31, item 5)."""
+    if "tuning_seeds" not in m:
+        return ("Tuning seeds: **not declared** (a campaign stored before they were "
+                "required): its figures may be on seeds that tuning used.")
+    tuning = m["tuning_seeds"]
+    note = f" ({m['tuning_note']})" if m.get("tuning_note") else ""
+    if not tuning:
+        return f"Tuning seeds: none{note}."
+    return (f"Tuning seeds: {len(tuning)} ({seed_text(tuning)}){note}, disjoint from the "
+            "evaluation seeds and not run here.")
 
 
 def _footer(root: Path, data: CampaignData, command: str | None) -> list[Block]:

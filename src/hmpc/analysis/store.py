@@ -142,6 +142,8 @@ class ResultStore:
             "scenarios": campaign.scenario_names,
             "variants": campaign.variant_names,
             "seeds": campaign.spec.seed_list(),
+            "tuning_seeds": campaign.spec.tuning_seed_list(),
+            "tuning_note": campaign.spec.campaign.tuning_note,
             "hmpc_version": hmpc.__version__,
             "runs": [{"run_id": t.run_id, "scenario": t.scenario, "variant": t.variant,
                       "seed": t.seed} for t in campaign.tasks],
