@@ -329,8 +329,10 @@ def bound_summary(rec: Recording, q: TrackQuality, end: float,
     ``pcrlb_rms_last_300s_m``: RMS of ``sqrt(trace)`` of the position PCRLB over the samples
     that ``rms_error_last_300s_m`` averages (samples, not updates, with ``t >= end - window``);
     ``nees_mean`` and ``nees_in_band_frac`` (inside :data:`hmpc.bounds.pcrlb.NEES_BAND_95`): the
-    2-dof position NEES over the samples after the track's first update.  None without such
-    samples.
+    2-dof position NEES over the samples after the track's first update;
+    ``nees_above_band_max_s`` (issue 31): the longest stretch of those samples above the
+    band, s, from the first sample above it to the last of the run (0: never above).  None
+    without such samples.
     """
     from hmpc.bounds.pcrlb import NEES_BAND_95
 
@@ -347,7 +349,20 @@ def bound_summary(rec: Recording, q: TrackQuality, end: float,
         if np.any(last) else None,
         "nees_mean": float(np.mean(nees)) if len(nees) else None,
         "nees_in_band_frac": float(np.mean((nees >= lo) & (nees <= hi))) if len(nees) else None,
+        "nees_above_band_max_s": longest_run(t[after], nees > hi) if len(nees) else None,
     }
+
+
+def longest_run(t: FloatArray, flag: NDArray[np.bool_]) -> float:
+    """The longest time (s) from the first to the last sample of a run of consecutive
+    ``flag`` samples, over samples at times ``t`` (non-decreasing); 0 without any.
+    """
+    f = np.asarray(flag, dtype=bool)
+    if not f.any():
+        return 0.0
+    edges = np.diff(np.concatenate([[0], f.astype(np.int8), [0]]))
+    start, stop = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return float(np.max(np.asarray(t)[stop] - np.asarray(t)[start]))
 
 
 def final_ellipse_major_axis(rec: Recording, emitter_id: int, p_e: float) -> float | None:
