@@ -194,3 +194,30 @@ def test_final_ellipse_major_axis_is_the_p_e_ellipse_of_the_last_estimate() -> N
         want = 2 * np.sqrt(chi2.ppf(p_e, 2)) * 400.0
         assert np.isclose(final_ellipse_major_axis(rec, 1, p_e), want, rtol=1e-12)
     assert final_ellipse_major_axis(rec, 3, 0.95) is None
+
+
+def test_longest_run_above_the_band() -> None:
+    """Issue 31: the longest stretch of consecutive flagged samples, first to last sample."""
+    from hmpc.metrics.metrics import longest_run
+
+    t = np.array([0.0, 1.0, 2.0, 3.0, 4.0, 10.0, 11.0, 12.0, 30.0])
+    assert longest_run(t, np.array([0, 1, 1, 1, 0, 1, 1, 1, 1], bool)) == 20.0  # 10..30
+    assert longest_run(t, np.array([1, 1, 0, 0, 0, 0, 0, 0, 0], bool)) == 1.0
+    assert longest_run(t, np.zeros(9, bool)) == 0.0
+    assert longest_run(t, np.array([0, 0, 0, 0, 1, 0, 0, 0, 0], bool)) == 0.0
+
+
+def test_summary_reports_the_longest_stretch_above_the_band() -> None:
+    """On a run's own NEES: the stretch is no longer than the track's span, and 0 exactly
+    when no sample lies above the band."""
+    import hmpc
+    from hmpc.bounds.pcrlb import NEES_BAND_95
+
+    res = hmpc.simulate(hmpc.load_scenario("thesis-4.6.1").with_overrides(duration_s=400.0))
+    trk = res.track_columns()
+    for e in res.summary()["emitters"]:
+        sel = (trk["emitter"] == e["id"]) & ~trk["update"]
+        t, nees = trk["t"][sel], trk["nees"][sel]
+        above = np.isfinite(nees) & (nees > NEES_BAND_95[1]) & (t > t.min())
+        assert 0.0 <= e["nees_above_band_max_s"] <= t.max() - t.min()
+        assert (e["nees_above_band_max_s"] > 0.0) <= (np.count_nonzero(above) > 1)
