@@ -11,15 +11,19 @@ import numpy as np
 import pyarrow.parquet as pq
 import pymap3d
 import pytest
+from shapely.geometry import Polygon, shape
 
 import hmpc
 from hmpc.app.cli import main
-from hmpc.config.load import load_scenario
+from hmpc.config.load import load_scenario, parse_scenario
 from hmpc.io.columns import header
 from hmpc.io.export import CHI2_95_2DOF, RING_VERTICES, circle_ring, ellipse_ring
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "geodetic" / "scenario.toml"
 ORIGIN = (51.2, -1.9, 0.0)
+#: GeoJSON rounds to 1e-6 deg: at most 0.5e-6 deg of latitude (0.056 m) and of longitude
+#: (0.035 m at 51 deg) from the point, so 0.07 m in all; the tolerance of a round trip.
+ROUNDED_M = 0.07
 
 
 @pytest.fixture(scope="module")
@@ -84,37 +88,44 @@ def test_geojson_is_rfc7946_and_converts_back_to_the_run(geo_run: Path) -> None:
     assert kinds.count("uav-track") == 4 and kinds.count("zone") == 2
     assert kinds.count("emitter-truth") == 2
     assert kinds.count("emitter-estimate") == kinds.count("error-ellipse-95") >= 1
+    assert kinds.count("estimate-track") == kinds.count("emitter-estimate")
     for f in feats:
         g = f["geometry"]
         pts = np.asarray(g["coordinates"], float).reshape(-1, 2)
         assert np.all(np.abs(pts[:, 0]) <= 180) and np.all(np.abs(pts[:, 1]) <= 90)
-        # [lon, lat]: the example lies within 0.3 deg of (51.2 N, 1.9 W)
-        assert np.all(np.abs(pts[:, 0] + 1.9) < 0.3) and np.all(np.abs(pts[:, 1] - 51.2) < 0.3)
+        # [lon, lat]: the example lies within 0.3 deg of (51.2 N, 1.9 W) (a track's first
+        # estimates, at the range prior, within 0.5 deg)
+        box = 0.5 if f["properties"]["kind"] == "estimate-track" else 0.3
+        assert np.all(np.abs(pts[:, 0] + 1.9) < box) and np.all(np.abs(pts[:, 1] - 51.2) < box)
+        assert np.all(np.round(pts, 6) == pts)  # 1e-6 deg
         if g["type"] == "Polygon":
             ring = np.asarray(g["coordinates"][0])
             assert np.array_equal(ring[0], ring[-1]) and len(ring) >= 4
             assert _signed_area(ring) > 0  # counter-clockwise (right-hand rule)
+            assert shape(g).is_valid
     uavs = pq.read_table(geo_run / "uavs.parquet").to_pydict()
     rows = [k for k, u in enumerate(uavs["uav"]) if u == 1]
     track = next(f for f in feats if f["properties"].get("uav") == 1)
     assert track["geometry"]["type"] == "LineString"
     assert track["properties"]["times_s"] == [uavs["t"][k] for k in rows]
     back = _local(track["geometry"]["coordinates"])
-    np.testing.assert_allclose(back[0], [uavs["x"][rows[0]], uavs["y"][rows[0]]], atol=1e-3,
-                               rtol=0)
+    np.testing.assert_allclose(back[0], [uavs["x"][rows[0]], uavs["y"][rows[0]]],
+                               atol=ROUNDED_M, rtol=0)
     np.testing.assert_allclose(back, np.column_stack([[uavs["x"][k] for k in rows],
                                                       [uavs["y"][k] for k in rows]]),
-                               atol=1e-3, rtol=0)
+                               atol=ROUNDED_M, rtol=0)
     scn = json.loads((geo_run / "scenario.json").read_text())
     zones = {f["properties"]["name"]: f for f in feats if f["properties"]["kind"] == "zone"}
     poly = _local(zones["range danger area"]["geometry"]["coordinates"])
     local = np.asarray(scn["no_fly_zones"][0]["polygons"][0])
     assert _signed_area(np.vstack([local, local[:1]])) > 0  # given counter-clockwise: kept
-    np.testing.assert_allclose(poly[:-1], local, atol=1e-3, rtol=0)
+    # the same polygon (the union may start its ring at another vertex)
+    assert Polygon(poly).symmetric_difference(Polygon(local)).area < ROUNDED_M * Polygon(
+        local).length
     circ = scn["no_fly_zones"][1]["circles"][0]
     mast = _local(zones["mast"]["geometry"]["coordinates"])
     np.testing.assert_allclose(np.hypot(mast[:, 0] - circ["x"], mast[:, 1] - circ["y"]),
-                               circ["radius"], atol=1e-3, rtol=0)
+                               circ["radius"], atol=ROUNDED_M, rtol=0)
 
 
 def test_geojson_ellipses_match_the_final_covariance(geo_run: Path) -> None:
@@ -133,7 +144,68 @@ def test_geojson_ellipses_match_the_final_covariance(geo_run: Path) -> None:
         est = next(f for f in feats if f["properties"]["kind"] == "emitter-estimate"
                    and f["properties"]["emitter"] == e)
         np.testing.assert_allclose(_local(est["geometry"]["coordinates"])[0],
-                                   [trk["x"][k], trk["y"][k]], atol=1e-3, rtol=0)
+                                   [trk["x"][k], trk["y"][k]], atol=ROUNDED_M, rtol=0)
+
+
+def test_geojson_zone_is_one_valid_union_with_rfc7946_winding(tmp_path: Path) -> None:
+    """Issue 32: a zone of three overlapping circles is one Polygon (not three overlapping
+    ones), a zone of two disjoint circles one MultiPolygon, and a frame of four bars one
+    Polygon with a clockwise hole; every geometry valid for shapely, exterior rings
+    counter-clockwise (RFC 7946), areas as the local union's."""
+    from shapely.ops import unary_union
+
+    from hmpc.io.export import circle_ring, load_run, to_geojson
+
+    scn = load_scenario("thesis-5.5").model_dump(mode="json")
+    scn["no_fly_zones"].append({"name": "pair", "circles": [
+        {"x": 60000.0, "y": 0.0, "radius": 1000.0}, {"x": 70000.0, "y": 0.0, "radius": 1000.0}],
+        "polygons": []})
+    bars = [[[0.0, 50000.0], [4000.0, 50000.0], [4000.0, 51000.0], [0.0, 51000.0]],
+            [[3000.0, 50000.0], [4000.0, 50000.0], [4000.0, 54000.0], [3000.0, 54000.0]],
+            [[0.0, 53000.0], [4000.0, 53000.0], [4000.0, 54000.0], [0.0, 54000.0]],
+            [[0.0, 50000.0], [1000.0, 50000.0], [1000.0, 54000.0], [0.0, 54000.0]]]
+    scn["no_fly_zones"].append({"name": "frame", "circles": [], "polygons": bars})
+    hmpc.simulate(parse_scenario(scn).with_overrides(duration_s=20.0)).write(
+        tmp_path / "r", plots=False)
+    doc = to_geojson(load_run(tmp_path / "r"), ORIGIN)
+    zones = {f["properties"]["name"]: f for f in doc["features"]
+             if f["properties"]["kind"] == "zone"}
+    assert zones["NFZ1"]["geometry"]["type"] == "Polygon"
+    assert zones["NFZ1"]["properties"]["parts"] == 3
+    assert zones["pair"]["geometry"]["type"] == "MultiPolygon"
+    assert len(zones["pair"]["geometry"]["coordinates"]) == 2
+    frame = zones["frame"]["geometry"]
+    assert frame["type"] == "Polygon" and len(frame["coordinates"]) == 2  # a hole
+    for f in zones.values():
+        g = f["geometry"]
+        assert shape(g).is_valid
+        polys = [g["coordinates"]] if g["type"] == "Polygon" else g["coordinates"]
+        for rings in polys:
+            assert _signed_area(np.asarray(rings[0])) > 0
+            assert all(_signed_area(np.asarray(h)) < 0 for h in rings[1:])
+    local = Polygon(_local(np.asarray(frame["coordinates"][0])),
+                    [_local(np.asarray(frame["coordinates"][1]))])
+    assert local.area == pytest.approx(16e6 - 4e6, rel=1e-4)  # 4 x 4 km less the 2 x 2 km
+    nfz1 = [c for z in scn["no_fly_zones"] if z["name"] == "NFZ1" for c in z["circles"]]
+    union = unary_union([Polygon(circle_ring(c["x"], c["y"], c["radius"])) for c in nfz1])
+    back = Polygon(_local(np.asarray(zones["NFZ1"]["geometry"]["coordinates"][0])))
+    assert back.area == pytest.approx(union.area, rel=1e-4)
+
+
+def test_geojson_estimate_track_is_every_recorded_estimate(geo_run: Path) -> None:
+    out = geo_run.parent / "est.geojson"
+    assert _export(geo_run, "--out", str(out)) == 0
+    feats = json.loads(out.read_text())["features"]
+    trk = pq.read_table(geo_run / "tracks.parquet").to_pydict()
+    for f in (f for f in feats if f["properties"]["kind"] == "estimate-track"):
+        e = f["properties"]["emitter"]
+        rows = sorted((j for j, v in enumerate(trk["emitter"]) if v == e),
+                      key=lambda j: trk["t"][j])
+        assert f["properties"]["times_s"] == [trk["t"][j] for j in rows]
+        assert f["properties"]["pxx_m2"] == [trk["pxx"][j] for j in rows]
+        np.testing.assert_allclose(_local(f["geometry"]["coordinates"]),
+                                   [[trk["x"][j], trk["y"][j]] for j in rows],
+                                   atol=ROUNDED_M, rtol=0)
 
 
 def test_czml_document_first_and_positions_are_quadruples(geo_run: Path) -> None:
@@ -184,7 +256,7 @@ def test_a_local_run_needs_an_origin(local_run: Path, tmp_path: Path,
     uavs = pq.read_table(local_run / "uavs.parquet").to_pydict()
     track = next(f for f in feats if f["properties"].get("uav") == uavs["uav"][0])
     np.testing.assert_allclose(_local(track["geometry"]["coordinates"][0], (47.0, 8.0, 0.0))[0],
-                               [uavs["x"][0], uavs["y"][0]], atol=1e-3, rtol=0)
+                               [uavs["x"][0], uavs["y"][0]], atol=ROUNDED_M, rtol=0)
 
 
 @pytest.mark.parametrize(("args", "message"), [

@@ -37,6 +37,8 @@ TABLES = ("uavs", "emitters", "tracks", "detections")
 RING_VERTICES = 72
 #: Chi-square quantile of 95 % with 2 degrees of freedom, -2 ln 0.05 (about 5.991).
 CHI2_95_2DOF = -2.0 * math.log(0.05)
+#: Decimals of a GeoJSON coordinate, deg: 1e-6 deg, about 0.1 m (RFC 7946, section 11.2).
+GEOJSON_DECIMALS = 6
 #: CZML epoch (time 0 of the run) unless one is given.
 DEFAULT_EPOCH = "2026-01-01T00:00:00Z"
 
@@ -160,13 +162,50 @@ def lon_lat(x: ArrayLike, y: ArrayLike, origin: Origin) -> FloatArray:
 
 
 def _positions(a: FloatArray) -> list[list[float]]:
-    return [[float(lo), float(la)] for lo, la in a]
+    """[lon, lat] pairs rounded to :data:`GEOJSON_DECIMALS`."""
+    r = np.round(np.asarray(a, float), GEOJSON_DECIMALS)
+    return [[float(lo), float(la)] for lo, la in r]
 
 
 def _polygon(ring: FloatArray, origin: Origin) -> dict[str, Any]:
     """A GeoJSON Polygon of a closed local ring."""
     return {"type": "Polygon",
             "coordinates": [_positions(lon_lat(ring[:, 0], ring[:, 1], origin))]}
+
+
+def zone_shapes(scenario: dict[str, Any]) -> list[tuple[str, Any]]:
+    """(zone name, shapely (Multi)Polygon) of every zone: the union of its circles (as
+    :data:`RING_VERTICES`-gons, :func:`circle_ring`) and polygons, in local metres.
+    """
+    from shapely.geometry import Polygon
+    from shapely.ops import unary_union
+
+    out = []
+    for z in scenario.get("no_fly_zones", []):
+        parts = [Polygon(circle_ring(c["x"], c["y"], c["radius"])) for c in z.get("circles", [])]
+        parts += [Polygon(p) for p in z.get("polygons", [])]
+        if parts:
+            out.append((z["name"], unary_union(parts)))
+    return out
+
+
+def _shape_geojson(shape: Any, origin: Origin) -> dict[str, Any]:
+    """A shapely Polygon or MultiPolygon (local m) as GeoJSON in [lon, lat]: exterior rings
+    counter-clockwise, holes clockwise (RFC 7946's right-hand rule).
+    """
+
+    def rings(poly: Any) -> list[list[list[float]]]:
+        ext = ccw_closed(np.asarray(poly.exterior.coords))
+        out = [_positions(lon_lat(ext[:, 0], ext[:, 1], origin))]
+        for hole in poly.interiors:
+            h = ccw_closed(np.asarray(hole.coords))[::-1]  # clockwise
+            out.append(_positions(lon_lat(h[:, 0], h[:, 1], origin)))
+        return out
+
+    polys = list(getattr(shape, "geoms", [shape]))
+    if len(polys) == 1:
+        return {"type": "Polygon", "coordinates": rings(polys[0])}
+    return {"type": "MultiPolygon", "coordinates": [rings(p) for p in polys]}
 
 
 def zone_rings(scenario: dict[str, Any]) -> list[tuple[str, str, FloatArray]]:
@@ -200,10 +239,14 @@ def to_geojson(run: RunData, origin: Origin) -> dict[str, Any]:
     """A GeoJSON FeatureCollection of the run (RFC 7946: [lon, lat], WGS84).
 
     Features, ``properties.kind``: ``uav-track`` (LineString; ``uav``, ``times_s``),
-    ``zone`` (Polygon; ``name``, ``part``), ``emitter-truth`` (Point, final true position;
-    ``emitter``, ``t_s``), ``emitter-estimate`` (Point, final estimate; ``emitter``,
-    ``t_s``, ``pxx_m2``, ``pxy_m2``, ``pyy_m2``, ``final_error_m``) and ``error-ellipse-95``
-    (Polygon, its 95 % ellipse; ``emitter``, ``t_s``, ``semi_axes_m``).  The foreign member
+    ``zone`` (one Polygon or MultiPolygon per zone, the union of its circles and polygons;
+    ``name``, ``parts``), ``emitter-truth`` (Point, final true position; ``emitter``,
+    ``t_s``), ``estimate-track`` (LineString of every recorded estimate of an emitter, time
+    stamped: ``emitter``, ``times_s`` and ``pxx_m2``, ``pxy_m2``, ``pyy_m2`` per position),
+    ``emitter-estimate`` (Point, final estimate; ``emitter``, ``t_s``, ``pxx_m2``,
+    ``pxy_m2``, ``pyy_m2``, ``final_error_m``) and ``error-ellipse-95`` (Polygon, its 95 %
+    ellipse; ``emitter``, ``t_s``, ``semi_axes_m``).  Coordinates are rounded to
+    :data:`GEOJSON_DECIMALS` decimals of a degree (about 0.1 m).  The foreign member
     ``hmpc`` gives the scenario name and the origin.
     """
     feats: list[dict[str, Any]] = []
@@ -219,14 +262,23 @@ def to_geojson(run: RunData, origin: Origin) -> dict[str, Any]:
             coords = coords * 2  # a LineString needs two positions
         feature({"type": "LineString", "coordinates": coords}, kind="uav-track", uav=u,
                 times_s=[float(v) for v in t[rows]])
-    for name, part, ring in zone_rings(run.scenario):
-        feature(_polygon(ring, origin),
-                kind="zone", name=name, part=part)
+    n_parts = {z["name"]: len(z.get("circles", [])) + len(z.get("polygons", []))
+               for z in run.scenario.get("no_fly_zones", [])}
+    for name, shape in zone_shapes(run.scenario):
+        feature(_shape_geojson(shape, origin), kind="zone", name=name, parts=n_parts[name])
     te, em, ex, ey = run.columns("emitters", "t", "emitter", "x", "y")
     for e, rows in _by_id(em):
         k = rows[np.argmax(te[rows])]
         feature({"type": "Point", "coordinates": _positions(lon_lat(ex[k], ey[k], origin))[0]},
                 kind="emitter-truth", emitter=e, t_s=float(te[k]))
+    names = ("emitter", "t", "x", "y", "pxx", "pxy", "pyy")
+    trk = dict(zip(names, run.columns("tracks", *names), strict=True))
+    for e, rows in _by_id(trk["emitter"]):
+        rows = rows[np.argsort(trk["t"][rows], kind="stable")]
+        coords = _positions(lon_lat(trk["x"][rows], trk["y"][rows], origin))
+        feature({"type": "LineString", "coordinates": coords * (2 if len(coords) == 1 else 1)},
+                kind="estimate-track", emitter=e, times_s=[float(v) for v in trk["t"][rows]],
+                **{f"{k}_m2": [float(v) for v in trk[k][rows]] for k in ("pxx", "pxy", "pyy")})
     errors = {int(s["id"]): s.get("final_error_m") for s in run.summary.get("emitters", [])
               if isinstance(s, dict) and "id" in s}
     for est in final_estimates(run):
