@@ -219,17 +219,78 @@ def test_czml_document_first_and_positions_are_quadruples(geo_run: Path) -> None
     ids = [p["id"] for p in packets]
     assert len(ids) == len(set(ids))
     assert {"uav-1", "uav-4", "emitter-1-truth", "emitter-2-truth"} <= set(ids)
-    assert sum(1 for p in packets if "polygon" in p and p["properties"]["kind"] == "zone") == 2
+    zones = [p for p in packets if "polygon" in p and p["properties"]["kind"] == "zone"]
+    assert len(zones) == 2 and all(z["polygon"]["extrudedHeight"] == 2000.0 for z in zones)
+    assert "description" not in doc  # the epoch was given
     uavs = pq.read_table(geo_run / "uavs.parquet").to_pydict()
     uav1 = next(p for p in packets if p["id"] == "uav-1")
     assert uav1["position"]["epoch"] == "2025-06-01T12:00:00Z"
     q = np.asarray(uav1["position"]["cartographicDegrees"]).reshape(-1, 4)
     assert len(q) == uavs["uav"].count(1) and np.all(np.diff(q[:, 0]) > 0)
-    assert np.all(q[:, 3] == 0) and np.all(np.abs(q[:, 2] - 51.2) < 0.3)
+    assert np.all(q[:, 3] == 1000.0) and np.all(np.abs(q[:, 2] - 51.2) < 0.3)  # the default
     k = uavs["uav"].index(1)
     assert q[0, 0] == uavs["t"][k]
     np.testing.assert_allclose(_local(q[0, 1:3])[0], [uavs["x"][k], uavs["y"][k]], atol=1e-3,
                                rtol=0)
+
+
+def test_czml_as_cesium_expects_it(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 32: UAVs at their altitude_m (1000 m by default) in a colour each, oriented
+    along their velocity; zones extruded; the error ellipse as contiguous, ordered
+    intervals each matching the covariance at its start; the scenario's epoch, and a note
+    (stderr and the document's description) where there is none."""
+    scn = load_scenario(EXAMPLE).with_overrides(duration_s=120, **{"planner.name": "exact"})
+    data = scn.model_dump(mode="json")
+    data["uavs"][0]["altitude_m"] = 500.0
+    data["epoch"] = "2025-06-01T12:00:00Z"
+    run = tmp_path / "r"
+    hmpc.simulate(parse_scenario(data)).write(run, plots=False)
+    out = tmp_path / "r.czml"
+    assert _export(run, "--format", "czml", "--out", str(out)) == 0
+    assert "placeholder" not in capsys.readouterr().err
+    packets = json.loads(out.read_text())
+    doc = packets[0]
+    assert doc["id"] == "document" and doc["clock"]["currentTime"] == "2025-06-01T12:00:00Z"
+    uavs = [p for p in packets if p.get("properties", {}).get("kind") == "uav-track"]
+    heights = {p["properties"]["uav"]: np.asarray(
+        p["position"]["cartographicDegrees"]).reshape(-1, 4)[:, 3] for p in uavs}
+    first = data["uavs"][0]["id"]
+    assert np.all(heights[first] == 500.0)
+    assert all(np.all(h == 1000.0) for u, h in heights.items() if u != first)
+    colours = [tuple(p["point"]["color"]["rgba"]) for p in uavs]
+    assert len(set(colours)) == len(colours)
+    assert all(p["orientation"]["velocityReference"] == f"{p['id']}#position" for p in uavs)
+    zones = [p for p in packets if p.get("properties", {}).get("kind") == "zone"]
+    assert zones and all(z["polygon"]["extrudedHeight"] == 2000.0 for z in zones)
+    trk = pq.read_table(run / "tracks.parquet").to_pydict()
+    for ell in (p for p in packets if p.get("properties", {}).get("kind") == "error-ellipse-95"):
+        shapes = ell["polygon"]["positions"]
+        starts = [s_["interval"].split("/")[0] for s_ in shapes]
+        stops = [s_["interval"].split("/")[1] for s_ in shapes]
+        assert starts == sorted(starts) and stops[:-1] == starts[1:]  # contiguous, ordered
+        assert ell["availability"].split("/")[0] == starts[0]
+        # the first ellipse is the first estimate's 95 % contour
+        e = ell["properties"]["emitter"]
+        k = min((j for j, v in enumerate(trk["emitter"]) if v == e), key=lambda j: trk["t"][j])
+        p = np.array([[trk["pxx"][k], trk["pxy"][k]], [trk["pxy"][k], trk["pyy"][k]]])
+        pts = _local(np.asarray(shapes[0]["cartographicDegrees"]).reshape(-1, 3)[:, :2])
+        d = pts - [trk["x"][k], trk["y"][k]]
+        np.testing.assert_allclose(np.einsum("ij,jk,ik->i", d, np.linalg.inv(p), d),
+                                   CHI2_95_2DOF, rtol=1e-4)
+    del data["epoch"]
+    hmpc.simulate(parse_scenario(data).with_overrides(duration_s=20)).write(
+        tmp_path / "n", plots=False)
+    assert _export(tmp_path / "n", "--format", "czml", "--out", str(tmp_path / "n.czml")) == 0
+    assert "placeholder" in capsys.readouterr().err
+    assert "placeholder" in json.loads((tmp_path / "n.czml").read_text())[0]["description"]
+
+
+def test_scenario_epoch_must_be_iso_with_a_zone() -> None:
+    base = load_scenario("thesis-4.6.1")
+    with pytest.raises(hmpc.ScenarioError, match="epoch: not an ISO 8601 time"):
+        base.with_overrides(epoch="noon")
+    with pytest.raises(hmpc.ScenarioError, match="has no time zone"):
+        base.with_overrides(epoch="2026-06-01T12:00:00")
 
 
 def test_csv_has_every_row(local_run: Path, tmp_path: Path) -> None:

@@ -44,7 +44,7 @@ from hmpc.tracking.config import KalmanConfig
 class Scenario(_DropNone):
     """A complete, validated scenario."""
 
-    _drop_none = ("origin", "no_fly_zones_geojson", "delays")
+    _drop_none = ("origin", "no_fly_zones_geojson", "delays", "epoch")
 
     name: str = "custom"
     description: str = ""
@@ -97,6 +97,14 @@ class Scenario(_DropNone):
             "both), and no_fly_zones_geojson may be used"
         ),
     )
+    epoch: str | None = Field(
+        None,
+        description=(
+            "the UTC time of t = 0, ISO 8601 (e.g. 2026-06-01T12:00:00Z), for time-tagged "
+            "exports (CZML); absent: hmpc export czml needs --epoch or says it uses a "
+            "placeholder"
+        ),
+    )
     no_fly_zones_geojson: str | list[str] | None = Field(
         None,
         description=(
@@ -107,6 +115,21 @@ class Scenario(_DropNone):
             "into no_fly_zones, marked with their source"
         ),
     )
+
+    @model_validator(mode="after")
+    def _epoch_is_iso(self) -> Scenario:
+        if self.epoch is not None:
+            import datetime as dt
+
+            try:
+                t = dt.datetime.fromisoformat(self.epoch)
+            except ValueError:
+                raise ValueError(f"epoch: not an ISO 8601 time: {self.epoch!r} (e.g. "
+                                 "2026-06-01T12:00:00Z)") from None
+            if t.tzinfo is None:
+                raise ValueError(f"epoch: {self.epoch!r} has no time zone (end it with Z "
+                                 "for UTC)")
+        return self
 
     @model_validator(mode="before")
     @classmethod

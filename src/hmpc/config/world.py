@@ -106,7 +106,7 @@ class NoFlyZone(_DropNone):
 class Uav(_DropNone):
     """One UAV with its ES sensor."""
 
-    _drop_none = ("lat_deg", "lon_deg", "course_deg")
+    _drop_none = ("lat_deg", "lon_deg", "course_deg", "altitude_m")
 
     id: Id
     x: Coordinate = Field(description="start x, m (east of origin in a geodetic scenario)")
@@ -122,6 +122,9 @@ class Uav(_DropNone):
         None, description="start course, deg from true north clockwise (aviation's), "
                           "instead of heading_deg; needs origin")
     speed: Speed = Field(30.0, description="cruise speed v_M, m/s (thesis: 30)")
+    altitude_m: Altitude | None = Field(
+        None, description=("flight height above the ellipsoid for the CZML export, m (the "
+                           "simulation is planar; absent: 1000 m)"))
 
 
 class Manoeuvre(_Model):

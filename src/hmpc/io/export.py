@@ -39,7 +39,8 @@ RING_VERTICES = 72
 CHI2_95_2DOF = -2.0 * math.log(0.05)
 #: Decimals of a GeoJSON coordinate, deg: 1e-6 deg, about 0.1 m (RFC 7946, section 11.2).
 GEOJSON_DECIMALS = 6
-#: CZML epoch (time 0 of the run) unless one is given.
+#: The placeholder CZML epoch (time 0 of the run) where neither ``--epoch`` nor the
+#: scenario's ``epoch`` gives one; the document then says so.
 DEFAULT_EPOCH = "2026-01-01T00:00:00Z"
 
 
@@ -322,15 +323,18 @@ def _iso(t: dt.datetime) -> str:
                                                else "") + "Z"
 
 
-def _sampled(t: FloatArray, x: FloatArray, y: FloatArray, origin: Origin) -> list[float]:
-    """CZML cartographicDegrees [t, lon, lat, h, ...], one sample per time (the last)."""
+def _sampled(t: FloatArray, x: FloatArray, y: FloatArray, origin: Origin,
+             height: float = 0.0) -> list[float]:
+    """CZML cartographicDegrees [t, lon, lat, h, ...] at ``height`` m, one sample per time
+    (the last).
+    """
     order = np.argsort(t, kind="stable")
     t, x, y = t[order], x[order], y[order]
     keep = np.append(np.diff(t) > 0, True)
     ll = lon_lat(x[keep], y[keep], origin)
     out: list[float] = []
     for tk, (lo, la) in zip(t[keep], ll, strict=True):
-        out += [float(tk), float(lo), float(la), 0.0]
+        out += [float(tk), float(lo), float(la), float(height)]
     return out
 
 
@@ -341,22 +345,41 @@ def _ring_degrees(ring: FloatArray, origin: Origin) -> list[float]:
     return out
 
 
-_UAV_RGBA = [0, 90, 255, 255]
+#: One colour per UAV, in turn (matplotlib's tab10 without the red of the truth and the
+#: orange of the estimates), RGBA.
+_UAV_PALETTE = [[31, 119, 180, 255], [44, 160, 44, 255], [148, 103, 189, 255],
+                [140, 86, 75, 255], [227, 119, 194, 255], [127, 127, 127, 255],
+                [188, 189, 34, 255], [23, 190, 207, 255]]
 _TRUTH_RGBA = [200, 0, 0, 255]
 _ESTIMATE_RGBA = [255, 140, 0, 255]
 _ZONE_RGBA = [255, 0, 0, 70]
 _ELLIPSE_RGBA = [255, 140, 0, 60]
+#: A UAV's CZML height when its scenario gives no ``altitude_m``, m.
+DEFAULT_ALTITUDE_M = 1000.0
+#: Interval between two drawn error ellipses of an estimate, s.
+ELLIPSE_INTERVAL_S = 30.0
 
 
-def to_czml(run: RunData, origin: Origin, epoch: dt.datetime) -> list[dict[str, Any]]:
+def uav_altitudes(scenario: dict[str, Any]) -> dict[int, float]:
+    """Each UAV's CZML height (``uavs[].altitude_m``, else :data:`DEFAULT_ALTITUDE_M`), m."""
+    return {int(u["id"]): float(u.get("altitude_m") or DEFAULT_ALTITUDE_M)
+            for u in scenario.get("uavs", [])}
+
+
+def to_czml(run: RunData, origin: Origin, epoch: dt.datetime,
+            epoch_note: str | None = None) -> list[dict[str, Any]]:
     """The run as a CZML document (a list of packets) for Cesium.
 
-    The ``document`` packet comes first (its clock spans the run from ``epoch``), then one
+    The ``document`` packet comes first (its clock spans the run from ``epoch``;
+    ``epoch_note``, where the epoch is a placeholder, becomes its description), then one
     packet per UAV (``uav-ID``: time-tagged ``position.cartographicDegrees`` [t, lon, lat,
-    h] with t in s from ``epoch`` and h = 0, a point and a trailing path), per emitter its
-    truth (``emitter-ID-truth``) and its estimate (``emitter-ID-estimate``, from its first
-    track row), the zones (``zone-NAME-PART``, polygons) and each emitter's final 95 %
-    error ellipse (``emitter-ID-ellipse-95``).
+    h] with t in s from ``epoch`` and h its ``altitude_m``, 1000 m by default; orientation
+    along its velocity; a point and a trailing path in a colour of its own), per emitter
+    its truth (``emitter-ID-truth``) and its estimate (``emitter-ID-estimate``, from its
+    first track row) with its 95 % error ellipse as a polygon that changes every
+    :data:`ELLIPSE_INTERVAL_S` (``emitter-ID-ellipse-95``, one interval per drawn
+    ellipse), and the zones (``zone-NAME-K``: each part of the zone's union, extruded to
+    twice the highest UAV, holes kept).
     """
     end_s = float(run.summary.get("sim_time_s") or 0.0)
     for tab in ("uavs", "emitters"):
@@ -365,55 +388,84 @@ def to_czml(run: RunData, origin: Origin, epoch: dt.datetime) -> list[dict[str, 
             end_s = max(end_s, float(tt.max()))
     start, end = _iso(epoch), _iso(epoch + dt.timedelta(seconds=end_s))
     interval = f"{start}/{end}"
-    packets: list[dict[str, Any]] = [{
+    doc: dict[str, Any] = {
         "id": "document", "name": str(run.scenario.get("name", "hmpc run")), "version": "1.0",
         "clock": {"interval": interval, "currentTime": start, "multiplier": 10,
                   "range": "LOOP_STOP", "step": "SYSTEM_CLOCK_MULTIPLIER"},
-    }]
+    }
+    if epoch_note:
+        doc["description"] = epoch_note
+    packets: list[dict[str, Any]] = [doc]
+
+    def at(t_s: float) -> str:
+        return _iso(epoch + dt.timedelta(seconds=float(t_s)))
 
     def moving(pid: str, name: str, kind: str, t: FloatArray, x: FloatArray, y: FloatArray,
-               rgba: list[int], **props: Any) -> None:
-        first = _iso(epoch + dt.timedelta(seconds=float(t.min())))
-        packets.append({
-            "id": pid, "name": name, "availability": f"{first}/{end}",
+               rgba: list[int], height: float = 0.0, **props: Any) -> dict[str, Any]:
+        packet = {
+            "id": pid, "name": name, "availability": f"{at(t.min())}/{end}",
             "properties": {"kind": kind, **props},
-            "position": {"epoch": start, "cartographicDegrees": _sampled(t, x, y, origin)},
+            "position": {"epoch": start,
+                         "cartographicDegrees": _sampled(t, x, y, origin, height)},
             "point": {"pixelSize": 8, "color": {"rgba": rgba}},
             "path": {"leadTime": 0, "trailTime": 300, "width": 2, "resolution": 1,
                      "material": {"solidColor": {"color": {"rgba": rgba}}}},
-        })
+        }
+        packets.append(packet)
+        return packet
 
+    heights = uav_altitudes(run.scenario)
     t, uav, x, y = run.columns("uavs", "t", "uav", "x", "y")
-    for u, rows in _by_id(uav):
-        moving(f"uav-{u}", f"UAV {u}", "uav-track", t[rows], x[rows], y[rows], _UAV_RGBA,
-               uav=u)
+    for n, (u, rows) in enumerate(_by_id(uav)):
+        h = heights.get(u, DEFAULT_ALTITUDE_M)
+        p = moving(f"uav-{u}", f"UAV {u}", "uav-track", t[rows], x[rows], y[rows],
+                   _UAV_PALETTE[n % len(_UAV_PALETTE)], h, uav=u, altitude_m=h)
+        p["orientation"] = {"velocityReference": f"uav-{u}#position"}
     te, em, ex, ey = run.columns("emitters", "t", "emitter", "x", "y")
-    tk, tem, tx, ty = run.columns("tracks", "t", "emitter", "x", "y")
+    names = ("t", "emitter", "x", "y", "pxx", "pxy", "pyy")
+    tk, tem, tx, ty, pxx, pxy, pyy = run.columns("tracks", *names)
     for e, rows in _by_id(em):
         moving(f"emitter-{e}-truth", f"emitter {e} (truth)", "emitter-truth", te[rows],
                ex[rows], ey[rows], _TRUTH_RGBA, emitter=e)
         trk = np.flatnonzero(tem == e)
-        if len(trk):
-            moving(f"emitter-{e}-estimate", f"emitter {e} (estimate)", "emitter-estimate",
-                   tk[trk], tx[trk], ty[trk], _ESTIMATE_RGBA, emitter=e)
-    for name, part, ring in zone_rings(run.scenario):
+        if not len(trk):
+            continue
+        trk = trk[np.argsort(tk[trk], kind="stable")]
+        moving(f"emitter-{e}-estimate", f"emitter {e} (estimate)", "emitter-estimate",
+               tk[trk], tx[trk], ty[trk], _ESTIMATE_RGBA, emitter=e)
+        # one ellipse per interval, drawn at its first estimate
+        slot = np.floor((tk[trk] - tk[trk][0]) / ELLIPSE_INTERVAL_S)
+        firsts = trk[np.concatenate([[True], np.diff(slot) > 0])]
+        shapes = []
+        for j, k in enumerate(firsts):
+            stop = at(tk[firsts[j + 1]]) if j + 1 < len(firsts) else end
+            ring = ellipse_ring(tx[k], ty[k], pxx[k], pxy[k], pyy[k])
+            shapes.append({"interval": f"{at(tk[k])}/{stop}",
+                           "cartographicDegrees": _ring_degrees(ring, origin)})
         packets.append({
-            "id": f"zone-{name}-{part.replace(' ', '-')}", "name": f"{name} ({part})",
-            "properties": {"kind": "zone", "name": name, "part": part},
-            "polygon": {"positions": {"cartographicDegrees": _ring_degrees(ring, origin)},
-                        "height": 0, "outline": True,
-                        "material": {"solidColor": {"color": {"rgba": _ZONE_RGBA}}}},
-        })
-    for est in final_estimates(run):
-        e = int(est["emitter"])
-        ring = ellipse_ring(est["x"], est["y"], est["pxx"], est["pxy"], est["pyy"])
-        packets.append({
-            "id": f"emitter-{e}-ellipse-95", "name": f"emitter {e}: final 95 % ellipse",
-            "properties": {"kind": "error-ellipse-95", "emitter": e, "t_s": est["t"]},
-            "polygon": {"positions": {"cartographicDegrees": _ring_degrees(ring, origin)},
-                        "height": 0, "outline": True,
+            "id": f"emitter-{e}-ellipse-95", "name": f"emitter {e}: 95 % error ellipse",
+            "availability": f"{at(tk[trk][0])}/{end}",
+            "properties": {"kind": "error-ellipse-95", "emitter": e,
+                           "interval_s": ELLIPSE_INTERVAL_S},
+            "polygon": {"positions": shapes, "height": 0, "outline": True,
                         "material": {"solidColor": {"color": {"rgba": _ELLIPSE_RGBA}}}},
         })
+    top = 2.0 * max(heights.values(), default=DEFAULT_ALTITUDE_M)
+    for name, shape in zone_shapes(run.scenario):
+        for k, poly in enumerate(getattr(shape, "geoms", [shape])):
+            ext = ccw_closed(np.asarray(poly.exterior.coords))
+            polygon: dict[str, Any] = {
+                "positions": {"cartographicDegrees": _ring_degrees(ext, origin)},
+                "height": 0, "extrudedHeight": top, "outline": True,
+                "material": {"solidColor": {"color": {"rgba": _ZONE_RGBA}}}}
+            if poly.interiors:
+                polygon["holes"] = {"cartographicDegrees": [
+                    _ring_degrees(ccw_closed(np.asarray(h.coords))[::-1], origin)
+                    for h in poly.interiors]}
+            packets.append({
+                "id": f"zone-{name.replace(' ', '-')}-{k}", "name": f"{name} ({k + 1})",
+                "properties": {"kind": "zone", "name": name, "part": k},
+                "polygon": polygon})
     return packets
 
 

@@ -45,8 +45,9 @@ def register(subparsers: Any) -> None:
                         "needed for geojson and czml when the scenario has no origin (csv: "
                         "adds the lat/lon columns), and must agree with it when it has one")
     p.add_argument("--epoch", default=None, metavar="TIME",
-                   help="czml: the ISO 8601 UTC time of the run's t = 0 (default "
-                        "2026-01-01T00:00:00Z)")
+                   help="czml: the ISO 8601 UTC time of the run's t = 0 (default: the "
+                        "scenario's epoch; without one a placeholder, 2026-01-01T00:00:00Z, "
+                        "and the export says so)")
     p.set_defaults(func=run)
 
 
@@ -108,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     )
 
     try:
-        epoch = parse_epoch(args.epoch or DEFAULT_EPOCH)
+        parse_epoch(args.epoch or DEFAULT_EPOCH)
     except ValueError as err:
         return _error(f"--epoch: {err}")
     if args.epoch is not None and args.format != "czml":
@@ -148,7 +149,16 @@ def run(args: argparse.Namespace) -> int:
         return _error(f"--out: {out} is a directory; {args.format} writes a file")
     if not out.parent.is_dir():
         return _error(f"--out: {out.parent} is not a directory")
-    doc = to_geojson(data, origin) if args.format == "geojson" else to_czml(data, origin, epoch)
+    note = None
+    if args.format == "czml":
+        given_epoch = args.epoch or data.scenario.get("epoch")
+        if given_epoch is None:
+            note = (f"The scenario gives no epoch and none was given (--epoch): times run "
+                    f"from a placeholder, {DEFAULT_EPOCH}, not from when the run happened.")
+            print(f"export: {note}", file=sys.stderr)
+        epoch = parse_epoch(given_epoch or DEFAULT_EPOCH)
+    doc = (to_geojson(data, origin) if args.format == "geojson"
+           else to_czml(data, origin, epoch, note))
     try:
         write_text_atomic(out, json.dumps(doc, separators=(",", ":")) + "\n")
     except OSError as err:
