@@ -198,14 +198,14 @@ def test_commands_take_effect_late_on_the_state_they_were_decided_for(
     ticks: list[float] = []
     decided: list[tuple[float, np.ndarray]] = []
     applied: list[tuple[float, np.ndarray]] = []
-    tick, apply_due = _Run.tick, _Run.apply_due
+    tick_steps, apply_due = _Run.tick_steps, _Run.apply_due
     from hmpc.sim.mission import Mission
 
     mtick = Mission.tick
 
-    def spy_tick(self: _Run, t: float) -> None:
+    def spy_tick(self: _Run, t: float) -> Any:  # the loop's tick, a generator
         ticks.append(t)
-        tick(self, t)
+        yield from tick_steps(self, t)
 
     def spy_mission(self: Mission, t: float, state: Any) -> Any:
         decided.append((t, state.pos.copy()))
@@ -216,7 +216,7 @@ def test_commands_take_effect_late_on_the_state_they_were_decided_for(
             applied.append((t, self.state.pos.copy()))
             apply_due(self, self._pending[0][0])
 
-    monkeypatch.setattr(_Run, "tick", spy_tick)
+    monkeypatch.setattr(_Run, "tick_steps", spy_tick)
     monkeypatch.setattr(_Run, "apply_due", spy_apply)
     monkeypatch.setattr(Mission, "tick", spy_mission)
     hmpc.simulate(scn)

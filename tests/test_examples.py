@@ -77,3 +77,16 @@ def test_custom_sensor(tmp_path: Path) -> None:
     assert "no-fly-zone intrusions: 0" in out
     assert int(re.search(r"detections: (\d+)", out).group(1)) > 200  # type: ignore[union-attr]
     assert len(re.findall(r"emitter \d+: final error \d+ m", out)) == 2
+
+
+@pytest.mark.slow
+def test_rl_baseline(tmp_path: Path) -> None:
+    """"rl_baseline.py": both policies on one seed; the thesis's controller gains more
+    information than random options over 300 s, and the figure is written."""
+    pytest.importorskip("pettingzoo")
+    out = _run("rl_baseline.py", "--duration", "300", "--seeds", "1", "--out",
+               str(tmp_path / "rl.png"), cwd=tmp_path)
+    rows = {r.split()[0]: r.split() for r in out.splitlines()[1:3]}
+    assert set(rows) == {"baseline", "random"}
+    assert float(rows["baseline"][2]) > float(rows["random"][2])
+    assert (tmp_path / "rl.png").stat().st_size > 10_000

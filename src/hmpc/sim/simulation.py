@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import heapq
 import time as _time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -106,6 +106,9 @@ class _Run:
         #: status codes of the command in effect (hmpc.control.status; None: all ok)
         self._status: np.ndarray | None = None
         self._sent = 0
+        #: a command to take effect instead of the controller's at the tick under way
+        #: (:meth:`tick_steps`; ``hmpc.env``)
+        self.chosen: Command | None = None
 
     # -- UAV state ------------------------------------------------------------------------
     @property
@@ -321,6 +324,14 @@ class _Run:
 
     def tick(self, t: float) -> None:
         """Planner (when due) and controller at time ``t``."""
+        for _ in self.tick_steps(t):
+            pass
+
+    def tick_steps(self, t: float) -> Iterator[Command]:
+        """:meth:`tick` as a generator: it yields the controller's command once, before it
+        takes effect, and takes effect with :attr:`chosen` instead where that is set
+        (``hmpc.env``: the agents' actions; None, the default: the controller's).
+        """
         if self.log is not None:
             self._log_uavs(t)
             self.log.append({"type": "tick", "t": t})
@@ -329,9 +340,15 @@ class _Run:
             t_eff = t + self.command_delay
             ahead = predicted_state(self.dyn, self.state, t, self._pending, t_eff)
             command, _ = self.mission.tick(t_eff, ahead)
+            self.chosen = None
+            yield command
+            command = command if self.chosen is None else self.chosen
             self._pending.append((t_eff, command))
         else:
             command, _ = self.mission.tick(t, self.state)
+            self.chosen = None
+            yield command
+            command = command if self.chosen is None else self.chosen
             self._crossings = None  # the motion changes
             self.state = self.dyn.apply(self.state, command)
             self._status = _status_of(command)
@@ -351,12 +368,19 @@ class _Run:
     # -- loop -----------------------------------------------------------------------------
     def run(self, progress: ProgressFn | None = None) -> None:
         """Advance from 0 to the scenario's duration."""
+        for _ in self.steps(progress):
+            pass
+
+    def steps(self, progress: ProgressFn | None = None) -> Iterator[Command]:
+        """:meth:`run` as a generator: it yields each tick's command before it takes effect
+        (:meth:`tick_steps`), so a caller can set :attr:`chosen` in between (``hmpc.env``).
+        """
         end = self.scn.duration_s
         rec_dt = self.scn.record_interval_s
         sched = self.mission.controller.schedule
         max_step = self.truth.max_step_s
         t = self.t = 0.0
-        self.tick(t)
+        yield from self.tick_steps(t)
         self.sample(t)
         self.sample_tracks(t)
         k_rec = 1
@@ -396,7 +420,7 @@ class _Run:
                 if progress is not None:
                     progress(t)
             if ticked or t >= t_due:
-                self.tick(t)
+                yield from self.tick_steps(t)
                 self.sample(t)
                 t_tick = t
                 if t >= t_due:
