@@ -68,7 +68,6 @@ nav:
           - thesis-4.6.2: campaigns/thesis-4.6.2/report.md
           - thesis-5.5: campaigns/thesis-5.5/report.md
           - trackers: campaigns/trackers/report.md
-          - trackers (IMM at its default): campaigns/trackers-imm/report.md
           - trackers-5.5: campaigns/trackers-5.5/report.md
           - delays: campaigns/delays/report.md
           - manoeuvring: campaigns/manoeuvring/report.md

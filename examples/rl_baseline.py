@@ -20,6 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+import hmpc  # noqa: E402
 from hmpc.env import HmpcParallelEnv  # noqa: E402
 
 p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -29,7 +30,7 @@ p.add_argument("--seeds", type=int, default=2, help="seeds 1001, 1002, ...")
 p.add_argument("--out", default="rl_baseline.png")
 args = p.parse_args()
 
-env = HmpcParallelEnv(args.scenario, duration_s=args.duration)
+env = HmpcParallelEnv(hmpc.load_scenario(args.scenario), duration_s=args.duration)
 fig, ax = plt.subplots(figsize=(7, 4))
 print(f"{'policy':>9} {'seed':>5} {'reward':>8} {'zone steps':>11} {'final errors (m)':>20}")
 for policy, colour in (("baseline", "tab:blue"), ("random", "tab:red")):

@@ -21,8 +21,8 @@ from typing import Any
 import pyarrow.parquet as pq
 import pytest
 
-CONTRACT = ["detections.parquet", "emitters.parquet", "plots", "scenario.json", "summary.json",
-            "tracks.parquet", "uavs.parquet"]
+CONTRACT = ["detections.parquet", "emitters.parquet", "plans.parquet", "plots",
+            "scenario.json", "summary.json", "tracks.parquet", "uavs.parquet"]
 
 
 def _start(tmp_path: Path, minimal: dict[str, Any], extra: list[str],

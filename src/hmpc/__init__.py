@@ -41,7 +41,7 @@ if TYPE_CHECKING:
     from hmpc.core.schema import ScenarioError
     from hmpc.sim.assembly import Components, assemble
     from hmpc.sim.online import OnlineController
-    from hmpc.sim.result import RunResult
+    from hmpc.sim.result import RunResult, load_run
     from hmpc.sim.simulation import simulate
     from hmpc.version import version_info
 
@@ -52,6 +52,7 @@ _WHERE = {
     "TickSchedule": "hmpc.core.components", "Tracker": "hmpc.core.components",
     "Components": "hmpc.sim.assembly", "assemble": "hmpc.sim.assembly",
     "OnlineController": "hmpc.sim.online", "RunResult": "hmpc.sim.result",
+    "load_run": "hmpc.sim.result",
     "Scenario": "hmpc.config.scenario", "ScenarioError": "hmpc.core.schema",
     "load_scenario": "hmpc.config.load", "parse_scenario": "hmpc.config.scenario",
     "simulate": "hmpc.sim.simulation", "version_info": "hmpc.version",
@@ -60,7 +61,8 @@ _WHERE = {
 __all__ = [
     "Command", "Components", "Context", "Controller", "Dynamics", "MeasurementModel",
     "OnlineController", "Planner", "RunResult", "Scenario", "ScenarioError", "TickSchedule",
-    "Tracker", "__version__", "assemble", "load_scenario", "parse_scenario", "plots",
+    "Tracker", "__version__", "assemble", "load_run", "load_scenario", "parse_scenario",
+    "plots",
     "simulate", "version_info",
 ]
 

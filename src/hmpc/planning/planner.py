@@ -156,6 +156,10 @@ class Plan:
         Certified relative excess of the assignment's cost over the least cost on
         ``lengths`` (:attr:`hmpc.planning.teams.Assignment.gap`; 0: proved optimal, as by
         the exhaustive search and the integer program).
+    target_ids : tuple of int, optional
+        The emitter (track) id of each target, in the order of ``lengths``' columns; set by
+        the mission that made the plan (:class:`hmpc.sim.mission.Mission`), None from the
+        planner alone.
     """
 
     time: float
@@ -168,6 +172,7 @@ class Plan:
     goals: FloatArray | None = None
     budget_hits: BudgetHits | None = None
     assignment_gap: float = 0.0
+    target_ids: tuple[int, ...] | None = None
 
     @property
     def n_fallbacks(self) -> int:

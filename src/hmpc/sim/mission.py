@@ -12,6 +12,7 @@ active tracks changes (first detection of an emitter, a track going stale) and e
 from __future__ import annotations
 
 import copy
+from dataclasses import replace
 
 import numpy as np
 
@@ -140,7 +141,10 @@ class Mission:
             self.plan, self.plan_ids = None, []
             return
         est = np.array([self.tracker.position(k, t)[0] for k in active])
-        self.plan = self.parts.planner(t, uav_pos, est, self.parts.zones)
+        plan = self.parts.planner(t, uav_pos, est, self.parts.zones)
+        if isinstance(plan, Plan):  # a user planner's own plan type is kept as it is
+            plan = replace(plan, target_ids=tuple(int(k) for k in active))
+        self.plan = plan
         self.plan_ids = list(active)
         self.plans.append(self.plan)
 

@@ -273,6 +273,7 @@ class RunResult:
         summary = self.summary()
         write_json(folder / "scenario.json", self.scenario_record())
         write_tables(folder, self.tables())
+        write_plans(folder, self.plans, self.scenario)
         write_json(folder / "summary.json", summary)
         if plots:
             write_plots(folder / "plots", self)
@@ -295,6 +296,55 @@ def _bound_terms(sensor: Any, which: str) -> tuple[Any, Any]:
         return inv(fisher(delta))
 
     return first, fisher
+
+
+def write_plans(folder: Path, plans: list[Plan], scn: Scenario) -> None:
+    """``plans.parquet``: every planner step (:mod:`hmpc.io.plans`)."""
+    import pyarrow.parquet as pq
+
+    from hmpc.io.plans import plans_table
+
+    ids = np.array([u.id for u in scn.uavs], dtype=np.int64)
+    pq.write_table(plans_table(list(plans), ids), folder / "plans.parquet")
+
+
+def load_run(path: str | Path) -> RunResult:
+    """A run directory written by ``hmpc run`` (or :meth:`RunResult.write`) read back into a
+    :class:`RunResult` (issue 32): the scenario from ``scenario.json``, the four tables as
+    the recording, the plans from ``plans.parquet`` (none if the directory predates it), the
+    emitters' true motion rebuilt from the scenario and its seed, the run's times, warnings
+    and provenance from ``summary.json``.  Its :meth:`~RunResult.summary` gives the
+    directory's ``summary.json`` again.
+
+    Raises
+    ------
+    hmpc.io.export.RunDirError
+        Not a readable run directory.
+    """
+    import pyarrow.parquet as pq
+
+    from hmpc.config.scenario import parse_scenario
+    from hmpc.io.export import load_run as read_dir
+    from hmpc.io.plans import plans_from_table, recording_columns
+    from hmpc.io.recorder import Recording
+    from hmpc.sim.truth import build_truth
+
+    data = read_dir(path)
+    scenario = dict(data.scenario)
+    provenance = scenario.pop("provenance", None) or {}
+    scn = parse_scenario(scenario, source=str(Path(path) / "scenario.json"))
+    rec = Recording(**{name: recording_columns(data.tables[name], name) for name in TABLES})
+    plan_file = Path(path) / "plans.parquet"
+    plans = plans_from_table(pq.read_table(plan_file)) if plan_file.is_file() else []
+    s = data.summary
+    return RunResult(
+        scenario=scn, recording=rec, plans=plans,
+        wall_time_s=float(s.get("wall_time_s") or 0.0),
+        trajectories=build_truth(scn).trajectories,
+        sim_time_s=float(s.get("sim_time_s") or scn.duration_s),
+        interrupted=bool(s.get("interrupted", False)),
+        warnings=list(s["warnings"]) if isinstance(s.get("warnings"), list) else None,
+        user_parts=dict(provenance.get("user_parts") or {}))
 
 
 def write_plots(folder: Path, res: RunResult) -> None:
