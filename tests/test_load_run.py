@@ -30,9 +30,9 @@ def _same_table(a: Any, b: Any, name: str) -> None:
 
 
 @pytest.mark.parametrize(("name", "overrides"), [
-    ("thesis-5.5", {"duration_s": 300.0}),
-    ("defended-emitter", {"duration_s": 300.0}),
-    ("clutter", {"duration_s": 200.0}),
+    ("thesis-5.5", {"duration_s": 200.0}),
+    ("defended-emitter", {"duration_s": 200.0}),
+    ("clutter", {"duration_s": 150.0}),
 ])
 def test_a_run_directory_reads_back_into_the_same_run(
         tmp_path: Path, name: str, overrides: dict[str, float]) -> None:

@@ -61,14 +61,40 @@ def plans_table(plans: list[Plan], uav_ids: IntArray) -> Any:
             hits = p.budget_hits
             rows["budget_work"].append(None if hits is None else int(hits.work))
             rows["budget_clock"].append(None if hits is None else int(hits.clock))
-    types = {"plan": pa.int64(), "t": pa.float64(), "uav": pa.int64(), "target": pa.int64(),
-             "path_x": pa.list_(pa.float64()), "path_y": pa.list_(pa.float64()),
-             "leg": pa.list_(pa.float64()), "lengths": pa.list_(pa.float64()),
-             "fallback": pa.list_(pa.bool_()), "goal_x": pa.float64(), "goal_y": pa.float64(),
-             "targets": pa.list_(pa.int64()), "cost": pa.float64(),
-             "assignment_gap": pa.float64(), "budget_work": pa.int64(),
-             "budget_clock": pa.int64()}
-    return pa.table({k: pa.array(v, type=types[k]) for k, v in rows.items()})
+    lists = {"path_x": np.float64, "path_y": np.float64, "leg": np.float64,
+             "lengths": np.float64, "fallback": np.bool_, "targets": np.int64}
+    scalars = {"plan": np.int64, "t": np.float64, "uav": np.int64, "target": np.int64,
+               "goal_x": np.float64, "goal_y": np.float64, "cost": np.float64,
+               "assignment_gap": np.float64, "budget_work": np.int64,
+               "budget_clock": np.int64}
+    cols = {}
+    for k, v in rows.items():
+        cols[k] = (_list_array(pa, v, lists[k]) if k in lists
+                   else _scalar_array(pa, v, scalars[k]))
+    return pa.table(cols)
+
+
+def _scalar_array(pa: Any, values: list[Any], dtype: Any) -> Any:
+    """A nullable primitive column from a list with None, built from buffers (``pa.array``
+    of a list would import pandas: :func:`hmpc.io.outputs._arrow`).
+    """
+    from hmpc.io.outputs import _arrow
+
+    valid = np.array([v is not None for v in values], dtype=bool)
+    a = np.array([0 if v is None else v for v in values], dtype=dtype)
+    return _arrow(pa, a, None if valid.all() else valid)
+
+
+def _list_array(pa: Any, values: list[Any], dtype: Any) -> Any:
+    """A nullable list column (None: a null list) from buffers, as :func:`_scalar_array`."""
+    from hmpc.io.outputs import _arrow
+
+    parts = [np.asarray([] if v is None else v, dtype=dtype) for v in values]
+    offsets = np.concatenate([[0], np.cumsum([len(x) for x in parts])]).astype(np.int32)
+    flat = np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
+    null = np.array([v is None for v in values], dtype=bool)
+    return pa.ListArray.from_arrays(_arrow(pa, offsets), _arrow(pa, flat),
+                                    mask=_arrow(pa, null) if null.any() else None)
 
 
 #: Columns a run directory's tables carry beyond the recorder's: the tracks' bound and NEES
