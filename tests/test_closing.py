@@ -83,6 +83,7 @@ def _narrow_gap(closing: str, bridge: bool = False, planner: str = "heuristic") 
     d["emitters"][0].update(x=24500.0, y=30000.0, vx=0.0, vy=0.0)
     d["emitters"][1].update(x=28500.0, y=30000.0, vx=0.0, vy=0.0)
     d["planner"].update(closing=closing, name=planner)
+    d["duration_s"] = 1200.0  # both emitters localize by 955 s when planned around
     return parse_scenario(d)
 
 
@@ -92,7 +93,8 @@ def test_narrow_gap_is_planned_around_no_uav_trapped_and_localized_as_the_way_ar
     the emitters beyond it.  Planned through the gap (closing "none") the pair circles at
     its mouth: a trapped UAV and an emitter not localized in 1,800 s.  Planned around it
     (the default "turn") no UAV is trapped, 0 intrusions, both emitters are localized, and
-    no later than with the gap filled by a zone (the way around: 955 s and 842 s)."""
+    no later than with the gap filled by a zone (the way around: 955 s and 842 s).  1,200 s
+    runs: through the gap no emitter is localized by then, and two UAVs are trapped."""
     through = hmpc.simulate(_narrow_gap("none")).summary()
     assert through["trapped_uavs"] != []
     assert any(e["time_to_localize_s"] is None for e in through["emitters"])
