@@ -89,7 +89,7 @@ $(TOOLS)/bin/uv:
 # satisfy pyproject.toml; `make upgrade` (or LOCK_ARGS="--upgrade-package numpy") moves them.
 lock: | $(TOOLS)/bin/uv
 	$(UV_COMPILE) pyproject.toml requirements/build.in --extra test --extra docs \
-		--extra pandas --extra env -o $(LOCK_DEV)
+		--extra pandas --extra env --extra bench -o $(LOCK_DEV)
 	$(UV_COMPILE) pyproject.toml requirements/build.in -c $(LOCK_DEV) -o $(LOCK_RUN)
 
 upgrade:
