@@ -123,3 +123,27 @@ def test_ospa_equals_stone_soups(p: float) -> None:
         # Stone Soup measures on the whole state vector: the velocities are zero in both
         got = metric.compute_OSPA_distance(tracks, truths).value
         assert ospa(a, b, 500.0, p) == pytest.approx(got, rel=1e-12, abs=1e-12)
+
+
+@pytest.mark.slow
+def test_stone_soup_tracker_flies_thesis_4_6_1_as_hmpcs_kalman() -> None:
+    """Issue 32's "Done when": StoneSoupTracker (Stone Soup's KalmanPredictor and
+    KalmanUpdater with hmpc's model, R at the predicted geometry) flies thesis-4.6.1 within
+    5 % of hmpc's own Kalman RMSE on the same seed; measured: equal to 1e-8 m, and the same
+    times to localize (the same filter, so the controller makes the same choices)."""
+    import dataclasses
+
+    import hmpc
+
+    scn = hmpc.load_scenario("thesis-4.6.1")
+    parts = hmpc.assemble(scn)
+    own = parts.tracker
+    tracker = ss.StoneSoupTracker(sigma_a=own.sigma_a, init_velocity_sigma=own.init_velocity_sigma,
+                                  timeout_s=own.timeout_s, init_r_scale=own.init_r_scale)
+    theirs = hmpc.simulate(scn, parts=dataclasses.replace(parts, tracker=tracker)).summary()
+    ours = hmpc.simulate(scn).summary()
+    assert theirs["user_parts"] == {"tracker": "hmpc.interop.stonesoup.StoneSoupTracker"}
+    assert theirs["nfz_intrusions"] == 0
+    for a, b in zip(theirs["emitters"], ours["emitters"], strict=True):
+        assert a["rms_error_last_300s_m"] == pytest.approx(b["rms_error_last_300s_m"], rel=0.05)
+        assert a["time_to_localize_s"] == b["time_to_localize_s"]

@@ -152,3 +152,91 @@ def track_of(tracks: dict[str, Any], emitter: int, epoch: dt.datetime = EPOCH) -
         x = [tracks["x"][r], tracks["vx"][r], tracks["y"][r], tracks["vy"][r]]
         states.append(to_state(x, p, float(tracks["t"][r]), epoch))
     return Track(states, id=str(emitter))
+
+
+class StoneSoupTracker:
+    """hmpc's :class:`~hmpc.core.components.Tracker` protocol served by any Stone Soup
+    predictor/updater pair, one Gaussian state per emitter (issue 32).
+
+    A track starts as hmpc's do (single-point initiation from the first fix,
+    :func:`hmpc.tracking.kalman.initial_state`, its R times ``init_r_scale``); each later
+    fix is a :func:`to_detection` with R evaluated at the *predicted* geometry (as
+    :func:`hmpc.tracking.tracker.fuse_fix`), through ``predictor.predict`` and
+    ``updater.update``.  Queries predict without changing the track.  Plug it in with
+    ``dataclasses.replace(hmpc.assemble(scn), tracker=StoneSoupTracker(...))``.
+
+    Parameters
+    ----------
+    predictor : Stone Soup predictor (default: ``KalmanPredictor`` of
+        :func:`transition_model` at ``sigma_a``)
+    updater : Stone Soup updater (default: ``KalmanUpdater``)
+    sigma_a : float, m/s^2
+        The default predictor's acceleration noise.
+    init_velocity_sigma : float, m/s
+        A new track's velocity standard deviation per axis.
+    timeout_s : float, s
+        A track not updated for longer is not active.
+    init_r_scale : float
+        The initiating fix's R is multiplied by this.
+    """
+
+    def __init__(self, predictor: Any = None, updater: Any = None, sigma_a: float = 1.0,
+                 init_velocity_sigma: float = 20.0, timeout_s: float = 60.0,
+                 init_r_scale: float = 1.0, epoch: dt.datetime = EPOCH) -> None:
+        from stonesoup.predictor.kalman import KalmanPredictor
+        from stonesoup.updater.kalman import KalmanUpdater
+
+        self.predictor = predictor or KalmanPredictor(transition_model(sigma_a))
+        self.updater = updater or KalmanUpdater(measurement_model=None)
+        self.init_velocity_sigma = float(init_velocity_sigma)
+        self.timeout_s = float(timeout_s)
+        self.init_r_scale = float(init_r_scale)
+        self.epoch = epoch
+        self.states: dict[int, Any] = {}
+
+    def __contains__(self, emitter: object) -> bool:
+        return emitter in self.states
+
+    def fuse(self, emitter: int, m: Any, uav_pos: FloatArray, sensor: Any) -> None:
+        """Start or update ``emitter``'s track with the fix of detection ``m``."""
+        from stonesoup.types.hypothesis import SingleHypothesis
+
+        from hmpc.tracking.kalman import initial_state
+
+        if emitter not in self.states:
+            x, p = initial_state(m.z, np.asarray(m.R) * self.init_r_scale,
+                                 self.init_velocity_sigma)
+            self.states[emitter] = to_state(x, p, m.t, self.epoch)
+            return
+        pos, _ = self.position(emitter, m.t)
+        det = to_detection(m.z, sensor.covariance(pos - uav_pos), m.t, self.epoch)
+        pred = self.predictor.predict(self.states[emitter], timestamp=det.timestamp)
+        self.states[emitter] = self.updater.update(SingleHypothesis(pred, det))
+
+    def predicted(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
+        """State (4,) and covariance (4, 4) predicted to ``t`` (s)."""
+        state = self.states[emitter]
+        when = _when(t, self.epoch)
+        if when != state.timestamp:
+            state = self.predictor.predict(state, timestamp=when)
+        x, p, _ = from_state(state, self.epoch)
+        return x, p
+
+    def position(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:
+        """Position (2,), m, and covariance (2, 2), m^2, predicted to ``t`` (s)."""
+        x, p = self.predicted(emitter, t)
+        return x[[0, 2]], p[np.ix_([0, 2], [0, 2])]
+
+    def estimate(self, emitter: int) -> tuple[float, FloatArray, FloatArray]:
+        """Time (s), state (4,) and covariance (4, 4) of the latest posterior."""
+        x, p, t = from_state(self.states[emitter], self.epoch)
+        return t, x, p
+
+    def active(self, t: float) -> list[int]:
+        """Sorted ids of the tracks updated within ``timeout_s`` before ``t``."""
+        return sorted(k for k, s in self.states.items()
+                      if t - seconds(s.timestamp, self.epoch) <= self.timeout_s)
+
+    def ids(self) -> list[int]:
+        """Sorted ids of every track."""
+        return sorted(self.states)
