@@ -127,9 +127,9 @@ class HmpcParallelEnv(ParallelEnv):
             done = True
         before, self._logdet = self._logdet, self._log_dets()
         gain = sum(0.5 * (before[k] - v) for k, v in self._logdet.items() if k in before)
-        inside = np.asarray(contains(self._run.parts.zones, self._run.state.pos), bool)
+        inside = self.inside()
         agents = list(self.agents)
-        rewards = {a: float(gain - self.zone_penalty * inside[i]) for i, a in enumerate(agents)}
+        rewards = {a: float(gain - self.zone_penalty * inside[a]) for a in agents}
         obs, infos = self._observations(), self._infos()
         truncations = {a: done for a in agents}
         terminations = {a: False for a in agents}

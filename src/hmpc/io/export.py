@@ -190,34 +190,28 @@ def zone_shapes(scenario: dict[str, Any]) -> list[tuple[str, Any]]:
     return out
 
 
-def _shape_geojson(shape: Any, origin: Origin) -> dict[str, Any]:
-    """A shapely Polygon or MultiPolygon (local m) as GeoJSON in [lon, lat]: exterior rings
-    counter-clockwise, holes clockwise (RFC 7946's right-hand rule).
+def zone_parts(shape: Any) -> list[list[FloatArray]]:
+    """The polygons of a shapely Polygon or MultiPolygon (local m), each as its closed rings:
+    the exterior counter-clockwise first, then its holes clockwise (RFC 7946's right-hand
+    rule; CZML takes the same).
     """
-
-    def rings(poly: Any) -> list[list[list[float]]]:
-        ext = ccw_closed(np.asarray(poly.exterior.coords))
-        out = [_positions(lon_lat(ext[:, 0], ext[:, 1], origin))]
-        for hole in poly.interiors:
-            h = ccw_closed(np.asarray(hole.coords))[::-1]  # clockwise
-            out.append(_positions(lon_lat(h[:, 0], h[:, 1], origin)))
-        return out
-
-    polys = list(getattr(shape, "geoms", [shape]))
-    if len(polys) == 1:
-        return {"type": "Polygon", "coordinates": rings(polys[0])}
-    return {"type": "MultiPolygon", "coordinates": [rings(p) for p in polys]}
-
-
-def zone_rings(scenario: dict[str, Any]) -> list[tuple[str, str, FloatArray]]:
-    """(zone name, part, local closed CCW ring) of every circle and polygon of the zones."""
     out = []
-    for z in scenario.get("no_fly_zones", []):
-        for k, c in enumerate(z.get("circles", [])):
-            out.append((z["name"], f"circle {k}", circle_ring(c["x"], c["y"], c["radius"])))
-        for k, p in enumerate(z.get("polygons", [])):
-            out.append((z["name"], f"polygon {k}", ccw_closed(p)))
+    for poly in getattr(shape, "geoms", [shape]):
+        rings = [ccw_closed(np.asarray(poly.exterior.coords))]
+        rings += [ccw_closed(np.asarray(h.coords))[::-1] for h in poly.interiors]
+        out.append(rings)
     return out
+
+
+def _shape_geojson(shape: Any, origin: Origin) -> dict[str, Any]:
+    """A shapely Polygon or MultiPolygon (local m) as GeoJSON in [lon, lat]
+    (:func:`zone_parts`' orientation).
+    """
+    polys = [[_positions(lon_lat(r[:, 0], r[:, 1], origin)) for r in rings]
+             for rings in zone_parts(shape)]
+    if len(polys) == 1:
+        return {"type": "Polygon", "coordinates": polys[0]}
+    return {"type": "MultiPolygon", "coordinates": polys}
 
 
 def _by_id(ids: FloatArray) -> list[tuple[int, NDArray[np.intp]]]:
@@ -452,16 +446,14 @@ def to_czml(run: RunData, origin: Origin, epoch: dt.datetime,
         })
     top = 2.0 * max(heights.values(), default=DEFAULT_ALTITUDE_M)
     for name, shape in zone_shapes(run.scenario):
-        for k, poly in enumerate(getattr(shape, "geoms", [shape])):
-            ext = ccw_closed(np.asarray(poly.exterior.coords))
+        for k, (ext, *holes) in enumerate(zone_parts(shape)):
             polygon: dict[str, Any] = {
                 "positions": {"cartographicDegrees": _ring_degrees(ext, origin)},
                 "height": 0, "extrudedHeight": top, "outline": True,
                 "material": {"solidColor": {"color": {"rgba": _ZONE_RGBA}}}}
-            if poly.interiors:
-                polygon["holes"] = {"cartographicDegrees": [
-                    _ring_degrees(ccw_closed(np.asarray(h.coords))[::-1], origin)
-                    for h in poly.interiors]}
+            if holes:
+                polygon["holes"] = {"cartographicDegrees": [_ring_degrees(h, origin)
+                                                            for h in holes]}
             packets.append({
                 "id": f"zone-{name.replace(' ', '-')}-{k}", "name": f"{name} ({k + 1})",
                 "properties": {"kind": "zone", "name": name, "part": k},

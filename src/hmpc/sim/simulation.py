@@ -335,20 +335,21 @@ class _Run:
         if self.log is not None:
             self._log_uavs(t)
             self.log.append({"type": "tick", "t": t})
-        if self.command_delay > 0:
+        delayed = self.command_delay > 0
+        if delayed:
             # decided for the state the command will meet; applied by apply_due
             t_eff = t + self.command_delay
             ahead = predicted_state(self.dyn, self.state, t, self._pending, t_eff)
             command, _ = self.mission.tick(t_eff, ahead)
-            self.chosen = None
-            yield command
-            command = command if self.chosen is None else self.chosen
-            self._pending.append((t_eff, command))
         else:
             command, _ = self.mission.tick(t, self.state)
-            self.chosen = None
-            yield command
-            command = command if self.chosen is None else self.chosen
+        self.chosen = None
+        yield command
+        if self.chosen is not None:
+            command = self.chosen
+        if delayed:
+            self._pending.append((t_eff, command))
+        else:
             self._crossings = None  # the motion changes
             self.state = self.dyn.apply(self.state, command)
             self._status = _status_of(command)
