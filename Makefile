@@ -76,7 +76,7 @@ test-latest:
 	rm -rf $(LATEST)
 	$(PYTHON) -m venv $(LATEST)
 	$(LATEST)/bin/python $(PIP) install -q --upgrade pip
-	$(LATEST)/bin/python $(PIP) install -q --upgrade -e '.[test,docs,pandas]'
+	$(LATEST)/bin/python $(PIP) install -q --upgrade -e '.[test,docs,pandas,env,bench]'
 	$(LATEST)/bin/python requirements/check_lock.py $(LOCK_DEV) --report
 	@$(MAKE) --no-print-directory check VENV=$(LATEST)
 

@@ -62,7 +62,7 @@ class HmpcParallelEnv(ParallelEnv):
         Scenario fields (dotted, as ``Scenario.with_overrides``), e.g. ``duration_s=300``.
     """
 
-    metadata = {"name": "hmpc_v0", "render_modes": []}
+    metadata: dict[str, Any] = {"name": "hmpc_v0", "render_modes": []}
 
     def __init__(self, scenario: str | Path | Scenario = "thesis-4.6.1",
                  zone_penalty: float = 10.0, **overrides: Any) -> None:

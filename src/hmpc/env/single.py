@@ -26,7 +26,7 @@ class HmpcGymEnv(gym.Env):
     :class:`HmpcParallelEnv`.
     """
 
-    metadata = {"render_modes": []}
+    metadata: dict[str, Any] = {"render_modes": []}
 
     def __init__(self, scenario: str | Path | Scenario = "thesis-4.6.1",
                  zone_penalty: float = 10.0, **overrides: Any) -> None:
