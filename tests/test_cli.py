@@ -135,7 +135,8 @@ def test_force_replaces_out_whole(tmp_path: Path, write_json: Any,
     assert _run([str(write_json(minimal)), "--out", str(out), "--duration", "10", "--no-plots",
                  "--force"]) == 0
     assert sorted(p.name for p in out.iterdir()) == [
-        "detections.parquet", "emitters.parquet", "plans.parquet", "plots", "scenario.json",
+        "commands.parquet", "detections.parquet", "emitters.parquet", "plans.parquet",
+        "plots", "scenario.json",
         "summary.json", "tracks.parquet", "uavs.parquet",
     ]
     assert list((out / "plots").iterdir()) == []

@@ -21,7 +21,8 @@ from typing import Any
 import pyarrow.parquet as pq
 import pytest
 
-CONTRACT = ["detections.parquet", "emitters.parquet", "plans.parquet", "plots",
+CONTRACT = ["commands.parquet", "detections.parquet", "emitters.parquet", "plans.parquet",
+            "plots",
             "scenario.json", "summary.json", "tracks.parquet", "uavs.parquet"]
 
 

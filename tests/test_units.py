@@ -24,6 +24,7 @@ from hmpc.io.columns import (
     COLUMNS,
     COURSES,
     LAT_LON,
+    OPTIONAL_TABLES,
     TABLES,
     UNIT_SUFFIX,
     UNITS_KEY,
@@ -150,8 +151,11 @@ def test_the_list_is_complete_and_consistent() -> None:
                    "pcrlb_m": "m", "nees": ""},
         "detections": {"t": "s", "uav": "", "emitter": "", "bearing": "rad", "range": "m",
                        "zx": "m", "zy": "m", "uav_x": "m", "uav_y": "m", "power_dbm": "dBm"},
+        "commands": {"t": "s", "uav": "", "heading": "rad", "speed": "m/s", "accel": "m/s^2",
+                     "choice": "", "status": "", "cost": "", "C_E": "", "C_d": "", "C_v": "",
+                     "C_R": "", "idle": ""},
     }
-    assert tuple(COLUMNS) == TABLES
+    assert tuple(COLUMNS) == TABLES + OPTIONAL_TABLES
     for name, cols in COLUMNS.items():
         names = [c.name for c in cols]
         assert len(names) == len(set(names)), name

@@ -58,6 +58,12 @@ class Scenario(_DropNone):
         500.0, description="an emitter is localized once its position error stays below this, m"
     )
     record_interval_s: Duration = Field(1.0, description="recorder sampling interval, s")
+    record_commands: bool = Field(
+        True,
+        description=(
+            "write commands.parquet: each controller tick's command, option, status and the "
+            "cost terms C_E, C_d, C_v, C_R of the chosen option (not in the thesis; false: "
+            "leave it out)"))
     truth_accel_interval_s: Duration = Field(
         1.0, description="emitters' truth acceleration is constant over intervals of this, s"
     )

@@ -14,11 +14,18 @@ all UAVs evaluated at once) is used instead.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.control.breakdown import (
+    Choice,
+    one_step_sensor_positions,
+    sequential_sensor_positions,
+    terms_of,
+)
 from hmpc.control.evaluation import OptionSet, evaluate_options, evaluate_sequential
 from hmpc.control.lookahead import Variant, arc_clear, can_avoid
 from hmpc.control.one_step import ControllerParams, TargetPrediction
@@ -336,3 +343,28 @@ class FixedWingController:
         safe = fw.admissible[np.arange(len(fw.choice)), fw.choice]
         return Command(heading=state.heading, speed=state.speed, accel=fw.accel,
                        choice=fw.choice, safe=safe)
+
+    def chosen(self, state: UavState, context: Context, command: Command) -> Choice:
+        """What the cost terms of the command's options need (:mod:`hmpc.control.breakdown`)."""
+        return Choice(pos=state.pos, vel=state.vel, heading=command.heading,
+                      speed=command.speed, accel=command.accel, choice=command.choice,
+                      target_pos=context.targets.pos, target_cov=context.targets.pos_cov,
+                      assignment=context.assignment, legs=context.legs)
+
+    def explain(self, choices: Sequence[Choice]
+                ) -> tuple[dict[str, FloatArray], NDArray[np.bool_]]:
+        """:func:`hmpc.control.breakdown.terms_of` with this controller's weights: where
+        each chosen acceleration leads after T (equation 5.1, the option's own bits), the
+        other UAVs as Algorithm 5.2 held them (the chapter 4 approximation: where they are).
+        """
+        t_upd = self.dynamics.update_interval
+
+        def leads(c: dict[str, FloatArray]) -> tuple[FloatArray, FloatArray, FloatArray]:
+            q, v = coordinated_turn(c["pos"], c["vel"], c["accel"], t_upd)
+            if self.extrapolate:
+                reference, _ = coordinated_turn(c["pos"], c["vel"], 0.0, t_upd)
+                return q, v, sequential_sensor_positions(reference, q)
+            return q, v, one_step_sensor_positions(c["pos"])
+
+        return terms_of(choices, leads, self.dynamics.cruise_speed, self.sensor,
+                        self.params)

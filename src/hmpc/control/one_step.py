@@ -26,10 +26,13 @@ the fixed-wing controller) and :mod:`hmpc.control.fused` (the same numbers in on
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
+from hmpc.control.breakdown import Choice, one_step_sensor_positions, terms_of
 from hmpc.control.evaluation import _KEEP_HEADING_WEIGHT, OptionSet, evaluate_options
 from hmpc.control.fused import _fused_costs
 from hmpc.core.angles import wrap_angle
@@ -44,7 +47,7 @@ from hmpc.core.components import (
     closed_form,
 )
 from hmpc.core.geometry import Zones, segments_intersect
-from hmpc.world.dynamics import ControlOptions, IdealizedDynamics, UavState
+from hmpc.world.dynamics import ControlOptions, IdealizedDynamics, UavState, velocity
 
 
 @dataclass(frozen=True)
@@ -314,6 +317,27 @@ class OneStepController:
                    context.legs, self.dynamics.cruise_speed, self.zones, self.sensor,
                    self.params)
         return Command(heading=d.heading, speed=d.speed, accel=None, choice=d.choice)
+
+    def chosen(self, state: UavState, context: Context, command: Command) -> Choice:
+        """What the cost terms of the command's options need (:mod:`hmpc.control.breakdown`)."""
+        return Choice(pos=state.pos, vel=None, heading=command.heading, speed=command.speed,
+                      accel=None, choice=command.choice, target_pos=context.targets.pos,
+                      target_cov=context.targets.pos_cov, assignment=context.assignment,
+                      legs=context.legs)
+
+    def explain(self, choices: Sequence[Choice]
+                ) -> tuple[dict[str, FloatArray], NDArray[np.bool_]]:
+        """:func:`hmpc.control.breakdown.terms_of` with this controller's weights: each
+        option's velocity (that of the commanded heading and speed, the option's own bits)
+        held for the horizon, the other UAVs where they are.
+        """
+        def leads(c: dict[str, FloatArray]) -> tuple[FloatArray, FloatArray, FloatArray]:
+            vel = velocity(c["heading"], c["speed"])
+            return (c["pos"] + vel * self.params.horizon, vel,
+                    one_step_sensor_positions(c["pos"]))
+
+        return terms_of(choices, leads, self.dynamics.cruise_speed, self.sensor,
+                        self.params)
 
     def _decide_idealized(self, state: UavState, context: Context) -> Command | None:
         """:func:`hmpc.kernels.numba.one_step.decide_idealized_numba`: the idealized

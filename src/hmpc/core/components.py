@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from hmpc.core.arrays import FloatArray, IntArray
 
 if TYPE_CHECKING:
+    from hmpc.control.breakdown import Choice
     from hmpc.control.one_step import TargetPrediction
     from hmpc.core.geometry import Zones
     from hmpc.core.measurement import Measurement
@@ -149,6 +150,17 @@ class Tracker(Protocol):
 
         A Cartesian-fix tracker uses ``m.z`` (:func:`hmpc.tracking.tracker.fuse_fix`); a bearing
         filter uses ``m.bearing`` (:class:`hmpc.sensors.bearing.filter.BearingEkfTracker`).
+
+        **Where to evaluate R.** The ES fix's covariance grows with the range (its range
+        sigma is a fraction of the range, its cross-range sigma is range times the bearing
+        sigma), and the range is the unknown.  Evaluate R at the *predicted* geometry
+        (``sensor.covariance(x_pred - uav_pos)``, once a track exists), as ``fuse_fix``
+        does, not at the measured range ``m.range``: a fix whose range came out short
+        carries an R too small by the square of that error and pulls the track towards
+        itself.  Measured on thesis-4.6.1's ``detections.parquet`` (issue 32): a Stone Soup
+        1.9.1 EKF with R at the measured range ended 4,713 m off; with R at the
+        predicted range, 187 m; hmpc's filter, 256 m.  A plug-in tracker
+        (:class:`hmpc.interop.stonesoup.StoneSoupTracker`) follows the same rule.
         """
         ...
 
@@ -261,6 +273,26 @@ class Controller(Protocol):
 
     def decide(self, state: UavState, context: Context) -> Command:
         """The command of every UAV."""
+        ...
+
+
+@runtime_checkable
+class ExplainedController(Protocol):
+    """A controller that can say why it chose (``commands.parquet``, issue 32).
+
+    ``chosen(state, context, command)`` keeps, at a tick, what the cost terms of the
+    options taken need (a :class:`hmpc.control.breakdown.Choice`); ``explain(choices)``
+    evaluates the terms C_E, C_d, C_v, C_R of many ticks at once ((T, U) float arrays,
+    NaN where no option was chosen) and where the idle rule applied ((T, U) bool).
+    """
+
+    def chosen(self, state: UavState, context: Context, command: Command) -> Choice:
+        """What the cost terms of ``command``'s options need."""
+        ...
+
+    def explain(self, choices: Sequence[Choice]
+                ) -> tuple[dict[str, FloatArray], NDArray[np.bool_]]:
+        """The cost terms and idle flags of every tick's choice, (T, U)."""
         ...
 
 

@@ -33,10 +33,12 @@ if TYPE_CHECKING:
 
 #: The four tables, in the order of the run directory.
 TABLES = ("uavs", "emitters", "tracks", "detections")
+#: The tables a run directory may also hold (``commands.parquet``: ``record_commands``).
+OPTIONAL_TABLES = ("commands",)
 
 #: Each unit's suffix in a CSV header (:func:`labelled`).
 UNIT_SUFFIX = {"s": "s", "m": "m", "m/s": "m_s", "m^2": "m2", "rad": "rad", "deg": "deg",
-               "dBm": "dbm"}
+               "dBm": "dbm", "m/s^2": "m_s2"}
 
 #: Schema metadata keys.
 UNITS_KEY = b"hmpc.units"
@@ -132,6 +134,25 @@ COLUMNS: Mapping[str, tuple[Column, ...]] = {
         Column("uav_y", "m", "the detecting UAV's true position, north"),
         *_lat_lon("uav_", "uav_x, uav_y"),
         Column("power_dbm", "dBm", "received power", "sensor.model = \"received-power\""),
+    ),
+    "commands": (
+        Column("t", "s", "controller tick (with [delays]: the command takes effect "
+               "delays.command_s later)"),
+        Column("uav", "", "UAV id (the scenario's)"),
+        Column("heading", "rad", "commanded heading, from +x (east) counter-clockwise"),
+        Column("speed", "m/s", "commanded speed (0: stopped)"),
+        Column("accel", "m/s^2", "commanded transverse acceleration, positive: left (NaN: "
+               "idealized UAV)"),
+        Column("choice", "", "index of the chosen control option (-1: emergency stop)"),
+        Column("status", "", "what the command itself says: ok, no_safe_continuation or "
+               "emergency_stop (inside_zone is a state: uavs.parquet)"),
+        Column("cost", "", "C of the chosen option, C_E + C_d + C_v + C_R (0 where idle)"),
+        Column("C_E", "", "estimation cost, k_lambda lambda_max summed over the targets S"),
+        Column("C_d", "", "path cost of the distance from the planner leg, k_d d^2"),
+        Column("C_v", "", "path cost of the speed deficit along the leg, k_v v_diff^2"),
+        Column("C_R", "", "range cost inside the minimum range (section 5.4; 0 when off)"),
+        Column("idle", "", "the thesis's rule held (no leg, nothing in range): the UAV kept "
+               "its heading, the terms are 0"),
     ),
 }
 

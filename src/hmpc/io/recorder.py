@@ -8,14 +8,16 @@ reduces to the summary.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.control.status import combine
+from hmpc.control.breakdown import TERMS, Choice
+from hmpc.control.status import combine, command_status
 from hmpc.core.arrays import FloatArray
+from hmpc.core.components import Command
 from hmpc.core.measurement import NO_PAYLOAD
 
 Columns = dict[str, np.ndarray]
@@ -45,6 +47,12 @@ class Recording:
     emitters: Columns
     tracks: Columns
     detections: Columns
+    #: ``commands`` (None: not recorded): t (the tick), uav, heading (rad), speed (m/s),
+    #: accel (m/s^2, NaN for the idealized UAV), choice (option index, -1: emergency stop),
+    #: status (int8 codes of the command itself, :func:`hmpc.control.status.command_status`),
+    #: cost (the chosen option's C, the sum of the terms; NaN: none), C_E, C_d, C_v, C_R
+    #: (:mod:`hmpc.control.breakdown`), idle (the thesis's keep-heading rule applied).
+    commands: Columns | None = None
 
 
 @dataclass
@@ -81,6 +89,15 @@ class Recorder:
     _trk: list[tuple[float, ...]] = field(default_factory=list)
     _det: list[tuple[float, ...]] = field(default_factory=list)
     _conf: list[tuple[int, bool]] = field(default_factory=list)
+    #: the controller's :meth:`~hmpc.core.components.ExplainedController.explain`: the
+    #: cost terms of every recorded tick's :class:`~hmpc.control.breakdown.Choice`, in one
+    #: call at :meth:`finish` (None: the ``commands`` columns have NaN terms)
+    explain: Callable[[Sequence[Choice]], tuple[dict[str, FloatArray],
+                                                NDArray[np.bool_]]] | None = None
+    # per controller tick: t, heading, speed, accel, choice, status, what its terms need
+    _cmd: list[tuple[float, FloatArray, FloatArray, FloatArray | None, NDArray[np.int64],
+                     NDArray[np.bool_] | None, Choice | None]] = field(
+        default_factory=list)
     # track_samples: (row, dt, x, P) of each row predicted at finish
     _pending: list[tuple[int, float, FloatArray, FloatArray]] = field(default_factory=list)
     _last_sample_t: float = -np.inf
@@ -163,6 +180,48 @@ class Recorder:
              float(z[0]), float(z[1]), float(uav_pos[0]), float(uav_pos[1]),
              *(payload.get(c, np.nan) for c in self.payload_columns))
         )
+
+    def command(self, t: float, cmd: Command, choice: Choice | None = None) -> None:
+        """Record the command of tick ``t`` (s) that takes effect: per UAV its heading,
+        speed, acceleration, option and whether it passed the zone check (its status,
+        :func:`hmpc.control.status.command_status`, at :meth:`finish`), and what the chosen
+        options' cost terms need (``choice``; evaluated by :attr:`explain` at
+        :meth:`finish`).  The arrays are kept as given (the loop never writes them in place).
+        """
+        self._cmd.append((t, cmd.heading, cmd.speed, cmd.accel, cmd.choice, cmd.safe, choice))
+
+    def _commands(self) -> Columns | None:
+        """The ``commands`` columns (None: no tick recorded)."""
+        if not self._cmd:
+            return None
+        n_u = len(self.uav_ids)
+        n_t = len(self._cmd)
+        cols = list(zip(*self._cmd, strict=True))
+        nan = np.full(n_u, np.nan)
+        out: Columns = {
+            "t": np.repeat(np.array(cols[0], dtype=float), n_u),
+            "uav": np.tile(self.uav_ids, n_t),
+            "heading": _rows(list(cols[1]), (n_u,)).astype(float),
+            "speed": _rows(list(cols[2]), (n_u,)).astype(float),
+            "accel": _rows([nan if a is None else a for a in cols[3]], (n_u,)).astype(float),
+            "choice": _rows(list(cols[4]), (n_u,)).astype(np.int64),
+        }
+        safe = _rows([np.ones(n_u, bool) if c is None else c for c in cols[5]], (n_u,))
+        out["status"] = command_status(Command(heading=out["heading"], speed=out["speed"],
+                                               accel=None, choice=out["choice"],
+                                               safe=safe.astype(bool)))
+        terms = {name: np.full((n_t, n_u), np.nan) for name in TERMS}
+        idle = np.zeros((n_t, n_u), dtype=bool)
+        known = [k for k, c in enumerate(cols[6]) if c is not None]
+        if known and self.explain is not None:
+            got, got_idle = self.explain([cols[6][k] for k in known])
+            for name in TERMS:
+                terms[name][known] = got[name]
+            idle[known] = got_idle
+        out["cost"] = (terms["C_E"] + terms["C_d"] + terms["C_v"] + terms["C_R"]).ravel()
+        out.update({name: terms[name].ravel() for name in TERMS})
+        out["idle"] = idle.ravel()
+        return out
 
     def _uav_rows(self) -> FloatArray:
         """The UAV samples as rows (T U, 9): t, uav, x, y, vx, vy, heading, assigned,
@@ -250,6 +309,7 @@ class Recorder:
                       "y": e[:, 3]},
             tracks=tracks,
             detections=detections,
+            commands=self._commands(),
         )
 
 

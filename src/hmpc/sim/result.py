@@ -267,13 +267,15 @@ class RunResult:
 
     def write_into(self, folder: Path, plots: bool = True) -> dict[str, Any]:
         """Write every output into an existing empty ``folder``; returns the summary."""
-        from hmpc.io.outputs import write_json, write_tables
+        from hmpc.io.outputs import table, write_json, write_tables
 
         (folder / "plots").mkdir(exist_ok=True)
         summary = self.summary()
         write_json(folder / "scenario.json", self.scenario_record())
         write_tables(folder, self.tables())
         write_plans(folder, self.plans, self.scenario)
+        if self.recording.commands is not None:
+            write_tables(folder, {"commands": table(self.recording.commands, "commands")})
         write_json(folder / "summary.json", summary)
         if plots:
             write_plots(folder / "plots", self)
@@ -336,6 +338,9 @@ def load_run(path: str | Path) -> RunResult:
     rec = Recording(**{name: recording_columns(data.tables[name], name) for name in TABLES})
     plan_file = Path(path) / "plans.parquet"
     plans = plans_from_table(pq.read_table(plan_file)) if plan_file.is_file() else []
+    command_file = Path(path) / "commands.parquet"
+    if command_file.is_file():
+        rec.commands = recording_columns(pq.read_table(command_file), "commands")
     s = data.summary
     return RunResult(
         scenario=scn, recording=rec, plans=plans,

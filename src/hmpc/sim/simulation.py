@@ -26,14 +26,14 @@ from __future__ import annotations
 import heapq
 import time as _time
 from collections.abc import Callable, Iterator
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
 from hmpc.config.scenario import Scenario
 from hmpc.control import status
 from hmpc.core.arrays import FloatArray
-from hmpc.core.components import Command
+from hmpc.core.components import Command, ExplainedController, offers
 from hmpc.core.geometry import contains
 from hmpc.core.measurement import Measurement
 from hmpc.io.recorder import Recorder
@@ -109,6 +109,14 @@ class _Run:
         #: a command to take effect instead of the controller's at the tick under way
         #: (:meth:`tick_steps`; ``hmpc.env``)
         self.chosen: Command | None = None
+        #: the controller, where it can explain its choices and the scenario records them
+        #: (``commands.parquet``; :mod:`hmpc.control.breakdown`)
+        controller = self.mission.controller
+        self._explain: ExplainedController | None = (
+            cast(ExplainedController, controller)
+            if scn.record_commands and offers(controller, ExplainedController) else None)
+        if self._explain is not None:
+            self.rec.explain = self._explain.explain
 
     # -- UAV state ------------------------------------------------------------------------
     @property
@@ -340,13 +348,17 @@ class _Run:
             # decided for the state the command will meet; applied by apply_due
             t_eff = t + self.command_delay
             ahead = predicted_state(self.dyn, self.state, t, self._pending, t_eff)
-            command, _ = self.mission.tick(t_eff, ahead)
+            decided = ahead
+            command, context = self.mission.tick(t_eff, ahead)
         else:
-            command, _ = self.mission.tick(t, self.state)
+            decided = self.state
+            command, context = self.mission.tick(t, self.state)
         self.chosen = None
         yield command
         if self.chosen is not None:
             command = self.chosen
+        if self._explain is not None:
+            self.rec.command(t, command, self._explain.chosen(decided, context, command))
         if delayed:
             self._pending.append((t_eff, command))
         else:
