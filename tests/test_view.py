@@ -328,3 +328,213 @@ def test_run_without_detections(minimal: dict[str, Any], write_json: Any,
     assert all(v is None for v in e["est"]["x"])
     assert e["x"][0] == 0.0 and e["y"][0] == 300_000.0
     json.loads(DATA_RE.search(replay_html(data)).group(1))  # type: ignore[union-attr]
+
+
+# -- the run record's layers (issue 32): rays, plan, range, inspect, telemetry, follow --------
+
+def _open(browser: Any, folder: Path, tmp_path: Path) -> None:
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    page = write_replay(folder, tmp_path / f"{folder.name}.html")
+    browser.get(page.resolve().as_uri())
+    WebDriverWait(browser, 20).until(
+        lambda d: d.execute_script("return !!(window.hmpcReplay && hmpcReplay.ready)"))
+
+
+def _js(browser: Any, script: str, *args: Any) -> Any:
+    return browser.execute_script("return " + script, *args)
+
+
+def _click_world(browser: Any, x: float, y: float) -> None:
+    """A real mouse click on the map at world point (x, y), m."""
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    px, py = _js(browser, "hmpcReplay.toPage(arguments[0], arguments[1])", x, y)
+    canvas = browser.find_element(By.ID, "map")
+    r = _js(browser, "document.getElementById('map').getBoundingClientRect().toJSON()")
+    ActionChains(browser).move_to_element_with_offset(
+        canvas, int(round(px - r["left"] - r["width"] / 2)),
+        int(round(py - r["top"] - r["height"] / 2))).click().perform()
+
+
+def _table(folder: Path, name: str) -> dict[str, Any]:
+    return pq.read_table(folder / f"{name}.parquet").to_pydict()
+
+
+@pytest.mark.slow
+def test_rays_plan_and_range_layers(run_dir: tuple[Path, Any], browser: Any,
+                                    tmp_path: Path) -> None:
+    import matplotlib.image as mpimg
+
+    folder, res = run_dir
+    _open(browser, folder, tmp_path)
+    t = 100.0
+    _js(browser, "hmpcReplay.setTime(arguments[0])", t)
+
+    # bearing rays: the detections of the last 10 s, each from its UAV along its bearing
+    det = _table(folder, "detections")
+    want = sorted((u, e, round(b, 4)) for tt, u, e, b in zip(
+        det["t"], det["uav"], det["emitter"], det["bearing"], strict=True) if t - 10 < tt <= t)
+    rays = _js(browser, "hmpcReplay.drawn().rays")
+    assert len(want) > 4
+    assert sorted((r[0], r[1], round(r[3], 4)) for r in rays) == want
+    _js(browser, "hmpcReplay.setLayer('rays', false)")
+    assert _js(browser, "hmpcReplay.drawn().rays") == []
+    _js(browser, "hmpcReplay.setLayer('rays', true)")
+
+    # the plan in effect: plans.parquet's last step at or before t, each UAV's path
+    plans = _table(folder, "plans")
+    step = max(p for p, tt in zip(plans["plan"], plans["t"], strict=True) if tt <= t)
+    want_plan = sorted((u, len(x), g) for p, u, x, g in zip(
+        plans["plan"], plans["uav"], plans["path_x"], plans["target"], strict=True)
+        if p == step and x is not None and len(x) >= 2)
+    assert want_plan
+    assert sorted(tuple(p) for p in _js(browser, "hmpcReplay.drawn().plan")) == want_plan
+
+    # the sensor range: a circle of 40 km about each UAV; what it adds to the screen lies on
+    # those circles
+    def shot(name: str) -> np.ndarray:
+        path = tmp_path / name
+        assert browser.save_screenshot(str(path))
+        return np.asarray(mpimg.imread(path)[..., :3])
+
+    assert _js(browser, "hmpcReplay.drawn().ranges") == 0  # off by default
+    _js(browser, "hmpcReplay.zoom(0.5)")  # the circles inside the map
+    off = shot("off.png")
+    _js(browser, "hmpcReplay.setLayer('range', true)")
+    assert _js(browser, "hmpcReplay.drawn().ranges") == 4
+    on = shot("on.png")
+    ratio = on.shape[1] / _js(browser, "window.innerWidth")
+    changed = np.argwhere(np.any(np.abs(on - off) > 0.02, axis=-1))
+    assert len(changed) > 200
+    scale = _js(browser, "hmpcReplay.view().scale") * ratio
+    centres = np.array([
+        _js(browser, "hmpcReplay.toPage(arguments[0], arguments[1])", x, y)
+        for _, x, y in _js(browser, "hmpcReplay.uavPositions()")]) * ratio
+    r_px = 40_000.0 * scale
+    dist = np.hypot(changed[:, 1, None] - centres[None, :, 0],
+                    changed[:, 0, None] - centres[None, :, 1])
+    off_circle = np.min(np.abs(dist - r_px), axis=1)
+    assert np.mean(off_circle < 3 * ratio) > 0.97
+    assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
+
+
+@pytest.mark.slow
+def test_inspect_telemetry_and_follow(run_dir: tuple[Path, Any], browser: Any,
+                                      tmp_path: Path) -> None:
+    folder, res = run_dir
+    _open(browser, folder, tmp_path)
+    t = 120.0
+    _js(browser, "hmpcReplay.setTime(arguments[0])", t)
+
+    # a click on UAV 1 selects it; the telemetry panel shows its last command
+    _, x, y = _js(browser, "hmpcReplay.uavPositions()")[0]
+    _click_world(browser, x, y)
+    assert _js(browser, "hmpcReplay.selected()") == {"kind": "uav", "k": 0}
+    assert _js(browser, "hmpcReplay.inspectText()").startswith("UAV 1\n")
+    cmd = _table(folder, "commands")
+    data = replay_data(folder)
+    grid_t = max(g for g in data["t"] if g <= t)
+    row = max((k for k, (tt, u) in enumerate(zip(cmd["t"], cmd["uav"], strict=True))
+               if u == 1 and tt <= grid_t + 1e-9), key=lambda k: cmd["t"][k])
+    text = _js(browser, "hmpcReplay.telemetryText()")
+    assert f"t = {cmd['t'][row]:.1f} s" in text
+    assert f"option {cmd['choice'][row]}, {cmd['status'][row]}" in text
+    c_e = float(f"{cmd['C_E'][row]:.4g}")
+    assert f"C_E {c_e}" in text
+    # the terms shown add up to the cost shown (4 significant digits each)
+    nums = re.findall(r"(cost|C_E|C_d|C_v|C_R) ([-0-9.e+]+)", text)
+    vals = {k: float(v) for k, v in nums}
+    assert vals["cost"] == pytest.approx(vals["C_E"] + vals["C_d"] + vals["C_v"] + vals["C_R"],
+                                         rel=2e-3)
+
+    # an emitter (its truth marker) and a zone (its first circle's centre)
+    e1 = data["emitters"][0]
+    k = data["t"].index(grid_t)
+    _click_world(browser, e1["x"][k], e1["y"][k])
+    assert _js(browser, "hmpcReplay.selected()") == {"kind": "emitter", "k": 0}
+    text = _js(browser, "hmpcReplay.inspectText()")
+    assert text.startswith("emitter E1") and "time to localize" in text
+    assert "95 % ellipse" in text
+    zone = data["zones"][0]
+    _click_world(browser, zone["circles"][0][0], zone["circles"][0][1])
+    assert _js(browser, "hmpcReplay.selected()") == {"kind": "zone", "k": 0}
+    assert _js(browser, "hmpcReplay.inspectText()").startswith("no-fly zone " + zone["name"])
+    # nothing there (the map's top right corner): the selection is cleared
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    canvas = browser.find_element(By.ID, "map")
+    ActionChains(browser).move_to_element_with_offset(
+        canvas, canvas.size["width"] // 2 - 20, -canvas.size["height"] // 2 + 20).click().perform()
+    assert _js(browser, "hmpcReplay.selected()") is None
+
+    # follow: the view stays centred on the selected UAV as time runs
+    _js(browser, "hmpcReplay.select('uav', 1)")
+    _js(browser, "hmpcReplay.setLayer('follow', true)")
+    for tt in (40.0, 130.0):
+        _js(browser, "hmpcReplay.setTime(arguments[0])", tt)
+        _, x, y = _js(browser, "hmpcReplay.uavPositions()")[1]
+        v = _js(browser, "hmpcReplay.view()")
+        assert (v["cx"], v["cy"]) == pytest.approx((x, y), abs=1e-6)
+    _js(browser, "hmpcReplay.setLayer('follow', false)")
+    assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
+
+
+@pytest.mark.slow
+def test_ellipses_keep_a_minimum_size_and_their_true_one(
+        run_dir: tuple[Path, Any], browser: Any, tmp_path: Path) -> None:
+    folder, _ = run_dir
+    _open(browser, folder, tmp_path)
+    _js(browser, "hmpcReplay.setTime(140)")
+    before = _js(browser, "hmpcReplay.drawn().ellipses")
+    assert before and not any(e["enlarged"] for e in before)
+    _js(browser, "hmpcReplay.zoom(0.001)")  # the run in a few pixels
+    after = _js(browser, "hmpcReplay.drawn().ellipses")
+    assert [e["id"] for e in after] == [e["id"] for e in before]
+    for a, b in zip(after, before, strict=True):
+        assert a["enlarged"] and a["a_px"] == 6
+        assert (a["a_m"], a["b_m"]) == pytest.approx((b["a_m"], b["b_m"]), rel=1e-12)
+    # the true size is the 95 % ellipse of the track's covariance
+    data = replay_data(folder)
+    k = max(j for j, g in enumerate(data["t"]) if g <= 140)
+    est = data["emitters"][0]["est"]
+    p = np.array([[est["pxx"][k], est["pxy"][k]], [est["pxy"][k], est["pyy"][k]]])
+    a_true = np.sqrt(5.991 * np.max(np.linalg.eigvalsh(p)))
+    assert after[0]["a_m"] == pytest.approx(a_true, rel=1e-9)
+
+
+@pytest.mark.slow
+def test_geodetic_graticule_and_scale_bar(browser: Any, tmp_path: Path,
+                                          run_dir: tuple[Path, Any]) -> None:
+    from hmpc.core.geodesy import to_local
+
+    scn = hmpc.load_scenario(str(Path(__file__).resolve().parents[1] / "examples"
+                                 / "geodetic" / "scenario.toml"))
+    scn = scn.with_overrides(duration_s=60.0)
+    geo = hmpc.simulate(scn).write(tmp_path / "geo", plots=False)
+    _open(browser, geo, tmp_path)
+    g = _js(browser, "hmpcReplay.drawn().graticule")
+    assert len(g["lat"]) >= 1 and len(g["lon"]) >= 2
+    o = scn.origin
+    assert o is not None
+    # the page's projection is hmpc.core.geodesy's (WGS84 ENU at height 0)
+    for lat, lon in ((o.lat_deg, o.lon_deg), (o.lat_deg + 0.2, o.lon_deg - 0.3),
+                     (g["lat"][0], g["lon"][-1])):
+        x, y = to_local(lat, lon, o.lat_deg, o.lon_deg, o.alt_m)
+        assert _js(browser, "hmpcReplay.toLocal(arguments[0], arguments[1])", lat, lon) == \
+            pytest.approx([float(x), float(y)], abs=1e-6)
+    # the scale bar: a round length, drawn at the view's scale
+    for zoom in (1.0, 7.0):
+        _js(browser, "hmpcReplay.zoom(arguments[0])", zoom)
+        bar = _js(browser, "hmpcReplay.drawn().scale")
+        scale = _js(browser, "hmpcReplay.view().scale")
+        assert bar["pixels"] == pytest.approx(bar["metres"] * scale, rel=1e-12)
+        assert 40 <= bar["pixels"] <= 150
+        mantissa = bar["metres"] / 10 ** np.floor(np.log10(bar["metres"]))
+        assert round(mantissa, 9) in (1.0, 2.0, 5.0)
+    # a local-plane run has the km grid, no graticule
+    _open(browser, run_dir[0], tmp_path)
+    assert _js(browser, "hmpcReplay.drawn().graticule") == {"lat": [], "lon": []}
+    assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []

@@ -34,7 +34,8 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.schema import ScenarioError
 from hmpc.io.outputs import OutputDirError
 
-__all__ = ["MAX_STEPS", "MAX_UAV_SAMPLES", "MIN_STEPS", "RunDirError", "default_steps",
+__all__ = ["MAX_DETECTIONS", "MAX_STEPS", "MAX_UAV_SAMPLES", "MIN_STEPS", "RunDirError",
+           "default_steps",
            "replay_data", "replay_html", "sample_grid", "write_replay"]
 
 #: Default largest number of time steps embedded in a page (a 30-minute run sampled every
@@ -47,6 +48,13 @@ MAX_UAV_SAMPLES = 48_000
 MIN_STEPS = 500
 
 _TABLES = ("uavs", "emitters", "tracks")
+
+#: Default largest number of detections (bearing rays) embedded; more are thinned evenly.
+MAX_DETECTIONS = 20_000
+
+#: The commands' columns shown in the telemetry panel (``commands.parquet``).
+_COMMAND_COLUMNS = ("t", "heading", "speed", "accel", "choice", "cost", "C_E", "C_d", "C_v",
+                    "C_R")
 _ATOL_T = 1e-9  # s: a grid time finds the row recorded at that very time
 
 
@@ -106,6 +114,29 @@ def _read_tables(folder: Path) -> dict[str, dict[str, np.ndarray]]:
         except Exception as err:  # a truncated or foreign file: say which
             raise RunDirError(f"DIR: cannot read {path} ({err})") from None
         out[name] = {c: tab.column(c).to_numpy(zero_copy_only=False) for c in tab.column_names}
+    return out
+
+
+def _read_optional(path: Path) -> dict[str, np.ndarray] | None:
+    """An optional table of a run directory (None: absent, an older run); its list columns
+    stay Python lists.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    if not path.is_file():
+        return None
+    try:
+        tab = pq.read_table(path)
+    except Exception as err:  # a truncated or foreign file: say which
+        raise RunDirError(f"DIR: cannot read {path} ({err})") from None
+    out: dict[str, Any] = {}
+    for c in tab.column_names:
+        col = tab.column(c)
+        if pa.types.is_list(col.type) or pa.types.is_dictionary(col.type):
+            out[c] = col.to_pylist()
+        else:
+            out[c] = col.to_numpy(zero_copy_only=False)
     return out
 
 
@@ -181,7 +212,8 @@ def _zones(scenario: dict[str, Any]) -> list[dict[str, Any]]:
     return zones
 
 
-def replay_data(folder: str | Path, max_steps: int | None = None) -> dict[str, Any]:
+def replay_data(folder: str | Path, max_steps: int | None = None,
+                max_detections: int = MAX_DETECTIONS) -> dict[str, Any]:
     """The data a replay page embeds, read from a run directory.
 
     Parameters
@@ -191,6 +223,8 @@ def replay_data(folder: str | Path, max_steps: int | None = None) -> dict[str, A
     max_steps : int, optional
         Largest number of time steps kept (:func:`sample_grid`); default
         :func:`default_steps` of the team's size.
+    max_detections : int
+        Largest number of detections (bearing rays) kept, thinned evenly.
 
     Returns
     -------
@@ -203,7 +237,12 @@ def replay_data(folder: str | Path, max_steps: int | None = None) -> dict[str, A
         track row, None before the first detection and once a track is dropped), the error
         curve ``error_t`` (s), ``error`` (m) and ``pcrlb`` (m, None when not recorded) at
         the track's own sample times, ``time_to_localize_s``) and
-        ``zones`` (``name``, ``circles`` [[x, y, r]], ``polygons`` [[[x, y], ...]], m).
+        ``zones`` (``name``, ``circles`` [[x, y, r]], ``polygons`` [[[x, y], ...]], m),
+        ``detections`` (the bearing rays, :func:`_detections`), ``plans`` (every planner
+        step's paths, :func:`_plans`) and, where the run recorded ``commands.parquet``,
+        each UAV's ``command`` on the grid (:func:`_commands_on_grid`); ``meta`` also has
+        ``sensor_range_m`` (m), ``origin`` (a geodetic run's tangent point, else None) and
+        ``commands`` (whether the commands were recorded).
 
     Raises
     ------
@@ -238,8 +277,93 @@ def replay_data(folder: str | Path, max_steps: int | None = None) -> dict[str, A
                                       scenario.get("localize_threshold_m"))
     meta["steps_recorded"] = int(len(times))
     meta["record_interval_s"] = interval
+    sensor = scenario.get("sensor") or {}
+    meta["sensor_range_m"] = sensor.get("detection_range_m")
+    origin = scenario.get("origin")
+    meta["origin"] = ({k: float(origin[k]) for k in ("lat_deg", "lon_deg", "alt_m")
+                       if origin.get(k) is not None} if isinstance(origin, dict) else None)
+    commands = _read_optional(folder / "commands.parquet")
+    if commands is not None:
+        _commands_on_grid(commands, grid, uavs)
+    meta["commands"] = commands is not None
     return {"meta": meta, "t": _rounded(grid, 3), "uavs": uavs, "emitters": emitters,
-            "zones": _zones(scenario)}
+            "zones": _zones(scenario),
+            "detections": _detections(folder / "detections.parquet", max_detections),
+            "plans": _plans(_read_optional(folder / "plans.parquet"))}
+
+
+def _detections(path: Path, max_n: int) -> dict[str, Any]:
+    """:func:`replay_data`'s ``detections``, the bearing rays: ``t`` (s), ``uav``,
+    ``emitter`` (-1: a false alarm), the detecting UAV's true ``x``, ``y`` (m) and the
+    measured ``bearing`` (rad, from +x counter-clockwise) of every detection, thinned evenly
+    to ``max_n`` (``total``: how many there were).
+    """
+    d = _read_optional(path)
+    if d is None or not len(d["t"]):
+        return {"t": [], "uav": [], "emitter": [], "x": [], "y": [], "bearing": [],
+                "total": 0}
+    n = len(d["t"])
+    order = np.argsort(np.asarray(d["t"], float), kind="stable")  # the page bisects on t
+    keep = order[np.arange(n) if n <= max_n
+                 else np.unique(np.linspace(0, n - 1, max_n).round().astype(np.intp))]
+    return {"t": _rounded(np.asarray(d["t"], float)[keep], 3),
+            "uav": np.asarray(d["uav"])[keep].astype(int).tolist(),
+            "emitter": np.asarray(d["emitter"])[keep].astype(int).tolist(),
+            "x": _rounded(np.asarray(d["uav_x"], float)[keep], 1),
+            "y": _rounded(np.asarray(d["uav_y"], float)[keep], 1),
+            "bearing": _rounded(np.asarray(d["bearing"], float)[keep], 5),
+            "total": int(n)}
+
+
+def _plans(p: dict[str, Any] | None) -> list[dict[str, Any]]:
+    """:func:`replay_data`'s ``plans``: per planner step its time ``t`` (s) and, per UAV
+    id, the planned ``path`` [[x, y], ...] (m, None: no path) and ``target`` (emitter or
+    track id, None: unassigned), from ``plans.parquet`` (none in an older run directory).
+    """
+    if p is None:
+        return []
+    steps: dict[int, dict[str, Any]] = {}
+    for k, n in enumerate(np.asarray(p["plan"]).tolist()):
+        step = steps.setdefault(int(n), {"t": round(float(p["t"][k]), 3), "uavs": {}})
+        xs, ys = p["path_x"][k], p["path_y"][k]
+        target = p["target"][k]
+        path = None if xs is None else [[round(float(x), 1), round(float(y), 1)]
+                                        for x, y in zip(xs, ys, strict=True)]
+        step["uavs"][str(int(p["uav"][k]))] = {
+            "path": path,
+            "target": None if target is None or np.isnan(float(target)) else int(target)}
+    return [steps[n] for n in sorted(steps)]
+
+
+def _commands_on_grid(c: dict[str, Any], grid: FloatArray, uavs: list[dict[str, Any]]
+                      ) -> None:
+    """Each UAV's latest command at or before each grid time (``commands.parquet``), added
+    to its :func:`replay_data` entry as ``command``: the tick's time ``t`` (s),
+    ``heading`` (rad), ``speed`` (m/s), ``accel`` (m/s^2, None: idealized), ``choice``,
+    ``status`` and the cost terms ``cost``, ``C_E``, ``C_d``, ``C_v``, ``C_R`` and ``idle``.
+    """
+    status = np.asarray(c["status"], dtype=object)
+    for u in uavs:
+        sel = np.asarray(c["uav"]) == u["id"]
+        t = np.asarray(c["t"], float)[sel]
+        cols = {name: np.asarray(c[name], float)[sel] for name in _COMMAND_COLUMNS}
+        cols["idle"] = np.asarray(c["idle"], float)[sel]
+        cols["row"] = np.arange(int(sel.sum()), dtype=float)
+        g = _on_grid(t, cols, grid, tuple(cols), max_age=np.inf)
+        rows = g.pop("row")
+        ok = ~np.isnan(rows)
+        names = status[sel]
+        u["command"] = {
+            "t": _rounded(g["t"], 3), "heading": _rounded(g["heading"], 4),
+            "speed": _rounded(g["speed"], 2), "accel": _rounded(g["accel"], 4),
+            "choice": [None if np.isnan(v) else int(v) for v in g["choice"].tolist()],
+            "status": [str(names[int(r)]) if k else None
+                       for r, k in zip(np.where(ok, rows, 0).tolist(), ok.tolist(),
+                                       strict=True)],
+            "idle": [None if np.isnan(v) else bool(v) for v in g["idle"].tolist()],
+            **{name: _significant(g[name], 4) for name in ("cost", "C_E", "C_d", "C_v",
+                                                           "C_R")},
+        }
 
 
 def _uavs_on_grid(u: dict[str, np.ndarray], grid: FloatArray) -> list[dict[str, Any]]:

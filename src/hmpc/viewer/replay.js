@@ -31,6 +31,53 @@
   function emitterColor(k) { return EMITTER_COLORS[k % EMITTER_COLORS.length]; }
   var emitterIndex = {};
   data.emitters.forEach(function (e, k) { emitterIndex[e.id] = k; });
+  var uavIndex = {};
+  data.uavs.forEach(function (u, k) { uavIndex[u.id] = k; });
+  var DET = data.detections || { t: [], uav: [], emitter: [], x: [], y: [], bearing: [], total: 0 };
+  var PLANS = data.plans || [];
+  var RAY_WINDOW_S = 10;     // a bearing ray fades out over this long after its detection
+  var MIN_ELLIPSE_PX = 6;    // smallest on-screen semi-major axis of an error ellipse
+  var layerBox = {
+    rays: document.getElementById("layer-rays"),
+    plan: document.getElementById("layer-plan"),
+    range: document.getElementById("layer-range"),
+    follow: document.getElementById("follow")
+  };
+  var selected = null;  // {kind: "uav" | "emitter" | "zone", k: index}
+  // what the last drawMap drew, for the page's API (tests, scripts)
+  var drawn = { rays: [], plan: [], ranges: 0, ellipses: [], graticule: { lat: [], lon: [] }, scale: null };
+
+  // -- geodesy (a geodetic run): WGS84 east-north of the tangent plane, as hmpc.core.geodesy
+
+  var ORIGIN = data.meta.origin || null;
+  var WGS_A = 6378137.0, WGS_F = 1 / 298.257223563, WGS_E2 = WGS_F * (2 - WGS_F);
+  var DEG = Math.PI / 180;
+  function ecef(latDeg, lonDeg, h) {
+    var phi = latDeg * DEG, lam = lonDeg * DEG, s = Math.sin(phi), c = Math.cos(phi);
+    var n = WGS_A / Math.sqrt(1 - WGS_E2 * s * s);
+    return [(n + h) * c * Math.cos(lam), (n + h) * c * Math.sin(lam), (n * (1 - WGS_E2) + h) * s];
+  }
+  var ORIGIN_ECEF = ORIGIN ? ecef(ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m || 0) : null;
+  // local (x east, y north), m, of a point at height 0
+  function toLocal(latDeg, lonDeg) {
+    var p = ecef(latDeg, lonDeg, 0), o = ORIGIN_ECEF;
+    var dx = p[0] - o[0], dy = p[1] - o[1], dz = p[2] - o[2];
+    var phi = ORIGIN.lat_deg * DEG, lam = ORIGIN.lon_deg * DEG;
+    var e = -Math.sin(lam) * dx + Math.cos(lam) * dy;
+    var n = -Math.sin(phi) * Math.cos(lam) * dx - Math.sin(phi) * Math.sin(lam) * dy + Math.cos(phi) * dz;
+    return [e, n];
+  }
+  // approximate inverse (meridian and prime-vertical radii at the origin): view bounds only
+  function toGeoApprox(x, y) {
+    var phi = ORIGIN.lat_deg * DEG, s = Math.sin(phi), w = Math.sqrt(1 - WGS_E2 * s * s);
+    var m = WGS_A * (1 - WGS_E2) / (w * w * w), n = WGS_A / w;
+    return [ORIGIN.lat_deg + y / m / DEG, ORIGIN.lon_deg + x / (n * Math.cos(phi)) / DEG];
+  }
+  function fmtDeg(v, step, pos, neg) {
+    var d = Math.max(0, Math.ceil(-Math.log10(step) - 1e-9));
+    if (Math.abs(step * Math.pow(10, d) - Math.round(step * Math.pow(10, d))) > 1e-6) { d += 1; }
+    return Math.abs(v).toFixed(d) + "\u00b0" + (v >= 0 ? pos : neg);
+  }
 
   // -- time ------------------------------------------------------------------------------
 
@@ -77,6 +124,15 @@
     return { x: x, y: y, heading: lerpAngle(u.heading, w.i, w.f), assigned: u.assigned[w.i] };
   }
 
+  // 95 % error ellipse of [[pxx, pxy], [pxy, pyy]] (m^2): semi-axes a >= b (m), major-axis angle
+  function ellipseAxes(pxx, pxy, pyy) {
+    var mean = 0.5 * (pxx + pyy);
+    var d = Math.sqrt(0.25 * (pxx - pyy) * (pxx - pyy) + pxy * pxy);
+    return { a: Math.sqrt(CHI2_95_2DOF * Math.max(mean + d, 0)),
+             b: Math.sqrt(CHI2_95_2DOF * Math.max(mean - d, 0)),
+             angle: 0.5 * Math.atan2(2 * pxy, pxx - pyy) };
+  }
+
   // -- the map's view: world metres -> canvas pixels ---------------------------------------
 
   var bounds = (function () {
@@ -87,7 +143,17 @@
       }
     }
     data.uavs.forEach(function (u) { add(u.x, u.y); });
-    data.emitters.forEach(function (e) { add(e.x, e.y); });
+    data.emitters.forEach(function (e) {
+      add(e.x, e.y);
+      // the last estimate's whole 95 % ellipse (the initial view must not clip it)
+      var s = e.est;
+      for (var k = s.x.length - 1; k >= 0; k--) {
+        if (s.x[k] === null || s.pxx[k] === null) { continue; }
+        var a = ellipseAxes(s.pxx[k], s.pxy[k], s.pyy[k]).a;
+        if (a < 50000) { xs.push(s.x[k] - a, s.x[k] + a); ys.push(s.y[k] - a, s.y[k] + a); }
+        break;
+      }
+    });
     data.zones.forEach(function (z) {
       z.circles.forEach(function (c) {
         xs.push(c[0] - c[2], c[0] + c[2]); ys.push(c[1] - c[2], c[1] + c[2]);
@@ -166,6 +232,139 @@
     ctx.fillText("x east, y north (km)", mapSize.w - 4, mapSize.h - 14);
   }
 
+  // lat/lon graticule of a geodetic run (lines of constant latitude and longitude on the
+  // local plane, labelled on the left and bottom edges)
+  var DEG_STEPS = [0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10];
+  function drawGraticule(ctx) {
+    drawn.graticule = { lat: [], lon: [] };
+    var corners = [[wx(0), wy(0)], [wx(mapSize.w), wy(0)], [wx(0), wy(mapSize.h)], [wx(mapSize.w), wy(mapSize.h)]]
+      .map(function (c) { return toGeoApprox(c[0], c[1]); });
+    var la = corners.map(function (c) { return c[0]; }), lo = corners.map(function (c) { return c[1]; });
+    var lat0 = Math.min.apply(null, la), lat1 = Math.max.apply(null, la);
+    var lon0 = Math.min.apply(null, lo), lon1 = Math.max.apply(null, lo);
+    var span = Math.max(lat1 - lat0, lon1 - lon0), step = DEG_STEPS[DEG_STEPS.length - 1];
+    for (var k = 0; k < DEG_STEPS.length; k++) { if (span / DEG_STEPS[k] <= 8) { step = DEG_STEPS[k]; break; } }
+    lat0 -= 2 * step; lat1 += 2 * step; lon0 -= 2 * step; lon1 += 2 * step;
+    ctx.strokeStyle = "#e3e3e3"; ctx.lineWidth = 1; ctx.fillStyle = "#888"; ctx.font = "10px sans-serif";
+    var n = 40, v, j, p, pts;
+    for (v = Math.ceil(lat0 / step) * step; v <= lat1; v += step) {  // parallels
+      pts = [];
+      for (j = 0; j <= n; j++) { p = toLocal(v, lon0 + (lon1 - lon0) * j / n); pts.push([sx(p[0]), sy(p[1])]); }
+      strokePolyline(ctx, pts);
+      for (j = 0; j < n; j++) {
+        if (pts[j][0] <= 0 && pts[j + 1][0] > 0) {
+          var yl = pts[j][1] + (pts[j + 1][1] - pts[j][1]) * (0 - pts[j][0]) / (pts[j + 1][0] - pts[j][0]);
+          if (yl > 10 && yl < mapSize.h - 24) {
+            ctx.textAlign = "left"; ctx.textBaseline = "bottom";
+            ctx.fillText(fmtDeg(v, step, "N", "S"), 3, yl - 1);
+            drawn.graticule.lat.push(Number(v.toFixed(6)));
+          }
+        }
+      }
+    }
+    for (v = Math.ceil(lon0 / step) * step; v <= lon1; v += step) {  // meridians
+      pts = [];
+      for (j = 0; j <= n; j++) { p = toLocal(lat0 + (lat1 - lat0) * j / n, v); pts.push([sx(p[0]), sy(p[1])]); }
+      strokePolyline(ctx, pts);
+      for (j = 0; j < n; j++) {  // from the south: where it crosses the bottom edge
+        if (pts[j][1] >= mapSize.h && pts[j + 1][1] < mapSize.h) {
+          var xl = pts[j][0] + (pts[j + 1][0] - pts[j][0]) * (mapSize.h - pts[j][1]) / (pts[j + 1][1] - pts[j][1]);
+          if (xl > 30 && xl < mapSize.w - 30) {
+            ctx.textAlign = "center"; ctx.textBaseline = "bottom";
+            ctx.fillText(fmtDeg(v, step, "E", "W"), xl, mapSize.h - 2);
+            drawn.graticule.lon.push(Number(v.toFixed(6)));
+          }
+        }
+      }
+    }
+    ctx.textAlign = "right"; ctx.textBaseline = "bottom";
+    ctx.fillText("WGS84 latitude, longitude", mapSize.w - 4, mapSize.h - 14);
+  }
+
+  function strokePolyline(ctx, pts) {
+    ctx.beginPath();
+    pts.forEach(function (q, j) { if (j === 0) { ctx.moveTo(q[0], q[1]); } else { ctx.lineTo(q[0], q[1]); } });
+    ctx.stroke();
+  }
+
+  // a scale bar (1, 2 or 5 times a power of ten metres, at most 150 px) at the bottom left
+  function drawScaleBar(ctx) {
+    var metres = niceStep(100 / view.scale, 1);
+    if (metres * view.scale > 150) { metres = niceStep(50 / view.scale, 1); }
+    var px = metres * view.scale, x0 = 40, y0 = mapSize.h - 30;
+    ctx.fillStyle = "rgba(255, 255, 255, 0.8)"; ctx.fillRect(x0 - 4, y0 - 14, px + 8, 20);
+    ctx.strokeStyle = "#222"; ctx.lineWidth = 2;
+    ctx.beginPath(); ctx.moveTo(x0, y0 - 4); ctx.lineTo(x0, y0); ctx.lineTo(x0 + px, y0); ctx.lineTo(x0 + px, y0 - 4);
+    ctx.stroke();
+    ctx.fillStyle = "#222"; ctx.font = "10px sans-serif"; ctx.textAlign = "center"; ctx.textBaseline = "bottom";
+    ctx.fillText(metres >= 1000 ? (metres / 1000) + " km" : metres + " m", x0 + px / 2, y0 - 3);
+    drawn.scale = { metres: metres, pixels: px };
+  }
+
+  function drawRanges(ctx, states) {
+    drawn.ranges = 0;
+    var r = data.meta.sensor_range_m;
+    if (!layerBox.range.checked || !r) { return; }
+    ctx.setLineDash([8, 6]); ctx.lineWidth = 1;
+    states.forEach(function (s, k) {
+      if (!s) { return; }
+      ctx.strokeStyle = uavColor(k); ctx.globalAlpha = 0.55;
+      ctx.beginPath(); ctx.arc(sx(s.x), sy(s.y), r * view.scale, 0, 2 * Math.PI); ctx.stroke();
+      drawn.ranges += 1;
+    });
+    ctx.globalAlpha = 1; ctx.setLineDash([]);
+  }
+
+  // index of the last detection at or before t (-1: none)
+  function lastDetection(t) {
+    var lo = -1, hi = DET.t.length;
+    while (hi - lo > 1) { var mid = (lo + hi) >> 1; if (DET.t[mid] <= t) { lo = mid; } else { hi = mid; } }
+    return lo;
+  }
+
+  // bearing rays of the detections of the last RAY_WINDOW_S, fading with age
+  function drawRays(ctx) {
+    drawn.rays = [];
+    if (!layerBox.rays.checked || !DET.t.length) { return; }
+    var length = data.meta.sensor_range_m || 2 * Math.max(bounds.x1 - bounds.x0, bounds.y1 - bounds.y0);
+    ctx.lineWidth = 1.2;
+    for (var j = lastDetection(current); j >= 0 && DET.t[j] > current - RAY_WINDOW_S; j--) {
+      var age = current - DET.t[j], b = DET.bearing[j];
+      ctx.globalAlpha = 0.15 + 0.7 * (1 - age / RAY_WINDOW_S);
+      ctx.strokeStyle = DET.emitter[j] < 0 ? "#999" : uavColor(uavIndex[DET.uav[j]] || 0);
+      ctx.beginPath();
+      ctx.moveTo(sx(DET.x[j]), sy(DET.y[j]));
+      ctx.lineTo(sx(DET.x[j] + length * Math.cos(b)), sy(DET.y[j] + length * Math.sin(b)));
+      ctx.stroke();
+      drawn.rays.push([DET.uav[j], DET.emitter[j], DET.t[j], b]);
+    }
+    ctx.globalAlpha = 1;
+  }
+
+  // the plan in effect: the last planner step at or before t
+  function planAt(t) {
+    var found = null;
+    for (var k = 0; k < PLANS.length && PLANS[k].t <= t; k++) { found = PLANS[k]; }
+    return found;
+  }
+
+  function drawPlan(ctx) {
+    drawn.plan = [];
+    var plan = planAt(current);
+    if (!layerBox.plan.checked || !plan) { return; }
+    ctx.setLineDash([2, 4]); ctx.lineWidth = 1.6;
+    data.uavs.forEach(function (u, k) {
+      var p = plan.uavs[String(u.id)];
+      if (!p || !p.path || p.path.length < 2) { return; }
+      ctx.strokeStyle = uavColor(k); ctx.globalAlpha = 0.75;
+      strokePolyline(ctx, p.path.map(function (q) { return [sx(q[0]), sy(q[1])]; }));
+      var end = p.path[p.path.length - 1];
+      ctx.beginPath(); ctx.arc(sx(end[0]), sy(end[1]), 3, 0, 2 * Math.PI); ctx.stroke();
+      drawn.plan.push([u.id, p.path.length, p.target]);
+    });
+    ctx.globalAlpha = 1; ctx.setLineDash([]);
+  }
+
   function drawZones(ctx) {
     data.zones.forEach(function (z) {
       ctx.fillStyle = ZONE_FILL;
@@ -211,18 +410,30 @@
     ctx.stroke();
   }
 
-  // 95 % error ellipse of covariance [[pxx, pxy], [pxy, pyy]] (m^2) centred at (x, y).
-  function drawEllipse(ctx, x, y, pxx, pxy, pyy, color) {
-    var mean = 0.5 * (pxx + pyy);
-    var d = Math.sqrt(0.25 * (pxx - pyy) * (pxx - pyy) + pxy * pxy);
-    var a = Math.sqrt(CHI2_95_2DOF * Math.max(mean + d, 0));
-    var b = Math.sqrt(CHI2_95_2DOF * Math.max(mean - d, 0));
-    var angle = 0.5 * Math.atan2(2 * pxy, pxx - pyy);  // major axis, from +x CCW
+  // 95 % error ellipse of covariance [[pxx, pxy], [pxy, pyy]] (m^2) centred at (x, y), drawn
+  // at least MIN_ELLIPSE_PX on screen (then dashed and labelled with its true size)
+  function drawEllipse(ctx, x, y, pxx, pxy, pyy, color, id) {
+    var e = ellipseAxes(pxx, pxy, pyy);
+    var apx = e.a * view.scale, bpx = e.b * view.scale, enlarged = apx < MIN_ELLIPSE_PX;
+    if (enlarged) {
+      var k = apx > 0 ? MIN_ELLIPSE_PX / apx : 0;
+      bpx = apx > 0 ? Math.max(bpx * k, 1.5) : MIN_ELLIPSE_PX;
+      apx = MIN_ELLIPSE_PX;
+    }
     ctx.beginPath();
-    ctx.ellipse(sx(x), sy(y), Math.max(a * view.scale, 0.5), Math.max(b * view.scale, 0.5),
-                -angle, 0, 2 * Math.PI);
+    ctx.ellipse(sx(x), sy(y), Math.max(apx, 0.5), Math.max(bpx, 0.5), -e.angle, 0, 2 * Math.PI);
     ctx.globalAlpha = 0.12; ctx.fillStyle = color; ctx.fill();
-    ctx.globalAlpha = 1; ctx.strokeStyle = color; ctx.lineWidth = 1.5; ctx.stroke();
+    ctx.globalAlpha = 1; ctx.strokeStyle = color; ctx.lineWidth = 1.5;
+    if (enlarged) { ctx.setLineDash([3, 2]); }
+    ctx.stroke();
+    ctx.setLineDash([]);
+    if (enlarged) {
+      ctx.fillStyle = color; ctx.font = "10px sans-serif";
+      ctx.textAlign = "left"; ctx.textBaseline = "top";
+      ctx.fillText("95 %: " + fmtMetres(2 * e.a) + " \u00d7 " + fmtMetres(2 * e.b) + " (enlarged)",
+                   sx(x) + MIN_ELLIPSE_PX + 3, sy(y) + 3);
+    }
+    drawn.ellipses.push({ id: id, a_m: e.a, b_m: e.b, a_px: apx, b_px: bpx, enlarged: enlarged });
   }
 
   function drawUav(ctx, s, color, label) {
@@ -246,11 +457,19 @@
     var c = fitCanvas(mapCanvas), ctx = c.ctx;
     mapSize.w = c.w; mapSize.h = c.h;
     if (!view.fitted) { resetView(); view.fitted = true; }
+    var w = where(current), i = w.i;
+    var states = data.uavs.map(function (u) { return uavState(u, current); });
+    if (layerBox.follow.checked && selected && selected.kind === "uav" && states[selected.k]) {
+      view.cx = states[selected.k].x; view.cy = states[selected.k].y;
+    }
+    drawn.ellipses = [];
     ctx.fillStyle = "#fff";
     ctx.fillRect(0, 0, c.w, c.h);
-    drawGrid(ctx);
+    if (ORIGIN) { drawGraticule(ctx); } else { drawGrid(ctx); }
     drawZones(ctx);
-    var w = where(current), i = w.i;
+    drawRanges(ctx, states);
+    drawPlan(ctx);
+    drawRays(ctx);
 
     // emitter truth: trail and triangle
     data.emitters.forEach(function (e) {
@@ -270,7 +489,7 @@
       var s = e.est;
       if (s.x[i] === null || s.y[i] === null) { return; }
       var color = emitterColor(k), px = sx(s.x[i]), py = sy(s.y[i]);
-      if (s.pxx[i] !== null) { drawEllipse(ctx, s.x[i], s.y[i], s.pxx[i], s.pxy[i], s.pyy[i], color); }
+      if (s.pxx[i] !== null) { drawEllipse(ctx, s.x[i], s.y[i], s.pxx[i], s.pxy[i], s.pyy[i], color, e.id); }
       ctx.strokeStyle = color; ctx.lineWidth = 2;
       ctx.beginPath();
       ctx.moveTo(px - 5, py - 5); ctx.lineTo(px + 5, py + 5);
@@ -279,7 +498,6 @@
     });
 
     // UAVs: trails, assignment lines, markers
-    var states = data.uavs.map(function (u) { return uavState(u, current); });
     data.uavs.forEach(function (u, k) {
       drawTrail(ctx, u.x, u.y, i, states[k], uavColor(k), 1.4);
     });
@@ -298,6 +516,11 @@
     data.uavs.forEach(function (u, k) {
       if (states[k]) { drawUav(ctx, states[k], uavColor(k), String(u.id)); }
     });
+    if (selected && selected.kind === "uav" && states[selected.k]) {  // the selected UAV: a ring
+      ctx.strokeStyle = "#111"; ctx.lineWidth = 1.5;
+      ctx.beginPath(); ctx.arc(sx(states[selected.k].x), sy(states[selected.k].y), 14, 0, 2 * Math.PI); ctx.stroke();
+    }
+    drawScaleBar(ctx);
     if (!N) {
       ctx.fillStyle = "#555"; ctx.font = "14px sans-serif"; ctx.textAlign = "center";
       ctx.fillText("no samples recorded", c.w / 2, c.h / 2);
@@ -466,6 +689,10 @@
     legendRow(lg, "triangle", "#111", "emitter truth (trail)");
     data.emitters.forEach(function (e, k) { legendRow(lg, "ellipse", emitterColor(k), "E" + e.id + " estimate, 95 % ellipse"); });
     legendRow(lg, "dash", "#555", "UAV to its assigned estimate");
+    legendRow(lg, "dot", "#555", "planned path (last planner step)");
+    legendRow(lg, "line", "#888", "bearing ray, fading over " + RAY_WINDOW_S + " s");
+    if (data.meta.sensor_range_m) { legendRow(lg, "dash", "#888", "sensor range " + fmtMetres(data.meta.sensor_range_m)); }
+    legendRow(lg, "ellipse", "#555", "dashed ellipse: enlarged to " + MIN_ELLIPSE_PX + " px, true size beside it");
     data.zones.forEach(function (z) { legendRow(lg, "zone", ZONE_EDGE, "no-fly zone " + z.name); });
     heading(lg, "error curves: |estimate - truth|");
     data.emitters.forEach(function (e, k) {
@@ -481,6 +708,112 @@
       legendRow(lg, "dotmark", "#555", "time to localize");
     }
     legendRow(lg, "line", "#d62728", "current time");
+  }
+
+  // -- click-to-inspect and telemetry -----------------------------------------------------
+
+  function insidePolygon(x, y, p) {
+    var inside = false;
+    for (var a = 0, b = p.length - 1; a < p.length; b = a++) {
+      if ((p[a][1] > y) !== (p[b][1] > y) &&
+          x < (p[b][0] - p[a][0]) * (y - p[a][1]) / (p[b][1] - p[a][1]) + p[a][0]) { inside = !inside; }
+    }
+    return inside;
+  }
+
+  // what lies under canvas pixel (px, py): a UAV, an emitter (truth or estimate), a zone
+  function hitTest(px, py) {
+    var w = where(current), best = null, bestD = 12;
+    data.uavs.forEach(function (u, k) {
+      var s = uavState(u, current);
+      if (!s) { return; }
+      var d = Math.hypot(sx(s.x) - px, sy(s.y) - py);
+      if (d < bestD) { bestD = d; best = { kind: "uav", k: k }; }
+    });
+    data.emitters.forEach(function (e, k) {
+      var x = lerp(e.x, w.i, w.f), y = lerp(e.y, w.i, w.f), d;
+      if (x !== null && (d = Math.hypot(sx(x) - px, sy(y) - py)) < bestD) { bestD = d; best = { kind: "emitter", k: k }; }
+      var ex = e.est.x[w.i], ey = e.est.y[w.i];
+      if (ex !== null && (d = Math.hypot(sx(ex) - px, sy(ey) - py)) < bestD) { bestD = d; best = { kind: "emitter", k: k }; }
+    });
+    if (best) { return best; }
+    var x0 = wx(px), y0 = wy(py);
+    for (var k = 0; k < data.zones.length; k++) {
+      var z = data.zones[k];
+      var inZone = z.circles.some(function (c) { return Math.hypot(x0 - c[0], y0 - c[1]) <= c[2]; }) ||
+        z.polygons.some(function (p) { return insidePolygon(x0, y0, p); });
+      if (inZone) { return { kind: "zone", k: k }; }
+    }
+    return null;
+  }
+
+  function fmtPos(x, y) {
+    var text = "x " + (x / 1000).toFixed(3) + " km, y " + (y / 1000).toFixed(3) + " km";
+    if (ORIGIN) {
+      var g = toGeoApprox(x, y);
+      text += "\n\u2248 " + fmtDeg(g[0], 0.0001, "N", "S") + ", " + fmtDeg(g[1], 0.0001, "E", "W");
+    }
+    return text;
+  }
+
+  function inspectText() {
+    if (!selected) { return "click a UAV, an emitter or a zone"; }
+    var w = where(current), i = w.i, lines = [];
+    if (selected.kind === "uav") {
+      var u = data.uavs[selected.k], s = uavState(u, current);
+      lines.push("UAV " + u.id);
+      if (!s) { lines.push("no sample at this time"); return lines.join("\n"); }
+      lines.push(fmtPos(s.x, s.y));
+      lines.push("heading " + (s.heading / DEG).toFixed(1) + "\u00b0 (from east, anticlockwise)");
+      lines.push("assigned: " + (s.assigned === null ? "none" : "E" + s.assigned));
+      var st = u.command ? u.command.status[i] : null;
+      if (st) { lines.push("status: " + st); }
+    } else if (selected.kind === "emitter") {
+      var e = data.emitters[selected.k], x = lerp(e.x, i, w.f), y = lerp(e.y, i, w.f);
+      lines.push("emitter E" + e.id);
+      if (x !== null) { lines.push("truth: " + fmtPos(x, y)); }
+      if (e.est.x[i] !== null) {
+        lines.push("estimate: " + fmtPos(e.est.x[i], e.est.y[i]));
+        if (x !== null) { lines.push("error " + fmtMetres(Math.hypot(e.est.x[i] - x, e.est.y[i] - y))); }
+        if (e.est.pxx[i] !== null) {
+          var ax = ellipseAxes(e.est.pxx[i], e.est.pxy[i], e.est.pyy[i]);
+          lines.push("95 % ellipse " + fmtMetres(2 * ax.a) + " \u00d7 " + fmtMetres(2 * ax.b) + " (true size)");
+        }
+      } else { lines.push("no track at this time"); }
+      var ttl = e.time_to_localize_s;
+      lines.push("time to localize: " + (ttl === null || ttl === undefined ? "not localized" : ttl.toFixed(1) + " s"));
+    } else {
+      var z = data.zones[selected.k];
+      lines.push("no-fly zone " + z.name);
+      z.circles.forEach(function (c) { lines.push("circle r " + fmtMetres(c[2]) + " at " + fmtPos(c[0], c[1])); });
+      z.polygons.forEach(function (p) { lines.push("polygon of " + p.length + " vertices"); });
+    }
+    return lines.join("\n");
+  }
+
+  function fmtNum(v, unit) { return v === null || v === undefined ? "\u2013" : String(v) + (unit || ""); }
+
+  function telemetryText() {
+    if (!selected || selected.kind !== "uav") { return "click a UAV to follow its commands"; }
+    var u = data.uavs[selected.k];
+    if (!data.meta.commands || !u.command) { return "UAV " + u.id + ": this run recorded no commands.parquet"; }
+    var c = u.command, i = where(current).i;
+    if (c.t[i] === null) { return "UAV " + u.id + ": no command yet"; }
+    var lines = ["UAV " + u.id + ", command of the tick at t = " + c.t[i].toFixed(1) + " s"];
+    lines.push("heading " + (c.heading[i] / DEG).toFixed(1) + "\u00b0, speed " + fmtNum(c.speed[i], " m/s"));
+    lines.push("accel " + fmtNum(c.accel[i], " m/s\u00b2") + ", option " + fmtNum(c.choice[i]) + ", " + c.status[i]);
+    if (c.idle[i]) {
+      lines.push("idle: no leg, nothing in range (kept its heading)");
+    } else {
+      lines.push("cost " + fmtNum(c.cost[i]) + " = C_E " + fmtNum(c.C_E[i]) + " + C_d " + fmtNum(c.C_d[i]) +
+                 " + C_v " + fmtNum(c.C_v[i]) + " + C_R " + fmtNum(c.C_R[i]));
+    }
+    return lines.join("\n");
+  }
+
+  function select(sel) {
+    selected = sel;
+    redraw();
   }
 
   function buildHeader() {
@@ -502,9 +835,14 @@
     return Math.floor(s / 60) + ":" + String(s % 60).padStart(2, "0");
   }
 
+  var inspectBody = document.getElementById("inspect-body");
+  var telemetryBody = document.getElementById("telemetry-body");
+
   function redraw() {
     drawMap();
     drawErrors();
+    inspectBody.textContent = inspectText();
+    telemetryBody.textContent = telemetryText();
     var w = where(current);
     liveRows.forEach(function (r) { r[0].textContent = r[1] + r[2](w); });
     clock.textContent = "t = " + current.toFixed(1) + " s (" + mmss(current) + " of " + mmss(t1) + ")";
@@ -569,15 +907,26 @@
     view.cy = y + (my - mapSize.h / 2) / view.scale;
     drawMap();
   }, { passive: false });
-  mapCanvas.addEventListener("mousedown", function (ev) { drag = { x: ev.clientX, y: ev.clientY }; });
-  window.addEventListener("mouseup", function () { drag = null; });
+  mapCanvas.addEventListener("mousedown", function (ev) {
+    drag = { x: ev.clientX, y: ev.clientY, x0: ev.clientX, y0: ev.clientY, moved: false };
+  });
+  window.addEventListener("mouseup", function (ev) {
+    if (drag && !drag.moved && ev.target === mapCanvas) {  // a click, not a drag: inspect
+      var r = mapCanvas.getBoundingClientRect();
+      select(hitTest(ev.clientX - r.left, ev.clientY - r.top));
+    }
+    drag = null;
+  });
   window.addEventListener("mousemove", function (ev) {
     if (!drag) { return; }
+    if (Math.hypot(ev.clientX - drag.x0, ev.clientY - drag.y0) > 3) { drag.moved = true; }
+    if (!drag.moved) { return; }
     view.cx -= (ev.clientX - drag.x) / view.scale;
     view.cy += (ev.clientY - drag.y) / view.scale;
-    drag = { x: ev.clientX, y: ev.clientY };
+    drag.x = ev.clientX; drag.y = ev.clientY;
     drawMap();
   });
+  Object.keys(layerBox).forEach(function (key) { layerBox[key].addEventListener("change", redraw); });
   mapCanvas.addEventListener("dblclick", function () { resetView(); drawMap(); });
   window.addEventListener("resize", function () { view.fitted = false; redraw(); });
 
@@ -606,6 +955,18 @@
     toPage: function (x, y) {
       var r = mapCanvas.getBoundingClientRect();
       return [r.left + sx(x), r.top + sy(y)];
-    }
+    },
+    // what the last frame drew: rays [[uav, emitter, t, bearing]], plan [[uav, vertices,
+    // target]], ranges (circles), ellipses [{id, a_m, b_m, a_px, b_px, enlarged}],
+    // graticule {lat: [deg], lon: [deg]}, scale {metres, pixels}
+    drawn: function () { return JSON.parse(JSON.stringify(drawn)); },
+    view: function () { return { cx: view.cx, cy: view.cy, scale: view.scale }; },
+    zoom: function (factor) { view.scale *= factor; redraw(); },
+    setLayer: function (name, on) { layerBox[name].checked = !!on; redraw(); },
+    selected: function () { return selected ? { kind: selected.kind, k: selected.k } : null; },
+    select: function (kind, k) { select(kind === null ? null : { kind: kind, k: k }); },
+    inspectText: function () { return inspectBody.textContent; },
+    telemetryText: function () { return telemetryBody.textContent; },
+    toLocal: function (lat, lon) { return ORIGIN ? toLocal(lat, lon) : null; }
   };
 })();
