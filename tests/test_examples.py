@@ -90,3 +90,24 @@ def test_rl_baseline(tmp_path: Path) -> None:
     assert set(rows) == {"baseline", "random"}
     assert float(rows["baseline"][2]) > float(rows["random"][2])
     assert (tmp_path / "rl.png").stat().st_size > 10_000
+
+
+@pytest.mark.slow
+def test_replay_screenshot(tmp_path: Path) -> None:
+    import os
+    import shutil
+
+    import matplotlib.image as mpimg
+    import numpy as np
+
+    if shutil.which("chromium") is None or shutil.which("chromedriver") is None:
+        if os.environ.get("HMPC_REQUIRE_BROWSER") == "1":
+            pytest.fail("chromium and chromedriver are needed")
+        pytest.skip("chromium and chromedriver are needed")
+    out = _run("replay_screenshot.py", "--duration", "120", "--time", "100", "--out",
+               str(tmp_path / "r.png"), cwd=tmp_path)
+    assert "UAV 1, command of the tick at t = 99.0 s" in out  # thesis-5.5 ticks every 3 s
+    assert re.search(r"cost [0-9.e+-]+ = C_E", out)
+    img = mpimg.imread(tmp_path / "r.png")
+    assert img.shape[:2] == (900, 1280) or img.shape[1] >= 1280
+    assert len(np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 50
