@@ -341,3 +341,30 @@ def test_bad_dir_exits_2(tmp_path: Path, geo_run: Path,
     assert "not a run directory" in capsys.readouterr().err
     assert _export(geo_run, "--out", str(tmp_path)) == 2
     assert "is a directory" in capsys.readouterr().err
+
+
+def test_geojson_bearing_lines_are_the_detections(geo_run: Path) -> None:
+    """Issue 32: ``--bearing-lines`` adds each detection's line of bearing, from the UAV's
+    true position along the measured bearing to the detection range; without it none."""
+    plain = geo_run.parent / "plain.geojson"
+    assert _export(geo_run, "--out", str(plain)) == 0
+    assert not any(f["properties"]["kind"] == "bearing-line"
+                   for f in json.loads(plain.read_text())["features"])
+    out = geo_run.parent / "lines.geojson"
+    assert _export(geo_run, "--bearing-lines", "--out", str(out)) == 0
+    lines = [f for f in json.loads(out.read_text())["features"]
+             if f["properties"]["kind"] == "bearing-line"]
+    det = pq.read_table(geo_run / "detections.parquet").to_pydict()
+    assert len(lines) == len(det["t"]) > 20
+    length = load_scenario(EXAMPLE).sensor.detection_range_m
+    for k, f in enumerate(lines):
+        p = f["properties"]
+        assert (p["uav"], p["emitter"], p["t_s"]) == (det["uav"][k], det["emitter"][k],
+                                                     det["t"][k])
+        assert shape(f["geometry"]).is_valid
+        a, b = _local(f["geometry"]["coordinates"])
+        assert np.hypot(*(a - [det["uav_x"][k], det["uav_y"][k]])) < ROUNDED_M
+        assert np.hypot(*(b - a)) == pytest.approx(length, abs=2 * ROUNDED_M)
+        # the direction to rounding: 2 x 0.07 m across the detection range
+        d = np.arctan2(b[1] - a[1], b[0] - a[0]) - det["bearing"][k]
+        assert abs(np.angle(np.exp(1j * d))) < 2 * ROUNDED_M / length

@@ -81,6 +81,23 @@ class RunData:
         return [np.asarray(tab.column(n).to_numpy(zero_copy_only=False), float) for n in names]
 
 
+def _bearing_lines(run: RunData, origin: Origin) -> list[dict[str, Any]]:
+    """:func:`to_geojson`'s ``bearing-line`` features, in detection order."""
+    t, uav, em, ux, uy, b = run.columns("detections", "t", "uav", "emitter", "uav_x", "uav_y",
+                                        "bearing")
+    length = float((run.scenario.get("sensor") or {}).get("detection_range_m") or 40_000.0)
+    start = lon_lat(ux, uy, origin)
+    end = lon_lat(ux + length * np.cos(b), uy + length * np.sin(b), origin)
+    out = []
+    for k in range(len(t)):
+        coords = _positions(np.stack([start[k], end[k]]))
+        out.append({"type": "Feature", "geometry": {"type": "LineString", "coordinates": coords},
+                    "properties": {"kind": "bearing-line", "uav": int(uav[k]),
+                                   "emitter": int(em[k]), "t_s": float(t[k]),
+                                   "bearing_rad": float(b[k]), "length_m": length}})
+    return out
+
+
 def load_run(path: str | Path) -> RunData:
     """Read a run directory written by ``hmpc run`` (or ``RunResult.write``).
 
@@ -230,7 +247,7 @@ def final_estimates(run: RunData) -> list[dict[str, float]]:
     return out
 
 
-def to_geojson(run: RunData, origin: Origin) -> dict[str, Any]:
+def to_geojson(run: RunData, origin: Origin, bearing_lines: bool = False) -> dict[str, Any]:
     """A GeoJSON FeatureCollection of the run (RFC 7946: [lon, lat], WGS84).
 
     Features, ``properties.kind``: ``uav-track`` (LineString; ``uav``, ``times_s``),
@@ -240,7 +257,11 @@ def to_geojson(run: RunData, origin: Origin) -> dict[str, Any]:
     stamped: ``emitter``, ``times_s`` and ``pxx_m2``, ``pxy_m2``, ``pyy_m2`` per position),
     ``emitter-estimate`` (Point, final estimate; ``emitter``, ``t_s``, ``pxx_m2``,
     ``pxy_m2``, ``pyy_m2``, ``final_error_m``) and ``error-ellipse-95`` (Polygon, its 95 %
-    ellipse; ``emitter``, ``t_s``, ``semi_axes_m``).  Coordinates are rounded to
+    ellipse; ``emitter``, ``t_s``, ``semi_axes_m``); with ``bearing_lines`` also
+    ``bearing-line`` (LineString of each detection's line of bearing, from the detecting
+    UAV's true position along the measured bearing to the sensor's detection range;
+    ``uav``, ``emitter`` (-1: a false alarm), ``t_s``, ``bearing_rad``, ``length_m``).
+    Coordinates are rounded to
     :data:`GEOJSON_DECIMALS` decimals of a degree (about 0.1 m).  The foreign member
     ``hmpc`` gives the scenario name and the origin.
     """
@@ -288,6 +309,9 @@ def to_geojson(run: RunData, origin: Origin) -> dict[str, Any]:
                 kind="error-ellipse-95", emitter=e, t_s=est["t"],
                 semi_axes_m=[float(v) for v in np.sqrt(CHI2_95_2DOF * np.clip(lam, 0, None))
                              ][::-1])
+    if bearing_lines:
+        for line in _bearing_lines(run, origin):
+            feats.append(line)
     return {"type": "FeatureCollection",
             "hmpc": {"scenario": run.scenario.get("name"),
                      "origin": {"lat_deg": origin[0], "lon_deg": origin[1],

@@ -48,6 +48,9 @@ def register(subparsers: Any) -> None:
                    help="czml: the ISO 8601 UTC time of the run's t = 0 (default: the "
                         "scenario's epoch; without one a placeholder, 2026-01-01T00:00:00Z, "
                         "and the export says so)")
+    p.add_argument("--bearing-lines", action="store_true",
+                   help="geojson: also every detection's line of bearing (a LineString from "
+                        "the detecting UAV along the measured bearing to the detection range)")
     p.set_defaults(func=run)
 
 
@@ -157,7 +160,8 @@ def run(args: argparse.Namespace) -> int:
                     f"from a placeholder, {DEFAULT_EPOCH}, not from when the run happened.")
             print(f"export: {note}", file=sys.stderr)
         epoch = parse_epoch(given_epoch or DEFAULT_EPOCH)
-    doc = (to_geojson(data, origin) if args.format == "geojson"
+    doc = (to_geojson(data, origin, bearing_lines=args.bearing_lines)
+           if args.format == "geojson"
            else to_czml(data, origin, epoch, note))
     try:
         write_text_atomic(out, json.dumps(doc, separators=(",", ":")) + "\n")
