@@ -149,7 +149,7 @@ def _detection(t: float, uav_pos: np.ndarray, uav: int = 1) -> Measurement:
     return Measurement(t=t, uav=uav, emitter=1, z=EMITTER.copy(), R=np.diag([4e6, 4e6]),
                        bearing=b, range=rng_m,
                        payload={"power_dbm": -10.0, "crossing_time": t + 0.01,
-                                "arrival_time": t + rng_m / C})
+                                "arrival_time_s": t + rng_m / C})
 
 
 class _FixSensor:

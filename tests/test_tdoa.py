@@ -5,6 +5,8 @@ each against an oracle; the built-in ``tdoa`` end to end (slow)."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -44,7 +46,7 @@ def test_range_difference_statistics_match_the_model() -> None:
     for k in range(n):
         ma = s.measure(100.0, 1, 1, UAVS[0], EMITTER, rng)
         mb = s.measure(100.0, 2, 1, UAVS[1], EMITTER, rng)
-        err[k] = C * (ma.payload["arrival_time"] - mb.payload["arrival_time"]) - (ra - rb)
+        err[k] = C * (ma.payload["arrival_time_s"] - mb.payload["arrival_time_s"]) - (ra - rb)
     sd = C * SIGMA_T
     assert abs(err.mean()) < 4 * sd / math.sqrt(n)
     assert abs(err.var(ddof=1) / sd**2 - 1) < 4 * math.sqrt(2 / (n - 1))
@@ -113,7 +115,7 @@ def test_iterated_ekf_matches_a_grid_posterior() -> None:
     prior_mean = EMITTER + np.array([300.0, -250.0])
     prior_cov = np.diag([400.0**2, 400.0**2])
     ms = [s.measure(10.0, i, 1, u, EMITTER, rng) for i, u in enumerate(UAVS)]
-    toa = np.array([m.payload["arrival_time"] for m in ms])
+    toa = np.array([m.payload["arrival_time_s"] for m in ms])
     bearings = np.array([m.bearing for m in ms])
     x0 = np.array([prior_mean[0], 0.0, prior_mean[1], 0.0])
     p0 = np.diag([prior_cov[0, 0], 1.0, prior_cov[1, 1], 1.0])
@@ -147,7 +149,7 @@ def test_tracker_fuses_receivers_one_by_one_as_one_batch() -> None:
     x0, p0 = ref.predicted(7, 3.0)
     xb, pb, _, _ = emission_update(x0, p0, UAVS, np.array([m.bearing for m in ms]),
                                    np.arange(1, 3),
-                                   np.array([m.payload["arrival_time"] for m in ms]),
+                                   np.array([m.payload["arrival_time_s"] for m in ms]),
                                    BEARING, SIGMA_T, iterations=4)
     _, x, p = tr.estimate(7)
     assert np.allclose(x, xb) and np.allclose(p, pb)
@@ -267,3 +269,97 @@ def test_tdoa_run_localizes_every_emitter_near_the_bound() -> None:
         assert 0.5 < e["nees_mean"] < 4.0
     tracks = res.tables()["tracks"].to_pydict()
     assert np.isfinite(np.array(tracks["pcrlb_m"], float)).any()
+
+
+@pytest.mark.slow
+def test_serve_reproduces_a_tdoa_run(tmp_path: Path) -> None:
+    """Issue 31: hmpc serve takes arrival times. The simulation's own messages (each
+    detection with its ``arrival_time_s``) replayed through ``hmpc serve`` give its commands
+    bit for bit: every emission's reports share ``t`` and are fused together as in the run."""
+    import json
+    import subprocess
+    import sys
+
+    scn = hmpc.load_scenario("tdoa").with_overrides(duration_s=200.0)
+    res = hmpc.simulate(scn, messages=True)
+    assert res.messages is not None
+    dets = [m for m in res.messages if m["type"] == "detection"]
+    assert dets and all("arrival_time_s" in m and "range_m" not in m for m in dets)
+    times = [m["t"] for m in dets]
+    assert len(times) > len(set(times))  # emissions received by several UAVs at once
+    path = tmp_path / "scenario.json"
+    path.write_text(json.dumps(scn.model_dump(mode="json")))
+    inputs = [json.dumps(m) for m in res.messages if m["type"] != "command"]
+    done = subprocess.run([sys.executable, "-m", "hmpc", "serve", str(path)],
+                          input="\n".join(inputs) + "\n", capture_output=True, text=True,
+                          timeout=600, check=False)
+    assert done.returncode == 0, done.stderr
+    got = [json.loads(line) for line in done.stdout.splitlines()]
+    want = [m for m in res.messages if m["type"] == "command"]
+    assert got == json.loads(json.dumps(want))
+
+
+def test_online_tdoa_report_needs_its_arrival_time() -> None:
+    ctrl = hmpc.OnlineController(hmpc.load_scenario("tdoa"))
+    ctrl.observe_uav(0.0, 1, 0.0, 0.0, 0.0, 30.0)
+    with pytest.raises(ValueError, match="arrival_time_s is required"):
+        ctrl.observe_detection(1.0, 1, 0.5)
+    with pytest.raises(ValueError, match="within 1 s of t"):
+        ctrl.observe_detection(1.0, 1, 0.5, arrival_time_s=5.0)
+    with pytest.raises(ValueError, match="arrival_time_s"):
+        ctrl.observe_detection(1.0, 1, 0.5, arrival_time_s=float("nan"))
+    assert ctrl.observe_detection(1.0, 1, 0.5, arrival_time_s=1.0 + 1e-4) >= 0
+
+
+def _fixed_wing_tdoa(duration_s: float) -> Any:
+    """The tdoa built-in flown by thesis-5.5's fixed-wing team and controller, no zones."""
+    from hmpc.config.scenario import parse_scenario
+
+    d = hmpc.load_scenario("tdoa").model_dump(mode="json")
+    fw = hmpc.load_scenario("thesis-5.5").model_dump(mode="json")
+    d.update(dynamics=fw["dynamics"], controller=fw["controller"], duration_s=duration_s,
+             no_fly_zones=[])
+    return parse_scenario(d)
+
+
+@pytest.mark.slow
+def test_fixed_wing_controller_has_the_tdoa_term() -> None:
+    """Issue 31: Algorithm 5.2's shared loop (the default) adds the joint emission's TDOA
+    information, with the UAVs before it at their chosen options, bit for bit as the
+    reference loop of one evaluate_options per UAV; without the term the costs differ."""
+    from hmpc.control import fixed_wing
+    from hmpc.sim.assembly import assemble
+    from hmpc.sim.simulation import _Run
+    from hmpc.sim.truth import build_truth
+
+    scn = _fixed_wing_tdoa(240.0)
+    run = _Run(scn, assemble(scn), build_truth(scn))
+    ctrl = run.mission.controller
+    assert isinstance(ctrl, fixed_wing.FixedWingController) and ctrl.extrapolate
+    ticks: list[Any] = []
+    decide = run.mission.tick
+
+    def tick(t: float, state: Any) -> Any:
+        command, context = decide(t, state)
+        ticks.append((state, context))
+        return command, context
+
+    run.mission.tick = tick  # type: ignore[method-assign]
+    run.run()
+    bearings_only = type("BearingsOnly", (), {
+        "detection_range": ctrl.sensor.detection_range,
+        "information": ctrl.sensor.information, "covariance": ctrl.sensor.covariance})()
+    with_term = 0
+    for state, ctx in ticks:
+        args = (state, ctrl.dynamics, ctx.targets, ctx.assignment, ctx.legs, ctrl.zones)
+        rest = (ctrl.params, ctrl.lookahead, True)
+        shared = fixed_wing.decide_fixed_wing(*args, ctrl.sensor, *rest, shared=True)
+        ref = fixed_wing.decide_fixed_wing(*args, ctrl.sensor, *rest, shared=False)
+        assert np.array_equal(shared.cost, ref.cost) and np.array_equal(shared.choice,
+                                                                        ref.choice)
+        plain = fixed_wing.decide_fixed_wing(*args, bearings_only, *rest,  # type: ignore[arg-type]
+                                             shared=True)
+        fin = np.isfinite(shared.cost)
+        if not np.array_equal(plain.cost[fin], shared.cost[fin]):
+            with_term += 1
+    assert with_term > len(ticks) // 4  # the term matters once tracks have receivers

@@ -149,7 +149,9 @@ def evaluate_sequential(
     turn: every term that does not depend on the other UAVs' reference states (option
     ranges, C_R, C_P, the idle rule, the option information R^-1) is evaluated for all UAVs
     at once with the same element-wise arithmetic, and the other UAVs' information is kept
-    as the (U, J, 2, 2) table the reference builds, one row recomputed per choice.
+    as the (U, J, 2, 2) table the reference builds, one row recomputed per choice.  A
+    sensor whose measurement spans UAVs (TDOA's joint emission) adds its term per UAV, with
+    the other UAVs where the loop holds them, as the reference does.
 
     Parameters
     ----------
@@ -185,11 +187,19 @@ def evaluate_sequential(
         idle &= assignment < 0
     cost = np.empty((n_u, n_p))
     choice = np.empty(n_u, dtype=np.int64)
+    emission = (cast(JointEmission, sensor).emission_information
+                if len(m) and offers(sensor, JointEmission) else None)
     for i in range(n_u):
         c = base[i].copy()
         if len(m):
             others = prior_info + info_all.sum(axis=0) - info_all[i]  # (J, 2, 2)
-            lam = posterior_lambda_max(others[None] + info_opt[i])  # (P, J)
+            opt = info_opt[i]
+            if emission is not None:
+                # one emission received jointly: UAV i at each option, the others at their
+                # reference states or chosen options (the reference's _estimation_cost)
+                opt = opt + _emission_term(emission, rows[i:i + 1], q[i:i + 1], ref, m,
+                                           sensor.detection_range)[0]
+            lam = posterior_lambda_max(others[None] + opt)  # (P, J)
             c += params.k_lambda * np.sum(np.where(s_mask[i][None, :], lam, 0.0), axis=-1)
         if cp_term is not None:
             c += cp_term[i]
@@ -201,6 +211,7 @@ def evaluate_sequential(
             # The reference recomputes R^-1 at the chosen option: the same arithmetic on
             # the same numbers as the option's own (range-masked) row of info_opt.
             info_all[i] = info_opt[i, choice[i]]
+            ref[i] = q[i, choice[i]]  # where the next UAVs' emission term sees it
     return cost, choice
 
 

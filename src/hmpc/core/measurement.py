@@ -39,7 +39,7 @@ class Measurement:
     payload : mapping of str to float
         What the sensor kind reports beyond the header, e.g. ``power_dbm`` (dBm,
         received power), ``crossing_time`` (s, the reported beam-crossing time, scan-based)
-        or ``arrival_time`` (s, the reported time of arrival, TDOA); empty for the ES
+        or ``arrival_time_s`` (s, the reported time of arrival, TDOA); empty for the ES
         sensor.
     """
 

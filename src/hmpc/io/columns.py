@@ -134,6 +134,8 @@ COLUMNS: Mapping[str, tuple[Column, ...]] = {
         Column("uav_y", "m", "the detecting UAV's true position, north"),
         *_lat_lon("uav_", "uav_x, uav_y"),
         Column("power_dbm", "dBm", "received power", "sensor.model = \"received-power\""),
+        Column("arrival_time_s", "s", "the emission's time of arrival at the UAV (common "
+               "time base)", "sensor.model = \"tdoa\""),
     ),
     "commands": (
         Column("t", "s", "controller tick (with [delays]: the command takes effect "

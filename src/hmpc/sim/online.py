@@ -174,7 +174,8 @@ class OnlineController:
 
     def observe_detection(self, t: float, uav: int, bearing: float,
                           range: float | None = None, emitter: int | None = None,
-                          power_dbm: float | None = None) -> int:
+                          power_dbm: float | None = None,
+                          arrival_time_s: float | None = None) -> int:
         """An ES detection by UAV ``uav`` at ``t``: bearing (rad, from +x anticlockwise) and,
         when the sensor gives one, range (m).
 
@@ -185,8 +186,11 @@ class OnlineController:
         the bearing is fused as the simulation fuses it.  A received-power sensor
         (``sensor.model = "received-power"``) needs ``power_dbm`` (dBm) and ignores
         ``range``.  A scan-based sensor (``sensor.model = "scan-based"``) ignores ``range``
-        and takes ``t`` as the reported beam-crossing time.  Returns the id of the track it
-        updated or started.
+        and takes ``t`` as the reported beam-crossing time.  A TDOA sensor (``sensor.model =
+        "tdoa"``) needs ``arrival_time_s`` (s, the emission's time of arrival at the UAV, on
+        the receivers' common time base, within 1 s of ``t``) and ignores ``range``; the
+        reports of one emission by several UAVs carry the same ``t``, and their arrival-time
+        differences are fused together.  Returns the id of the track it updated or started.
         """
         i = self._uav(uav)
         self._time(t)
@@ -199,13 +203,14 @@ class OnlineController:
             if not 0 < range <= lim.range_m:
                 raise ValueError(f"range must be in (0, {lim.range_m:g}] m (ten times the "
                                  f"detection range), got {range}")
-        fields = {"power_dbm": power_dbm}
+        fields = {"power_dbm": power_dbm, "arrival_time_s": arrival_time_s}
         for name in self.report_fields:  # the kind's own report fields: required numbers
             if fields.get(name) is None:
                 raise ValueError(f"{name} is required with sensor.model = {self._kind.name!r}")
             require_finite(**{name: fields[name]})
             value = float(fields[name])  # type: ignore[arg-type]  # a number: checked
-            if abs(value) > lim.report_value:
+            # a time (name ending in _s) is checked by its kind against t instead
+            if not name.endswith("_s") and abs(value) > lim.report_value:
                 raise ValueError(f"{name} must be within +-{lim.report_value:g}, got {value}")
         if emitter is not None and not (is_integer(emitter) and 0 <= int(emitter) < 2**63):
             raise ValueError(f"emitter must be an integer id in [0, 2^63), got {emitter!r}")

@@ -5,7 +5,9 @@ One JSON object per line on stdin, ``t`` in seconds from mission start, never de
 
 - ``{"type": "uav", "t", "id", "x", "y", "heading_deg", "speed"}``: a UAV's state;
 - ``{"type": "detection", "t", "uav", "bearing_deg", "range_m"?, "emitter"?,
-  "power_dbm"?}`` (``power_dbm``: received power, for ``sensor.model = "received-power"``);
+  "power_dbm"?, "arrival_time_s"?}`` (``power_dbm``: received power, for ``sensor.model =
+  "received-power"``; ``arrival_time_s``: the emission's time of arrival, s, for
+  ``sensor.model = "tdoa"``, every receiver's report of one emission with the same ``t``);
 - ``{"type": "tick", "t"}``: answered by ``{"type": "command", "t", "uavs": [...]}``, each
   UAV's command with its safety ``status`` (:mod:`hmpc.control.status`: ``ok``,
   ``no_safe_continuation``, ``inside_zone``, ``stale``, ``emergency_stop``) and ``reason``.
@@ -86,7 +88,7 @@ FIELDS: dict[str, frozenset[str]] = {
     "uav": frozenset({"type", "t", "id", "x", "y", "heading_deg", "heading_rad", "speed",
                       "lat_deg", "lon_deg", "course_deg"}),
     "detection": frozenset({"type", "t", "uav", "bearing_deg", "bearing_rad", "azimuth_deg",
-                            "range_m", "emitter"}),  # and the sensor kind's own (power_dbm)
+                            "range_m", "emitter"}),  # and the sensor kind's own fields
     "tick": frozenset({"type", "t"}),
 }
 
@@ -157,7 +159,8 @@ def handle(ctrl: Any, line: str) -> dict[str, Any] | None:
         else:
             bearing = _angle(msg, "bearing")
         ctrl.observe_detection(_get(msg, "t"), _get(msg, "uav"), bearing,
-                               rng, msg.get("emitter"), msg.get("power_dbm"))
+                               rng, msg.get("emitter"), msg.get("power_dbm"),
+                               msg.get("arrival_time_s"))
         return None
     if kind == "tick":
         t = _get(msg, "t")

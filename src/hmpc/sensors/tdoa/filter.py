@@ -228,7 +228,7 @@ class TdoaEkfTracker(EkfTracker):
             em = _Emission(m.t, x, p, first_in_prior=False)
         em.sensors.append(pos)
         em.bearings.append(m.bearing)
-        em.toa.append(m.payload["arrival_time"])
+        em.toa.append(m.payload["arrival_time_s"])
         self.emissions[emitter] = em
         n = len(em.sensors)
         rows = np.arange(1 if em.first_in_prior else 0, n)

@@ -4,12 +4,22 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, cast
+import math
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
-from hmpc.sensors.es.kind import range_fix
-from hmpc.sensors.registry import QualityInputs, SensorKind, register, require_together
+from hmpc.core.arrays import FloatArray
+from hmpc.core.checks import require_finite
+from hmpc.core.components import MeasurementModel
+from hmpc.sensors.registry import (
+    OnlineFix,
+    QualityInputs,
+    SensorKind,
+    register,
+    require_together,
+)
 
 if TYPE_CHECKING:
     from hmpc.bounds.pcrlb import TrackQuality
@@ -66,6 +76,31 @@ def quality(q: QualityInputs) -> TrackQuality:
                          velocity_sigma=q.scenario.tracker.init_velocity_sigma)
 
 
+def tdoa_fix(sensor: MeasurementModel, t: float, uav_pos: FloatArray, bearing: float,
+             range: float | None, fields: Mapping[str, Any],
+             track_range: Callable[[], float | None]) -> OnlineFix:
+    """An online report of one emission: the bearing (rad) and the time of arrival
+    (``arrival_time_s``, s on the receivers' common time base, required), as the simulation
+    measures them (:meth:`hmpc.sensors.tdoa.model.TdoaSensor.measure`: the bearing's
+    range-prior fix, no range; a range given is ignored).  The reports of one emission by
+    several UAVs carry the same ``t``, the time the system tags that emission with: the
+    filter fuses their arrival-time differences together (:mod:`hmpc.sensors.tdoa.filter`).
+    """
+    from hmpc.sensors.tdoa.model import TdoaSensor
+
+    assert isinstance(sensor, TdoaSensor)
+    toa = fields.get("arrival_time_s")
+    if toa is None:
+        raise ValueError("arrival_time_s is required with sensor.model = 'tdoa' (the "
+                         "emission's time of arrival at the UAV, s)")
+    require_finite(arrival_time_s=toa)
+    if abs(float(toa) - t) > 1.0:
+        raise ValueError(f"arrival_time_s must be within 1 s of t (an emission reaches a "
+                         f"receiver within range in microseconds), got {toa} at t = {t}")
+    z, r = sensor.bearings.fix(uav_pos, bearing)
+    return OnlineFix(z=z, R=r, range=math.nan, payload={"arrival_time_s": float(toa)})
+
+
 TDOA = register(SensorKind(
     name="tdoa", build=build, filters={"tdoa-ekf": build_filter}, check=check,
-    quality=quality, online=range_fix))
+    quality=quality, online=tdoa_fix, fields=("arrival_time_s",)))

@@ -169,7 +169,7 @@ class TdoaSensor:
             rng.standard_normal())
         z, r_fix = self.bearings.fix(uav_pos, bearing)
         return Measurement(t=t, uav=uav, emitter=emitter, z=z, R=r_fix, bearing=bearing,
-                           range=math.nan, payload={"arrival_time": toa})
+                           range=math.nan, payload={"arrival_time_s": toa})
 
 
 def emission_groups(det_t: FloatArray) -> list[NDArray[np.intp]]:
