@@ -154,7 +154,7 @@ def test_geojson_zone_is_one_valid_union_with_rfc7946_winding(tmp_path: Path) ->
     counter-clockwise (RFC 7946), areas as the local union's."""
     from shapely.ops import unary_union
 
-    from hmpc.io.export import circle_ring, load_run, to_geojson
+    from hmpc.io.export import circle_ring, read_run_dir, to_geojson
 
     scn = load_scenario("thesis-5.5").model_dump(mode="json")
     scn["no_fly_zones"].append({"name": "pair", "circles": [
@@ -167,7 +167,7 @@ def test_geojson_zone_is_one_valid_union_with_rfc7946_winding(tmp_path: Path) ->
     scn["no_fly_zones"].append({"name": "frame", "circles": [], "polygons": bars})
     hmpc.simulate(parse_scenario(scn).with_overrides(duration_s=20.0)).write(
         tmp_path / "r", plots=False)
-    doc = to_geojson(load_run(tmp_path / "r"), ORIGIN)
+    doc = to_geojson(read_run_dir(tmp_path / "r"), ORIGIN)
     zones = {f["properties"]["name"]: f for f in doc["features"]
              if f["properties"]["kind"] == "zone"}
     assert zones["NFZ1"]["geometry"]["type"] == "Polygon"

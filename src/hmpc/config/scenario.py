@@ -125,16 +125,9 @@ class Scenario(_DropNone):
     @model_validator(mode="after")
     def _epoch_is_iso(self) -> Scenario:
         if self.epoch is not None:
-            import datetime as dt
+            from hmpc.core.checks import parse_utc
 
-            try:
-                t = dt.datetime.fromisoformat(self.epoch)
-            except ValueError:
-                raise ValueError(f"epoch: not an ISO 8601 time: {self.epoch!r} (e.g. "
-                                 "2026-06-01T12:00:00Z)") from None
-            if t.tzinfo is None:
-                raise ValueError(f"epoch: {self.epoch!r} has no time zone (end it with Z "
-                                 "for UTC)")
+            parse_utc(self.epoch, "epoch", require_zone=True)
         return self
 
     @model_validator(mode="before")

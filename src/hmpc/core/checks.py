@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime as dt
 import math
 from typing import Any
 
@@ -54,3 +55,26 @@ def unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
             raise ValueError(f"duplicate key {k!r}")
         out[k] = v
     return out
+
+
+def parse_utc(text: str, name: str, require_zone: bool = False,
+              example: str = "2026-06-01T12:00:00Z") -> dt.datetime:
+    """An ISO 8601 time (``2026-06-01T12:00:00Z``) as an aware UTC datetime.
+
+    A time without a zone is UTC, or, with ``require_zone``, an error (a scenario's
+    ``epoch`` must say its zone).  ``name`` names the field in the errors.
+
+    Raises
+    ------
+    ValueError
+        Not an ISO 8601 time, or (``require_zone``) one without a zone.
+    """
+    try:
+        t = dt.datetime.fromisoformat(text)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: not an ISO 8601 time: {text!r} (e.g. {example})") from None
+    if t.tzinfo is None:
+        if require_zone:
+            raise ValueError(f"{name}: {text!r} has no time zone (end it with Z for UTC)")
+        t = t.replace(tzinfo=dt.UTC)
+    return t.astimezone(dt.UTC)

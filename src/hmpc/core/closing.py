@@ -111,20 +111,37 @@ def planning_pockets(pockets: list[Pocket]) -> tuple[FloatArray, ...]:
 def with_pockets(zones: Zones, pockets: tuple[FloatArray, ...], free: FloatArray) -> Zones:
     """``zones`` with each pocket added as a zone of its own (``closing 1``, ...), except
     pockets that contain a point of ``free`` (N, 2) m, e.g. a UAV already inside one, which
-    would otherwise have no path out.
+    would otherwise have no path out: :func:`zones_with` of :func:`kept_pockets`.
     """
-    if not pockets:
-        return zones
+    return zones_with(zones, pockets, kept_pockets(pockets, free))
+
+
+def pocket_zones(pockets: tuple[FloatArray, ...]) -> tuple[Zones, ...]:
+    """Each pocket (a polygon (K, 2), m) as a Zones of its own, for :func:`kept_pockets`."""
+    return tuple(make_zones([("p", [], [v])]) for v in pockets)
+
+
+def kept_pockets(pockets: tuple[FloatArray, ...], free: FloatArray,
+                 as_zones: tuple[Zones, ...] | None = None) -> tuple[int, ...]:
+    """Indices of the pockets that contain no point of ``free`` (N, 2), m; ``as_zones``:
+    their :func:`pocket_zones`, if already built.
+    """
     pts = np.asarray(free, dtype=float).reshape(-1, 2)
-    keep = []
-    for v in pockets:
-        if not len(pts) or not np.any(contains(make_zones([("p", [], [v])]), pts, 0.0)):
-            keep.append(v)
-    if not keep:
+    if not len(pts):
+        return tuple(range(len(pockets)))
+    each = pocket_zones(pockets) if as_zones is None else as_zones
+    return tuple(j for j, z in enumerate(each) if not np.any(contains(z, pts, 0.0)))
+
+
+def zones_with(zones: Zones, pockets: tuple[FloatArray, ...], kept: tuple[int, ...]) -> Zones:
+    """``zones`` with the pockets ``kept`` (indices) added as zones named ``closing 1``, ...
+    in that order (``zones`` itself when none is kept).
+    """
+    if not kept:
         return zones
     spec = [(zones.names[k],
              [tuple(c) for c in zones.circles[zones.circle_zone == k]],
              [p for p, z in zip(zones.polygons, zones.polygon_zone, strict=True) if z == k])
             for k in range(zones.n_zones)]
-    spec += [(f"closing {j + 1}", [], [v]) for j, v in enumerate(keep)]
+    spec += [(f"closing {j + 1}", [], [pockets[i]]) for j, i in enumerate(kept)]
     return make_zones(spec)

@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.core.arrays import FloatArray
+from hmpc.core.checks import parse_utc
 from hmpc.core.geodesy import to_geodetic
 from hmpc.core.linalg import eigh2, eigvalsh2, matmul
 from hmpc.io.columns import annotate, header
@@ -98,8 +99,9 @@ def _bearing_lines(run: RunData, origin: Origin) -> list[dict[str, Any]]:
     return out
 
 
-def load_run(path: str | Path) -> RunData:
-    """Read a run directory written by ``hmpc run`` (or ``RunResult.write``).
+def read_run_dir(path: str | Path) -> RunData:
+    """Read a run directory written by ``hmpc run`` (or ``RunResult.write``) as its raw
+    files, for the exports (:func:`hmpc.load_run` reads it back into a ``RunResult``).
 
     Raises
     ------
@@ -320,20 +322,15 @@ def to_geojson(run: RunData, origin: Origin, bearing_lines: bool = False) -> dic
 
 
 def parse_epoch(text: str) -> dt.datetime:
-    """An ISO 8601 time (``2026-01-01T00:00:00Z``) as an aware UTC datetime.
+    """An ISO 8601 time (``2026-01-01T00:00:00Z``) as an aware UTC datetime, UTC where it
+    gives no zone (:func:`hmpc.core.checks.parse_utc`).
 
     Raises
     ------
     ValueError
         Not an ISO 8601 time.
     """
-    try:
-        t = dt.datetime.fromisoformat(text)
-    except ValueError:
-        raise ValueError(f"not an ISO 8601 time (got {text!r}; e.g. {DEFAULT_EPOCH})") from None
-    if t.tzinfo is None:
-        t = t.replace(tzinfo=dt.UTC)
-    return t.astimezone(dt.UTC)
+    return parse_utc(text, "--epoch", example=DEFAULT_EPOCH)
 
 
 def _iso(t: dt.datetime) -> str:

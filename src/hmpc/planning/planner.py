@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from hmpc.core.arrays import FloatArray, IntArray
-from hmpc.core.closing import with_pockets
+from hmpc.core.closing import kept_pockets, pocket_zones, zones_with
 from hmpc.core.geometry import Zones, contains
 from hmpc.planning.algorithms import (
     SHORTEST_PATHS,
@@ -546,7 +546,7 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
     plans targets inside a zone through observation points (:func:`make_plan`). ``pockets``
     (from ``planner.closing`` and the dynamics: :func:`hmpc.planning.closing.pockets_of`)
     are planned around as extra zones, except one that holds a UAV at that step
-    (:func:`hmpc.core.closing.with_pockets`).
+    (:func:`hmpc.core.closing.with_pockets`; built once per set of kept pockets).
 
     Raises
     ------
@@ -581,13 +581,20 @@ def build_planner(cfg: PlannerConfig, shortcut: bool = False, warm_start: bool =
 
     warm = cfg.assignment in _WARM_ASSIGNERS
     previous: list[IntArray] = []  # the last step's assignment: the next one's start
+    # the planner's zones with the pockets kept, built once per (zones, kept pockets)
+    each_pocket = pocket_zones(pockets) if pockets else ()
+    planned: dict[tuple[int, ...], tuple[Zones, Zones]] = {}
 
     def step(time: float, uavs: ArrayLike, targets: ArrayLike, zones: Zones) -> Plan:
         before = log.hits
         keyed: Callable[..., Assignment] = assign
         this = functools.partial(keyed, previous=previous[-1]) if warm and previous else assign
         if pockets:
-            zones = with_pockets(zones, pockets, np.asarray(uavs, dtype=float))
+            kept = kept_pockets(pockets, np.asarray(uavs, dtype=float), each_pocket)
+            memo = planned.get(kept)
+            if memo is None or memo[0] is not zones:
+                memo = planned[kept] = (zones, zones_with(zones, pockets, kept))
+            zones = memo[1]
         plan = make_plan(time, uavs, targets, zones, sp, team_size=team_size, assign=this,
                          refine=refine, fallback=fb, standoff=standoff)
         previous[:] = [plan.assignment]

@@ -326,7 +326,7 @@ def load_run(path: str | Path) -> RunResult:
     import pyarrow.parquet as pq
 
     from hmpc.config.scenario import parse_scenario
-    from hmpc.io.export import load_run as read_dir
+    from hmpc.io.export import read_run_dir as read_dir
     from hmpc.io.plans import plans_from_table, recording_columns
     from hmpc.io.recorder import Recording
     from hmpc.sim.truth import build_truth

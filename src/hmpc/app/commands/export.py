@@ -104,8 +104,8 @@ def run(args: argparse.Namespace) -> int:
     from hmpc.io.export import (
         DEFAULT_EPOCH,
         RunDirError,
-        load_run,
         parse_epoch,
+        read_run_dir,
         to_czml,
         to_geojson,
         write_csv,
@@ -113,8 +113,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         parse_epoch(args.epoch or DEFAULT_EPOCH)
-    except ValueError as err:
-        return _error(f"--epoch: {err}")
+    except ValueError as err:  # names --epoch
+        return _error(str(err))
     if args.epoch is not None and args.format != "czml":
         return _error("--epoch: only for --format czml")
     given = None
@@ -124,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as err:
             return _error(str(err))
     try:
-        data = load_run(args.dir)
+        data = read_run_dir(args.dir)
     except RunDirError as err:
         return _error(str(err))
     origin = data.origin()
