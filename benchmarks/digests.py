@@ -3,6 +3,7 @@
     python benchmarks/digests.py --check           # the short cases (what the tests run)
     python benchmarks/digests.py --check --full    # also every built-in, full length, 2 seeds
     python benchmarks/digests.py --write [--full]  # store the current outputs as the reference
+    python benchmarks/digests.py --write --only tdoa  # re-base one built-in's cases alone
     python benchmarks/digests.py --check --reference  # numerics.backend = "reference"
     python benchmarks/digests.py --differences [--full]  # compiled against reference
 
@@ -173,6 +174,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--missing", action="store_true",
                    help="with --write: only the cases not stored yet (a new built-in scenario)")
+    p.add_argument("--only", default=None, metavar="NAMES",
+                   help="only the cases of these built-ins (comma-separated): with --write, a "
+                        "deliberate change of their outputs re-bases them alone")
     a = p.parse_args(argv)
     if a.differences:
         return write_differences(cases(a.full), a.workers)
@@ -183,6 +187,12 @@ def main(argv: list[str] | None = None) -> int:
         todo = {k: (name, {**ov, **REFERENCE_OVERRIDES}) for k, (name, ov) in todo.items()}
     if a.write and a.missing:
         todo = {k: v for k, v in todo.items() if k not in ref["cases"]}
+    if a.only is not None:
+        names = set(a.only.split(","))
+        unknown = names - set(BUILTINS)
+        if unknown:
+            p.error(f"--only: not a built-in: {', '.join(sorted(unknown))}")
+        todo = {k: v for k, v in todo.items() if v[0] in names}
     jobs = [(k, c, None if a.write else ref["cases"].get(k, {}).get("summary_keys"))
             for k, c in todo.items()]
     bad = 0

@@ -76,7 +76,7 @@ def test_predict_matches_numpy_within_the_product_bound() -> None:
         x, p = rng.normal(0, 1e4, 4), _spd(rng)
         dt, sa = float(rng.choice([0.0, rng.uniform(0, 200)])), float(rng.uniform(0, 3))
         xr, pr = predict(x, p, dt, sa)
-        xn, pn = predict_nb(x, p, dt, sa)
+        xn, pn = predict_nb(x, p, dt, sa, 0.0)
         f = np.array([[1, dt, 0, 0], [0, 1, 0, 0], [0, 0, 1, dt], [0, 0, 0, 1.0]])
         q = pr - f @ p @ f.T  # Q (>= 0 entrywise), to within the bound below
         bound = 32 * EPS * (np.abs(f) @ np.abs(p) @ np.abs(f).T + np.abs(q))
@@ -126,7 +126,7 @@ def test_fuse_is_predict_then_update_at_the_predicted_geometry() -> None:
         z = x[[0, 2]] + rng.normal(0, 1e3, 2)
         xp, pp = predict(x, p, dt, 1.0)
         xr, pr, _, sr = update(xp, pp, z, ES.covariance(xp[[0, 2]] - uav))
-        xn, pn = fuse_nb(x, p, dt, 1.0, z[0], z[1], uav[0], uav[1], ES.bearing_sigma,
+        xn, pn = fuse_nb(x, p, dt, 1.0, 0.0, z[0], z[1], uav[0], uav[1], ES.bearing_sigma,
                          ES.range_sigma_frac)
         tol = 64 * float(np.linalg.cond(sr)) * EPS
         assert np.allclose(pn, pr, rtol=tol, atol=tol * np.abs(pr).max())
@@ -294,11 +294,12 @@ def test_batch_prediction_is_predict_nb_row_by_row_bit_for_bit() -> None:
     x = rng.normal(0, 1e4, (n, 4))
     p = np.stack([_spd(rng) for _ in range(n)])
     dt = rng.choice([0.0, 1e-9, 0.5, 3.0, 60.0, 1234.5], n) * rng.uniform(0.5, 1.5, n)
-    trk = CompiledKalmanTracker(0.7, 5.0, 600.0)
-    xs, ps = trk.predict_many(dt, x, p)
-    for r in range(n):
-        xr, pr = predict_nb(x[r], p[r], float(dt[r]), 0.7)
-        assert np.array_equal(xs[r], xr) and np.array_equal(ps[r], pr), r
+    for white_s in (0.0, 2.0):  # tracker.process_noise held, white
+        trk = CompiledKalmanTracker(0.7, 5.0, 600.0, white_s=white_s)
+        xs, ps = trk.predict_many(dt, x, p)
+        for r in range(n):
+            xr, pr = predict_nb(x[r], p[r], float(dt[r]), 0.7, white_s)
+            assert np.array_equal(xs[r], xr) and np.array_equal(ps[r], pr), r
     empty = trk.predict_many(np.zeros(0), np.zeros((0, 4)), np.zeros((0, 4, 4)))
     assert empty[0].shape == (0, 4) and empty[1].shape == (0, 4, 4)
 

@@ -38,7 +38,7 @@ from hmpc.planning.planner import build_planner
 from hmpc.planning.standoff import standoff_of
 from hmpc.sensors.es.kind import init_r_scale
 from hmpc.sensors.registry import filter_kind, kind
-from hmpc.tracking.config import ImmConfig
+from hmpc.tracking.config import ImmConfig, white_interval
 from hmpc.tracking.tracker import KalmanTracker
 from hmpc.world.dynamics import FixedWingDynamics, IdealizedDynamics, MotionFn, UavState
 
@@ -322,7 +322,8 @@ def _build_filter(scn: Scenario) -> Tracker:
                     None if md.exit_to is None else tuple(md.exit_to))
             for md in t.imm_models)
         imm = ImmTracker(tuple(t.imm_sigmas), t.imm_sojourn_s, t.init_velocity_sigma,
-                         t.track_timeout_s, init_r_scale=scale, modes=modes)
+                         t.track_timeout_s, init_r_scale=scale, modes=modes,
+                         white_s=white_interval(t))
         return _expected_r(imm, t.fix_covariance)
     if scn.numerics.parts.kernels == "numba":
         from hmpc.kernels.numba.detection import CompiledKalmanTracker
@@ -332,9 +333,11 @@ def _build_filter(scn: Scenario) -> Tracker:
         es = build_sensor(scn) if t.fix_covariance == "predicted" else None
         return _expected_r(CompiledKalmanTracker(
             t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s, init_r_scale=scale,
-            sensor=None if es is None else closed_form(es)), t.fix_covariance)
+            white_s=white_interval(t), sensor=None if es is None else closed_form(es)),
+            t.fix_covariance)
     return _expected_r(KalmanTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
-                                     init_r_scale=scale), t.fix_covariance)
+                                     init_r_scale=scale, white_s=white_interval(t)),
+                       t.fix_covariance)
 
 
 def _expected_r(tracker: Tracker, fix_covariance: str) -> Tracker:

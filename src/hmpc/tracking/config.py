@@ -45,6 +45,20 @@ class TrackerConfig(_DropNone):
 
     accel_sigma: PositiveAccelSigma = Field(
         1.0, description="filter acceleration noise, m/s^2 (thesis: 1)")
+    process_noise: Literal["held", "white"] = Field(
+        "held",
+        description=(
+            "the filter's process noise: held = accel_sigma held over each prediction "
+            "interval T (thesis 4.3, position variance T^4/4 sigma^2); white = continuous "
+            "white-noise acceleration of density accel_sigma^2 accel_interval_s (T^3/3 q), "
+            "what an acceleration of accel_sigma held over intervals of accel_interval_s (the "
+            "truth's truth_accel_interval_s) diffuses over long gaps, and what the PCRLB "
+            "assumes (issue 31; not in the thesis). Between sparse fixes 'held' over-states "
+            "that diffusion by T / accel_interval_s"))
+    accel_interval_s: Duration = Field(
+        1.0, description=(
+            "process_noise = 'white': the acceleration's correlation time, s (q = "
+            "accel_sigma^2 x this)"))
     init_velocity_sigma: Speed = Field(
         10.0, description="initial velocity 1-sigma of a new track, m/s (thesis: not given)"
     )
@@ -95,6 +109,13 @@ class TrackerConfig(_DropNone):
         description=(
             "gnn: length of an M-of-N slot, s (one radar scan period: 5 s at 72 deg/s)"),
     )
+
+
+def white_interval(t: TrackerConfig) -> float:
+    """The trackers' ``white_s`` of ``[tracker]`` (s): ``accel_interval_s`` for
+    ``process_noise = "white"``, 0 (held, the thesis's) otherwise.
+    """
+    return float(t.accel_interval_s) if t.process_noise == "white" else 0.0
 
 
 class KalmanConfig(TrackerConfig):

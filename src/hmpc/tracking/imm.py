@@ -179,16 +179,17 @@ def mode_transition(mode: ImmMode, dt: float) -> FloatArray:
 
 
 def mode_predict(mode: ImmMode, x: FloatArray, P: FloatArray,
-                 dt: float) -> tuple[FloatArray, FloatArray]:
+                 dt: float, white_s: float = 0.0) -> tuple[FloatArray, FloatArray]:
     """Prediction of one mode's filter over ``dt`` (s): ``F x``, ``F P F^T + Q``
-    (a ``cv`` mode is :func:`hmpc.tracking.kalman.predict`, bit for bit).
+    (a ``cv`` mode is :func:`hmpc.tracking.kalman.predict`, bit for bit); ``white_s`` (s)
+    the process-noise model of :func:`hmpc.tracking.kalman.process_noise`.
     """
     if mode.kind == "cv":
-        return predict(x, P, dt, mode.sigma)
+        return predict(x, P, dt, mode.sigma, white_s)
     if dt < 0 or not math.isfinite(dt):
         raise ValueError(f"dt must be finite and >= 0 s, got {dt}")
     f = mode_transition(mode, dt)
-    pp = sandwich(f, P) + process_noise(dt, mode.sigma)
+    pp = sandwich(f, P) + process_noise(dt, mode.sigma, white_s)
     return matmul(f, x), 0.5 * (pp + pp.T)
 
 
@@ -286,6 +287,10 @@ class ImmTracker:
         Mode probabilities of a new track (default: equal).
     init_r_scale : float
         The initiating fix's R is multiplied by this (``tracker.init_range_sigmas``).
+    white_s : float, s
+        The process-noise model of every mode (``tracker.process_noise``; 0: held, the
+        default; > 0: white noise of density ``sigma^2 white_s``,
+        :func:`hmpc.tracking.kalman.process_noise`).
     modes : tuple of ImmMode or None
         The modes (``tracker.imm_models``); None: one ``cv`` mode per entry of ``sigmas``
         (``sigmas`` is then ignored otherwise).  A mode without its own sojourn uses
@@ -299,6 +304,7 @@ class ImmTracker:
     initial_probs: tuple[float, ...] | None = None
     init_r_scale: float = 1.0
     modes: tuple[ImmMode, ...] | None = None
+    white_s: float = 0.0
     tracks: dict[int, ImmTrack] = field(default_factory=dict)
     _modes: tuple[ImmMode, ...] = field(init=False, repr=False)
     _sojourns: tuple[float, ...] | None = field(init=False, repr=False)
@@ -353,7 +359,7 @@ class ImmTracker:
         c, x0, p0 = _mix(tr, dt, self.sojourn_s, self._sojourns, self._exits)
         lik = np.empty(len(self._modes))
         for j, mode in enumerate(self._modes):
-            xp, pp = mode_predict(mode, x0[j], p0[j], dt)
+            xp, pp = mode_predict(mode, x0[j], p0[j], dt, self.white_s)
             tr.x[j], tr.P[j], nu, s = update(xp, pp, z, R)
             lik[j] = _gauss_likelihood(nu, s)
         w = c * lik
@@ -380,7 +386,7 @@ class ImmTracker:
         xs = np.empty_like(x0)
         ps = np.empty_like(p0)
         for j, mode in enumerate(self._modes):
-            xs[j], ps[j] = mode_predict(mode, x0[j], p0[j], dt)
+            xs[j], ps[j] = mode_predict(mode, x0[j], p0[j], dt, self.white_s)
         return combine(xs, ps, c)
 
     def position(self, emitter: int, t: float) -> tuple[FloatArray, FloatArray]:

@@ -71,8 +71,14 @@ def noise_gain(dt: float) -> FloatArray:
     return g
 
 
-def process_noise(dt: float, sigma_a: float) -> FloatArray:
-    """Process noise covariance ``Q = Gamma Q_a Gamma^T``, ``Q_a = sigma_a^2 I`` (section 4.3).
+def process_noise(dt: float, sigma_a: float, white_s: float = 0.0) -> FloatArray:
+    """Process noise covariance ``Q = Gamma Q_a Gamma^T``, ``Q_a = sigma_a^2 I`` (section 4.3:
+    the acceleration held over the whole interval), or with ``white_s > 0`` (s;
+    ``tracker.process_noise = "white"``, not in the thesis) the continuous white-noise
+    acceleration of density ``q = sigma_a^2 white_s`` (m^2/s^3), per axis
+    ``q [[T^3/3, T^2/2], [T^2/2, T]]``: what an acceleration of ``sigma_a`` held over
+    intervals of ``white_s`` (the truth's ``truth_accel_interval_s``) diffuses over ``T``
+    much longer than them, and what the PCRLB (:mod:`hmpc.bounds.pcrlb`) assumes.
 
     Parameters
     ----------
@@ -80,6 +86,8 @@ def process_noise(dt: float, sigma_a: float) -> FloatArray:
         Prediction interval ``T >= 0``.
     sigma_a : float, m/s^2
         Standard deviation of each acceleration component, held over the interval.
+    white_s : float, s
+        0: held over the interval (the thesis's); > 0: the white noise's correlation time.
 
     Returns
     -------
@@ -87,11 +95,19 @@ def process_noise(dt: float, sigma_a: float) -> FloatArray:
     """
     if not (np.isfinite(sigma_a) and sigma_a >= 0):
         raise ValueError(f"sigma_a must be finite and >= 0 m/s^2, got {sigma_a}")
+    if white_s > 0.0:
+        aa, ad, dd = _process_noise_terms(_check_dt(dt), sigma_a, white_s)
+        q = np.zeros((4, 4))
+        q[0, 0] = q[2, 2] = aa
+        q[0, 1] = q[1, 0] = q[2, 3] = q[3, 2] = ad
+        q[1, 1] = q[3, 3] = dd
+        return q
     g = noise_gain(dt)
     return np.asarray((sigma_a * sigma_a) * matmul(g, g.T))
 
 
-def predict(x: ArrayLike, P: ArrayLike, dt: float, sigma_a: float) -> tuple[FloatArray, FloatArray]:
+def predict(x: ArrayLike, P: ArrayLike, dt: float, sigma_a: float,
+            white_s: float = 0.0) -> tuple[FloatArray, FloatArray]:
     """Kalman prediction over ``dt``: ``x <- F x``, ``P <- F P F^T + Q``.
 
     Parameters
@@ -104,6 +120,9 @@ def predict(x: ArrayLike, P: ArrayLike, dt: float, sigma_a: float) -> tuple[Floa
         Interval ``>= 0`` (0 returns the inputs unchanged, up to symmetrisation).
     sigma_a : float, m/s^2
         Acceleration noise standard deviation.
+    white_s : float, s
+        0: ``sigma_a`` held over ``dt`` (section 4.3); > 0: continuous white noise of
+        density ``sigma_a^2 white_s`` (:func:`process_noise`).
 
     Returns
     -------
@@ -111,7 +130,7 @@ def predict(x: ArrayLike, P: ArrayLike, dt: float, sigma_a: float) -> tuple[Floa
     P : (4, 4) float array, symmetric
     """
     dt = _check_dt(dt)
-    aa, ad, dd = _process_noise_terms(dt, sigma_a)
+    aa, ad, dd = _process_noise_terms(dt, sigma_a, white_s)
     # One 4 x 4 matrix: Python floats (the same IEEE operations as cv_sandwich's numpy
     # lines, so the same bits, in a fraction of the numpy calls' overhead).
     x0, x1, x2, x3 = np.asarray(x, dtype=float).tolist()
@@ -141,14 +160,19 @@ def cv_sandwich(P: FloatArray, dt: ArrayLike) -> FloatArray:
     return fp
 
 
-def _process_noise_terms(dt: float, sigma_a: float) -> tuple[float, float, float]:
+def _process_noise_terms(dt: float, sigma_a: float, white_s: float = 0.0
+                         ) -> tuple[float, float, float]:
     """The three distinct entries ``(aa, ad, dd)`` of :func:`process_noise` per axis, bit for
     bit: every entry of ``Gamma Gamma^T`` is one product ``Gamma_ik Gamma_jk`` (the other
-    term is an exact zero), times ``sigma_a^2``.
+    term is an exact zero), times ``sigma_a^2``; with ``white_s > 0`` the continuous
+    white-noise acceleration's ``q (T^3/3, T^2/2, T)``, ``q = sigma_a^2 white_s``.
     """
     if not (math.isfinite(sigma_a) and sigma_a >= 0):
         raise ValueError(f"sigma_a must be finite and >= 0 m/s^2, got {sigma_a}")
     s2 = sigma_a * sigma_a
+    if white_s > 0.0:
+        q = s2 * white_s
+        return q * (dt * dt * dt / 3.0), q * (dt * dt / 2.0), q * dt
     a = 0.5 * dt * dt
     return s2 * (a * a), s2 * (a * dt), s2 * (dt * dt)
 

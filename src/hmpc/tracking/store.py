@@ -71,10 +71,14 @@ class TrackTable:
     sigma_a : float, m/s^2
         Acceleration noise of the filter model (thesis: 1 m/s^2).
     tracks : dict of int to Track
+    white_s : float, s
+        0: the acceleration held over each prediction (section 4.3); > 0: continuous white
+        noise of density ``sigma_a^2 white_s`` (:func:`hmpc.tracking.kalman.process_noise`).
     """
 
     sigma_a: float
     tracks: dict[int, Track] = field(default_factory=dict)
+    white_s: float = 0.0
     _memo: dict[int, tuple[float, FloatArray, FloatArray, FloatArray, FloatArray]] = field(
         default_factory=dict, init=False, repr=False, compare=False)
 
@@ -91,7 +95,7 @@ class TrackTable:
         hit = self._memo.get(track.emitter_id)
         if hit is not None and hit[0] == t and hit[1] is track.x and hit[2] is track.P:
             return hit[3], hit[4]
-        x, p = predict(track.x[:4], track.P[:4, :4], t - track.t, self.sigma_a)
+        x, p = predict(track.x[:4], track.P[:4, :4], t - track.t, self.sigma_a, self.white_s)
         self._memo[track.emitter_id] = (t, track.x, track.P, x, p)
         return x, p
 

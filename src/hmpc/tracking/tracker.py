@@ -36,16 +36,20 @@ class TrackerBase(ABC):
     init_r_scale : float
         The initiating fix's R is multiplied by this (``tracker.init_range_sigmas``; 1: as
         given, the thesis's).
+    white_s : float, s
+        The process-noise model (``tracker.process_noise``): 0, ``sigma_a`` held over each
+        prediction (the thesis's); > 0, white noise of density ``sigma_a^2 white_s``.
     """
 
     sigma_a: float
     init_velocity_sigma: float
     timeout_s: float
     init_r_scale: float = 1.0
+    white_s: float = 0.0
     table: TrackTable = field(init=False)
 
     def __post_init__(self) -> None:
-        self.table = TrackTable(self.sigma_a)
+        self.table = TrackTable(self.sigma_a, white_s=self.white_s)
 
     def __contains__(self, emitter: object) -> bool:
         return emitter in self.table

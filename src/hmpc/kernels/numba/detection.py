@@ -129,7 +129,7 @@ class CompiledSensorModel(SensorModel):
 
 # -- the CV Kalman filter (section 4.3) -------------------------------------------------------
 @njit(cache=True, inline="always")
-def _predict(x: FloatArray, P: FloatArray, dt: float, sigma_a: float
+def _predict(x: FloatArray, P: FloatArray, dt: float, sigma_a: float, white_s: float
              ) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - compiled
     fp = np.empty((4, 4))
     for j in range(4):  # F P: rows 0 and 2 gain dt times rows 1 and 3
@@ -144,8 +144,12 @@ def _predict(x: FloatArray, P: FloatArray, dt: float, sigma_a: float
         pp[i, 2] = fp[i, 2] + dt * fp[i, 3]
         pp[i, 3] = fp[i, 3]
     s2 = sigma_a * sigma_a
-    a = 0.5 * dt * dt
-    aa, ad, dd = s2 * (a * a), s2 * (a * dt), s2 * (dt * dt)
+    if white_s > 0.0:  # continuous white noise (kalman._process_noise_terms, the same bits)
+        q = s2 * white_s
+        aa, ad, dd = q * (dt * dt * dt / 3.0), q * (dt * dt / 2.0), q * dt
+    else:
+        a = 0.5 * dt * dt
+        aa, ad, dd = s2 * (a * a), s2 * (a * dt), s2 * (dt * dt)
     for k in (0, 2):  # Q = sigma_a^2 Gamma Gamma^T, one 2 x 2 block per axis
         pp[k, k] += aa
         pp[k, k + 1] += ad
@@ -161,17 +165,18 @@ def _predict(x: FloatArray, P: FloatArray, dt: float, sigma_a: float
 
 
 @njit(cache=True)
-def predict_nb(x: FloatArray, P: FloatArray, dt: float, sigma_a: float
+def predict_nb(x: FloatArray, P: FloatArray, dt: float, sigma_a: float, white_s: float
                ) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - compiled
     """:func:`hmpc.tracking.kalman.predict`: ``x <- F x``, ``P <- F P F^T + Q`` over ``dt`` >= 0 s,
-    P symmetrised; state ``[x, x', y, y']`` (m, m/s), ``sigma_a`` m/s^2.
+    P symmetrised; state ``[x, x', y, y']`` (m, m/s), ``sigma_a`` m/s^2, ``white_s`` s
+    (0: held over dt).
     """
-    return _predict(x, P, dt, sigma_a)
+    return _predict(x, P, dt, sigma_a, white_s)
 
 
 @njit(cache=True)
-def predict_many_nb(dt: FloatArray, x: FloatArray, P: FloatArray, sigma_a: float
-                    ) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - compiled
+def predict_many_nb(dt: FloatArray, x: FloatArray, P: FloatArray, sigma_a: float,
+                    white_s: float) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - compiled
     """:func:`predict_nb` of each row: states x (N, 4), covariances P (N, 4, 4) over dt (N,)
     s; the same arithmetic (the same inlined prediction), so the same bits row by row.
     """
@@ -179,7 +184,7 @@ def predict_many_nb(dt: FloatArray, x: FloatArray, P: FloatArray, sigma_a: float
     xo = np.empty((n, 4))
     po = np.empty((n, 4, 4))
     for r in range(n):
-        xp, pp = _predict(x[r], P[r], dt[r], sigma_a)
+        xp, pp = _predict(x[r], P[r], dt[r], sigma_a, white_s)
         # element by element: an array-to-slice assignment costs numba ~4 s of compiling
         for i in range(4):
             xo[r, i] = xp[i]
@@ -189,8 +194,8 @@ def predict_many_nb(dt: FloatArray, x: FloatArray, P: FloatArray, sigma_a: float
 
 
 @njit(cache=True)
-def positions_nb(dt: FloatArray, x: FloatArray, P: FloatArray, sigma_a: float
-                 ) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - compiled
+def positions_nb(dt: FloatArray, x: FloatArray, P: FloatArray, sigma_a: float,
+                 white_s: float) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - compiled
     """The position block of :func:`predict_nb` of each row: positions (N, 2), m, and their
     covariances (N, 2, 2), m^2, of states x (N, 4), covariances P (N, 4, 4) predicted over
     dt (N,) s; the same inlined prediction, so the same bits.
@@ -199,7 +204,7 @@ def positions_nb(dt: FloatArray, x: FloatArray, P: FloatArray, sigma_a: float
     pos = np.empty((n, 2))
     cov = np.empty((n, 2, 2))
     for r in range(n):
-        xp, pp = _predict(x[r], P[r], dt[r], sigma_a)
+        xp, pp = _predict(x[r], P[r], dt[r], sigma_a, white_s)
         pos[r, 0], pos[r, 1] = xp[0], xp[2]
         cov[r, 0, 0], cov[r, 0, 1] = pp[0, 0], pp[0, 2]
         cov[r, 1, 0], cov[r, 1, 1] = pp[2, 0], pp[2, 2]
@@ -268,14 +273,14 @@ def update_nb(x: FloatArray, P: FloatArray, z: FloatArray, R: FloatArray
 
 
 @njit(cache=True)
-def fuse_nb(x: FloatArray, P: FloatArray, dt: float, sigma_a: float, zx: float, zy: float,
-            ux: float, uy: float, bs: float, rsf: float
+def fuse_nb(x: FloatArray, P: FloatArray, dt: float, sigma_a: float, white_s: float,
+            zx: float, zy: float, ux: float, uy: float, bs: float, rsf: float
             ) -> tuple[FloatArray, FloatArray]:  # pragma: no cover - compiled
     """:func:`hmpc.tracking.tracker.fuse_fix` for an existing track: predict over ``dt`` s, R at the
     predicted geometry (predicted position minus the UAV's ``(ux, uy)``, m), update with the
     fix ``(zx, zy)``, m.  Returns the posterior x (4,) and P (4, 4).
     """
-    xp, pp = _predict(x, P, dt, sigma_a)
+    xp, pp = _predict(x, P, dt, sigma_a, white_s)
     rxx, rxy, ryy = _cov(xp[0] - ux, xp[2] - uy, bs, rsf)
     xu, pu, _, _ = _update(xp, pp, zx, zy, rxx, rxy, ryy)
     return xu, pu
@@ -290,7 +295,7 @@ class CompiledTrackTable(TrackTable):
         hit = self._memo.get(track.emitter_id)
         if hit is not None and hit[0] == t and hit[1] is track.x and hit[2] is track.P:
             return hit[3], hit[4]
-        x, p = predict_nb(track.x, track.P, float(t - track.t), self.sigma_a)
+        x, p = predict_nb(track.x, track.P, float(t - track.t), self.sigma_a, self.white_s)
         self._memo[track.emitter_id] = (t, track.x, track.P, x, p)
         return x, p
 
@@ -317,7 +322,7 @@ class CompiledTrackTable(TrackTable):
                                       bearing_sigma, range_sigma_frac)
             x, p, _, _ = update_nb(x, p, z, rxx_xy_yy)
         else:
-            x, p = fuse_nb(track.x, track.P, float(t - track.t), self.sigma_a,
+            x, p = fuse_nb(track.x, track.P, float(t - track.t), self.sigma_a, self.white_s,
                            float(z[0]), float(z[1]), float(uav_pos[0]), float(uav_pos[1]),
                            bearing_sigma, range_sigma_frac)
         self._store(track, t, x, p)
@@ -354,7 +359,7 @@ class CompiledKalmanTracker(KalmanTracker):
     sensor: ClosedFormInformation | None = None
 
     def __post_init__(self) -> None:
-        self.table = CompiledTrackTable(self.sigma_a)
+        self.table = CompiledTrackTable(self.sigma_a, white_s=self.white_s)
 
     def posteriors(self) -> list[tuple[int, float, FloatArray, FloatArray]]:
         """``(id, t (s), x (4,), P (4, 4))`` of every track's latest posterior, by id (the
@@ -378,7 +383,7 @@ class CompiledKalmanTracker(KalmanTracker):
         return positions_nb(np.array([t - tr.t for tr in tracks], dtype=float),
                             np.array([tr.x for tr in tracks], dtype=float),
                             np.array([tr.P for tr in tracks], dtype=float),
-                            float(table.sigma_a))
+                            float(table.sigma_a), float(table.white_s))
 
     def predict_many(self, dt: FloatArray, x: FloatArray, P: FloatArray
                      ) -> tuple[FloatArray, FloatArray]:
@@ -388,7 +393,7 @@ class CompiledKalmanTracker(KalmanTracker):
         return predict_many_nb(np.ascontiguousarray(dt, dtype=float),
                                np.ascontiguousarray(x, dtype=float).reshape(-1, 4),
                                np.ascontiguousarray(P, dtype=float).reshape(-1, 4, 4),
-                               float(self.table.sigma_a))
+                               float(self.table.sigma_a), float(self.table.white_s))
 
     def fuse(self, emitter: int, m: Measurement, uav_pos: FloatArray,
              sensor: MeasurementModel) -> None:

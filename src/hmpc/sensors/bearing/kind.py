@@ -13,6 +13,7 @@ from hmpc.core.arrays import FloatArray
 from hmpc.sensors.es.kind import init_r_scale
 from hmpc.sensors.es.model import BearingOnlySensor
 from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register
+from hmpc.tracking.config import white_interval
 
 if TYPE_CHECKING:
     from hmpc.bounds.pcrlb import TrackQuality
@@ -34,6 +35,7 @@ def build_filter(scn: Scenario) -> BearingEkfTracker:
 
     t = cast("BearingEkfConfig", scn.tracker)  # the pairing check saw to it
     return BearingEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                             white_s=white_interval(t),
                              init_r_scale=init_r_scale(scn),
                              bearing_sigma=float(np.deg2rad(scn.sensor.bearing_sigma_deg)),
                              iterations=t.ekf_iterations)

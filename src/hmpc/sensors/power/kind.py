@@ -12,6 +12,7 @@ import numpy as np
 from hmpc.core.arrays import FloatArray
 from hmpc.core.checks import require_finite
 from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register, require_together
+from hmpc.tracking.config import white_interval
 
 if TYPE_CHECKING:
     from hmpc.bounds.pcrlb import TrackQuality
@@ -49,6 +50,7 @@ def build_filter(scn: Scenario) -> PowerEkfTracker:
 
     t = cast("PowerEkfConfig", scn.tracker)  # the pairing check saw to it
     return PowerEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                           white_s=white_interval(t),
                            bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
                            shadowing_db=_sensor(scn).shadowing_db,
                            path_loss_exponent=_sensor(scn).path_loss_exponent,

@@ -11,6 +11,7 @@ import numpy as np
 
 from hmpc.core.arrays import FloatArray
 from hmpc.sensors.registry import OnlineFix, QualityInputs, SensorKind, register, require_together
+from hmpc.tracking.config import white_interval
 
 if TYPE_CHECKING:
     from hmpc.bounds.pcrlb import TrackQuality
@@ -56,6 +57,7 @@ def build_filter(scn: Scenario) -> ScanEkfTracker:
     t = cast("ScanEkfConfig", scn.tracker)  # the pairing check saw to it
     rates = tuple((e.id, float(np.deg2rad(e.scan_rate_deg_s))) for e in scn.emitters)
     return ScanEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                          white_s=white_interval(t),
                           bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
                           timing_sigma=_sensor(scn).scan_timing_sigma_s,
                           scan_rates=rates if t.scan_rate_known else (),

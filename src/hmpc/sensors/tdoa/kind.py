@@ -20,6 +20,7 @@ from hmpc.sensors.registry import (
     register,
     require_together,
 )
+from hmpc.tracking.config import white_interval
 
 if TYPE_CHECKING:
     from hmpc.bounds.pcrlb import TrackQuality
@@ -54,6 +55,7 @@ def build_filter(scn: Scenario) -> TdoaEkfTracker:
 
     t = cast("TdoaEkfConfig", scn.tracker)  # the pairing check saw to it
     return TdoaEkfTracker(t.accel_sigma, t.init_velocity_sigma, t.track_timeout_s,
+                          white_s=white_interval(t),
                           bearing_sigma=float(np.deg2rad(_sensor(scn).bearing_sigma_deg)),
                           tdoa_sigma=_sensor(scn).tdoa_sigma, iterations=t.ekf_iterations)
 
