@@ -18,7 +18,9 @@ run), over the last 300 s:
 Seeds: the evaluation seeds default to 2001-2010, which no tuning used.  The tuning and
 diagnostic seeds so far (declared, never run here): each scenario's own seed and the next
 (the digests, development), 21-40 (the IMM's re-filtered judgement), 301-355 (issue 31 and
-34 diagnostics), 401-403 and 501-505 (bound checks).
+34 diagnostics), 401-403 and 501-505 (bound checks), 3001-3010 (the filters' process noise,
+issue 31: comms-emitters' and tdoa's white noise was chosen on 3001-3004) and 5001-5006
+(a fixed-wing TDOA comparison).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ import numpy as np
 BUILTINS = ("thesis-fig4.1", "thesis-4.4.4", "thesis-4.6.1", "thesis-4.6.2", "thesis-5.5",
             "manoeuvring-emitters", "comms-emitters", "received-power", "clutter",
             "scan-based", "tdoa", "delays", "defended-emitter")
-TUNING = "own seed and next; 21-40; 301-355; 401-403; 501-505"
+TUNING = "own seed and next; 21-40; 301-355; 401-403; 501-505; 3001-3010; 5001-5006"
 
 
 def run_one(case: tuple[str, int, dict[str, Any]]) -> list[dict[str, Any]]:

@@ -251,8 +251,15 @@ def test_builtin_localizes_every_emitter_with_no_intrusion() -> None:
     assert_no_zone_entry(res.scenario.zones(), res.recording.uavs)
     for e in s["emitters"]:
         assert e["time_to_localize_s"] is not None, e
-        assert 0 < e["pcrlb_rms_last_300s_m"] < e["rms_error_last_300s_m"] < 500.0
+        assert 0 < e["pcrlb_rms_last_300s_m"] and 0 < e["rms_error_last_300s_m"] < 500.0
         assert 0.5 < e["nees_mean"] < 3.0
+    # At the bound (issue 31: the truth's noise as white noise): pooled over 30 emitter-runs
+    # of evaluation seeds 2001-2010 the ratio is 0.99 [0.84, 1.15]; one run's three emitters,
+    # each a 300-s window of a few dozen bursts, spread wider (seed 1: 0.5, 0.98, 0.9), and
+    # a single window may fall below the bound, which holds for the mean square only.
+    rms = np.array([e["rms_error_last_300s_m"] for e in s["emitters"]])
+    bound = np.array([e["pcrlb_rms_last_300s_m"] for e in s["emitters"]])
+    assert 0.5 < np.sqrt(np.mean(rms**2) / np.mean(bound**2)) < 1.5
 
 
 @pytest.mark.slow
