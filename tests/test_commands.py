@@ -150,3 +150,33 @@ def test_record_commands_false_writes_no_table(tmp_path: Path) -> None:
     res.write(tmp_path / "run", plots=False)
     assert not (tmp_path / "run" / "commands.parquet").exists()
     assert hmpc.load_run(tmp_path / "run").recording.commands is None
+
+
+def test_a_controller_that_cannot_explain_still_has_its_commands(tmp_path: Path) -> None:
+    """A plug-in controller without ``chosen``/``explain`` (hmpc.ExplainedController): its
+    commands are recorded, their cost terms NaN."""
+    import dataclasses
+
+    scn = hmpc.load_scenario("thesis-4.6.1").with_overrides(duration_s=60.0)
+    parts = hmpc.assemble(scn)
+
+    @dataclasses.dataclass(frozen=True)
+    class Straight:
+        horizon_s: float = 2.5
+        schedule: Any = hmpc.TickSchedule(5.0, on_detection=False, fixed_grid=True)
+        guided: bool = False
+
+        def decide(self, state: Any, context: Any) -> Any:
+            n = len(state.pos)
+            return hmpc.Command(heading=state.heading, speed=np.full(n, 30.0), accel=None,
+                                choice=np.zeros(n, dtype=np.int64))
+
+    res = hmpc.simulate(scn, parts=dataclasses.replace(parts, controller=Straight(),
+                                                       planner=None))
+    cmd = res.recording.commands
+    assert cmd is not None
+    assert len(cmd["t"]) == 4 * 13  # ticks at 0, 5, ..., 60 s; 4 UAVs
+    assert np.all(np.isnan(cmd["C_E"])) and np.all(np.isnan(cmd["cost"]))
+    assert np.all(cmd["speed"] == 30.0) and np.all(cmd["choice"] == 0)
+    res.write(tmp_path / "run", plots=False)
+    assert (tmp_path / "run" / "commands.parquet").is_file()

@@ -109,8 +109,9 @@ class _Run:
         #: a command to take effect instead of the controller's at the tick under way
         #: (:meth:`tick_steps`; ``hmpc.env``)
         self.chosen: Command | None = None
-        #: the controller, where it can explain its choices and the scenario records them
-        #: (``commands.parquet``; :mod:`hmpc.control.breakdown`)
+        #: the controller, where it can explain its choices and the scenario records the
+        #: commands (``commands.parquet``; :mod:`hmpc.control.breakdown`); any other
+        #: controller's commands are recorded with NaN cost terms
         controller = self.mission.controller
         self._explain: ExplainedController | None = (
             cast(ExplainedController, controller)
@@ -357,8 +358,9 @@ class _Run:
         yield command
         if self.chosen is not None:
             command = self.chosen
-        if self._explain is not None:
-            self.rec.command(t, command, self._explain.chosen(decided, context, command))
+        if self.scn.record_commands:  # a controller that cannot explain: NaN terms
+            self.rec.command(t, command, None if self._explain is None
+                             else self._explain.chosen(decided, context, command))
         if delayed:
             self._pending.append((t_eff, command))
         else:
