@@ -436,8 +436,9 @@ def test_inspect_telemetry_and_follow(run_dir: tuple[Path, Any], browser: Any,
     cmd = _table(folder, "commands")
     data = replay_data(folder)
     grid_t = max(g for g in data["t"] if g <= t)
+    # the latest command at or before t (the last row of that tick)
     row = max((k for k, (tt, u) in enumerate(zip(cmd["t"], cmd["uav"], strict=True))
-               if u == 1 and tt <= grid_t + 1e-9), key=lambda k: cmd["t"][k])
+               if u == 1 and tt <= t + 1e-9), key=lambda k: (cmd["t"][k], k))
     text = _js(browser, "hmpcReplay.telemetryText()")
     assert f"t = {cmd['t'][row]:.1f} s" in text
     assert f"option {cmd['choice'][row]}, {cmd['status'][row]}" in text

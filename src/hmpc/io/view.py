@@ -39,7 +39,8 @@ __all__ = ["MAX_DETECTIONS", "MAX_STEPS", "MAX_UAV_SAMPLES", "MIN_STEPS", "RunDi
            "replay_data", "replay_html", "sample_grid", "write_replay"]
 
 #: Default largest number of time steps embedded in a page (a 30-minute run sampled every
-#: second fits whole; with 4 UAVs a page then weighs about 0.5 MB).
+#: second fits whole; with 4 UAVs and the run record (commands, bearing rays, plans) a page
+#: then weighs about 0.8 MB: thesis-5.5 and thesis-4.6.1, 30 minutes).
 MAX_STEPS = 3000
 
 #: Default largest number of UAV samples (UAVs x time steps) embedded: a large team gets
@@ -52,9 +53,6 @@ _TABLES = ("uavs", "emitters", "tracks")
 #: Default largest number of detections (bearing rays) embedded; more are thinned evenly.
 MAX_DETECTIONS = 20_000
 
-#: The commands' columns shown in the telemetry panel (``commands.parquet``).
-_COMMAND_COLUMNS = ("t", "heading", "speed", "accel", "choice", "cost", "C_E", "C_d", "C_v",
-                    "C_R")
 _ATOL_T = 1e-9  # s: a grid time finds the row recorded at that very time
 
 
@@ -240,7 +238,7 @@ def replay_data(folder: str | Path, max_steps: int | None = None,
         ``zones`` (``name``, ``circles`` [[x, y, r]], ``polygons`` [[[x, y], ...]], m),
         ``detections`` (the bearing rays, :func:`_detections`), ``plans`` (every planner
         step's paths, :func:`_plans`) and, where the run recorded ``commands.parquet``,
-        each UAV's ``command`` on the grid (:func:`_commands_on_grid`); ``meta`` also has
+        each UAV's ``command`` at its ticks (:func:`_commands`); ``meta`` also has
         ``sensor_range_m`` (m), ``origin`` (a geodetic run's tangent point, else None) and
         ``commands`` (whether the commands were recorded).
 
@@ -284,8 +282,11 @@ def replay_data(folder: str | Path, max_steps: int | None = None,
                        if origin.get(k) is not None} if isinstance(origin, dict) else None)
     commands = _read_optional(folder / "commands.parquet")
     if commands is not None:
-        _commands_on_grid(commands, grid, uavs)
+        _commands(commands, uavs, max_steps)
     meta["commands"] = commands is not None
+    from hmpc.control.status import STATUSES
+
+    meta["statuses"] = list(STATUSES)
     return {"meta": meta, "t": _rounded(grid, 3), "uavs": uavs, "emitters": emitters,
             "zones": _zones(scenario),
             "detections": _detections(folder / "detections.parquet", max_detections),
@@ -335,36 +336,44 @@ def _plans(p: dict[str, Any] | None) -> list[dict[str, Any]]:
     return [steps[n] for n in sorted(steps)]
 
 
-def _commands_on_grid(c: dict[str, Any], grid: FloatArray, uavs: list[dict[str, Any]]
-                      ) -> None:
-    """Each UAV's latest command at or before each grid time (``commands.parquet``), added
-    to its :func:`replay_data` entry as ``command``: the tick's time ``t`` (s),
-    ``heading`` (rad), ``speed`` (m/s), ``accel`` (m/s^2, None: idealized), ``choice``,
-    ``status`` and the cost terms ``cost``, ``C_E``, ``C_d``, ``C_v``, ``C_R`` and ``idle``.
+def _commands(c: dict[str, Any], uavs: list[dict[str, Any]], max_steps: int) -> None:
+    """Each UAV's commands at its own controller ticks (``commands.parquet``), thinned to
+    ``max_steps`` ticks (:func:`sample_grid`), added to its :func:`replay_data` entry as
+    ``command``: the tick times ``t`` (s, increasing; the page shows the latest at or
+    before its time), ``heading`` (rad), ``speed`` (m/s), ``accel`` (m/s^2, None:
+    idealized), ``choice``, ``status`` (indices into ``meta.statuses``), ``idle`` and the
+    cost terms ``cost``, ``C_E``, ``C_d``, ``C_v``, ``C_R`` (4 significant digits; None:
+    not known).
     """
-    status = np.asarray(c["status"], dtype=object)
-    for u in uavs:
-        sel = np.asarray(c["uav"]) == u["id"]
-        t = np.asarray(c["t"], float)[sel]
-        cols = {name: np.asarray(c[name], float)[sel] for name in _COMMAND_COLUMNS}
-        cols["idle"] = np.asarray(c["idle"], float)[sel]
-        cols["row"] = np.arange(int(sel.sum()), dtype=float)
-        g = _on_grid(t, cols, grid, tuple(cols), max_age=np.inf)
-        rows = g.pop("row")
-        ok = ~np.isnan(rows)
-        names = status[sel]
-        u["command"] = {
-            "t": _rounded(g["t"], 3), "heading": _rounded(g["heading"], 4),
-            "speed": _rounded(g["speed"], 2), "accel": _rounded(g["accel"], 4),
-            "choice": [None if np.isnan(v) else int(v) for v in g["choice"].tolist()],
-            "status": [str(names[int(r)]) if k else None
-                       for r, k in zip(np.where(ok, rows, 0).tolist(), ok.tolist(),
-                                       strict=True)],
-            "idle": [None if np.isnan(v) else bool(v) for v in g["idle"].tolist()],
-            **{name: _significant(g[name], 4) for name in ("cost", "C_E", "C_d", "C_v",
-                                                           "C_R")},
-        }
+    from hmpc.control.status import STATUSES
 
+    codes = {name: k for k, name in enumerate(STATUSES)}
+    status = np.array([codes[str(v)] for v in c["status"]], dtype=np.int64)
+    uav_col = np.asarray(c["uav"])
+    for u in uavs:
+        rows = np.flatnonzero(uav_col == u["id"])
+        t = np.asarray(c["t"], float)[rows]
+        order = np.argsort(t, kind="stable")
+        rows, t = rows[order], t[order]
+        # the last command of each tick time (a tick at a detection and at the grid: one)
+        last = np.append(t[1:] != t[:-1], True) if len(t) else np.zeros(0, bool)
+        rows, t = rows[last], t[last]
+        if len(t):
+            keep = sample_grid(t, max_steps)
+            rows, t = rows[keep], t[keep]
+
+        def col(name: str, rows: NDArray[np.intp] = rows) -> FloatArray:
+            return np.asarray(c[name], float)[rows]
+
+        u["command"] = {
+            "t": _rounded(t, 3), "heading": _rounded(col("heading"), 4),
+            "speed": _rounded(col("speed"), 2), "accel": _rounded(col("accel"), 4),
+            "choice": [int(v) for v in np.asarray(c["choice"])[rows].tolist()],
+            "status": status[rows].tolist(),
+            "idle": [bool(v) for v in np.asarray(c["idle"])[rows].tolist()],
+            **{name: _significant(col(name), 4) for name in ("cost", "C_E", "C_d", "C_v",
+                                                             "C_R")},
+        }
 
 def _uavs_on_grid(u: dict[str, np.ndarray], grid: FloatArray) -> list[dict[str, Any]]:
     """:func:`replay_data`'s ``uavs``: each UAV's position, heading and assignment on the

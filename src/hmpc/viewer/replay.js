@@ -766,8 +766,8 @@
       lines.push(fmtPos(s.x, s.y));
       lines.push("heading " + (s.heading / DEG).toFixed(1) + "\u00b0 (from east, anticlockwise)");
       lines.push("assigned: " + (s.assigned === null ? "none" : "E" + s.assigned));
-      var st = u.command ? u.command.status[i] : null;
-      if (st) { lines.push("status: " + st); }
+      var j = u.command ? commandAt(u.command, current) : -1;
+      if (j >= 0) { lines.push("status: " + data.meta.statuses[u.command.status[j]]); }
     } else if (selected.kind === "emitter") {
       var e = data.emitters[selected.k], x = lerp(e.x, i, w.f), y = lerp(e.y, i, w.f);
       lines.push("emitter E" + e.id);
@@ -791,17 +791,24 @@
     return lines.join("\n");
   }
 
+  // index of a UAV's last command at or before t (-1: none yet); its ticks are increasing
+  function commandAt(c, t) {
+    var lo = -1, hi = c.t.length;
+    while (hi - lo > 1) { var mid = (lo + hi) >> 1; if (c.t[mid] <= t + 1e-9) { lo = mid; } else { hi = mid; } }
+    return lo;
+  }
+
   function fmtNum(v, unit) { return v === null || v === undefined ? "\u2013" : String(v) + (unit || ""); }
 
   function telemetryText() {
     if (!selected || selected.kind !== "uav") { return "click a UAV to follow its commands"; }
     var u = data.uavs[selected.k];
     if (!data.meta.commands || !u.command) { return "UAV " + u.id + ": this run recorded no commands.parquet"; }
-    var c = u.command, i = where(current).i;
-    if (c.t[i] === null) { return "UAV " + u.id + ": no command yet"; }
+    var c = u.command, i = commandAt(c, current);
+    if (i < 0) { return "UAV " + u.id + ": no command yet"; }
     var lines = ["UAV " + u.id + ", command of the tick at t = " + c.t[i].toFixed(1) + " s"];
     lines.push("heading " + (c.heading[i] / DEG).toFixed(1) + "\u00b0, speed " + fmtNum(c.speed[i], " m/s"));
-    lines.push("accel " + fmtNum(c.accel[i], " m/s\u00b2") + ", option " + fmtNum(c.choice[i]) + ", " + c.status[i]);
+    lines.push("accel " + fmtNum(c.accel[i], " m/s\u00b2") + ", option " + fmtNum(c.choice[i]) + ", " + data.meta.statuses[c.status[i]]);
     if (c.idle[i]) {
       lines.push("idle: no leg, nothing in range (kept its heading)");
     } else {
