@@ -295,7 +295,7 @@ def test_scenario_epoch_must_be_iso_with_a_zone() -> None:
 
 def test_csv_has_every_row(local_run: Path, tmp_path: Path) -> None:
     assert _export(local_run, "--format", "csv", "--out", str(tmp_path / "csv")) == 0
-    for name in ("uavs", "emitters", "tracks", "detections"):
+    for name in ("uavs", "emitters", "tracks", "detections", "commands"):
         table = pq.read_table(local_run / f"{name}.parquet")
         with (tmp_path / "csv" / f"{name}.csv").open() as f:
             rows = list(csv.reader(f))

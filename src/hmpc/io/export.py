@@ -28,7 +28,7 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.checks import parse_utc
 from hmpc.core.geodesy import to_geodetic
 from hmpc.core.linalg import eigh2, eigvalsh2, matmul
-from hmpc.io.columns import annotate, header
+from hmpc.io.columns import OPTIONAL_TABLES, annotate, header
 
 #: (lat_deg, lon_deg, alt_m) of the tangent point.
 Origin = tuple[float, float, float]
@@ -61,7 +61,8 @@ class RunData:
     summary : dict
         summary.json.
     tables : dict of pyarrow.Table
-        ``uavs``, ``emitters``, ``tracks``, ``detections``.
+        ``uavs``, ``emitters``, ``tracks``, ``detections``, and ``commands`` where the run
+        recorded it.
     """
 
     path: Path
@@ -122,6 +123,9 @@ def read_run_dir(path: str | Path) -> RunData:
         scenario = json.loads((d / "scenario.json").read_text(encoding="utf-8"))
         summary = json.loads((d / "summary.json").read_text(encoding="utf-8"))
         tables = {t: pq.read_table(d / f"{t}.parquet") for t in TABLES}
+        for t in OPTIONAL_TABLES:  # commands.parquet, where the run recorded it
+            if (d / f"{t}.parquet").is_file():
+                tables[t] = pq.read_table(d / f"{t}.parquet")
     except (OSError, ValueError) as err:  # JSONDecodeError and pyarrow's errors included
         raise RunDirError(f"{d}: cannot read the run ({err})") from None
     if not isinstance(scenario, dict) or not isinstance(summary, dict):
@@ -497,16 +501,17 @@ def csv_table(run: RunData, name: str, origin: Origin | None = None) -> Any:
 
 
 def write_csv(run: RunData, folder: Path, origin: Origin | None = None) -> list[Path]:
-    """The four tables as ``folder/NAME.csv`` (:func:`csv_table`: a header with units, one
-    row per Parquet row, nulls empty; with an origin, by default the scenario's, latitude
-    and longitude beside every position and the course beside the heading), each written
-    to a temporary name and renamed; returns the paths.
+    """The four tables, and ``commands`` where the run has it, as ``folder/NAME.csv``
+    (:func:`csv_table`: a header with units, one row per Parquet row, nulls empty; with an
+    origin, by default the scenario's, latitude and longitude beside every position and the
+    course beside the heading), each written to a temporary name and renamed; returns the
+    paths.
     """
     import pyarrow.csv as pcsv
 
     folder.mkdir(parents=True, exist_ok=True)
     out = []
-    for name in TABLES:
+    for name in (*TABLES, *(t for t in OPTIONAL_TABLES if t in run.tables)):
         path = folder / f"{name}.csv"
         tmp = path.with_name(f".{path.name}.tmp")
         pcsv.write_csv(csv_table(run, name, origin), tmp)
