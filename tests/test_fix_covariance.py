@@ -43,3 +43,18 @@ def test_seed_311_reacquisition_does_not_collapse_the_covariance() -> None:
 
     assert worst("predicted") > 150.0  # the issue's collapse, reproduced
     assert worst("expected") < 30.0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 31 item 3, open: on seed 328 emitter 1's NEES stays above its 95 % band for "
+    "279 s in its first 800 s, through and after the 400-460 s turn (target: at most 60 s). "
+    "On seeds 301-320 such stretches were diagnosed (docs/tracking.md) as the IMM's stop "
+    "mode, which resets the velocity to zero, holding the probability while the truth keeps "
+    "the velocity its noise built up, and the quiet cv mode retaking the probability too "
+    "soon after a turn. Once fixed this passes, and so fails as a strict xfail."))
+def test_seed_328_stays_consistent_through_the_turn() -> None:
+    scn = hmpc.load_scenario("manoeuvring-emitters").with_overrides(seed=328,
+                                                                     duration_s=800.0)
+    e1 = next(e for e in hmpc.simulate(scn).summary()["emitters"] if e["id"] == 1)
+    assert e1["nees_above_band_max_s"] <= 60.0
