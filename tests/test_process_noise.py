@@ -93,3 +93,53 @@ def test_bad_values_name_the_field() -> None:
         hmpc.load_scenario("thesis-4.6.1").with_overrides(**{"tracker.process_noise": "pink"})
     with pytest.raises(ScenarioError, match="accel_interval_s"):
         hmpc.load_scenario("thesis-4.6.1").with_overrides(**{"tracker.accel_interval_s": 0.0})
+
+
+def test_the_white_filter_meets_the_pcrlb_on_its_prior() -> None:
+    """The PCRLB is a Bayesian bound: with the truth drawn from its own model (velocity
+    N(0, 10 m/s) per axis, an acceleration of sigma redrawn every second) the white-noise
+    Kalman filter's mean-square position error equals the bound, as the optimal linear
+    filter of that model must (to the truth's slightly smaller position noise between
+    whole seconds, 1/(4n^2 - 1)).  4,000 trials vectorized: the squared error of a 2-D
+    Gaussian has a coefficient of variation at most 1, so each mean is within
+    3/sqrt(4000) = 4.7 % with probability 99.7 %.  (One scenario's fixed velocities are not
+    draws from that prior: its seeds may sit below the bound, e.g. the comms campaign's
+    radars at 0.84x.)"""
+    from hmpc.bounds.pcrlb import pcrlb
+    from hmpc.tracking.kalman import update
+
+    rng = np.random.default_rng(11)
+    n, sigma, vs, gap = 4000, 0.05, 10.0, 5.0
+    r = np.array([[100.0**2, 30.0**2], [30.0**2, 50.0**2]])
+    det_t = np.arange(0.0, 300.0 + 1e-9, gap)
+    low = np.linalg.cholesky(r)
+    p = np.zeros((n, 2))
+    v = rng.normal(0.0, vs, (n, 2))
+    z = p + rng.normal(size=(n, 2)) @ low.T
+    x = np.column_stack([z[:, 0], np.zeros(n), z[:, 1], np.zeros(n)])
+    cov = np.diag([r[0, 0], vs**2, r[1, 1], vs**2])
+    cov[0, 2] = cov[2, 0] = r[0, 1]
+    mse = [np.mean(np.sum((x[:, [0, 2]] - p) ** 2, axis=1))]
+    for _ in det_t[1:]:
+        for _s in range(int(gap)):  # the truth: one acceleration per second, held
+            a = rng.normal(0.0, sigma, (n, 2))
+            p = p + v + 0.5 * a
+            v = v + a
+        z = p + rng.normal(size=(n, 2)) @ low.T
+        # the filter's covariance and gain do not depend on the data: one for all trials
+        xp, cp = predict(np.zeros(4), cov, gap, sigma, 1.0)
+        f = np.eye(4)
+        f[0, 1] = f[2, 3] = gap
+        _, cov, _, _ = update(xp, cp, np.zeros(2), r)
+        h = np.zeros((2, 4))
+        h[0, 0] = h[1, 2] = 1.0
+        gain = cp @ h.T @ np.linalg.inv(h @ cp @ h.T + r)
+        xf = x @ f.T
+        x = xf + (z - xf[:, [0, 2]]) @ gain.T
+        mse.append(np.mean(np.sum((x[:, [0, 2]] - p) ** 2, axis=1)))
+    bound = pcrlb(det_t, np.broadcast_to(r, (len(det_t), 2, 2)).copy(), det_t,
+                  sigma**2 * 1.0, vs)
+    trace = bound[:, 0, 0] + bound[:, 2, 2]
+    ratio = np.array(mse) / trace
+    for k in (1, 4, 20, 40, 60):
+        assert abs(ratio[k] - 1.0) < 3.0 / np.sqrt(n), (det_t[k], ratio[k])
