@@ -3,10 +3,7 @@ hmpc.sensors.bearing.filter)."""
 
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +15,7 @@ from hmpc.core.schema import ScenarioError
 from hmpc.sensors.bearing.filter import BearingEkfTracker, bearing_jacobian, bearing_update
 from hmpc.sensors.es.model import BearingOnlySensor, SensorModel
 from hmpc.tracking.kalman import initial_state
+from serve_check import assert_serve_reproduces
 
 SIGMA = math.radians(2.0)
 
@@ -159,13 +157,4 @@ def test_serve_reproduces_a_bearing_only_run(tmp_path: Path) -> None:
     assert res.messages is not None
     dets = [m for m in res.messages if m["type"] == "detection"]
     assert dets and all("range_m" not in m for m in dets)
-    path = tmp_path / "scenario.json"
-    path.write_text(json.dumps(scn.model_dump(mode="json")))
-    inputs = [json.dumps(m) for m in res.messages if m["type"] != "command"]
-    done = subprocess.run([sys.executable, "-m", "hmpc", "serve", str(path)],
-                          input="\n".join(inputs) + "\n", capture_output=True, text=True,
-                          timeout=600, check=False)
-    assert done.returncode == 0, done.stderr
-    got = [json.loads(line) for line in done.stdout.splitlines()]
-    want = [m for m in res.messages if m["type"] == "command"]
-    assert got == json.loads(json.dumps(want))
+    assert_serve_reproduces(scn, res.messages, tmp_path)

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,6 +16,7 @@ from hmpc.sim.truth import STREAM_COMMS_BURSTS, build_truth, stream
 from hmpc.world.bursts import detection_instants, draw_bursts, in_burst, next_detections
 from hmpc.world.emitters import in_windows
 from invariants import assert_no_zone_entry
+from serve_check import assert_serve_reproduces
 
 RANGE = 10000.0
 
@@ -263,16 +262,8 @@ def test_builtin_localizes_every_emitter_with_no_intrusion() -> None:
 
 
 @pytest.mark.slow
-def test_serve_reproduces_a_comms_run() -> None:
+def test_serve_reproduces_a_comms_run(tmp_path: Path) -> None:
     scn = hmpc.load_scenario("comms-emitters").with_overrides(duration_s=300.0)
     msgs = hmpc.simulate(scn, messages=True).messages
     assert msgs is not None
-    inputs = [json.dumps(m) for m in msgs if m["type"] != "command"]
-    want = [m for m in msgs if m["type"] == "command"]
-    done = subprocess.run([sys.executable, "-m", "hmpc", "serve", "comms-emitters"],
-                          input="\n".join(inputs) + "\n", capture_output=True, text=True,
-                          timeout=600, check=False)
-    assert done.returncode == 0, done.stderr
-    got = [json.loads(line) for line in done.stdout.splitlines()]
-    assert len(want) > 100
-    assert got == json.loads(json.dumps(want))
+    assert len(assert_serve_reproduces(scn, msgs, tmp_path)) > 100

@@ -3,10 +3,7 @@ hmpc.sensors.power.filter)."""
 
 from __future__ import annotations
 
-import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +24,7 @@ from hmpc.sensors.power.model import (
 )
 from hmpc.tracking.kalman import initial_state
 from invariants import assert_no_zone_entry
+from serve_check import assert_serve_reproduces
 
 SIGMA = math.radians(2.0)
 PRIOR_DBM, PRIOR_SD = 80.0, 12.0
@@ -275,13 +273,4 @@ def test_serve_reproduces_a_received_power_run(tmp_path: Path) -> None:
     assert res.messages is not None
     dets = [m for m in res.messages if m["type"] == "detection"]
     assert dets and all("power_dbm" in m and "range_m" not in m for m in dets)
-    path = tmp_path / "scenario.json"
-    path.write_text(json.dumps(scn.model_dump(mode="json")))
-    inputs = [json.dumps(m) for m in res.messages if m["type"] != "command"]
-    done = subprocess.run([sys.executable, "-m", "hmpc", "serve", str(path)],
-                          input="\n".join(inputs) + "\n", capture_output=True, text=True,
-                          timeout=600, check=False)
-    assert done.returncode == 0, done.stderr
-    got = [json.loads(line) for line in done.stdout.splitlines()]
-    want = [m for m in res.messages if m["type"] == "command"]
-    assert got == json.loads(json.dumps(want))
+    assert_serve_reproduces(scn, res.messages, tmp_path)

@@ -24,6 +24,7 @@ from hmpc.sensors.tdoa.model import (
     range_differences,
     tdoa_pcrlb,
 )
+from serve_check import assert_serve_reproduces
 
 SIGMA_T = 3e-8
 BEARING = math.radians(5.0)
@@ -276,10 +277,6 @@ def test_serve_reproduces_a_tdoa_run(tmp_path: Path) -> None:
     """Issue 31: hmpc serve takes arrival times. The simulation's own messages (each
     detection with its ``arrival_time_s``) replayed through ``hmpc serve`` give its commands
     bit for bit: every emission's reports share ``t`` and are fused together as in the run."""
-    import json
-    import subprocess
-    import sys
-
     scn = hmpc.load_scenario("tdoa").with_overrides(duration_s=200.0)
     res = hmpc.simulate(scn, messages=True)
     assert res.messages is not None
@@ -287,16 +284,7 @@ def test_serve_reproduces_a_tdoa_run(tmp_path: Path) -> None:
     assert dets and all("arrival_time_s" in m and "range_m" not in m for m in dets)
     times = [m["t"] for m in dets]
     assert len(times) > len(set(times))  # emissions received by several UAVs at once
-    path = tmp_path / "scenario.json"
-    path.write_text(json.dumps(scn.model_dump(mode="json")))
-    inputs = [json.dumps(m) for m in res.messages if m["type"] != "command"]
-    done = subprocess.run([sys.executable, "-m", "hmpc", "serve", str(path)],
-                          input="\n".join(inputs) + "\n", capture_output=True, text=True,
-                          timeout=600, check=False)
-    assert done.returncode == 0, done.stderr
-    got = [json.loads(line) for line in done.stdout.splitlines()]
-    want = [m for m in res.messages if m["type"] == "command"]
-    assert got == json.loads(json.dumps(want))
+    assert_serve_reproduces(scn, res.messages, tmp_path)
 
 
 def test_online_tdoa_report_needs_its_arrival_time() -> None:

@@ -345,17 +345,23 @@ def _js(browser: Any, script: str, *args: Any) -> Any:
     return browser.execute_script("return " + script, *args)
 
 
-def _click_world(browser: Any, x: float, y: float) -> None:
-    """A real mouse click on the map at world point (x, y), m."""
+def _click_map(browser: Any, left: float, top: float) -> None:
+    """A real mouse click on the map canvas at (left, top), CSS px from its top left."""
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
 
-    px, py = _js(browser, "hmpcReplay.toPage(arguments[0], arguments[1])", x, y)
     canvas = browser.find_element(By.ID, "map")
     r = _js(browser, "document.getElementById('map').getBoundingClientRect().toJSON()")
-    ActionChains(browser).move_to_element_with_offset(
-        canvas, int(round(px - r["left"] - r["width"] / 2)),
-        int(round(py - r["top"] - r["height"] / 2))).click().perform()
+    ActionChains(browser).move_to_element_with_offset(  # offsets from the centre
+        canvas, int(round(left - r["width"] / 2)),
+        int(round(top - r["height"] / 2))).click().perform()
+
+
+def _click_world(browser: Any, x: float, y: float) -> None:
+    """A real mouse click on the map at world point (x, y), m."""
+    px, py = _js(browser, "hmpcReplay.toPage(arguments[0], arguments[1])", x, y)
+    r = _js(browser, "document.getElementById('map').getBoundingClientRect().toJSON()")
+    _click_map(browser, px - r["left"], py - r["top"])
 
 
 def _table(folder: Path, name: str) -> dict[str, Any]:
@@ -463,12 +469,8 @@ def test_inspect_telemetry_and_follow(run_dir: tuple[Path, Any], browser: Any,
     assert _js(browser, "hmpcReplay.selected()") == {"kind": "zone", "k": 0}
     assert _js(browser, "hmpcReplay.inspectText()").startswith("no-fly zone " + zone["name"])
     # nothing there (the map's top right corner): the selection is cleared
-    from selenium.webdriver.common.action_chains import ActionChains
-    from selenium.webdriver.common.by import By
-
-    canvas = browser.find_element(By.ID, "map")
-    ActionChains(browser).move_to_element_with_offset(
-        canvas, canvas.size["width"] // 2 - 20, -canvas.size["height"] // 2 + 20).click().perform()
+    width = _js(browser, "document.getElementById('map').getBoundingClientRect().width")
+    _click_map(browser, width - 20, 20)
     assert _js(browser, "hmpcReplay.selected()") is None
 
     # follow: the view stays centred on the selected UAV as time runs

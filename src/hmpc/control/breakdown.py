@@ -25,8 +25,8 @@ from typing import TYPE_CHECKING, cast
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.control.costs import leg_distance, posterior_lambda_max, speed_deficit
-from hmpc.control.evaluation import range_cost
+from hmpc.control.costs import path_terms, posterior_lambda_max
+from hmpc.control.evaluation import range_cost, target_set
 from hmpc.core.arrays import FloatArray, IntArray
 from hmpc.core.components import JointEmission, MeasurementModel, offers
 from hmpc.core.linalg import inv
@@ -183,10 +183,9 @@ def chosen_terms(
             d_t = np.where(a >= 0, _distance(at, own), np.inf)
             has_leg &= d_t > params.terminal_range
         leg = np.where(np.isnan(legs), 0.0, legs)
-        seg = leg[..., 1, :] - leg[..., 0, :]
-        valid = has_leg & (np.hypot(seg[..., 0], seg[..., 1]) > 0)
-        c_d = np.where(valid, params.k_d * leg_distance(q_safe, leg) ** 2, 0.0)
-        c_v = np.where(valid, params.k_v * speed_deficit(v, leg, cruise_speed) ** 2, 0.0)
+        c_d, c_v = path_terms(q_safe, v, leg, cruise_speed, params.k_d, params.k_v)
+        c_d = np.where(has_leg, c_d, 0.0)
+        c_v = np.where(has_leg, c_v, 0.0)
     idle = ~has_leg & ~np.any(in_range_now, axis=-1)
     if params.guided:
         idle &= assignment < 0
@@ -230,10 +229,5 @@ def _estimation_cost(
         receiving = np.hypot(d[..., 0], d[..., 1]) <= sensor.detection_range
         info_opt = info_opt + cast(JointEmission, sensor).emission_information(d, receiving)
     lam = posterior_lambda_max(others + info_opt)  # (B, N, J)
-    s_mask = in_range_own.copy()
-    if params.guided:
-        assigned = assignment >= 0
-        j = np.arange(m.shape[1])
-        only = j[None, None, :] == assignment[..., None]
-        s_mask = np.where(assigned[..., None], s_mask & only, s_mask)
+    s_mask = target_set(in_range_own, assignment, params.guided)
     return np.asarray(params.k_lambda * np.sum(np.where(s_mask, lam, 0.0), axis=-1))

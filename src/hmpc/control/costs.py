@@ -49,11 +49,27 @@ def path_cost(
 
     A zero-length leg (UAV at its target) costs nothing.
     """
+    c_d, c_v = path_terms(q, v, leg, v_max, k_d, k_v)
+    return np.asarray(c_d + c_v)
+
+
+def path_terms(
+    q: FloatArray,
+    v: FloatArray,
+    leg: FloatArray,
+    v_max: FloatArray | float,
+    k_d: float,
+    k_v: float,
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`path_cost`'s two terms apart: ``C_d = k_d d^2`` and ``C_v = k_v v_diff^2``,
+    0 on a zero-length leg (their sum is ``path_cost``, bit for bit).
+    """
     a = leg[..., 1, :] - leg[..., 0, :]
     valid = np.hypot(a[..., 0], a[..., 1]) > 0
     d = leg_distance(q, leg)
     vd = speed_deficit(v, leg, v_max)
-    return np.asarray(np.where(valid, k_d * d**2 + k_v * vd**2, 0.0))
+    return (np.asarray(np.where(valid, k_d * d**2, 0.0)),
+            np.asarray(np.where(valid, k_v * vd**2, 0.0)))
 
 
 def min_eigenvalue_2x2(m: FloatArray) -> FloatArray:

@@ -237,7 +237,7 @@ def _sequential_information(
     info_all = np.where(in_all[..., None, None], info_all, 0.0)
     info_opt = sensor.information(m[None, None, :, :] - q[:, :, None, :])
     info_opt = np.where((rng_opt <= sensor.detection_range)[..., None, None], info_opt, 0.0)
-    s_mask = _target_set(rows, in_range_now, assignment, params)
+    s_mask = target_set(in_range_now, assignment[rows], params.guided)
     return prior_info, info_all, info_opt, s_mask
 
 
@@ -263,19 +263,17 @@ def _sequential_path_term(
     return has_leg, cp_term
 
 
-def _target_set(rows: IntArray, in_range_own: NDArray[np.bool_], assignment: IntArray,
-                params: ControllerParams) -> NDArray[np.bool_]:
-    """The set S of C_E per evaluated UAV (N, J): the assigned target (if in range) for an
-    assigned UAV of the hierarchical controller, else every target in range.
+def target_set(in_range_own: NDArray[np.bool_], assigned: IntArray,
+               guided: bool) -> NDArray[np.bool_]:
+    """The set S of C_E per evaluated UAV (..., J): the assigned target (if in range) for an
+    assigned UAV of the hierarchical controller (``guided``), else every target in range.
+    ``in_range_own`` (..., J): the targets in range of each UAV; ``assigned`` (...): the
+    row of each UAV's target, -1 if none.
     """
-    s_mask = in_range_own.copy()
-    if params.guided:
-        a = assignment[rows]
-        assigned = a >= 0
-        only = np.zeros_like(s_mask)
-        only[np.nonzero(assigned)[0], a[assigned]] = True
-        s_mask = np.where(assigned[:, None], s_mask & only, s_mask)
-    return s_mask
+    if not guided:
+        return in_range_own.copy()
+    only = np.arange(in_range_own.shape[-1]) == assigned[..., None]
+    return np.where((assigned >= 0)[..., None], in_range_own & only, in_range_own)
 
 
 def range_cost(r_t: FloatArray, r_min: float, k_r: float) -> FloatArray:
@@ -316,14 +314,7 @@ def _estimation_cost(
         info_opt = info_opt + _emission_term(emission, rows, q, sensor_pos, m,
                                              sensor.detection_range)
     lam = posterior_lambda_max(others[:, None] + info_opt)  # (N, P, J)
-    # The set S: assigned target only (hierarchical, assigned), else all targets in range.
-    s_mask = in_range_own.copy()
-    if params.guided:
-        a = assignment[rows]
-        assigned = a >= 0
-        only = np.zeros_like(s_mask)
-        only[np.nonzero(assigned)[0], a[assigned]] = True
-        s_mask = np.where(assigned[:, None], s_mask & only, s_mask)
+    s_mask = target_set(in_range_own, assignment[rows], params.guided)
     return np.asarray(params.k_lambda * np.sum(np.where(s_mask[:, None, :], lam, 0.0), axis=-1))
 
 

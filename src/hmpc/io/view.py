@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from hmpc.control.status import STATUSES
 from hmpc.core.arrays import FloatArray
 from hmpc.core.schema import ScenarioError
 from hmpc.io.outputs import OutputDirError
@@ -99,25 +100,21 @@ def default_steps(n_uavs: int) -> int:
     return min(MAX_STEPS, max(MIN_STEPS, MAX_UAV_SAMPLES // max(n_uavs, 1)))
 
 
-def _read_tables(folder: Path) -> dict[str, dict[str, np.ndarray]]:
-    import pyarrow.parquet as pq
-
+def _read_tables(folder: Path) -> dict[str, dict[str, Any]]:
+    """The tables every run directory has (:data:`_TABLES`), by :func:`_read_optional`."""
     out = {}
     for name in _TABLES:
-        path = folder / f"{name}.parquet"
-        if not path.is_file():
-            raise RunDirError(f"DIR: {folder} is not a run directory ({path.name} is missing)")
-        try:
-            tab = pq.read_table(path)
-        except Exception as err:  # a truncated or foreign file: say which
-            raise RunDirError(f"DIR: cannot read {path} ({err})") from None
-        out[name] = {c: tab.column(c).to_numpy(zero_copy_only=False) for c in tab.column_names}
+        tab = _read_optional(folder / f"{name}.parquet")
+        if tab is None:
+            raise RunDirError(f"DIR: {folder} is not a run directory ({name}.parquet is "
+                              "missing)")
+        out[name] = tab
     return out
 
 
-def _read_optional(path: Path) -> dict[str, np.ndarray] | None:
-    """An optional table of a run directory (None: absent, an older run); its list columns
-    stay Python lists.
+def _read_optional(path: Path) -> dict[str, Any] | None:
+    """A table of a run directory as column arrays (None: absent, e.g. an older run's
+    ``commands.parquet``); its list and dictionary columns as Python lists.
     """
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -284,8 +281,6 @@ def replay_data(folder: str | Path, max_steps: int | None = None,
     if commands is not None:
         _commands(commands, uavs, max_steps)
     meta["commands"] = commands is not None
-    from hmpc.control.status import STATUSES
-
     meta["statuses"] = list(STATUSES)
     return {"meta": meta, "t": _rounded(grid, 3), "uavs": uavs, "emitters": emitters,
             "zones": _zones(scenario),
@@ -345,8 +340,6 @@ def _commands(c: dict[str, Any], uavs: list[dict[str, Any]], max_steps: int) -> 
     cost terms ``cost``, ``C_E``, ``C_d``, ``C_v``, ``C_R`` (4 significant digits; None:
     not known).
     """
-    from hmpc.control.status import STATUSES
-
     codes = {name: k for k, name in enumerate(STATUSES)}
     status = np.array([codes[str(v)] for v in c["status"]], dtype=np.int64)
     uav_col = np.asarray(c["uav"])
