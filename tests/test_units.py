@@ -155,6 +155,12 @@ def test_the_list_is_complete_and_consistent() -> None:
         "commands": {"t": "s", "uav": "", "heading": "rad", "speed": "m/s", "accel": "m/s^2",
                      "choice": "", "status": "", "cost": "", "C_E": "", "C_d": "", "C_v": "",
                      "C_R": "", "idle": ""},
+        "platforms": {"t": "s", "platform": "", "kind": "", "x": "m", "y": "m",
+                      "heading": "rad", "speed": "m/s", "phase": "", "jamming": "",
+                      "js_db": "", "hazard": "", "exposure": "", "in_zone": "",
+                      "threat_range": "m"},
+        "looks": {"t": "s", "platform": "", "kind": "", "bearing": "rad", "range": "m",
+                  "sensor_x": "m", "sensor_y": "m"},
     }
     assert tuple(COLUMNS) == TABLES + OPTIONAL_TABLES
     for name, cols in COLUMNS.items():

@@ -24,6 +24,7 @@ from hmpc.config.delays import Delays
 from hmpc.config.geodetic import resolve_geodetic
 from hmpc.config.numerics import Numerics
 from hmpc.config.planner import Planner
+from hmpc.config.platforms import Mixed
 from hmpc.config.sensor import Sensor
 from hmpc.config.tracker import Tracker
 from hmpc.config.world import Emitter, NoFlyZone, Origin, Uav
@@ -44,7 +45,7 @@ from hmpc.tracking.config import KalmanConfig
 class Scenario(_DropNone):
     """A complete, validated scenario."""
 
-    _drop_none = ("origin", "no_fly_zones_geojson", "delays", "epoch")
+    _drop_none = ("origin", "no_fly_zones_geojson", "delays", "epoch", "mixed")
 
     name: str = "custom"
     description: str = ""
@@ -93,6 +94,13 @@ class Scenario(_DropNone):
         description=(
             "measurement and command latencies (hmpc.world.delays, not in the thesis); absent: "
             "none, detections fused and commands applied at once"),
+    )
+    mixed: Mixed | None = Field(
+        None,
+        description=(
+            "a mixed team (issue 33, thesis 7.2 c; hmpc.config.platforms): optical, jammer and "
+            "manned-aircraft groups beside the ES UAVs, and the threat; absent: the ES team "
+            "alone"),
     )
     origin: Origin | None = Field(
         None,
@@ -184,6 +192,28 @@ class Scenario(_DropNone):
             raise ValueError(
                 f"tracker.confirm_m: {t.confirm_m} must not exceed tracker.confirm_n "
                 f"({t.confirm_n})")
+        return self
+
+    @model_validator(mode="after")
+    def _mixed(self) -> Scenario:
+        mx = self.mixed
+        if mx is None:
+            return self
+        radars = {e.id for e in self.emitters if e.kind == "radar"}
+        if mx.threat_emitter not in radars:
+            raise ValueError(
+                f"mixed.threat_emitter: {mx.threat_emitter} is not the id of a radar emitter "
+                f"(radars: {sorted(radars)})")
+        clash = {u.id for u in self.uavs} & {m.id for g in mx.platforms for m in g.members}
+        if clash:
+            raise ValueError(f"mixed.platforms: member ids {sorted(clash)} are also uavs ids")
+        if self.delays is not None:
+            raise ValueError("mixed: not with [delays] (the platforms act at once)")
+        if self.tracker.model != "kalman" or self.tracker.association != "perfect":
+            raise ValueError(
+                "mixed: needs tracker.model = 'kalman' and tracker.association = 'perfect' "
+                f"(got {self.tracker.model!r}, {self.tracker.association!r}): the platforms' "
+                "bearings and fixes update the threat's Kalman track")
         return self
 
     @model_validator(mode="after")

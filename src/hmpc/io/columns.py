@@ -33,8 +33,9 @@ if TYPE_CHECKING:
 
 #: The four tables, in the order of the run directory.
 TABLES = ("uavs", "emitters", "tracks", "detections")
-#: The tables a run directory may also hold (``commands.parquet``: ``record_commands``).
-OPTIONAL_TABLES = ("commands",)
+#: The tables a run directory may also hold (``commands.parquet``: ``record_commands``;
+#: ``platforms.parquet`` and ``looks.parquet``: a mixed team, ``[mixed]``).
+OPTIONAL_TABLES = ("commands", "platforms", "looks")
 
 #: Each unit's suffix in a CSV header (:func:`labelled`).
 UNIT_SUFFIX = {"s": "s", "m": "m", "m/s": "m_s", "m^2": "m2", "rad": "rad", "deg": "deg",
@@ -71,6 +72,7 @@ class Column:
 
 
 _GEO = "geodetic runs"
+_MIX = "a mixed team ([mixed])"
 
 
 def _lat_lon(prefix: str, of: str) -> tuple[Column, Column]:
@@ -155,6 +157,32 @@ COLUMNS: Mapping[str, tuple[Column, ...]] = {
         Column("C_R", "", "range cost inside the minimum range (section 5.4; 0 when off)"),
         Column("idle", "", "the thesis's rule held (no leg, nothing in range): the UAV kept "
                "its heading, the terms are 0"),
+    ),
+    "platforms": (
+        Column("t", "s", "the member's group tick", _MIX),
+        Column("platform", "", "platform id (mixed.platforms[].members[].id)", _MIX),
+        Column("kind", "", "0 optical UAV, 1 jammer UAV, 2 manned aircraft", _MIX),
+        Column("x", "m", "position at the tick, east", _MIX),
+        Column("y", "m", "position at the tick, north", _MIX),
+        Column("heading", "rad", "heading, from +x (east) counter-clockwise", _MIX),
+        Column("speed", "m/s", "speed (0: stopped)", _MIX),
+        Column("phase", "", "the aircraft's phase: 0 hold, 1 ingress, 2 egress", _MIX),
+        Column("jamming", "", "the jammers radiate", _MIX),
+        Column("js_db", "", "J/S at the true threat along the aircraft's line of sight, dB "
+               "(-inf: no jammer radiates)", _MIX),
+        Column("hazard", "", "the threat's detection hazard rate against the aircraft, 1/s", _MIX),
+        Column("exposure", "", "the crew's accumulated exposure, the hazard's integral", _MIX),
+        Column("in_zone", "", "the member is inside a no-fly zone (an intrusion)", _MIX),
+        Column("threat_range", "m", "distance from the threat's estimate (NaN: no track)", _MIX),
+    ),
+    "looks": (
+        Column("t", "s", "time of the optical bearing or the aircraft's radar fix", _MIX),
+        Column("platform", "", "platform id", _MIX),
+        Column("kind", "", "0 optical bearing, 2 aircraft radar fix", _MIX),
+        Column("bearing", "rad", "measured bearing, from +x (east) counter-clockwise", _MIX),
+        Column("range", "m", "measured range (NaN: a bearing)", _MIX),
+        Column("sensor_x", "m", "the platform's position, east", _MIX),
+        Column("sensor_y", "m", "the platform's position, north", _MIX),
     ),
 }
 

@@ -19,6 +19,7 @@ if TYPE_CHECKING:
     from hmpc.io.recorder import Recording
     from hmpc.metrics.ospa import ClutterView
     from hmpc.planning.planner import Plan
+    from hmpc.sim.platforms import PlatformRecord
     from hmpc.world.emitters import EmitterTrajectories
 
 TABLES = ("uavs", "emitters", "tracks", "detections")
@@ -66,6 +67,7 @@ class RunResult:
     warnings: list[str] | None = None
     messages: list[dict[str, Any]] | None = None
     user_parts: dict[str, str] = field(default_factory=dict)
+    platforms: PlatformRecord | None = None
     _quality: dict[int, TrackQuality] | None = field(default=None, init=False, repr=False,
                                                      compare=False)
     _view: ClutterView | None = field(default=None, init=False, repr=False, compare=False)
@@ -135,8 +137,30 @@ class RunResult:
         for name in ("controller", "planner"):
             if name in self.user_parts:
                 out[name] = self.user_parts[name]
+        if scn.mixed is not None and self.platforms is not None:
+            out["mixed"] = self.mixed_summary()
         out.update(version_info())
         return out
+
+    def mixed_summary(self) -> dict[str, Any]:
+        """``summary.json``'s ``mixed`` block (:func:`hmpc.metrics.mixed.mission_summary`)."""
+        from hmpc.metrics.mixed import mission_summary
+        from hmpc.sim.platforms import threat_radar
+
+        scn = self.scenario
+        mx, rec = scn.mixed, self.platforms
+        assert mx is not None and rec is not None
+        k = [e.id for e in scn.emitters].index(mx.threat_emitter)
+        traj = self.trajectories
+
+        def truth_at(t: FloatArray) -> FloatArray:
+            tt = np.broadcast_to(np.asarray(t, float), (traj.n_emitters, len(t)))
+            return np.asarray(traj.state(tt)[0][k])
+
+        return mission_summary(
+            mx, threat_radar(mx, scn.emitters[k].scan_rate_deg_s), rec.table,
+            self.recording.tracks, self.recording.uavs["in_zone"], truth_at,
+            rec.exposure, rec.t_release, scn.record_interval_s)
 
     def scenario_record(self) -> dict[str, Any]:
         """The ``scenario.json`` contents: the resolved scenario, and, for a run with user
@@ -276,6 +300,9 @@ class RunResult:
         write_plans(folder, self.plans, self.scenario)
         if self.recording.commands is not None:
             write_tables(folder, {"commands": table(self.recording.commands, "commands")})
+        if self.platforms is not None:
+            write_tables(folder, {"platforms": table(self.platforms.table, "platforms"),
+                                  "looks": table(self.platforms.looks, "looks")})
         write_json(folder / "summary.json", summary)
         if plots:
             write_plots(folder / "plots", self)
@@ -342,6 +369,17 @@ def load_run(path: str | Path) -> RunResult:
     if command_file.is_file():
         rec.commands = recording_columns(pq.read_table(command_file), "commands")
     s = data.summary
+    platforms = None
+    if "platforms" in data.tables and scn.mixed is not None:
+        from hmpc.sim.platforms import PlatformRecord
+
+        mixed = s.get("mixed") or {}
+        platforms = PlatformRecord(
+            table=recording_columns(data.tables["platforms"], "platforms"),
+            looks=recording_columns(data.tables["looks"], "looks") if "looks" in data.tables
+            else {},
+            exposure=float(mixed.get("exposure", 0.0)),
+            t_release=mixed.get("t_release_s"))
     return RunResult(
         scenario=scn, recording=rec, plans=plans,
         wall_time_s=float(s.get("wall_time_s") or 0.0),
@@ -349,7 +387,8 @@ def load_run(path: str | Path) -> RunResult:
         sim_time_s=float(s.get("sim_time_s") or scn.duration_s),
         interrupted=bool(s.get("interrupted", False)),
         warnings=list(s["warnings"]) if isinstance(s.get("warnings"), list) else None,
-        user_parts=dict(provenance.get("user_parts") or {}))
+        user_parts=dict(provenance.get("user_parts") or {}),
+        platforms=platforms)
 
 
 def write_plots(folder: Path, res: RunResult) -> None:

@@ -41,11 +41,13 @@ from hmpc.sensors.registry import kind
 from hmpc.sim import online
 from hmpc.sim.assembly import Components, assemble, user_parts
 from hmpc.sim.mission import Mission
+from hmpc.sim.platforms import Platforms
 from hmpc.sim.result import RunResult
 from hmpc.sim.truth import (
     STREAM_BEAM_PHASE,
     STREAM_EMITTER_MOTION,
     STREAM_MEASUREMENT,
+    STREAM_PLATFORMS,
     Truth,
     build_truth,
     stream,
@@ -118,6 +120,9 @@ class _Run:
             if scn.record_commands and offers(controller, ExplainedController) else None)
         if self._explain is not None:
             self.rec.explain = self._explain.explain
+        #: a mixed team's platform groups (``scn.mixed``; hmpc.sim.platforms), or None
+        self.platforms = (None if scn.mixed is None else
+                          Platforms(scn, parts.zones, stream(scn.seed, STREAM_PLATFORMS)))
 
     # -- UAV state ------------------------------------------------------------------------
     @property
@@ -238,6 +243,9 @@ class _Run:
             m = self.truth.measure(t, int(i), int(k), self.uav_pos(int(i)), self.sensor)
             if not self.truth.detected(int(i), int(k)):
                 continue
+            if self.platforms is not None and self.platforms.masks(
+                    t, int(k), self.uav_pos(int(i)), self.truth.positions_at(t)[int(k)]):
+                continue  # a radiating jammer lined up with the threat (hmpc.world.threat)
             pos = self.uav_pos(int(i))
             self.rec.detection(t, m.uav, m.emitter, m.bearing, m.range, m.z, pos, m.payload)
             if self.truth.delay_rng is not None:
@@ -331,6 +339,17 @@ class _Run:
             self.rec.track(t, k, x, p, update=False,
                            confirmed=None if confirmed is None else bool(confirmed(k)))
 
+    def platform_step(self, t: float) -> None:
+        """The mixed team's platform groups at ``t`` (:meth:`Platforms.step`)."""
+        assert self.platforms is not None
+        k = self.platforms.threat_index
+
+        def record(tt: float, key: int, x: FloatArray, p: FloatArray) -> None:
+            self.rec.track(tt, key, x, p, update=True)
+
+        self.platforms.step(t, self.mission.tracker, self.state.pos,
+                            self.truth.positions_at(t)[k], record)
+
     def tick(self, t: float) -> None:
         """Planner (when due) and controller at time ``t``."""
         for _ in self.tick_steps(t):
@@ -409,7 +428,8 @@ class _Run:
             t_due = k_tick * sched.interval_s if sched.fixed_grid else t_tick + sched.interval_s
             t_arr = self._transit[0][0] if self._transit else np.inf
             t_cmd = self._pending[0][0] if self._pending else np.inf
-            t_next = min(t_det, t_rec, t_due, t + max_step, end, t_fa, t_arr, t_cmd)
+            t_plat = np.inf if self.platforms is None else self.platforms.next_time()
+            t_next = min(t_det, t_rec, t_due, t + max_step, end, t_fa, t_arr, t_cmd, t_plat)
             if self.closed_form:
                 t = self.t = t_next  # the state is evaluated from the anchor when asked for
             else:
@@ -428,6 +448,8 @@ class _Run:
                 ticked = sched.on_detection
                 k_fa += 1
                 t_fa = self.truth.next_false_alarm(k_fa)
+            if t_plat <= t:
+                self.platform_step(t)
             if t >= t_rec:
                 self.sample(t)
                 self.sample_tracks(t)
@@ -508,4 +530,5 @@ def simulate(
         warnings=None if warnings is None else list(warnings),
         messages=run.log,
         user_parts=user,
+        platforms=None if run.platforms is None else run.platforms.record(),
     )

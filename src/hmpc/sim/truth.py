@@ -40,6 +40,7 @@ STREAM_COMMS_BURSTS = 3
 STREAM_DETECTION = 4
 STREAM_CLUTTER = 5
 STREAM_DELAY = 6
+STREAM_PLATFORMS = 7  # a mixed team's platforms (hmpc.sim.platforms)
 
 
 def stream(seed: int, *key: int) -> np.random.Generator:
