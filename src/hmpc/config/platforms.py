@@ -88,8 +88,9 @@ class ThreatConfig(_Model):
     """The threat radar against the aircraft (hmpc.world.threat)."""
 
     snr_ref_db: float = Field(
-        12.8, ge=-50.0, le=100.0,
-        description="the aircraft's single-look SNR at ref_range_m, dB (12.8: P_d = 0.5)")
+        12.77, ge=-50.0, le=100.0,
+        description=("the aircraft's single-look SNR at ref_range_m, dB (12.77: P_d = 0.5 at "
+                     "P_fa = 1e-6)"))
     ref_range_m: Length = Field(80000.0, description="reference range of the radar equation, m")
     jnr_ref_db: float = Field(
         30.0, ge=-50.0, le=100.0,

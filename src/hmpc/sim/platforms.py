@@ -452,6 +452,59 @@ class Platforms:
         return out
 
 
+def threat_quality(scn: Scenario, sensor: Any, tracks: dict[str, np.ndarray],
+                   detections: dict[str, np.ndarray], looks: dict[str, np.ndarray],
+                   truth_at: Any, q: float, kernels: str) -> Any:
+    """The threat's PCRLB and NEES with every sensor of the mixed team: the ES detections
+    and the platforms' looks (optical bearings, radar fixes) in one information recursion
+    (:func:`hmpc.bounds.pcrlb.pcrlb` with ``det_info``; each look's information at the true
+    geometry: :meth:`OpticalSensor.information`, :meth:`ActiveRadar.information`).
+    """
+    from hmpc.bounds.pcrlb import pcrlb, track_quality_with
+    from hmpc.core.linalg import inv
+
+    mx = scn.mixed
+    assert mx is not None
+    groups = {m.id: g for g in mx.groups() for m in g.members}
+    sel = detections["emitter"] == mx.threat_emitter
+    n_es = int(sel.sum())
+    t = np.concatenate([detections["t"][sel], looks.get("t", np.zeros(0))])
+    ux = np.concatenate([detections["uav_x"][sel], looks.get("sensor_x", np.zeros(0))])
+    uy = np.concatenate([detections["uav_y"][sel], looks.get("sensor_y", np.zeros(0))])
+    who = np.concatenate([np.full(n_es, -1), looks.get("platform", np.zeros(0, np.int64))])
+    order = np.argsort(t, kind="stable")
+    merged = {"t": t[order], "uav_x": ux[order], "uav_y": uy[order],
+              "emitter": np.full(len(t), mx.threat_emitter)}
+    who = who[order]
+    fisher = getattr(sensor, "fisher_information", None)
+
+    def info_of(delta: FloatArray) -> FloatArray:
+        out = np.empty((len(delta), 2, 2))
+        es = who < 0
+        if es.any():
+            d = delta[es]
+            out[es] = (fisher(d) if fisher is not None and scn.pcrlb == "exact"
+                       else np.stack([inv(r) for r in sensor.covariance(d)]))
+        for pid in np.unique(who[~es]):
+            rows = who == pid
+            g = groups[int(pid)]
+            model = _optical(g) if g.kind == "optical" else _radar(g)
+            out[rows] = model.information(delta[rows])
+        return out
+
+    def bound_at(det_t: FloatArray, delta: FloatArray, sample_t: FloatArray) -> FloatArray:
+        if not len(det_t):
+            return np.asarray(pcrlb(det_t, np.zeros((0, 2, 2)), sample_t, q,
+                                    scn.tracker.init_velocity_sigma, kernels=kernels))
+        info = info_of(delta)
+        cov = np.zeros((len(det_t), 2, 2))
+        cov[0] = inv(info[0])  # the first is an ES fix (a look needs a track)
+        return np.asarray(pcrlb(det_t, cov, sample_t, q, scn.tracker.init_velocity_sigma,
+                                det_info=info, kernels=kernels))
+
+    return track_quality_with(tracks, merged, truth_at, mx.threat_emitter, bound_at)
+
+
 def _optical(g: PlatformGroup) -> OpticalSensor:
     o = g.optical
     return OpticalSensor(bearing_sigma=o.bearing_sigma_mrad * 1e-3,

@@ -212,6 +212,14 @@ class RunResult:
                     return traj.state(tt)[0][k]
 
                 q = e.accel_sigma**2 * scn.truth_accel_interval_s
+                if (scn.mixed is not None and self.platforms is not None
+                        and e.id == scn.mixed.threat_emitter):
+                    from hmpc.sim.platforms import threat_quality
+
+                    out[e.id] = threat_quality(scn, sensor, rec.tracks, rec.detections,
+                                               self.platforms.looks, truth_at, q,
+                                               scn.numerics.parts.kernels)
+                    continue
                 if bound is not None:
                     out[e.id] = bound(QualityInputs(
                         scenario=scn, sensor=sensor, tracks=rec.tracks,
@@ -401,3 +409,7 @@ def write_plots(folder: Path, res: RunResult) -> None:
         return
     write_run_plots(folder, res.scenario, res.recording,
                     bounds=run_bounds(res.track_columns()))
+    if res.platforms is not None and res.scenario.mixed is not None:
+        from hmpc.plots.mixed import write_mixed_plots
+
+        write_mixed_plots(folder, res.scenario, res.recording, res.platforms.table)
