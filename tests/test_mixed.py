@@ -289,3 +289,25 @@ def test_the_same_seed_gives_the_same_mission() -> None:
     for k in a.platforms.looks:
         np.testing.assert_array_equal(a.platforms.looks[k], b.platforms.looks[k])
     assert len(a.platforms.looks["t"]) > 0  # the aircraft's radar looked
+
+
+def test_cue_assignment_is_the_least_total_time() -> None:
+    """Two optical UAVs, three cue-ready tracks: the assignment of least total time among
+    all six (checked by enumeration), each track to at most one UAV; with one track the
+    farther UAV is left without.
+    """
+    import itertools
+
+    from hmpc.planning.roles import assign_cues
+
+    pos = np.array([[0.0, 0.0], [10e3, 0.0]])
+    speed = np.array([30.0, 40.0])
+    goals = np.array([[[9e3, 1e3], [1e3, 2e3], [20e3, 5e3]],
+                      [[8e3, -1e3], [2e3, 1e3], [12e3, 3e3]]])
+    ids = [7, 8, 9]
+    got = assign_cues(pos, speed, goals, ids)
+    t = np.hypot(*(goals - pos[:, None, :]).transpose(2, 0, 1)) / speed[:, None]
+    best = min(itertools.permutations(range(3), 2), key=lambda p: t[0, p[0]] + t[1, p[1]])
+    assert got.tolist() == [ids[best[0]], ids[best[1]]]
+    one = assign_cues(pos, speed, goals[:, 2:3], [9])
+    assert one.tolist() == [-1, 9]  # UAV 2 reaches track 9's point sooner

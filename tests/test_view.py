@@ -541,3 +541,132 @@ def test_geodetic_graticule_and_scale_bar(browser: Any, tmp_path: Path,
     _open(browser, run_dir[0], tmp_path)
     assert _js(browser, "hmpcReplay.drawn().graticule") == {"lat": [], "lon": []}
     assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []
+
+
+# -- a mixed team (issue 33): platforms, looks and the threat's lethal range ------------------
+
+PLATFORM_KEYS = {"platforms", "looks", "mixed"}
+
+
+def test_plain_run_embeds_no_platform_keys(run_dir: tuple[Path, Any]) -> None:
+    folder, _ = run_dir
+    assert not any((folder / f"{name}.parquet").exists() for name in ("platforms", "looks"))
+    data = replay_data(folder)
+    assert set(data) == {"meta", "t", "uavs", "emitters", "zones", "detections", "plans"}
+    assert not PLATFORM_KEYS & set(data["meta"])
+    blob = DATA_RE.search(replay_html(data))
+    assert blob is not None
+    assert not PLATFORM_KEYS & set(json.loads(blob.group(1)))
+
+
+def _js_number(v: float, digits: int | None = None) -> str:
+    """``v`` (to ``digits`` significant digits) as the page's String(number) writes it, for
+    numbers of moderate size.
+    """
+    if digits is not None:
+        v = float(f"{v:.{digits}g}")
+    text = repr(float(v))
+    return text[:-2] if text.endswith(".0") else text
+
+
+@pytest.fixture(scope="module")
+def mixed_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 900 s run of mixed-platforms: the aircraft's radar fixes, then (from ~762 s) the
+    jammer radiating, the aircraft's ingress and the optical UAV's bearings.
+    """
+    scn = hmpc.load_scenario("mixed-platforms").with_overrides(duration_s=900.0)
+    return hmpc.simulate(scn).write(tmp_path_factory.mktemp("view") / "mixed", plots=False)
+
+
+@pytest.mark.slow
+def test_mixed_team_platforms_lethal_range_and_inspect(
+        mixed_dir: Path, browser: Any, tmp_path: Path) -> None:
+    import matplotlib.image as mpimg
+
+    folder = mixed_dir
+    plat = {c: np.asarray(v) for c, v in _table(folder, "platforms").items()}
+    looks = _table(folder, "looks")
+    scenario = json.loads((folder / "scenario.json").read_text(encoding="utf-8"))
+    lethal_m = scenario["mixed"]["lethal_range_m"]
+    threat = next(e for e in scenario["emitters"]
+                  if e["id"] == scenario["mixed"]["threat_emitter"])
+    _open(browser, folder, tmp_path)
+    assert _js(browser, "performance.getEntriesByType('resource').length") == 0
+    rect = _js(browser, "document.getElementById('map').getBoundingClientRect().toJSON()")
+    colours = {0: (0x00, 0xA3, 0xA3), 1: (0xC0, 0x00, 0xC0), 2: (0x0B, 0x3D, 0x91)}
+
+    # at a sample time and between two (the aircraft ticks every 3 s, the UAVs every 1 s):
+    # per kind one symbol per platform with a row at or before t, at that row's x, y
+    for t in (300.0, 850.5):
+        _js(browser, "hmpcReplay.setTime(arguments[0])", t)
+        drawn = _js(browser, "hmpcReplay.drawn().platforms")
+        for kind in (0, 1, 2):
+            have = np.unique(plat["platform"][(plat["kind"] == kind) & (plat["t"] <= t + 1e-9)])
+            assert sorted(d["id"] for d in drawn if d["kind"] == kind) == have.tolist()
+            assert len(have) == 1
+        for d in drawn:
+            mine = np.flatnonzero((plat["platform"] == d["id"]) & (plat["t"] <= t + 1e-9))
+            row = mine[np.argmax(plat["t"][mine])]
+            assert d["t"] == pytest.approx(plat["t"][row], abs=1e-3)
+            assert d["jamming"] == (d["kind"] == 1 and bool(plat["jamming"][row]))
+            want = _js(browser, "hmpcReplay.toPage(arguments[0], arguments[1])",
+                       float(plat["x"][row]), float(plat["y"][row]))
+            got = (rect["left"] + d["px"], rect["top"] + d["py"])
+            assert np.hypot(got[0] - want[0], got[1] - want[1]) < 1.0
+        if t == 850.5:
+            assert {d["kind"]: d["t"] for d in drawn} == {0: 850.0, 1: 850.0, 2: 849.0}
+            assert [d["jamming"] for d in drawn if d["kind"] == 1] == [True]
+        # the looks of the last 10 s: the aircraft's radar fixes, later optical bearings
+        want_looks = sorted((p, k, tt, b) for tt, p, k, b in zip(
+            looks["t"], looks["platform"], looks["kind"], looks["bearing"], strict=True)
+            if t - 10 < tt <= t)
+        assert want_looks
+        got_looks = sorted(tuple(g) for g in _js(browser, "hmpcReplay.drawn().looks"))
+        assert [g[:2] for g in got_looks] == [w[:2] for w in want_looks]
+        np.testing.assert_allclose([g[2] for g in got_looks], [w[2] for w in want_looks],
+                                   atol=5e-4)  # times to 1 ms
+        np.testing.assert_allclose([g[3] for g in got_looks], [w[3] for w in want_looks],
+                                   atol=6e-6)  # bearings to 0.01 mrad
+
+    # the screenshot: each symbol in its kind's colour where it is drawn
+    shot = tmp_path / "mixed.png"
+    assert browser.save_screenshot(str(shot))
+    img = np.asarray(mpimg.imread(shot)[..., :3])
+    ratio = img.shape[1] / _js(browser, "window.innerWidth")
+    for d in _js(browser, "hmpcReplay.drawn().platforms"):
+        cx, cy = (int(round((rect["left"] + d["px"]) * ratio)),
+                  int(round((rect["top"] + d["py"]) * ratio)))
+        near = img[cy - 1:cy + 2, cx - 1:cx + 2]
+        colour = np.array(colours[d["kind"]]) / 255
+        assert np.min(np.linalg.norm(near - colour, axis=-1)) < 0.15
+
+    # the lethal range: a circle of lethal_range_m about the threat, in screen units; the
+    # pure red pixels of the map lie on it
+    lethal = _js(browser, "hmpcReplay.drawn().lethal")
+    scale = _js(browser, "hmpcReplay.view().scale")
+    assert lethal["r_m"] == lethal_m
+    assert lethal["r_px"] == pytest.approx(lethal_m * scale, rel=1e-12)
+    centre = _js(browser, "hmpcReplay.toPage(arguments[0], arguments[1])",
+                 threat["x"], threat["y"])
+    assert (rect["left"] + lethal["cx_px"], rect["top"] + lethal["cy_px"]) == \
+        pytest.approx(centre, abs=1.0)
+    x0, y0, w, h = (int(round(rect[k] * ratio)) for k in ("left", "top", "width", "height"))
+    area = img[y0 + 2:y0 + h - 2, x0 + 2:x0 + w - 2]
+    red = np.argwhere((area[..., 0] > 0.93) & (area[..., 1] < 0.2) & (area[..., 2] < 0.2))
+    assert len(red) > 100
+    dist = np.hypot(red[:, 1] + x0 + 2 - centre[0] * ratio, red[:, 0] + y0 + 2 - centre[1] * ratio)
+    assert np.mean(np.abs(dist - lethal["r_px"] * ratio) < 2.5 * ratio) > 0.97
+
+    # a click on the aircraft selects it; the inspector shows its row
+    air = next(d for d in _js(browser, "hmpcReplay.drawn().platforms") if d["kind"] == 2)
+    _click_map(browser, air["px"], air["py"])
+    k = [p[0] for p in _js(browser, "hmpcReplay.platformPositions()")].index(air["id"])
+    assert _js(browser, "hmpcReplay.selected()") == {"kind": "platform", "k": k}
+    text = _js(browser, "hmpcReplay.inspectText()")
+    row = np.flatnonzero((plat["platform"] == air["id"]) & np.isclose(plat["t"], air["t"]))[0]
+    assert text.startswith(f"manned aircraft {air['id']}\n")
+    assert "phase: ingress" in text and int(plat["phase"][row]) == 1
+    assert f"exposure {_js_number(float(plat['exposure'][row]), 4)}," in text
+    assert f"J/S {_js_number(float(plat['js_db'][row]), 4)} dB" in text
+    assert f"speed {_js_number(round(float(plat['speed'][row]), 2))} m/s" in text
+    assert [e for e in browser.get_log("browser") if e["level"] == "SEVERE"] == []

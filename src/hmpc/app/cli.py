@@ -341,6 +341,20 @@ def format_summary(s: dict[str, Any]) -> str:
             f"{u['id']:>8} {_fmt(u['path_length_m']):>14} {_fmt(u['min_emitter_range_m']):>14} "
             f"{_fmt(u['final_assignment']):>14}"
         )
+    m = s.get("mixed")
+    if m is not None:  # a mixed team (issue 33)
+        rule = m["lethal_rule"]
+        lines += [
+            "",
+            f"mixed team ({m['team']}): strike accuracy {m['strike_accuracy_m']:.0f} m at "
+            f"{_fmt(m['time_to_strike_accuracy_s'], ' s')} (true error "
+            f"{_fmt(m['error_at_strike_accuracy_m'], ' m')}), release at "
+            f"{_fmt(m['t_release_s'], ' s')}",
+            f"crew exposure {m['exposure']:.3g} (P detected {m['p_detected']:.3f}), J/S over "
+            f"the ingress {_fmt(m['mean_js_ingress_db'], ' dB')}, intrusions "
+            f"{m['intrusions']}, lethal-range rule: {rule['breaches']} breaches in "
+            f"{rule['rows_inside']} rows inside",
+        ]
     return "\n".join(lines)
 
 

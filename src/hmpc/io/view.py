@@ -15,6 +15,12 @@ chord by at most a dt^2 / 8 (0.6 m for 5 m/s^2 and dt = 1 s).  Track estimates o
 are the latest track row (after an update or at a sample); the error curves have their own
 times, the tracks' sample times (thinned the same way).  Positions are rounded to
 0.1 m, times to 1 ms, headings to 1 mrad, covariances to 6 significant digits.
+
+A run with a mixed team (``[mixed]``: ``platforms.parquet`` and ``looks.parquet``) adds
+``platforms`` (each platform's rows at its own group ticks, thinned like the commands; the
+page shows the latest row at or before its time), ``looks`` (the optical bearings and radar
+fixes) and ``mixed`` (the threat's lethal range); a run without them embeds none of these
+keys, so its page data is exactly that of a run before the mixed team.
 """
 
 from __future__ import annotations
@@ -35,7 +41,8 @@ from hmpc.core.arrays import FloatArray
 from hmpc.core.schema import ScenarioError
 from hmpc.io.outputs import OutputDirError
 
-__all__ = ["MAX_DETECTIONS", "MAX_STEPS", "MAX_UAV_SAMPLES", "MIN_STEPS", "RunDirError",
+__all__ = ["MAX_DETECTIONS", "MAX_STEPS", "MAX_UAV_SAMPLES", "MIN_STEPS", "PLATFORM_KINDS",
+           "RunDirError",
            "default_steps",
            "replay_data", "replay_html", "sample_grid", "write_replay"]
 
@@ -53,6 +60,9 @@ _TABLES = ("uavs", "emitters", "tracks")
 
 #: Default largest number of detections (bearing rays) embedded; more are thinned evenly.
 MAX_DETECTIONS = 20_000
+
+#: Names of ``platforms.parquet``'s ``kind`` codes (0, 1, 2), as the page shows them.
+PLATFORM_KINDS = ("optical UAV", "jammer UAV", "manned aircraft")
 
 _ATOL_T = 1e-9  # s: a grid time finds the row recorded at that very time
 
@@ -237,7 +247,10 @@ def replay_data(folder: str | Path, max_steps: int | None = None,
         step's paths, :func:`_plans`) and, where the run recorded ``commands.parquet``,
         each UAV's ``command`` at its ticks (:func:`_commands`); ``meta`` also has
         ``sensor_range_m`` (m), ``origin`` (a geodetic run's tangent point, else None) and
-        ``commands`` (whether the commands were recorded).
+        ``commands`` (whether the commands were recorded).  Only a run with a mixed team
+        has ``platforms`` (:func:`_platforms`, where it recorded ``platforms.parquet``),
+        ``looks`` (:func:`_looks`, where it recorded ``looks.parquet``) and ``mixed``
+        (:func:`_mixed`, where its scenario has a ``mixed`` section).
 
     Raises
     ------
@@ -282,10 +295,120 @@ def replay_data(folder: str | Path, max_steps: int | None = None,
         _commands(commands, uavs, max_steps)
     meta["commands"] = commands is not None
     meta["statuses"] = list(STATUSES)
-    return {"meta": meta, "t": _rounded(grid, 3), "uavs": uavs, "emitters": emitters,
-            "zones": _zones(scenario),
-            "detections": _detections(folder / "detections.parquet", max_detections),
-            "plans": _plans(_read_optional(folder / "plans.parquet"))}
+    out = {"meta": meta, "t": _rounded(grid, 3), "uavs": uavs, "emitters": emitters,
+           "zones": _zones(scenario),
+           "detections": _detections(folder / "detections.parquet", max_detections),
+           "plans": _plans(_read_optional(folder / "plans.parquet"))}
+    out.update(_mixed_team(folder, scenario, max_steps, max_detections))
+    return out
+
+
+def _mixed_team(folder: Path, scenario: dict[str, Any], max_steps: int,
+                max_detections: int) -> dict[str, Any]:
+    """:func:`replay_data`'s keys of a mixed team: ``platforms``, ``looks`` and ``mixed``,
+    each only where the run has it (none at all for a run without a mixed team).
+    """
+    out: dict[str, Any] = {}
+    p = _read_optional(folder / "platforms.parquet")
+    if p is not None:
+        out["platforms"] = _platforms(p, max_steps)
+    looks = _read_optional(folder / "looks.parquet")
+    if looks is not None:
+        out["looks"] = _looks(looks, max_detections)
+    mixed = _mixed(scenario)
+    if mixed is not None:
+        out["mixed"] = mixed
+    return out
+
+
+def _mixed(scenario: dict[str, Any]) -> dict[str, Any] | None:
+    """:func:`replay_data`'s ``mixed``: the threat's ``lethal_range_m`` (m, None: not
+    given) about the true emitter ``threat_emitter`` (its id, None: none) and the names of
+    the platform ``kinds`` (:data:`PLATFORM_KINDS`); None for a scenario without a
+    ``mixed`` section.
+    """
+    m = scenario.get("mixed")
+    if not isinstance(m, dict):
+        return None
+    lethal, threat = m.get("lethal_range_m"), m.get("threat_emitter")
+    return {"lethal_range_m": None if lethal is None else float(lethal),
+            "threat_emitter": None if threat is None else int(threat),
+            "kinds": list(PLATFORM_KINDS)}
+
+
+def _platforms(p: dict[str, Any], max_steps: int) -> list[dict[str, Any]]:
+    """:func:`replay_data`'s ``platforms``: per platform of ``platforms.parquet`` (by id)
+    its ``id``, ``kind`` (0 optical UAV, 1 jammer UAV, 2 manned aircraft) and its rows at
+    its own group ticks: ``t`` (s, increasing; the page shows the latest row at or before
+    its time), ``x``, ``y`` (m), ``heading`` (rad, from +x counter-clockwise), ``speed``
+    (m/s), ``in_zone``; a jammer UAV's also ``jamming`` (the jammers radiate), the manned
+    aircraft's also ``phase`` (0 hold, 1 ingress, 2 egress), ``js_db`` (J/S, dB; None: no
+    jamming power, -inf), ``hazard`` (1/s), ``exposure`` and ``threat_range`` (m, None: no
+    track).  Each platform's ticks are thinned to ``max_steps`` (:func:`sample_grid`), and
+    a large mixed team to :func:`default_steps` of its size.
+    """
+    ids = np.asarray(p["platform"]).astype(np.int64)
+    kinds = np.asarray(p["kind"]).astype(np.int64)
+    t_all = np.asarray(p["t"], float)
+    unique = np.unique(ids)
+    steps = min(max_steps, default_steps(len(unique)))
+    out = []
+    for pid in unique.tolist():
+        rows = np.flatnonzero(ids == pid)
+        order = np.argsort(t_all[rows], kind="stable")
+        rows = rows[order]
+        t = t_all[rows]
+        last = np.append(t[1:] != t[:-1], True)  # one row per tick: the last
+        rows, t = rows[last], t[last]
+        keep = sample_grid(t, steps)
+        rows, t = rows[keep], t[keep]
+
+        def col(name: str, rows: NDArray[np.intp] = rows) -> FloatArray:
+            return np.asarray(p[name], float)[rows]
+
+        def flag(name: str, rows: NDArray[np.intp] = rows) -> list[bool]:
+            return [bool(v) for v in np.asarray(p[name])[rows].tolist()]
+
+        kind = int(kinds[rows[0]])
+        entry: dict[str, Any] = {
+            "id": int(pid), "kind": kind, "t": _rounded(t, 3),
+            "x": _rounded(col("x"), 1), "y": _rounded(col("y"), 1),
+            "heading": _rounded(col("heading"), 3), "speed": _rounded(col("speed"), 2),
+            "in_zone": flag("in_zone")}
+        if kind == 1:
+            entry["jamming"] = flag("jamming")
+        if kind == 2:
+            js = col("js_db")
+            entry.update({
+                "phase": [int(v) for v in np.asarray(p["phase"])[rows].tolist()],
+                "js_db": _significant(np.where(np.isfinite(js), js, np.nan), 4),
+                "hazard": _significant(col("hazard"), 4),
+                "exposure": _significant(col("exposure"), 4),
+                "threat_range": _rounded(col("threat_range"), 1)})
+        out.append(entry)
+    return out
+
+
+def _looks(lk: dict[str, Any], max_n: int) -> dict[str, Any]:
+    """:func:`replay_data`'s ``looks``, the optical bearings and the radar fixes of
+    ``looks.parquet``: ``t`` (s, increasing), ``platform``, ``kind`` (0 optical bearing,
+    2 radar fix), the sensor's ``x``, ``y`` (m), the measured ``bearing`` (rad, from +x
+    counter-clockwise) and ``range`` (m, None: a bearing), thinned evenly to ``max_n``
+    (``total``: how many there were).
+    """
+    t = np.asarray(lk["t"], float)
+    n = len(t)
+    order = np.argsort(t, kind="stable")  # the page bisects on t
+    keep = order[np.arange(n) if n <= max_n
+                 else np.unique(np.linspace(0, n - 1, max_n).round().astype(np.intp))]
+    return {"t": _rounded(t[keep], 3),
+            "platform": np.asarray(lk["platform"])[keep].astype(int).tolist(),
+            "kind": np.asarray(lk["kind"])[keep].astype(int).tolist(),
+            "x": _rounded(np.asarray(lk["sensor_x"], float)[keep], 1),
+            "y": _rounded(np.asarray(lk["sensor_y"], float)[keep], 1),
+            "bearing": _rounded(np.asarray(lk["bearing"], float)[keep], 5),
+            "range": _rounded(np.asarray(lk["range"], float)[keep], 1),
+            "total": int(n)}
 
 
 def _detections(path: Path, max_n: int) -> dict[str, Any]:

@@ -28,12 +28,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from hmpc.core.arrays import FloatArray
 from hmpc.core.geometry import Zones, contains, segments_intersect
 from hmpc.planning.exact import exact_shortest_path
 
-__all__ = ["aircraft_goal", "jammer_station", "leg_to", "major_axis_direction",
+__all__ = ["aircraft_goal", "assign_cues", "jammer_station", "leg_to", "major_axis_direction",
            "optical_goal", "ray_clear_point"]
 
 #: Step along a ray in :func:`ray_clear_point`, m.
@@ -77,6 +78,40 @@ def optical_goal(threat: FloatArray, p_pos: FloatArray, member_pos: FloatArray,
     across += spread
     r = intended_range if cued else intended_range + stage_m
     return ray_clear_point(threat, across, zones, keep_out, r, r + 20000.0)
+
+
+def assign_cues(member_pos: FloatArray, speed: FloatArray, goals: FloatArray,
+                track_ids: list[int]) -> NDArray[np.int64]:
+    """The optical cue assignment: each track to at most one optical UAV, the assignment of
+    least total time to the cue points (``|goal - position| / speed``, straight line), by
+    :func:`scipy.optimize.linear_sum_assignment`.
+
+    Parameters
+    ----------
+    member_pos : (U, 2) float array, m
+        The optical UAVs.
+    speed : (U,) float array, m/s
+        Their cruise speeds.
+    goals : (U, T, 2) float array, m
+        Each member's cue point for each cue-ready track.
+    track_ids : list of int
+        The T tracks' ids.
+
+    Returns
+    -------
+    (U,) int array
+        Each member's track id; -1 for a member left without one (more UAVs than tracks).
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    out = np.full(len(member_pos), -1, dtype=np.int64)
+    if not len(track_ids) or not len(member_pos):
+        return out
+    d = goals - member_pos[:, None, :]
+    cost = np.hypot(d[..., 0], d[..., 1]) / speed[:, None]
+    rows, cols = linear_sum_assignment(cost)
+    out[rows] = np.asarray(track_ids, dtype=np.int64)[cols]
+    return out
 
 
 def jammer_station(threat: FloatArray, aircraft: FloatArray, zones: Zones, keep_out: float,

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from hmpc.config.platforms import Mixed, PlatformGroup
 from hmpc.config.scenario import Scenario
@@ -45,7 +46,13 @@ from hmpc.control.platforms import (
 )
 from hmpc.core.arrays import FloatArray
 from hmpc.core.geometry import Zones, contains
-from hmpc.planning.roles import aircraft_goal, jammer_station, leg_to, optical_goal
+from hmpc.planning.roles import (
+    aircraft_goal,
+    assign_cues,
+    jammer_station,
+    leg_to,
+    optical_goal,
+)
 from hmpc.sensors.bearing.filter import bearing_update
 from hmpc.sensors.optical.model import OpticalSensor, cue_ready, ellipse_semi_major
 from hmpc.sensors.radar.model import ActiveRadar
@@ -71,6 +78,8 @@ PHASES = ("hold", "ingress", "egress")
 _THREE_SIGMA = 3.0
 #: The aircraft's J/S margin over ``js_required_db`` for entering the lethal range, dB.
 JS_MARGIN_DB = 3.0
+#: Goal points keep this far outside every zone, m.
+_KEEP_OUT = 1000.0
 #: Within this many update steps of its goal a member holds (stop, or loiter).
 _AT_GOAL_STEPS = 1.0
 
@@ -121,6 +130,9 @@ class _Group:
     legs: FloatArray = field(default_factory=lambda: np.zeros((0, 2, 2)))
     home: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     last_look: FloatArray = field(default_factory=lambda: np.zeros(0))
+    #: optical: each member's cued track id (-1: none) and the cue-ready tracks' (x, P)
+    cues: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    tracks: dict[int, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
 
     @property
     def kind(self) -> str:
@@ -147,6 +159,7 @@ class Platforms:
         ids = [e.id for e in scn.emitters]
         self.threat_index = ids.index(mx.threat_emitter)
         self.threat_id = mx.threat_emitter
+        self.emitter_index = {k: i for i, k in enumerate(ids)}
         self.radar = threat_radar(mx, scn.emitters[self.threat_index].scan_rate_deg_s)
         self.weights = PathWeights(mx.costs.k_d, mx.costs.k_v)
         self.groups = [self._group(g) for g in mx.groups()]
@@ -175,7 +188,7 @@ class Platforms:
         state = UavState(pos, heading, speed.copy(), accel)
         return _Group(cfg=g, ids=[m.id for m in g.members], motion=motion, state=state,
                       legs=np.full((n, 2, 2), np.nan), home=pos.copy(),
-                      last_look=np.full(n, -np.inf))
+                      last_look=np.full(n, -np.inf), cues=np.full(n, -1, dtype=np.int64))
 
     # -- what the loop asks ---------------------------------------------------------------
     def next_time(self) -> float:
@@ -207,12 +220,13 @@ class Platforms:
         return bool(masked(receiver, emitter_pos, jam, True, math.radians(self.mx.mask_deg)))
 
     # -- a step ---------------------------------------------------------------------------
-    def step(self, t: float, tracker: Any, es_pos: FloatArray, threat_true: FloatArray,
+    def step(self, t: float, tracker: Any, es_pos: FloatArray, emitters_true: FloatArray,
              record_track: Any) -> None:
         """Everything at ``t`` (module docstring): ``tracker`` the mission's, ``es_pos``
-        (U, 2) the ES UAVs now, ``threat_true`` (2,) the threat's true position,
-        ``record_track(t, id, x, P)`` the recorder's track update.
+        (U, 2) the ES UAVs now, ``emitters_true`` (E, 2) the emitters' true positions (in
+        the scenario's order), ``record_track(t, id, x, P)`` the recorder's track update.
         """
+        threat_true = emitters_true[self.threat_index]
         for g in self.groups:
             g.at(t)
         jam = self.jammer_positions(t)
@@ -234,7 +248,11 @@ class Platforms:
         for g in self.groups:
             if g.next_tick > t:
                 continue
-            self._look(g, t, tracker, est, threat_true, record_track)
+            if g.kind == "optical":
+                self._cue(g, tracker, t)
+                self._look_optical(g, t, tracker, emitters_true, record_track)
+            elif g.kind == "aircraft":
+                self._look_radar(g, t, tracker, est, threat_true, record_track)
             est = self._threat_estimate(tracker, t)
             self._decide(g, t, est, es_pos)
             g.next_tick = t + g.motion.interval
@@ -281,48 +299,78 @@ class Platforms:
             self.phase = "egress"
             self.t_release = t
 
-    def _look(self, g: _Group, t: float, tracker: Any,
-              est: tuple[FloatArray, FloatArray] | None, threat_true: FloatArray,
-              record_track: Any) -> None:
-        """The group's sensors look (optical: cued members; aircraft: adaptive revisit)."""
-        if est is None or g.kind == "jammer":
+    def _cue(self, g: _Group, tracker: Any, t: float) -> None:
+        """Each optical member's track (:func:`hmpc.planning.roles.assign_cues`): among the
+        active tracks whose 95 % ellipse fits the field of view at the intended range, the
+        assignment of least total time to the cue points; ``g.cues`` (U,) track ids, -1
+        for a member without one.
+        """
+        opt = _optical(g.cfg)
+        r = g.cfg.optical.intended_range_m
+        ids = [k for k in tracker.active(t)]
+        ready = []
+        for k in ids:
+            x, p = tracker.position(k, t)
+            if bool(cue_ready(opt, p, r)):
+                ready.append((k, np.asarray(x), np.asarray(p)))
+        g.tracks = {k: (x, p) for k, x, p in ready}
+        goals = [[optical_goal(x, p, g.state.pos[i], r, True, self.zones, _KEEP_OUT)
+                  for _, x, p in ready] for i in range(len(g.ids))]
+        g.cues = assign_cues(g.state.pos, g.motion.dynamics.cruise_speed,
+                             np.array(goals).reshape(len(g.ids), len(ready), 2),
+                             [k for k, _, _ in ready])
+
+    def _look_optical(self, g: _Group, t: float, tracker: Any, emitters_true: FloatArray,
+                      record_track: Any) -> None:
+        """Each cued optical member that sees its track's emitter inside its cone reports
+        a bearing, fused by the bearing EKF.
+        """
+        opt = _optical(g.cfg)
+        pos = g.state.pos
+        for i, k in enumerate(g.cues):
+            if k < 0 or t - g.last_look[i] < opt.frame_interval - 1e-9:
+                continue
+            x_k = g.tracks[int(k)][0]
+            pointing = math.atan2(x_k[1] - pos[i, 1], x_k[0] - pos[i, 0])
+            truth = emitters_true[self.emitter_index[int(k)]]
+            if not bool(opt.sees(pos[i], pointing, truth)):
+                continue
+            b = opt.measure(self.rng, pos[i], truth)
+            x, p = tracker.predicted(int(k), t)
+            xu, pu, _, _ = bearing_update(x, p, b, pos[i], opt.bearing_sigma)
+            tracker.table.set_posterior(int(k), t, xu, pu)
+            g.last_look[i] = t
+            self.looks.append((t, g.ids[i], 0, b, math.nan, pos[i, 0], pos[i, 1]))
+            record_track(t, int(k), xu, pu)
+
+    def _look_radar(self, g: _Group, t: float, tracker: Any,
+                    est: tuple[FloatArray, FloatArray] | None, threat_true: FloatArray,
+                    record_track: Any) -> None:
+        """The aircraft's radar looks at the threat when its adaptive revisit asks: the
+        track's predicted 95 % semi-major axis above ``revisit_threshold_m``, at least
+        ``min_revisit_s`` since its last look, the threat within range.
+        """
+        if est is None or not self.radar_on:
             return
         k = self.threat_id
+        rad = _radar(g.cfg)
         pos = g.state.pos
         for i in range(len(g.ids)):
-            if g.kind == "optical":
-                opt = _optical(g.cfg)
-                if t - g.last_look[i] < opt.frame_interval - 1e-9:
-                    continue
-                if not bool(cue_ready(opt, est[1], g.cfg.optical.intended_range_m)):
-                    continue
-                pointing = math.atan2(est[0][1] - pos[i, 1], est[0][0] - pos[i, 0])
-                if not bool(opt.sees(pos[i], pointing, threat_true)):
-                    continue
-                b = opt.measure(self.rng, pos[i], threat_true)
-                x, p = tracker.predicted(k, t)
-                xu, pu, _, _ = bearing_update(x, p, b, pos[i], opt.bearing_sigma)
-                tracker.table.set_posterior(k, t, xu, pu)
-                g.last_look[i] = t
-                self.looks.append((t, g.ids[i], 0, b, math.nan, pos[i, 0], pos[i, 1]))
-                record_track(t, k, xu, pu)
-            elif g.kind == "aircraft" and self.radar_on:
-                rad = _radar(g.cfg)
-                if t - g.last_look[i] < rad.min_revisit - 1e-9:
-                    continue
-                if float(ellipse_semi_major(est[1])) <= rad.revisit_threshold:
-                    continue
-                if float(np.hypot(*(threat_true - pos[i]))) > rad.max_range:
-                    continue
-                z, _ = rad.measure(self.rng, pos[i], threat_true)
-                r = rad.covariance(est[0] - pos[i])  # R at the predicted geometry
-                tracker.update(k, t, z, r)
-                g.last_look[i] = t
-                d = z - pos[i]
-                self.looks.append((t, g.ids[i], 2, math.atan2(d[1], d[0]),
-                                   float(np.hypot(*d)), pos[i, 0], pos[i, 1]))
-                _, xu, pu = tracker.estimate(k)
-                record_track(t, k, xu, pu)
+            if t - g.last_look[i] < rad.min_revisit - 1e-9:
+                continue
+            if float(ellipse_semi_major(est[1])) <= rad.revisit_threshold:
+                continue
+            if float(np.hypot(*(threat_true - pos[i]))) > rad.max_range:
+                continue
+            z, _ = rad.measure(self.rng, pos[i], threat_true)
+            r = rad.covariance(est[0] - pos[i])  # R at the predicted geometry
+            tracker.update(k, t, z, r)
+            g.last_look[i] = t
+            d = z - pos[i]
+            self.looks.append((t, g.ids[i], 2, math.atan2(d[1], d[0]), float(np.hypot(*d)),
+                               pos[i, 0], pos[i, 1]))
+            _, xu, pu = tracker.estimate(k)
+            record_track(t, k, xu, pu)
 
     def _decide(self, g: _Group, t: float, est: tuple[FloatArray, FloatArray] | None,
                 es_pos: FloatArray) -> None:
@@ -379,15 +427,18 @@ class Platforms:
         pos = g.state.pos
         if est is None:
             return g.home
-        keep = 1000.0
+        keep = _KEEP_OUT
         if g.kind == "optical":
-            opt = g.cfg.optical
-            cued = bool(cue_ready(_optical(g.cfg), est[1], opt.intended_range_m))
-            n = len(g.ids)
-            return np.stack([optical_goal(est[0], est[1], pos[i], opt.intended_range_m, cued,
-                                          self.zones, keep,
-                                          spread=(i - (n - 1) / 2) * math.radians(30.0))
-                             for i in range(n)])
+            r = g.cfg.optical.intended_range_m
+            out = []
+            for i, k in enumerate(g.cues):
+                if k >= 0:  # cued: the track's cue point
+                    x, p = g.tracks[int(k)]
+                    out.append(optical_goal(x, p, pos[i], r, True, self.zones, _KEEP_OUT))
+                else:  # waiting: the threat's staging point
+                    out.append(optical_goal(est[0], est[1], pos[i], r, False, self.zones,
+                                            _KEEP_OUT))
+            return np.stack(out)
         if g.kind == "jammer":
             ac = self.aircraft_position(t)
             if ac is None:
@@ -402,11 +453,11 @@ class Platforms:
         c = self.mx.costs
         if g.kind == "optical":
             opt = _optical(g.cfg)
-            cued = np.full(len(g.ids), bool(cue_ready(opt, est[1], g.cfg.optical.intended_range_m)))
-            info = opt.information(est[0][None, None, :] - q)
-            p = np.broadcast_to(est[1], (len(g.ids), 2, 2))
-            return optical_cost(q, np.broadcast_to(est[0], (len(g.ids), 2)), p, info, cued,
-                                c.k_lambda)
+            cued = g.cues >= 0
+            x = np.stack([g.tracks[int(k)][0] if k >= 0 else est[0] for k in g.cues])
+            p = np.stack([g.tracks[int(k)][1] if k >= 0 else est[1] for k in g.cues])
+            info = opt.information(x[:, None, :] - q)
+            return optical_cost(q, x, p, info, cued, c.k_lambda)
         if g.kind == "jammer":
             ac = self.aircraft_position(t)
             if ac is not None:

@@ -342,13 +342,12 @@ class _Run:
     def platform_step(self, t: float) -> None:
         """The mixed team's platform groups at ``t`` (:meth:`Platforms.step`)."""
         assert self.platforms is not None
-        k = self.platforms.threat_index
 
         def record(tt: float, key: int, x: FloatArray, p: FloatArray) -> None:
             self.rec.track(tt, key, x, p, update=True)
 
         self.platforms.step(t, self.mission.tracker, self.state.pos,
-                            self.truth.positions_at(t)[k], record)
+                            self.truth.positions_at(t), record)
 
     def tick(self, t: float) -> None:
         """Planner (when due) and controller at time ``t``."""

@@ -13,6 +13,18 @@
   var EMITTER_COLORS = ["#6a3d9a", "#b15928", "#1b9e77", "#e7298a", "#666666", "#a6761d"];
   var ZONE_FILL = "rgba(214, 39, 40, 0.22)";
   var ZONE_EDGE = "#d62728";
+  // a mixed team (data.platforms, data.looks, data.mixed; absent in a run without one)
+  var PLATFORMS = data.platforms || [];
+  var LOOKS = data.looks || { t: [], platform: [], kind: [], x: [], y: [], bearing: [], range: [], total: 0 };
+  var MIXED = data.mixed || null;
+  var KIND_NAMES = (MIXED && MIXED.kinds) || ["optical UAV", "jammer UAV", "manned aircraft"];
+  var KIND_SYMBOLS = ["diamond", "star", "aircraft"];   // by platforms.parquet's kind code
+  var KIND_COLORS = ["#00a3a3", "#c000c0", "#0b3d91"];
+  var PHASES = ["hold", "ingress", "egress"];
+  var JAM_HALO = "rgba(192, 0, 192, 0.22)";
+  var LETHAL_COLOR = "#ff0000";
+  var LETHAL_LABEL = "#b00000";  // darker: the circle alone has LETHAL_COLOR on the map
+  var OPTICAL_RAY_M = 20000;  // an optical bearing's length when the threat is not known
 
   var mapCanvas = document.getElementById("map");
   var errCanvas = document.getElementById("errors");
@@ -43,9 +55,10 @@
     range: document.getElementById("layer-range"),
     follow: document.getElementById("follow")
   };
-  var selected = null;  // {kind: "uav" | "emitter" | "zone", k: index}
+  var selected = null;  // {kind: "uav" | "emitter" | "zone" | "platform", k: index}
   // what the last drawMap drew, for the page's API (tests, scripts)
-  var drawn = { rays: [], plan: [], ranges: 0, ellipses: [], graticule: { lat: [], lon: [] }, scale: null };
+  var drawn = { rays: [], plan: [], ranges: 0, ellipses: [], graticule: { lat: [], lon: [] }, scale: null,
+                platforms: [], lethal: null, looks: [] };
 
   // -- geodesy (a geodetic run): WGS84 east-north of the tangent plane, as hmpc.core.geodesy
 
@@ -124,6 +137,30 @@
     return { x: x, y: y, heading: lerpAngle(u.heading, w.i, w.f), assigned: u.assigned[w.i] };
   }
 
+  // index of the last tick at or before t (-1: none yet) of c, whose ticks c.t are increasing
+  // (a UAV's commands, a platform's rows)
+  function tickAt(c, t) {
+    var lo = -1, hi = c.t.length;
+    while (hi - lo > 1) { var mid = (lo + hi) >> 1; if (c.t[mid] <= t + 1e-9) { lo = mid; } else { hi = mid; } }
+    return lo;
+  }
+
+  // a platform at time t: its latest row at or before t (no interpolation), null before its first
+  function platformState(p, t) {
+    var j = tickAt(p, t);
+    if (j < 0 || p.x[j] === null || p.y[j] === null) { return null; }
+    return { j: j, t: p.t[j], x: p.x[j], y: p.y[j], heading: p.heading[j], speed: p.speed[j],
+             jamming: p.jamming ? p.jamming[j] : false };
+  }
+
+  // the true threat emitter (data.mixed.threat_emitter) at time t: {x, y} (m), null if not known
+  function threatAt(t) {
+    if (!MIXED || MIXED.threat_emitter === null || !(MIXED.threat_emitter in emitterIndex)) { return null; }
+    var e = data.emitters[emitterIndex[MIXED.threat_emitter]], w = where(t);
+    var x = lerp(e.x, w.i, w.f), y = lerp(e.y, w.i, w.f);
+    return x === null || y === null ? null : { x: x, y: y };
+  }
+
   // 95 % error ellipse of [[pxx, pxy], [pxy, pyy]] (m^2): semi-axes a >= b (m), major-axis angle
   function ellipseAxes(pxx, pxy, pyy) {
     var mean = 0.5 * (pxx + pyy);
@@ -160,6 +197,13 @@
       });
       z.polygons.forEach(function (p) { p.forEach(function (v) { xs.push(v[0]); ys.push(v[1]); }); });
     });
+    PLATFORMS.forEach(function (p) { add(p.x, p.y); });
+    if (MIXED && MIXED.lethal_range_m && MIXED.threat_emitter in emitterIndex) {  // the lethal circle whole
+      var te = data.emitters[emitterIndex[MIXED.threat_emitter]], r = MIXED.lethal_range_m;
+      for (var k = 0; k < te.x.length; k++) {
+        if (te.x[k] !== null && te.y[k] !== null) { xs.push(te.x[k] - r, te.x[k] + r); ys.push(te.y[k] - r, te.y[k] + r); }
+      }
+    }
     if (!xs.length) { return { x0: -1000, x1: 1000, y0: -1000, y1: 1000 }; }
     var x0 = Math.min.apply(null, xs), x1 = Math.max.apply(null, xs);
     var y0 = Math.min.apply(null, ys), y1 = Math.max.apply(null, ys);
@@ -396,6 +440,101 @@
     });
   }
 
+  // the threat's lethal range: a dashed red circle about the true threat emitter
+  function drawLethal(ctx) {
+    drawn.lethal = null;
+    var r = MIXED && MIXED.lethal_range_m, c = threatAt(current);
+    if (!r || !c) { return; }
+    var rpx = r * view.scale;
+    ctx.strokeStyle = LETHAL_COLOR; ctx.lineWidth = 1.5; ctx.setLineDash([10, 6]);
+    ctx.beginPath(); ctx.arc(sx(c.x), sy(c.y), rpx, 0, 2 * Math.PI); ctx.stroke();
+    ctx.setLineDash([]);
+    ctx.fillStyle = LETHAL_LABEL; ctx.font = "10px sans-serif"; ctx.textAlign = "center"; ctx.textBaseline = "bottom";
+    ctx.fillText("lethal range " + fmtMetres(r), sx(c.x), sy(c.y) - rpx - 2);
+    drawn.lethal = { x: c.x, y: c.y, r_m: r, r_px: rpx, cx_px: sx(c.x), cy_px: sy(c.y) };
+  }
+
+  // index of the last look at or before t (-1: none)
+  function lastLook(t) {
+    var lo = -1, hi = LOOKS.t.length;
+    while (hi - lo > 1) { var mid = (lo + hi) >> 1; if (LOOKS.t[mid] <= t) { lo = mid; } else { hi = mid; } }
+    return lo;
+  }
+
+  // the optical bearings (thin, 1.2 times the sensor's distance to the threat, else
+  // OPTICAL_RAY_M) and radar fixes (a line to the fix) of the last RAY_WINDOW_S, fading with age
+  function drawLooks(ctx) {
+    drawn.looks = [];
+    if (!layerBox.rays.checked || !LOOKS.t.length) { return; }
+    var threat = threatAt(current);
+    for (var j = lastLook(current); j >= 0 && LOOKS.t[j] > current - RAY_WINDOW_S; j--) {
+      var age = current - LOOKS.t[j], b = LOOKS.bearing[j], x = LOOKS.x[j], y = LOOKS.y[j];
+      var fix = LOOKS.kind[j] === 2 && LOOKS.range[j] !== null;
+      var length = fix ? LOOKS.range[j] : threat ? 1.2 * Math.hypot(threat.x - x, threat.y - y) : OPTICAL_RAY_M;
+      var ex = x + length * Math.cos(b), ey = y + length * Math.sin(b);
+      ctx.globalAlpha = 0.15 + 0.7 * (1 - age / RAY_WINDOW_S);
+      ctx.strokeStyle = KIND_COLORS[LOOKS.kind[j]] || "#888"; ctx.lineWidth = fix ? 1.2 : 0.7;
+      ctx.beginPath(); ctx.moveTo(sx(x), sy(y)); ctx.lineTo(sx(ex), sy(ey));
+      if (fix) {  // a small cross at the fix
+        ctx.moveTo(sx(ex) - 4, sy(ey) - 4); ctx.lineTo(sx(ex) + 4, sy(ey) + 4);
+        ctx.moveTo(sx(ex) - 4, sy(ey) + 4); ctx.lineTo(sx(ex) + 4, sy(ey) - 4);
+      }
+      ctx.stroke();
+      drawn.looks.push([LOOKS.platform[j], LOOKS.kind[j], LOOKS.t[j], b]);
+    }
+    ctx.globalAlpha = 1;
+  }
+
+  // a platform's symbol path about the origin (canvas units, y down): the aircraft's points along +x
+  function platformPath(ctx, symbol) {
+    ctx.beginPath();
+    if (symbol === "diamond") {
+      ctx.moveTo(0, -8); ctx.lineTo(7, 0); ctx.lineTo(0, 8); ctx.lineTo(-7, 0);
+    } else if (symbol === "star") {  // five points
+      for (var k = 0; k < 10; k++) {
+        var r = k % 2 ? 3.8 : 9, a = -Math.PI / 2 + k * Math.PI / 5;
+        if (k === 0) { ctx.moveTo(r * Math.cos(a), r * Math.sin(a)); } else { ctx.lineTo(r * Math.cos(a), r * Math.sin(a)); }
+      }
+    } else {
+      ctx.moveTo(15, 0); ctx.lineTo(-9, 8.5); ctx.lineTo(-9, -8.5);
+    }
+    ctx.closePath();
+  }
+
+  // the platforms at their rows shown (states, null: none yet): the radiating jammers' halos,
+  // then the symbols (the aircraft's along its heading), then the labels
+  function drawPlatforms(ctx, states) {
+    drawn.platforms = [];
+    PLATFORMS.forEach(function (p, k) {
+      var s = states[k];
+      if (!s || !s.jamming) { return; }
+      ctx.beginPath(); ctx.arc(sx(s.x), sy(s.y), 17, 0, 2 * Math.PI);
+      ctx.fillStyle = JAM_HALO; ctx.fill();
+      ctx.strokeStyle = KIND_COLORS[p.kind] || "#555"; ctx.lineWidth = 1; ctx.setLineDash([3, 3]); ctx.stroke();
+      ctx.setLineDash([]);
+    });
+    PLATFORMS.forEach(function (p, k) {
+      var s = states[k];
+      if (!s) { return; }
+      var px = sx(s.x), py = sy(s.y);
+      ctx.save();
+      ctx.translate(px, py);
+      if (p.kind === 2) { ctx.rotate(-(s.heading === null ? 0 : s.heading)); }  // screen y points down
+      platformPath(ctx, KIND_SYMBOLS[p.kind] || "diamond");
+      ctx.fillStyle = KIND_COLORS[p.kind] || "#555"; ctx.fill();
+      ctx.strokeStyle = "#111"; ctx.lineWidth = 0.8; ctx.stroke();
+      ctx.restore();
+      drawn.platforms.push({ id: p.id, kind: p.kind, t: s.t, x: s.x, y: s.y, px: px, py: py, jamming: !!s.jamming });
+    });
+    ctx.font = "bold 11px sans-serif"; ctx.textAlign = "left"; ctx.textBaseline = "top";
+    PLATFORMS.forEach(function (p, k) {
+      var s = states[k];
+      if (!s) { return; }
+      ctx.fillStyle = KIND_COLORS[p.kind] || "#555";
+      ctx.fillText(String(p.id), sx(s.x) + 12, sy(s.y) + 10);
+    });
+  }
+
   function drawTrail(ctx, ax, ay, i, last, color, width) {
     ctx.strokeStyle = color;
     ctx.lineWidth = width;
@@ -459,8 +598,12 @@
     if (!view.fitted) { resetView(); view.fitted = true; }
     var w = where(current), i = w.i;
     var states = data.uavs.map(function (u) { return uavState(u, current); });
+    var pstates = PLATFORMS.map(function (p) { return platformState(p, current); });
     if (layerBox.follow.checked && selected && selected.kind === "uav" && states[selected.k]) {
       view.cx = states[selected.k].x; view.cy = states[selected.k].y;
+    }
+    if (layerBox.follow.checked && selected && selected.kind === "platform" && pstates[selected.k]) {
+      view.cx = pstates[selected.k].x; view.cy = pstates[selected.k].y;
     }
     drawn.ellipses = [];
     ctx.fillStyle = "#fff";
@@ -470,6 +613,8 @@
     drawRanges(ctx, states);
     drawPlan(ctx);
     drawRays(ctx);
+    if (MIXED) { drawLethal(ctx); }
+    if (LOOKS.t.length) { drawLooks(ctx); }
 
     // emitter truth: trail and triangle
     data.emitters.forEach(function (e) {
@@ -501,6 +646,11 @@
     data.uavs.forEach(function (u, k) {
       drawTrail(ctx, u.x, u.y, i, states[k], uavColor(k), 1.4);
     });
+    ctx.globalAlpha = 0.6;
+    PLATFORMS.forEach(function (p, k) {  // a platform's trail: its rows up to the one shown
+      if (pstates[k]) { drawTrail(ctx, p.x, p.y, pstates[k].j, null, KIND_COLORS[p.kind] || "#555", 1.2); }
+    });
+    ctx.globalAlpha = 1;
     ctx.setLineDash([6, 4]);
     data.uavs.forEach(function (u, k) {
       var s = states[k];
@@ -516,9 +666,14 @@
     data.uavs.forEach(function (u, k) {
       if (states[k]) { drawUav(ctx, states[k], uavColor(k), String(u.id)); }
     });
+    drawPlatforms(ctx, pstates);
     if (selected && selected.kind === "uav" && states[selected.k]) {  // the selected UAV: a ring
       ctx.strokeStyle = "#111"; ctx.lineWidth = 1.5;
       ctx.beginPath(); ctx.arc(sx(states[selected.k].x), sy(states[selected.k].y), 14, 0, 2 * Math.PI); ctx.stroke();
+    }
+    if (selected && selected.kind === "platform" && pstates[selected.k]) {  // the selected platform: a ring
+      ctx.strokeStyle = "#111"; ctx.lineWidth = 1.5;
+      ctx.beginPath(); ctx.arc(sx(pstates[selected.k].x), sy(pstates[selected.k].y), 19, 0, 2 * Math.PI); ctx.stroke();
     }
     drawScaleBar(ctx);
     if (!N) {
@@ -640,6 +795,12 @@
       ctx.lineWidth = 1; ctx.strokeStyle = ZONE_EDGE; ctx.strokeRect(1.5, 1.5, 23, 11);
     } else if (kind === "dotmark") {
       ctx.beginPath(); ctx.arc(13, 7, 4, 0, 2 * Math.PI); ctx.fill();
+    } else if (kind === "diamond" || kind === "star" || kind === "aircraft") {
+      ctx.translate(13, 7); ctx.scale(0.7, 0.7);
+      platformPath(ctx, kind); ctx.fill();
+    } else if (kind === "halo") {
+      ctx.fillStyle = JAM_HALO; ctx.beginPath(); ctx.arc(13, 7, 6.5, 0, 2 * Math.PI); ctx.fill();
+      ctx.lineWidth = 1; ctx.setLineDash([2, 2]); ctx.stroke();
     }
     return s;
   }
@@ -675,6 +836,34 @@
     parent.appendChild(h);
   }
 
+  // the mixed team's legend rows: one per platform kind present, the jammers' halo, the lethal
+  // range and the looks
+  function buildMixedLegend(lg) {
+    heading(lg, "mixed team: trail, symbol");
+    [0, 1, 2].forEach(function (kind) {
+      var mine = PLATFORMS.filter(function (p) { return p.kind === kind; });
+      if (!mine.length) { return; }
+      var text = KIND_NAMES[kind] + " " + mine.map(function (p) { return p.id; }).join(", ");
+      var span = legendRow(lg, KIND_SYMBOLS[kind], KIND_COLORS[kind], text);
+      if (kind === 1) {
+        live(span, text, function () {
+          return mine.some(function (p) { var s = platformState(p, current); return s && s.jamming; }) ? ": radiating" : "";
+        });
+      } else if (kind === 2) {
+        live(span, text, function () {
+          var s = platformState(mine[0], current);
+          return s && mine[0].phase ? ": " + (PHASES[mine[0].phase[s.j]] || "?") : "";
+        });
+      }
+    });
+    if (PLATFORMS.some(function (p) { return p.kind === 1; })) { legendRow(lg, "halo", KIND_COLORS[1], "halo: the jammers radiate"); }
+    if (MIXED && MIXED.lethal_range_m) { legendRow(lg, "dash", LETHAL_COLOR, "threat lethal range " + fmtMetres(MIXED.lethal_range_m)); }
+    if (LOOKS.t.length) {
+      if (LOOKS.kind.indexOf(0) >= 0) { legendRow(lg, "line", KIND_COLORS[0], "optical bearing, fading over " + RAY_WINDOW_S + " s"); }
+      if (LOOKS.kind.indexOf(2) >= 0) { legendRow(lg, "line", KIND_COLORS[2], "aircraft radar fix, fading over " + RAY_WINDOW_S + " s"); }
+    }
+  }
+
   function buildLegend() {
     var lg = document.getElementById("legend");
     heading(lg, "UAVs: trail, heading, assigned emitter");
@@ -685,6 +874,7 @@
         return a === null ? "" : " \u2192 E" + a;
       });
     });
+    if (PLATFORMS.length || MIXED) { buildMixedLegend(lg); }
     heading(lg, "emitters and zones");
     legendRow(lg, "triangle", "#111", "emitter truth (trail)");
     data.emitters.forEach(function (e, k) { legendRow(lg, "ellipse", emitterColor(k), "E" + e.id + " estimate, 95 % ellipse"); });
@@ -730,6 +920,12 @@
       var d = Math.hypot(sx(s.x) - px, sy(s.y) - py);
       if (d < bestD) { bestD = d; best = { kind: "uav", k: k }; }
     });
+    PLATFORMS.forEach(function (p, k) {
+      var s = platformState(p, current);
+      if (!s) { return; }
+      var d = Math.hypot(sx(s.x) - px, sy(s.y) - py);
+      if (d < bestD) { bestD = d; best = { kind: "platform", k: k }; }
+    });
     data.emitters.forEach(function (e, k) {
       var x = lerp(e.x, w.i, w.f), y = lerp(e.y, w.i, w.f), d;
       if (x !== null && (d = Math.hypot(sx(x) - px, sy(y) - py)) < bestD) { bestD = d; best = { kind: "emitter", k: k }; }
@@ -757,7 +953,8 @@
   }
 
   function inspectText() {
-    if (!selected) { return "click a UAV, an emitter or a zone"; }
+    if (!selected) { return PLATFORMS.length ? "click a UAV, a platform, an emitter or a zone" : "click a UAV, an emitter or a zone"; }
+    if (selected.kind === "platform") { return PLATFORMS[selected.k] ? platformText(PLATFORMS[selected.k]) : "no such platform"; }
     var w = where(current), i = w.i, lines = [];
     if (selected.kind === "uav") {
       var u = data.uavs[selected.k], s = uavState(u, current);
@@ -792,10 +989,26 @@
   }
 
   // index of a UAV's last command at or before t (-1: none yet); its ticks are increasing
-  function commandAt(c, t) {
-    var lo = -1, hi = c.t.length;
-    while (hi - lo > 1) { var mid = (lo + hi) >> 1; if (c.t[mid] <= t + 1e-9) { lo = mid; } else { hi = mid; } }
-    return lo;
+  function commandAt(c, t) { return tickAt(c, t); }
+
+  // the inspector's text of a platform: its row shown (the latest at or before the time)
+  function platformText(p) {
+    var s = platformState(p, current), lines = [KIND_NAMES[p.kind] + " " + p.id];
+    if (!s) { lines.push("no row at this time"); return lines.join("\n"); }
+    lines.push("row of t = " + s.t.toFixed(1) + " s");
+    lines.push(fmtPos(s.x, s.y));
+    lines.push("heading " + (s.heading === null ? "\u2013" : (Math.atan2(Math.sin(s.heading), Math.cos(s.heading)) / DEG).toFixed(1) + "\u00b0") +
+               " (from east, anticlockwise), speed " + fmtNum(s.speed, " m/s"));
+    if (p.jamming) { lines.push("jamming: " + (s.jamming ? "radiating" : "silent")); }
+    if (p.kind === 2) {
+      var j = s.j;
+      lines.push("phase: " + (PHASES[p.phase[j]] || String(p.phase[j])));
+      lines.push("exposure " + fmtNum(p.exposure[j]) + ", hazard " + fmtNum(p.hazard[j], " /s"));
+      lines.push("J/S " + (p.js_db[j] === null ? "-\u221e dB (no jamming)" : fmtNum(p.js_db[j], " dB")));
+      lines.push(p.threat_range[j] === null ? "no threat track" : "threat estimate at " + fmtMetres(p.threat_range[j]));
+    }
+    if (p.in_zone && p.in_zone[s.j]) { lines.push("inside a no-fly zone"); }
+    return lines.join("\n");
   }
 
   function fmtNum(v, unit) { return v === null || v === undefined ? "\u2013" : String(v) + (unit || ""); }
@@ -952,6 +1165,13 @@
     play: function () { setPlaying(true); },
     pause: function () { setPlaying(false); },
     playing: function () { return playing; },
+    // each platform of a mixed team at the current time: [id, kind, x, y] (m; null: no row yet)
+    platformPositions: function () {
+      return PLATFORMS.map(function (p) {
+        var s = platformState(p, current);
+        return s ? [p.id, p.kind, s.x, s.y] : [p.id, p.kind, null, null];
+      });
+    },
     uavPositions: function () {
       return data.uavs.map(function (u) {
         var s = uavState(u, current);
@@ -965,7 +1185,9 @@
     },
     // what the last frame drew: rays [[uav, emitter, t, bearing]], plan [[uav, vertices,
     // target]], ranges (circles), ellipses [{id, a_m, b_m, a_px, b_px, enlarged}],
-    // graticule {lat: [deg], lon: [deg]}, scale {metres, pixels}
+    // graticule {lat: [deg], lon: [deg]}, scale {metres, pixels}; a mixed team's platforms
+    // [{id, kind, t (its row's), x, y (m), px, py (map canvas px), jamming}], lethal {x, y,
+    // r_m, r_px, cx_px, cy_px} (null: none) and looks [[platform, kind, t, bearing]]
     drawn: function () { return JSON.parse(JSON.stringify(drawn)); },
     view: function () { return { cx: view.cx, cy: view.cy, scale: view.scale }; },
     zoom: function (factor) { view.scale *= factor; redraw(); },
