@@ -100,6 +100,13 @@ def test_jamming_lowers_the_detection_probability() -> None:
     assert s_on == pytest.approx(s_off / (1 + jnr), rel=1e-12)
     assert float(detection_probability(RADAR, s_on)) < 1e-5 < 0.9 < float(
         detection_probability(RADAR, s_off))
+    # and raises the noise of its angle measurement by sqrt(1 + JNR)
+    from hmpc.world.threat import angle_noise
+
+    assert float(angle_noise(RADAR, s_on) / angle_noise(RADAR, s_off)) == pytest.approx(
+        math.sqrt(1 + jnr), rel=1e-12)
+    assert float(angle_noise(RADAR, 50.0)) == pytest.approx(
+        math.radians(3.0) / (1.6 * math.sqrt(100.0)), rel=1e-12)
 
 
 def test_masking_needs_the_jammer_lined_up_with_the_threat() -> None:

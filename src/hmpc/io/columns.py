@@ -172,6 +172,8 @@ COLUMNS: Mapping[str, tuple[Column, ...]] = {
                "(-inf: no jammer radiates)", _MIX),
         Column("hazard", "", "the threat's detection hazard rate against the aircraft, 1/s", _MIX),
         Column("exposure", "", "the crew's accumulated exposure, the hazard's integral", _MIX),
+        Column("threat_sigma_deg", "deg", "the threat radar's 1-sigma angle error on the "
+               "aircraft, beamwidth / (1.6 sqrt(2 SINR))", _MIX),
         Column("in_zone", "", "the member is inside a no-fly zone (an intrusion)", _MIX),
         Column("threat_range", "m", "distance from the threat's estimate (NaN: no track)", _MIX),
     ),

@@ -60,6 +60,7 @@ from hmpc.sim.truth import STREAM_PLATFORMS  # noqa: F401  (re-exported)
 from hmpc.world.dynamics import UavState
 from hmpc.world.threat import (
     ThreatRadar,
+    angle_noise,
     db,
     detection_probability,
     hazard_rate,
@@ -233,10 +234,12 @@ class Platforms:
         ac = self.aircraft_position(t)
         js_true = -math.inf
         lam = 0.0
+        sigma = math.nan
         if ac is not None:
             on = np.full(len(jam), self.jamming)
             s = float(sinr(self.radar, threat_true, ac, jam, on))
             lam = float(hazard_rate(self.radar, detection_probability(self.radar, s)))
+            sigma = math.degrees(float(angle_noise(self.radar, s)))
             if len(jam):
                 js_true = float(db(jamming_to_signal(self.radar, threat_true, ac, jam, on)))
         if self._last is not None:
@@ -260,7 +263,7 @@ class Platforms:
             for i, pid in enumerate(g.ids):
                 self.rows.append((t, pid, KIND_CODES[g.kind], st.pos[i, 0], st.pos[i, 1],
                                   st.heading[i], st.speed[i], PHASES.index(self.phase),
-                                  self.jamming, js_true, lam, self.exposure,
+                                  self.jamming, js_true, lam, self.exposure, sigma,
                                   bool(contains(self.zones, st.pos[i])),
                                   self._dist(est, st.pos[i])))
 
@@ -487,7 +490,7 @@ class Platforms:
     def columns(self) -> dict[str, np.ndarray]:
         """``platforms.parquet``'s columns (hmpc.io.columns)."""
         names = ("t", "platform", "kind", "x", "y", "heading", "speed", "phase", "jamming",
-                 "js_db", "hazard", "exposure", "in_zone", "threat_range")
+                 "js_db", "hazard", "exposure", "threat_sigma_deg", "in_zone", "threat_range")
         if not self.rows:
             cols = [np.zeros(0) for _ in names]
         else:
@@ -498,7 +501,7 @@ class Platforms:
         for k in ("jamming", "in_zone"):
             out[k] = out[k].astype(bool)
         for k in ("t", "x", "y", "heading", "speed", "js_db", "hazard", "exposure",
-                  "threat_range"):
+                  "threat_sigma_deg", "threat_range"):
             out[k] = out[k].astype(float)
         return out
 

@@ -21,6 +21,10 @@ are the textbook radar-equation forms, each written here with its assumption:
   ``lambda = -ln(1 - P_d) / T_scan`` (1/s) and the crew's accumulated exposure
   ``E(t) = integral lambda dt``; ``1 - exp(-E)`` is the probability that the threat has
   detected the aircraft at least once by ``t``.
+- **The radar's measurement of the aircraft.** Jamming also raises the noise of what the
+  radar measures: its angle error is the beam-splitting form
+  ``sigma_theta = theta_B / (k_m sqrt(2 SINR))``, ``theta_B`` the beamwidth, ``k_m = 1.6``
+  the monopulse slope (:func:`angle_noise`; recorded, not used by any decision).
 - **Masking.** A jammer that radiates swamps an ES receiver in its band whenever it is
   within ``mask_deg`` of the threat's bearing as that receiver sees them: the receiver
   cannot separate the two, and the threat's detection is lost.
@@ -40,7 +44,7 @@ from numpy.typing import ArrayLike
 from hmpc.core.arrays import BoolArray, FloatArray
 
 __all__ = [
-    "ThreatRadar", "angle_between", "db", "detection_probability", "hazard_rate",
+    "ThreatRadar", "angle_between", "angle_noise", "db", "detection_probability", "hazard_rate",
     "jamming_to_signal", "masked", "sinr",
 ]
 
@@ -159,6 +163,18 @@ def detection_probability(radar: ThreatRadar, sinr_lin: ArrayLike) -> FloatArray
     """Single-look P_d of a Swerling I target, square-law detector: ``P_fa^(1/(1+SINR))``."""
     s = np.asarray(sinr_lin, dtype=float)
     return np.asarray(radar.p_fa ** (1.0 / (1.0 + s)))
+
+
+#: The monopulse slope k_m of :func:`angle_noise`.
+MONOPULSE_SLOPE = 1.6
+
+
+def angle_noise(radar: ThreatRadar, sinr_lin: ArrayLike) -> FloatArray:
+    """The radar's 1-sigma angle error (rad) on the aircraft at ``sinr_lin`` (linear):
+    ``theta_B / (k_m sqrt(2 SINR))``, ``theta_B = 2 half_beamwidth``.
+    """
+    s = np.maximum(np.asarray(sinr_lin, dtype=float), 1e-12)
+    return np.asarray(2 * radar.half_beamwidth / (MONOPULSE_SLOPE * np.sqrt(2 * s)))
 
 
 def hazard_rate(radar: ThreatRadar, p_d: ArrayLike) -> FloatArray:
