@@ -60,7 +60,7 @@ nav:
       - "Sensors: TDOA": sensors-tdoa.md
       - Sweeps: sweeps.md
       - Stability: stability.md
-      - "Mixed platforms (sketch)": mixed-platforms.md
+      - "Mixed platforms": mixed-platforms.md
       - Delays: delays.md
       - Campaigns:
           - campaigns/README.md

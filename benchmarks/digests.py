@@ -33,7 +33,7 @@ DIFFERENCES = REFERENCE.with_name("digests-differences.json")
 REFERENCE_OVERRIDES = {"numerics.backend": "reference"}
 BUILTINS = ("thesis-fig4.1", "thesis-4.4.4", "thesis-4.6.1", "thesis-4.6.2", "thesis-5.5",
             "manoeuvring-emitters", "comms-emitters", "received-power", "clutter", "scan-based",
-            "tdoa", "delays", "defended-emitter")
+            "tdoa", "delays", "defended-emitter", "mixed-platforms")
 SHORT_S = 300.0
 
 
@@ -79,7 +79,10 @@ def run_case(case: tuple[str, dict[str, Any]]) -> tuple[dict[str, Any], dict[str
     name, overrides = case
     scn = load_scenario(name).with_overrides(**overrides)
     result = simulate(scn)
-    return ({t: getattr(result.recording, t) for t in TABLES}, summary_of(scn, result))
+    tables = {t: getattr(result.recording, t) for t in TABLES}
+    if result.platforms is not None:  # a mixed team (issue 33): its platforms too
+        tables["platforms"] = result.platforms.table
+    return tables, summary_of(scn, result)
 
 
 def digest_case(case: tuple[str, dict[str, Any]],

@@ -16,8 +16,8 @@ of the mean (2,000 resamples, seed 0):
 - the crew's exposure (hazard integral) and the probability of having been detected;
 - intrusions (every platform of every kind) and lethal-range rule breaches, summed;
 - the jammer's effectiveness: the mean J/S over the ingress (mixed);
-- the release time (mixed), and the threat track's RMSE / PCRLB over the last 300 s with
-  its NEES in the 95 % band.
+- the release time (mixed), the threat track's 95 % semi-major axis at the end, and its
+  RMSE / PCRLB over the last 300 s with its NEES in the 95 % band.
 
 The paired differences (mixed minus ES-only, seed by seed) of the time to strike accuracy
 (with ES-only's censored times as the duration: a lower bound on the gain) and of the
@@ -69,7 +69,20 @@ def run_one(case: tuple[str, int, float | None]) -> dict[str, Any]:
             "rows_inside": m["lethal_rule"]["rows_inside"],
             "js_ingress_db": m["mean_js_ingress_db"], "t_release": m["t_release_s"],
             "rms": e.get("rms_error_last_300s_m"), "pcrlb": e.get("pcrlb_rms_last_300s_m"),
-            "in_band": e.get("nees_in_band_frac"), "wall_s": s["wall_time_s"]}
+            "in_band": e.get("nees_in_band_frac"), "wall_s": s["wall_time_s"],
+            "final_semi_major_95_m": final_semi_major(res.recording.tracks,
+                                                      scn.mixed.threat_emitter)}
+
+
+def final_semi_major(tracks: dict[str, Any], threat: int) -> float | None:
+    """The threat track's last 95 % semi-major axis, m (None: no track)."""
+    from hmpc.metrics.mixed import semi_major_95
+
+    sel = np.flatnonzero(tracks["emitter"] == threat)
+    if not len(sel):
+        return None
+    k = sel[np.argmax(tracks["t"][sel])]
+    return float(semi_major_95(tracks["pxx"][k], tracks["pyy"][k], tracks["pxy"][k]))
 
 
 def mean_ci(x: list[float]) -> dict[str, Any]:
@@ -105,6 +118,7 @@ def team_stats(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "t_release_s": mean_ci([r["t_release"] for r in rows]),
         "mean_js_ingress_db": mean_ci([r["js_ingress_db"] for r in rows]),
         "rmse_over_pcrlb_last_300s": mean_ci(ratio),
+        "final_semi_major_95_m": mean_ci([r["final_semi_major_95_m"] for r in rows]),
         "nees_in_band": mean_ci([r["in_band"] for r in rows]),
         "wall_s": mean_ci([r["wall_s"] for r in rows]),
     }

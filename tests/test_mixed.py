@@ -6,6 +6,7 @@ check, the scenario's validation.  The end-to-end mission: tests/test_mixed_miss
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -267,11 +268,13 @@ def _data() -> dict:
     (lambda d: d["mixed"]["platforms"][2]["members"].append(
         {"id": 32, "x": 0.0, "y": -80000.0}), "at most one aircraft"),
     (lambda d: d["tracker"].update(model="imm"), "tracker.model = 'kalman'"),
+    (lambda d: d["mixed"]["platforms"][0]["members"][0].update(x=22000.0, y=40000.0),
+     "members[0]: platform 11 starts inside a no-fly zone"),
 ])
 def test_bad_mixed_sections_name_what_is_wrong(change, field: str) -> None:
     data = _data()
     change(data)
-    with pytest.raises(ScenarioError, match=field.replace(".", r"\.").replace("(", r"\(")):
+    with pytest.raises(ScenarioError, match=re.escape(field)):
         parse_scenario(data)
 
 

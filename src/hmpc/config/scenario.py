@@ -209,6 +209,17 @@ class Scenario(_DropNone):
             raise ValueError(f"mixed.platforms: member ids {sorted(clash)} are also uavs ids")
         if self.delays is not None:
             raise ValueError("mixed: not with [delays] (the platforms act at once)")
+        zones = self.zones()
+        if not zones.empty:
+            from hmpc.core.geometry import contains
+
+            margin = self.controller.nfz_margin_m
+            for gi, g in enumerate(mx.platforms):
+                for mi, m in enumerate(g.members):
+                    if bool(contains(zones, (m.x, m.y), margin)):
+                        raise ValueError(
+                            f"mixed.platforms[{gi}].members[{mi}]: platform {m.id} starts "
+                            f"inside a no-fly zone or within controller.nfz_margin_m of one")
         if self.tracker.model != "kalman" or self.tracker.association != "perfect":
             raise ValueError(
                 "mixed: needs tracker.model = 'kalman' and tracker.association = 'perfect' "

@@ -68,9 +68,13 @@ def summary_digest(summary: Mapping[str, Any], keys: list[str] | None = None) ->
 
 def run_digests(tables: Mapping[str, Mapping[str, np.ndarray]], summary: Mapping[str, Any],
                 keys: list[str] | None = None) -> dict[str, str]:
-    """Digests of the four tables and the summary: ``{"uavs": ..., ..., "summary": ...}``."""
+    """Digests of the four tables and the summary: ``{"uavs": ..., ..., "summary": ...}``;
+    a mixed team's run (issue 33) also of its ``platforms`` table, every column.
+    """
     out = {name: columns_digest({c: v for c, v in tables[name].items()
                                  if c in DIGEST_COLUMNS[name]}) for name in TABLES}
+    if "platforms" in tables:
+        out["platforms"] = columns_digest(tables["platforms"])
     out["summary"] = summary_digest(summary, keys)
     return out
 

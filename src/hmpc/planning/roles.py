@@ -73,7 +73,8 @@ def optical_goal(threat: FloatArray, p_pos: FloatArray, member_pos: FloatArray,
     """
     across = major_axis_direction(p_pos) + math.pi / 2
     side = np.array([math.cos(across), math.sin(across)])
-    if float(np.dot(member_pos - threat, side)) < 0:
+    rel = member_pos - threat
+    if float(rel[0] * side[0] + rel[1] * side[1]) < 0:
         across += math.pi
     across += spread
     r = intended_range if cued else intended_range + stage_m
