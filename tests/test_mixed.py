@@ -321,3 +321,13 @@ def test_cue_assignment_is_the_least_total_time() -> None:
     assert got.tolist() == [ids[best[0]], ids[best[1]]]
     one = assign_cues(pos, speed, goals[:, 2:3], [9])
     assert one.tolist() == [-1, 9]  # UAV 2 reaches track 9's point sooner
+
+
+def test_serve_refuses_a_mixed_team_with_exit_2(tmp_path: Path) -> None:
+    """The online controller has no platform groups: it says so instead of steering the
+    ES UAVs alone as if the rest of the team were not there.
+    """
+    out = subprocess.run([sys.executable, "-m", "hmpc", "serve", "mixed-platforms"],
+                         input="", capture_output=True, text=True, check=False, timeout=120)
+    assert out.returncode == 2
+    assert "mixed" in out.stderr and "Traceback" not in out.stderr

@@ -32,7 +32,8 @@ from numpy.typing import NDArray
 
 from hmpc.core.arrays import FloatArray
 from hmpc.core.geometry import Zones, contains, segments_intersect
-from hmpc.planning.exact import exact_shortest_path
+from hmpc.planning.exact import ExactField
+from hmpc.planning.visibility import zone_graph
 
 __all__ = ["aircraft_goal", "assign_cues", "jammer_station", "leg_to", "major_axis_direction",
            "optical_goal", "ray_clear_point"]
@@ -145,13 +146,14 @@ def aircraft_goal(phase: str, threat: FloatArray | None, aircraft: FloatArray,
 def leg_to(pos: FloatArray, goal: FloatArray, zones: Zones, margin: float) -> FloatArray:
     """The leg (2, 2), m, from ``pos`` toward ``goal``: the straight segment where it stays
     out of every zone (inflated by ``margin``), else the first segment of the exact shortest
-    path around them (:func:`hmpc.planning.exact.exact_shortest_path`); the straight segment
-    if no path exists.
+    path around them (:func:`hmpc.planning.exact.exact_shortest_path`'s, on the zones'
+    cached :class:`~hmpc.planning.visibility.ZoneGraph`: the same path); the straight
+    segment if no path exists.
     """
     seg = np.stack([pos, goal]).astype(float)
     if zones.empty or not bool(segments_intersect(zones, pos, goal, margin)):
         return seg
-    path, _ = exact_shortest_path(pos, goal, zones, margin)
+    path, _ = ExactField(zone_graph(zones, margin), goal).path(pos)
     if path is None or len(path) < 2:
         return seg
     return np.stack([np.asarray(pos, float), np.asarray(path[1], float)])

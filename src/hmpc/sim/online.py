@@ -81,6 +81,13 @@ class OnlineController:
                  max_state_age_s: float = MAX_STATE_AGE_S) -> None:
         if not (math.isfinite(max_state_age_s) and max_state_age_s > 0):
             raise ValueError(f"max_state_age_s must be a positive number, got {max_state_age_s}")
+        if scenario.mixed is not None:
+            from hmpc.core.errors import ScenarioError
+
+            raise ScenarioError(
+                "mixed: the online controller (hmpc serve) steers the ES UAVs of a scenario "
+                "without [mixed]; a mixed team's platforms run in simulation only "
+                "(docs/mixed-platforms.md)")
         self.scenario = scenario
         self.limits = InputLimits.of(scenario, max_time_jump_s)
         self.max_state_age_s = float(max_state_age_s)

@@ -134,6 +134,9 @@ class _Group:
     #: optical: each member's cued track id (-1: none) and the cue-ready tracks' (x, P)
     cues: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     tracks: dict[int, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
+    cue_goals: dict[int, FloatArray] = field(default_factory=dict)
+    #: the group's sensor model (optical or radar; None: a jammer)
+    sensor: Any = None
 
     @property
     def kind(self) -> str:
@@ -187,7 +190,10 @@ class Platforms:
         pos = np.array([[m.x, m.y] for m in g.members], dtype=float)
         heading = np.radians([m.heading_deg for m in g.members])
         state = UavState(pos, heading, speed.copy(), accel)
+        sensor = (_optical(g) if g.kind == "optical" else _radar(g) if g.kind == "aircraft"
+                  else None)
         return _Group(cfg=g, ids=[m.id for m in g.members], motion=motion, state=state,
+                      sensor=sensor,
                       legs=np.full((n, 2, 2), np.nan), home=pos.copy(),
                       last_look=np.full(n, -np.inf), cues=np.full(n, -1, dtype=np.int64))
 
@@ -308,7 +314,7 @@ class Platforms:
         assignment of least total time to the cue points; ``g.cues`` (U,) track ids, -1
         for a member without one.
         """
-        opt = _optical(g.cfg)
+        opt = g.sensor
         r = g.cfg.optical.intended_range_m
         ids = [k for k in tracker.active(t)]
         ready = []
@@ -317,18 +323,21 @@ class Platforms:
             if bool(cue_ready(opt, p, r)):
                 ready.append((k, np.asarray(x), np.asarray(p)))
         g.tracks = {k: (x, p) for k, x, p in ready}
-        goals = [[optical_goal(x, p, g.state.pos[i], r, True, self.zones, _KEEP_OUT)
-                  for _, x, p in ready] for i in range(len(g.ids))]
-        g.cues = assign_cues(g.state.pos, g.motion.dynamics.cruise_speed,
-                             np.array(goals).reshape(len(g.ids), len(ready), 2),
+        goals = np.array([[optical_goal(x, p, g.state.pos[i], r, True, self.zones, _KEEP_OUT)
+                           for _, x, p in ready] for i in range(len(g.ids))]
+                         ).reshape(len(g.ids), len(ready), 2)
+        g.cues = assign_cues(g.state.pos, g.motion.dynamics.cruise_speed, goals,
                              [k for k, _, _ in ready])
+        # each cued member's cue point, for its goal (_goals)
+        column = {k: j for j, (k, _, _) in enumerate(ready)}
+        g.cue_goals = {i: goals[i, column[int(k)]] for i, k in enumerate(g.cues) if k >= 0}
 
     def _look_optical(self, g: _Group, t: float, tracker: Any, emitters_true: FloatArray,
                       record_track: Any) -> None:
         """Each cued optical member that sees its track's emitter inside its cone reports
         a bearing, fused by the bearing EKF.
         """
-        opt = _optical(g.cfg)
+        opt = g.sensor
         pos = g.state.pos
         for i, k in enumerate(g.cues):
             if k < 0 or t - g.last_look[i] < opt.frame_interval - 1e-9:
@@ -356,7 +365,7 @@ class Platforms:
         if est is None or not self.radar_on:
             return
         k = self.threat_id
-        rad = _radar(g.cfg)
+        rad = g.sensor
         pos = g.state.pos
         for i in range(len(g.ids)):
             if t - g.last_look[i] < rad.min_revisit - 1e-9:
@@ -435,9 +444,8 @@ class Platforms:
             r = g.cfg.optical.intended_range_m
             out = []
             for i, k in enumerate(g.cues):
-                if k >= 0:  # cued: the track's cue point
-                    x, p = g.tracks[int(k)]
-                    out.append(optical_goal(x, p, pos[i], r, True, self.zones, _KEEP_OUT))
+                if k >= 0:  # cued: the track's cue point (found by _cue)
+                    out.append(g.cue_goals[i])
                 else:  # waiting: the threat's staging point
                     out.append(optical_goal(est[0], est[1], pos[i], r, False, self.zones,
                                             _KEEP_OUT))
@@ -455,7 +463,7 @@ class Platforms:
                    est: tuple[FloatArray, FloatArray], es_pos: FloatArray) -> FloatArray:
         c = self.mx.costs
         if g.kind == "optical":
-            opt = _optical(g.cfg)
+            opt = g.sensor
             cued = g.cues >= 0
             x = np.stack([g.tracks[int(k)][0] if k >= 0 else est[0] for k in g.cues])
             p = np.stack([g.tracks[int(k)][1] if k >= 0 else est[1] for k in g.cues])
