@@ -37,7 +37,7 @@ import numpy as np
 
 BUILTINS = ("thesis-fig4.1", "thesis-4.4.4", "thesis-4.6.1", "thesis-4.6.2", "thesis-5.5",
             "manoeuvring-emitters", "comms-emitters", "received-power", "clutter",
-            "scan-based", "tdoa", "delays", "defended-emitter")
+            "scan-based", "tdoa", "delays", "defended-emitter", "mixed-platforms")
 TUNING = "own seed and next; 21-40; 301-355; 401-403; 501-505; 3001-3010; 5001-5006"
 
 
