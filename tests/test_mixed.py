@@ -238,22 +238,28 @@ def _mixed() -> object:
 
 
 def test_the_lethal_range_check_finds_a_breach() -> None:
+    """A breach: a row inside the true lethal range, nearer than the row before, while the
+    threat is not localized or not jammed; an uncleared row that does not close in is
+    counted apart (a lapse being left).
+    """
     mx = _mixed()
     threat = np.array([0.0, 0.0])
-    # aircraft rows at t = 0, 3, 6: 40 km (outside), 25 km, 25 km; the jammer 8 km out on
-    # its line of sight, radiating at t = 6 only
-    plat = {"t": np.array([0.0, 3.0, 6.0, 0.0, 3.0, 6.0]),
-            "kind": np.array([2, 2, 2, 1, 1, 1]),
-            "x": np.zeros(6), "y": np.array([-40e3, -25e3, -25e3, -8e3, -8e3, -8e3]),
-            "jamming": np.array([False, False, True, False, False, True])}
+    # aircraft rows at t = 0, 3, 6, 9: 40 km (outside), 25, 25 and 24 km; the jammer 8 km
+    # out on its line of sight, radiating from t = 6
+    t = np.array([0.0, 3.0, 6.0, 9.0])
+    plat = {"t": np.concatenate([t, t]), "kind": np.array([2] * 4 + [1] * 4),
+            "x": np.zeros(8), "y": np.array([-40e3, -25e3, -25e3, -24e3] + [-8e3] * 4),
+            "jamming": np.array([False] * 4 + [False, False, True, True])}
     tight = {"t": np.array([0.0]), "emitter": np.array([mx.threat_emitter]),
              "pxx": np.array([10.0**2]), "pyy": np.array([10.0**2]), "pxy": np.array([0.0])}
     loose = dict(tight, pxx=np.array([100.0**2]))
-    truth = np.broadcast_to(threat, (3, 2))
+    truth = np.broadcast_to(threat, (4, 2))
     ok = lethal_rule_breaches(mx, RADAR, plat, tight, truth)
-    assert (ok["rows_inside"], ok["breaches"], ok["breach_times"]) == (2, 1, [3.0])
-    bad = lethal_rule_breaches(mx, RADAR, plat, loose, truth)
-    assert bad["breaches"] == 2  # not localized: both rows inside break the rule
+    assert (ok["rows_inside"], ok["rows_inside_uncleared"], ok["breaches"],
+            ok["breach_times"]) == (3, 1, 1, [3.0])  # entered before the jammer radiated
+    bad = lethal_rule_breaches(mx, RADAR, plat, loose, truth)  # never localized
+    assert (bad["rows_inside_uncleared"], bad["breaches"], bad["breach_times"]) == (
+        3, 2, [3.0, 9.0])
 
 
 # -- the scenario -------------------------------------------------------------------------
@@ -270,6 +276,8 @@ def _data() -> dict:
     (lambda d: d["tracker"].update(model="imm"), "tracker.model = 'kalman'"),
     (lambda d: d["mixed"]["platforms"][0]["members"][0].update(x=22000.0, y=40000.0),
      "members[0]: platform 11 starts inside a no-fly zone"),
+    (lambda d: d["mixed"]["platforms"][2]["members"][0].update(y=10000.0),
+     "the aircraft starts 30000 m from the threat, within mixed.lethal_range_m"),
 ])
 def test_bad_mixed_sections_name_what_is_wrong(change, field: str) -> None:
     data = _data()
@@ -303,24 +311,32 @@ def test_the_same_seed_gives_the_same_mission() -> None:
 
 def test_cue_assignment_is_the_least_total_time() -> None:
     """Two optical UAVs, three cue-ready tracks: the assignment of least total time among
-    all six (checked by enumeration), each track to at most one UAV; with one track the
-    farther UAV is left without.
+    all six (by enumeration), each track to at most one UAV; a UAV keeps the track it
+    holds while that stays ready; the priority track (the threat) goes first.
     """
     import itertools
 
     from hmpc.planning.roles import assign_cues
 
-    pos = np.array([[0.0, 0.0], [10e3, 0.0]])
-    speed = np.array([30.0, 40.0])
-    goals = np.array([[[9e3, 1e3], [1e3, 2e3], [20e3, 5e3]],
-                      [[8e3, -1e3], [2e3, 1e3], [12e3, 3e3]]])
+    times = np.array([[300.0, 40.0, 700.0], [60.0, 250.0, 90.0]])
+    ready = np.ones((2, 3), dtype=bool)
     ids = [7, 8, 9]
-    got = assign_cues(pos, speed, goals, ids)
-    t = np.hypot(*(goals - pos[:, None, :]).transpose(2, 0, 1)) / speed[:, None]
-    best = min(itertools.permutations(range(3), 2), key=lambda p: t[0, p[0]] + t[1, p[1]])
-    assert got.tolist() == [ids[best[0]], ids[best[1]]]
-    one = assign_cues(pos, speed, goals[:, 2:3], [9])
-    assert one.tolist() == [-1, 9]  # UAV 2 reaches track 9's point sooner
+    free = np.array([-1, -1])
+    got = assign_cues(times, ready, ids, free)
+    best = min(itertools.permutations(range(3), 2),
+               key=lambda p: times[0, p[0]] + times[1, p[1]])
+    assert got.tolist() == [ids[best[0]], ids[best[1]]] == [8, 7]
+    # a held track is kept while ready, even where another assignment is quicker
+    assert assign_cues(times, ready, ids, np.array([9, -1])).tolist() == [9, 7]
+    held_gone = ready.copy()
+    held_gone[0, 2] = False  # track 9 no longer ready for UAV 1: it is free again
+    assert assign_cues(times, held_gone, ids, np.array([9, -1])).tolist() == [8, 7]
+    # the threat (9) first: the UAV that reaches its point soonest (UAV 2, 90 s) takes it
+    assert assign_cues(times, ready, ids, free, priority=9).tolist() == [8, 9]
+    # one track, two UAVs: one is left without
+    assert assign_cues(times[:, 2:], ready[:, 2:], [9], free).tolist() == [-1, 9]
+    # not ready: never assigned
+    assert assign_cues(times, np.zeros((2, 3), bool), ids, free).tolist() == [-1, -1]
 
 
 def test_serve_refuses_a_mixed_team_with_exit_2(tmp_path: Path) -> None:
@@ -331,3 +347,99 @@ def test_serve_refuses_a_mixed_team_with_exit_2(tmp_path: Path) -> None:
                          input="", capture_output=True, text=True, check=False, timeout=120)
     assert out.returncode == 2
     assert "mixed" in out.stderr and "Traceback" not in out.stderr
+
+
+# -- the runtime's rules ------------------------------------------------------------------
+def _platforms() -> object:
+    from hmpc.sim.platforms import Platforms
+    from hmpc.sim.truth import stream
+
+    scn = load_scenario("mixed-platforms")
+    return Platforms(scn, scn.zones(), stream(1, 7))
+
+
+def test_a_radiating_jammer_masks_the_threat_only_when_lined_up() -> None:
+    pl = _platforms()
+    jam = next(g for g in pl.groups if g.kind == "jammer")
+    threat, es = np.array([22e3, 40e3]), np.array([22e3, 20e3])
+    jam.state = UavState(np.array([[22e3, 30e3]]), jam.state.heading, jam.state.speed)
+    k = pl.threat_index
+    assert not pl.masks(0.0, k, es, threat)  # not radiating yet
+    pl.jamming = True
+    assert pl.masks(0.0, k, es, threat)
+    assert not pl.masks(0.0, k + 1, es, threat)  # another emitter: never masked
+    jam.state = UavState(np.array([[24e3, 30e3]]), jam.state.heading, jam.state.speed)
+    assert not pl.masks(0.0, k, es, threat)  # 11 deg off the threat's bearing
+
+
+def test_the_aircraft_rule_forbids_closing_in_uncleared_and_allows_leaving() -> None:
+    """25 km from the threat, heading at it: uncleared, every option that ends nearer is
+    inadmissible and every one that ends farther admissible; cleared with the jammer in
+    the main beam, closing in is admissible too.
+    """
+    pl = _platforms()
+    air = pl.aircraft()
+    jam = next(g for g in pl.groups if g.kind == "jammer")
+    threat = np.array([22e3, 40e3])
+    est = (threat, np.eye(2) * 10.0**2)
+    for heading in (math.pi / 2, -math.pi / 2):  # at the threat, away from it
+        air.state = UavState(np.array([[22e3, 15e3]]), np.array([heading]),
+                             np.array([150.0]), np.zeros(1))
+        q, _ = air.motion.end_states(air.state, air.motion.options(air.state))
+        nearer = np.hypot(*(q[0] - threat).T) < 25e3
+        pl.cleared = False
+        rule = pl._aircraft_rule(air.state, q, est, 0.0)
+        np.testing.assert_array_equal(rule[0], ~nearer)
+    air.state = UavState(np.array([[22e3, 15e3]]), np.array([math.pi / 2]),
+                         np.array([150.0]), np.zeros(1))
+    q, _ = air.motion.end_states(air.state, air.motion.options(air.state))
+    jam.state = UavState(np.array([[22e3, 33e3]]), jam.state.heading, jam.state.speed)
+    pl.cleared = pl.jamming = True
+    assert pl._aircraft_rule(air.state, q, est, 0.0).all()
+
+
+def test_the_threat_bound_counts_only_the_threats_looks() -> None:
+    """The merged recursion with a look at another emitter equals the ES-only bound; a look
+    at the threat lowers the bound after it and not before.
+    """
+    from hmpc.sim.assembly import build_sensor
+    from hmpc.sim.mixed_bound import threat_quality
+
+    scn = load_scenario("mixed-platforms")
+    sensor = build_sensor(scn)
+    t = np.arange(0.0, 100.0, 5.0)
+    dets = {"t": t, "emitter": np.ones(len(t), np.int64), "uav_x": np.full(len(t), 20e3),
+            "uav_y": np.full(len(t), 30e3)}
+    tracks = {"t": np.array([50.0, 99.0]), "emitter": np.array([1, 1]),
+              "x": np.array([22e3, 22e3]), "y": np.array([40e3, 40e3]),
+              "pxx": np.ones(2), "pxy": np.zeros(2), "pyy": np.ones(2)}
+
+    def truth_at(tt: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(np.array([22e3, 40e3]), (len(tt), 2))
+
+    def looks(emitter: int) -> dict:
+        return {"t": np.array([60.0]), "platform": np.array([11]),
+                "emitter": np.array([emitter]), "sensor_x": np.array([30e3]),
+                "sensor_y": np.array([40e3])}
+
+    none = threat_quality(scn, sensor, tracks, dets, {}, truth_at, 0.0, "numpy")
+    other = threat_quality(scn, sensor, tracks, dets, looks(2), truth_at, 0.0, "numpy")
+    mine = threat_quality(scn, sensor, tracks, dets, looks(1), truth_at, 0.0, "numpy")
+    np.testing.assert_array_equal(other.pcrlb_m, none.pcrlb_m)
+    assert mine.pcrlb_m[0] == none.pcrlb_m[0]  # at 50 s, before the look
+    assert mine.pcrlb_m[1] < 0.7 * none.pcrlb_m[1]  # a 1 mrad bearing from 8 km
+
+
+def test_no_exposure_while_the_threat_is_silent() -> None:
+    from hmpc.sim.simulation import simulate
+
+    d = load_scenario("mixed-platforms").model_dump(mode="json")
+    d["duration_s"] = 700.0
+    d["emitters"][0]["windows"] = [[590.0, None]]
+    r = simulate(parse_scenario(d))
+    assert r.platforms is not None
+    p = r.platforms.table
+    air = p["kind"] == 2
+    t, lam, e = p["t"][air], p["hazard"][air], p["exposure"][air]
+    assert (lam[t < 590] == 0).all() and (e[t < 590] == 0).all()
+    assert (lam[t > 590] > 0).all() and e[-1] > 0

@@ -125,18 +125,69 @@ def test_the_es_only_team_keeps_the_aircraft_out(runs: dict) -> None:
 
 
 def test_exposure_is_the_hazard_integral(runs: dict) -> None:
-    """The exposure column is non-decreasing, starts at 0, ends at the summary's value, and
-    equals the trapezoid integral of the hazard over the aircraft's rows to the error of
-    sampling it every 3 s instead of at every platform step (1 s): within 2 %.
+    """The hazard column is the radar equation's, recomputed here from the aircraft's and
+    the jammers' rows and the threat's truth (Swerling I, one look per 5 s scan); the
+    exposure column is its trapezoid integral (every platform is recorded at every step);
+    ``p_detected = 1 - exp(-exposure)``.
     """
     for team in ("mixed", "es-only"):
-        _, summary, tab = runs[team]
+        scn, summary, tab = runs[team]
+        mx = scn.mixed
+        threat = next(e for e in scn.emitters if e.id == mx.threat_emitter)
+        th = mx.threat
         plat = tab["platforms"]
         air = plat["kind"] == 2
         t, lam, e = plat["t"][air], plat["hazard"][air], plat["exposure"][air]
+        ax, ay = plat["x"][air], plat["y"][air]
+        rt = np.hypot(ax - threat.x, ay - threat.y)
+        snr = 10 ** (th.snr_ref_db / 10) * (th.ref_range_m / rt) ** 4
+        jnr = np.zeros(len(t))
+        for k in range(len(t)):
+            jam = (plat["kind"] == 1) & (plat["t"] == t[k]) & plat["jamming"]
+            for j in np.flatnonzero(jam):
+                db_ = _js_db(mx, np.array([threat.x, threat.y]), np.array([ax[k], ay[k]]),
+                             np.array([plat["x"][j], plat["y"][j]]))
+                jnr[k] += snr[k] * 10 ** (db_ / 10)
+        pd = th.p_fa ** (1 / (1 + snr / (1 + jnr)))
+        expect = -np.log1p(-pd) / (360.0 / threat.scan_rate_deg_s)
+        np.testing.assert_allclose(lam, expect, rtol=1e-9)
         assert e[0] == 0.0 and np.all(np.diff(e) >= 0)
-        trapezoid = float(np.sum(0.5 * (lam[1:] + lam[:-1]) * np.diff(t)))
-        assert trapezoid == pytest.approx(e[-1], rel=0.02)
-        assert summary["mixed"]["exposure"] >= e[-1]
+        trapezoid = np.concatenate([[0.0], np.cumsum(0.5 * (lam[1:] + lam[:-1]) * np.diff(t))])
+        np.testing.assert_allclose(e, trapezoid, rtol=1e-9, atol=1e-12)
+        assert summary["mixed"]["exposure"] == pytest.approx(e[-1], rel=1e-12)
         assert summary["mixed"]["p_detected"] == pytest.approx(
             1 - math.exp(-summary["mixed"]["exposure"]), rel=1e-12)
+
+
+def test_two_threats_two_optical_groups_and_a_lapsing_clearance(tmp_path: Path) -> None:
+    """A second emitter, a second optical UAV in its own group, and an aircraft radar that
+    revisits only at 300 m (so the track can lose its strike accuracy during the ingress):
+    the lethal-range rule holds (0 breaches, from the tables), no two optical UAVs watch
+    one emitter at the same time, the threat is watched (the priority), and every platform
+    stays out of the zones.
+    """
+    scn = load_scenario("mixed-platforms")
+    d = scn.model_dump(mode="json")
+    second = dict(d["emitters"][0], id=2, x=34000.0, y=20000.0)
+    d["emitters"].append(second)
+    d["mixed"]["platforms"][2]["radar"]["revisit_threshold_m"] = 300.0
+    extra = json.loads(json.dumps(d["mixed"]["platforms"][0]))
+    extra["members"][0].update(id=12, x=6000.0)
+    d["mixed"]["platforms"].append(extra)
+    from hmpc.config.scenario import parse_scenario
+
+    res = simulate(parse_scenario(d))
+    m = res.summary()["mixed"]
+    assert m["lethal_rule"]["breaches"] == 0 and m["intrusions"] == 0
+    looks = res.platforms.looks
+    opt = looks["kind"] == 0
+    pairs = {(float(t), int(e)) for t, e in zip(looks["t"][opt], looks["emitter"][opt],
+                                                strict=True)}
+    assert len(pairs) == int(opt.sum())  # one optical look per emitter and time
+    assert (looks["emitter"][opt] == scn.mixed.threat_emitter).any()
+    plat = res.platforms.table
+    for pid in np.unique(plat["platform"]):
+        sel = plat["platform"] == pid
+        assert_no_zone_entry(res.scenario.zones(), {"uav": plat["platform"][sel],
+                                                    "x": plat["x"][sel], "y": plat["y"][sel],
+                                                    "in_zone": plat["in_zone"][sel]})

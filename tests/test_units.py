@@ -160,7 +160,8 @@ def test_the_list_is_complete_and_consistent() -> None:
                       "js_db": "", "hazard": "", "exposure": "", "threat_sigma_deg": "deg",
                       "in_zone": "",
                       "threat_range": "m"},
-        "looks": {"t": "s", "platform": "", "kind": "", "bearing": "rad", "range": "m",
+        "looks": {"t": "s", "platform": "", "kind": "", "emitter": "", "bearing": "rad",
+                  "range": "m",
                   "sensor_x": "m", "sensor_y": "m"},
     }
     assert tuple(COLUMNS) == TABLES + OPTIONAL_TABLES

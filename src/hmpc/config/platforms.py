@@ -17,9 +17,17 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 from hmpc.core.schema import Angle, Coordinate, Duration, Id, Length, Positive, Speed, _Model
+from hmpc.sensors.optical.model import OpticalSensor
+from hmpc.sensors.radar.model import ActiveRadar
+from hmpc.world.threat import ThreatRadar
 
-__all__ = ["Costs", "Member", "Mixed", "OpticalConfig", "PlatformGroup", "RadarConfig",
-           "ThreatConfig"]
+__all__ = ["KIND_CODES", "PHASES", "Costs", "Member", "Mixed", "OpticalConfig",
+           "PlatformGroup", "RadarConfig", "ThreatConfig"]
+
+#: ``platforms.parquet``'s and ``looks.parquet``'s ``kind`` codes.
+KIND_CODES = {"optical": 0, "jammer": 1, "aircraft": 2}
+#: The aircraft's phases (``platforms.parquet``'s ``phase``), by code.
+PHASES = ("hold", "ingress", "egress")
 
 
 class Member(_Model):
@@ -45,6 +53,12 @@ class OpticalConfig(_Model):
         description=("the range it is cued to observe from, m: the planner cues it to a track "
                      "once that track's 95 % ellipse fits the field of view there"))
 
+    def model(self) -> OpticalSensor:
+        """The sensor (SI units)."""
+        return OpticalSensor(bearing_sigma=self.bearing_sigma_mrad * 1e-3,
+                             half_fov=math.radians(self.fov_deg) / 2,
+                             max_range=self.max_range_m, frame_interval=self.frame_interval_s)
+
 
 class RadarConfig(_Model):
     """The aircraft's active radar (hmpc.sensors.radar.model)."""
@@ -57,6 +71,13 @@ class RadarConfig(_Model):
         40.0,
         description=("adaptive revisit: look again once the track's predicted 95 % "
                      "semi-major axis exceeds this, m"))
+
+    def model(self) -> ActiveRadar:
+        """The radar (SI units)."""
+        return ActiveRadar(range_sigma=self.range_sigma_m,
+                           bearing_sigma=math.radians(self.bearing_sigma_deg),
+                           max_range=self.max_range_m, min_revisit=self.min_revisit_s,
+                           revisit_threshold=self.revisit_threshold_m)
 
 
 class PlatformGroup(_Model):
@@ -105,7 +126,7 @@ class Costs(_Model):
     """Weights of the platform controllers' one-step costs (hmpc.control.platforms)."""
 
     k_lambda: Positive = Field(
-        1.0, description="optical and aircraft: C_E = k_lambda lambda_max, 1/m^2")
+        1.0, description="optical: C_E = k_lambda lambda_max, 1/m^2")
     k_d: float = Field(1e-4, ge=0.0, description="path: C_d = k_d d^2 from the leg, 1/m^2")
     k_v: float = Field(1.0, ge=0.0, description="path: C_v = k_v v_diff^2, s^2/m^2")
     k_js: float = Field(
@@ -138,6 +159,10 @@ class Mixed(_Model):
     js_required_db: float = Field(
         3.0, ge=-30.0, le=60.0,
         description="jammed: J/S along the aircraft's line of sight at least this, dB")
+    release_tolerance_m: Length = Field(
+        500.0, description="released: the aircraft within this of the release range, m")
+    jam_standoff_m: Length = Field(
+        2000.0, description="the jammer's station at least this far from the threat, m")
     hold_margin_m: Length = Field(
         3000.0,
         description=("the aircraft holds this far outside the lethal range inflated by the "
@@ -180,3 +205,14 @@ class Mixed(_Model):
     def half_beamwidth(self) -> float:
         """Half the threat's main beam, rad."""
         return math.radians(self.threat.beamwidth_deg) / 2
+
+    def threat_radar(self, scan_rate_deg_s: float) -> ThreatRadar:
+        """The threat radar of :attr:`threat` (dB to linear), one look per scan of the
+        threat emitter's ``scan_rate_deg_s``.
+        """
+        th = self.threat
+        return ThreatRadar(snr_ref=10 ** (th.snr_ref_db / 10),
+                           jnr_ref=10 ** (th.jnr_ref_db / 10), ref_range=th.ref_range_m,
+                           sidelobe=10 ** (th.sidelobe_db / 10),
+                           half_beamwidth=self.half_beamwidth, p_fa=th.p_fa,
+                           scan_period=360.0 / scan_rate_deg_s)

@@ -14,6 +14,7 @@ lat/lon inputs, hmpc.config.load reads files and built-ins.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any, Literal
 
@@ -220,6 +221,15 @@ class Scenario(_DropNone):
                         raise ValueError(
                             f"mixed.platforms[{gi}].members[{mi}]: platform {m.id} starts "
                             f"inside a no-fly zone or within controller.nfz_margin_m of one")
+        threat = next(e for e in self.emitters if e.id == mx.threat_emitter)
+        hold = mx.lethal_range_m + mx.hold_margin_m
+        for gi, g in enumerate(mx.platforms):
+            for mi, m in enumerate(g.members):
+                if g.kind == "aircraft" and math.hypot(m.x - threat.x, m.y - threat.y) < hold:
+                    raise ValueError(
+                        f"mixed.platforms[{gi}].members[{mi}]: the aircraft starts "
+                        f"{math.hypot(m.x - threat.x, m.y - threat.y):.0f} m from the threat, "
+                        f"within mixed.lethal_range_m + mixed.hold_margin_m ({hold:.0f} m)")
         if self.tracker.model != "kalman" or self.tracker.association != "perfect":
             raise ValueError(
                 "mixed: needs tracker.model = 'kalman' and tracker.association = 'perfect' "

@@ -29,7 +29,6 @@ the threat's lethal disc while it is not cleared (:func:`lethal_disc`).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,7 +44,6 @@ from hmpc.world.dynamics import (
     FixedWingDynamics,
     IdealizedDynamics,
     UavState,
-    coordinated_turn,
     velocity,
 )
 from hmpc.world.threat import (
@@ -293,14 +291,3 @@ def choose(cost: FloatArray, ok: BoolArray, q: FloatArray, zones: Zones) -> IntA
         for i in np.flatnonzero(none):
             choice[i] = int(np.argmax(distance_to_zones(zones, q[i])))
     return np.asarray(choice, dtype=np.int64)
-
-
-def straight(state: UavState, dt: float) -> FloatArray:
-    """Positions (U, 2) after ``dt`` with no turn (a prediction of the others)."""
-    pos, _ = coordinated_turn(state.pos, state.vel, 0.0, dt)
-    return np.asarray(pos)
-
-
-def unit(angle: float) -> FloatArray:
-    """The unit vector at ``angle`` (rad)."""
-    return np.array([math.cos(angle), math.sin(angle)])

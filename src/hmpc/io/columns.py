@@ -159,7 +159,8 @@ COLUMNS: Mapping[str, tuple[Column, ...]] = {
                "its heading, the terms are 0"),
     ),
     "platforms": (
-        Column("t", "s", "the member's group tick", _MIX),
+        Column("t", "s", "a platform step (every platform is recorded at every group's "
+               "tick)", _MIX),
         Column("platform", "", "platform id (mixed.platforms[].members[].id)", _MIX),
         Column("kind", "", "0 optical UAV, 1 jammer UAV, 2 manned aircraft", _MIX),
         Column("x", "m", "position at the tick, east", _MIX),
@@ -181,6 +182,7 @@ COLUMNS: Mapping[str, tuple[Column, ...]] = {
         Column("t", "s", "time of the optical bearing or the aircraft's radar fix", _MIX),
         Column("platform", "", "platform id", _MIX),
         Column("kind", "", "0 optical bearing, 2 aircraft radar fix", _MIX),
+        Column("emitter", "", "the track's (and the true) emitter id", _MIX),
         Column("bearing", "rad", "measured bearing, from +x (east) counter-clockwise", _MIX),
         Column("range", "m", "measured range (NaN: a bearing)", _MIX),
         Column("sensor_x", "m", "the platform's position, east", _MIX),

@@ -12,9 +12,13 @@ jamming_to_signal`.
   that the threat has detected the aircraft at least once;
 - **intrusions:** samples of any platform (ES UAVs and groups) inside a no-fly zone;
 - **jammer effectiveness:** the mean J/S (dB) over the aircraft's ingress rows;
-- **the lethal-range rule:** rows where the aircraft is within the lethal range of the
-  true threat while the threat is not localized (the latest track estimate at or before
-  that time) or not jammed (J/S below ``mixed.js_required_db``).
+- **the lethal-range rule** ("never enters the threat's lethal range unless the threat is
+  localized and jammed"): a breach is an aircraft row within the lethal range of the true
+  threat, nearer it than the aircraft's previous row (entering, or going deeper), while the
+  threat is not localized (the latest track row at or before that time: a stale track's
+  rows coast) or not jammed (J/S, recomputed from the jammers' rows at the same time,
+  below ``mixed.js_required_db``).  Rows inside and not cleared but moving out (a lapse
+  being left) are counted apart.
 """
 
 from __future__ import annotations
@@ -25,21 +29,24 @@ from typing import Any
 
 import numpy as np
 
-from hmpc.config.platforms import Mixed
+from hmpc.config.platforms import KIND_CODES, Mixed
 from hmpc.core.arrays import FloatArray
+from hmpc.sensors.optical.model import ellipse_semi_major
 from hmpc.world.threat import ThreatRadar, db, jamming_to_signal
 
 __all__ = ["lethal_rule_breaches", "mission_summary", "semi_major_95"]
 
-#: chi-square(2) 95 % quantile.
-_CHI2_95 = -2.0 * math.log(0.05)
-KIND_JAMMER, KIND_AIRCRAFT = 1, 2
+KIND_JAMMER, KIND_AIRCRAFT = KIND_CODES["jammer"], KIND_CODES["aircraft"]
 
 
 def semi_major_95(pxx: FloatArray, pyy: FloatArray, pxy: FloatArray) -> FloatArray:
-    """The 95 % ellipse's semi-major axis (m) of position covariances given by entries."""
-    lam = 0.5 * (pxx + pyy + np.sqrt((pxx - pyy) ** 2 + 4 * pxy * pxy))
-    return np.asarray(np.sqrt(_CHI2_95 * lam))
+    """The 95 % ellipse's semi-major axis (m) of position covariances given by their
+    entries (m^2): :func:`hmpc.sensors.optical.model.ellipse_semi_major`.
+    """
+    p = np.empty(np.shape(pxx) + (2, 2))
+    p[..., 0, 0], p[..., 1, 1] = pxx, pyy
+    p[..., 0, 1] = p[..., 1, 0] = pxy
+    return ellipse_semi_major(p)
 
 
 def _threat_rows(tracks: Mapping[str, np.ndarray], threat_id: int) -> dict[str, np.ndarray]:
@@ -61,7 +68,8 @@ def lethal_rule_breaches(mx: Mixed, radar: ThreatRadar, platforms: Mapping[str, 
     """The aircraft's rows inside the true lethal range and those that break the rule.
 
     ``threat_truth`` (N, 2): the threat's true position at each aircraft row's time.
-    Returns ``{"rows_inside": n, "breaches": n, "breach_times": [...]}``.
+    Returns ``{"rows_inside": n, "rows_inside_uncleared": n, "breaches": n,
+    "breach_times": [...], "closest_range_m": r}``.
     """
     kind = np.asarray(platforms["kind"])
     air = kind == KIND_AIRCRAFT
@@ -85,20 +93,22 @@ def lethal_rule_breaches(mx: Mixed, radar: ThreatRadar, platforms: Mapping[str, 
             jam = np.stack([jx[here], jy[here]], axis=1)
             js[k] = float(db(jamming_to_signal(radar, truth[k], pos[k], jam)))
     jammed = js >= mx.js_required_db
-    bad = inside & ~(localized & jammed)
-    return {"rows_inside": int(inside.sum()), "breaches": int(bad.sum()),
-            "breach_times": [float(x) for x in t[bad][:20]],
+    uncleared = inside & ~(localized & jammed)
+    nearer = np.concatenate([[True], np.diff(r) < 0]) if len(r) else np.zeros(0, bool)
+    bad = uncleared & nearer
+    return {"rows_inside": int(inside.sum()), "rows_inside_uncleared": int(uncleared.sum()),
+            "breaches": int(bad.sum()), "breach_times": [float(x) for x in t[bad][:20]],
             "closest_range_m": float(r.min()) if len(r) else None}
 
 
 def mission_summary(mx: Mixed, radar: ThreatRadar, platforms: Mapping[str, np.ndarray],
                     tracks: Mapping[str, np.ndarray], uav_inside: np.ndarray,
-                    threat_truth_at: Any, exposure: float, t_release: float | None,
-                    sample_dt: float) -> dict[str, Any]:
+                    threat_truth_at: Any, exposure: float,
+                    t_release: float | None) -> dict[str, Any]:
     """``summary.json``'s ``mixed`` block (module docstring).
 
-    ``uav_inside`` the ES UAVs' ``inside_zone`` samples; ``threat_truth_at(t)`` the threat's
-    true positions (N, 2) at times (N,); ``sample_dt`` the recorder interval (s).
+    ``uav_inside`` the ES UAVs' ``in_zone`` samples; ``threat_truth_at(t)`` the threat's
+    true positions (N, 2), m, at times (N,), s.
     """
     trk = _threat_rows(tracks, mx.threat_emitter)
     t_loc = None

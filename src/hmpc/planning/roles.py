@@ -10,8 +10,9 @@ path around the zones, :func:`leg_to`), which their controllers follow with C_d 
   track once its 95 % ellipse fits the field of view at the intended range
   (:func:`hmpc.sensors.optical.model.cue_ready`), and sent to the point at that range across
   the ellipse's long axis (where one bearing shrinks it most), on its own side; before the
-  cue it waits at the same bearing, ``stage_m`` farther out.  With several optical UAVs the
-  directions are spread by ``spread`` about the threat.
+  cue it waits at the same bearing, ``stage_m`` farther out.  With several optical UAVs and
+  tracks, :func:`assign_cues`: a UAV keeps its track, the threat is served first, the rest
+  by least total time.
 - **jammer cover** (:func:`jammer_station`): a jammer protects the aircraft's ingress from
   inside the threat's main beam as it looks at the aircraft: on the ray from the threat's
   estimate toward the aircraft, at the nearest point outside every zone by ``keep_out_m``
@@ -66,53 +67,78 @@ def ray_clear_point(origin: FloatArray, direction: float, zones: Zones, keep_out
 
 def optical_goal(threat: FloatArray, p_pos: FloatArray, member_pos: FloatArray,
                  intended_range: float, cued: bool, zones: Zones, keep_out: float,
-                 stage_m: float = 5000.0, spread: float = 0.0) -> FloatArray:
-    """The optical UAV's goal (2,), m: at ``intended_range`` from the threat's estimate
-    ``threat`` across the major axis of ``p_pos`` (2, 2), on the side of ``member_pos``,
-    turned by ``spread`` (rad); ``stage_m`` farther out until ``cued``.  A point inside a
-    zone moves out along its ray (:func:`ray_clear_point`).
+                 stage_m: float = 5000.0) -> FloatArray:
+    """The optical UAV's goal (2,), m: at ``intended_range`` from the track's estimate
+    ``threat`` across the major axis of ``p_pos`` (2, 2), on the side of ``member_pos``;
+    ``stage_m`` farther out until ``cued``.  A point inside a zone moves out along its ray
+    (:func:`ray_clear_point`).
     """
     across = major_axis_direction(p_pos) + math.pi / 2
     side = np.array([math.cos(across), math.sin(across)])
     rel = member_pos - threat
     if float(rel[0] * side[0] + rel[1] * side[1]) < 0:
         across += math.pi
-    across += spread
     r = intended_range if cued else intended_range + stage_m
     return ray_clear_point(threat, across, zones, keep_out, r, r + 20000.0)
 
 
-def assign_cues(member_pos: FloatArray, speed: FloatArray, goals: FloatArray,
-                track_ids: list[int]) -> NDArray[np.int64]:
-    """The optical cue assignment: each track to at most one optical UAV, the assignment of
-    least total time to the cue points (``|goal - position| / speed``, straight line), by
-    :func:`scipy.optimize.linear_sum_assignment`.
+def assign_cues(times: FloatArray, ready: NDArray[np.bool_], track_ids: list[int],
+                held: NDArray[np.int64], priority: int | None = None) -> NDArray[np.int64]:
+    """The optical cue assignment (module docstring): each track to at most one optical
+    UAV.
+
+    1. A UAV keeps the track it holds while that track stays cue-ready for it (so a cue
+       does not flip between tracks from one tick to the next).
+    2. The ``priority`` track (the threat), if cue-ready and not held, goes to the free UAV
+       that reaches its cue point soonest.
+    3. The other free UAVs and cue-ready tracks: the assignment of least total time, by
+       :func:`scipy.optimize.linear_sum_assignment`.
 
     Parameters
     ----------
-    member_pos : (U, 2) float array, m
-        The optical UAVs.
-    speed : (U,) float array, m/s
-        Their cruise speeds.
-    goals : (U, T, 2) float array, m
-        Each member's cue point for each cue-ready track.
+    times : (U, T) float array, s
+        Each UAV's time to each track's cue point (straight line at cruise speed).
+    ready : (U, T) bool array
+        Whether the track is cue-ready for that UAV (its field of view and intended range).
     track_ids : list of int
         The T tracks' ids.
+    held : (U,) int array
+        Each UAV's current track id, -1 for none.
+    priority : int, optional
+        The track served first.
 
     Returns
     -------
     (U,) int array
-        Each member's track id; -1 for a member left without one (more UAVs than tracks).
+        Each UAV's track id; -1 for a UAV without one.
     """
     from scipy.optimize import linear_sum_assignment
 
-    out = np.full(len(member_pos), -1, dtype=np.int64)
-    if not len(track_ids) or not len(member_pos):
-        return out
-    d = goals - member_pos[:, None, :]
-    cost = np.hypot(d[..., 0], d[..., 1]) / speed[:, None]
-    rows, cols = linear_sum_assignment(cost)
-    out[rows] = np.asarray(track_ids, dtype=np.int64)[cols]
+    n_u = len(held)
+    out = np.full(n_u, -1, dtype=np.int64)
+    col = {k: j for j, k in enumerate(track_ids)}
+    taken: set[int] = set()
+    for i, k in enumerate(held):
+        j = col.get(int(k))
+        if k >= 0 and j is not None and ready[i, j] and int(k) not in taken:
+            out[i] = k
+            taken.add(int(k))
+    if priority is not None and priority in col and priority not in taken:
+        j = col[priority]
+        free = [i for i in range(n_u) if out[i] < 0 and ready[i, j]]
+        if free:
+            i = min(free, key=lambda i: (times[i, j], i))
+            out[i] = priority
+            taken.add(priority)
+    rows = [i for i in range(n_u) if out[i] < 0]
+    cols = [j for j, k in enumerate(track_ids) if k not in taken]
+    if rows and cols:
+        sub = times[np.ix_(rows, cols)]
+        ok = ready[np.ix_(rows, cols)]
+        r, c = linear_sum_assignment(np.where(ok, sub, 1e18))
+        for a, b in zip(r, c, strict=True):
+            if ok[a, b]:
+                out[rows[a]] = track_ids[cols[b]]
     return out
 
 

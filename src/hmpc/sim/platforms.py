@@ -5,21 +5,24 @@ for its next event (:meth:`Platforms.next_time`, the earliest group tick) and ca
 :meth:`Platforms.step` there.  A step, in order:
 
 1. every group's members move to ``t`` (their own dynamics, :mod:`hmpc.control.platforms`);
-2. the crew's exposure is integrated from the previous step (trapezoid rule over the
-   steps, on the truth: the aircraft, the jammers, the true threat;
-   :mod:`hmpc.world.threat`);
-3. the aircraft's phase (hold, ingress, egress) and the jammers' emission are decided
-   from the threat's track (what the team knows);
-4. the sensors of the groups that tick look: an optical UAV that is cued and sees the
-   threat inside its cone reports a bearing, fused by the bearing EKF
+2. the threat's track (what the team knows: its estimate predicted to ``t``, coasting when
+   the track is stale) decides the jammers' emission and the aircraft's phase (hold,
+   ingress, egress; an ingress whose clearance lapses goes back to hold);
+3. the crew's exposure is integrated from the previous step (trapezoid rule over the
+   steps, on the truth: the aircraft, the radiating jammers, the true threat, zero while
+   the threat does not radiate; :mod:`hmpc.world.threat`);
+4. the sensors of the groups that tick look: an optical UAV cued to a track and seeing its
+   emitter inside its cone reports a bearing, fused by the bearing EKF
    (:func:`hmpc.sensors.bearing.filter.bearing_update`); the aircraft's radar looks when
    its adaptive revisit asks (:mod:`hmpc.sensors.radar.model`), fused as a fix;
 5. the groups that tick decide (one vectorized one-step decision per group) and their
-   commands take effect; every member of a group that ticked is recorded.
+   commands take effect;
+6. every member of every group is recorded (``platforms.parquet``), at every step.
 
 The ES UAVs' detections of the threat are masked by a radiating jammer lined up with it
 (:meth:`Platforms.masks`; the loop asks before it measures).  Randomness: the platforms'
-own stream (:data:`STREAM_PLATFORMS`), so adding them does not change the ES team's draws.
+own stream (:data:`hmpc.sim.truth.STREAM_PLATFORMS`), so adding them does not change the ES
+team's draws.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from hmpc.config.platforms import Mixed, PlatformGroup
+from hmpc.config.platforms import KIND_CODES, PHASES, Mixed, PlatformGroup
 from hmpc.config.scenario import Scenario
 from hmpc.control.platforms import (
     GroupMotion,
@@ -44,7 +47,7 @@ from hmpc.control.platforms import (
     optical_cost,
     path_cost_of,
 )
-from hmpc.core.arrays import FloatArray
+from hmpc.core.arrays import BoolArray, FloatArray
 from hmpc.core.geometry import Zones, contains
 from hmpc.planning.roles import (
     aircraft_goal,
@@ -54,9 +57,7 @@ from hmpc.planning.roles import (
     optical_goal,
 )
 from hmpc.sensors.bearing.filter import bearing_update
-from hmpc.sensors.optical.model import OpticalSensor, cue_ready, ellipse_semi_major
-from hmpc.sensors.radar.model import ActiveRadar
-from hmpc.sim.truth import STREAM_PLATFORMS  # noqa: F401  (re-exported)
+from hmpc.sensors.optical.model import cue_ready, ellipse_semi_major
 from hmpc.world.dynamics import UavState
 from hmpc.world.threat import (
     ThreatRadar,
@@ -69,29 +70,30 @@ from hmpc.world.threat import (
     sinr,
 )
 
-__all__ = ["KIND_CODES", "PHASES", "PlatformRecord", "Platforms", "threat_radar"]
+__all__ = ["JS_MARGIN_DB", "PlatformRecord", "Platforms", "lethal_radius", "threat_radar"]
 
-#: ``platforms.parquet``'s ``kind`` codes.
-KIND_CODES = {"optical": 0, "jammer": 1, "aircraft": 2}
-#: The aircraft's phases, by code.
-PHASES = ("hold", "ingress", "egress")
 #: 3-sigma of a 2-dof Gaussian's semi-major axis: the lethal disc's inflation.
 _THREE_SIGMA = 3.0
-#: The aircraft's J/S margin over ``js_required_db`` for entering the lethal range, dB.
+#: The aircraft's J/S margin over ``js_required_db`` for flying deeper into the lethal
+#: range, dB.
 JS_MARGIN_DB = 3.0
+#: Within this many update steps of its goal a member holds (an idealized one prefers to
+#: stop where its role cost does not say otherwise).
+_AT_GOAL_STEPS = 1.0
 #: Goal points keep this far outside every zone, m.
 _KEEP_OUT = 1000.0
-#: Within this many update steps of its goal a member holds (stop, or loiter).
-_AT_GOAL_STEPS = 1.0
+
+Estimate = tuple[FloatArray, FloatArray]
 
 
 def threat_radar(mx: Mixed, scan_rate_deg_s: float) -> ThreatRadar:
-    """The threat radar of ``mx.threat`` (dB to linear), one look per scan."""
-    th = mx.threat
-    return ThreatRadar(snr_ref=10 ** (th.snr_ref_db / 10), jnr_ref=10 ** (th.jnr_ref_db / 10),
-                       ref_range=th.ref_range_m, sidelobe=10 ** (th.sidelobe_db / 10),
-                       half_beamwidth=mx.half_beamwidth, p_fa=th.p_fa,
-                       scan_period=360.0 / scan_rate_deg_s)
+    """The threat radar of ``mx`` (:meth:`hmpc.config.platforms.Mixed.threat_radar`)."""
+    return mx.threat_radar(scan_rate_deg_s)
+
+
+def lethal_radius(mx: Mixed, est: Estimate) -> float:
+    """The lethal range inflated by the track's 3-sigma semi-major axis, m."""
+    return mx.lethal_range_m + _THREE_SIGMA * float(ellipse_semi_major(est[1], chi2=1.0))
 
 
 @dataclass(frozen=True)
@@ -101,11 +103,11 @@ class PlatformRecord:
     Attributes
     ----------
     table : dict of str to array
-        ``platforms.parquet``: one row per member and group tick (:meth:`Platforms.columns`).
+        ``platforms.parquet``: one row per member and step (:meth:`Platforms.columns`).
     looks : dict of str to array
         ``looks.parquet``: every optical bearing and aircraft radar fix, ``t`` (s),
-        ``platform``, ``kind``, ``bearing`` (rad), ``range`` (m; NaN for a bearing),
-        ``sensor_x``, ``sensor_y`` (m).
+        ``platform``, ``kind``, ``emitter`` (the track's, and true, emitter id),
+        ``bearing`` (rad), ``range`` (m; NaN for a bearing), ``sensor_x``, ``sensor_y`` (m).
     exposure : float
         The crew's exposure at the end (dimensionless hazard integral).
     t_release : float or None, s
@@ -126,17 +128,17 @@ class _Group:
     ids: list[int]
     motion: GroupMotion
     state: UavState
+    home: FloatArray
+    sensor: Any = None  # OpticalSensor, ActiveRadar, or None (a jammer)
     t_state: float = 0.0
     next_tick: float = 0.0
     legs: FloatArray = field(default_factory=lambda: np.zeros((0, 2, 2)))
-    home: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     last_look: FloatArray = field(default_factory=lambda: np.zeros(0))
-    #: optical: each member's cued track id (-1: none) and the cue-ready tracks' (x, P)
+    #: optical: each member's cued track id (-1: none), its cue point, and the track's
+    #: estimate when it was cued (position (2,), covariance (2, 2))
     cues: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
-    tracks: dict[int, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
     cue_goals: dict[int, FloatArray] = field(default_factory=dict)
-    #: the group's sensor model (optical or radar; None: a jammer)
-    sensor: Any = None
+    cue_tracks: dict[int, Estimate] = field(default_factory=dict)
 
     @property
     def kind(self) -> str:
@@ -164,7 +166,10 @@ class Platforms:
         self.threat_index = ids.index(mx.threat_emitter)
         self.threat_id = mx.threat_emitter
         self.emitter_index = {k: i for i, k in enumerate(ids)}
-        self.radar = threat_radar(mx, scn.emitters[self.threat_index].scan_rate_deg_s)
+        threat = scn.emitters[self.threat_index]
+        self.threat_windows = [(w[0], math.inf if w[1] is None else w[1])
+                               for w in threat.windows]
+        self.radar = mx.threat_radar(threat.scan_rate_deg_s)
         self.weights = PathWeights(mx.costs.k_d, mx.costs.k_v)
         self.groups = [self._group(g) for g in mx.groups()]
         self.radar_on = mx.team == "mixed"
@@ -172,10 +177,11 @@ class Platforms:
         self._last: tuple[float, float] | None = None  # (t, hazard) of the last step
         self.phase = "hold"
         self.jamming = False
+        self.cleared = False
         self.t_release: float | None = None
         self.rows: list[tuple[Any, ...]] = []
-        # t, platform, kind, bearing, range, sensor x, sensor y
-        self.looks: list[tuple[float, int, int, float, float, float, float]] = []
+        # t, platform, kind, emitter, bearing, range, sensor x, sensor y
+        self.looks: list[tuple[float, ...]] = []
 
     def _group(self, g: PlatformGroup) -> _Group:
         n = len(g.members)
@@ -189,12 +195,11 @@ class Platforms:
             accel = None
         pos = np.array([[m.x, m.y] for m in g.members], dtype=float)
         heading = np.radians([m.heading_deg for m in g.members])
-        state = UavState(pos, heading, speed.copy(), accel)
-        sensor = (_optical(g) if g.kind == "optical" else _radar(g) if g.kind == "aircraft"
-                  else None)
-        return _Group(cfg=g, ids=[m.id for m in g.members], motion=motion, state=state,
-                      sensor=sensor,
-                      legs=np.full((n, 2, 2), np.nan), home=pos.copy(),
+        sensor = (g.optical.model() if g.kind == "optical" else
+                  g.radar.model() if g.kind == "aircraft" else None)
+        return _Group(cfg=g, ids=[m.id for m in g.members], motion=motion,
+                      state=UavState(pos, heading, speed.copy(), accel), home=pos.copy(),
+                      sensor=sensor, legs=np.full((n, 2, 2), np.nan),
                       last_look=np.full(n, -np.inf), cues=np.full(n, -1, dtype=np.int64))
 
     # -- what the loop asks ---------------------------------------------------------------
@@ -207,12 +212,9 @@ class Platforms:
         pos = [g.at(t).pos for g in self.groups if g.kind == "jammer"]
         return np.concatenate(pos) if pos else np.zeros((0, 2))
 
-    def aircraft_position(self, t: float) -> FloatArray | None:
-        """The aircraft's position (2,) at ``t``, m, or None."""
-        for g in self.groups:
-            if g.kind == "aircraft":
-                return np.asarray(g.at(t).pos[0])
-        return None
+    def aircraft(self) -> _Group | None:
+        """The aircraft's group, or None."""
+        return next((g for g in self.groups if g.kind == "aircraft"), None)
 
     def masks(self, t: float, emitter_index: int, receiver: FloatArray,
               emitter_pos: FloatArray) -> bool:
@@ -226,6 +228,10 @@ class Platforms:
             return False
         return bool(masked(receiver, emitter_pos, jam, True, math.radians(self.mx.mask_deg)))
 
+    def threat_on(self, t: float) -> bool:
+        """Whether the threat radiates at ``t`` (its ``windows``)."""
+        return any(a <= t < b for a, b in self.threat_windows)
+
     # -- a step ---------------------------------------------------------------------------
     def step(self, t: float, tracker: Any, es_pos: FloatArray, emitters_true: FloatArray,
              record_track: Any) -> None:
@@ -236,113 +242,139 @@ class Platforms:
         threat_true = emitters_true[self.threat_index]
         for g in self.groups:
             g.at(t)
-        jam = self.jammer_positions(t)
-        ac = self.aircraft_position(t)
-        js_true = -math.inf
-        lam = 0.0
-        sigma = math.nan
-        if ac is not None:
-            on = np.full(len(jam), self.jamming)
-            s = float(sinr(self.radar, threat_true, ac, jam, on))
-            lam = float(hazard_rate(self.radar, detection_probability(self.radar, s)))
-            sigma = math.degrees(float(angle_noise(self.radar, s)))
-            if len(jam):
-                js_true = float(db(jamming_to_signal(self.radar, threat_true, ac, jam, on)))
+        est = self._estimate(tracker, self.threat_id, t)
+        self._phase(t, est)
+        js_true, lam, sigma = self._truth(t, threat_true)
         if self._last is not None:
             t0, lam0 = self._last
             self.exposure += 0.5 * (lam0 + lam) * (t - t0)
         self._last = (t, lam)
-        est = self._threat_estimate(tracker, t)
-        self._phase(t, est, ac, jam)
-        for g in self.groups:
-            if g.next_tick > t:
-                continue
+        ticking = [g for g in self.groups if g.next_tick <= t]
+        if any(g.kind == "optical" for g in ticking):
+            self._cue(tracker, t)
+        for g in ticking:
             if g.kind == "optical":
-                self._cue(g, tracker, t)
                 self._look_optical(g, t, tracker, emitters_true, record_track)
             elif g.kind == "aircraft":
                 self._look_radar(g, t, tracker, est, threat_true, record_track)
-            est = self._threat_estimate(tracker, t)
+        est = self._estimate(tracker, self.threat_id, t)
+        for g in ticking:
             self._decide(g, t, est, es_pos)
             g.next_tick = t + g.motion.interval
+        for g in self.groups:
             st = g.state
+            code = KIND_CODES[g.kind]
             for i, pid in enumerate(g.ids):
-                self.rows.append((t, pid, KIND_CODES[g.kind], st.pos[i, 0], st.pos[i, 1],
-                                  st.heading[i], st.speed[i], PHASES.index(self.phase),
-                                  self.jamming, js_true, lam, self.exposure, sigma,
+                self.rows.append((t, pid, code, st.pos[i, 0], st.pos[i, 1], st.heading[i],
+                                  st.speed[i], PHASES.index(self.phase), self.jamming, js_true,
+                                  lam, self.exposure, sigma,
                                   bool(contains(self.zones, st.pos[i])),
                                   self._dist(est, st.pos[i])))
 
+    def _truth(self, t: float, threat_true: FloatArray) -> tuple[float, float, float]:
+        """J/S (dB), the hazard rate (1/s) and the threat's angle error on the aircraft
+        (deg) at ``t``, on the truth; the hazard is 0 while the threat does not radiate.
+        """
+        air = self.aircraft()
+        if air is None:
+            return -math.inf, 0.0, math.nan
+        ac = air.state.pos[0]
+        jam = self.jammer_positions(t)
+        on = np.full(len(jam), self.jamming)
+        s = float(sinr(self.radar, threat_true, ac, jam, on))
+        lam = float(hazard_rate(self.radar, detection_probability(self.radar, s)))
+        if not self.threat_on(t):
+            lam = 0.0
+        js = (float(db(jamming_to_signal(self.radar, threat_true, ac, jam, on)))
+              if len(jam) else -math.inf)
+        return js, lam, math.degrees(float(angle_noise(self.radar, s)))
+
     @staticmethod
-    def _dist(est: tuple[FloatArray, FloatArray] | None, p: FloatArray) -> float:
+    def _dist(est: Estimate | None, p: FloatArray) -> float:
         if est is None:
             return math.nan
         return float(np.hypot(*(p - est[0])))
 
-    def _threat_estimate(self, tracker: Any, t: float) -> tuple[FloatArray, FloatArray] | None:
-        """The threat's track predicted to ``t``: position (2,), covariance (2, 2); None
-        while it has no active track.
+    @staticmethod
+    def _estimate(tracker: Any, k: int, t: float) -> Estimate | None:
+        """Track ``k`` predicted to ``t``: position (2,), covariance (2, 2); a stale track
+        coasts (its covariance grows); None before the track exists.
         """
-        if self.threat_id not in tracker.active(t):
+        if k not in tracker:
             return None
-        x, p = tracker.position(self.threat_id, t)
+        x, p = tracker.position(k, t)
         return np.asarray(x), np.asarray(p)
 
-    def localized(self, est: tuple[FloatArray, FloatArray] | None) -> bool:
+    def localized(self, est: Estimate | None) -> bool:
         """Whether the track's 95 % semi-major axis is within the strike accuracy."""
         return est is not None and float(ellipse_semi_major(est[1])) <= self.mx.strike_accuracy_m
 
-    def _phase(self, t: float, est: tuple[FloatArray, FloatArray] | None,
-               ac: FloatArray | None, jam: FloatArray) -> None:
-        """The jammers radiate once the threat is localized; the aircraft ingresses once it
-        is also jammed, egresses after release (within 500 m of the release range).
+    def _phase(self, t: float, est: Estimate | None) -> None:
+        """The jammers radiate once the threat is localized (and go on radiating); the
+        aircraft is cleared while the threat is localized and jammed: it ingresses once
+        cleared, goes back to hold if the clearance lapses during the ingress, and egresses
+        after release (within ``release_tolerance_m`` of the release range).
         """
-        if self.localized(est):
-            self.jamming = len(jam) > 0
-        if ac is None or est is None:
+        has_jammer = any(g.kind == "jammer" for g in self.groups)
+        if self.localized(est) and has_jammer:
+            self.jamming = True
+        self.cleared = self.localized(est) and self.jamming
+        air = self.aircraft()
+        if air is None or est is None:
             return
-        d = float(np.hypot(*(ac - est[0])))
-        if self.phase == "hold" and self.localized(est) and self.jamming:
+        d = float(np.hypot(*(air.state.pos[0] - est[0])))
+        if self.phase == "hold" and self.cleared:
             self.phase = "ingress"
-        elif self.phase == "ingress" and d <= self.mx.release_range_m + 500.0:
+        elif self.phase == "ingress" and not self.cleared:
+            self.phase = "hold"
+        elif self.phase == "ingress" and d <= self.mx.release_range_m + self.mx.release_tolerance_m:
             self.phase = "egress"
             self.t_release = t
 
-    def _cue(self, g: _Group, tracker: Any, t: float) -> None:
-        """Each optical member's track (:func:`hmpc.planning.roles.assign_cues`): among the
-        active tracks whose 95 % ellipse fits the field of view at the intended range, the
-        assignment of least total time to the cue points; ``g.cues`` (U,) track ids, -1
-        for a member without one.
+    # -- sensing --------------------------------------------------------------------------
+    def _cue(self, tracker: Any, t: float) -> None:
+        """Every optical UAV's track, across the optical groups
+        (:func:`hmpc.planning.roles.assign_cues`): a UAV keeps a track that stays cue-ready
+        for it, the threat goes first, the rest by least total time to the cue points.
         """
-        opt = g.sensor
-        r = g.cfg.optical.intended_range_m
-        ids = [k for k in tracker.active(t)]
-        ready = []
-        for k in ids:
-            x, p = tracker.position(k, t)
-            if bool(cue_ready(opt, p, r)):
-                ready.append((k, np.asarray(x), np.asarray(p)))
-        g.tracks = {k: (x, p) for k, x, p in ready}
-        goals = np.array([[optical_goal(x, p, g.state.pos[i], r, True, self.zones, _KEEP_OUT)
-                           for _, x, p in ready] for i in range(len(g.ids))]
-                         ).reshape(len(g.ids), len(ready), 2)
-        g.cues = assign_cues(g.state.pos, g.motion.dynamics.cruise_speed, goals,
-                             [k for k, _, _ in ready])
-        # each cued member's cue point, for its goal (_goals)
-        column = {k: j for j, (k, _, _) in enumerate(ready)}
-        g.cue_goals = {i: goals[i, column[int(k)]] for i, k in enumerate(g.cues) if k >= 0}
+        members = [(g, i) for g in self.groups if g.kind == "optical" for i in range(len(g.ids))]
+        tracks = {k: self._estimate(tracker, k, t) for k in tracker.active(t)}
+        ids = sorted(tracks)
+        n_t = len(ids)
+        times = np.full((len(members), n_t), np.inf)
+        ready = np.zeros((len(members), n_t), dtype=bool)
+        goals = np.zeros((len(members), n_t, 2))
+        for m, (g, i) in enumerate(members):
+            r = g.cfg.optical.intended_range_m
+            for j, k in enumerate(ids):
+                x, p = tracks[k]  # type: ignore[misc]
+                if not bool(cue_ready(g.sensor, p, r)):
+                    continue
+                ready[m, j] = True
+                goals[m, j] = optical_goal(x, p, g.state.pos[i], r, True, self.zones,
+                                           _KEEP_OUT)
+                times[m, j] = float(np.hypot(*(goals[m, j] - g.state.pos[i]))) / float(
+                    g.motion.dynamics.cruise_speed[i])
+        held = np.array([g.cues[i] for g, i in members], dtype=np.int64)
+        got = assign_cues(times, ready, ids, held, priority=self.threat_id)
+        for m, (g, i) in enumerate(members):
+            g.cues[i] = got[m]
+            if got[m] >= 0:
+                g.cue_goals[i] = goals[m, ids.index(int(got[m]))]
+                g.cue_tracks[i] = tracks[int(got[m])]  # type: ignore[assignment]
 
     def _look_optical(self, g: _Group, t: float, tracker: Any, emitters_true: FloatArray,
                       record_track: Any) -> None:
-        """Each cued optical member that sees its track's emitter inside its cone reports
-        a bearing, fused by the bearing EKF.
+        """Each cued optical member whose frame is due and that sees its track's emitter
+        inside its cone reports a bearing, fused by the bearing EKF.  Frames come at the
+        group's ticks: every ``max(frame_interval_s, update_interval_s)``.
         """
         opt = g.sensor
         pos = g.state.pos
         for i, k in enumerate(g.cues):
             if k < 0 or t - g.last_look[i] < opt.frame_interval - 1e-9:
                 continue
-            x_k = g.tracks[int(k)][0]
+            x_k, _ = tracker.position(int(k), t)
             pointing = math.atan2(x_k[1] - pos[i, 1], x_k[0] - pos[i, 0])
             truth = emitters_true[self.emitter_index[int(k)]]
             if not bool(opt.sees(pos[i], pointing, truth)):
@@ -352,12 +384,12 @@ class Platforms:
             xu, pu, _, _ = bearing_update(x, p, b, pos[i], opt.bearing_sigma)
             tracker.table.set_posterior(int(k), t, xu, pu)
             g.last_look[i] = t
-            self.looks.append((t, g.ids[i], 0, b, math.nan, pos[i, 0], pos[i, 1]))
+            self.looks.append((t, g.ids[i], KIND_CODES["optical"], int(k), b, math.nan,
+                               pos[i, 0], pos[i, 1]))
             record_track(t, int(k), xu, pu)
 
-    def _look_radar(self, g: _Group, t: float, tracker: Any,
-                    est: tuple[FloatArray, FloatArray] | None, threat_true: FloatArray,
-                    record_track: Any) -> None:
+    def _look_radar(self, g: _Group, t: float, tracker: Any, est: Estimate | None,
+                    threat_true: FloatArray, record_track: Any) -> None:
         """The aircraft's radar looks at the threat when its adaptive revisit asks: the
         track's predicted 95 % semi-major axis above ``revisit_threshold_m``, at least
         ``min_revisit_s`` since its last look, the threat within range.
@@ -379,105 +411,120 @@ class Platforms:
             tracker.update(k, t, z, r)
             g.last_look[i] = t
             d = z - pos[i]
-            self.looks.append((t, g.ids[i], 2, math.atan2(d[1], d[0]), float(np.hypot(*d)),
-                               pos[i, 0], pos[i, 1]))
+            self.looks.append((t, g.ids[i], KIND_CODES["aircraft"], k,
+                               math.atan2(d[1], d[0]), float(np.hypot(*d)), pos[i, 0],
+                               pos[i, 1]))
             _, xu, pu = tracker.estimate(k)
             record_track(t, k, xu, pu)
 
-    def _decide(self, g: _Group, t: float, est: tuple[FloatArray, FloatArray] | None,
-                es_pos: FloatArray) -> None:
+    # -- decisions ------------------------------------------------------------------------
+    def _decide(self, g: _Group, t: float, est: Estimate | None, es_pos: FloatArray) -> None:
         """One vectorized one-step decision of group ``g`` at ``t``; the command applies."""
-        mx = self.mx
         state = g.state
         zones = self.zones
         goals = self._goals(g, t, est)
-        if g.kind == "aircraft" and self.phase == "hold" and est is not None:
-            radius = mx.lethal_range_m + _THREE_SIGMA * float(
-                ellipse_semi_major(est[1], chi2=1.0)) + mx.hold_margin_m
+        disc = None
+        if g.kind == "aircraft" and est is not None and not self.cleared:
+            radius = lethal_radius(self.mx, est) + self.mx.hold_margin_m
             if float(np.hypot(*(state.pos[0] - est[0]))) > radius:
-                zones = merged(zones, lethal_disc(est[0], radius))
+                disc = merged(zones, lethal_disc(est[0], radius))
         interval = g.motion.interval
         cruise = g.motion.dynamics.cruise_speed
         for i in range(len(g.ids)):
             near = float(np.hypot(*(goals[i] - state.pos[i]))) <= (
                 _AT_GOAL_STEPS * cruise[i] * interval)
-            g.legs[i] = np.nan if near else leg_to(state.pos[i], goals[i], zones, self.margin)
+            g.legs[i] = np.nan if near else leg_to(state.pos[i], goals[i],
+                                                   zones if disc is None else disc, self.margin)
         opts = g.motion.options(state)
         q, v = g.motion.end_states(state, opts)
-        ok = g.motion.admissible(state, zones, q)
+        ok = g.motion.admissible(state, zones if disc is None else disc, q)
         cost = path_cost_of(q, v, g.legs, cruise, self.weights)
         if est is not None:
             cost = cost + self._role_cost(g, t, q, est, es_pos)
-        if not g.motion.fixed:  # an idealized member at its goal stops
+        if not g.motion.fixed:  # an idealized member at its goal prefers to stop
             at_goal = ~np.isfinite(g.legs).all(axis=(1, 2))
             cost[at_goal, :-1] += 1.0
         if g.kind == "aircraft" and est is not None:
-            ok = ok & self._aircraft_rule(q, est, t)
-        choice = choose(cost, ok, q, zones)
-        heading, speed, accel = g.motion.command_of(opts, choice)
-        g.state = g.motion.apply(state, heading, speed, accel)
+            rule = self._aircraft_rule(state, q, est, t)
+            if not (ok & rule).any(axis=1).all():  # none: the farthest from the threat
+                static = g.motion.admissible(state, zones, q) if disc is not None else ok
+                pick = static if static.any() else np.ones_like(static)
+                far = np.hypot(q[..., 0] - est[0][0], q[..., 1] - est[0][1])
+                choice = np.argmax(np.where(pick, far, -np.inf), axis=1)
+                self._apply(g, opts, choice)
+                return
+            ok = ok & rule
+        self._apply(g, opts, choose(cost, ok, q, zones if disc is None else disc))
 
-    def _aircraft_rule(self, q: FloatArray, est: tuple[FloatArray, FloatArray],
-                       t: float) -> Any:
+    @staticmethod
+    def _apply(g: _Group, opts: Any, choice: NDArray[np.int64]) -> None:
+        heading, speed, accel = g.motion.command_of(opts, np.asarray(choice, dtype=np.int64))
+        g.state = g.motion.apply(g.state, heading, speed, accel)
+
+    def _aircraft_rule(self, state: UavState, q: FloatArray, est: Estimate,
+                       t: float) -> BoolArray:
         """(U, P) the hard rule: an option ending within the lethal range (inflated by the
-        track's 3-sigma semi-major axis) is admissible only if the threat is localized and
-        the option's J/S, with the jammers where they are, clears ``js_required_db`` by
-        :data:`JS_MARGIN_DB`.  While holding the lethal disc is also a zone.
+        track's 3-sigma semi-major axis) and nearer the threat's estimate than the aircraft
+        is now is admissible only while the aircraft is cleared (the threat localized and
+        jammed) and the option's J/S, with the jammers where they are, clears
+        ``js_required_db`` by :data:`JS_MARGIN_DB`.  Moving outward is always admissible.
+        While the aircraft is not cleared and outside, the inflated disc is also a zone of
+        its look-ahead (:meth:`_decide`).
         """
-        mx = self.mx
-        radius = mx.lethal_range_m + _THREE_SIGMA * float(ellipse_semi_major(est[1], chi2=1.0))
-        inside = np.hypot(q[..., 0] - est[0][0], q[..., 1] - est[0][1]) <= radius
-        if not self.localized(est) or not self.jamming:
-            return ~inside
+        radius = lethal_radius(self.mx, est)
+        r_q = np.hypot(q[..., 0] - est[0][0], q[..., 1] - est[0][1])
+        r_now = np.hypot(state.pos[:, 0] - est[0][0], state.pos[:, 1] - est[0][1])
+        deeper = (r_q <= radius) & (r_q < r_now[:, None])
+        if not self.cleared:
+            return np.asarray(~deeper)
         jam = self.jammer_positions(t)
         _, js = aircraft_cost(self.radar, q, est[0], jam, np.ones(len(jam), bool), 0.0)
-        return ~inside | (js >= mx.js_required_db + JS_MARGIN_DB)
+        return np.asarray(~deeper | (js >= self.mx.js_required_db + JS_MARGIN_DB))
 
-    def _goals(self, g: _Group, t: float, est: tuple[FloatArray, FloatArray] | None
-               ) -> FloatArray:
-        """Each member's goal (U, 2), m (:mod:`hmpc.planning.roles`)."""
+    def _goals(self, g: _Group, t: float, est: Estimate | None) -> FloatArray:
+        """Each member's goal (U, 2), m (:mod:`hmpc.planning.roles`); home before the
+        threat has a track.
+        """
         pos = g.state.pos
         if est is None:
             return g.home
-        keep = _KEEP_OUT
         if g.kind == "optical":
             r = g.cfg.optical.intended_range_m
-            out = []
-            for i, k in enumerate(g.cues):
-                if k >= 0:  # cued: the track's cue point (found by _cue)
-                    out.append(g.cue_goals[i])
-                else:  # waiting: the threat's staging point
-                    out.append(optical_goal(est[0], est[1], pos[i], r, False, self.zones,
-                                            _KEEP_OUT))
-            return np.stack(out)
+            return np.stack([g.cue_goals[i] if k >= 0 else  # cued: its track's cue point
+                             optical_goal(est[0], est[1], pos[i], r, False, self.zones,
+                                          _KEEP_OUT)  # waiting: the threat's staging point
+                             for i, k in enumerate(g.cues)])
         if g.kind == "jammer":
-            ac = self.aircraft_position(t)
-            if ac is None:
+            air = self.aircraft()
+            if air is None:
                 return g.home
-            return np.stack([jammer_station(est[0], ac, self.zones, keep, 2000.0)
-                             for _ in g.ids])
-        ac = pos[0]
-        return aircraft_goal(self.phase, est[0], ac, g.home[0], self.mx.release_range_m)[None]
+            station = jammer_station(est[0], air.state.pos[0], self.zones, _KEEP_OUT,
+                                     self.mx.jam_standoff_m)
+            return np.broadcast_to(station, (len(g.ids), 2))
+        return aircraft_goal(self.phase, est[0], pos[0], g.home[0],
+                             self.mx.release_range_m)[None]
 
-    def _role_cost(self, g: _Group, t: float, q: FloatArray,
-                   est: tuple[FloatArray, FloatArray], es_pos: FloatArray) -> FloatArray:
+    def _role_cost(self, g: _Group, t: float, q: FloatArray, est: Estimate,
+                   es_pos: FloatArray) -> FloatArray:
+        """The kind's one-step term (U, P) (:mod:`hmpc.control.platforms`): C_E for an
+        optical UAV (0 until cued), C_J + C_A + C_M for a jammer (0 until it radiates), C_X
+        for the aircraft.
+        """
         c = self.mx.costs
         if g.kind == "optical":
-            opt = g.sensor
             cued = g.cues >= 0
-            x = np.stack([g.tracks[int(k)][0] if k >= 0 else est[0] for k in g.cues])
-            p = np.stack([g.tracks[int(k)][1] if k >= 0 else est[1] for k in g.cues])
-            info = opt.information(x[:, None, :] - q)
-            return optical_cost(q, x, p, info, cued, c.k_lambda)
+            tracks = [g.cue_tracks[i] if k >= 0 else est for i, k in enumerate(g.cues)]
+            xa = np.stack([x for x, _ in tracks])
+            pa = np.stack([p for _, p in tracks])
+            return optical_cost(q, xa, pa, g.sensor.information(xa[:, None, :] - q), cued,
+                                c.k_lambda)
         if g.kind == "jammer":
-            ac = self.aircraft_position(t)
-            if ac is not None:
-                air = [a for a in self.groups if a.kind == "aircraft"][0]
-                ac = ac + air.state.vel[0] * air.motion.interval
-            c_j, _ = jammer_cost(self.radar, q, est[0], ac, es_pos if self.jamming else
-                                 np.zeros((0, 2)), g.state.pos, math.radians(self.mx.mask_deg),
-                                 c.k_js if self.jamming else 0.0, c.k_mask,
-                                 c.k_align if self.jamming else 0.0)
+            if not self.jamming:
+                return np.zeros(q.shape[:2])
+            air = self.aircraft()
+            ac = None if air is None else air.state.pos[0] + air.state.vel[0] * air.motion.interval
+            c_j, _ = jammer_cost(self.radar, q, est[0], ac, es_pos, g.state.pos,
+                                 math.radians(self.mx.mask_deg), c.k_js, c.k_mask, c.k_align)
             return c_j
         jam = self.jammer_positions(t)
         c_x, _ = aircraft_cost(self.radar, q, est[0], jam, np.full(len(jam), self.jamming),
@@ -487,22 +534,21 @@ class Platforms:
     # -- the record -----------------------------------------------------------------------
     def record(self) -> PlatformRecord:
         """What the run keeps of the platforms."""
-        looks = np.array(self.looks, dtype=float).reshape(-1, 7)
+        looks = np.array(self.looks, dtype=float).reshape(-1, 8)
         return PlatformRecord(
             table=self.columns(),
             looks={"t": looks[:, 0], "platform": looks[:, 1].astype(np.int64),
-                   "kind": looks[:, 2].astype(np.int64), "bearing": looks[:, 3],
-                   "range": looks[:, 4], "sensor_x": looks[:, 5], "sensor_y": looks[:, 6]},
+                   "kind": looks[:, 2].astype(np.int64), "emitter": looks[:, 3].astype(np.int64),
+                   "bearing": looks[:, 4], "range": looks[:, 5], "sensor_x": looks[:, 6],
+                   "sensor_y": looks[:, 7]},
             exposure=self.exposure, t_release=self.t_release)
 
     def columns(self) -> dict[str, np.ndarray]:
         """``platforms.parquet``'s columns (hmpc.io.columns)."""
         names = ("t", "platform", "kind", "x", "y", "heading", "speed", "phase", "jamming",
                  "js_db", "hazard", "exposure", "threat_sigma_deg", "in_zone", "threat_range")
-        if not self.rows:
-            cols = [np.zeros(0) for _ in names]
-        else:
-            cols = [np.array(c) for c in zip(*self.rows, strict=True)]
+        cols = ([np.zeros(0) for _ in names] if not self.rows else
+                [np.array(c) for c in zip(*self.rows, strict=True)])
         out = dict(zip(names, cols, strict=True))
         for k in ("platform", "kind", "phase"):
             out[k] = out[k].astype(np.int64)
@@ -512,70 +558,3 @@ class Platforms:
                   "threat_sigma_deg", "threat_range"):
             out[k] = out[k].astype(float)
         return out
-
-
-def threat_quality(scn: Scenario, sensor: Any, tracks: dict[str, np.ndarray],
-                   detections: dict[str, np.ndarray], looks: dict[str, np.ndarray],
-                   truth_at: Any, q: float, kernels: str) -> Any:
-    """The threat's PCRLB and NEES with every sensor of the mixed team: the ES detections
-    and the platforms' looks (optical bearings, radar fixes) in one information recursion
-    (:func:`hmpc.bounds.pcrlb.pcrlb` with ``det_info``; each look's information at the true
-    geometry: :meth:`OpticalSensor.information`, :meth:`ActiveRadar.information`).
-    """
-    from hmpc.bounds.pcrlb import pcrlb, track_quality_with
-    from hmpc.core.linalg import inv
-
-    mx = scn.mixed
-    assert mx is not None
-    groups = {m.id: g for g in mx.groups() for m in g.members}
-    sel = detections["emitter"] == mx.threat_emitter
-    n_es = int(sel.sum())
-    t = np.concatenate([detections["t"][sel], looks.get("t", np.zeros(0))])
-    ux = np.concatenate([detections["uav_x"][sel], looks.get("sensor_x", np.zeros(0))])
-    uy = np.concatenate([detections["uav_y"][sel], looks.get("sensor_y", np.zeros(0))])
-    who = np.concatenate([np.full(n_es, -1), looks.get("platform", np.zeros(0, np.int64))])
-    order = np.argsort(t, kind="stable")
-    merged = {"t": t[order], "uav_x": ux[order], "uav_y": uy[order],
-              "emitter": np.full(len(t), mx.threat_emitter)}
-    who = who[order]
-    fisher = getattr(sensor, "fisher_information", None)
-
-    def info_of(delta: FloatArray) -> FloatArray:
-        out = np.empty((len(delta), 2, 2))
-        es = who < 0
-        if es.any():
-            d = delta[es]
-            out[es] = (fisher(d) if fisher is not None and scn.pcrlb == "exact"
-                       else np.stack([inv(r) for r in sensor.covariance(d)]))
-        for pid in np.unique(who[~es]):
-            rows = who == pid
-            g = groups[int(pid)]
-            model = _optical(g) if g.kind == "optical" else _radar(g)
-            out[rows] = model.information(delta[rows])
-        return out
-
-    def bound_at(det_t: FloatArray, delta: FloatArray, sample_t: FloatArray) -> FloatArray:
-        if not len(det_t):
-            return np.asarray(pcrlb(det_t, np.zeros((0, 2, 2)), sample_t, q,
-                                    scn.tracker.init_velocity_sigma, kernels=kernels))
-        info = info_of(delta)
-        cov = np.zeros((len(det_t), 2, 2))
-        cov[0] = inv(info[0])  # the first is an ES fix (a look needs a track)
-        return np.asarray(pcrlb(det_t, cov, sample_t, q, scn.tracker.init_velocity_sigma,
-                                det_info=info, kernels=kernels))
-
-    return track_quality_with(tracks, merged, truth_at, mx.threat_emitter, bound_at)
-
-
-def _optical(g: PlatformGroup) -> OpticalSensor:
-    o = g.optical
-    return OpticalSensor(bearing_sigma=o.bearing_sigma_mrad * 1e-3,
-                         half_fov=math.radians(o.fov_deg) / 2, max_range=o.max_range_m,
-                         frame_interval=o.frame_interval_s)
-
-
-def _radar(g: PlatformGroup) -> ActiveRadar:
-    r = g.radar
-    return ActiveRadar(range_sigma=r.range_sigma_m, bearing_sigma=math.radians(r.bearing_sigma_deg),
-                       max_range=r.max_range_m, min_revisit=r.min_revisit_s,
-                       revisit_threshold=r.revisit_threshold_m)

@@ -145,8 +145,6 @@ class RunResult:
     def mixed_summary(self) -> dict[str, Any]:
         """``summary.json``'s ``mixed`` block (:func:`hmpc.metrics.mixed.mission_summary`)."""
         from hmpc.metrics.mixed import mission_summary
-        from hmpc.sim.platforms import threat_radar
-
         scn = self.scenario
         mx, rec = scn.mixed, self.platforms
         assert mx is not None and rec is not None
@@ -158,9 +156,9 @@ class RunResult:
             return np.asarray(traj.state(tt)[0][k])
 
         return mission_summary(
-            mx, threat_radar(mx, scn.emitters[k].scan_rate_deg_s), rec.table,
+            mx, mx.threat_radar(scn.emitters[k].scan_rate_deg_s), rec.table,
             self.recording.tracks, self.recording.uavs["in_zone"], truth_at,
-            rec.exposure, rec.t_release, scn.record_interval_s)
+            rec.exposure, rec.t_release)
 
     def scenario_record(self) -> dict[str, Any]:
         """The ``scenario.json`` contents: the resolved scenario, and, for a run with user
@@ -214,7 +212,7 @@ class RunResult:
                 q = e.accel_sigma**2 * scn.truth_accel_interval_s
                 if (scn.mixed is not None and self.platforms is not None
                         and e.id == scn.mixed.threat_emitter):
-                    from hmpc.sim.platforms import threat_quality
+                    from hmpc.sim.mixed_bound import threat_quality
 
                     out[e.id] = threat_quality(scn, sensor, rec.tracks, rec.detections,
                                                self.platforms.looks, truth_at, q,
