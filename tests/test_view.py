@@ -595,7 +595,7 @@ def test_mixed_team_platforms_lethal_range_and_inspect(
     rect = _js(browser, "document.getElementById('map').getBoundingClientRect().toJSON()")
     colours = {0: (0x00, 0xA3, 0xA3), 1: (0xC0, 0x00, 0xC0), 2: (0x0B, 0x3D, 0x91)}
 
-    # at a sample time and between two (the aircraft ticks every 3 s, the UAVs every 1 s):
+    # at a step and between two (every platform is recorded at every platform step):
     # per kind one symbol per platform with a row at or before t, at that row's x, y
     for t in (300.0, 850.5):
         _js(browser, "hmpcReplay.setTime(arguments[0])", t)
@@ -613,8 +613,11 @@ def test_mixed_team_platforms_lethal_range_and_inspect(
                        float(plat["x"][row]), float(plat["y"][row]))
             got = (rect["left"] + d["px"], rect["top"] + d["py"])
             assert np.hypot(got[0] - want[0], got[1] - want[1]) < 1.0
-        if t == 850.5:
-            assert {d["kind"]: d["t"] for d in drawn} == {0: 850.0, 1: 850.0, 2: 849.0}
+        if t == 850.5:  # between two steps: each kind's latest row, 850 s
+            latest = {k: float(plat["t"][(plat["kind"] == k) & (plat["t"] <= t)].max())
+                      for k in (0, 1, 2)}
+            assert {d["kind"]: d["t"] for d in drawn} == latest == {0: 850.0, 1: 850.0,
+                                                                     2: 850.0}
             assert [d["jamming"] for d in drawn if d["kind"] == 1] == [True]
         # the looks of the last 10 s: the aircraft's radar fixes, later optical bearings
         want_looks = sorted((p, k, tt, b) for tt, p, k, b in zip(
