@@ -299,14 +299,17 @@ def test_cli_refuses_a_bad_mixed_section_with_exit_2(tmp_path: Path) -> None:
 def test_the_same_seed_gives_the_same_mission() -> None:
     from hmpc.sim.simulation import simulate
 
-    scn = load_scenario("mixed-platforms").model_copy(update={"duration_s": 120.0})
+    # 800 s: past the cue of the optical UAV and the jammer's first emissions (760 s)
+    scn = load_scenario("mixed-platforms").model_copy(update={"duration_s": 800.0})
     a, b = simulate(scn), simulate(scn)
     assert a.platforms is not None and b.platforms is not None
     for k in a.platforms.table:
         np.testing.assert_array_equal(a.platforms.table[k], b.platforms.table[k])
     for k in a.platforms.looks:
         np.testing.assert_array_equal(a.platforms.looks[k], b.platforms.looks[k])
-    assert len(a.platforms.looks["t"]) > 0  # the aircraft's radar looked
+    looks = a.platforms.looks
+    assert (looks["kind"] == 0).any() and (looks["kind"] == 2).any()  # both sensors looked
+    assert a.platforms.table["jamming"].any()
 
 
 def test_cue_assignment_is_the_least_total_time() -> None:

@@ -90,8 +90,9 @@ def test_the_mixed_team_localizes_the_threat_and_strikes_by_the_rule(runs: dict)
             continue
         inside += 1
         t = plat["t"][k]
-        before = t_trk <= t
-        assert a95[before][np.argmax(t_trk[before])] <= mx.strike_accuracy_m, t
+        before = np.flatnonzero(t_trk <= t)
+        latest = before[t_trk[before] == t_trk[before].max()][-1]  # the last row at that time
+        assert a95[latest] <= mx.strike_accuracy_m, t
         jam = (plat["kind"] == 1) & (plat["t"] == t) & plat["jamming"]
         assert jam.any(), t
         js = max(_js_db(mx, radar, p, np.array([plat["x"][j], plat["y"][j]]))
