@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hmpc.control.costs import path_terms
+from hmpc.control.costs import path_terms, posterior_lambda_max
 from hmpc.control.fixed_wing import LookaheadParams, admissible_options
 from hmpc.control.terminal import LoiterSet, loiter_accelerations
 from hmpc.core.arrays import BoolArray, FloatArray, IntArray
@@ -52,9 +52,9 @@ from hmpc.world.threat import (
     db,
     detection_probability,
     hazard_rate,
-    sinr,
+    jamming_to_signal,
+    levels,
 )
-from hmpc.world.threat import jamming_to_signal as js_ratio
 
 __all__ = [
     "GroupMotion", "PathWeights", "aircraft_cost", "choose", "jammer_cost", "lethal_disc",
@@ -161,8 +161,7 @@ class GroupMotion:
               accel: FloatArray | None) -> UavState:
         """The chosen command takes effect."""
         if isinstance(self.dynamics, FixedWingDynamics):
-            out = UavState(state.pos, state.heading, state.speed, accel)
-            return out
+            return UavState(state.pos, state.heading, state.speed, accel)
         return UavState(state.pos, heading, speed, None)
 
 
@@ -198,10 +197,8 @@ def optical_cost(q: FloatArray, pointing_pos: FloatArray, p_pos: FloatArray,
         The weight of lambda_max.
     """
     prior = np.stack([inv(p) if c else np.eye(2) for p, c in zip(p_pos, cued, strict=True)])
-    y = prior[:, None, :, :] + information
-    a, c, b = y[..., 0, 0], y[..., 1, 1], y[..., 0, 1]
-    lam_min = 0.5 * (a + c - np.sqrt((a - c) ** 2 + 4 * b * b))
-    return np.asarray(np.where(cued[:, None], k_lambda / lam_min, 0.0))
+    lam_max = posterior_lambda_max(prior[:, None, :, :] + information)
+    return np.asarray(np.where(cued[:, None], k_lambda * lam_max, 0.0))
 
 
 def jammer_cost(radar: ThreatRadar, q: FloatArray, threat: FloatArray,
@@ -227,7 +224,7 @@ def jammer_cost(radar: ThreatRadar, q: FloatArray, threat: FloatArray,
         jam = np.broadcast_to(others[None, None, :, :], (n_u, n_p, n_u, 2)).copy()
         rows = np.arange(n_u)
         jam[rows, :, rows, :] = q
-        js = db(js_ratio(radar, threat, aircraft, jam))
+        js = db(jamming_to_signal(radar, threat, aircraft, jam))
         c_j = -k_js * np.maximum(js, JS_FLOOR_DB)
         if k_align > 0:
             theta = angle_between(threat, aircraft, q)
@@ -253,12 +250,9 @@ def aircraft_cost(radar: ThreatRadar, q: FloatArray, threat: FloatArray, jammers
     J/S (dB) each end would have.
     """
     jm = np.broadcast_to(jammers[None, None], q.shape[:2] + jammers.shape)
-    s = sinr(radar, threat, q, jm, on)
-    lam = hazard_rate(radar, detection_probability(radar, s))
-    if len(jammers):
-        js = db(js_ratio(radar, threat, q, jm, on))
-    else:
-        js = np.full(q.shape[:2], -np.inf)
+    snr, jnr = levels(radar, threat, q, jm, on)
+    lam = hazard_rate(radar, detection_probability(radar, snr / (1.0 + jnr)))
+    js = db(jnr / snr) if len(jammers) else np.full(q.shape[:2], -np.inf)
     return np.asarray(k_exposure * lam), js
 
 

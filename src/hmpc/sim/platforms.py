@@ -60,17 +60,15 @@ from hmpc.sensors.bearing.filter import bearing_update
 from hmpc.sensors.optical.model import cue_ready, ellipse_semi_major
 from hmpc.world.dynamics import UavState
 from hmpc.world.threat import (
-    ThreatRadar,
     angle_noise,
     db,
     detection_probability,
     hazard_rate,
-    jamming_to_signal,
+    levels,
     masked,
-    sinr,
 )
 
-__all__ = ["JS_MARGIN_DB", "PlatformRecord", "Platforms", "lethal_radius", "threat_radar"]
+__all__ = ["JS_MARGIN_DB", "PlatformRecord", "Platforms", "lethal_radius"]
 
 #: 3-sigma of a 2-dof Gaussian's semi-major axis: the lethal disc's inflation.
 _THREE_SIGMA = 3.0
@@ -84,11 +82,6 @@ _AT_GOAL_STEPS = 1.0
 _KEEP_OUT = 1000.0
 
 Estimate = tuple[FloatArray, FloatArray]
-
-
-def threat_radar(mx: Mixed, scan_rate_deg_s: float) -> ThreatRadar:
-    """The threat radar of ``mx`` (:meth:`hmpc.config.platforms.Mixed.threat_radar`)."""
-    return mx.threat_radar(scan_rate_deg_s)
 
 
 def lethal_radius(mx: Mixed, est: Estimate) -> float:
@@ -280,13 +273,12 @@ class Platforms:
             return -math.inf, 0.0, math.nan
         ac = air.state.pos[0]
         jam = self.jammer_positions(t)
-        on = np.full(len(jam), self.jamming)
-        s = float(sinr(self.radar, threat_true, ac, jam, on))
+        snr, jnr = levels(self.radar, threat_true, ac, jam, np.full(len(jam), self.jamming))
+        s = float(snr / (1.0 + jnr))
         lam = float(hazard_rate(self.radar, detection_probability(self.radar, s)))
         if not self.threat_on(t):
             lam = 0.0
-        js = (float(db(jamming_to_signal(self.radar, threat_true, ac, jam, on)))
-              if len(jam) else -math.inf)
+        js = float(db(jnr / snr)) if len(jam) else -math.inf
         return js, lam, math.degrees(float(angle_noise(self.radar, s)))
 
     @staticmethod

@@ -359,10 +359,10 @@
     ctx.globalAlpha = 1; ctx.setLineDash([]);
   }
 
-  // index of the last detection at or before t (-1: none)
-  function lastDetection(t) {
-    var lo = -1, hi = DET.t.length;
-    while (hi - lo > 1) { var mid = (lo + hi) >> 1; if (DET.t[mid] <= t) { lo = mid; } else { hi = mid; } }
+  // index of the last of the sorted times at or before t (-1: none): detections, looks
+  function lastAt(times, t) {
+    var lo = -1, hi = times.length;
+    while (hi - lo > 1) { var mid = (lo + hi) >> 1; if (times[mid] <= t) { lo = mid; } else { hi = mid; } }
     return lo;
   }
 
@@ -372,7 +372,7 @@
     if (!layerBox.rays.checked || !DET.t.length) { return; }
     var length = data.meta.sensor_range_m || 2 * Math.max(bounds.x1 - bounds.x0, bounds.y1 - bounds.y0);
     ctx.lineWidth = 1.2;
-    for (var j = lastDetection(current); j >= 0 && DET.t[j] > current - RAY_WINDOW_S; j--) {
+    for (var j = lastAt(DET.t, current); j >= 0 && DET.t[j] > current - RAY_WINDOW_S; j--) {
       var age = current - DET.t[j], b = DET.bearing[j];
       ctx.globalAlpha = 0.15 + 0.7 * (1 - age / RAY_WINDOW_S);
       ctx.strokeStyle = DET.emitter[j] < 0 ? "#999" : uavColor(uavIndex[DET.uav[j]] || 0);
@@ -454,20 +454,13 @@
     drawn.lethal = { x: c.x, y: c.y, r_m: r, r_px: rpx, cx_px: sx(c.x), cy_px: sy(c.y) };
   }
 
-  // index of the last look at or before t (-1: none)
-  function lastLook(t) {
-    var lo = -1, hi = LOOKS.t.length;
-    while (hi - lo > 1) { var mid = (lo + hi) >> 1; if (LOOKS.t[mid] <= t) { lo = mid; } else { hi = mid; } }
-    return lo;
-  }
-
   // the optical bearings (thin, 1.2 times the sensor's distance to the threat, else
   // OPTICAL_RAY_M) and radar fixes (a line to the fix) of the last RAY_WINDOW_S, fading with age
   function drawLooks(ctx) {
     drawn.looks = [];
     if (!layerBox.rays.checked || !LOOKS.t.length) { return; }
     var threat = threatAt(current);
-    for (var j = lastLook(current); j >= 0 && LOOKS.t[j] > current - RAY_WINDOW_S; j--) {
+    for (var j = lastAt(LOOKS.t, current); j >= 0 && LOOKS.t[j] > current - RAY_WINDOW_S; j--) {
       var age = current - LOOKS.t[j], b = LOOKS.bearing[j], x = LOOKS.x[j], y = LOOKS.y[j];
       var fix = LOOKS.kind[j] === 2 && LOOKS.range[j] !== null;
       var length = fix ? LOOKS.range[j] : threat ? 1.2 * Math.hypot(threat.x - x, threat.y - y) : OPTICAL_RAY_M;

@@ -122,9 +122,10 @@ def angle_between(origin: ArrayLike, a: ArrayLike, b: ArrayLike) -> FloatArray:
     return np.asarray(np.abs(np.arctan2(cross, dot)))
 
 
-def jamming_to_signal(radar: ThreatRadar, radar_pos: ArrayLike, aircraft: ArrayLike,
-                      jammers: ArrayLike, on: ArrayLike = True) -> FloatArray:
-    """J/S (linear) at the radar along the aircraft's line of sight (module docstring).
+def levels(radar: ThreatRadar, radar_pos: ArrayLike, aircraft: ArrayLike, jammers: ArrayLike,
+           on: ArrayLike = True) -> tuple[FloatArray, FloatArray]:
+    """The aircraft's SNR and the jammers' summed JNR (both linear) at the radar: what
+    :func:`jamming_to_signal` and :func:`sinr` are made of, for a caller that needs both.
 
     Parameters
     ----------
@@ -141,22 +142,31 @@ def jamming_to_signal(radar: ThreatRadar, radar_pos: ArrayLike, aircraft: ArrayL
 
     Returns
     -------
-    (...) float array
-        ``sum_j JNR_j / SNR``.
+    snr, jnr : (...) float arrays
+        ``SNR(R_t)`` and ``sum_j JNR_j``.
     """
     rp = np.asarray(radar_pos, dtype=float)
     ac = np.asarray(aircraft, dtype=float)
     jm = np.asarray(jammers, dtype=float)
-    return np.asarray(_jnr_sum(radar, rp, ac, jm, on) / radar.snr(_dist(ac, rp)))
+    return radar.snr(_dist(ac, rp)), _jnr_sum(radar, rp, ac, jm, on)
+
+
+def jamming_to_signal(radar: ThreatRadar, radar_pos: ArrayLike, aircraft: ArrayLike,
+                      jammers: ArrayLike, on: ArrayLike = True) -> FloatArray:
+    """J/S (linear) at the radar along the aircraft's line of sight (module docstring):
+    ``sum_j JNR_j / SNR`` of :func:`levels` (its arguments).
+    """
+    snr, jnr = levels(radar, radar_pos, aircraft, jammers, on)
+    return np.asarray(jnr / snr)
 
 
 def sinr(radar: ThreatRadar, radar_pos: ArrayLike, aircraft: ArrayLike, jammers: ArrayLike,
          on: ArrayLike = True) -> FloatArray:
-    """SINR (linear) of the aircraft at the radar: ``SNR / (1 + sum_j JNR_j)``."""
-    rp = np.asarray(radar_pos, dtype=float)
-    ac = np.asarray(aircraft, dtype=float)
-    jm = np.asarray(jammers, dtype=float)
-    return np.asarray(radar.snr(_dist(ac, rp)) / (1.0 + _jnr_sum(radar, rp, ac, jm, on)))
+    """SINR (linear) of the aircraft at the radar: ``SNR / (1 + sum_j JNR_j)`` of
+    :func:`levels` (its arguments).
+    """
+    snr, jnr = levels(radar, radar_pos, aircraft, jammers, on)
+    return np.asarray(snr / (1.0 + jnr))
 
 
 def detection_probability(radar: ThreatRadar, sinr_lin: ArrayLike) -> FloatArray:

@@ -31,6 +31,7 @@ from numpy.typing import ArrayLike
 
 from hmpc.core.angles import wrap_angle
 from hmpc.core.arrays import BoolArray, FloatArray
+from hmpc.core.linalg import eigvalsh2
 
 __all__ = ["OpticalSensor", "cue_ready", "ellipse_semi_major"]
 
@@ -100,12 +101,10 @@ class OpticalSensor:
 
 def ellipse_semi_major(p_pos: ArrayLike, chi2: float = CHI2_95) -> FloatArray:
     """Semi-major axis (m) of the ellipse ``x^T P^-1 x <= chi2`` of (..., 2, 2) covariances
-    (m^2): ``sqrt(chi2 lambda_max)``; with the default, the 95 % ellipse.
+    (m^2): ``sqrt(chi2 lambda_max)`` (:func:`hmpc.core.linalg.eigvalsh2`); with the default,
+    the 95 % ellipse.
     """
-    p = np.asarray(p_pos, dtype=float)
-    a, c, b = p[..., 0, 0], p[..., 1, 1], p[..., 0, 1]
-    lam = 0.5 * (a + c + np.sqrt((a - c) ** 2 + 4 * b * b))
-    return np.asarray(np.sqrt(chi2 * lam))
+    return np.asarray(np.sqrt(chi2 * eigvalsh2(p_pos)[..., 1]))
 
 
 def cue_ready(sensor: OpticalSensor, p_pos: ArrayLike, intended_range: float) -> BoolArray:
